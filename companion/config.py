@@ -1,0 +1,289 @@
+"""Mission file (CONTRACT section 3) -> typed, frozen :class:`Mission`.
+
+The mission is what the companion reads: the landmark ids the camera pipeline
+reports, their home bearings u_i* (NED unit vectors), the camera's full FOV
+angle, and the field, control, arrival, link and timeout parameters. Every key
+but ``landmarks``, ``home.bearings`` and ``fov_deg`` has a default; unknown
+keys are errors. Types and ranges are checked by msgspec, the geometry
+(FOV, eps bound, coincident bearings) here; every error is one line naming
+the file, the key path and the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import msgspec
+import numpy as np
+
+from companion.core.field import eps_upper_bound
+from companion.core.types import FloatArray
+from companion.filedecode import decode_mapping, fail, read_yaml
+
+Positive = Annotated[float, msgspec.Meta(gt=0)]
+NonNegative = Annotated[float, msgspec.Meta(ge=0)]
+Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
+
+BEARING_NORM_TOLERANCE = 0.05
+"""A bearing is accepted if its norm is within 1 +- this, then normalised (CONTRACT 3, 5)."""
+
+COINCIDENT_COS = 1.0 - 1e-12
+"""Desired bearings with a cosine above this are 'equal' in eq. (chosenpair)."""
+
+
+class _Strict(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Base: frozen, unknown keys rejected."""
+
+
+class Home(_Strict):
+    bearings: dict[str, list[float]]
+
+
+class FieldConfig(_Strict):
+    eps: float | Literal["auto"] = "auto"
+    terminal: Literal["linear", "paper"] = "linear"
+    range_proxy: Literal["mean", "min"] = "mean"
+    guard_margin: NonNegative = 0.01
+
+
+class ControlConfig(_Strict):
+    accel_gain: Positive = 3.0
+    damping: NonNegative = 1.2
+    max_accel: Positive = 3.0
+    max_speed: Positive = 5.0
+    rate_hz: Positive = 50.0
+    # Unicycle law of eq. (unicycle), for planar ground vehicles in lockstep (extension).
+    k_v: Positive = 1.0
+    k_w: Positive = 2.0
+
+
+class ArrivalConfig(_Strict):
+    max_angle_deg: Positive = 1.0
+    max_delta: Positive = 0.005
+    max_speed: Positive = 0.2
+    hold_s: NonNegative = 1.0
+    then: Literal["hold", "land", "none"] = "hold"
+
+
+class MavlinkConfig(_Strict):
+    url: str = "udpin:127.0.0.1:14550"
+    autopilot: Literal["ardupilot", "px4"] = "ardupilot"
+    signing_key_file: str | None = None
+    # 1087: acceleration + yaw rate 0 (holds heading); 3135: yaw and yaw rate ignored
+    # (ArduPilot turns the nose along the track per WP_YAW_BEHAVIOR). CONTRACT section 6.
+    type_mask: Literal[1087, 3135] = 1087
+    source_system: Annotated[int, msgspec.Meta(ge=1, le=255)] = 1
+
+
+class ZenohConfig(_Strict):
+    mode: Literal["peer", "client"] = "peer"
+    connect: list[str] = msgspec.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
+    listen: list[str] = msgspec.field(default_factory=list)
+    bearings_key: str = "homing/bearings"
+    status_key: str = "homing/status"
+
+
+class TrackerConfig(_Strict):
+    noise_deg: Positive = 0.5
+    hold_s: NonNegative = 0.3
+
+
+class GimbalConfig(_Strict):
+    enabled: bool = True
+    rate_hz: Annotated[float, msgspec.Meta(gt=0, le=10)] = 10.0
+
+
+class TimeoutsConfig(_Strict):
+    bearings_s: Positive = 0.5
+    autopilot_s: Positive = 3.0
+
+
+class MissionFile(_Strict):
+    """The mission file exactly as written (CONTRACT section 3)."""
+
+    landmarks: list[str]
+    home: Home
+    fov_deg: Annotated[float, msgspec.Meta(gt=0)]
+    field: FieldConfig = msgspec.field(default_factory=FieldConfig)
+    control: ControlConfig = msgspec.field(default_factory=ControlConfig)
+    arrival: ArrivalConfig = msgspec.field(default_factory=ArrivalConfig)
+    mavlink: MavlinkConfig = msgspec.field(default_factory=MavlinkConfig)
+    zenoh: ZenohConfig = msgspec.field(default_factory=ZenohConfig)
+    tracker: TrackerConfig = msgspec.field(default_factory=TrackerConfig)
+    gimbal: GimbalConfig = msgspec.field(default_factory=GimbalConfig)
+    timeouts: TimeoutsConfig = msgspec.field(default_factory=TimeoutsConfig)
+
+
+@dataclass(frozen=True, slots=True)
+class Mission:
+    """A validated mission with its derived geometry.
+
+    Attributes
+    ----------
+    file : MissionFile
+        The keys as given (defaults filled in).
+    source : str
+        Where it came from (file name), for messages.
+    landmark_ids : tuple[str, ...]
+        Landmark ids in file order; rows of ``home_bearings`` follow it.
+    home_bearings : FloatArray
+        u_i*, unit rows, shape (k, d), d in {2, 3}.
+    fov_rad : float
+        phi_FOV, full apex angle of the camera cone.
+    eps_bound : float
+        min over p != q of u_p*.u_q* - cos(phi_FOV) (section IV-C); eps must be below it.
+    eps : float
+        The bump / ramp width in use (``eps: auto`` is half the bound).
+    """
+
+    file: MissionFile
+    source: str
+    landmark_ids: tuple[str, ...]
+    home_bearings: FloatArray
+    fov_rad: float
+    eps_bound: float
+    eps: float
+
+    @property
+    def field(self) -> FieldConfig:
+        return self.file.field
+
+    @property
+    def control(self) -> ControlConfig:
+        return self.file.control
+
+    @property
+    def arrival(self) -> ArrivalConfig:
+        return self.file.arrival
+
+    @property
+    def mavlink(self) -> MavlinkConfig:
+        return self.file.mavlink
+
+    @property
+    def zenoh(self) -> ZenohConfig:
+        return self.file.zenoh
+
+    @property
+    def tracker(self) -> TrackerConfig:
+        return self.file.tracker
+
+    @property
+    def gimbal(self) -> GimbalConfig:
+        return self.file.gimbal
+
+    @property
+    def timeouts(self) -> TimeoutsConfig:
+        return self.file.timeouts
+
+    def desired_pair_angles_deg(self) -> dict[tuple[str, str], float]:
+        """Angle between u_i* and u_j* for every pair i < j, degrees."""
+        cos = np.clip(self.home_bearings @ self.home_bearings.T, -1.0, 1.0)
+        ids = self.landmark_ids
+        return {
+            (ids[i], ids[j]): math.degrees(math.acos(cos[i, j]))
+            for i in range(len(ids))
+            for j in range(i + 1, len(ids))
+        }
+
+
+def unit_vector(values: list[float], source: str, key: str) -> FloatArray:
+    """A finite 2- or 3-vector of norm within 1 +- 0.05, normalised; else ConfigError."""
+    vec = np.asarray(values, dtype=np.float64)
+    if vec.shape not in ((2,), (3,)):
+        fail(source, key, f"a bearing needs 2 or 3 numbers, got {len(values)}")
+    if not np.all(np.isfinite(vec)):
+        fail(source, key, "bearing components must be finite numbers")
+    norm = float(np.linalg.norm(vec))
+    if abs(norm - 1.0) > BEARING_NORM_TOLERANCE:
+        fail(source, key, f"bearing must be a unit vector (norm within 1 +- 0.05), norm is {norm:.3f}")
+    return vec / norm
+
+
+def build_mission(raw: dict[str, Any], source: str) -> Mission:
+    """Validate a raw mapping (from YAML, possibly with overrides) into a Mission.
+
+    Raises
+    ------
+    ConfigError
+        Wrong type, out of range, unknown key, fewer than 2 landmarks, a
+        landmark without a home bearing, a non-unit bearing, all desired
+        bearings coincident, fov_deg >= 180, eps at or above its bound, or a
+        home that already breaks the FOV.
+    """
+    mf = decode_mapping(raw, MissionFile, source)
+    ids = tuple(mf.landmarks)
+    if len(ids) < 2:
+        fail(source, "landmarks", f"at least 2 landmarks are needed, got {len(ids)}")
+    if len(set(ids)) != len(ids):
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        fail(source, "landmarks", f"duplicate landmark id(s): {', '.join(dup)}")
+    for lid in ids:
+        if lid not in mf.home.bearings:
+            fail(source, f"home.bearings.{lid}", "landmark has no home bearing")
+    for lid in mf.home.bearings:
+        if lid not in ids:
+            fail(source, f"home.bearings.{lid}", "bearing for an id not listed in 'landmarks'")
+    rows = [unit_vector(mf.home.bearings[lid], source, f"home.bearings.{lid}") for lid in ids]
+    if len({r.shape for r in rows}) != 1:
+        fail(source, "home.bearings", "all bearings must have the same dimension (2 or 3)")
+    u_star = np.vstack(rows)
+    if not mf.fov_deg < 180.0:
+        fail(source, "fov_deg", f"must be below 180 (a cone), got {mf.fov_deg:g}")
+    fov_rad = math.radians(mf.fov_deg)
+    cos = u_star @ u_star.T
+    off = cos[~np.eye(len(ids), dtype=bool)]
+    if np.all(off > COINCIDENT_COS):
+        fail(source, "home.bearings", "all desired bearings coincide; the home is not defined")
+    widest = math.degrees(math.acos(float(np.clip(off.min(), -1.0, 1.0))))
+    if widest >= mf.fov_deg:
+        fail(
+            source,
+            "home.bearings",
+            f"home already breaks the FOV: widest desired pairwise angle {widest:.1f} deg "
+            f">= fov_deg {mf.fov_deg:g}",
+        )
+    bound = eps_upper_bound(u_star, fov_rad)
+    if mf.field.eps == "auto":
+        eps = 0.5 * bound
+    else:
+        eps = float(mf.field.eps)
+        if not math.isfinite(eps) or eps <= 0.0:
+            fail(source, "field.eps", f"must be 'auto' or a positive number, got {eps:g}")
+        if eps >= bound:
+            fail(
+                source,
+                "field.eps",
+                f"{eps:g} is at or above the bound min u_p*.u_q* - cos(fov) = {bound:.6g} "
+                "(section IV-C); use a smaller value or 'auto'",
+            )
+    return Mission(
+        file=mf,
+        source=source,
+        landmark_ids=ids,
+        home_bearings=u_star,
+        fov_rad=fov_rad,
+        eps_bound=bound,
+        eps=eps,
+    )
+
+
+def load_mission(path: str | Path, overrides: dict[str, Any] | None = None) -> Mission:
+    """Load and validate a mission file.
+
+    Parameters
+    ----------
+    path
+        The YAML file.
+    overrides
+        Top-level keys that replace the file's (the simulator fills
+        ``landmarks``, ``home`` and ``fov_deg`` from a world's truth).
+    """
+    p = Path(path)
+    raw = read_yaml(p)
+    if overrides:
+        raw = {**raw, **overrides}
+    return build_mission(raw, str(p))

@@ -1,0 +1,1 @@
+"""Pure core: numpy and filterpy only; no sockets, threads, clocks or I/O."""

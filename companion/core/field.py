@@ -1,0 +1,269 @@
+"""The navigation field of Karimian & Tron, "Bearing-Only Navigation with Field
+of View Constraints", section III, in 2-D and 3-D, and its general form.
+
+Notation (the paper's): u_i are the current unit bearings to the k landmarks,
+u_i* the desired (home) ones, in the same order.
+
+- v = sum u_i / |sum u_i|, v* = sum u_i* / |sum u_i*|                 (eq. v)
+- delta_ij = u_i.u_j - u_i*.u_j*                                     (eq. delta)
+- (i^, j^) = argmin over pairs with u_i* != u_j* of delta_ij         (eq. chosenpair)
+- f_t = -P(v) v*,  P(v) = I - v v^T / |v|^2                          (eq. flowt)
+- f_n = sign(delta_i^j^) v                                           (eq. flown)
+- f° = f / |f|, and f° = 0 where |f| = 0 or f is undefined           (Definition)
+- b_eps(x) = 0 (x <= 0), 3x²/eps² - 2x³/eps³ (0 <= x <= eps), 1      (eq. bump)
+- g_t = min(1, sqrt(1 - v.v*)),
+  g_n = max(0, v.v*) b_eps(delta) + b_eps(-delta)                    (eq. flowadj)
+- f = g_t f_t° + g_n f_n°
+
+The general form (CONTRACT section 7), of which the paper is the default case:
+over the pairs with distinct desired bearings, delta_min = min delta_ij and
+delta_range = delta_min (``range_proxy="min"``) or the mean of those delta_ij
+(``"mean"``); h = b_eps (``terminal="paper"``) or the saturated ramp
+x -> min(1, max(0, x / eps)) (``"linear"``); m = ``guard_margin``::
+
+    s = max(0, v.v*) sign(delta_range) h(|delta_range|)   if delta_min >= -m
+    s = -h(-(delta_min + m))                               otherwise
+    f = g_t f_t° + s v,   g_t = min(1, sqrt(1 - v.v*)),   g_n = |s|
+
+With m = 0, ``min`` and ``paper`` this is eq. (flowadj) term by term: for
+delta > 0 only b_eps(delta) is non-zero and f_n° = +v; for delta < 0 only
+b_eps(-delta) is and f_n° = -v.
+
+Everything is vectorised over pairs (no Python loop) and always finite.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Literal
+
+import numpy as np
+
+from companion.core.types import FloatArray
+
+Terminal = Literal["paper", "linear"]
+RangeProxy = Literal["min", "mean"]
+
+COINCIDENT_COS = 1.0 - 1e-12
+"""Two desired bearings with a cosine above this count as equal in eq. (chosenpair)."""
+
+_TINY = 1e-12
+"""Norms at or below this are 'zero' for the Definition of f° (and for v)."""
+
+
+@dataclass(frozen=True, slots=True)
+class FieldValue:
+    """The navigation field and its terms at one set of bearings.
+
+    Attributes
+    ----------
+    f : FloatArray
+        The combined field f = g_t f_t° + s v, shape (d,).
+    f_t, f_n : FloatArray
+        The un-normalised tangential and normal fields, eqs. (flowt), (flown).
+        Zero where undefined (v undefined at the geometric median).
+    v, v_star : FloatArray
+        Normalised sums of current and desired bearings (zero if undefined).
+    delta_min : float
+        delta_{i^ j^}, the minimum of eq. (delta) over pairs with distinct
+        desired bearings (0 if there is no such pair).
+    pair : tuple[int, int]
+        (i^, j^) of eq. (chosenpair), i < j; (-1, -1) if there is no valid pair.
+    delta_range : float
+        The proxy that pulls toward the landmarks: delta_min or the mean delta.
+    g_t, g_n : float
+        Gains of eq. (flowadj) (g_n = |s| in the general form).
+    s : float
+        Signed normal gain: f's component along v.
+    delta_abs_max : float
+        max over valid pairs of |delta_ij| (used by the arrival test).
+    max_pair_angle_rad : float
+        The widest angle between any two current bearings (FOV margin).
+    """
+
+    f: FloatArray
+    f_t: FloatArray
+    f_n: FloatArray
+    v: FloatArray
+    v_star: FloatArray
+    delta_min: float
+    pair: tuple[int, int]
+    delta_range: float
+    g_t: float
+    g_n: float
+    s: float
+    delta_abs_max: float
+    max_pair_angle_rad: float
+
+    @property
+    def angle_to_home_rad(self) -> float:
+        """angle(v, v*), radians."""
+        c = float(self.v @ self.v_star)
+        return math.acos(min(1.0, max(-1.0, c)))
+
+
+def bump(x: float, eps: float) -> float:
+    """The paper's cubic bump b_eps of eq. (bump): 0, 3x²/eps² - 2x³/eps³, 1."""
+    if x <= 0.0:
+        return 0.0
+    if x >= eps:
+        return 1.0
+    r = x / eps
+    return r * r * (3.0 - 2.0 * r)
+
+
+def ramp(x: float, eps: float) -> float:
+    """The saturated ramp x -> min(1, max(0, x / eps)) (``terminal="linear"``)."""
+    if x <= 0.0:
+        return 0.0
+    return 1.0 if x >= eps else x / eps
+
+
+_TERMINALS = {"paper": bump, "linear": ramp}
+
+
+@lru_cache(maxsize=64)
+def _pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column indices of the upper triangle (i < j) for k landmarks."""
+    i, j = np.triu_indices(k, 1)
+    i.setflags(write=False)
+    j.setflags(write=False)
+    return i, j
+
+
+def eps_upper_bound(u_star: FloatArray, fov_rad: float) -> float:
+    """Section IV-C: eps must be below min over p != q of u_p*.u_q* - cos(phi_FOV).
+
+    Parameters
+    ----------
+    u_star : FloatArray
+        Desired unit bearings, shape (k, d), k >= 2.
+    fov_rad : float
+        phi_FOV, full apex angle of the camera cone, radians.
+    """
+    u_star = np.asarray(u_star, dtype=np.float64)
+    i, j = _pairs(u_star.shape[0])
+    cos = np.einsum("pd,pd->p", u_star[i], u_star[j])
+    return float(cos.min() - math.cos(fov_rad))
+
+
+def _unit(x: FloatArray) -> FloatArray:
+    n = float(np.sqrt(x @ x))
+    if n <= _TINY or not math.isfinite(n):
+        return np.zeros_like(x)
+    return x / n
+
+
+def navigation_field(
+    u: FloatArray,
+    u_star: FloatArray,
+    eps: float,
+    terminal: Terminal = "paper",
+    range_proxy: RangeProxy = "min",
+    guard_margin: float = 0.0,
+) -> FieldValue:
+    """Evaluate the navigation field from bearings alone.
+
+    With the keyword defaults this is the paper exactly (eq. (flowadj)); the
+    mission defaults (``terminal="linear"``, ``range_proxy="mean"``,
+    ``guard_margin=0.01``) are the robust field (module docstring).
+
+    Parameters
+    ----------
+    u : FloatArray
+        Current unit bearings to the landmarks, shape (k, d), d in {2, 3}.
+    u_star : FloatArray
+        Desired unit bearings, same shape and landmark order.
+    eps : float
+        Width of b_eps or of the ramp, in cosine units; > 0.
+    terminal : {"paper", "linear"}
+        h: the paper's cubic bump, or the saturated ramp.
+    range_proxy : {"min", "mean"}
+        delta_range: the chosen pair's delta (paper), or the mean over pairs.
+    guard_margin : float
+        m >= 0, cosine units: the FOV-guard branch starts at delta_min < -m.
+
+    Returns
+    -------
+    FieldValue
+        Always finite.
+
+    Raises
+    ------
+    ValueError
+        Shapes differ, k < 1, d not in {2, 3}, a non-finite bearing, eps <= 0,
+        or an unknown option.
+    """
+    u = np.asarray(u, dtype=np.float64)
+    u_star = np.asarray(u_star, dtype=np.float64)
+    if u.ndim != 2 or u.shape != u_star.shape or u.shape[1] not in (2, 3) or u.shape[0] < 1:
+        raise ValueError(f"u and u_star must both have shape (k, d), d in 2, 3; got {u.shape}, "
+                         f"{u_star.shape}")
+    if not (np.isfinite(u).all() and np.isfinite(u_star).all()):
+        raise ValueError("bearings must be finite")
+    if not eps > 0.0:
+        raise ValueError(f"eps must be positive, got {eps}")
+    h = _TERMINALS.get(terminal)
+    if h is None:
+        raise ValueError(f"terminal must be 'paper' or 'linear', got {terminal!r}")
+    if range_proxy not in ("min", "mean"):
+        raise ValueError(f"range_proxy must be 'min' or 'mean', got {range_proxy!r}")
+    if not guard_margin >= 0.0:
+        raise ValueError(f"guard_margin must be >= 0, got {guard_margin}")
+
+    v = _unit(u.sum(axis=0))
+    v_star = _unit(u_star.sum(axis=0))
+    c = float(v @ v_star)
+    v_defined = bool(v.any())
+
+    # eq. (flowt): P(v) v* = v* - v (v.v*) for unit v; undefined (so 0) without v.
+    f_t = -(v_star - v * c) if v_defined else np.zeros_like(v)
+    f_t_unit = _unit(f_t)
+
+    k = u.shape[0]
+    i, j = _pairs(k)
+    cos_now = np.einsum("pd,pd->p", u[i], u[j])
+    cos_home = np.einsum("pd,pd->p", u_star[i], u_star[j])
+    max_angle = math.acos(min(1.0, max(-1.0, float(cos_now.min())))) if k > 1 else 0.0
+    valid = cos_home < COINCIDENT_COS
+    if valid.any():
+        delta = (cos_now - cos_home)[valid]
+        p = int(np.argmin(delta))
+        delta_min = float(delta[p])
+        pair = (int(i[valid][p]), int(j[valid][p]))
+        delta_range = delta_min if range_proxy == "min" else float(delta.mean())
+        delta_abs_max = float(np.abs(delta).max())
+    else:
+        delta_min = 0.0
+        pair = (-1, -1)
+        delta_range = 0.0
+        delta_abs_max = 0.0
+
+    # eq. (flown): sign(delta_i^j^) v.
+    f_n = math.copysign(1.0, delta_min) * v if delta_min != 0.0 else np.zeros_like(v)
+
+    g_t = min(1.0, math.sqrt(max(0.0, 1.0 - c)))
+    if delta_min >= -guard_margin:
+        s = max(0.0, c) * math.copysign(h(abs(delta_range), eps), delta_range)
+        if delta_range == 0.0:
+            s = 0.0
+    else:
+        s = -h(-(delta_min + guard_margin), eps)
+    f = g_t * f_t_unit + s * v
+    return FieldValue(
+        f=f,
+        f_t=f_t,
+        f_n=f_n,
+        v=v,
+        v_star=v_star,
+        delta_min=delta_min,
+        pair=pair,
+        delta_range=delta_range,
+        g_t=g_t,
+        g_n=abs(s),
+        s=s,
+        delta_abs_max=delta_abs_max,
+        max_pair_angle_rad=max_angle,
+    )

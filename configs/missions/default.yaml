@@ -1,0 +1,46 @@
+# The companion's default mission: the robust field (CONTRACT section 3 defaults).
+# landmarks / home.bearings / fov_deg match configs/worlds/default.yaml; a world that
+# names this file replaces them with its own truth.
+landmarks: [A, B, C]
+home:
+  bearings:
+    A: [0.3637, -0.5819, 0.7274]
+    B: [0.2850, 0.6412, 0.7125]
+    C: [-0.7053, 0.0705, 0.7053]
+fov_deg: 90
+field:
+  eps: auto
+  terminal: linear
+  range_proxy: mean
+  guard_margin: 0.01
+control:
+  accel_gain: 3.0
+  damping: 1.2
+  max_accel: 3.0
+  max_speed: 5.0
+  rate_hz: 50
+arrival:
+  max_angle_deg: 1.0
+  max_delta: 0.005
+  max_speed: 0.2
+  hold_s: 1.0
+  then: hold
+mavlink:
+  url: udpin:127.0.0.1:14550
+  autopilot: ardupilot
+  signing_key_file: null
+zenoh:
+  mode: peer
+  connect: [tcp/127.0.0.1:7447]
+  listen: []
+  bearings_key: homing/bearings
+  status_key: homing/status
+tracker:
+  noise_deg: 0.5
+  hold_s: 0.3
+gimbal:
+  enabled: true
+  rate_hz: 10
+timeouts:
+  bearings_s: 0.5
+  autopilot_s: 3.0

@@ -1,0 +1,26 @@
+# The default world (CONTRACT section 4 example): three landmarks on the ground,
+# home 10 m up, start 13.6 m away.
+landmarks: {A: [5, -8, 0], B: [4, 9, 0], C: [-10, 1, 0]}
+home: [0, 0, -10]
+start: [12, 6, -14]
+start_velocity: [0, 0, 0]
+mission: ../missions/default.yaml
+camera:
+  fov_deg: 90
+  rate_hz: 30
+  noise_deg: 0.3
+  dropout: 0.02
+  latency_ms: 20
+  false_rate: 0.0
+vehicle:
+  accel_tau_s: 0.15
+  max_accel: 5.0
+  drag: 0.05
+  wind: [0, 0, 0]
+  gust: 0.0
+  velocity_noise: 0.02
+mavlink: {url: "udpout:127.0.0.1:14550", flavour: ardupilot}
+zenoh: {listen: ["tcp/127.0.0.1:7447"]}
+start_airborne: true
+max_time_s: 120
+arrival_radius_m: 0.3

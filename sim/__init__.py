@@ -1,0 +1,1 @@
+"""Hardware-free world for homing: vehicle, camera, mock autopilot, lockstep."""

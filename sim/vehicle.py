@@ -1,0 +1,123 @@
+"""Pure vehicle dynamics: ``step(state, accel_cmd, dt_s, params, wind) -> state``.
+
+Multicopter under an acceleration-setpoint autopilot, NED:
+
+- achieved acceleration a follows the clamped command with a first-order lag
+  tau: a <- a + (clamp(cmd, max_accel) - a) (1 - exp(-dt / tau));
+- x'' = a - drag (x' - wind), drag a linear coefficient (1/s);
+- ground at z = 0 (NED z is down): the vehicle cannot go below it; touching
+  it kills the downward velocity (and, on the ground, the horizontal too).
+
+The same function runs in lockstep (simulated time) and inside the mock
+autopilot (real time), so both loops fly the same vehicle. The velocity the
+autopilot reports carries noise (:func:`reported_velocity`). The planar
+unicycle of eq. (unicycle) is :func:`step_unicycle`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.core.types import FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleParams:
+    """Vehicle constants (world file ``vehicle``)."""
+
+    accel_tau_s: float = 0.15
+    max_accel_m_s2: float = 5.0
+    drag_per_s: float = 0.05
+    velocity_noise_m_s: float = 0.02
+    ground: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """Truth: position (m), velocity (m/s), achieved acceleration (m/s^2), NED; heading (rad)."""
+
+    position_m: FloatArray
+    velocity_m_s: FloatArray
+    accel_m_s2: FloatArray
+    heading_rad: float = 0.0
+
+    @staticmethod
+    def at_rest(position_m: FloatArray, velocity_m_s: FloatArray | None = None) -> VehicleState:
+        p = np.asarray(position_m, dtype=np.float64).copy()
+        v = np.zeros_like(p) if velocity_m_s is None else np.asarray(velocity_m_s, float).copy()
+        return VehicleState(position_m=p, velocity_m_s=v, accel_m_s2=np.zeros_like(p))
+
+
+def clamp_norm(x: FloatArray, limit: float) -> FloatArray:
+    """``x`` scaled down to norm ``limit`` if longer."""
+    n = float(np.linalg.norm(x))
+    return x * (limit / n) if n > limit > 0.0 else x
+
+
+def step(
+    state: VehicleState,
+    accel_cmd_m_s2: FloatArray,
+    dt_s: float,
+    params: VehicleParams,
+    wind_m_s: FloatArray | None = None,
+) -> VehicleState:
+    """Advance the multicopter by ``dt_s`` under a commanded acceleration (NED).
+
+    Parameters
+    ----------
+    state
+        Current truth.
+    accel_cmd_m_s2
+        Acceleration setpoint the autopilot is tracking, NED m/s^2.
+    dt_s
+        Time step, s (> 0).
+    params
+        Lag, clamp, drag.
+    wind_m_s
+        Air velocity (steady wind plus any gust the caller sampled), NED m/s.
+    """
+    cmd = clamp_norm(np.asarray(accel_cmd_m_s2, dtype=np.float64), params.max_accel_m_s2)
+    if params.accel_tau_s > 0.0:
+        alpha = 1.0 - math.exp(-dt_s / params.accel_tau_s)
+        accel = state.accel_m_s2 + (cmd - state.accel_m_s2) * alpha
+    else:
+        accel = cmd
+    air = state.velocity_m_s if wind_m_s is None else state.velocity_m_s - wind_m_s
+    total = accel - params.drag_per_s * air
+    vel = state.velocity_m_s + total * dt_s
+    pos = state.position_m + 0.5 * (state.velocity_m_s + vel) * dt_s
+    if params.ground and pos.shape[0] == 3 and pos[2] >= 0.0:
+        pos = pos.copy()
+        vel = vel.copy()
+        pos[2] = 0.0
+        vel[2] = min(vel[2], 0.0)
+        if vel[2] == 0.0 and accel[2] >= -1e-9:
+            vel[:2] = 0.0  # resting on the ground: no sliding
+    return VehicleState(position_m=pos, velocity_m_s=vel, accel_m_s2=accel,
+                        heading_rad=state.heading_rad)
+
+
+def reported_velocity(
+    state: VehicleState, params: VehicleParams, rng: np.random.Generator
+) -> FloatArray:
+    """The velocity the autopilot reports (LOCAL_POSITION_NED vx vy vz): truth plus noise."""
+    if params.velocity_noise_m_s <= 0.0:
+        return state.velocity_m_s.copy()
+    return state.velocity_m_s + rng.normal(0.0, params.velocity_noise_m_s, state.velocity_m_s.shape)
+
+
+def step_unicycle(
+    state: VehicleState, speed_m_s: float, turn_rate_rad_s: float, dt_s: float
+) -> VehicleState:
+    """Planar unicycle, eq. (unicycle) dynamics: x' = v (cos theta, sin theta), theta' = omega."""
+    theta0 = state.heading_rad
+    theta1 = theta0 + turn_rate_rad_s * dt_s
+    mid = 0.5 * (theta0 + theta1)
+    heading = np.array([math.cos(mid), math.sin(mid)])
+    vel = speed_m_s * np.array([math.cos(theta1), math.sin(theta1)])
+    pos = state.position_m + speed_m_s * dt_s * heading
+    return VehicleState(position_m=pos, velocity_m_s=vel, accel_m_s2=np.zeros(2),
+                        heading_rad=theta1)
