@@ -19,7 +19,9 @@ from typing import Annotated, Any, Literal
 import msgspec
 import numpy as np
 
+from companion.core.control import DoubleIntegratorGains
 from companion.core.field import eps_upper_bound
+from companion.core.homing import ArrivalThresholds, HomingParams
 from companion.core.types import FloatArray
 from companion.filedecode import decode_mapping, fail, read_yaml
 
@@ -287,3 +289,30 @@ def load_mission(path: str | Path, overrides: dict[str, Any] | None = None) -> M
     if overrides:
         raw = {**raw, **overrides}
     return build_mission(raw, str(p))
+
+
+def homing_params(mission: Mission) -> HomingParams:
+    """The pure homing law's constants from a validated mission."""
+    c = mission.control
+    a = mission.arrival
+    return HomingParams(
+        landmark_ids=mission.landmark_ids,
+        home_bearings=mission.home_bearings,
+        fov_rad=mission.fov_rad,
+        eps=mission.eps,
+        terminal=mission.field.terminal,
+        range_proxy=mission.field.range_proxy,
+        guard_margin=mission.field.guard_margin,
+        gains=DoubleIntegratorGains(
+            accel_gain=c.accel_gain,
+            damping_per_s=c.damping,
+            max_accel_m_s2=c.max_accel,
+            max_speed_m_s=c.max_speed,
+        ),
+        arrival=ArrivalThresholds(
+            max_angle_rad=math.radians(a.max_angle_deg),
+            max_delta=a.max_delta,
+            max_speed_m_s=a.max_speed,
+            hold_s=a.hold_s,
+        ),
+    )

@@ -53,7 +53,7 @@ class VehicleState:
 
 def clamp_norm(x: FloatArray, limit: float) -> FloatArray:
     """``x`` scaled down to norm ``limit`` if longer."""
-    n = float(np.linalg.norm(x))
+    n = math.sqrt(float(x @ x))
     return x * (limit / n) if n > limit > 0.0 else x
 
 
@@ -121,3 +121,26 @@ def step_unicycle(
     pos = state.position_m + speed_m_s * dt_s * heading
     return VehicleState(position_m=pos, velocity_m_s=vel, accel_m_s2=np.zeros(2),
                         heading_rad=theta1)
+
+
+def velocity_hold_accel(
+    velocity_m_s: FloatArray, max_accel_m_s2: float, gain_per_s: float = 2.0
+) -> FloatArray:
+    """The acceleration an autopilot's velocity loop applies for a zero-velocity setpoint.
+
+    A P loop on velocity (ArduCopter's PSC velocity controller, reduced to its
+    proportional term), clamped: a = -gain v. Used for the companion's stop
+    setpoint (mask 1479) in lockstep and for brake-to-hover in the mock.
+    """
+    return clamp_norm(-gain_per_s * np.asarray(velocity_m_s, dtype=np.float64), max_accel_m_s2)
+
+
+def gust_step(
+    gust_m_s: FloatArray, sigma_m_s: float, dt_s: float, rng: np.random.Generator,
+    tau_s: float = 2.0,
+) -> FloatArray:
+    """Ornstein-Uhlenbeck gust: correlation time ``tau_s``, stationary 1-sigma ``sigma_m_s``."""
+    if sigma_m_s <= 0.0:
+        return np.zeros_like(gust_m_s)
+    a = math.exp(-dt_s / tau_s)
+    return a * gust_m_s + sigma_m_s * math.sqrt(1.0 - a * a) * rng.normal(size=gust_m_s.shape)

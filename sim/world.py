@@ -13,6 +13,7 @@ planar (x north, y east) and runs only in lockstep.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -21,6 +22,7 @@ import msgspec
 import numpy as np
 
 from companion.config import Mission, build_mission
+from companion.core.control import gimbal_axis
 from companion.core.measurement import bearings_from
 from companion.core.types import FloatArray
 from companion.filedecode import decode_mapping, fail, read_yaml
@@ -172,6 +174,20 @@ def mission_overrides(ids: tuple[str, ...], bearings: FloatArray, fov_deg: float
     }
 
 
+def cone_offset(
+    position_m: FloatArray, landmarks_m: FloatArray, ids: tuple[str, ...]
+) -> tuple[float, str]:
+    """The largest angle between a landmark's bearing and the mean bearing (the
+    gimbal's aim), radians, and that landmark's id."""
+    b = bearings_from(position_m, landmarks_m)
+    axis = gimbal_axis(b)
+    if axis is None:
+        return math.pi, ids[0]
+    ang = np.arccos(np.clip(b @ axis, -1.0, 1.0))
+    n = int(np.argmax(ang))
+    return float(ang[n]), ids[n]
+
+
 def build_world(raw: dict[str, Any], source: str, base_dir: Path) -> World:
     """Validate a raw mapping into a World (mission loaded relative to ``base_dir``).
 
@@ -207,6 +223,15 @@ def build_world(raw: dict[str, Any], source: str, base_dir: Path) -> World:
         if fault.kind == "occlude" and fault.landmark not in ids:
             fail(source, "faults.landmark", f"occlude needs a landmark id of this world, got "
                  f"{fault.landmark!r}")
+    if dim == 3 and wf.start[2] > 0.0:
+        fail(source, "start", "start is below the ground (NED z must be <= 0)")
+    half_fov = 0.5 * math.radians(wf.camera.fov_deg)
+    for key, where in (("home", home), ("start", start)):
+        worst, lid = cone_offset(where, lms, ids)
+        if worst >= half_fov:
+            fail(source, key, f"landmark {lid} is {math.degrees(worst):.1f} deg from the mean "
+                 f"bearing at {key}, outside the camera cone (half angle "
+                 f"{math.degrees(half_fov):.1f} deg) that the gimbal rule centres there")
     mission_path = (base_dir / wf.mission).resolve() if wf.mission else DEFAULT_MISSION
     mission_raw = read_yaml(mission_path)
     mission_raw.update(mission_overrides(ids, bearings_from(home, lms), wf.camera.fov_deg))

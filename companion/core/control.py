@@ -53,11 +53,11 @@ def double_integrator_accel(
     """
     vel = np.asarray(velocity_m_s, dtype=np.float64)
     accel = gains.accel_gain * np.asarray(field_f, dtype=np.float64) - gains.damping_per_s * vel
-    speed = float(np.linalg.norm(vel))
+    speed = math.sqrt(float(vel @ vel))
     if speed > gains.max_speed_m_s:
         along = float(accel @ vel) / speed
         accel = (min(along, 0.0) / speed) * vel
-    norm = float(np.linalg.norm(accel))
+    norm = math.sqrt(float(accel @ accel))
     if norm > gains.max_accel_m_s2:
         accel = accel * (gains.max_accel_m_s2 / norm)
     return accel

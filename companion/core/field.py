@@ -145,15 +145,16 @@ def eps_upper_bound(u_star: FloatArray, fov_rad: float) -> float:
     """
     u_star = np.asarray(u_star, dtype=np.float64)
     i, j = _pairs(u_star.shape[0])
-    cos = np.einsum("pd,pd->p", u_star[i], u_star[j])
+    cos = (u_star @ u_star.T)[i, j]
     return float(cos.min() - math.cos(fov_rad))
 
 
 def _unit(x: FloatArray) -> FloatArray:
-    n = float(np.sqrt(x @ x))
+    n = math.sqrt(float(x @ x))
     if n <= _TINY or not math.isfinite(n):
         return np.zeros_like(x)
-    return x / n
+    out: FloatArray = x / n
+    return out
 
 
 def navigation_field(
@@ -201,20 +202,23 @@ def navigation_field(
     if u.ndim != 2 or u.shape != u_star.shape or u.shape[1] not in (2, 3) or u.shape[0] < 1:
         raise ValueError(f"u and u_star must both have shape (k, d), d in 2, 3; got {u.shape}, "
                          f"{u_star.shape}")
-    if not (np.isfinite(u).all() and np.isfinite(u_star).all()):
-        raise ValueError("bearings must be finite")
-    if not eps > 0.0:
-        raise ValueError(f"eps must be positive, got {eps}")
     h = _TERMINALS.get(terminal)
     if h is None:
         raise ValueError(f"terminal must be 'paper' or 'linear', got {terminal!r}")
     if range_proxy not in ("min", "mean"):
         raise ValueError(f"range_proxy must be 'min' or 'mean', got {range_proxy!r}")
+    if not eps > 0.0:
+        raise ValueError(f"eps must be positive, got {eps}")
     if not guard_margin >= 0.0:
         raise ValueError(f"guard_margin must be >= 0, got {guard_margin}")
+    sum_u = u.sum(axis=0)
+    sum_star = u_star.sum(axis=0)
+    # A NaN or inf anywhere in the bearings reaches these sums.
+    if not math.isfinite(float(sum_u.sum() + sum_star.sum())):
+        raise ValueError("bearings must be finite")
 
-    v = _unit(u.sum(axis=0))
-    v_star = _unit(u_star.sum(axis=0))
+    v = _unit(sum_u)
+    v_star = _unit(sum_star)
     c = float(v @ v_star)
     v_defined = bool(v.any())
 
@@ -224,17 +228,19 @@ def navigation_field(
 
     k = u.shape[0]
     i, j = _pairs(k)
-    cos_now = np.einsum("pd,pd->p", u[i], u[j])
-    cos_home = np.einsum("pd,pd->p", u_star[i], u_star[j])
+    cos_now = (u @ u.T)[i, j]
+    cos_home = (u_star @ u_star.T)[i, j]
     max_angle = math.acos(min(1.0, max(-1.0, float(cos_now.min())))) if k > 1 else 0.0
+    delta = cos_now - cos_home
     valid = cos_home < COINCIDENT_COS
-    if valid.any():
-        delta = (cos_now - cos_home)[valid]
-        p = int(np.argmin(delta))
+    if not valid.all():
+        i, j, delta = i[valid], j[valid], delta[valid]
+    if delta.size:
+        p = int(delta.argmin())
         delta_min = float(delta[p])
-        pair = (int(i[valid][p]), int(j[valid][p]))
-        delta_range = delta_min if range_proxy == "min" else float(delta.mean())
-        delta_abs_max = float(np.abs(delta).max())
+        pair = (int(i[p]), int(j[p]))
+        delta_range = delta_min if range_proxy == "min" else float(delta.sum()) / delta.size
+        delta_abs_max = max(-delta_min, float(delta.max()))
     else:
         delta_min = 0.0
         pair = (-1, -1)

@@ -69,18 +69,17 @@ def add_angular_noise(
 ) -> FloatArray:
     """Perturb unit bearings (k, d) by per-axis angular noise of 1-sigma ``sigma_rad``.
 
-    Each row moves by a tangent-plane offset with independent N(0, sigma²)
-    components, then is renormalised (a small rotation of the bearing).
+    Each row moves by the tangent-plane projection P(u) n of an isotropic
+    N(0, sigma² I) draw n (so independent N(0, sigma²) along every tangent
+    axis, covariance sigma² P(u)), then is renormalised: a small rotation.
     """
     u = np.asarray(u, dtype=np.float64)
     if sigma_rad <= 0.0 or u.shape[0] == 0:
         return u.copy()
-    out = np.empty_like(u)
-    for row, b in enumerate(u):
-        basis = tangent_basis(b)
-        offset = rng.normal(0.0, sigma_rad, size=basis.shape[0]) @ basis
-        w = b + offset
-        out[row] = w / np.linalg.norm(w)
+    n = rng.normal(0.0, sigma_rad, size=u.shape)
+    n -= u * np.sum(n * u, axis=1, keepdims=True)
+    w = u + n
+    out: FloatArray = w / np.sqrt(np.sum(w * w, axis=1, keepdims=True))
     return out
 
 

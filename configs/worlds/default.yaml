@@ -1,8 +1,10 @@
 # The default world (CONTRACT section 4 example): three landmarks on the ground,
-# home 10 m up, start 13.6 m away.
+# home 15 m up (every landmark within fov/2 - 10 deg of the mean home bearing), start
+# 13.7 m away. The contract example (home 10 m up) puts landmark A 47 deg off the mean
+# bearing, outside a 90 deg cone centred by the gimbal rule, so `homing check` refuses it.
 landmarks: {A: [5, -8, 0], B: [4, 9, 0], C: [-10, 1, 0]}
-home: [0, 0, -10]
-start: [12, 6, -14]
+home: [0, 0, -15]
+start: [12, 6, -18]
 start_velocity: [0, 0, 0]
 mission: ../missions/default.yaml
 camera:

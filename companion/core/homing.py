@@ -1,0 +1,170 @@
+"""The homing law: tracked bearings + velocity -> field, acceleration, gimbal aim.
+
+This is the one composition of the pure core that every loop runs: the real
+companion (``companion.app``), the lockstep simulator (``sim.lockstep``) and
+the benchmarks. It never reads a position: its inputs are bearings (with
+their landmark ids) and the velocity the autopilot reports, for the damping
+term of section IV-D.
+
+Landmarks out of view are left out: the field is evaluated on the tracked
+subset with the matching rows of u* (so v* is the subset's mean home
+bearing). The eps bound only grows on a subset (a minimum over fewer
+pairs), so the mission's eps stays valid. With fewer than two tracked
+landmarks of distinct home bearings there is no field: the step says so and
+the supervisor stops the vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.core.control import DoubleIntegratorGains, double_integrator_accel, gimbal_axis
+from companion.core.field import COINCIDENT_COS, FieldValue, RangeProxy, Terminal, navigation_field
+from companion.core.types import FloatArray, TrackedBearings
+
+
+@dataclass(frozen=True, slots=True)
+class ArrivalThresholds:
+    """Bearing-only arrival test (mission ``arrival``), radians / cosine units / m/s / s."""
+
+    max_angle_rad: float = math.radians(1.0)
+    max_delta: float = 0.005
+    max_speed_m_s: float = 0.2
+    hold_s: float = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class HomingParams:
+    """Everything the homing law needs from a mission."""
+
+    landmark_ids: tuple[str, ...]
+    home_bearings: FloatArray
+    fov_rad: float
+    eps: float
+    terminal: Terminal = "linear"
+    range_proxy: RangeProxy = "mean"
+    guard_margin: float = 0.01
+    gains: DoubleIntegratorGains = DoubleIntegratorGains()
+    arrival: ArrivalThresholds = ArrivalThresholds()
+
+
+@dataclass(frozen=True, slots=True)
+class HomingStep:
+    """One evaluation of the homing law.
+
+    Attributes
+    ----------
+    field : FieldValue | None
+        The field on the tracked subset; None when fewer than two usable landmarks.
+    accel_ned_m_s2 : FloatArray | None
+        The acceleration setpoint; None when there is no field (stop instead).
+    gimbal_axis_ned : FloatArray | None
+        Where the camera should point (mean bearing of the tracked landmarks).
+    visible_ids : tuple[str, ...]
+        The landmarks the field used.
+    all_visible : bool
+        Every mission landmark is tracked.
+    arrival_condition : bool
+        This instant passes the bearing-only arrival test (not yet held).
+    fov_margin_deg : float | None
+        phi_FOV minus the widest pairwise angle seen, degrees (None without a field).
+    """
+
+    field: FieldValue | None
+    accel_ned_m_s2: FloatArray | None
+    gimbal_axis_ned: FloatArray | None
+    visible_ids: tuple[str, ...]
+    all_visible: bool
+    arrival_condition: bool
+    fov_margin_deg: float | None
+
+
+class HomingLaw:
+    """Bearings + velocity -> :class:`HomingStep` (pure, no state but the mission).
+
+    Parameters
+    ----------
+    params
+        Mission-derived constants.
+    """
+
+    def __init__(self, params: HomingParams) -> None:
+        self.params = params
+        self._index = {lid: n for n, lid in enumerate(params.landmark_ids)}
+        self._distinct: dict[tuple[int, ...], bool] = {}
+
+    def usable(self, tracked: TrackedBearings) -> tuple[list[int], list[int]]:
+        """Rows of ``tracked`` and of u* for the tracked mission landmarks."""
+        rows: list[int] = []
+        home_rows: list[int] = []
+        for r, lid in enumerate(tracked.landmark_ids):
+            h = self._index.get(lid)
+            if h is not None:
+                rows.append(r)
+                home_rows.append(h)
+        return rows, home_rows
+
+    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray) -> HomingStep:
+        """Evaluate the field and the control law on the tracked bearings.
+
+        Parameters
+        ----------
+        tracked
+            Unit bearings (NED) with ids, e.g. from the tracker at the control time.
+        velocity_m_s
+            Vehicle velocity reported by the autopilot, NED m/s.
+        """
+        p = self.params
+        rows, home_rows = self.usable(tracked)
+        ids = tuple(tracked.landmark_ids[r] for r in rows)
+        u = tracked.bearings_ned[rows] if rows else np.zeros((0, p.home_bearings.shape[1]))
+        axis = gimbal_axis(u)
+        u_star = p.home_bearings[home_rows]
+        key = tuple(home_rows)
+        distinct = self._distinct.get(key)
+        if distinct is None:
+            distinct = self._distinct[key] = _has_distinct_pair(u_star)
+        if len(rows) < 2 or not distinct:
+            return HomingStep(None, None, axis, ids, False, False, None)
+        fv = navigation_field(u, u_star, p.eps, p.terminal, p.range_proxy, p.guard_margin)
+        accel = double_integrator_accel(fv.f, velocity_m_s, p.gains)
+        all_visible = len(rows) == len(p.landmark_ids)
+        speed = math.sqrt(float(velocity_m_s @ velocity_m_s))
+        arrived = (
+            all_visible
+            and fv.angle_to_home_rad < p.arrival.max_angle_rad
+            and fv.delta_abs_max < p.arrival.max_delta
+            and speed < p.arrival.max_speed_m_s
+        )
+        margin = math.degrees(p.fov_rad - fv.max_pair_angle_rad)
+        return HomingStep(fv, accel, axis, ids, all_visible, arrived, margin)
+
+
+def _has_distinct_pair(u_star: FloatArray) -> bool:
+    if u_star.shape[0] < 2:
+        return False
+    cos = u_star @ u_star.T
+    return bool(np.any(cos[np.triu_indices(u_star.shape[0], 1)] < COINCIDENT_COS))
+
+
+class ArrivalMonitor:
+    """Holds the instantaneous arrival condition for ``hold_s`` (time passed in)."""
+
+    def __init__(self, hold_s: float) -> None:
+        self.hold_s = hold_s
+        self._since: float | None = None
+
+    def update(self, t_s: float, condition: bool) -> bool:
+        """Feed the condition at time ``t_s``; True once it has held for ``hold_s``."""
+        if not condition:
+            self._since = None
+            return False
+        if self._since is None:
+            self._since = t_s
+        return t_s - self._since >= self.hold_s
+
+    def reset(self) -> None:
+        self._since = None

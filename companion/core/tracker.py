@@ -1,0 +1,270 @@
+"""Per-landmark bearing filter: noise, false detections, dropouts and latency.
+
+Model (one filterpy ``KalmanFilter`` per landmark, bearing dimension d in {2, 3}):
+
+- state x = [u, u_dot] (2d): the bearing vector and its rate (1/s); constant
+  rate, F(dt) = [[I, dt I], [0, I]], with process noise of a white bearing
+  acceleration of spectral density ``rate_psd`` (1/s^3):
+  Q(dt) = rate_psd [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]].
+- measurement z = h(x) + w = u + w, H = [I, 0]; the bearing ``u`` itself is
+  h of :func:`companion.core.measurement.bearings_from` (eq. (bearingdef)),
+  the function the camera simulator uses, and w the camera's angular noise
+  with covariance R = :func:`companion.core.measurement.angular_noise_cov`
+  (sigma^2 P(u), on the tangent plane) at the predicted bearing, plus a
+  radial floor (``RADIAL_FLOOR``) sigma^2 u u^T so that R is not singular.
+- gating: a measurement is used only if its squared Mahalanobis distance
+  y^T S^-1 y (y = z - H x, S = H P H^T + R) is below ``gate_chi2`` (default the
+  chi-square 99.9 % point for d degrees of freedom); a rejected one counts in
+  :attr:`BearingTracker.gated_out` and as a miss. A tentative track whose
+  second measurement fails the gate restarts from it (a false detection seeded
+  it).
+- life cycle: a landmark's first detection starts a tentative track; it is
+  confirmed after ``confirm_frames`` accepted measurements; a track with no
+  accepted measurement for longer than ``hold_s`` is dropped.
+- output: each usable (confirmed, not stale) track's bearing predicted to the
+  control time (latency compensation: the frame stamps are capture times),
+  renormalised to unit norm.
+
+Time is data: frame stamps and control times are passed in, never read here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from companion.core.measurement import angular_noise_cov
+from companion.core.types import BearingFrame, FloatArray, TrackedBearings
+
+CHI2_999 = {2: 13.816, 3: 16.266}
+"""Chi-square 99.9 % points for 2 and 3 degrees of freedom (the default gates)."""
+
+RADIAL_FLOOR = 1e-2
+"""Radial measurement variance as a fraction of sigma^2 (conditioning only)."""
+
+COINCIDENT_COS = 1.0 - 1e-12
+"""Home bearings with a cosine above this are the same direction (as in companion.config)."""
+
+
+class TrackerSettings(Protocol):
+    """What the tracker reads of the mission's ``tracker`` section (``TrackerConfig``)."""
+
+    @property
+    def noise_deg(self) -> float: ...
+
+    @property
+    def hold_s(self) -> float: ...
+
+
+@dataclass(slots=True)
+class _Track:
+    kf: KalmanFilter
+    stamp_s: float  # time of the filter's state (last predict/update), s
+    last_seen_s: float  # stamp of the last accepted measurement, s
+    hits: int
+    confirmed: bool
+
+
+def transition(dt_s: float, d: int) -> FloatArray:
+    """F(dt) of the constant-rate model, shape (2d, 2d)."""
+    eye = np.eye(d)
+    return np.block([[eye, dt_s * eye], [np.zeros((d, d)), eye]])
+
+
+def process_noise(dt_s: float, d: int, rate_psd: float) -> FloatArray:
+    """Q(dt) of a white bearing acceleration of spectral density ``rate_psd`` (1/s^3)."""
+    eye = np.eye(d)
+    q: FloatArray = rate_psd * np.block(
+        [[dt_s**3 / 3.0 * eye, dt_s**2 / 2.0 * eye], [dt_s**2 / 2.0 * eye, dt_s * eye]]
+    )
+    return q
+
+
+def measurement_noise(u: FloatArray, sigma_rad: float) -> FloatArray:
+    """R at unit bearing ``u``: the camera's angular noise cov plus the radial floor."""
+    n = float(np.linalg.norm(u))
+    unit = u / n if n > 1e-12 else u
+    r: FloatArray = angular_noise_cov(unit, sigma_rad) + RADIAL_FLOOR * sigma_rad**2 * np.outer(
+        unit, unit
+    )
+    return r
+
+
+class BearingTracker:
+    """Kalman-filtered unit bearings to the mission's landmarks (see module docstring).
+
+    Parameters
+    ----------
+    landmark_ids
+        The mission's ids; detections with any other id are ignored.
+    noise_deg
+        Expected camera noise, 1 sigma per axis, degrees (mission ``tracker.noise_deg``),
+        used when a detection carries no ``sigma_rad``.
+    hold_s
+        A landmark with no accepted measurement for longer than this is dropped, s
+        (mission ``tracker.hold_s``).
+    confirm_frames
+        Accepted measurements before a new track is used.
+    rate_psd
+        Spectral density of the bearing acceleration, 1/s^3.
+    init_rate_std
+        1-sigma of a new track's bearing rate, 1/s.
+    gate_chi2
+        Gate on the squared Mahalanobis distance; None: ``CHI2_999[d]``.
+    """
+
+    def __init__(
+        self,
+        landmark_ids: Sequence[str],
+        noise_deg: float = 0.5,
+        hold_s: float = 0.3,
+        *,
+        confirm_frames: int = 3,
+        rate_psd: float = 0.05,
+        init_rate_std: float = 0.5,
+        gate_chi2: float | None = None,
+    ) -> None:
+        self.landmark_ids = tuple(landmark_ids)
+        self.noise_rad = math.radians(noise_deg)
+        self.hold_s = float(hold_s)
+        self.confirm_frames = int(confirm_frames)
+        self.rate_psd = float(rate_psd)
+        self.init_rate_std = float(init_rate_std)
+        self.gate_chi2 = gate_chi2
+        self.gated_out = 0
+        """Measurements rejected by the gate so far."""
+        self._known = frozenset(self.landmark_ids)
+        self._tracks: dict[str, _Track] = {}
+        self._last_frame_s = -math.inf
+
+    @classmethod
+    def from_config(cls, landmark_ids: Sequence[str], config: TrackerSettings) -> BearingTracker:
+        """A tracker with the mission's ``tracker`` section (``noise_deg``, ``hold_s``)."""
+        return cls(landmark_ids, noise_deg=config.noise_deg, hold_s=config.hold_s)
+
+    def _new_track(self, z: FloatArray, stamp_s: float, sigma_rad: float) -> _Track:
+        d = z.shape[0]
+        kf = KalmanFilter(dim_x=2 * d, dim_z=d)
+        kf.x = np.concatenate([z, np.zeros(d)])
+        kf.F = transition(0.0, d)
+        kf.H = np.hstack([np.eye(d), np.zeros((d, d))])
+        kf.P = np.block(
+            [
+                [measurement_noise(z, sigma_rad), np.zeros((d, d))],
+                [np.zeros((d, d)), self.init_rate_std**2 * np.eye(d)],
+            ]
+        )
+        kf.R = measurement_noise(z, sigma_rad)
+        return _Track(kf=kf, stamp_s=stamp_s, last_seen_s=stamp_s, hits=1, confirmed=False)
+
+    def _gate(self, d: int) -> float:
+        return self.gate_chi2 if self.gate_chi2 is not None else CHI2_999.get(d, 16.266)
+
+    def update(self, frame: BearingFrame) -> int:
+        """Feed one camera frame (capture stamp ``frame.stamp_s``, bearings NED).
+
+        Frames older than the newest frame already used are ignored whole.
+        Tracks not refreshed for longer than ``hold_s`` before this frame are
+        dropped first. Returns the number of measurements accepted.
+        """
+        t = frame.stamp_s
+        if not math.isfinite(t) or t <= self._last_frame_s:
+            return 0
+        self._last_frame_s = t
+        for lid in [k for k, tr in self._tracks.items() if t - tr.last_seen_s > self.hold_s]:
+            del self._tracks[lid]
+        accepted = 0
+        for det in frame.detections:
+            if det.landmark_id not in self._known:
+                continue
+            z = np.asarray(det.bearing_ned, dtype=np.float64)
+            sigma = det.sigma_rad if det.sigma_rad is not None else self.noise_rad
+            track = self._tracks.get(det.landmark_id)
+            if track is None or track.kf.dim_z != z.shape[0]:
+                self._tracks[det.landmark_id] = self._new_track(z, t, sigma)
+                accepted += 1
+                continue
+            if self._step(track, z, t, sigma):
+                accepted += 1
+            elif not track.confirmed:
+                self._tracks[det.landmark_id] = self._new_track(z, t, sigma)
+        return accepted
+
+    def _step(self, track: _Track, z: FloatArray, t: float, sigma_rad: float) -> bool:
+        """Predict ``track`` to ``t``, gate ``z`` and update; True if it was accepted."""
+        kf = track.kf
+        d = z.shape[0]
+        dt = t - track.stamp_s
+        kf.F = transition(dt, d)
+        kf.Q = process_noise(dt, d, self.rate_psd)
+        kf.predict()
+        track.stamp_s = t
+        kf.R = measurement_noise(kf.x[:d], sigma_rad)
+        y = z - kf.H @ kf.x
+        s = kf.H @ kf.P @ kf.H.T + kf.R
+        if float(y @ np.linalg.solve(s, y)) > self._gate(d):
+            self.gated_out += 1
+            return False
+        kf.update(z)
+        track.last_seen_s = t
+        track.hits += 1
+        track.confirmed = track.confirmed or track.hits >= self.confirm_frames
+        return True
+
+    def usable_ids(self, control_time_s: float) -> tuple[str, ...]:
+        """Confirmed landmarks refreshed within ``hold_s`` of ``control_time_s``, mission order."""
+        out = []
+        for lid in self.landmark_ids:
+            tr = self._tracks.get(lid)
+            if tr is not None and tr.confirmed and control_time_s - tr.last_seen_s <= self.hold_s:
+                out.append(lid)
+        return tuple(out)
+
+    def estimate(self, control_time_s: float) -> TrackedBearings:
+        """Bearings of the usable landmarks predicted to ``control_time_s`` (s), unit rows.
+
+        The filters are not changed (the prediction is F(dt) x, not a filter step).
+        Rows follow the mission's landmark order.
+        """
+        ids = self.usable_ids(control_time_s)
+        rows = []
+        for lid in ids:
+            tr = self._tracks[lid]
+            d = tr.kf.dim_z
+            u = tr.kf.x[:d] + (control_time_s - tr.stamp_s) * tr.kf.x[d:]
+            rows.append(u / np.linalg.norm(u))
+        d_out = self._tracks[ids[0]].kf.dim_z if ids else 3
+        bearings = np.vstack(rows) if rows else np.zeros((0, d_out))
+        return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=bearings)
+
+    def reset(self) -> None:
+        """Forget every track (e.g. after a long camera outage)."""
+        self._tracks.clear()
+        self._last_frame_s = -math.inf
+
+
+def home_bearings_for(
+    tracked: TrackedBearings, landmark_ids: Sequence[str], home_bearings: FloatArray
+) -> FloatArray:
+    """Rows of the mission's u_i* (``home_bearings``, rows in ``landmark_ids`` order) for
+    the landmarks in ``tracked``, in its order: the ``u_star`` to pair with its bearings."""
+    index = {lid: i for i, lid in enumerate(landmark_ids)}
+    rows = [index[lid] for lid in tracked.landmark_ids]
+    out: FloatArray = np.asarray(home_bearings, dtype=np.float64)[rows]
+    return out
+
+
+def field_ready(
+    tracked: TrackedBearings, landmark_ids: Sequence[str], home_bearings: FloatArray
+) -> bool:
+    """True when >= 2 tracked landmarks have distinct home bearings (the field can run)."""
+    if len(tracked.landmark_ids) < 2:
+        return False
+    u_star = home_bearings_for(tracked, landmark_ids, home_bearings)
+    cos = u_star @ u_star.T
+    return bool(np.any(cos[~np.eye(len(u_star), dtype=bool)] <= COINCIDENT_COS))

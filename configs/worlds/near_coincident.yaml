@@ -1,0 +1,8 @@
+# Two landmarks whose home bearings nearly coincide (0.9 deg apart: P2 sits just off the
+# ray from home through the top of the mast P1). eq. (chosenpair) must skip only pairs
+# whose desired bearings are equal; this pair is distinct but carries almost no range
+# information, which stresses range_proxy: min.
+landmarks: {P1: [6, -6, -2], P2: [6.75, -6.45, -1], Q: [-5, 4, 0], R: [3, 7, 0]}
+home: [0, 0, -12]
+start: [-7, -6, -17]
+camera: {fov_deg: 100}

@@ -1,0 +1,9 @@
+# The paper's Fig. 3(c) setting in 3-D: goal x* = [2, 1, 2] in the paper's z-up frame,
+# which is NED [2, 1, -2] (2 m above the ground); 3 landmarks on the ground (ours: the
+# paper gives none), widest desired angle 54.7 deg; lambda_0 = 1, mu = f.
+landmarks: {A: [0, 0, 0], B: [0, 3, 0], C: [-1, 1.5, 0]}
+home: [2, 1, -2]
+start: [8, 5, -9]
+mission: ../missions/fig3.yaml
+camera: {fov_deg: 90}
+arrival_radius_m: 0.1
