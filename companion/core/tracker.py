@@ -125,7 +125,7 @@ class BearingTracker:
         hold_s: float = 0.3,
         *,
         confirm_frames: int = 3,
-        rate_psd: float = 0.05,
+        rate_psd: float = 0.005,
         init_rate_std: float = 0.5,
         gate_chi2: float | None = None,
     ) -> None:

@@ -1,0 +1,173 @@
+"""``homing``: the one console script and its sub-commands (CONTRACT section 2).
+
+A bad file or flag gets one line on stderr naming the key and the reason,
+and exit status 2 (argparse does the same for flags).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from companion.errors import ConfigError
+
+EXIT_BAD_INPUT = 2
+
+
+def _add_check(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("check", help="validate a mission or world file and print derived values",
+                       description="Validate a mission, world or bench file; print the eps "
+                       "bound, the chosen eps, the desired pairwise angles and the chosen pair.")
+    p.add_argument("file", type=Path, help="mission or world YAML file")
+    p.set_defaults(func=cmd_check)
+
+
+def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("simulate", help="one lockstep episode in one process, no sockets",
+                       description="Fly one episode of WORLD in lockstep (simulated time, as "
+                       "fast as the CPU allows) and print the metrics.")
+    p.add_argument("world", type=Path, help="world YAML file")
+    p.add_argument("--json", type=Path, metavar="OUT", help="write the metrics as JSON ('-': stdout)")
+    p.add_argument("--plot", type=Path, metavar="PNG", help="write the episode plot")
+    p.add_argument("--seed", type=int, default=None, help="noise seed (default: the world's)")
+    p.add_argument("--controller", default="mission",
+                   choices=["mission", "paper", "robust", "paper+mean", "paper+linear"],
+                   help="field setting: the mission's (default), the paper exactly, the robust "
+                   "defaults, or one option changed from the paper")
+    p.add_argument("--filter", default="tracker", choices=["tracker", "hold"],
+                   help="bearing filter: the companion's tracker, or hold-last (ablation)")
+    p.set_defaults(func=cmd_simulate)
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """``homing check FILE``: validate and print derived values."""
+    from companion.filedecode import read_yaml  # noqa: PLC0415
+
+    raw = read_yaml(args.file)
+    if "start" in raw:
+        from sim.world import cone_offset, load_world  # noqa: PLC0415
+
+        world = load_world(args.file)
+        mission = world.mission
+        print(f"{args.file}: world OK ({world.dim}-D, {len(world.landmark_ids)} landmarks, "
+              f"mission {world.mission_path})")
+        for key, where in (("home", world.home_m), ("start", world.start_m)):
+            worst, lid = cone_offset(where, world.landmarks_m, world.landmark_ids)
+            print(f"  camera cone at {key}: widest landmark {lid} {math.degrees(worst):.1f} deg "
+                  f"off the mean bearing (half FOV {world.camera.fov_deg / 2:g} deg)")
+        print(f"  start is {float(((world.start_m - world.home_m) ** 2).sum()) ** 0.5:.2f} m "
+              "from home")
+    else:
+        from companion.config import load_mission  # noqa: PLC0415
+
+        mission = load_mission(args.file)
+        print(f"{args.file}: mission OK ({len(mission.landmark_ids)} landmarks, "
+              f"{mission.home_bearings.shape[1]}-D)")
+    _print_mission(mission)
+    return 0
+
+
+def _print_mission(mission: Any) -> None:
+    import numpy as np  # noqa: PLC0415
+
+    from companion.core.field import navigation_field  # noqa: PLC0415
+
+    f = mission.field
+    print(f"  field: terminal={f.terminal} range_proxy={f.range_proxy} "
+          f"guard_margin={f.guard_margin:g}")
+    print(f"  eps bound (min u_p*.u_q* - cos fov): {mission.eps_bound:.6f}")
+    how = "auto = half the bound" if f.eps == "auto" else "from the file"
+    print(f"  eps in use: {mission.eps:.6f} ({how})")
+    print("  desired pairwise angles [deg]:")
+    for (a, b), deg in mission.desired_pair_angles_deg().items():
+        print(f"    {a}-{b}: {deg:.2f}")
+    u = mission.home_bearings
+    fv = navigation_field(u, u, mission.eps, f.terminal, f.range_proxy, f.guard_margin)
+    i, j = fv.pair
+    print(f"  chosen pair at home (eq. chosenpair; every delta is 0 there, ties to the first "
+          f"valid pair): {mission.landmark_ids[i]}-{mission.landmark_ids[j]}")
+    print(f"  |f| at home: {float(np.linalg.norm(fv.f)):.3g}")
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """``homing simulate WORLD``: one lockstep episode; metrics, optional plot."""
+    from sim.lockstep import EpisodeSpec, run_episode  # noqa: PLC0415
+    from sim.world import load_world  # noqa: PLC0415
+
+    world = load_world(args.world)
+    seed = world.file.seed if args.seed is None else args.seed
+    spec = EpisodeSpec(world=world, seed=seed, law=args.controller, bearing_filter=args.filter,
+                       keep_trace=args.plot is not None)
+    result = run_episode(spec)
+    m = result.metrics
+    _print_summary(str(args.world), m)
+    if args.json is not None:
+        _write_json(args.json, m)
+    if args.plot is not None:
+        from sim.plot import plot_episode  # noqa: PLC0415
+
+        plot_episode(world, result.trace, m, args.plot, f"{args.world.name} ({args.controller})")
+        print(f"plot: {args.plot}")
+    return 0 if m["arrived"] else 1
+
+
+def _print_summary(name: str, m: dict[str, Any]) -> None:
+    verdict = "ARRIVED" if m["arrived"] else "DID NOT ARRIVE"
+    when = f" in {m['time_to_arrival_s']:.1f} s" if m["time_to_arrival_s"] is not None else ""
+    print(f"{name}: {verdict}{when}; final error {m['final_error_m']} m; "
+          f"FOV violations {m['fov_violations']}; min FOV margin {m['min_fov_margin_deg']} deg")
+    declared = (f"declared arrival {m['error_at_declaration_m']} m from home"
+                if m["declared_arrived"] else "no arrival declared")
+    print(f"  {declared}; path {m['path_length_m']} m for {m['straight_line_m']} m straight; "
+          f"max speed {m['max_speed_mps']} m/s; setpoints {m['setpoints_sent']}")
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    text = json.dumps(data, indent=2) + "\n"
+    if str(path) == "-":
+        sys.stdout.write(text)
+    else:
+        path.write_text(text, encoding="utf-8")
+
+
+SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None]] = [
+    _add_check,
+    _add_simulate,
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``homing`` argument parser with every sub-command."""
+    parser = argparse.ArgumentParser(
+        prog="homing",
+        description="Bearing-only visual homing (Karimian & Tron) for multicopters: companion "
+        "process, simulator and tools.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in SUBCOMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``homing`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code: int = args.func(args)
+    except ConfigError as exc:
+        print(f"homing {args.command}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"homing {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
