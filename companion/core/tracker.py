@@ -141,6 +141,7 @@ class BearingTracker:
         self._known = frozenset(self.landmark_ids)
         self._tracks: dict[str, _Track] = {}
         self._last_frame_s = -math.inf
+        self._dim = 3  # bearing dimension of the last detection seen (for empty outputs)
 
     @classmethod
     def from_config(cls, landmark_ids: Sequence[str], config: TrackerSettings) -> BearingTracker:
@@ -160,7 +161,10 @@ class BearingTracker:
             ]
         )
         kf.R = measurement_noise(z, sigma_rad)
-        return _Track(kf=kf, stamp_s=stamp_s, last_seen_s=stamp_s, hits=1, confirmed=False)
+        return _Track(
+            kf=kf, stamp_s=stamp_s, last_seen_s=stamp_s, hits=1,
+            confirmed=self.confirm_frames <= 1,
+        )
 
     def _gate(self, d: int) -> float:
         return self.gate_chi2 if self.gate_chi2 is not None else CHI2_999.get(d, 16.266)
@@ -183,6 +187,7 @@ class BearingTracker:
             if det.landmark_id not in self._known:
                 continue
             z = np.asarray(det.bearing_ned, dtype=np.float64)
+            self._dim = z.shape[0]
             sigma = det.sigma_rad if det.sigma_rad is not None else self.noise_rad
             track = self._tracks.get(det.landmark_id)
             if track is None or track.kf.dim_z != z.shape[0]:
@@ -238,8 +243,7 @@ class BearingTracker:
             d = tr.kf.dim_z
             u = tr.kf.x[:d] + (control_time_s - tr.stamp_s) * tr.kf.x[d:]
             rows.append(u / np.linalg.norm(u))
-        d_out = self._tracks[ids[0]].kf.dim_z if ids else 3
-        bearings = np.vstack(rows) if rows else np.zeros((0, d_out))
+        bearings = np.vstack(rows) if rows else np.zeros((0, self._dim))
         return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=bearings)
 
     def reset(self) -> None:
