@@ -34,7 +34,6 @@ What it does, after ArduCopter (``GCS_MAVLink_Copter.cpp``, ``mode_guided.cpp``,
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -104,7 +103,7 @@ class MockAutopilot:
         Noise source (reported velocity).
     """
 
-    def __init__(self, world: World, links: int = 1, start_unix_s: float = 0.0,
+    def __init__(self, world: World, links: int = 1, *, start_unix_s: float = 0.0,
                  signing_key: bytes | None = None, rng: np.random.Generator | None = None,
                  params: AutopilotParams | None = None) -> None:
         flavour: ev.Flavour = world.file.mavlink.flavour
@@ -242,8 +241,10 @@ class MockAutopilot:
                 self.enter_mode(fault.mode)
             elif not active and idx in self._fault_active:
                 self._fault_active.discard(idx)
-                # The pilot puts the switch back; the harness forces it (no pre-stream check).
+                # The pilot puts the switch back; the harness forces it (no pre-stream
+                # check) and, for px4, gives the companion COM_OF_LOSS_T to resume streaming.
                 self.enter_mode(GUIDED_MODES[self.flavour])
+                self.last_setpoint_s = self.t_s
 
     def _timeouts(self) -> None:
         now = self.t_s
@@ -262,6 +263,9 @@ class MockAutopilot:
                 self.target.position_m is not None and \
                 float(np.linalg.norm(self.target.position_m - self.state.position_m)) < 0.5:
             self.target = Target.simple("land", now)
+        if self.mode == "AUTO_TAKEOFF" and self.target.position_m is not None and \
+                float(np.linalg.norm(self.target.position_m - self.state.position_m)) < 0.3:
+            self.enter_mode(HOLD_MODES["px4"])
 
     def step(self, dt_s: float) -> None:
         """Advance the world by ``dt_s``: faults, timeouts, control, physics, gimbal, telemetry."""
@@ -338,6 +342,3 @@ class MockAutopilot:
         goal = self.state.position_m.copy()
         goal[2] = self.home_m[2] - altitude_m
         self.target = replace(Target.simple("position", self.t_s), position_m=goal)
-
-    def yaw_deg(self) -> float:
-        return math.degrees(self.state.heading_rad)

@@ -148,7 +148,8 @@ def _position_accel(target_m: FloatArray, state: VehicleState,
     return VEL_P * (desired + velocity_ff_m_s - state.velocity_m_s)
 
 
-def control(target: Target, state: VehicleState, land_speed_m_s: float) -> tuple[Target, FloatArray]:
+def control(target: Target, state: VehicleState,
+            land_speed_m_s: float) -> tuple[Target, FloatArray]:
     """Acceleration command for ``target``; returns the target (a hold may capture its point)."""
     if target.kind == "accel":
         return target, target.accel_m_s2.copy()

@@ -1,0 +1,59 @@
+"""Per-link telemetry schedule: which message is due when (MAV_CMD_SET_MESSAGE_INTERVAL).
+
+Defaults are those of a stock ArduCopter link with SRx rates of a few hertz
+(SYS_STATUS 1 Hz, ATTITUDE 4 Hz, LOCAL_POSITION_NED 4 Hz, gimbal status 2 Hz);
+a ground station or the companion changes them per link with command 511
+(param2: interval in microseconds, 0 back to the default, -1 stop), as
+``GCS_MAVLINK::set_message_interval`` does. HEARTBEAT stays at 1 Hz and is
+not in this table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+DEFAULT_INTERVALS_S: dict[int, float] = {
+    mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    mav.MAVLINK_MSG_ID_ATTITUDE: 0.25,
+    mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.25,
+    mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS: 0.5,
+}
+MIN_INTERVAL_S = 0.001
+MAX_INTERVAL_S = 60.0
+
+
+@dataclass(slots=True)
+class StreamTable:
+    """Intervals (s, None = off) and next due times of the streamed messages of one link."""
+
+    intervals_s: dict[int, float | None] = field(
+        default_factory=lambda: dict(DEFAULT_INTERVALS_S))
+    next_due_s: dict[int, float] = field(default_factory=dict)
+
+    def set_interval(self, msg_id: int, interval_us: float, now_s: float) -> bool:
+        """Apply command 511; False if ``msg_id`` is not a streamed message (MAV_RESULT_FAILED)."""
+        if msg_id not in DEFAULT_INTERVALS_S:
+            return False
+        if interval_us == 0:
+            self.intervals_s[msg_id] = DEFAULT_INTERVALS_S[msg_id]
+        elif interval_us < 0:
+            self.intervals_s[msg_id] = None
+        else:
+            self.intervals_s[msg_id] = min(MAX_INTERVAL_S, max(MIN_INTERVAL_S, interval_us * 1e-6))
+        self.next_due_s[msg_id] = now_s
+        return True
+
+    def due(self, now_s: float) -> list[int]:
+        """Message ids due at ``now_s`` (each at most once per call); schedules the next time."""
+        out = []
+        for msg_id, interval in self.intervals_s.items():
+            if interval is None:
+                continue
+            due = self.next_due_s.get(msg_id, now_s)
+            if now_s + 1e-9 >= due:
+                out.append(msg_id)
+                # Keep the cadence without bursting after a stall.
+                self.next_due_s[msg_id] = max(due + interval, now_s)
+        return out
