@@ -1,0 +1,286 @@
+"""The companion's MAVLink link: a transport, the sans-IO codec, and what it learns.
+
+:class:`MavlinkLink` is driven from the companion's one control loop: call
+:meth:`MavlinkLink.poll` with the current time every iteration (no side
+threads, so a stuck loop also stops the heartbeat, which is what an autopilot
+needs to see). ``poll`` reads every pending datagram, decodes events, and:
+
+- sends HEARTBEAT at 1 Hz (MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID,
+  component 191, MAV_COMP_ID_ONBOARD_COMPUTER); once the autopilot is known our
+  system id becomes its system id (a companion is part of the vehicle's system);
+- tracks the autopilot's HEARTBEAT: flavour, mode name, armed, last seen;
+- asks for LOCAL_POSITION_NED at 25 Hz (MAV_CMD_SET_MESSAGE_INTERVAL) when
+  the autopilot appears, again when velocity goes stale, and after the
+  autopilot comes back from silence (it may have rebooted and forgotten);
+- keeps the latest velocity with its receive time (never a position: the
+  codec drops LOCAL_POSITION_NED's x, y, z);
+- logs once if the gimbal command is refused or never answered, and carries on.
+
+Flavours (mission ``mavlink.autopilot``): ``ardupilot`` is commanded in
+GUIDED (custom mode 4); ``px4`` in OFFBOARD, which PX4 only enters after
+setpoints have streamed: :meth:`MavlinkLink.set_mode` for OFFBOARD waits
+until our setpoint stream is ``PX4_PRESTREAM_S`` old, then sends the switch.
+
+Time is injected: every method that needs it takes ``now_s`` (any monotonic
+clock in seconds); the wall clock is read only for the signing timestamp.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from companion.config import MavlinkConfig
+from companion.core.types import FloatArray, VelocityReport
+from companion.errors import ConfigError
+from companion.io.mavlink_transport import Transport, open_transport
+from companion.protocol import mavlink_events as ev
+from companion.protocol.mavlink_codec import MavlinkCodec, SigningConfig
+
+log = logging.getLogger(__name__)
+
+COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
+AUTOPILOT_COMPONENT = 1  # MAV_COMP_ID_AUTOPILOT1
+HEARTBEAT_PERIOD_S = 1.0
+VELOCITY_INTERVAL_S = 0.04  # 25 Hz, above the 20 Hz the contract asks for
+VELOCITY_STALE_S = 0.5
+REQUEST_RETRY_S = 1.0
+AUTOPILOT_LOST_S = 3.0
+GIMBAL_ACK_TIMEOUT_S = 2.0
+PX4_PRESTREAM_S = 1.2
+CONTROL_MODES = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
+
+
+def load_signing_key(path: str | Path) -> bytes:
+    """A MAVLink 2 signing key file: 32 raw bytes (or 64 hex digits). ConfigError otherwise."""
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{p}: mavlink.signing_key_file: cannot read: {exc}") from exc
+    if len(raw) == 32:
+        return raw
+    text = raw.strip()
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text.decode("ascii"))
+        except (UnicodeDecodeError, ValueError):
+            pass
+    raise ConfigError(f"{p}: mavlink.signing_key_file: a key is 32 bytes (or 64 hex digits), "
+                      f"got {len(raw)} bytes")
+
+
+@dataclass(frozen=True, slots=True)
+class AutopilotStatus:
+    """What the last autopilot HEARTBEAT said, and when it came (link clock, s)."""
+
+    system_id: int
+    flavour: ev.Flavour
+    mode: str
+    armed: bool
+    last_seen_s: float
+
+
+class MavlinkLink:
+    """The companion end of the MAVLink link (see the module docstring).
+
+    Parameters
+    ----------
+    config
+        The mission's ``mavlink`` section (url, autopilot, signing_key_file, type_mask,
+        source_system).
+    transport
+        An already open transport (tests); default: opened from ``config.url``.
+    wall_clock
+        UNIX time source for the signing timestamp only.
+    """
+
+    def __init__(self, config: MavlinkConfig, transport: Transport | None = None,
+                 wall_clock: Callable[[], float] = time.time) -> None:
+        self.config = config
+        self.flavour: ev.Flavour = config.autopilot
+        key = load_signing_key(config.signing_key_file) if config.signing_key_file else None
+        signing = SigningConfig(key, wall_clock()) if key is not None else None
+        self.codec = MavlinkCodec(config.source_system, COMPONENT_ID, signing)
+        self.transport = transport if transport is not None else open_transport(config.url)
+        self.status: AutopilotStatus | None = None
+        self.setpoints_sent = 0
+        self.statustexts: list[ev.StatusText] = []
+        self._velocity: FloatArray | None = None
+        self._velocity_at_s = -math.inf
+        self._next_heartbeat_s = -math.inf
+        self._next_request_s = -math.inf
+        self._stream_since_s: float | None = None
+        self._last_setpoint_s = -math.inf
+        self._pending_mode: str | None = None
+        self._next_mode_request_s = -math.inf
+        self._gimbal_sent_at_s: float | None = None
+        self._gimbal_answered = False
+        self.gimbal_unsupported = False
+        self._now_s = 0.0
+
+    @property
+    def target_system(self) -> int:
+        return self.status.system_id if self.status is not None else self.config.source_system
+
+    def poll(self, now_s: float) -> list[ev.Event]:
+        """Read and decode everything pending, then do the periodic duties. Returns the events."""
+        self._now_s = now_s
+        events: list[ev.Event] = []
+        for data in self.transport.recv(now_s):
+            self.codec.receive_data(data)
+            for event in self.codec.events():
+                self._on_event(event, now_s)
+                events.append(event)
+        if now_s >= self._next_heartbeat_s:
+            self._next_heartbeat_s = now_s + HEARTBEAT_PERIOD_S
+            self._send(self.codec.companion_heartbeat())
+        if self.status is not None and self.autopilot_alive(now_s) and \
+                self.velocity_age_s(now_s) > VELOCITY_STALE_S and now_s >= self._next_request_s:
+            self._request_streams(now_s)
+        self._gimbal_watchdog(now_s)
+        self._pending_mode_switch(now_s)
+        return events
+
+    def _on_event(self, event: ev.Event, now_s: float) -> None:
+        if isinstance(event, ev.AutopilotHeartbeat):
+            if event.component_id != AUTOPILOT_COMPONENT:
+                return
+            back = self.status is None or not self.autopilot_alive(now_s)
+            if self.status is not None and (event.mode != self.status.mode or
+                                            event.armed != self.status.armed):
+                log.info("autopilot: mode %s, %s", event.mode,
+                         "armed" if event.armed else "disarmed")
+            self.status = AutopilotStatus(event.system_id, event.flavour, event.mode,
+                                          event.armed, now_s)
+            self.codec.system_id = event.system_id
+            if back:
+                log.info("autopilot %d (%s) in %s", event.system_id, event.flavour, event.mode)
+                self._next_request_s = -math.inf
+                self._request_streams(now_s)
+        elif isinstance(event, ev.LocalVelocity):
+            if self.status is None or event.system_id == self.status.system_id:
+                self._velocity = event.velocity_ned_m_s
+                self._velocity_at_s = now_s
+        elif isinstance(event, ev.CommandAck):
+            self._on_ack(event)
+        elif isinstance(event, ev.StatusText):
+            log.info("autopilot says: %s", event.text)
+            self.statustexts = [*self.statustexts[-49:], event]
+
+    def _on_ack(self, ack: ev.CommandAck) -> None:
+        if ack.command == mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW:
+            self._gimbal_answered = True
+            if ack.result != mav.MAV_RESULT_ACCEPTED and not self.gimbal_unsupported:
+                self.gimbal_unsupported = True
+                log.warning("autopilot refused the gimbal command (MAV_RESULT %d); "
+                            "flying without gimbal control", ack.result)
+        elif ack.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL and \
+                ack.result != mav.MAV_RESULT_ACCEPTED:
+            log.warning("autopilot refused SET_MESSAGE_INTERVAL (MAV_RESULT %d)", ack.result)
+        elif ack.command == mav.MAV_CMD_DO_SET_MODE and ack.result != mav.MAV_RESULT_ACCEPTED:
+            log.warning("autopilot refused the mode change (MAV_RESULT %d)", ack.result)
+
+    def _request_streams(self, now_s: float) -> None:
+        self._next_request_s = now_s + REQUEST_RETRY_S
+        self._send(self.codec.set_message_interval(
+            self.target_system, AUTOPILOT_COMPONENT, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+            VELOCITY_INTERVAL_S))
+
+    def _gimbal_watchdog(self, now_s: float) -> None:
+        if self._gimbal_sent_at_s is None or self._gimbal_answered or self.gimbal_unsupported:
+            return
+        if now_s - self._gimbal_sent_at_s > GIMBAL_ACK_TIMEOUT_S:
+            self.gimbal_unsupported = True
+            log.warning("no answer to the gimbal command in %.0f s; flying without gimbal "
+                        "control", GIMBAL_ACK_TIMEOUT_S)
+
+    def _pending_mode_switch(self, now_s: float) -> None:
+        if self._pending_mode is None:
+            return
+        if self.status is not None and self.status.mode == self._pending_mode:
+            self._pending_mode = None
+            return
+        streaming = (self._stream_since_s is not None and
+                     now_s - self._last_setpoint_s < 0.5 and
+                     now_s - self._stream_since_s >= PX4_PRESTREAM_S)
+        if streaming and now_s >= self._next_mode_request_s:
+            self._next_mode_request_s = now_s + REQUEST_RETRY_S
+            self._send(self.codec.set_mode(self.target_system, AUTOPILOT_COMPONENT,
+                                           self.flavour, self._pending_mode))
+
+    def _send(self, frame: bytes) -> None:
+        self.transport.send(frame, self._now_s)
+
+    def autopilot_alive(self, now_s: float, timeout_s: float = AUTOPILOT_LOST_S) -> bool:
+        """An autopilot heartbeat came within ``timeout_s``."""
+        return self.status is not None and now_s - self.status.last_seen_s <= timeout_s
+
+    def in_control(self, now_s: float, timeout_s: float = AUTOPILOT_LOST_S) -> bool:
+        """Alive, armed and in the mode we command in (GUIDED or OFFBOARD)."""
+        return (self.autopilot_alive(now_s, timeout_s) and self.status is not None
+                and self.status.armed and self.status.mode == CONTROL_MODES[self.flavour])
+
+    def velocity(self) -> VelocityReport | None:
+        """Latest reported velocity (NED m/s) stamped with its receive time, or None."""
+        if self._velocity is None:
+            return None
+        return VelocityReport(stamp_s=self._velocity_at_s, velocity_ned_m_s=self._velocity)
+
+    def velocity_age_s(self, now_s: float) -> float:
+        """Seconds since the last velocity report (inf if none yet)."""
+        return now_s - self._velocity_at_s
+
+    def _note_setpoint(self) -> None:
+        now = self._now_s
+        if self._stream_since_s is None or now - self._last_setpoint_s > 0.5:
+            self._stream_since_s = now
+        self._last_setpoint_s = now
+        self.setpoints_sent += 1
+
+    def send_accel(self, accel_ned_m_s2: FloatArray | list[float]) -> None:
+        """Acceleration setpoint, NED m/s^2, with the mission's type_mask (1087 or 3135)."""
+        self._note_setpoint()
+        self._send(self.codec.accel_setpoint(self.target_system, AUTOPILOT_COMPONENT,
+                                             np.asarray(accel_ned_m_s2, dtype=np.float64),
+                                             type_mask=self.config.type_mask))
+
+    def send_stop(self) -> None:
+        """Zero-velocity setpoint (mask 1479): the way to stop, never a silent link."""
+        self._note_setpoint()
+        self._send(self.codec.stop_setpoint(self.target_system, AUTOPILOT_COMPONENT))
+
+    def send_gimbal(self, pitch_rad: float, yaw_rad: float) -> None:
+        """Point the camera: earth-frame pitch (up +) and yaw (rad). Skipped once unsupported."""
+        if self.gimbal_unsupported:
+            return
+        if self._gimbal_sent_at_s is None:
+            self._gimbal_sent_at_s = self._now_s
+        self._send(self.codec.gimbal_pitch_yaw(self.target_system, AUTOPILOT_COMPONENT,
+                                               pitch_rad, yaw_rad))
+
+    def send_statustext(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
+        """STATUSTEXT to the autopilot (and on to the ground station); cut to 50 bytes."""
+        raw = text.encode("utf-8")[:50].decode("utf-8", "ignore")
+        self._send(self.codec.statustext(severity, raw))
+
+    def set_mode(self, name: str) -> None:
+        """Ask for a mode. px4 OFFBOARD waits for a setpoint stream first (see the docstring)."""
+        if self.flavour == "px4" and name == "OFFBOARD":
+            self._pending_mode = name
+            self._next_mode_request_s = -math.inf
+            self._pending_mode_switch(self._now_s)
+            return
+        self._send(self.codec.set_mode(self.target_system, AUTOPILOT_COMPONENT, self.flavour,
+                                       name))
+
+    def close(self) -> None:
+        """Close the transport."""
+        self.transport.close()
