@@ -1,0 +1,323 @@
+"""The Zenoh session: bearings in (newest wins), status and camera frames out.
+
+One session per process, built from the mission's ``zenoh`` section
+(:class:`companion.config.ZenohConfig`)::
+
+    mode: peer | client
+    connect: [tcp/127.0.0.1:7447]     # explicit endpoints, Zenoh locator grammar proto/host:port
+    listen: []
+    bearings_key: homing/bearings     # CONTRACT section 5 payloads
+    status_key: homing/status
+
+Multicast scouting is always off (``scouting/multicast/enabled: false``,
+CONTRACT section 9): peers meet only on the endpoints named. A peer whose
+``connect`` endpoint is not up yet retries every 0.1-1 s, so the companion and
+the simulator may start in either order.
+
+Receiving: a subscriber on a Zenoh ``RingChannel`` of capacity 1, so Zenoh's
+network thread never blocks and keeps only the newest sample (older ones are
+dropped, memory stays flat whatever the publish rate). One daemon reader thread
+per subscriber takes samples off the ring, decodes them with the sans-IO codec
+and stores the newest value with its receive time and a sequence number; the
+app polls :meth:`LatestSubscriber.latest` or blocks in
+:meth:`LatestSubscriber.wait_newer` with a timeout. Rejected payloads are
+counted and reported in a rate-limited warning (``logging``).
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import json
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Any, Generic, TypeVar
+
+import zenoh
+
+from companion.config import ZenohConfig
+from companion.core.types import BearingFrame
+from companion.errors import ConfigError, RemoteProtocolError
+from companion.protocol.bearing_codec import StatusMessage, decode_bearings, encode_status
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+
+RING_CAPACITY = 1
+"""Samples Zenoh keeps per subscriber before dropping the oldest."""
+
+JOIN_TIMEOUT_S = 2.0
+"""How long close() waits for a reader thread."""
+
+
+def session_config(config: ZenohConfig) -> zenoh.Config:
+    """A Zenoh config for ``config``: mode, explicit endpoints, multicast scouting off.
+
+    Raises
+    ------
+    ConfigError
+        An endpoint Zenoh does not accept.
+    """
+    zc = zenoh.Config()
+    items: list[tuple[str, Any]] = [
+        ("mode", config.mode),
+        ("scouting/multicast/enabled", False),
+        ("connect/endpoints", list(config.connect)),
+        ("listen/endpoints", list(config.listen)),
+        ("connect/retry", {"period_init_ms": 100, "period_max_ms": 1000,
+                           "period_increase_factor": 2}),
+    ]
+    for key, value in items:
+        try:
+            zc.insert_json5(key, json.dumps(value))
+        except zenoh.ZError as exc:
+            raise ConfigError(f"zenoh.{key.split('/')[0]}: {value!r} rejected: {exc}") from None
+    return zc
+
+
+@dataclass(frozen=True, slots=True)
+class Received(Generic[T]):
+    """A decoded value, its receive time (bus clock, UNIX s) and sequence number (1, 2, ...)."""
+
+    value: T
+    received_s: float
+    seq: int
+
+
+class LatestSubscriber(Generic[T]):
+    """Newest decoded value on one key (see module docstring).
+
+    Parameters
+    ----------
+    session
+        An open Zenoh session.
+    key
+        The key expression.
+    decode
+        bytes -> T, raising :class:`RemoteProtocolError` on garbage (a sans-IO codec).
+    clock
+        Receive-time clock, s.
+    log_interval_s
+        At most one rejection warning per this many seconds.
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key: str,
+        decode: Callable[[bytes], T],
+        clock: Callable[[], float] = time.time,
+        log_interval_s: float = 5.0,
+    ) -> None:
+        self.key = key
+        self._decode = decode
+        self._clock = clock
+        self._log_interval_s = log_interval_s
+        self._cond = threading.Condition()
+        self._latest: Received[T] | None = None
+        self._received = 0
+        self._rejected = 0
+        self._rejected_logged = 0
+        self._last_log_s = -float("inf")
+        self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(RING_CAPACITY))
+        # Receive through the handler, not the subscriber: undeclare() from another
+        # thread would fail while the subscriber object is borrowed by a blocked recv().
+        self._handler = self._sub.handler
+        self._thread = threading.Thread(target=self._run, name=f"zenoh-sub:{key}", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            try:
+                sample = self._handler.recv()
+            except zenoh.ZError:
+                break  # channel closed: the subscriber was undeclared
+            payload = sample.payload.to_bytes()
+            try:
+                value = self._decode(payload)
+            except RemoteProtocolError as exc:
+                self._reject(str(exc))
+                continue
+            now = self._clock()
+            with self._cond:
+                self._received += 1
+                self._latest = Received(value, now, self._received)
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()  # wake waiters: no more values will come
+
+    def _reject(self, reason: str) -> None:
+        with self._cond:
+            self._rejected += 1
+            total = self._rejected
+        now = time.monotonic()
+        if now - self._last_log_s >= self._log_interval_s:
+            log.warning(
+                "dropped %d malformed payload(s) on %s (total %d); last: %s",
+                total - self._rejected_logged, self.key, total, reason[:200],
+            )
+            self._last_log_s = now
+            self._rejected_logged = total
+
+    @property
+    def received(self) -> int:
+        """Payloads decoded so far (the ring may have dropped others before decoding)."""
+        with self._cond:
+            return self._received
+
+    @property
+    def rejected(self) -> int:
+        """Payloads the codec rejected so far."""
+        with self._cond:
+            return self._rejected
+
+    def latest(self) -> Received[T] | None:
+        """The newest decoded value, or None if none yet; never blocks."""
+        with self._cond:
+            return self._latest
+
+    def wait_newer(self, after_seq: int, timeout_s: float) -> Received[T] | None:
+        """Block until a value with ``seq > after_seq`` arrives, at most ``timeout_s``.
+
+        Returns it (the newest), or None on timeout or when the subscriber is closed.
+        """
+        with self._cond:
+            self._cond.wait_for(
+                lambda: (self._latest is not None and self._latest.seq > after_seq)
+                or not self._thread.is_alive(),
+                timeout=timeout_s,
+            )
+            latest = self._latest
+        return latest if latest is not None and latest.seq > after_seq else None
+
+    def close(self) -> None:
+        """Undeclare the subscriber and join the reader thread (idempotent)."""
+        with contextlib.suppress(zenoh.ZError):  # session closed first: already undeclared
+            self._sub.undeclare()  # type: ignore[no-untyped-call]
+        self._thread.join(JOIN_TIMEOUT_S)
+        with self._cond:
+            self._cond.notify_all()
+
+
+class ZenohBus:
+    """One Zenoh session with the bearings subscriber and the publishers.
+
+    Parameters
+    ----------
+    config
+        The mission's ``zenoh`` section (endpoints, keys).
+    subscribe_bearings
+        Declare the bearings subscriber (the companion); the camera node only publishes.
+    clock
+        Receive-time clock, UNIX s (the camera's stamps share it).
+    log_interval_s
+        Rate limit of the rejected-payload warning, s.
+
+    Raises
+    ------
+    ConfigError
+        An endpoint Zenoh does not accept.
+    ConnectionError
+        The session could not open (e.g. a client with no router to reach, a listen
+        port in use).
+    """
+
+    def __init__(
+        self,
+        config: ZenohConfig,
+        *,
+        subscribe_bearings: bool = True,
+        clock: Callable[[], float] = time.time,
+        log_interval_s: float = 5.0,
+    ) -> None:
+        self.config = config
+        self._clock = clock
+        self._log_interval_s = log_interval_s
+        try:
+            self._session = zenoh.open(session_config(config))
+        except zenoh.ZError as exc:
+            raise ConnectionError(
+                f"zenoh session ({config.mode}, connect {config.connect}, listen "
+                f"{config.listen}) failed to open: {exc}"
+            ) from None
+        self._lock = threading.Lock()
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._subscribers: list[LatestSubscriber[Any]] = []
+        self._closed = False
+        self.bearings: LatestSubscriber[BearingFrame] | None = (
+            self.subscribe(config.bearings_key, decode_bearings) if subscribe_bearings else None
+        )
+        atexit.register(self.close)
+
+    def subscribe(self, key: str, decode: Callable[[bytes], T]) -> LatestSubscriber[T]:
+        """A newest-wins subscriber on ``key`` decoded by ``decode``; closed with the bus."""
+        sub = LatestSubscriber(self._session, key, decode, self._clock, self._log_interval_s)
+        with self._lock:
+            self._subscribers.append(sub)
+        return sub
+
+    def _bearings(self) -> LatestSubscriber[BearingFrame]:
+        if self.bearings is None:
+            raise RuntimeError("this bus was opened with subscribe_bearings=False")
+        return self.bearings
+
+    def latest_bearings(self) -> Received[BearingFrame] | None:
+        """The newest good bearings frame with its receive time; never blocks."""
+        return self._bearings().latest()
+
+    def wait_bearings(self, after_seq: int, timeout_s: float) -> Received[BearingFrame] | None:
+        """Wait up to ``timeout_s`` for a frame newer than ``after_seq``; None on timeout."""
+        return self._bearings().wait_newer(after_seq, timeout_s)
+
+    @property
+    def bearings_rejected(self) -> int:
+        """Bearings payloads dropped as malformed (metrics ``bearing_msgs_rejected``)."""
+        return self._bearings().rejected
+
+    def put(self, key: str, payload: bytes) -> None:
+        """Publish ``payload`` on ``key`` (express, congestion drop: never blocks long)."""
+        with self._lock:
+            if self._closed:
+                return
+            pub = self._publishers.get(key)
+            if pub is None:
+                pub = self._session.declare_publisher(
+                    key, congestion_control=zenoh.CongestionControl.DROP, express=True
+                )
+                self._publishers[key] = pub
+            pub.put(payload)
+
+    def publish_status(self, status: StatusMessage) -> None:
+        """Publish the companion's status (CONTRACT section 5) on ``status_key``."""
+        self.put(self.config.status_key, encode_status(status))
+
+    def close(self) -> None:
+        """Undeclare everything, join the reader threads, close the session (idempotent)."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            subs, self._subscribers = self._subscribers, []
+            pubs, self._publishers = list(self._publishers.values()), {}
+        for sub in subs:
+            sub.close()
+        for pub in pubs:
+            pub.undeclare()  # type: ignore[no-untyped-call]
+        self._session.close()  # type: ignore[no-untyped-call]
+        atexit.unregister(self.close)
+
+    def __enter__(self) -> ZenohBus:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
