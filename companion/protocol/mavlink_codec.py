@@ -32,6 +32,8 @@ a valid signature; unsigned ones are refused (pymavlink's
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -130,6 +132,7 @@ class MavlinkCodec(MavlinkEncoders):
         self._strict = strict
         self.stats = CodecStats()
         self.signing = signing is not None
+        self._key = signing.key if signing is not None else b""
         if signing is not None:
             self._mav.signing.secret_key = signing.key
             self._mav.signing.link_id = signing.link_id
@@ -237,15 +240,23 @@ class MavlinkCodec(MavlinkEncoders):
         self._reject(counter, reason)
 
     def _decode(self, frame: bytes) -> ev.Event | None:
-        if self.signing and not (frame[0] == _V2 and frame[2] & mav.MAVLINK_IFLAG_SIGNED):
-            self._reject("unsigned_refused", "unsigned frame refused: signing is required")
-            return None
+        if self.signing:
+            if not (frame[0] == _V2 and frame[2] & mav.MAVLINK_IFLAG_SIGNED):
+                self._reject("unsigned_refused", "unsigned frame refused: signing is required")
+                return None
+            # Check the signature before pymavlink sees the frame: pymavlink records the
+            # stream timestamp before comparing signatures, so a forged frame with a high
+            # timestamp would otherwise make every genuine frame after it look replayed.
+            digest = hashlib.sha256(self._key + frame[:-6]).digest()[:6]
+            if not hmac.compare_digest(digest, frame[-6:]):
+                self._reject("bad_signature", "frame with a bad signature refused")
+                return None
         try:
             msg = self._mav.decode(bytearray(frame))
         except _PYMAVLINK_ERRORS as exc:
             text = str(exc)
             if "signature" in text.lower():
-                self._reject("bad_signature", "frame with a bad or replayed signature refused")
+                self._reject("bad_signature", "frame with a replayed or stale timestamp refused")
             else:
                 self._reject("undecodable", f"undecodable frame: {text}")
             return None

@@ -1,0 +1,315 @@
+"""MAVLink codec: framing (whole, byte by byte, garbage, resync), events, encoders, signing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from companion.errors import LocalProtocolError, RemoteProtocolError
+from companion.protocol import mavlink_events as ev
+from companion.protocol.mavlink_codec import MavlinkCodec, SigningConfig
+from companion.protocol.mavlink_encoders import MASK_STOP_VELOCITY
+
+KEY = bytes(range(32))
+START_UNIX_S = 1.765e9
+
+
+def autopilot_frames(ap: MavlinkCodec) -> list[bytes]:
+    base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_SAFETY_ARMED
+    return [
+        ap.heartbeat(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, base, 4,
+                     mav.MAV_STATE_ACTIVE),
+        ap.local_position_ned(1500, [100.0, 200.0, -10.0], [1.0, -2.0, 0.5]),
+        ap.command_ack(511, mav.MAV_RESULT_ACCEPTED, 1, 191),
+        ap.gimbal_device_attitude_status(1600, -0.4, 1.2, 16),
+        ap.statustext(mav.MAV_SEVERITY_INFO, "hello"),
+    ]
+
+
+def drain(codec: MavlinkCodec) -> list[ev.Event]:
+    return list(codec.events())
+
+
+def test_codec_whole_buffer_yields_typed_events_in_order() -> None:
+    companion = MavlinkCodec(1, 191)
+    companion.receive_data(b"".join(autopilot_frames(MavlinkCodec(1, 1))))
+
+    events = drain(companion)
+
+    assert [type(e) for e in events] == [ev.AutopilotHeartbeat, ev.LocalVelocity,
+                                         ev.CommandAck, ev.GimbalAttitude, ev.StatusText]
+    hb, vel, ack, gimbal, text = events
+    assert isinstance(hb, ev.AutopilotHeartbeat)
+    assert (hb.flavour, hb.mode, hb.custom_mode, hb.armed) == ("ardupilot", "GUIDED", 4, True)
+    assert isinstance(vel, ev.LocalVelocity)
+    np.testing.assert_allclose(vel.velocity_ned_m_s, [1.0, -2.0, 0.5])
+    assert vel.stamp_s == pytest.approx(1.5)
+    assert not hasattr(vel, "position_m")
+    assert isinstance(ack, ev.CommandAck) and (ack.command, ack.result) == (511, 0)
+    assert isinstance(gimbal, ev.GimbalAttitude)
+    assert gimbal.pitch_rad == pytest.approx(-0.4, abs=1e-6)
+    assert gimbal.yaw_rad == pytest.approx(1.2, abs=1e-6)
+    assert isinstance(text, ev.StatusText) and text.text == "hello"
+    assert companion.stats.rejected == 0
+
+
+def test_codec_byte_by_byte_gives_the_same_events() -> None:
+    data = b"".join(autopilot_frames(MavlinkCodec(1, 1)))
+    whole, split = MavlinkCodec(1, 191), MavlinkCodec(1, 191)
+    whole.receive_data(data)
+    expected = drain(whole)
+
+    got: list[ev.Event] = []
+    for byte in data:
+        split.receive_data(bytes([byte]))
+        got.extend(drain(split))
+
+    assert [repr(e) for e in got] == [repr(e) for e in expected]
+
+
+def test_codec_garbage_around_frames_is_skipped_and_counted() -> None:
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    codec = MavlinkCodec(1, 191)
+    codec.receive_data(b"\x00\x01junk" + frames[0] + b"\xfd\x09\x00trailing" + frames[1]
+                       + b"more garbage")
+
+    events = drain(codec)
+
+    assert [type(e) for e in events] == [ev.AutopilotHeartbeat, ev.LocalVelocity]
+    assert codec.stats.bytes_discarded > 0
+
+
+def test_codec_bad_crc_drops_that_frame_and_keeps_the_next() -> None:
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    corrupt = bytearray(frames[1])
+    corrupt[12] ^= 0xFF
+    codec = MavlinkCodec(1, 191)
+    codec.receive_data(bytes(corrupt) + frames[2])
+
+    events = drain(codec)
+
+    assert [type(e) for e in events] == [ev.CommandAck]
+    assert codec.stats.bad_crc == 1
+
+
+def test_codec_truncated_frame_does_not_swallow_the_following_frame() -> None:
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    codec = MavlinkCodec(1, 191)
+    codec.receive_data(frames[1][:15])  # a datagram cut short
+    assert codec.next_event() is None
+
+    codec.receive_data(frames[0] + frames[2])
+    events = drain(codec)
+
+    assert [type(e) for e in events] == [ev.AutopilotHeartbeat, ev.CommandAck]
+
+
+def test_codec_strict_raises_remote_error_then_carries_on() -> None:
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    codec = MavlinkCodec(1, 191, strict=True)
+    codec.receive_data(b"garbage" + frames[0])
+
+    with pytest.raises(RemoteProtocolError):
+        codec.next_event()
+    event = codec.next_event()
+
+    assert isinstance(event, ev.AutopilotHeartbeat)
+
+
+def test_codec_message_for_another_system_is_skipped() -> None:
+    gcs_ack = MavlinkCodec(1, 1).command_ack(511, 0, target_system=255, target_component=190)
+    other_comp = MavlinkCodec(1, 1).command_ack(511, 0, target_system=1, target_component=50)
+    ours = MavlinkCodec(1, 1).command_ack(176, 0, target_system=1, target_component=191)
+    codec = MavlinkCodec(1, 191)
+    codec.receive_data(gcs_ack + other_comp + ours)
+
+    events = drain(codec)
+
+    assert len(events) == 1 and isinstance(events[0], ev.CommandAck)
+    assert events[0].command == 176
+    assert codec.stats.not_for_us == 2
+
+
+def test_codec_non_finite_velocity_is_rejected() -> None:
+    bad = MavlinkCodec(1, 1).local_position_ned(0, [0, 0, 0], [0, 0, 0])
+    ap = MavlinkCodec(1, 1)
+    msg = ap._mav.local_position_ned_encode(0, 0.0, 0.0, 0.0, float("nan"), 0.0, 0.0)
+    codec = MavlinkCodec(1, 191)
+    codec.receive_data(ap._pack(msg) + bad)
+
+    events = drain(codec)
+
+    assert len(events) == 1
+    assert codec.stats.invalid_values == 1
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=600))
+def test_codec_random_bytes_raise_only_remote_protocol_error(data: bytes) -> None:
+    strict = MavlinkCodec(1, 191, strict=True)
+    lenient = MavlinkCodec(1, 191)
+    strict.receive_data(data)
+    lenient.receive_data(data)
+
+    for _ in range(len(data) + 2):
+        try:
+            if strict.next_event() is None:
+                break
+        except RemoteProtocolError:
+            continue
+    list(lenient.events())
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=80), st.integers(min_value=0, max_value=4))
+def test_codec_random_prefix_then_frames_never_raises(prefix: bytes, which: int) -> None:
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    codec = MavlinkCodec(1, 191)
+
+    codec.receive_data(prefix + frames[which] + b"\x00" * 300 + frames[which])
+    events = drain(codec)
+
+    assert len(events) >= 1
+
+
+def test_codec_accel_setpoint_defaults_to_mask_1087_local_ned() -> None:
+    tx, rx = MavlinkCodec(1, 191), MavlinkCodec(1, 1)
+    rx.receive_data(tx.accel_setpoint(1, 1, [0.5, -1.0, 0.2]))
+    rx.receive_data(tx.accel_setpoint(1, 1, [0.0, 0.0, 0.0], type_mask=3135))
+    rx.receive_data(tx.stop_setpoint(1, 1))
+
+    a, b, stop = drain(rx)
+
+    assert isinstance(a, ev.SetPositionTarget) and isinstance(b, ev.SetPositionTarget)
+    assert isinstance(stop, ev.SetPositionTarget)
+    assert (a.frame, a.type_mask) == (mav.MAV_FRAME_LOCAL_NED, 1087)
+    np.testing.assert_allclose(a.accel_m_s2, [0.5, -1.0, 0.2], rtol=1e-6)
+    assert b.type_mask == 3135
+    assert stop.type_mask == MASK_STOP_VELOCITY == 1479
+    np.testing.assert_array_equal(stop.velocity_m_s, [0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("accel", [[float("nan"), 0, 0], [0, float("inf"), 0], [1e39, 0, 0],
+                                   [1.0, 2.0]])
+def test_codec_accel_setpoint_refuses_bad_values(accel: list[float]) -> None:
+    with pytest.raises(LocalProtocolError):
+        MavlinkCodec(1, 191).accel_setpoint(1, 1, accel)
+
+
+def test_codec_accel_setpoint_refuses_a_non_accel_mask() -> None:
+    with pytest.raises(LocalProtocolError):
+        MavlinkCodec(1, 191).accel_setpoint(1, 1, [0, 0, 0], type_mask=1479)
+
+
+def test_codec_gimbal_command_is_pitchyaw_with_yaw_lock_in_degrees() -> None:
+    tx, rx = MavlinkCodec(1, 191), MavlinkCodec(1, 1)
+    rx.receive_data(tx.gimbal_pitch_yaw(1, 1, math.radians(-30.0), math.radians(45.0)))
+
+    (cmd,) = drain(rx)
+
+    assert isinstance(cmd, ev.CommandLong)
+    assert cmd.command == mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW == 1000
+    assert cmd.params[0] == pytest.approx(-30.0) and cmd.params[1] == pytest.approx(45.0)
+    assert math.isnan(cmd.params[2]) and math.isnan(cmd.params[3])
+    assert int(cmd.params[4]) & mav.GIMBAL_MANAGER_FLAGS_YAW_LOCK
+
+
+@pytest.mark.parametrize(("flavour", "mode", "p2", "p3"),
+                         [("ardupilot", "GUIDED", 4, 0), ("ardupilot", "BRAKE", 17, 0),
+                          ("px4", "OFFBOARD", 6, 0), ("px4", "AUTO_LOITER", 4, 3)])
+def test_codec_set_mode_command_params(flavour: ev.Flavour, mode: str, p2: int, p3: int) -> None:
+    tx, rx = MavlinkCodec(1, 191), MavlinkCodec(1, 1)
+    rx.receive_data(tx.set_mode(1, 1, flavour, mode))
+
+    (cmd,) = drain(rx)
+
+    assert isinstance(cmd, ev.CommandLong) and cmd.command == 176
+    assert cmd.params[:3] == (1.0, float(p2), float(p3))
+
+
+def test_codec_set_mode_unknown_name_is_local_error() -> None:
+    with pytest.raises(LocalProtocolError):
+        MavlinkCodec(1, 191).set_mode(1, 1, "ardupilot", "OFFBOARD")
+
+
+def test_codec_statustext_over_50_bytes_is_local_error() -> None:
+    with pytest.raises(LocalProtocolError):
+        MavlinkCodec(1, 191).statustext(6, "x" * 51)
+
+
+def test_codec_px4_heartbeat_mode_names() -> None:
+    px4 = MavlinkCodec(1, 1)
+    rx = MavlinkCodec(1, 191)
+    offboard = ev.px4_custom_mode("OFFBOARD")
+    loiter = ev.px4_custom_mode("AUTO_LOITER")
+    assert offboard is not None and loiter is not None
+    rx.receive_data(px4.heartbeat(2, mav.MAV_AUTOPILOT_PX4, 1, offboard, 4)
+                    + px4.heartbeat(2, mav.MAV_AUTOPILOT_PX4, 1, loiter, 4))
+
+    a, b = drain(rx)
+
+    assert isinstance(a, ev.AutopilotHeartbeat) and isinstance(b, ev.AutopilotHeartbeat)
+    assert (a.flavour, a.mode, b.mode, a.armed) == ("px4", "OFFBOARD", "AUTO_LOITER", False)
+
+
+def test_codec_companion_heartbeat_is_onboard_controller_component_191() -> None:
+    rx = MavlinkCodec(1, 1)
+    rx.receive_data(MavlinkCodec(1, 191).companion_heartbeat())
+
+    (hb,) = drain(rx)
+
+    assert isinstance(hb, ev.PeerHeartbeat)
+    assert (hb.component_id, hb.mav_type) == (191, mav.MAV_TYPE_ONBOARD_CONTROLLER)
+
+
+def test_codec_signing_signed_accepted_unsigned_and_wrong_key_refused() -> None:
+    signed = MavlinkCodec(1, 191, SigningConfig(KEY, START_UNIX_S))
+    wrong = MavlinkCodec(1, 191, SigningConfig(bytes(32), START_UNIX_S), )
+    plain = MavlinkCodec(1, 191)
+    rx = MavlinkCodec(1, 1, SigningConfig(KEY, START_UNIX_S, link_id=1))
+
+    rx.receive_data(plain.stop_setpoint(1, 1) + wrong.stop_setpoint(1, 1)
+                    + signed.stop_setpoint(1, 1))
+    events = drain(rx)
+
+    assert len(events) == 1 and isinstance(events[0], ev.SetPositionTarget)
+    assert rx.stats.unsigned_refused == 1
+    assert rx.stats.bad_signature == 1
+
+
+def test_codec_signing_outgoing_frames_carry_a_signature() -> None:
+    frame = MavlinkCodec(1, 191, SigningConfig(KEY, START_UNIX_S)).companion_heartbeat()
+
+    assert frame[0] == 0xFD and frame[2] & mav.MAVLINK_IFLAG_SIGNED
+    assert len(frame) == 10 + frame[1] + 2 + 13
+
+
+def test_codec_signing_replayed_frame_is_refused() -> None:
+    frame = MavlinkCodec(1, 191, SigningConfig(KEY, START_UNIX_S)).stop_setpoint(1, 1)
+    rx = MavlinkCodec(1, 1, SigningConfig(KEY, START_UNIX_S))
+
+    rx.receive_data(frame + frame)
+    events = drain(rx)
+
+    assert len(events) == 1
+    assert rx.stats.bad_signature == 1
+
+
+def test_codec_signing_key_must_be_32_bytes() -> None:
+    with pytest.raises(LocalProtocolError):
+        SigningConfig(b"short", START_UNIX_S)
+
+
+@given(st.floats(min_value=-1.5, max_value=0.5), st.floats(min_value=-3.1, max_value=3.1))
+def test_codec_quaternion_round_trip(pitch: float, yaw: float) -> None:
+    q = ev.pitch_yaw_to_quaternion(pitch, yaw)
+
+    p2, y2 = ev.quaternion_to_pitch_yaw(q)
+
+    assert p2 == pytest.approx(pitch, abs=1e-9)
+    assert math.cos(y2 - yaw) == pytest.approx(1.0, abs=1e-9)
