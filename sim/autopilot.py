@@ -252,8 +252,10 @@ class MockAutopilot:
             if self.in_guided and self.target.kind in ("accel", "velocity") and \
                     now - self.target.received_s > self.params.guid_timeout_s:
                 self.target = Target.hold(now)
-        elif self.in_guided and (self.last_setpoint_s is None
-                                 or now - self.last_setpoint_s > self.params.offboard_loss_s):
+        elif self.in_guided and self.last_setpoint_s is not None and \
+                now - self.last_setpoint_s > self.params.offboard_loss_s:
+            # (An airborne start is in OFFBOARD before any setpoint: the loss rule starts
+            # with the first one, so a companion that starts late still finds OFFBOARD.)
             self.status_text(mav.MAV_SEVERITY_WARNING, "Failsafe: offboard control lost")
             self.enter_mode(HOLD_MODES["px4"])
         if self.target.kind == "land" and self.landed:
