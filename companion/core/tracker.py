@@ -138,6 +138,8 @@ class BearingTracker:
         self.gate_chi2 = gate_chi2
         self.gated_out = 0
         """Measurements rejected by the gate so far."""
+        self.last_accepted = 0
+        """Measurements of the last :meth:`update` that were used (gate passed or new track)."""
         self._known = frozenset(self.landmark_ids)
         self._tracks: dict[str, _Track] = {}
         self._last_frame_s = -math.inf
@@ -169,16 +171,17 @@ class BearingTracker:
     def _gate(self, d: int) -> float:
         return self.gate_chi2 if self.gate_chi2 is not None else CHI2_999.get(d, 16.266)
 
-    def update(self, frame: BearingFrame) -> int:
+    def update(self, frame: BearingFrame) -> None:
         """Feed one camera frame (capture stamp ``frame.stamp_s``, bearings NED).
 
         Frames older than the newest frame already used are ignored whole.
         Tracks not refreshed for longer than ``hold_s`` before this frame are
-        dropped first. Returns the number of measurements accepted.
+        dropped first. :attr:`last_accepted` counts the measurements used.
         """
         t = frame.stamp_s
+        self.last_accepted = 0
         if not math.isfinite(t) or t <= self._last_frame_s:
-            return 0
+            return
         self._last_frame_s = t
         for lid in [k for k, tr in self._tracks.items() if t - tr.last_seen_s > self.hold_s]:
             del self._tracks[lid]
@@ -198,7 +201,7 @@ class BearingTracker:
                 accepted += 1
             elif not track.confirmed:
                 self._tracks[det.landmark_id] = self._new_track(z, t, sigma)
-        return accepted
+        self.last_accepted = accepted
 
     def _step(self, track: _Track, z: FloatArray, t: float, sigma_rad: float) -> bool:
         """Predict ``track`` to ``t``, gate ``z`` and update; True if it was accepted."""

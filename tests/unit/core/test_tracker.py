@@ -83,10 +83,10 @@ def test_tracker_gating_rejects_20_deg_outlier() -> None:
         tracker.update(frame(n / 30, A=a))
     outlier = rotate_about_z(a, math.radians(20.0))
 
-    accepted = tracker.update(frame(1.0, A=outlier))
+    tracker.update(frame(1.0, A=outlier))
     est = tracker.estimate(1.0)
 
-    assert accepted == 0
+    assert tracker.last_accepted == 0
     assert tracker.gated_out == 1
     assert math.degrees(math.acos(min(1.0, float(est.bearings_ned[0] @ a)))) < 0.01
 
@@ -97,9 +97,9 @@ def test_tracker_accepts_small_innovation() -> None:
     for n in range(30):
         tracker.update(frame(n / 30, A=a))
 
-    accepted = tracker.update(frame(1.0, A=rotate_about_z(a, math.radians(0.5))))
+    tracker.update(frame(1.0, A=rotate_about_z(a, math.radians(0.5))))
 
-    assert accepted == 1 and tracker.gated_out == 0
+    assert tracker.last_accepted == 1 and tracker.gated_out == 0
 
 
 def test_tracker_false_first_detection_restarts_tentative_track() -> None:
@@ -148,9 +148,9 @@ def test_tracker_ignores_stale_frame() -> None:
     tracker = BearingTracker(["A"], confirm_frames=1)
     tracker.update(frame(1.0, A=unit(1, 0, 1)))
 
-    accepted = tracker.update(frame(0.5, A=unit(0, 1, 1)))
+    tracker.update(frame(0.5, A=unit(0, 1, 1)))
 
-    assert accepted == 0
+    assert tracker.last_accepted == 0
     np.testing.assert_allclose(tracker.estimate(1.0).bearings_ned[0], unit(1, 0, 1))
 
 
