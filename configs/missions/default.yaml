@@ -20,7 +20,11 @@ control:
   max_speed: 5.0
   rate_hz: 50
 arrival:
-  max_angle_deg: 1.0
+  # 0.5, not the code default 1.0: bearings have no scale, so an angle threshold is a
+  # lateral distance proportional to the range; at 20 m up, 1 deg let the companion
+  # declare 0.34 m from home (10 of 80 random-world starts); 0.5 deg declared every one
+  # within 0.3 m (README, "Arrival thresholds").
+  max_angle_deg: 0.5
   max_delta: 0.005
   max_speed: 0.2
   hold_s: 1.0
