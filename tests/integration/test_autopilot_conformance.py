@@ -1,0 +1,253 @@
+"""Conformance of ``homing sim`` at the MAVLink level, driven as a ground station would drive
+ArduCopter SITL: plain pymavlink mavutil over real UDP on free loopback ports.
+
+One sim process per flavour (module-scoped fixtures); every test first puts the vehicle back
+in GUIDED at rest, so the order of the tests does not matter.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import free_port
+from tests.integration.sim_process import GroundStation, sim_process, write_world
+
+pytestmark = pytest.mark.slow
+
+ACCEL_YAW_RATE = 1087
+STOP = 1479
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+GUIDED, LOITER = 4, 5
+PX4_POSCTL, PX4_OFFBOARD, PX4_AUTO = 3, 6, 4
+PX4_AUTO_LOITER_CUSTOM = (4 << 16) | (3 << 24)
+ARMED_FLAG = 128
+
+
+@dataclass
+class Sim:
+    gcs: GroundStation
+    second: GroundStation | None = None
+
+
+def start_gcs(port: int, key: bytes | None = None) -> GroundStation:
+    gcs = GroundStation(port, key=key)
+    gcs.wait("HEARTBEAT", timeout_s=15.0)
+    assert gcs.command(511, 32, 50000) == ACCEPTED  # LOCAL_POSITION_NED at 20 Hz
+    return gcs
+
+
+@pytest.fixture(scope="module")
+def ardupilot(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Sim]:
+    port, gcs_port = free_port(), free_port()
+    world = write_world(tmp_path_factory.mktemp("ardupilot"), "world",
+                        mavlink={"url": f"udpout:127.0.0.1:{port}", "flavour": "ardupilot"},
+                        vehicle={"velocity_noise": 0.0})
+    with sim_process(world, "--gcs", f"udpout:127.0.0.1:{gcs_port}"):
+        gcs = start_gcs(port)
+        second = GroundStation(gcs_port)
+        try:
+            yield Sim(gcs, second)
+        finally:
+            gcs.close()
+            second.close()
+
+
+@pytest.fixture(scope="module")
+def px4(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Sim]:
+    port = free_port()
+    world = write_world(tmp_path_factory.mktemp("px4"), "world",
+                        mavlink={"url": f"udpout:127.0.0.1:{port}", "flavour": "px4"},
+                        vehicle={"velocity_noise": 0.0})
+    with sim_process(world):
+        gcs = start_gcs(port)
+        try:
+            yield Sim(gcs)
+        finally:
+            gcs.close()
+
+
+def at_rest_in_guided(gcs: GroundStation) -> None:
+    assert gcs.set_mode(GUIDED) == ACCEPTED
+    gcs.setpoint(STOP)
+    end = time.monotonic() + 6.0
+    while gcs.speed() > 0.03:
+        assert time.monotonic() < end, "vehicle did not come to rest"
+
+
+def test_sim_heartbeat_identity_on_every_endpoint(ardupilot: Sim) -> None:
+    assert ardupilot.second is not None
+
+    hb = ardupilot.gcs.wait("HEARTBEAT", timeout_s=2.0)
+    hb2 = ardupilot.second.wait("HEARTBEAT", timeout_s=2.0)
+
+    for msg in (hb, hb2):
+        assert (msg.type, msg.autopilot) == (2, 3)  # MAV_TYPE_QUADROTOR, ARDUPILOTMEGA
+        assert (msg.get_srcSystem(), msg.get_srcComponent()) == (1, 1)
+        assert msg.custom_mode in (GUIDED, LOITER) and msg.base_mode & 1  # CUSTOM_MODE_ENABLED
+        assert msg.base_mode & ARMED_FLAG
+    assert ardupilot.gcs.conn.mavlink20()
+
+
+def test_sim_command_ack_results(ardupilot: Sim) -> None:
+    gcs = ardupilot.gcs
+    at_rest_in_guided(gcs)
+
+    results = {
+        "arm": gcs.command(400, 1),
+        "takeoff_in_air": gcs.command(22, 0, 0, 0, 0, 0, 0, 5),
+        "guided": gcs.command(176, 1, GUIDED),
+        "unknown_mode": gcs.command(176, 1, 99),
+        "interval": gcs.command(511, 30, 100000),
+        "interval_unknown_msg": gcs.command(511, 9999, 100000),
+        "gimbal": gcs.command(1000, -20, 30, math.nan, math.nan, 16),
+        "servo": gcs.command(183, 5, 1500),
+        "disarm_in_air": gcs.command(400, 0),
+    }
+
+    assert results == {
+        "arm": ACCEPTED, "takeoff_in_air": FAILED, "guided": ACCEPTED,
+        "unknown_mode": FAILED, "interval": ACCEPTED, "interval_unknown_msg": FAILED,
+        "gimbal": ACCEPTED, "servo": UNSUPPORTED, "disarm_in_air": FAILED,
+    }
+
+
+def test_sim_setpoint_in_loiter_changes_nothing(ardupilot: Sim) -> None:
+    gcs = ardupilot.gcs
+    at_rest_in_guided(gcs)
+    assert gcs.set_mode(LOITER) == ACCEPTED
+
+    gcs.stream(1.5, ACCEL_YAW_RATE, accel=(2.0, 0.0, 0.0))
+
+    assert gcs.speed() < 0.03
+    assert gcs.wait("HEARTBEAT").custom_mode == LOITER
+
+
+def test_sim_one_ignore_bit_ignores_the_whole_triplet(ardupilot: Sim) -> None:
+    gcs = ardupilot.gcs
+    at_rest_in_guided(gcs)
+    mask = 0b111111 | (1 << 6) | (1 << 10)  # pos, vel ignored; only afx's bit of accel set
+
+    gcs.stream(1.5, mask, accel=(2.0, 2.0, 0.0))
+
+    assert gcs.speed() < 0.03
+
+
+@pytest.mark.parametrize(("mask", "frame"), [(ACCEL_YAW_RATE | 512, 1), (ACCEL_YAW_RATE, 6)],
+                         ids=["force-bit", "global-frame"])
+def test_sim_force_bit_or_unsupported_frame_stops(ardupilot: Sim, mask: int, frame: int) -> None:
+    gcs = ardupilot.gcs
+    at_rest_in_guided(gcs)
+    gcs.stream(1.5, ACCEL_YAW_RATE, accel=(1.0, 0.0, 0.0))
+    assert gcs.velocity()[0] > 1.0
+
+    gcs.setpoint(mask, accel=(1.0, 0.0, 0.0), frame=frame)
+    gcs.pump(2.0)
+
+    assert gcs.speed() < 0.1
+
+
+def test_sim_accel_north_for_2_s_raises_vx_by_about_2(ardupilot: Sim) -> None:
+    gcs = ardupilot.gcs
+    at_rest_in_guided(gcs)
+    vx0 = gcs.velocity()[0]
+
+    gcs.stream(2.0, ACCEL_YAW_RATE, accel=(1.0, 0.0, 0.0))
+    vx1, vy1, vz1 = gcs.velocity()
+
+    assert 1.5 < vx1 - vx0 < 2.15  # first-order lag tau 0.15 s and drag take a little
+    assert abs(vy1) < 0.05 and abs(vz1) < 0.05
+
+
+def test_sim_keeps_last_accel_for_guid_timeout_then_brakes(ardupilot: Sim) -> None:
+    gcs = ardupilot.gcs
+    at_rest_in_guided(gcs)
+    gcs.stream(1.0, ACCEL_YAW_RATE, accel=(1.0, 0.0, 0.0))
+    last = time.monotonic()
+    vx_last = gcs.velocity()[0]
+
+    gcs.pump(2.5 - (time.monotonic() - last))
+    vx_2_5 = gcs.velocity()[0]
+    gcs.pump(5.5 - (time.monotonic() - last))
+    speed_5_5 = gcs.speed()
+
+    assert vx_2_5 - vx_last > 2.0  # still accelerating at 1 m/s^2, 2.5 s after the last one
+    assert speed_5_5 < 0.2         # GUID_TIMEOUT (3 s) passed: braked to a hover
+
+
+def test_sim_zero_velocity_setpoint_stops(ardupilot: Sim) -> None:
+    gcs = ardupilot.gcs
+    at_rest_in_guided(gcs)
+    gcs.stream(1.5, ACCEL_YAW_RATE, accel=(0.0, 1.0, 0.0))
+    assert gcs.velocity()[1] > 1.0
+
+    gcs.setpoint(STOP)
+    gcs.pump(2.0)
+
+    assert gcs.speed() < 0.05
+
+
+def test_sim_px4_refuses_offboard_without_prestream_then_accepts(px4: Sim) -> None:
+    gcs = px4.gcs
+    hb = gcs.wait("HEARTBEAT")
+    assert hb.autopilot == 12  # MAV_AUTOPILOT_PX4
+    assert gcs.set_mode(PX4_POSCTL) == ACCEPTED
+
+    refused = gcs.set_mode(PX4_OFFBOARD)
+    gcs.stream(1.3, STOP)
+    gcs.setpoint(STOP)
+    accepted = gcs.set_mode(PX4_OFFBOARD)
+
+    assert refused == TEMPORARILY_REJECTED
+    assert accepted == ACCEPTED
+    assert gcs.wait("HEARTBEAT").custom_mode == PX4_OFFBOARD << 16
+
+
+def test_sim_px4_position_hold_after_1_s_without_setpoints(px4: Sim) -> None:
+    gcs = px4.gcs
+    gcs.set_mode(PX4_POSCTL)
+    gcs.stream(1.3, STOP)
+    gcs.setpoint(STOP)
+    assert gcs.set_mode(PX4_OFFBOARD) == ACCEPTED
+    gcs.stream(1.0, ACCEL_YAW_RATE, accel=(1.0, 0.0, 0.0))
+    assert gcs.velocity()[0] > 0.6
+
+    gcs.pump(1.3)
+    mode_after = gcs.wait("HEARTBEAT").custom_mode
+    gcs.pump(1.5)
+
+    assert mode_after == PX4_AUTO_LOITER_CUSTOM
+    assert gcs.speed() < 0.1
+
+
+def test_sim_signing_both_ways_and_unsigned_setpoint_refused(tmp_path: Path) -> None:
+    key = bytes(range(1, 33))
+    key_file = tmp_path / "key.bin"
+    key_file.write_bytes(key)
+    port = free_port()
+    world = write_world(tmp_path, "signed",
+                        mavlink={"url": f"udpout:127.0.0.1:{port}", "flavour": "ardupilot"},
+                        vehicle={"velocity_noise": 0.0})
+    gcs = GroundStation(port, key=key)
+    try:
+        with sim_process(world, "--signing-key", str(key_file)):
+            hb = gcs.wait("HEARTBEAT", timeout_s=15.0)
+            assert hb.get_signed()
+            assert gcs.command(511, 32, 50000) == ACCEPTED
+
+            gcs.conn.mav.signing.sign_outgoing = False
+            gcs.stream(1.0, ACCEL_YAW_RATE, accel=(2.0, 0.0, 0.0))
+            unsigned_speed = gcs.speed()
+            gcs.conn.mav.signing.sign_outgoing = True
+            gcs.stream(1.0, ACCEL_YAW_RATE, accel=(2.0, 0.0, 0.0))
+            signed_vx = gcs.velocity()[0]
+    finally:
+        gcs.close()
+
+    assert unsigned_speed < 0.02
+    assert signed_vx > 1.0
