@@ -249,10 +249,14 @@ class ZenohBus:
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._subscribers: list[LatestSubscriber[Any]] = []
         self._closed = False
-        self.bearings: LatestSubscriber[BearingFrame] | None = (
-            self.subscribe(config.bearings_key, decode_bearings) if subscribe_bearings else None
-        )
+        self.bearings: LatestSubscriber[BearingFrame] | None = None
         atexit.register(self.close)
+        if subscribe_bearings:
+            try:
+                self.bearings = self.subscribe(config.bearings_key, decode_bearings)
+            except zenoh.ZError as exc:
+                self.close()
+                raise ConfigError(f"zenoh.bearings_key: {config.bearings_key!r}: {exc}") from None
 
     def subscribe(self, key: str, decode: Callable[[bytes], T]) -> LatestSubscriber[T]:
         """A newest-wins subscriber on ``key`` decoded by ``decode``; closed with the bus."""

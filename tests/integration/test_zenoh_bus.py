@@ -209,17 +209,18 @@ def test_zenoh_bus_1khz_publisher_newest_wins_no_backlog(
 
 
 def test_zenoh_bus_open_close_50_times_leaves_no_thread() -> None:
-    port = free_port(socket.SOCK_STREAM)
     baseline = threading.active_count()
     os_threads: list[int] = []
 
     for _ in range(50):
+        port = free_port(socket.SOCK_STREAM)
         with ZenohBus(listen_cfg(port), subscribe_bearings=False) as a, \
                 ZenohBus(connect_cfg(port)) as b:
-            a.put(KEY, b"x")
-            assert b.latest_bearings() is None or b.latest_bearings() is not None
+            a.put(KEY, encode_bearings(sample_frame(1.0)))
+            inside = threading.active_count()
         os_threads.append(len(os.listdir(f"/proc/{os.getpid()}/task")))
 
+    assert inside == baseline + 1  # the bearings reader thread, while open
     assert threading.active_count() == baseline
     assert os_threads[-1] <= os_threads[0] + 4  # Zenoh's runtime pool does not grow
 
