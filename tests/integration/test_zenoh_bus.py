@@ -218,6 +218,7 @@ def test_zenoh_bus_open_close_50_times_leaves_no_thread() -> None:
                 ZenohBus(connect_cfg(port)) as b:
             a.put(KEY, encode_bearings(sample_frame(1.0)))
             inside = threading.active_count()
+            assert b.bearings is not None
         os_threads.append(len(os.listdir(f"/proc/{os.getpid()}/task")))
 
     assert inside == baseline + 1  # the bearings reader thread, while open
