@@ -1,0 +1,106 @@
+"""Mission files: defaults, and one clear error per kind of mistake, naming the key."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from companion.config import build_mission, load_mission
+from companion.errors import ConfigError
+
+GOOD: dict[str, Any] = {
+    "landmarks": ["A", "B", "C"],
+    "home": {"bearings": {"A": [0.35, -0.52, 0.78], "B": [0.30, 0.60, 0.74],
+                          "C": [-0.71, 0.10, 0.70]}},
+    "fov_deg": 90,
+}
+
+
+def with_(**changes: Any) -> dict[str, Any]:
+    raw = yaml.safe_load(yaml.safe_dump(GOOD))
+    for dotted, value in changes.items():
+        node = raw
+        *parents, last = dotted.split("__")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[last] = value
+    return raw
+
+
+def error_of(raw: dict[str, Any]) -> str:
+    with pytest.raises(ConfigError) as info:
+        build_mission(raw, "m.yaml")
+    msg = str(info.value)
+    assert "\n" not in msg and msg.startswith("m.yaml: ")
+    return msg
+
+
+def test_mission_defaults_are_the_contract_defaults() -> None:
+    m = build_mission(with_(), "m.yaml")
+    assert (m.field.terminal, m.field.range_proxy, m.field.guard_margin) == ("linear", "mean", 0.01)
+    assert (m.control.accel_gain, m.control.damping, m.control.max_accel, m.control.max_speed,
+            m.control.rate_hz) == (3.0, 1.2, 3.0, 5.0, 50.0)
+    assert (m.arrival.max_angle_deg, m.arrival.max_delta, m.arrival.then) == (1.0, 0.005, "hold")
+    assert m.mavlink.url == "udpin:127.0.0.1:14550" and m.mavlink.type_mask == 1087
+    assert m.zenoh.connect == ["tcp/127.0.0.1:7447"] and m.zenoh.bearings_key == "homing/bearings"
+    assert (m.timeouts.bearings_s, m.timeouts.autopilot_s) == (0.5, 3.0)
+    assert m.eps == pytest.approx(0.5 * m.eps_bound)
+
+
+def test_mission_bearings_are_normalised_within_tolerance() -> None:
+    m = build_mission(with_(home__bearings={"A": [0, 0, 1.04], "B": [0, 0.5, 0.87],
+                                            "C": [0.5, 0, 0.87]}), "m.yaml")
+    assert m.home_bearings[0].tolist() == [0.0, 0.0, 1.0]
+
+
+@pytest.mark.parametrize(
+    ("changes", "key", "reason"),
+    [
+        ({"control__max_accel": "fast"}, "control.max_accel", "expected a number"),
+        ({"control__damping": -1}, "control.damping", ">= 0"),
+        ({"field__termnal": "paper"}, "field.termnal", "did you mean 'terminal'"),
+        ({"contrl": {}}, "contrl", "did you mean 'control'"),
+        ({"field__terminal": "cubic"}, "field.terminal", "invalid enum value"),
+        ({"landmarks": ["A"], "home": {"bearings": {"A": [0, 0, 1]}}}, "landmarks",
+         "at least 2 landmarks"),
+        ({"landmarks": ["A", "B", "C", "D"]}, "home.bearings.D", "no home bearing"),
+        ({"home__bearings__A": [0, 0, 2]}, "home.bearings.A", "unit vector"),
+        ({"home__bearings": {"A": [0, 0, 1], "B": [0, 0, 1], "C": [0, 0, 1]}}, "home.bearings",
+         "coincide"),
+        ({"fov_deg": 180}, "fov_deg", "below 180"),
+        ({"field__eps": 0.9}, "field.eps", "bound"),
+        ({"fov_deg": 60}, "home.bearings", "breaks the FOV"),
+        ({"mavlink__autopilot": "inav"}, "mavlink.autopilot", "invalid enum value"),
+        ({"landmarks": "A"}, "landmarks", "expected a list"),
+    ],
+)
+def test_mission_error_names_key_and_reason(changes: dict[str, Any], key: str, reason: str) -> None:
+    msg = error_of(with_(**changes))
+    assert f": {key}: " in msg, msg
+    assert reason.lower() in msg.lower(), msg
+
+
+def test_mission_eps_bound_matches_section_iv_c() -> None:
+    m = build_mission(with_(), "m.yaml")
+    u = m.home_bearings
+    cos = u @ u.T
+    want = min(cos[i, j] for i in range(3) for j in range(3) if i != j) - math.cos(math.pi / 2)
+    assert m.eps_bound == pytest.approx(want)
+    assert build_mission(with_(field__eps=float(0.99 * want)), "m.yaml").eps == pytest.approx(0.99 * want)
+    assert "field.eps" in error_of(with_(field__eps=float(want)))
+
+
+def test_mission_file_errors_name_the_file(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("landmarks: [A, B\n")
+    with pytest.raises(ConfigError, match="bad.yaml: not valid YAML"):
+        load_mission(bad)
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_mission(tmp_path / "missing.yaml")
+    bad.write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match="mapping"):
+        load_mission(bad)
