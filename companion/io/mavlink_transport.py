@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import select
 import socket
 from collections.abc import Callable
 from typing import Any, Protocol
@@ -125,6 +126,7 @@ class TcpTransport:
         self.listen = listen
         self.conn: socket.socket | None = None
         self.server: socket.socket | None = None
+        self._pending = False
         self._retry_at_s = float("-inf")
         if listen:
             self.server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -148,6 +150,9 @@ class TcpTransport:
             conn.setblocking(False)
             self.conn = conn
             return
+        if self.conn is not None and self._pending:
+            self._finish_connect()
+            return
         if self.conn is not None or now_s < self._retry_at_s:
             return
         self._retry_at_s = now_s + RECONNECT_S
@@ -161,17 +166,29 @@ class TcpTransport:
             self.errors += 1
             return
         self.conn = sock
+        self._pending = code == errno.EINPROGRESS
+
+    def _finish_connect(self) -> None:
+        assert self.conn is not None
+        _, writable, _ = select.select([], [self.conn], [], 0.0)
+        if not writable:
+            return
+        if self.conn.getsockopt(socket.SOL_SOCKET, socket.SO_ERROR):
+            self._drop()
+        else:
+            self._pending = False
 
     def _drop(self) -> None:
         if self.conn is not None:
             self.conn.close()
         self.conn = None
+        self._pending = False
         self.errors += 1
 
     def recv(self, now_s: float) -> list[bytes]:
         self._connect(now_s)
         out: list[bytes] = []
-        while self.conn is not None and len(out) < MAX_READS_PER_POLL:
+        while self.conn is not None and not self._pending and len(out) < MAX_READS_PER_POLL:
             try:
                 chunk = self.conn.recv(MAX_DATAGRAM)
             except (BlockingIOError, InterruptedError):
@@ -187,7 +204,7 @@ class TcpTransport:
 
     def send(self, data: bytes, now_s: float) -> None:
         self._connect(now_s)
-        if self.conn is None:
+        if self.conn is None or self._pending:
             return
         try:
             self.conn.sendall(data)

@@ -60,8 +60,10 @@ def test_transport_tcp_client_reconnects_after_the_server_restarts() -> None:
     assert isinstance(client, TcpTransport)
     server = open_transport(f"tcpin:127.0.0.1:{port}")
     try:
-        client.recv(0.0)
-        server.recv(0.0)
+        for _ in range(20):  # let the non-blocking connect finish
+            client.recv(0.0)
+            server.recv(0.0)
+            time.sleep(0.005)
         client.send(b"one", 0.0)
         assert recv_for(server) == [b"one"]
         server.close()
@@ -73,8 +75,8 @@ def test_transport_tcp_client_reconnects_after_the_server_restarts() -> None:
         for _ in range(50):
             t += 0.1
             client.send(b"two", t)
-            server.recv(t)
-            if recv_for(server, 0.02):
+            time.sleep(0.01)
+            if server.recv(t):
                 break
         else:
             pytest.fail("client did not reconnect")
