@@ -159,13 +159,16 @@ class MockAutopilot:
         return any(f.kind == "link_cut" and f.at_s <= self.t_s < f.at_s + f.duration_s
                    for f in self.world.file.faults)
 
-    def receive(self, link: int, data: bytes) -> None:
-        """Bytes from endpoint ``link``: decode and act on every complete message."""
+    def receive(self, link: int, data: bytes, *, frame_boundary: bool = False) -> None:
+        """Bytes from endpoint ``link``: decode and act on every complete message.
+
+        ``frame_boundary``: ``data`` is one whole datagram (see ``MavlinkCodec.receive_data``).
+        """
         ep = self.links[link]
         if self.link_cut():
             ep.dropped_link_cut += 1
             return
-        ep.codec.receive_data(data)
+        ep.codec.receive_data(data, frame_boundary=frame_boundary)
         for event in ep.codec.events():
             self._handle(ep, event)
 

@@ -163,7 +163,7 @@ def _loop(ap: MockAutopilot, transports: list[Transport], plugins: list[Plugin],
         now = time.monotonic()
         for idx, tr in enumerate(transports):
             for data in tr.recv(now):
-                ap.receive(idx, data)
+                ap.receive(idx, data, frame_boundary=tr.datagram)
         ap.step(dt_s)
         steps += 1
         for idx, frames in enumerate(ap.drain()):
@@ -179,7 +179,10 @@ def _loop(ap: MockAutopilot, transports: list[Transport], plugins: list[Plugin],
         if lag > 0:
             time.sleep(lag)
         elif lag < -MAX_LAG_S:
-            wall0 -= lag  # fell far behind (suspended, overloaded): do not burst to catch up
+            # Fell far behind (suspended, overloaded): do not burst to catch up, and keep
+            # the truth stamps on the wall clock (at speedup 1) by moving t = 0 later.
+            wall0 -= lag
+            ap.start_unix_s -= lag / speedup
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:

@@ -135,7 +135,7 @@ class MavlinkLink:
         self._now_s = now_s
         events: list[ev.Event] = []
         for data in self.transport.recv(now_s):
-            self.codec.receive_data(data)
+            self.codec.receive_data(data, frame_boundary=self.transport.datagram)
             for event in self.codec.events():
                 self._on_event(event, now_s)
                 events.append(event)

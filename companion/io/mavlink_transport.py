@@ -43,6 +43,7 @@ class Transport(Protocol):
 
     url: str
     errors: int
+    datagram: bool  # True: every recv() item holds whole frames (UDP)
 
     def recv(self, now_s: float) -> list[bytes]: ...
 
@@ -64,6 +65,8 @@ def _host_port(url: str, rest: str) -> tuple[str, int]:
 
 class UdpTransport:
     """UDP endpoint: ``udpin`` (bound, replies to peers) or ``udpout`` (connected to one peer)."""
+
+    datagram = True
 
     def __init__(self, url: str, host: str, port: int, listen: bool) -> None:
         self.url = url
@@ -118,6 +121,8 @@ class UdpTransport:
 
 class TcpTransport:
     """TCP client (``tcp:``) or single-client server (``tcpin:``); reconnects after a drop."""
+
+    datagram = False
 
     def __init__(self, url: str, host: str, port: int, listen: bool) -> None:
         self.url = url
@@ -222,6 +227,8 @@ class TcpTransport:
 
 class SerialTransport:
     """Serial port through ``pymavlink.mavutil`` (its one use here); reopens after an error."""
+
+    datagram = False
 
     def __init__(self, url: str, device: str, baud: int,
                  opener: Callable[[str, int], Any] | None = None) -> None:

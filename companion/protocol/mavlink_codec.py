@@ -129,6 +129,7 @@ class MavlinkCodec(MavlinkEncoders):
         self._sink = _Sink()
         self._mav = mav.MAVLink(self._sink, srcSystem=system_id, srcComponent=component_id)
         self._buf = bytearray()
+        self._boundary = False
         self._strict = strict
         self.stats = CodecStats()
         self.signing = signing is not None
@@ -155,9 +156,15 @@ class MavlinkCodec(MavlinkEncoders):
     def component_id(self) -> int:
         return int(self._mav.srcComponent)
 
-    def receive_data(self, data: bytes) -> None:
-        """Append received bytes (any split: whole datagrams, single bytes, partial frames)."""
+    def receive_data(self, data: bytes, *, frame_boundary: bool = False) -> None:
+        """Append received bytes (any split: whole datagrams, single bytes, partial frames).
+
+        ``frame_boundary=True`` says no frame continues past ``data`` (a UDP datagram
+        holds whole frames): a candidate frame still incomplete at its end is garbage
+        and is skipped instead of waiting for bytes that belong to the next datagram.
+        """
         self._buf.extend(data)
+        self._boundary = frame_boundary
 
     def next_event(self) -> ev.Event | None:
         """The next event decoded from the buffered bytes, or None when more bytes are needed.
@@ -202,6 +209,8 @@ class MavlinkCodec(MavlinkEncoders):
                 self._reject("bad_header", f"{first} bytes before a MAVLink start marker")
             if buf[0] == _V2:
                 if len(buf) < 10:
+                    if self._cut_short():
+                        continue
                     return None
                 if buf[2] & ~mav.MAVLINK_IFLAG_SIGNED:
                     self._drop_one("bad_header", f"unknown incompat_flags 0x{buf[2]:02x}")
@@ -212,11 +221,15 @@ class MavlinkCodec(MavlinkEncoders):
                 sig_len = mav.MAVLINK_SIGNATURE_BLOCK_LEN if signed else 0
             else:
                 if len(buf) < 6:
+                    if self._cut_short():
+                        continue
                     return None
                 header_len, msg_id, sig_len = 6, buf[5], 0
             end_payload = header_len + buf[1]
             total = end_payload + 2 + sig_len
             if len(buf) < total:
+                if self._cut_short():
+                    continue
                 return None
             msg_type = mav.mavlink_map.get(msg_id)
             if msg_type is None:
@@ -232,6 +245,13 @@ class MavlinkCodec(MavlinkEncoders):
             self.stats.frames += 1
             return frame
         return None
+
+    def _cut_short(self) -> bool:
+        """At a datagram boundary an incomplete candidate is not a frame: skip its first byte."""
+        if not self._boundary:
+            return False
+        self._drop_one("bad_header", "frame cut short at the end of a datagram")
+        return True
 
     def _drop_one(self, counter: str, reason: str) -> None:
         # Resynchronise: this start byte was not a frame; scan on from the next byte.

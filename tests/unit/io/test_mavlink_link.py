@@ -31,6 +31,7 @@ class AutopilotWire:
     """
 
     url = "fake:autopilot"
+    datagram = True
 
     def __init__(self, ap: MockAutopilot, answer_gimbal: int | None = None) -> None:
         self.ap = ap

@@ -109,6 +109,29 @@ def test_codec_truncated_frame_does_not_swallow_the_following_frame() -> None:
     assert [type(e) for e in events] == [ev.AutopilotHeartbeat, ev.CommandAck]
 
 
+def test_codec_datagram_boundary_drops_a_cut_frame_at_once() -> None:
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    waiting, boundary = MavlinkCodec(1, 191), MavlinkCodec(1, 191)
+    cut = frames[1][:15]
+
+    waiting.receive_data(cut)
+    waiting.receive_data(frames[2])
+    boundary.receive_data(cut, frame_boundary=True)
+    boundary.receive_data(frames[2], frame_boundary=True)
+
+    assert waiting.next_event() is None  # still waiting for the cut frame's missing bytes
+    assert isinstance(boundary.next_event(), ev.CommandAck)
+
+
+def test_codec_datagram_boundary_keeps_a_frame_after_a_false_start() -> None:
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    codec = MavlinkCodec(1, 191)
+
+    codec.receive_data(b"\xfd\xf0\x00" + frames[0], frame_boundary=True)
+
+    assert isinstance(codec.next_event(), ev.AutopilotHeartbeat)
+
+
 def test_codec_strict_raises_remote_error_then_carries_on() -> None:
     frames = autopilot_frames(MavlinkCodec(1, 1))
     codec = MavlinkCodec(1, 191, strict=True)
