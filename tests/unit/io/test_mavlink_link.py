@@ -230,3 +230,28 @@ def test_link_px4_offboard_switch_waits_for_a_setpoint_stream() -> None:
     assert len(early) == 1  # only the POSCTL request: OFFBOARD is held back
     assert rig.link.status.mode == "OFFBOARD"
     assert rig.link.in_control(rig.now)
+
+
+def test_link_asks_for_velocity_again_when_the_autopilot_comes_back() -> None:
+    rig = Rig()
+    rig.run(1.0)
+    requests_before = len(rig.sent(ev.CommandLong, command=511))
+    cut = {"on": True}
+    real_recv = rig.wire.recv
+
+    def silent(now_s: float) -> list[bytes]:
+        frames = real_recv(now_s)
+        return [] if cut["on"] else frames
+
+    rig.wire.recv = silent  # type: ignore[method-assign]
+    rig.run(4.0)  # autopilot silent for longer than it takes to be declared lost
+    lost = not rig.link.autopilot_alive(rig.now)
+    rig.ap.links[0].streams.set_interval(mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 0, rig.ap.t_s)
+    cut["on"] = False
+    rig.run(1.5)
+
+    assert lost
+    assert rig.link.autopilot_alive(rig.now)
+    assert len(rig.sent(ev.CommandLong, command=511)) > requests_before
+    assert rig.ap.links[0].streams.intervals_s[mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED] == \
+        pytest.approx(0.04)
