@@ -36,22 +36,19 @@ COINCIDENT_COS = 1.0 - 1e-12
 """Desired bearings with a cosine above this are 'equal' in eq. (chosenpair)."""
 
 
-class _Strict(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """Base: frozen, unknown keys rejected."""
 
-
-class Home(_Strict):
+class Home(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     bearings: dict[str, list[float]]
 
 
-class FieldConfig(_Strict):
+class FieldConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     eps: float | Literal["auto"] = "auto"
     terminal: Literal["linear", "paper"] = "linear"
     range_proxy: Literal["mean", "min"] = "mean"
     guard_margin: NonNegative = 0.01
 
 
-class ControlConfig(_Strict):
+class ControlConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     accel_gain: Positive = 3.0
     damping: NonNegative = 1.2
     max_accel: Positive = 3.0
@@ -62,15 +59,17 @@ class ControlConfig(_Strict):
     k_w: Positive = 2.0
 
 
-class ArrivalConfig(_Strict):
+class ArrivalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     max_angle_deg: Positive = 1.0
     max_delta: Positive = 0.005
     max_speed: Positive = 0.2
     hold_s: NonNegative = 1.0
     then: Literal["hold", "land", "none"] = "hold"
+    # Extension: test the averages over the hold window (default) or each instant.
+    smoothing: Literal["window", "none"] = "window"
 
 
-class MavlinkConfig(_Strict):
+class MavlinkConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     url: str = "udpin:127.0.0.1:14550"
     autopilot: Literal["ardupilot", "px4"] = "ardupilot"
     signing_key_file: str | None = None
@@ -80,7 +79,7 @@ class MavlinkConfig(_Strict):
     source_system: Annotated[int, msgspec.Meta(ge=1, le=255)] = 1
 
 
-class ZenohConfig(_Strict):
+class ZenohConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     mode: Literal["peer", "client"] = "peer"
     connect: list[str] = msgspec.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
     listen: list[str] = msgspec.field(default_factory=list)
@@ -88,22 +87,22 @@ class ZenohConfig(_Strict):
     status_key: str = "homing/status"
 
 
-class TrackerConfig(_Strict):
+class TrackerConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     noise_deg: Positive = 0.5
     hold_s: NonNegative = 0.3
 
 
-class GimbalConfig(_Strict):
+class GimbalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     enabled: bool = True
     rate_hz: Annotated[float, msgspec.Meta(gt=0, le=10)] = 10.0
 
 
-class TimeoutsConfig(_Strict):
+class TimeoutsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     bearings_s: Positive = 0.5
     autopilot_s: Positive = 3.0
 
 
-class MissionFile(_Strict):
+class MissionFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The mission file exactly as written (CONTRACT section 3)."""
 
     landmarks: list[str]

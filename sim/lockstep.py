@@ -17,8 +17,9 @@ tick (``control.rate_hz``) the loop
    ideal here (the mock autopilot's gimbal model adds slew limits).
 
 The episode ends when the truth has arrived and the companion has declared
-arrival (or has not within ``DECLARATION_GRACE_S``), when a declared vehicle sits still away from home (a false
-declaration will not fix itself), or at ``max_time_s``.
+arrival (or has not within ``DECLARATION_GRACE_S``), when a declared
+vehicle sits still away from home (a false declaration will not fix
+itself), or at ``max_time_s``.
 """
 
 from __future__ import annotations
@@ -180,7 +181,7 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
     factory = field_law(spec.law) if isinstance(spec.law, str) else spec.law
     law = factory(params)
     source = make_bearing_source(spec)
-    monitor = ArrivalMonitor(mission.arrival.hold_s)
+    monitor = ArrivalMonitor(params.arrival, mission.arrival.smoothing)
     rec = EpisodeRecorder(world.home_m, world.file.arrival_radius_m, keep_trace=spec.keep_trace)
 
     start = world.start_m if spec.start_m is None else np.asarray(spec.start_m, float)
@@ -210,7 +211,8 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         tracked = source.estimate(t)
         vel_report = reported_velocity(state, vparams, rng)
         hs = law.step(tracked, vel_report)
-        if not declared and monitor.update(t, hs.arrival_condition):
+        speed_report = math.sqrt(float(vel_report @ vel_report))
+        if not declared and monitor.update(t, hs, speed_report):
             declared = True
             rec.declare(t, state.position_m)
         if hs.gimbal_axis_ned is not None:

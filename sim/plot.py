@@ -16,11 +16,11 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from sim.metrics import Trace  # noqa: E402
-from sim.world import World  # noqa: E402
+from sim.metrics import Trace
+from sim.world import World
 
 
 def plot_episode(world: World, trace: Trace, metrics: dict[str, Any], out: Path, title: str) -> None:

@@ -35,11 +35,8 @@ NonNegative = Annotated[float, msgspec.Meta(ge=0)]
 Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
 
 
-class _Strict(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """Base: frozen, unknown keys rejected."""
 
-
-class CameraConfig(_Strict):
+class CameraConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     fov_deg: Annotated[float, msgspec.Meta(gt=0, lt=180)] = 90.0
     rate_hz: Positive = 30.0
     noise_deg: NonNegative = 0.3
@@ -48,7 +45,7 @@ class CameraConfig(_Strict):
     false_rate: NonNegative = 0.0
 
 
-class VehicleConfig(_Strict):
+class VehicleConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     accel_tau_s: NonNegative = 0.15
     max_accel: Positive = 5.0
     drag: NonNegative = 0.05
@@ -62,17 +59,17 @@ class VehicleConfig(_Strict):
     position_report_offset_m: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
-class WorldMavlink(_Strict):
+class WorldMavlink(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     url: str = "udpout:127.0.0.1:14550"
     flavour: Literal["ardupilot", "px4"] = "ardupilot"
 
 
-class WorldZenoh(_Strict):
+class WorldZenoh(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     listen: list[str] = msgspec.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
     connect: list[str] = msgspec.field(default_factory=list)
 
 
-class Fault(_Strict):
+class Fault(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """A fault injected into the running simulator (extension, for end-to-end tests).
 
     kind: ``camera_off`` (no frames), ``occlude`` (``landmark`` not detected),
@@ -87,7 +84,7 @@ class Fault(_Strict):
     mode: str = "LOITER"
 
 
-class WorldFile(_Strict):
+class WorldFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The world file exactly as written (CONTRACT section 4)."""
 
     landmarks: dict[str, list[float]]

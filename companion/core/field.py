@@ -81,6 +81,9 @@ class FieldValue:
         max over valid pairs of |delta_ij| (used by the arrival test).
     max_pair_angle_rad : float
         The widest angle between any two current bearings (FOV margin).
+    deltas : FloatArray
+        delta_ij over the pairs with distinct desired bearings, in (i, j)
+        row-major order (i < j), for the arrival test's averages.
     """
 
     f: FloatArray
@@ -96,6 +99,7 @@ class FieldValue:
     s: float
     delta_abs_max: float
     max_pair_angle_rad: float
+    deltas: FloatArray
 
     @property
     def angle_to_home_rad(self) -> float:
@@ -272,4 +276,5 @@ def navigation_field(
         s=s,
         delta_abs_max=delta_abs_max,
         max_pair_angle_rad=max_angle,
+        deltas=delta,
     )

@@ -42,7 +42,8 @@ def in_cone(bearings: FloatArray, axis: FloatArray, fov_rad: float) -> np.ndarra
     cos_half = math.cos(0.5 * fov_rad)
     dots = np.asarray(bearings, dtype=np.float64) @ np.asarray(axis, dtype=np.float64)
     nonzero = np.any(bearings != 0.0, axis=1)
-    return (dots >= cos_half) & nonzero
+    mask: np.ndarray = (dots >= cos_half) & nonzero
+    return mask
 
 
 def mean_bearing(bearings: FloatArray) -> FloatArray:

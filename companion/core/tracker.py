@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -71,17 +72,34 @@ class _Track:
 
 
 def transition(dt_s: float, d: int) -> FloatArray:
-    """F(dt) of the constant-rate model, shape (2d, 2d)."""
-    eye = np.eye(d)
-    return np.block([[eye, dt_s * eye], [np.zeros((d, d)), eye]])
+    """F(dt) of the constant-rate model, shape (2d, 2d) (read-only, cached)."""
+    return _transition(round(dt_s, 9), d)
+
+
+@lru_cache(maxsize=256)
+def _transition(dt_s: float, d: int) -> FloatArray:
+    f = np.eye(2 * d)
+    f[:d, d:] = dt_s * np.eye(d)
+    f.setflags(write=False)
+    return f
 
 
 def process_noise(dt_s: float, d: int, rate_psd: float) -> FloatArray:
-    """Q(dt) of a white bearing acceleration of spectral density ``rate_psd`` (1/s^3)."""
+    """Q(dt) of a white bearing acceleration of spectral density ``rate_psd`` (1/s^3).
+
+    Camera frames come at a steady rate, so the few distinct dt values are cached
+    (the arrays are read-only).
+    """
+    return _process_noise(round(dt_s, 9), d, rate_psd)
+
+
+@lru_cache(maxsize=256)
+def _process_noise(dt_s: float, d: int, rate_psd: float) -> FloatArray:
     eye = np.eye(d)
     q: FloatArray = rate_psd * np.block(
         [[dt_s**3 / 3.0 * eye, dt_s**2 / 2.0 * eye], [dt_s**2 / 2.0 * eye, dt_s * eye]]
     )
+    q.setflags(write=False)
     return q
 
 

@@ -97,7 +97,7 @@ def test_mission_eps_bound_matches_section_iv_c() -> None:
 def test_mission_file_errors_name_the_file(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("landmarks: [A, B\n")
-    with pytest.raises(ConfigError, match="bad.yaml: not valid YAML"):
+    with pytest.raises(ConfigError, match=r"bad\.yaml: not valid YAML"):
         load_mission(bad)
     with pytest.raises(ConfigError, match="cannot read"):
         load_mission(tmp_path / "missing.yaml")
