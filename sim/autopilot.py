@@ -52,6 +52,8 @@ from sim.world import World
 GUIDED_MODES = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
 HOLD_MODES = {"ardupilot": "LOITER", "px4": "AUTO_LOITER"}
 GROUND_MODES = {"ardupilot": "STABILIZE", "px4": "POSCTL"}
+TARGET_MODES = {"AUTO", "RTL", "LOITER", "GUIDED", "CIRCLE", "POSHOLD", "BRAKE", "SMART_RTL",
+                "OFFBOARD", "POSCTL", "AUTO_LOITER", "AUTO_RTL", "AUTO_MISSION"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -300,10 +302,13 @@ class MockAutopilot:
                 ep.outbox.append(self._stream_message(ep.codec, msg_id))
 
     def _heartbeat(self, codec: MavlinkCodec) -> bytes:
-        base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+        # ArduCopter GCS_MAVLINK_Copter::base_mode(): STABILIZE and MANUAL_INPUT always,
+        # GUIDED_ENABLED in the modes that fly to targets, SAFETY_ARMED when armed.
+        base = (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+                | mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
         if self.armed:
             base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
-        if self.mode not in (GROUND_MODES[self.flavour],):
+        if self.mode in TARGET_MODES:
             base |= mav.MAV_MODE_FLAG_GUIDED_ENABLED
         autopilot = (mav.MAV_AUTOPILOT_PX4 if self.flavour == "px4"
                      else mav.MAV_AUTOPILOT_ARDUPILOTMEGA)

@@ -14,6 +14,7 @@ needs to see). ``poll`` reads every pending datagram, decodes events, and:
   autopilot comes back from silence (it may have rebooted and forgotten);
 - keeps the latest velocity with its receive time (never a position: the
   codec drops LOCAL_POSITION_NED's x, y, z);
+- keeps the latest GIMBAL_DEVICE_ATTITUDE_STATUS (``gimbal_attitude``);
 - logs once if the gimbal command is refused or never answered, and carries on.
 
 Flavours (mission ``mavlink.autopilot``): ``ardupilot`` is commanded in
@@ -124,6 +125,8 @@ class MavlinkLink:
         self._gimbal_sent_at_s: float | None = None
         self._gimbal_answered = False
         self.gimbal_unsupported = False
+        self.gimbal_attitude: ev.GimbalAttitude | None = None
+        self._flavour_warned = False
         self._now_s = 0.0
 
     @property
@@ -158,6 +161,10 @@ class MavlinkLink:
                                             event.armed != self.status.armed):
                 log.info("autopilot: mode %s, %s", event.mode,
                          "armed" if event.armed else "disarmed")
+            if event.flavour != self.flavour and not self._flavour_warned:
+                self._flavour_warned = True
+                log.warning("mission says autopilot %s but the heartbeat says %s; commanding "
+                            "as %s", self.flavour, event.flavour, self.flavour)
             self.status = AutopilotStatus(event.system_id, event.flavour, event.mode,
                                           event.armed, now_s)
             self.codec.system_id = event.system_id
@@ -169,6 +176,8 @@ class MavlinkLink:
             if self.status is None or event.system_id == self.status.system_id:
                 self._velocity = event.velocity_ned_m_s
                 self._velocity_at_s = now_s
+        elif isinstance(event, ev.GimbalAttitude):
+            self.gimbal_attitude = event
         elif isinstance(event, ev.CommandAck):
             self._on_ack(event)
         elif isinstance(event, ev.StatusText):

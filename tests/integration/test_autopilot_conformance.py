@@ -82,6 +82,7 @@ def at_rest_in_guided(gcs: GroundStation) -> None:
 
 def test_sim_heartbeat_identity_on_every_endpoint(ardupilot: Sim) -> None:
     assert ardupilot.second is not None
+    at_rest_in_guided(ardupilot.gcs)
 
     hb = ardupilot.gcs.wait("HEARTBEAT", timeout_s=2.0)
     hb2 = ardupilot.second.wait("HEARTBEAT", timeout_s=2.0)
@@ -89,7 +90,7 @@ def test_sim_heartbeat_identity_on_every_endpoint(ardupilot: Sim) -> None:
     for msg in (hb, hb2):
         assert (msg.type, msg.autopilot) == (2, 3)  # MAV_TYPE_QUADROTOR, ARDUPILOTMEGA
         assert (msg.get_srcSystem(), msg.get_srcComponent()) == (1, 1)
-        assert msg.custom_mode in (GUIDED, LOITER) and msg.base_mode & 1  # CUSTOM_MODE_ENABLED
+        assert msg.custom_mode == GUIDED and msg.base_mode & 1  # CUSTOM_MODE_ENABLED
         assert msg.base_mode & ARMED_FLAG
     assert ardupilot.gcs.conn.mavlink20()
 
@@ -251,3 +252,31 @@ def test_sim_signing_both_ways_and_unsigned_setpoint_refused(tmp_path: Path) -> 
 
     assert unsigned_speed < 0.02
     assert signed_vx > 1.0
+
+
+def test_sim_ground_start_refuses_arming_until_ready_then_takes_off(tmp_path: Path) -> None:
+    port = free_port()
+    world = write_world(tmp_path, "ground", start_airborne=False,
+                        mavlink={"url": f"udpout:127.0.0.1:{port}", "flavour": "ardupilot"},
+                        vehicle={"velocity_noise": 0.0})
+    gcs = GroundStation(port)
+    try:
+        with sim_process(world):
+            hb = gcs.wait("HEARTBEAT", timeout_s=15.0)
+            refused = gcs.command(400, 1)
+            text = gcs.last.get("STATUSTEXT") or gcs.wait("STATUSTEXT", timeout_s=2.0)
+            reason = text.text
+            assert gcs.set_mode(GUIDED) == ACCEPTED
+            time.sleep(max(0.0, 2.2 - gcs.wait("ATTITUDE").time_boot_ms / 1000.0))
+            armed = gcs.command(400, 1)
+            takeoff = gcs.command(22, 0, 0, 0, 0, 0, 0, 3)
+            assert gcs.command(511, 32, 100000) == ACCEPTED
+            gcs.pump(3.5)
+            altitude = -gcs.wait("LOCAL_POSITION_NED").z
+    finally:
+        gcs.close()
+
+    assert not hb.base_mode & ARMED_FLAG and hb.custom_mode == 0  # disarmed, STABILIZE
+    assert refused == FAILED and reason.startswith("PreArm")
+    assert armed == ACCEPTED and takeoff == ACCEPTED
+    assert altitude == pytest.approx(3.0, abs=0.3)
