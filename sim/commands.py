@@ -47,19 +47,23 @@ def handle_command(ap: MockAutopilot, ep: Link, cmd: ev.CommandLong) -> int:
     if cmd.command == mav.MAV_CMD_NAV_TAKEOFF:
         return _takeoff(ap, p[6])
     if cmd.command == mav.MAV_CMD_DO_SET_MODE:
-        if not math.isfinite(p[1]) or not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        if not (math.isfinite(p[0]) and math.isfinite(p[1]) and abs(p[1]) < 2**32) or \
+                not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return RESULT_FAILED
         if ap.flavour == "px4":
-            sub = int(p[2]) if math.isfinite(p[2]) else 0
-            return set_mode_by_number(ap, int(p[0]), (int(p[1]) << 16) | (sub << 24))
-        return set_mode_by_number(ap, int(p[0]), int(p[1]))
+            sub = int(p[2]) & 0xFF if math.isfinite(p[2]) and abs(p[2]) < 256 else 0
+            main = int(p[1]) & 0xFF
+            return set_mode_by_number(ap, int(p[0]), (main << 16) | (sub << 24))
+        return set_mode_by_number(ap, int(p[0]), int(p[1]) & 0xFFFFFFFF)
     if cmd.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
         if not (math.isfinite(p[0]) and math.isfinite(p[1])):
+            return RESULT_FAILED
+        if abs(p[0]) > 2**24:
             return RESULT_FAILED
         ok = ep.streams.set_interval(int(p[0]), p[1], ap.t_s)
         return RESULT_ACCEPTED if ok else RESULT_FAILED
     if cmd.command == mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW:
-        flags = int(p[4]) if math.isfinite(p[4]) else 0
+        flags = int(p[4]) & 0xFFFFFFFF if math.isfinite(p[4]) and abs(p[4]) < 2**32 else 0
         ok = ap.gimbal.command(math.radians(p[0]), math.radians(p[1]),
                                yaw_lock=bool(flags & mav.GIMBAL_MANAGER_FLAGS_YAW_LOCK))
         return RESULT_ACCEPTED if ok else RESULT_DENIED

@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from companion.protocol import mavlink_events as ev
@@ -408,3 +410,35 @@ def test_gimbal_initial_aim_is_the_mean_landmark_bearing_and_slews_limited() -> 
 
     np.testing.assert_allclose(h.ap.truth().camera_axis_ned, expected, atol=1e-9)
     assert gimbal.pitch_rad - pitch0 == pytest.approx(gimbal.slew_rate_rad_s * 0.1)
+
+
+finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=32)
+vectors = st.tuples(finite_or_not, finite_or_not, finite_or_not)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.one_of(
+    st.binary(max_size=120),
+    st.tuples(st.sampled_from([400, 22, 176, 511, 1000, 183, 512, 0]),
+              st.lists(finite_or_not, min_size=7, max_size=7)),
+    st.tuples(st.integers(0, 20), st.integers(0, 0xFFFF), vectors, vectors, vectors,
+              finite_or_not, finite_or_not),
+), max_size=12))
+def test_autopilot_any_input_is_never_fatal(inputs: list[Any]) -> None:
+    h = Harness()
+    for item in inputs:
+        if isinstance(item, bytes):
+            frame = item
+        elif len(item) == 2:
+            frame = h.gcs._pack(h.gcs._mav.command_long_encode(1, 1, item[0], 0, *item[1]))
+        else:
+            fr, mask, pos, vel, acc, yaw, rate = item
+            frame = h.gcs._pack(h.gcs._mav.set_position_target_local_ned_encode(
+                0, 1, 1, fr, mask, *pos, *vel, *acc, yaw, rate))
+
+        h.send(frame)
+        h.run(0.05)
+
+    assert np.all(np.isfinite(h.ap.state.position_m))
+    assert np.all(np.isfinite(h.ap.state.velocity_m_s))
+    assert math.isfinite(h.ap.state.heading_rad) and np.all(np.isfinite(h.ap.gimbal.axis_ned))
