@@ -1,0 +1,139 @@
+"""Closed loop in lockstep: the companion's own core flies the sim models home.
+
+The robust field (the default mission) must arrive from every admissible
+start of every shipped world with noise off, and from at least 98 % with
+0.5 deg noise and 5 % dropouts, with zero FOV violations; the paper's exact
+field must never break the FOV (its arrival rate is reported, not asserted).
+Generated worlds widen the net. Episodes run on all cores (sim.batch).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from companion.core.measurement import bearings_from
+from sim.batch import run_many
+from sim.lockstep import EpisodeSpec, run_episode
+from sim.scenarios import admissible, random_starts, random_world
+from sim.world import World, load_world
+
+WORLDS_DIR = Path(__file__).resolve().parents[3] / "configs" / "worlds"
+SHIPPED = sorted(WORLDS_DIR.glob("*.yaml"))
+N_STARTS = 50
+
+
+def _starts(world: World) -> list[np.ndarray]:
+    return random_starts(world, N_STARTS, seed=2024)
+
+
+def _specs(world: World, law: str, noisy: bool) -> list[EpisodeSpec]:
+    quiet: dict[str, Any] = {} if noisy else {"velocity_noise_m_s": 0.0}
+    return [
+        EpisodeSpec(world=world, seed=n, start_m=s, noise_deg=0.5 if noisy else 0.0,
+                    dropout=0.05 if noisy else 0.0, law=law, **quiet)
+        for n, s in enumerate(_starts(world))
+    ]
+
+
+def _summary(name: str, ms: list[dict[str, Any]]) -> str:
+    t = [m["time_to_arrival_s"] for m in ms if m["arrived"]]
+    med = f"{np.median(t):.1f}" if t else "-"
+    p90 = f"{np.percentile(t, 90):.1f}" if t else "-"
+    return (f"{name}: {len(t)}/{len(ms)} arrived, median {med} s, p90 {p90} s, "
+            f"FOV-violating episodes {sum(m['fov_violations'] > 0 for m in ms)}")
+
+
+@pytest.fixture(scope="module", params=SHIPPED, ids=lambda p: p.stem)
+def world(request: pytest.FixtureRequest) -> World:
+    return load_world(request.param)
+
+
+def test_lockstep_starts_are_admissible(world: World) -> None:
+    starts = _starts(world)
+    assert len(starts) == N_STARTS
+    for s in starts:
+        assert 5.0 <= float(np.linalg.norm(s - world.home_m)) <= 15.0
+        assert admissible(world, s, margin_deg=5.0)
+
+
+def test_lockstep_robust_noise_free_arrives_from_every_start(world: World) -> None:
+    ms = run_many(_specs(world, "robust", noisy=False), processes=2)
+    print(_summary(f"{world.source} robust, noise off", ms))
+    late = [(n, m["final_error_m"]) for n, m in enumerate(ms) if not m["arrived"]]
+    assert not late, f"did not arrive within {world.file.max_time_s} s: {late}"
+    assert all(m["time_to_arrival_s"] <= world.file.max_time_s for m in ms)
+    assert sum(m["fov_violations"] for m in ms) == 0
+    # The companion's own bearing-only verdict comes, and close to home.
+    declared = [m["error_at_declaration_m"] for m in ms if m["declared_arrived"]]
+    assert len(declared) >= 0.9 * len(ms)
+    assert max(declared) <= 0.3
+
+
+def test_lockstep_robust_noisy_arrives_98_percent(world: World) -> None:
+    ms = run_many(_specs(world, "robust", noisy=True), processes=2)
+    print(_summary(f"{world.source} robust, 0.5 deg noise, 5 % dropouts", ms))
+    assert sum(m["arrived"] for m in ms) >= math.ceil(0.98 * len(ms))
+    assert sum(m["fov_violations"] for m in ms) == 0
+    assert all((m["error_at_declaration_m"] or 0.0) <= 0.3 for m in ms)
+
+
+def test_lockstep_paper_field_never_breaks_the_fov(world: World) -> None:
+    ms = run_many(_specs(world, "paper", noisy=False), processes=2)
+    print(_summary(f"{world.source} paper, noise off", ms))
+    assert sum(m["fov_violations"] for m in ms) == 0
+
+
+def test_lockstep_generated_worlds_arrive_within_300_s() -> None:
+    specs = []
+    for k in range(10):
+        w = random_world(500 + k, noise_deg=0.0)
+        specs += [EpisodeSpec(world=w, seed=n, start_m=s, noise_deg=0.0, dropout=0.0,
+                              velocity_noise_m_s=0.0, law="robust", max_time_s=300.0)
+                  for n, s in enumerate(random_starts(w, 8, seed=k))]
+    ms = run_many(specs, processes=2)
+    times = sorted(m["time_to_arrival_s"] for m in ms if m["arrived"])
+    print(_summary("10 generated worlds x 8 starts, robust, 300 s", ms))
+    print("time to arrival deciles [s]:", np.percentile(times, range(0, 101, 10)).round(1).tolist())
+    assert len(times) == len(ms)
+    assert sum(m["fov_violations"] for m in ms) == 0
+
+
+def test_lockstep_unicycle_fig3b_converges_and_heading_follows_psi() -> None:
+    world = load_world(WORLDS_DIR / "paper_fig3_unicycle.yaml")
+    result = run_episode(EpisodeSpec(world=world, law="robust", keep_trace=True))
+    assert result.metrics["arrived"]
+    assert result.metrics["final_error_m"] < world.file.arrival_radius_m
+    pos = np.asarray(result.trace.position_m)
+    # The heading (direction of travel) converges to psi, the direction of f°: after the
+    # initial turn, successive displacements point where the field points.
+    from companion.config import homing_params  # noqa: PLC0415
+    from companion.core.homing import HomingLaw  # noqa: PLC0415
+    from companion.core.types import TrackedBearings  # noqa: PLC0415
+
+    law = HomingLaw(homing_params(world.mission))
+    errors = []
+    for n in range(100, min(len(pos) - 1, 600), 10):
+        step = pos[n + 1] - pos[n]
+        if np.linalg.norm(step) < 1e-4:
+            continue
+        u = bearings_from(pos[n], world.landmarks_m)
+        fv = law.step(TrackedBearings(0.0, world.landmark_ids, u), np.zeros(2)).field
+        assert fv is not None
+        heading = math.atan2(step[1], step[0])
+        psi = math.atan2(fv.f[1], fv.f[0])
+        errors.append(abs(math.atan2(math.sin(heading - psi), math.cos(heading - psi))))
+    assert errors and float(np.median(errors)) < math.radians(5)
+
+
+def test_lockstep_is_deterministic_for_a_seed() -> None:
+    world = load_world(WORLDS_DIR / "default.yaml")
+    a = run_episode(EpisodeSpec(world=world, seed=3, max_time_s=20)).metrics
+    b = run_episode(EpisodeSpec(world=world, seed=3, max_time_s=20)).metrics
+    c = run_episode(EpisodeSpec(world=world, seed=4, max_time_s=20)).metrics
+    assert a == b
+    assert a["final_error_m"] != c["final_error_m"]
