@@ -44,6 +44,83 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.set_defaults(func=cmd_simulate)
 
 
+def _add_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("fly", help="the companion process: Zenoh bearings in, MAVLink setpoints out",
+                       description="Run the companion as on the drone: subscribe to the bearings, "
+                       "fly the field with acceleration setpoints while the pilot has the vehicle "
+                       "in GUIDED (OFFBOARD), until arrival, abort or a signal. Exit 0 when done, "
+                       "1 on abort.")
+    p.add_argument("mission", type=Path, help="mission YAML file")
+    p.add_argument("--log", type=Path, metavar="FILE.jsonl",
+                   help="write every control tick and event as JSON lines")
+    p.add_argument("--quiet", action="store_true", help="only warnings on stderr")
+    p.set_defaults(func=cmd_fly)
+
+
+def cmd_fly(args: argparse.Namespace) -> int:
+    """``homing fly MISSION``: the companion loop."""
+    import logging  # noqa: PLC0415
+
+    from companion.app import fly  # noqa: PLC0415
+    from companion.config import load_mission  # noqa: PLC0415
+
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="homing fly: %(message)s")
+    mission = load_mission(args.mission)
+    return fly(mission, args.log)
+
+
+def _add_sim(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("sim", help="mock autopilot and camera simulator on real endpoints",
+                       description="The mock autopilot (ArduCopter-like, or PX4-like) and the Zenoh "
+                       "camera simulator for WORLD, real time or --speedup N; see "
+                       "`homing sim WORLD --help`.", add_help=False)
+    p.add_argument("rest", nargs=argparse.REMAINDER)
+    p.set_defaults(func=cmd_sim)
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    """``homing sim WORLD ...``: hand over to the simulator node's own parser."""
+    from sim.sim_node import main as sim_main  # noqa: PLC0415
+
+    return sim_main(list(args.rest))
+
+
+def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("demo", help="sim + companion as separate processes over real sockets",
+                       description="Start `homing sim` and `homing fly` on free loopback ports, "
+                       "watch the flight with a live progress line, stop both at arrival, at "
+                       "max_time_s or on Ctrl-C, then print the metrics and write the plot and "
+                       "the flight log. Exit 0 only if the vehicle arrived.")
+    p.add_argument("world", type=Path, nargs="?", default=None,
+                   help="world YAML file (default: configs/worlds/default.yaml)")
+    p.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR",
+                   help="folder for the generated world and mission, logs and plot (out/demo)")
+    p.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                   help="episode plot (default DIR/demo.png)")
+    p.add_argument("--log", type=Path, default=None, metavar="FILE.jsonl",
+                   help="the companion's flight log (default DIR/flight.jsonl)")
+    p.add_argument("--json", type=Path, default=None, metavar="METRICS",
+                   help="write the metrics as JSON")
+    p.set_defaults(func=cmd_demo)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """``homing demo [WORLD]``: the networked demo."""
+    from sim.demo import run_demo  # noqa: PLC0415
+    from sim.world import REPO_CONFIGS  # noqa: PLC0415
+
+    world = args.world or REPO_CONFIGS / "worlds" / "default.yaml"
+    plot = args.plot or args.out / "demo.png"
+    log = args.log or args.out / "flight.jsonl"
+    print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
+          f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
+    m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json)
+    _print_summary(str(world), m)
+    print(f"plot: {plot}\nflight log: {log}\nfiles: {args.out}")
+    return 0 if m["arrived"] else 1
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     """``homing check FILE``: validate and print derived values."""
     from companion.filedecode import read_yaml  # noqa: PLC0415
@@ -136,6 +213,9 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
 
 
 SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None]] = [
+    _add_fly,
+    _add_sim,
+    _add_demo,
     _add_check,
     _add_simulate,
 ]
@@ -156,6 +236,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``homing`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["sim"]:
+        # The simulator node owns its flags (and --help); hand the rest over unparsed.
+        return cmd_sim(argparse.Namespace(rest=argv[1:]))
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -22,6 +22,10 @@ Usage::
       {"t": 1.25, "stamp": 1765540001.25, "position": [n, e, d], "velocity": [vn, ve, vd],
        "camera_axis": [x, y, z], "mode": "GUIDED", "armed": true}
 
+- The Zenoh camera simulator (:class:`sim.camera_node.CameraNode`) runs as
+  a plugin unless ``--no-camera``: it follows the true position and the
+  gimbal model's camera axis and publishes bearings on the world's zenoh
+  endpoints (``--camera-frame ned|camera``).
 - ``--signing-key FILE`` (32 bytes): MAVLink 2 signing on every endpoint.
 - ``--duration S``: stop after S seconds of simulated time (default: the
   world's ``max_time_s`` plus a minute; a signal stops it earlier).
@@ -202,6 +206,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--truth-out", default=None, metavar="udp:127.0.0.1:PORT",
                    help="send truth as JSON datagrams to this loopback port")
     p.add_argument("--truth-hz", type=float, default=50.0, help="truth stream rate (50)")
+    p.add_argument("--no-camera", action="store_true",
+                   help="do not run the Zenoh camera simulator (MAVLink only)")
+    p.add_argument("--camera-frame", choices=["ned", "camera"], default="ned",
+                   help="publish bearings level and north-aligned (ned, default) or in the "
+                        "optical frame with q_ned_camera (camera)")
     return p.parse_args(argv)
 
 
@@ -221,9 +230,21 @@ def main(argv: list[str]) -> int:
         try:
             print(f"homing sim: {world.file.mavlink.flavour} on {world.file.mavlink.url}"
                   + "".join(f", gcs {u}" for u in args.gcs), file=sys.stderr, flush=True)
-            ap = run(world, args.gcs, args.speedup, (), stop, physics_hz=args.physics_hz,
-                     signing_key=key, duration_s=duration, truth_out=args.truth_out,
-                     truth_hz=args.truth_hz)
+            plugins: list[Plugin] = []
+            camera = None
+            if not args.no_camera:
+                from sim.camera_node import CameraNode  # noqa: PLC0415 (needs zenoh)
+
+                camera = CameraNode(world, np.random.default_rng(world.file.seed + 1),
+                                    frame_kind=args.camera_frame)
+                plugins.append(camera)
+            try:
+                ap = run(world, args.gcs, args.speedup, plugins, stop, physics_hz=args.physics_hz,
+                         signing_key=key, duration_s=duration, truth_out=args.truth_out,
+                         truth_hz=args.truth_hz)
+            finally:
+                if camera is not None:
+                    camera.close()
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)

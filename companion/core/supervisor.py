@@ -6,7 +6,8 @@ States::
     WAIT_MODE  autopilot there, not armed in GUIDED / OFFBOARD: send nothing
                (PX4: stream stop setpoints, so the pilot can switch to OFFBOARD)
     HOMING     acceleration setpoints from the field
-    HOLD       no fresh bearings, or < 2 usable landmarks: zero-velocity setpoints
+    HOLD       no fresh bearings, < 2 usable landmarks, or no velocity report:
+               zero-velocity setpoints
     ARRIVED    arrival declared: zero-velocity setpoints until still (or 2 s),
                then the mission's ``arrival.then``
     STOPPING   SIGINT / SIGTERM: zero-velocity setpoints until still or 2 s
@@ -31,6 +32,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
+from typing import ClassVar
 
 
 class State(Enum):
@@ -75,6 +77,8 @@ class Inputs:
         A bearing frame arrived within ``timeouts.bearings_s``.
     field_ok : bool
         At least two tracked landmarks with distinct home bearings (a field).
+    velocity_ok : bool
+        A fresh velocity report (the damping term needs it).
     arrived : bool
         The bearing-only arrival test has held for ``arrival.hold_s``.
     still : bool
@@ -89,6 +93,7 @@ class Inputs:
     armed: bool = False
     bearings_fresh: bool = False
     field_ok: bool = False
+    velocity_ok: bool = True
     arrived: bool = False
     still: bool = False
     stop_requested: bool = False
@@ -152,7 +157,7 @@ RULES: tuple[Rule, ...] = (
     Rule(FLYING, lambda s, i: not i.mode_ok, State.WAIT_MODE, "pilot left the mode"),
     Rule(frozenset({State.WAIT_LINK}), lambda s, i: i.link_ok, State.WAIT_MODE, "autopilot seen"),
     Rule(frozenset({State.WAIT_MODE}), lambda s, i: i.mode_ok and i.armed and i.bearings_fresh
-         and i.field_ok, State.HOMING, "homing"),
+         and i.field_ok and i.velocity_ok, State.HOMING, "homing"),
     Rule(frozenset({State.WAIT_MODE}), lambda s, i: i.mode_ok and i.armed, State.HOLD,
          "in mode, no bearings"),
     Rule(frozenset({State.HOMING}), lambda s, i: i.arrived, State.ARRIVED, "arrived"),
@@ -160,8 +165,9 @@ RULES: tuple[Rule, ...] = (
          "bearings lost"),
     Rule(frozenset({State.HOMING}), lambda s, i: not i.field_ok, State.HOLD,
          "under 2 landmarks"),
-    Rule(frozenset({State.HOLD}), lambda s, i: i.bearings_fresh and i.field_ok, State.HOMING,
-         "bearings back"),
+    Rule(frozenset({State.HOMING}), lambda s, i: not i.velocity_ok, State.HOLD, "no velocity"),
+    Rule(frozenset({State.HOLD}), lambda s, i: i.bearings_fresh and i.field_ok and i.velocity_ok,
+         State.HOMING, "bearings back"),
     Rule(frozenset({State.ARRIVED}), lambda s, i: i.still or _elapsed(s, i) >= STOP_MAX_S,
          State.DONE, "arrived and still"),
 )
@@ -181,8 +187,8 @@ class Supervisor:
         The clock at construction.
     """
 
-    HOLD_MODE = {"ardupilot": "LOITER", "px4": "AUTO.LOITER"}
-    LAND_MODE = {"ardupilot": "LAND", "px4": "AUTO.LAND"}
+    HOLD_MODE: ClassVar[dict[str, str]] = {"ardupilot": "LOITER", "px4": "AUTO.LOITER"}
+    LAND_MODE: ClassVar[dict[str, str]] = {"ardupilot": "LAND", "px4": "AUTO.LAND"}
 
     def __init__(self, autopilot: str = "ardupilot", then: str = "hold", start_s: float = 0.0) -> None:
         self.autopilot = autopilot

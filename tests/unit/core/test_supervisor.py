@@ -39,7 +39,7 @@ def test_supervisor_px4_prestreams_stop_setpoints_before_offboard() -> None:
     assert d.state is State.WAIT_MODE and d.action is Action.STOP
 
 
-@pytest.mark.parametrize("lost", ["bearings_fresh", "field_ok"])
+@pytest.mark.parametrize("lost", ["bearings_fresh", "field_ok", "velocity_ok"])
 def test_supervisor_holds_with_zero_velocity_when_bearings_go_and_resumes(lost: str) -> None:
     sup = homing()
     d = sup.step(replace(FLYING, t_s=1.0, **{lost: False}))
@@ -120,9 +120,9 @@ def test_supervisor_aborts_silently_when_disarmed_under_it() -> None:
     assert d.state is State.ABORT and d.action is Action.SILENT and d.finished
 
 
-def test_supervisor_every_rule_is_reachable_by_these_tests() -> None:
+def test_supervisor_rule_table_has_the_rules_these_tests_cover() -> None:
     # A new rule without a test shows up here: keep the table and the tests in step.
-    assert len(RULES) == 15
+    assert len(RULES) == 16
 
 
 def test_supervisor_statustext_fits_mavlink() -> None:

@@ -1,0 +1,312 @@
+"""``homing fly``: the composition root of the companion (the one loop).
+
+Frames -> tracker -> field -> control -> supervisor -> setpoints::
+
+    Zenoh bearings --> BearingTracker --> HomingLaw (field + damped double
+    integrator) --> ArrivalMonitor --> Supervisor --> MAVLink accel / stop
+                                                  --> gimbal pitch-yaw, STATUSTEXT
+                                                  --> status on Zenoh, JSONL log
+
+The loop waits for a new camera frame with a timeout of one control period:
+a frame is folded into the tracker and a control step runs at once, so the
+setpoint it causes leaves within a millisecond or two of its arrival; with no
+frame, a step runs at ``control.rate_hz`` with the tracker predicting. Every
+step polls the MAVLink link first (heartbeat at 1 Hz from this loop, so a
+stuck loop also stops the heartbeat). The homing law reads bearings and the
+reported velocity only, never a position.
+
+Clocks are injected: ``mono`` (monotonic seconds) for the loop, link and
+supervisor; ``wall`` (UNIX seconds) for the bearing stamps the tracker
+predicts from. A tick that takes longer than a control period is logged as an
+overrun; the status carries the loop jitter (p99 lateness of the periodic
+ticks, ms).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from companion.config import Mission, homing_params
+from companion.core.control import axis_to_pitch_yaw
+from companion.core.homing import ArrivalMonitor, HomingLaw, HomingStep
+from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
+from companion.core.tracker import BearingTracker
+from companion.core.types import BearingFrame, FloatArray, VelocityReport
+from companion.flightlog import FlightLog
+from companion.protocol.bearing_codec import StatusMessage
+
+log = logging.getLogger("homing.fly")
+
+VELOCITY_STALE_S = 0.5
+STATUS_PERIOD_S = 0.2
+CONTROL_MODES = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
+
+
+class Received(Protocol):
+    @property
+    def value(self) -> BearingFrame: ...
+
+    @property
+    def seq(self) -> int: ...
+
+
+class BearingsIn(Protocol):
+    """What the loop needs from the Zenoh bus."""
+
+    def wait_bearings(self, after_seq: int, timeout_s: float) -> Received | None: ...
+
+    @property
+    def bearings_rejected(self) -> int: ...
+
+    def publish_status(self, status: StatusMessage) -> None: ...
+
+
+class AutopilotStatusLike(Protocol):
+    @property
+    def mode(self) -> str: ...
+
+    @property
+    def armed(self) -> bool: ...
+
+
+class LinkLike(Protocol):
+    """What the loop needs from the MAVLink link."""
+
+    @property
+    def status(self) -> AutopilotStatusLike | None: ...
+
+    @property
+    def setpoints_sent(self) -> int: ...
+
+    def poll(self, now_s: float) -> object: ...
+
+    def autopilot_alive(self, now_s: float, timeout_s: float = ...) -> bool: ...
+
+    def velocity(self) -> VelocityReport | None: ...
+
+    def velocity_age_s(self, now_s: float) -> float: ...
+
+    def send_accel(self, accel_ned_m_s2: FloatArray) -> None: ...
+
+    def send_stop(self) -> None: ...
+
+    def send_gimbal(self, pitch_rad: float, yaw_rad: float) -> None: ...
+
+    def send_statustext(self, text: str) -> None: ...
+
+    def set_mode(self, name: str) -> None: ...
+
+
+class Companion:
+    """The companion loop around injected I/O (see the module docstring).
+
+    Parameters
+    ----------
+    mission
+        The validated mission.
+    link
+        MAVLink link (``companion.io.mavlink_link.MavlinkLink`` or a test fake).
+    bus
+        Zenoh bus (``companion.io.zenoh_bus.ZenohBus`` or a test fake).
+    mono, wall
+        Monotonic and UNIX clocks, seconds.
+    flight_log
+        JSONL log (``--log``), or a disabled one.
+    """
+
+    def __init__(self, mission: Mission, link: LinkLike, bus: BearingsIn, *,
+                 mono: Callable[[], float] = time.monotonic,
+                 wall: Callable[[], float] = time.time,
+                 flight_log: FlightLog | None = None) -> None:
+        self.mission = mission
+        self.link = link
+        self.bus = bus
+        self.mono = mono
+        self.wall = wall
+        self.log = flight_log or FlightLog(None)
+        self.tracker = BearingTracker.from_config(mission.landmark_ids, mission.tracker)
+        self.law = HomingLaw(homing_params(mission))
+        self.monitor = ArrivalMonitor(self.law.params.arrival, mission.arrival.smoothing)
+        self.supervisor = Supervisor(mission.mavlink.autopilot, mission.arrival.then, mono())
+        self.stop_requested = threading.Event()
+        self.period_s = 1.0 / mission.control.rate_hz
+        self.last_frame_s = -math.inf
+        self.last_step: HomingStep | None = None
+        self.last_decision: Decision | None = None
+        self.last_accel = np.zeros(3)
+        self.declared = False
+        self._seq = 0
+        self._next_gimbal_s = -math.inf
+        self._next_status_s = -math.inf
+        self._lateness_ms: deque[float] = deque(maxlen=500)
+        self._overruns = 0
+
+    def ingest(self, frame: BearingFrame) -> None:
+        """Fold a camera frame into the tracker (its stamp is the capture time)."""
+        self.last_frame_s = self.mono()
+        self.tracker.update(frame)
+
+    def step(self, new_frame: bool = False) -> Decision:
+        """One control step: poll the link, run the law and the supervisor, send."""
+        t0 = self.mono()
+        now = t0
+        unix = self.wall()
+        m = self.mission
+        link = self.link
+        link.poll(now)
+        vel_report = link.velocity()
+        vel_ok = vel_report is not None and link.velocity_age_s(now) <= VELOCITY_STALE_S
+        velocity = vel_report.velocity_ned_m_s if vel_report is not None else np.zeros(3)
+        speed = math.sqrt(float(velocity @ velocity))
+        hs = self.law.step(self.tracker.estimate(unix), velocity)
+        homing = self.supervisor.state is State.HOMING
+        arrived = self.monitor.update(unix, hs, speed) if homing else False
+        if not homing:
+            self.monitor.reset()
+        status = link.status
+        alive = link.autopilot_alive(now, m.timeouts.autopilot_s)
+        inputs = Inputs(
+            t_s=now, link_ok=alive,
+            mode_ok=alive and status is not None and status.mode == CONTROL_MODES[m.mavlink.autopilot],
+            armed=status is not None and status.armed,
+            bearings_fresh=now - self.last_frame_s <= m.timeouts.bearings_s,
+            field_ok=hs.accel_ned_m_s2 is not None, velocity_ok=vel_ok, arrived=arrived,
+            still=vel_ok and speed < STILL_SPEED_M_S,
+            stop_requested=self.stop_requested.is_set())
+        before = self.supervisor.state
+        d = self.supervisor.step(inputs)
+        self._act(d, hs)
+        if d.changed:
+            if d.state is State.ARRIVED:
+                self.declared = True
+            self.log.event("state", t=unix, **{"from": before.value}, to=d.state.value,
+                           reason=d.reason)
+            log.info("%s -> %s (%s)", before.value, d.state.value, d.reason)
+            if d.statustext:
+                link.send_statustext(d.statustext)
+        if d.request_mode:
+            link.set_mode(d.request_mode)
+            self.log.event("mode_request", t=unix, mode=d.request_mode)
+        self._gimbal(now, hs, d)
+        self._status(now, unix, hs, d)
+        took_ms = (self.mono() - t0) * 1000.0
+        if took_ms > self.period_s * 1000.0:
+            self._overruns += 1
+            self.log.event("overrun", t=unix, loop_ms=took_ms)
+            log.warning("control step took %.1f ms (period %.1f ms)", took_ms, self.period_s * 1e3)
+        self._log_tick(unix, hs, d, velocity, new_frame, took_ms)
+        self.last_step, self.last_decision = hs, d
+        return d
+
+    def _act(self, d: Decision, hs: HomingStep) -> None:
+        if d.action is Action.ACCEL and hs.accel_ned_m_s2 is not None:
+            self.link.send_accel(hs.accel_ned_m_s2)
+            self.last_accel = hs.accel_ned_m_s2
+        elif d.action in (Action.STOP, Action.ACCEL):
+            self.link.send_stop()
+            self.last_accel = np.zeros(3)
+
+    def _gimbal(self, now: float, hs: HomingStep, d: Decision) -> None:
+        g = self.mission.gimbal
+        if not g.enabled or hs.gimbal_axis_ned is None or d.finished or now < self._next_gimbal_s:
+            return
+        if self.supervisor.state in (State.WAIT_LINK, State.DONE, State.ABORT):
+            return
+        self._next_gimbal_s = now + 1.0 / g.rate_hz
+        pitch, yaw = axis_to_pitch_yaw(hs.gimbal_axis_ned)
+        self.link.send_gimbal(pitch, yaw)
+
+    def jitter_ms(self) -> float:
+        """p99 lateness of the periodic ticks over the last 500, ms."""
+        return float(np.percentile(self._lateness_ms, 99)) if self._lateness_ms else 0.0
+
+    def _status(self, now: float, unix: float, hs: HomingStep, d: Decision) -> None:
+        if now < self._next_status_s and not d.changed:
+            return
+        self._next_status_s = now + STATUS_PERIOD_S
+        fv = hs.field
+        self.bus.publish_status(StatusMessage(
+            stamp_s=unix, state=d.state.value, visible=hs.visible_ids,
+            angle_to_home_deg=math.degrees(fv.angle_to_home_rad) if fv else None,
+            delta_min=fv.delta_min if fv else None,
+            accel_cmd_ned_m_s2=(float(self.last_accel[0]), float(self.last_accel[1]),
+                                float(self.last_accel[2])),
+            fov_margin_deg=hs.fov_margin_deg,
+            extra={"loop_jitter_ms": round(self.jitter_ms(), 3), "overruns": self._overruns,
+                   "setpoints_sent": self.link.setpoints_sent,
+                   "bearing_msgs_rejected": self.bus.bearings_rejected,
+                   "gated_out": self.tracker.gated_out, "declared": self.declared}))
+
+    def _log_tick(self, unix: float, hs: HomingStep, d: Decision, velocity: FloatArray,
+                  new_frame: bool, took_ms: float) -> None:
+        fv = hs.field
+        self.log.tick({
+            "t": unix, "state": d.state.value, "action": d.action.value,
+            "visible": list(hs.visible_ids), "velocity": velocity,
+            "accel_cmd": self.last_accel if d.action is not Action.SILENT else None,
+            "v": fv.v if fv else None, "v_star": fv.v_star if fv else None,
+            "delta_min": fv.delta_min if fv else None,
+            "delta_range": fv.delta_range if fv else None, "s": fv.s if fv else None,
+            "g_t": fv.g_t if fv else None, "f": fv.f if fv else None,
+            "angle_to_home_deg": math.degrees(fv.angle_to_home_rad) if fv else None,
+            "fov_margin_deg": hs.fov_margin_deg, "frame": new_frame, "loop_ms": took_ms})
+
+    def run(self) -> int:
+        """The loop, until DONE (exit 0), ABORT (exit 1); a signal ends it through STOPPING."""
+        self.log.event("start", t=self.wall(), mission=self.mission.source)
+        next_tick = self.mono()
+        d: Decision | None = None
+        try:
+            while True:
+                got = self.bus.wait_bearings(self._seq, max(0.0, next_tick - self.mono()))
+                if got is not None:
+                    self._seq = got.seq
+                    self.ingest(got.value)
+                else:
+                    self._lateness_ms.append(max(0.0, (self.mono() - next_tick) * 1000.0))
+                d = self.step(new_frame=got is not None)
+                next_tick = self.mono() + self.period_s
+                if d.finished:
+                    return 0 if d.state is State.DONE else 1
+        finally:
+            if d is None or d.action is Action.ACCEL:
+                # Never end on an acceleration (CONTRACT 6): leave a stop behind.
+                for _ in range(3):
+                    self.link.send_stop()
+            self.log.event("stop", t=self.wall(), state=self.supervisor.state.value)
+
+
+def fly(mission: Mission, log_path: Path | None = None) -> int:
+    """Open the real link and bus, install signal handlers, run, close everything."""
+    import signal  # noqa: PLC0415
+
+    from companion.io.mavlink_link import MavlinkLink  # noqa: PLC0415
+    from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
+
+    flight_log = FlightLog(log_path)
+    link = MavlinkLink(mission.mavlink)
+    try:
+        with ZenohBus(mission.zenoh) as bus:
+            app = Companion(mission, link, bus, flight_log=flight_log)
+
+            def on_signal(signum: int, frame: object) -> None:
+                app.stop_requested.set()
+
+            previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+            try:
+                return app.run()
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+    finally:
+        link.close()
+        flight_log.close()

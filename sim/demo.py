@@ -1,0 +1,226 @@
+"""``homing demo [WORLD]``: simulator and companion as separate processes over real sockets.
+
+The demo picks free loopback ports, writes a copy of the world (endpoints
+replaced) and the companion's mission (home bearings from the world's truth,
+endpoints to match) into the output folder, then starts::
+
+    homing sim  WORLD' --truth-out udp:127.0.0.1:T     (mock autopilot + Zenoh camera)
+    homing fly  MISSION' --log LOG                      (the companion, as on the drone)
+
+MAVLink goes over loopback UDP, bearings and status over loopback Zenoh
+(multicast scouting off). The demo itself only watches: the sim's truth
+stream (position, for the distance and the metrics) and the companion's
+status on Zenoh (state, landmarks in view). It prints a live progress line,
+stops both processes at arrival, at ``max_time_s`` or on Ctrl-C (the
+companion first, with SIGINT, so it brakes with zero-velocity setpoints),
+and leaves no process behind. Then the CONTRACT section 8 metrics, the plot
+(as ``homing simulate`` draws it) and the companion's JSONL log.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import msgspec
+import numpy as np
+import yaml
+
+from companion.config import ZenohConfig
+from companion.core.measurement import in_cone
+from companion.protocol.bearing_codec import StatusMessage, decode_status
+from sim.metrics import EpisodeRecorder, fov_margin_deg
+from sim.world import World, load_world
+
+FINISH_GRACE_S = 5.0
+
+
+def free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+@dataclass
+class DemoFiles:
+    """Where the demo writes what it runs and what it measured."""
+
+    out_dir: Path
+    world: Path
+    mission: Path
+    log: Path
+    plot: Path | None
+    json: Path | None
+    sim_log: Path = field(init=False)
+    fly_log: Path = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.sim_log = self.out_dir / "sim.stderr.txt"
+        self.fly_log = self.out_dir / "fly.stderr.txt"
+
+
+def write_inputs(world: World, files: DemoFiles, mav_port: int, zenoh_port: int,
+                 fly_zenoh_port: int, world_overrides: dict[str, Any] | None = None) -> None:
+    """The world copy and the companion's mission, with the demo's endpoints.
+
+    The simulator listens on ``zenoh_port`` (the companion connects for the
+    bearings); the companion listens on ``fly_zenoh_port`` (the demo connects
+    for its status: Zenoh peers do not route for each other).
+    """
+    raw = msgspec.to_builtins(world.file)
+    raw["mission"] = str(world.mission_path)
+    raw["mavlink"]["url"] = f"udpout:127.0.0.1:{mav_port}"
+    raw["zenoh"] = {"listen": [f"tcp/127.0.0.1:{zenoh_port}"], "connect": []}
+    raw.update(world_overrides or {})
+    files.world.write_text(yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
+    mission = msgspec.to_builtins(world.mission.file)
+    mission["mavlink"]["url"] = f"udpin:127.0.0.1:{mav_port}"
+    mission["mavlink"]["autopilot"] = world.file.mavlink.flavour
+    mission["zenoh"].update({"mode": "peer", "connect": [f"tcp/127.0.0.1:{zenoh_port}"],
+                             "listen": [f"tcp/127.0.0.1:{fly_zenoh_port}"]})
+    files.mission.write_text(yaml.safe_dump(mission, sort_keys=False), encoding="utf-8")
+
+
+def _spawn(args: list[str], stderr: IO[str]) -> subprocess.Popen[bytes]:
+    return subprocess.Popen([sys.executable, "-m", "companion.cli", *args],
+                            stdout=subprocess.DEVNULL, stderr=stderr, stdin=subprocess.DEVNULL)
+
+
+def _stop(proc: subprocess.Popen[bytes], sig: int, wait_s: float) -> int | None:
+    if proc.poll() is None:
+        with contextlib.suppress(ProcessLookupError):
+            proc.send_signal(sig)
+        try:
+            proc.wait(wait_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+    return proc.returncode
+
+
+class Watcher:
+    """Truth stream + companion status -> metrics and the progress line."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self.rec = EpisodeRecorder(world.home_m, world.file.arrival_radius_m, keep_trace=True)
+        self.status: StatusMessage | None = None
+        self.t_s = 0.0
+        self.distance_m = math.nan
+        self.frame_period_s = 1.0 / world.camera.rate_hz
+        self._next_frame_s = 0.0
+        self._accel = np.zeros(3)
+        self.position = world.start_m
+
+    def on_status(self, status: StatusMessage) -> None:
+        self.status = status
+        self._accel = np.asarray(status.accel_cmd_ned_m_s2, dtype=np.float64)
+        if status.extra.get("declared") and self.rec.declared_time_s is None:
+            self.rec.declare(self.t_s, self.position)
+        self.rec.setpoints_sent = int(status.extra.get("setpoints_sent", 0))
+        self.rec.bearing_msgs_rejected = int(status.extra.get("bearing_msgs_rejected", 0))
+
+    def on_truth(self, msg: dict[str, Any]) -> None:
+        t = float(msg["t"])
+        pos = np.asarray(msg["position"], dtype=np.float64)
+        vel = np.asarray(msg["velocity"], dtype=np.float64)
+        self.t_s, self.position = t, pos
+        self.distance_m = float(np.linalg.norm(pos - self.world.home_m))
+        sending = self.status is not None and self.status.state in ("HOMING", "HOLD", "ARRIVED")
+        setpoints = self.rec.setpoints_sent
+        self.rec.sample(t, pos, vel, self._accel if sending else None)
+        self.rec.setpoints_sent = setpoints  # counted by the companion, not per sample
+        if t + 1e-9 >= self._next_frame_s:
+            self._next_frame_s = t + self.frame_period_s
+            truth = self.world.landmarks_m - pos
+            truth /= np.linalg.norm(truth, axis=1, keepdims=True)
+            fov = math.radians(self.world.camera.fov_deg)
+            axis = np.asarray(msg["camera_axis"], dtype=np.float64)
+            self.rec.frame(t, fov_margin_deg(truth, fov), not bool(in_cone(truth, axis, fov).all()))
+
+    def line(self) -> str:
+        s = self.status
+        state = s.state if s else "starting"
+        seen = ",".join(s.visible) if s else "-"
+        margin = f"{s.fov_margin_deg:5.1f}" if s and s.fov_margin_deg is not None else "  -  "
+        return (f"t={self.t_s:6.1f} s  {state:<9}  {self.distance_m:6.2f} m from home  "
+                f"landmarks {seen:<12}  FOV margin {margin} deg")
+
+
+def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | None,
+             json_out: Path | None, world_overrides: dict[str, Any] | None = None,
+             quiet: bool = False) -> dict[str, Any]:
+    """Run the networked demo; return the metrics (plus ``companion_exit``)."""
+    from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
+
+    world = load_world(world_path)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = DemoFiles(out_dir, out_dir / "world.yaml", out_dir / "mission.yaml",
+                      log or out_dir / "flight.jsonl", plot, json_out)
+    mav, zen, zen_fly, truth_port = (free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM),
+                                     free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM))
+    write_inputs(world, files, mav, zen, zen_fly, world_overrides)
+    world = load_world(files.world)
+    truth_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    truth_sock.bind(("127.0.0.1", truth_port))
+    truth_sock.settimeout(0.05)
+    watcher = Watcher(world)
+    tty = sys.stderr.isatty()
+    with files.sim_log.open("w") as sim_err, files.fly_log.open("w") as fly_err:
+        sim = _spawn(["sim", str(files.world), "--truth-out", f"udp:127.0.0.1:{truth_port}"],
+                     sim_err)
+        fly = _spawn(["fly", str(files.mission), "--log", str(files.log)], fly_err)
+        bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{zen_fly}"], listen=[],
+                                   status_key=world.mission.zenoh.status_key),
+                       subscribe_bearings=False)
+        status_sub = bus.subscribe(world.mission.zenoh.status_key, decode_status)
+        seq = 0
+        next_print = 0.0
+        done_at: float | None = None
+        try:
+            while True:
+                with contextlib.suppress(TimeoutError):
+                    while True:
+                        watcher.on_truth(json.loads(truth_sock.recv(65536)))
+                got = status_sub.latest()
+                if got is not None and got.seq != seq:
+                    seq = got.seq
+                    watcher.on_status(got.value)
+                if not quiet and time.monotonic() >= next_print:
+                    next_print = time.monotonic() + (0.2 if tty else 2.0)
+                    print(("\r" if tty else "") + watcher.line(), end="" if tty else "\n",
+                          file=sys.stderr, flush=True)
+                if watcher.t_s > world.file.max_time_s or sim.poll() is not None:
+                    break
+                if fly.poll() is not None:
+                    done_at = done_at if done_at is not None else watcher.t_s
+                    if watcher.rec.arrived or watcher.t_s - done_at > FINISH_GRACE_S:
+                        break
+        except KeyboardInterrupt:
+            print("\nhoming demo: interrupted, stopping the companion and the simulator",
+                  file=sys.stderr)
+        finally:
+            fly_exit = _stop(fly, signal.SIGINT, 6.0)
+            _stop(sim, signal.SIGTERM, 5.0)
+            bus.close()
+            truth_sock.close()
+    if not quiet and tty:
+        print(file=sys.stderr)
+    metrics = watcher.rec.finish()
+    if plot is not None:
+        from sim.plot import plot_episode  # noqa: PLC0415
+
+        plot_episode(world, watcher.rec.trace, metrics, plot, f"{world_path.name} (demo)")
+    if json_out is not None:
+        json_out.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    return {**metrics, "companion_exit": fly_exit}
