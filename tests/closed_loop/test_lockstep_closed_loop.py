@@ -22,7 +22,7 @@ from sim.lockstep import EpisodeSpec, run_episode
 from sim.scenarios import admissible, random_starts, random_world
 from sim.world import World, load_world
 
-WORLDS_DIR = Path(__file__).resolve().parents[3] / "configs" / "worlds"
+WORLDS_DIR = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 SHIPPED = sorted(WORLDS_DIR.glob("*.yaml"))
 N_STARTS = 50
 
