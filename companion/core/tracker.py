@@ -1,6 +1,7 @@
 """Per-landmark bearing filter: noise, false detections, dropouts and latency.
 
-Model (one filterpy ``KalmanFilter`` per landmark, bearing dimension d in {2, 3}):
+Model (one Kalman filter per landmark, run with filterpy's ``predict`` and
+``update`` functions; bearing dimension d in {2, 3}):
 
 - state x = [u, u_dot] (2d): the bearing vector and its rate (1/s); constant
   rate, F(dt) = [[I, dt I], [0, I]], with process noise of a white bearing
@@ -37,9 +38,9 @@ from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
+from filterpy.kalman import predict as kf_predict
+from filterpy.kalman import update as kf_update
 
-from companion.core.measurement import angular_noise_cov
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
 
 CHI2_999 = {2: 13.816, 3: 16.266}
@@ -64,7 +65,9 @@ class TrackerSettings(Protocol):
 
 @dataclass(slots=True)
 class _Track:
-    kf: KalmanFilter
+    x: FloatArray  # state [u, u_dot], shape (2d,)
+    P: FloatArray  # state covariance, (2d, 2d)
+    dim_z: int  # d
     stamp_s: float  # time of the filter's state (last predict/update), s
     last_seen_s: float  # stamp of the last accepted measurement, s
     hits: int
@@ -105,12 +108,51 @@ def _process_noise(dt_s: float, d: int, rate_psd: float) -> FloatArray:
 
 def measurement_noise(u: FloatArray, sigma_rad: float) -> FloatArray:
     """R at unit bearing ``u``: the camera's angular noise cov plus the radial floor."""
-    n = float(np.linalg.norm(u))
+    n = math.sqrt(float(u @ u))
     unit = u / n if n > 1e-12 else u
-    r: FloatArray = angular_noise_cov(unit, sigma_rad) + RADIAL_FLOOR * sigma_rad**2 * np.outer(
-        unit, unit
-    )
+    # angular_noise_cov(unit, sigma) + RADIAL_FLOOR sigma^2 u u^T, with u u^T formed once.
+    outer = np.outer(unit, unit)
+    r: FloatArray = (sigma_rad**2) * (_eye(unit.shape[0]) - outer) + (
+        RADIAL_FLOOR * sigma_rad**2) * outer
     return r
+
+
+@lru_cache(maxsize=4)
+def _eye(d: int) -> FloatArray:
+    e = np.eye(d)
+    e.setflags(write=False)
+    return e
+
+
+def mahalanobis2(y: FloatArray, s: FloatArray) -> float:
+    """y^T S^-1 y for a symmetric positive definite S; closed form for d = 2, 3."""
+    d = y.shape[0]
+    if d == 3:
+        (a, b, c), (_, e, f), (_, _, i) = s.tolist()
+        y0, y1, y2 = y.tolist()
+        # Adjugate of the symmetric [[a, b, c], [b, e, f], [c, f, i]].
+        m00, m01, m02 = e * i - f * f, c * f - b * i, b * f - c * e
+        m11, m12, m22 = a * i - c * c, b * c - a * f, a * e - b * b
+        det = a * m00 + b * m01 + c * m02
+        if det > 0.0:
+            q = (m00 * y0 * y0 + m11 * y1 * y1 + m22 * y2 * y2
+                 + 2.0 * (m01 * y0 * y1 + m02 * y0 * y2 + m12 * y1 * y2))
+            return float(q / det)
+    elif d == 2:
+        (a, b), (_, e) = s.tolist()
+        y0, y1 = y.tolist()
+        det = a * e - b * b
+        if det > 0.0:
+            return float((e * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / det)
+    return float(y @ np.linalg.solve(s, y))
+
+
+@lru_cache(maxsize=4)
+def _observation(d: int) -> FloatArray:
+    """H = [I, 0], shape (d, 2d) (read-only, cached)."""
+    h = np.hstack([np.eye(d), np.zeros((d, d))])
+    h.setflags(write=False)
+    return h
 
 
 class BearingTracker:
@@ -170,19 +212,15 @@ class BearingTracker:
 
     def _new_track(self, z: FloatArray, stamp_s: float, sigma_rad: float) -> _Track:
         d = z.shape[0]
-        kf = KalmanFilter(dim_x=2 * d, dim_z=d)
-        kf.x = np.concatenate([z, np.zeros(d)])
-        kf.F = transition(0.0, d)
-        kf.H = np.hstack([np.eye(d), np.zeros((d, d))])
-        kf.P = np.block(
+        x = np.concatenate([z, np.zeros(d)])
+        P = np.block(
             [
                 [measurement_noise(z, sigma_rad), np.zeros((d, d))],
                 [np.zeros((d, d)), self.init_rate_std**2 * np.eye(d)],
             ]
         )
-        kf.R = measurement_noise(z, sigma_rad)
         return _Track(
-            kf=kf, stamp_s=stamp_s, last_seen_s=stamp_s, hits=1,
+            x=x, P=P, dim_z=d, stamp_s=stamp_s, last_seen_s=stamp_s, hits=1,
             confirmed=self.confirm_frames <= 1,
         )
 
@@ -211,7 +249,7 @@ class BearingTracker:
             self._dim = z.shape[0]
             sigma = det.sigma_rad if det.sigma_rad is not None else self.noise_rad
             track = self._tracks.get(det.landmark_id)
-            if track is None or track.kf.dim_z != z.shape[0]:
+            if track is None or track.dim_z != z.shape[0]:
                 self._tracks[det.landmark_id] = self._new_track(z, t, sigma)
                 accepted += 1
                 continue
@@ -223,20 +261,19 @@ class BearingTracker:
 
     def _step(self, track: _Track, z: FloatArray, t: float, sigma_rad: float) -> bool:
         """Predict ``track`` to ``t``, gate ``z`` and update; True if it was accepted."""
-        kf = track.kf
         d = z.shape[0]
         dt = t - track.stamp_s
-        kf.F = transition(dt, d)
-        kf.Q = process_noise(dt, d, self.rate_psd)
-        kf.predict()
+        x, P = kf_predict(track.x, track.P, transition(dt, d), process_noise(dt, d, self.rate_psd))
+        track.x, track.P = x, P
         track.stamp_s = t
-        kf.R = measurement_noise(kf.x[:d], sigma_rad)
-        y = z - kf.H @ kf.x
-        s = kf.H @ kf.P @ kf.H.T + kf.R
-        if float(y @ np.linalg.solve(s, y)) > self._gate(d):
+        R = measurement_noise(x[:d], sigma_rad)
+        # H = [I, 0]: the innovation and its covariance S = H P H^T + R are slices.
+        y = z - x[:d]
+        s = P[:d, :d] + R
+        if mahalanobis2(y, s) > self._gate(d):
             self.gated_out += 1
             return False
-        kf.update(z)
+        track.x, track.P = kf_update(x, P, z, R, _observation(d))
         track.last_seen_s = t
         track.hits += 1
         track.confirmed = track.confirmed or track.hits >= self.confirm_frames
@@ -261,9 +298,9 @@ class BearingTracker:
         rows = []
         for lid in ids:
             tr = self._tracks[lid]
-            d = tr.kf.dim_z
-            u = tr.kf.x[:d] + (control_time_s - tr.stamp_s) * tr.kf.x[d:]
-            rows.append(u / np.linalg.norm(u))
+            d = tr.dim_z
+            u = tr.x[:d] + (control_time_s - tr.stamp_s) * tr.x[d:]
+            rows.append(u / math.sqrt(float(u @ u)))
         bearings = np.vstack(rows) if rows else np.zeros((0, self._dim))
         return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=bearings)
 
