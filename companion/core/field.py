@@ -153,12 +153,63 @@ def eps_upper_bound(u_star: FloatArray, fov_rad: float) -> float:
     return float(cos.min() - math.cos(fov_rad))
 
 
-def _unit(x: FloatArray) -> FloatArray:
-    n = math.sqrt(float(x @ x))
+def _unit_list(x: list[float]) -> list[float]:
+    """x / |x| for a short vector of floats; zeros where |x| <= _TINY or not finite."""
+    n = math.sqrt(sum(a * a for a in x))
     if n <= _TINY or not math.isfinite(n):
-        return np.zeros_like(x)
-    out: FloatArray = x / n
-    return out
+        return [0.0] * len(x)
+    return [a / n for a in x]
+
+
+@dataclass(frozen=True, slots=True)
+class _HomeTerms:
+    """What the field needs of u* alone, computed once per set of home bearings."""
+
+    finite: bool
+    v_star: list[float]
+    v_star_array: FloatArray
+    flat: np.ndarray  # flat indices of the (i < j) pairs into a (k, k) matrix
+    cos: FloatArray  # u_i*.u_j* over all pairs
+    valid: np.ndarray | None  # mask of pairs with distinct desired bearings; None: all
+    i: np.ndarray  # row and column of the valid pairs
+    j: np.ndarray
+
+
+_HOME_CACHE: dict[tuple[tuple[int, ...], bytes], _HomeTerms] = {}
+_HOME_CACHE_SIZE = 256
+
+
+def _home_terms(u_star: FloatArray) -> _HomeTerms:
+    """:class:`_HomeTerms` of ``u_star``, cached by value (a mission has few landmark subsets)."""
+    key = (u_star.shape, u_star.tobytes())
+    got = _HOME_CACHE.get(key)
+    if got is not None:
+        return got
+    k = u_star.shape[0]
+    sum_star = u_star.sum(axis=0).tolist()
+    v_star = _unit_list(sum_star)
+    i, j = _pairs(k)
+    cos = (u_star @ u_star.T)[i, j]
+    ok = cos < COINCIDENT_COS
+    valid = None if ok.all() else ok
+    flat = i * k + j
+    v_star_array = np.array(v_star)
+    for a in (flat, cos, v_star_array):
+        a.setflags(write=False)
+    terms = _HomeTerms(
+        finite=all(math.isfinite(a) for a in sum_star),
+        v_star=v_star,
+        v_star_array=v_star_array,
+        flat=flat,
+        cos=cos,
+        valid=valid,
+        i=i if valid is None else i[valid],
+        j=j if valid is None else j[valid],
+    )
+    if len(_HOME_CACHE) >= _HOME_CACHE_SIZE:
+        _HOME_CACHE.clear()
+    _HOME_CACHE[key] = terms
+    return terms
 
 
 def navigation_field(
@@ -215,30 +266,29 @@ def navigation_field(
         raise ValueError(f"eps must be positive, got {eps}")
     if not guard_margin >= 0.0:
         raise ValueError(f"guard_margin must be >= 0, got {guard_margin}")
-    sum_u = u.sum(axis=0)
-    sum_star = u_star.sum(axis=0)
+    k, d = u.shape
+    sum_u = u.sum(axis=0).tolist()
+    home = _home_terms(u_star)
     # A NaN or inf anywhere in the bearings reaches these sums.
-    if not math.isfinite(float(sum_u.sum() + sum_star.sum())):
+    if not (home.finite and all(math.isfinite(a) for a in sum_u)):
         raise ValueError("bearings must be finite")
 
-    v = _unit(sum_u)
-    v_star = _unit(sum_star)
-    c = float(v @ v_star)
-    v_defined = bool(v.any())
+    # 3-vectors as Python floats: a numpy call per 3-vector costs more than the arithmetic.
+    v = _unit_list(sum_u)
+    v_star = home.v_star
+    c = sum(a * b for a, b in zip(v, v_star, strict=True))
+    v_defined = any(v)
 
     # eq. (flowt): P(v) v* = v* - v (v.v*) for unit v; undefined (so 0) without v.
-    f_t = -(v_star - v * c) if v_defined else np.zeros_like(v)
-    f_t_unit = _unit(f_t)
+    f_t = [-(b - a * c) for a, b in zip(v, v_star, strict=True)] if v_defined else [0.0] * d
+    f_t_unit = _unit_list(f_t)
 
-    k = u.shape[0]
-    i, j = _pairs(k)
-    cos_now = (u @ u.T)[i, j]
-    cos_home = (u_star @ u_star.T)[i, j]
+    cos_now = np.take(u @ u.T, home.flat)
     max_angle = math.acos(min(1.0, max(-1.0, float(cos_now.min())))) if k > 1 else 0.0
-    delta = cos_now - cos_home
-    valid = cos_home < COINCIDENT_COS
-    if not valid.all():
-        i, j, delta = i[valid], j[valid], delta[valid]
+    delta = cos_now - home.cos
+    if home.valid is not None:
+        delta = delta[home.valid]
+    i, j = home.i, home.j
     if delta.size:
         p = int(delta.argmin())
         delta_min = float(delta[p])
@@ -252,7 +302,7 @@ def navigation_field(
         delta_abs_max = 0.0
 
     # eq. (flown): sign(delta_i^j^) v.
-    f_n = math.copysign(1.0, delta_min) * v if delta_min != 0.0 else np.zeros_like(v)
+    f_n = [math.copysign(1.0, delta_min) * a for a in v] if delta_min != 0.0 else [0.0] * d
 
     g_t = min(1.0, math.sqrt(max(0.0, 1.0 - c)))
     if delta_min >= -guard_margin:
@@ -261,13 +311,13 @@ def navigation_field(
             s = 0.0
     else:
         s = -h(-(delta_min + guard_margin), eps)
-    f = g_t * f_t_unit + s * v
+    f = [g_t * a + s * b for a, b in zip(f_t_unit, v, strict=True)]
     return FieldValue(
-        f=f,
-        f_t=f_t,
-        f_n=f_n,
-        v=v,
-        v_star=v_star,
+        f=np.array(f),
+        f_t=np.array(f_t),
+        f_n=np.array(f_n),
+        v=np.array(v),
+        v_star=home.v_star_array,
         delta_min=delta_min,
         pair=pair,
         delta_range=delta_range,

@@ -95,7 +95,7 @@ class HomingLaw:
     def __init__(self, params: HomingParams) -> None:
         self.params = params
         self._index = {lid: n for n, lid in enumerate(params.landmark_ids)}
-        self._distinct: dict[tuple[int, ...], bool] = {}
+        self._subsets: dict[tuple[str, ...], _Subset] = {}
 
     def usable(self, tracked: TrackedBearings) -> tuple[list[int], list[int]]:
         """Rows of ``tracked`` and of u* for the tracked mission landmarks."""
@@ -119,20 +119,20 @@ class HomingLaw:
             Vehicle velocity reported by the autopilot, NED m/s.
         """
         p = self.params
-        rows, home_rows = self.usable(tracked)
-        ids = tuple(tracked.landmark_ids[r] for r in rows)
-        u = tracked.bearings_ned[rows] if rows else np.zeros((0, p.home_bearings.shape[1]))
+        sub = self._subset(tracked)
+        if not sub.rows:
+            u = np.zeros((0, p.home_bearings.shape[1]))
+        elif sub.all_rows:
+            u = tracked.bearings_ned
+        else:
+            u = tracked.bearings_ned[sub.rows]
         axis = gimbal_axis(u)
-        u_star = p.home_bearings[home_rows]
-        key = tuple(home_rows)
-        distinct = self._distinct.get(key)
-        if distinct is None:
-            distinct = self._distinct[key] = _has_distinct_pair(u_star)
-        if len(rows) < 2 or not distinct:
+        ids = sub.ids
+        if len(sub.rows) < 2 or not sub.distinct:
             return HomingStep(None, None, axis, ids, False, False, None)
-        fv = navigation_field(u, u_star, p.eps, p.terminal, p.range_proxy, p.guard_margin)
+        fv = navigation_field(u, sub.u_star, p.eps, p.terminal, p.range_proxy, p.guard_margin)
         accel = double_integrator_accel(fv.f, velocity_m_s, p.gains)
-        all_visible = len(rows) == len(p.landmark_ids)
+        all_visible = sub.all_visible
         speed = math.sqrt(float(velocity_m_s @ velocity_m_s))
         arrived = (
             all_visible
@@ -142,6 +142,43 @@ class HomingLaw:
         )
         margin = math.degrees(p.fov_rad - fv.max_pair_angle_rad)
         return HomingStep(fv, accel, axis, ids, all_visible, arrived, margin)
+
+
+    def _subset(self, tracked: TrackedBearings) -> _Subset:
+        """The usable rows of ``tracked`` and their u*, cached per tuple of tracked ids."""
+        key = tracked.landmark_ids
+        sub = self._subsets.get(key)
+        if sub is None:
+            rows, home_rows = self.usable(tracked)
+            u_star = self.params.home_bearings[home_rows]
+            u_star.setflags(write=False)
+            sub = _Subset(
+                rows=rows,
+                ids=tuple(key[r] for r in rows),
+                u_star=u_star,
+                distinct=_has_distinct_pair(u_star),
+                all_rows=rows == list(range(len(key))),
+                all_visible=len(rows) == len(self.params.landmark_ids),
+            )
+            if len(self._subsets) >= _SUBSET_CACHE_SIZE:
+                self._subsets.clear()
+            self._subsets[key] = sub
+        return sub
+
+
+_SUBSET_CACHE_SIZE = 256
+
+
+@dataclass(frozen=True, slots=True)
+class _Subset:
+    """The tracked landmarks the field uses, for one tuple of tracked ids."""
+
+    rows: list[int]
+    ids: tuple[str, ...]
+    u_star: FloatArray
+    distinct: bool
+    all_rows: bool
+    all_visible: bool
 
 
 def _has_distinct_pair(u_star: FloatArray) -> bool:
