@@ -96,19 +96,23 @@ class Camera:
         position_m: FloatArray,
         axis: FloatArray,
         occluded: Collection[str] = (),
+        truth: FloatArray | None = None,
     ) -> BearingFrame:
         """One frame at capture time ``stamp_s`` from ``position_m`` along ``axis``.
 
         ``occluded`` ids are never detected (a fault injected by a test).
+        ``truth``: :meth:`truth` at ``position_m`` if the caller has it already.
         """
         p = self.params
         rng = self._rng
-        truth = self.truth(position_m)
+        if truth is None:
+            truth = self.truth(position_m)
         seen = in_cone(truth, axis, p.fov_rad)
         keep = seen & (rng.random(len(seen)) >= p.dropout)
-        for idx, lid in enumerate(self.landmark_ids):
-            if lid in occluded:
-                keep[idx] = False
+        if occluded:
+            for idx, lid in enumerate(self.landmark_ids):
+                if lid in occluded:
+                    keep[idx] = False
         rows = np.flatnonzero(keep)
         noisy = add_angular_noise(truth[rows], p.noise_rad, rng)
         found: dict[str, FloatArray] = {

@@ -109,16 +109,20 @@ class EpisodeRecorder:
         if self._start is None:
             self._start = pos.copy()
         if self._last is not None:
-            self._path_m += float(np.linalg.norm(pos - self._last))
+            step = pos - self._last
+            self._path_m += math.sqrt(float(step @ step))  # = np.linalg.norm for a vector
         self._last = pos.copy()
-        dist = float(np.linalg.norm(pos - self.home_m))
+        off = pos - self.home_m
+        dist = math.sqrt(float(off @ off))
         self._final_error = dist
-        speed = float(np.linalg.norm(velocity_m_s))
+        vel = np.asarray(velocity_m_s, dtype=np.float64)
+        speed = math.sqrt(float(vel @ vel))
         self._max_speed = max(self._max_speed, speed)
         accel_norm = 0.0
         if accel_cmd_m_s2 is not None:
             self.setpoints_sent += 1
-            accel_norm = float(np.linalg.norm(accel_cmd_m_s2))
+            cmd = np.asarray(accel_cmd_m_s2, dtype=np.float64)
+            accel_norm = math.sqrt(float(cmd @ cmd))
             self._max_accel = max(self._max_accel, accel_norm)
         if self._t_0p1 is None and dist <= 0.1:
             self._t_0p1 = t_s
@@ -187,5 +191,5 @@ def fov_margin_deg(truth_bearings: FloatArray, fov_rad: float) -> float:
     if b.shape[0] < 2:
         return math.degrees(fov_rad)
     cos = b @ b.T
-    widest = math.acos(float(np.clip(cos.min(), -1.0, 1.0)))
+    widest = math.acos(min(1.0, max(-1.0, float(cos.min()))))
     return math.degrees(fov_rad - widest)

@@ -27,7 +27,11 @@ def bearings_from(position_m: FloatArray, landmarks_m: FloatArray) -> FloatArray
     zeros (the caller treats it as not visible).
     """
     diff = np.asarray(landmarks_m, dtype=np.float64) - np.asarray(position_m, dtype=np.float64)
-    norm = np.linalg.norm(diff, axis=1, keepdims=True)
+    # sqrt(add.reduce(x * x)) along rows: what np.linalg.norm(axis=1) computes.
+    norm = np.sqrt((diff * diff).sum(axis=1, keepdims=True))
+    if bool((norm > 1e-9).all()):
+        direct: FloatArray = diff / norm
+        return direct
     out = np.zeros_like(diff)
     ok = norm[:, 0] > 1e-9
     out[ok] = diff[ok] / norm[ok]
