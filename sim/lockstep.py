@@ -94,6 +94,18 @@ def field_law(preset: str) -> LawFactory:
     return make
 
 
+def resolve_law(law: str | LawFactory) -> LawFactory:
+    """A factory from a :data:`FIELD_PRESETS` name, a peer name (:data:`sim.peers.PEERS`)
+    or a factory itself."""
+    if not isinstance(law, str):
+        return law
+    if law in FIELD_PRESETS:
+        return field_law(law)
+    from sim.peers import law_factory  # noqa: PLC0415 (sim.peers imports this module)
+
+    return law_factory(law)
+
+
 @dataclass(frozen=True)
 class EpisodeSpec:
     """One lockstep episode: a world plus what a test or a benchmark varies.
@@ -109,7 +121,8 @@ class EpisodeSpec:
     noise_deg, dropout, velocity_noise_m_s
         Override camera noise, dropout and reported-velocity noise.
     law
-        Which controller flies: a :data:`FIELD_PRESETS` name, or a factory.
+        Which controller flies: a :data:`FIELD_PRESETS` name, a peer name
+        (:data:`sim.peers.PEERS`), or a factory.
     bearing_filter
         ``tracker`` (the companion's Kalman tracker) or ``hold`` (ablation).
     keep_trace
@@ -178,8 +191,7 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         ground=world.dim == 3,
     )
     params = homing_params(mission)
-    factory = field_law(spec.law) if isinstance(spec.law, str) else spec.law
-    law = factory(params)
+    law = resolve_law(spec.law)(params)
     source = make_bearing_source(spec)
     monitor = ArrivalMonitor(params.arrival, mission.arrival.smoothing)
     rec = EpisodeRecorder(world.home_m, world.file.arrival_radius_m, keep_trace=spec.keep_trace)
@@ -223,7 +235,7 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         if rec.arrived and (declared or t - (rec.arrival_time_s or t) > DECLARATION_GRACE_S):
             break
         if declared and not rec.arrived:
-            speed = float(np.linalg.norm(state.velocity_m_s))
+            speed = math.sqrt(float(state.velocity_m_s @ state.velocity_m_s))
             still_since = (still_since if still_since is not None else t) if speed < STILL_SPEED_M_S \
                 else None
             if still_since is not None and t - still_since > FALSE_DECLARATION_GIVE_UP_S:
@@ -247,7 +259,7 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                 truth = cam.truth(state.position_m)
                 inside = in_cone(truth, axis, cam.params.fov_rad)
                 rec.frame(t, fov_margin_deg(truth, cam.params.fov_rad), not bool(inside.all()))
-                frame = cam.capture(t, state.position_m, axis)
+                frame = cam.capture(t, state.position_m, axis, truth=truth)
                 pending.append((t + cam.params.latency_s, frame))
     return EpisodeResult(metrics=rec.finish(), trace=rec.trace, sim_time_s=t)
 
