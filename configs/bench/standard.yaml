@@ -1,0 +1,23 @@
+# The standard bench (issue 6): every shipped world, 100 seeded random starts each
+# (5-15 m from home, every landmark 5 deg inside the camera cone), camera noise 0, 0.5
+# and 2 deg, dropout 0 and 10 %, the paper's field, the robust defaults, the two
+# one-option ablations between them, and two FOV-unaware peers (sim/peers.py). The
+# peers skip the unicycle world. Run: homing bench configs/bench/standard.yaml
+worlds:
+  - ../worlds/default.yaml
+  - ../worlds/four_10m.yaml
+  - ../worlds/six.yaml
+  - ../worlds/near_coincident.yaml
+  - ../worlds/paper_fig3_2d.yaml
+  - ../worlds/paper_fig3_3d.yaml
+  - ../worlds/paper_fig3_unicycle.yaml
+starts: 100
+start_seed: 0
+min_dist_m: 5.0
+max_dist_m: 15.0
+margin_deg: 5.0
+noise_deg: [0.0, 0.5, 2.0]
+dropout: [0.0, 0.1]
+controllers: [paper, robust, paper+mean, paper+linear, alv, tron]
+seed: 0
+bearing_filter: tracker
