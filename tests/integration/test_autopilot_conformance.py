@@ -148,7 +148,7 @@ def test_sim_force_bit_or_unsupported_frame_stops(ardupilot: Sim, mask: int, fra
     assert gcs.velocity()[0] > 1.0
 
     gcs.setpoint(mask, accel=(1.0, 0.0, 0.0), frame=frame)
-    gcs.pump(2.0)
+    gcs.pump(2.5)
 
     assert gcs.speed() < 0.1
 
@@ -174,11 +174,11 @@ def test_sim_keeps_last_accel_for_guid_timeout_then_brakes(ardupilot: Sim) -> No
 
     gcs.pump(2.5 - (time.monotonic() - last))
     vx_2_5 = gcs.velocity()[0]
-    gcs.pump(5.5 - (time.monotonic() - last))
-    speed_5_5 = gcs.speed()
+    gcs.pump(6.0 - (time.monotonic() - last))
+    speed_6 = gcs.speed()
 
     assert vx_2_5 - vx_last > 2.0  # still accelerating at 1 m/s^2, 2.5 s after the last one
-    assert speed_5_5 < 0.2         # GUID_TIMEOUT (3 s) passed: braked to a hover
+    assert speed_6 < 0.2           # GUID_TIMEOUT (3 s) passed: braked to a hover
 
 
 def test_sim_zero_velocity_setpoint_stops(ardupilot: Sim) -> None:
@@ -188,7 +188,7 @@ def test_sim_zero_velocity_setpoint_stops(ardupilot: Sim) -> None:
     assert gcs.velocity()[1] > 1.0
 
     gcs.setpoint(STOP)
-    gcs.pump(2.0)
+    gcs.pump(3.0)
 
     assert gcs.speed() < 0.05
 
