@@ -87,6 +87,12 @@ class LinkLike(Protocol):
     @property
     def setpoints_sent(self) -> int: ...
 
+    @property
+    def frames_rejected(self) -> int: ...
+
+    @property
+    def bytes_discarded(self) -> int: ...
+
     def poll(self, now_s: float) -> object: ...
 
     def autopilot_alive(self, now_s: float, timeout_s: float = ...) -> bool: ...
@@ -244,6 +250,8 @@ class Companion:
             extra={"loop_jitter_ms": round(self.jitter_ms(), 3), "overruns": self._overruns,
                    "setpoints_sent": self.link.setpoints_sent,
                    "bearing_msgs_rejected": self.bus.bearings_rejected,
+                   "mavlink_rejected": self.link.frames_rejected,
+                   "mavlink_bytes_discarded": self.link.bytes_discarded,
                    "gated_out": self.tracker.gated_out, "declared": self.declared}))
 
     def _log_tick(self, unix: float, hs: HomingStep, d: Decision, velocity: FloatArray,

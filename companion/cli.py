@@ -116,6 +116,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json)
+    if m["companion_exit"] not in (0, None):
+        print(f"homing demo: the companion exited with {m['companion_exit']} "
+              f"(see {args.out / 'fly.stderr.txt'})", file=sys.stderr)
     _print_summary(str(world), m)
     print(f"plot: {plot}\nflight log: {log}\nfiles: {args.out}")
     return 0 if m["arrived"] else 1
@@ -216,9 +219,16 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
     _add_fly,
     _add_sim,
     _add_demo,
+    _add_snapshot,
     _add_check,
     _add_simulate,
 ]
+
+
+def _add_snapshot(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from companion.snapshot import add_parser  # noqa: PLC0415
+
+    add_parser(sub)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -22,11 +22,13 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import select
 import signal
 import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -49,6 +51,30 @@ def free_port(kind: int) -> int:
         s.bind(("127.0.0.1", 0))
         port: int = s.getsockname()[1]
         return port
+
+
+@dataclass(frozen=True)
+class DemoPorts:
+    """The loopback ports one demo run uses."""
+
+    mavlink_udp: int
+    sim_zenoh_tcp: int
+    fly_zenoh_tcp: int
+    truth_udp: int
+
+
+Hook = Callable[["Watcher", DemoPorts], None]
+
+
+def merge(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``overrides`` merged in, recursively for nested mappings."""
+    out = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 @dataclass
@@ -81,7 +107,7 @@ def write_inputs(world: World, files: DemoFiles, mav_port: int, zenoh_port: int,
     raw["mission"] = str(world.mission_path)
     raw["mavlink"]["url"] = f"udpout:127.0.0.1:{mav_port}"
     raw["zenoh"] = {"listen": [f"tcp/127.0.0.1:{zenoh_port}"], "connect": []}
-    raw.update(world_overrides or {})
+    raw = merge(raw, world_overrides or {})
     files.world.write_text(yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
     mission = msgspec.to_builtins(world.mission.file)
     mission["mavlink"]["url"] = f"udpin:127.0.0.1:{mav_port}"
@@ -121,6 +147,10 @@ class Watcher:
         self._next_frame_s = 0.0
         self._accel = np.zeros(3)
         self.position = world.start_m
+        self.speed_m_s = 0.0
+        self.sim_start_unix: float | None = None
+        self.truth_log: list[tuple[float, float, float, float]] = []
+        """(sim t, UNIX stamp, distance to home, speed) per truth sample, for tests."""
 
     def on_status(self, status: StatusMessage) -> None:
         self.status = status
@@ -136,6 +166,10 @@ class Watcher:
         vel = np.asarray(msg["velocity"], dtype=np.float64)
         self.t_s, self.position = t, pos
         self.distance_m = float(np.linalg.norm(pos - self.world.home_m))
+        self.speed_m_s = float(np.linalg.norm(vel))
+        if self.sim_start_unix is None:
+            self.sim_start_unix = float(msg["stamp"]) - t
+        self.truth_log.append((t, float(msg["stamp"]), self.distance_m, self.speed_m_s))
         sending = self.status is not None and self.status.state in ("HOMING", "HOLD", "ARRIVED")
         setpoints = self.rec.setpoints_sent
         self.rec.sample(t, pos, vel, self._accel if sending else None)
@@ -159,8 +193,13 @@ class Watcher:
 
 def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | None,
              json_out: Path | None, world_overrides: dict[str, Any] | None = None,
-             quiet: bool = False) -> dict[str, Any]:
-    """Run the networked demo; return the metrics (plus ``companion_exit``)."""
+             quiet: bool = False, on_tick: Hook | None = None) -> dict[str, Any]:
+    """Run the networked demo; return the metrics plus ``companion_exit``,
+    ``sim_start_unix``, ``mavlink_rejected`` and the ``watcher`` (tests read its truth log).
+
+    ``on_tick(watcher, ports)`` is called every loop iteration (tests inject
+    faults and garbage with it); ``world_overrides`` are merged into the world.
+    """
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
 
     world = load_world(world_path)
@@ -169,11 +208,12 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
                       log or out_dir / "flight.jsonl", plot, json_out)
     mav, zen, zen_fly, truth_port = (free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM),
                                      free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM))
+    ports = DemoPorts(mav, zen, zen_fly, truth_port)
     write_inputs(world, files, mav, zen, zen_fly, world_overrides)
     world = load_world(files.world)
     truth_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     truth_sock.bind(("127.0.0.1", truth_port))
-    truth_sock.settimeout(0.05)
+    truth_sock.setblocking(False)
     watcher = Watcher(world)
     tty = sys.stderr.isatty()
     with files.sim_log.open("w") as sim_err, files.fly_log.open("w") as fly_err:
@@ -189,13 +229,16 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
         done_at: float | None = None
         try:
             while True:
-                with contextlib.suppress(TimeoutError):
-                    while True:
+                select.select([truth_sock], [], [], 0.02)
+                with contextlib.suppress(BlockingIOError):
+                    while True:  # drain what has arrived, then look at the status
                         watcher.on_truth(json.loads(truth_sock.recv(65536)))
                 got = status_sub.latest()
                 if got is not None and got.seq != seq:
                     seq = got.seq
                     watcher.on_status(got.value)
+                if on_tick is not None:
+                    on_tick(watcher, ports)
                 if not quiet and time.monotonic() >= next_print:
                     next_print = time.monotonic() + (0.2 if tty else 2.0)
                     print(("\r" if tty else "") + watcher.line(), end="" if tty else "\n",
@@ -223,4 +266,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
         plot_episode(world, watcher.rec.trace, metrics, plot, f"{world_path.name} (demo)")
     if json_out is not None:
         json_out.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    return {**metrics, "companion_exit": fly_exit}
+    extra = watcher.status.extra if watcher.status is not None else {}
+    return {**metrics, "companion_exit": fly_exit, "sim_start_unix": watcher.sim_start_unix,
+            "mavlink_rejected": extra.get("mavlink_rejected"),
+            "mavlink_bytes_discarded": extra.get("mavlink_bytes_discarded"), "watcher": watcher}

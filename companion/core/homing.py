@@ -84,7 +84,15 @@ class HomingStep:
 
 
 class HomingLaw:
-    """Bearings + velocity -> :class:`HomingStep` (pure, no state but the mission).
+    """Bearings + velocity -> :class:`HomingStep` (pure; time-free).
+
+    Its one piece of state is the gimbal's memory: the last tracked bearing of
+    every mission landmark. The camera aims at the mean of the tracked
+    bearings *and* the remembered bearings of landmarks not tracked now, so a
+    landmark lost to an occlusion stays inside the cone and is found again;
+    aiming at the tracked ones alone swings the cone away from the lost one
+    (seen end to end: on the default world, landmark A occluded for 5 s never
+    came back, and two landmarks do not fix the home).
 
     Parameters
     ----------
@@ -96,6 +104,7 @@ class HomingLaw:
         self.params = params
         self._index = {lid: n for n, lid in enumerate(params.landmark_ids)}
         self._subsets: dict[tuple[str, ...], _Subset] = {}
+        self._remembered: dict[str, FloatArray] = {}
 
     def usable(self, tracked: TrackedBearings) -> tuple[list[int], list[int]]:
         """Rows of ``tracked`` and of u* for the tracked mission landmarks."""
@@ -126,8 +135,8 @@ class HomingLaw:
             u = tracked.bearings_ned
         else:
             u = tracked.bearings_ned[sub.rows]
-        axis = gimbal_axis(u)
         ids = sub.ids
+        axis = self._aim(ids, u)
         if len(sub.rows) < 2 or not sub.distinct:
             return HomingStep(None, None, axis, ids, False, False, None)
         fv = navigation_field(u, sub.u_star, p.eps, p.terminal, p.range_proxy, p.guard_margin)
@@ -143,6 +152,15 @@ class HomingLaw:
         margin = math.degrees(p.fov_rad - fv.max_pair_angle_rad)
         return HomingStep(fv, accel, axis, ids, all_visible, arrived, margin)
 
+
+    def _aim(self, ids: tuple[str, ...], u: FloatArray) -> FloatArray | None:
+        """Gimbal axis: mean of the tracked bearings and the remembered ones of the others."""
+        for lid, b in zip(ids, u, strict=True):
+            self._remembered[lid] = b
+        if len(self._remembered) == len(ids):
+            return gimbal_axis(u)
+        lost = [b for lid, b in self._remembered.items() if lid not in ids]
+        return gimbal_axis(np.vstack([u, *lost]) if len(u) else np.vstack(lost))
 
     def _subset(self, tracked: TrackedBearings) -> _Subset:
         """The usable rows of ``tracked`` and their u*, cached per tuple of tracked ids."""

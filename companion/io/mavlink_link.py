@@ -237,6 +237,16 @@ class MavlinkLink:
         return (self.autopilot_alive(now_s, timeout_s) and self.status is not None
                 and self.status.armed and self.status.mode == CONTROL_MODES[self.flavour])
 
+    @property
+    def frames_rejected(self) -> int:
+        """Frames the codec dropped for the peer's or the link's fault (bad CRC, header...)."""
+        return self.codec.stats.rejected
+
+    @property
+    def bytes_discarded(self) -> int:
+        """Bytes skipped while looking for a frame start (garbage between frames)."""
+        return self.codec.stats.bytes_discarded
+
     def velocity(self) -> VelocityReport | None:
         """Latest reported velocity (NED m/s) stamped with its receive time, or None."""
         if self._velocity is None:

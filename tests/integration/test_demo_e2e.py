@@ -1,0 +1,185 @@
+"""End to end: `homing sim` and `homing fly` as real processes over loopback UDP and Zenoh.
+
+Each test runs the networked demo (sim.demo.run_demo), which starts both
+processes on free ports and stops both. Faults are injected into the running
+simulator through the world (camera_off, occlude, link_cut, mode) and from
+the test (garbage on the bearings key, random bytes to the companion's
+MAVLink port). Assertions read the companion's own JSONL flight log (its
+states, actions and landmarks in use) and the simulator's truth stream.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from sim.demo import DemoPorts, Watcher, run_demo
+from sim.scenarios import random_starts
+from sim.world import load_world
+
+WORLDS = Path(__file__).resolve().parents[2] / "configs" / "worlds"
+
+pytestmark = pytest.mark.timeout(240)
+
+
+def close_start(world_file: Path, seed: int = 0) -> list[float]:
+    """An admissible start 5-6 m from home, so a flight takes ~20 s."""
+    world = load_world(world_file)
+    start = random_starts(world, 1, seed=seed, min_dist_m=5.0, max_dist_m=6.0)[0]
+    return [float(x) for x in start]
+
+
+def read_log(path: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    ticks, events = [], []
+    for line in path.read_text().splitlines():
+        rec = json.loads(line)
+        (ticks if rec["kind"] == "tick" else events).append(rec)
+    return ticks, events
+
+
+def transitions(events: list[dict[str, Any]]) -> list[tuple[str, str, str]]:
+    return [(e["from"], e["to"], e["reason"]) for e in events if e["event"] == "state"]
+
+
+def fly(tmp_path: Path, world: str, overrides: dict[str, Any], hook: Any = None
+        ) -> tuple[dict[str, Any], list[dict[str, Any]], list[dict[str, Any]]]:
+    log = tmp_path / "flight.jsonl"
+    m = run_demo(WORLDS / world, tmp_path, plot=tmp_path / "demo.png", log=log, json_out=None,
+                 world_overrides=overrides, quiet=True, on_tick=hook)
+    ticks, events = read_log(log)
+    return m, ticks, events
+
+
+def sim_t(m: dict[str, Any], unix: float) -> float:
+    """Simulated time at a UNIX time, from the sim's truth stream (which carries both)."""
+    log = m["watcher"].truth_log
+    stamps = np.array([row[1] for row in log])
+    times = np.array([row[0] for row in log])
+    return float(np.interp(unix, stamps, times))
+
+
+@pytest.mark.parametrize("world", ["default.yaml", "four_10m.yaml", "six.yaml"])
+def test_demo_arrives_on_shipped_world(tmp_path: Path, world: str) -> None:
+    m, ticks, events = fly(tmp_path, world, {"start": close_start(WORLDS / world)})
+    assert m["arrived"], m
+    assert m["companion_exit"] == 0
+    assert m["fov_violations"] == 0
+    assert m["declared_arrived"] and m["error_at_declaration_m"] <= 0.3
+    assert ("HOMING", "ARRIVED", "arrived") in transitions(events)
+    # Never ends on an acceleration: the last setpoints are stops (CONTRACT 6).
+    sent = [t["action"] for t in ticks if t["action"] != "silent"]
+    assert sent[-1] == "stop"
+    assert (tmp_path / "demo.png").stat().st_size > 10_000
+
+
+def test_demo_bearing_only_with_positions_off_by_a_kilometre(tmp_path: Path) -> None:
+    overrides = {"start": close_start(WORLDS / "default.yaml", 1),
+                 "vehicle": {"position_report_offset_m": [1000.0, -1000.0, 0.0]}}
+    m, _, _ = fly(tmp_path, "default.yaml", overrides)
+    assert m["arrived"] and m["final_error_m"] <= 0.3
+    assert m["fov_violations"] == 0
+
+
+class Garbage:
+    """From sim t = 6 s to 20 s: junk on the bearings key and random datagrams to the companion."""
+
+    def __init__(self, world_file: Path) -> None:
+        self.key = load_world(world_file).mission.zenoh.bearings_key
+        self.bus: Any = None
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.next_t = 6.0
+        self.sent = 0
+        self.rng = np.random.default_rng(5)
+
+    def __call__(self, watcher: Watcher, ports: DemoPorts) -> None:
+        if not 6.0 <= watcher.t_s <= 20.0 or watcher.t_s < self.next_t:
+            return
+        self.next_t = watcher.t_s + 0.25
+        if self.bus is None:
+            from companion.config import ZenohConfig  # noqa: PLC0415
+            from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
+
+            self.bus = ZenohBus(ZenohConfig(connect=[f"tcp/127.0.0.1:{ports.sim_zenoh_tcp}"]),
+                                subscribe_bearings=False)
+        junk = [b"not json", b'{"stamp": 1, "frame": "ned"}', os.urandom(64),
+                b'{"stamp": 1e9, "frame": "ned", "detections": [{"id": "A", "bearing": [9, 9, 9]}]}']
+        self.bus.put(self.key, junk[self.sent % len(junk)])
+        self.sock.sendto(self.rng.bytes(int(self.rng.integers(1, 300))),
+                         ("127.0.0.1", ports.mavlink_udp))
+        self.sent += 1
+
+    def close(self) -> None:
+        if self.bus is not None:
+            self.bus.close()
+        self.sock.close()
+
+
+def test_demo_camera_outage_occlusion_and_garbage(tmp_path: Path) -> None:
+    world = WORLDS / "default.yaml"
+    faults = [{"kind": "camera_off", "at_s": 9.0, "duration_s": 2.0},
+              {"kind": "occlude", "landmark": "A", "at_s": 14.0, "duration_s": 5.0}]
+    garbage = Garbage(world)
+    try:
+        m, ticks, events = fly(tmp_path, "default.yaml",
+                               {"start": close_start(world, 2), "faults": faults}, garbage)
+    finally:
+        garbage.close()
+    assert garbage.sent >= 20
+    assert m["arrived"] and m["companion_exit"] == 0
+    trans = transitions(events)
+    # The camera stops at t = 9 s. The tracker drops landmarks after tracker.hold_s (0.3 s),
+    # before timeouts.bearings_s (0.5 s): whichever comes first stops the vehicle.
+    holds = [e for e in events if e["event"] == "state" and e["to"] == "HOLD"
+             and 9.0 < sim_t(m, e["t"]) < 9.0 + 0.5 + 0.3]
+    assert holds and holds[0]["reason"] in ("under 2 landmarks", "bearings lost")
+    t_hold = sim_t(m, holds[0]["t"])
+    held = [t for t in ticks if t_hold + 0.1 <= sim_t(m, t["t"]) <= 10.9]
+    assert held and all(t["state"] == "HOLD" and t["action"] == "stop" for t in held)
+    resumed = [e for e in events if e["event"] == "state" and e["from"] == "HOLD"
+               and e["to"] == "HOMING" and sim_t(m, e["t"]) > t_hold]
+    assert resumed and 11.0 <= sim_t(m, resumed[0]["t"]) < 12.0
+    # Holding brakes the vehicle: the truth speed falls under the zero-velocity setpoints.
+    speed = {round(row[0], 1): row[3] for row in m["watcher"].truth_log}
+    assert speed[round(t_hold + 1.5, 1)] < 0.5 * max(speed[round(t_hold, 1)], 0.2)
+    # Occlusion: the field flies on B and C alone while A is hidden, and A comes back.
+    hidden = [t for t in ticks if 14.6 <= sim_t(m, t["t"]) <= 18.8]
+    assert hidden and all("A" not in t["visible"] for t in hidden)
+    assert sum(t["state"] == "HOMING" for t in hidden) >= 0.95 * len(hidden)
+    back = [t for t in ticks if sim_t(m, t["t"]) >= 19.5]
+    assert back and "A" in back[-1]["visible"]
+    assert ("HOMING", "ARRIVED", "arrived") in trans
+    # Garbage changed nothing but the rejected counters.
+    assert m["bearing_msgs_rejected"] >= 10
+    assert m["mavlink_rejected"] is not None
+    assert m["mavlink_rejected"] + m["mavlink_bytes_discarded"] >= 1000
+    assert m["fov_violations"] == 0
+
+
+def test_demo_link_cut_and_pilot_takes_over_in_loiter(tmp_path: Path) -> None:
+    world = WORLDS / "default.yaml"
+    faults = [{"kind": "link_cut", "at_s": 9.0, "duration_s": 2.0},
+              {"kind": "mode", "mode": "LOITER", "at_s": 14.0, "duration_s": 3.0}]
+    m, ticks, events = fly(tmp_path, "default.yaml", {"start": close_start(world, 3),
+                                                      "faults": faults})
+    assert m["arrived"] and m["companion_exit"] == 0
+    waits = [e for e in events if e["event"] == "state" and e["to"] == "WAIT_MODE"
+             and e["reason"] == "pilot left the mode"]
+    assert len(waits) == 1
+    t_left = sim_t(m, waits[0]["t"])
+    assert 14.0 <= t_left <= 15.3  # the next 1 Hz heartbeat shows LOITER
+    # From the tick that saw LOITER until the pilot's GUIDED, nothing is commanded.
+    back = [e for e in events if e["event"] == "state" and e["from"] == "WAIT_MODE"
+            and sim_t(m, e["t"]) > t_left]
+    assert back and 17.0 <= sim_t(m, back[0]["t"]) <= 18.3
+    silent = [t for t in ticks if waits[0]["t"] <= t["t"] < back[0]["t"]]
+    assert silent and all(t["action"] == "silent" for t in silent)
+    assert not [e for e in events if e["event"] == "mode_request" and e["mode"] == "GUIDED"]
+    # The 2 s cut is shorter than timeouts.autopilot_s: no WAIT_LINK, the flight goes on.
+    assert not [e for e in events if e["event"] == "state" and e["to"] == "WAIT_LINK"]
