@@ -215,6 +215,12 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
         path.write_text(text, encoding="utf-8")
 
 
+def _add_snapshot(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from companion.snapshot import add_parser  # noqa: PLC0415
+
+    add_parser(sub)
+
+
 SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None]] = [
     _add_fly,
     _add_sim,
@@ -223,12 +229,6 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
     _add_check,
     _add_simulate,
 ]
-
-
-def _add_snapshot(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    from companion.snapshot import add_parser  # noqa: PLC0415
-
-    add_parser(sub)
 
 
 def build_parser() -> argparse.ArgumentParser:
