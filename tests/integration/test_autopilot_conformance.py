@@ -280,3 +280,39 @@ def test_sim_ground_start_refuses_arming_until_ready_then_takes_off(tmp_path: Pa
     assert refused == FAILED and reason.startswith("PreArm")
     assert armed == ACCEPTED and takeoff == ACCEPTED
     assert altitude == pytest.approx(3.0, abs=0.3)
+
+
+def test_sim_telemetry_streams_and_tilt_from_acceleration(ardupilot: Sim) -> None:
+    gcs = ardupilot.gcs
+    at_rest_in_guided(gcs)
+    assert gcs.command(511, 30, 100000) == ACCEPTED  # ATTITUDE at 10 Hz
+    counts: dict[str, int] = {}
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        msg = gcs.conn.recv_match(blocking=True, timeout=0.05)
+        if msg is not None:
+            counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
+
+    gcs.stream(1.0, ACCEL_YAW_RATE, accel=(1.0, 0.0, 0.0))
+    pitch = gcs.wait("ATTITUDE").pitch
+    gcs.setpoint(STOP)
+
+    assert 8 <= counts.get("ATTITUDE", 0) <= 12
+    assert counts.get("SYS_STATUS", 0) >= 1
+    assert counts.get("GIMBAL_DEVICE_ATTITUDE_STATUS", 0) >= 1
+    assert pitch == pytest.approx(-math.atan2(1.0, 9.80665), abs=0.02)  # nose down to go north
+
+
+def test_sim_gimbal_command_moves_the_reported_gimbal_attitude(ardupilot: Sim) -> None:
+    gcs = ardupilot.gcs
+    assert gcs.command(511, 285, 100000) == ACCEPTED
+    assert gcs.command(1000, -60.0, 120.0, math.nan, math.nan, 16) == ACCEPTED
+
+    gcs.pump(2.5)  # slew at 90 deg/s
+    q = gcs.wait("GIMBAL_DEVICE_ATTITUDE_STATUS").q
+
+    w, x, y, z = q
+    pitch = math.degrees(math.asin(2.0 * (w * y - z * x)))
+    yaw = math.degrees(math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+    assert pitch == pytest.approx(-60.0, abs=0.5)
+    assert yaw == pytest.approx(120.0, abs=0.5)
