@@ -221,6 +221,12 @@ def _add_snapshot(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     add_parser(sub)
 
 
+def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from sim.bench import add_parser  # noqa: PLC0415
+
+    add_parser(sub)
+
+
 SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None]] = [
     _add_fly,
     _add_sim,
@@ -228,6 +234,7 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
     _add_snapshot,
     _add_check,
     _add_simulate,
+    _add_bench,
 ]
 
 

@@ -1,0 +1,55 @@
+"""The `homing` command: exit codes, one-line errors, check and simulate on shipped files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from companion.cli import main
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
+
+def test_cli_help_lists_every_subcommand(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    for name in ("fly", "sim", "demo", "simulate", "snapshot", "check", "bench"):
+        assert name in out
+
+
+def test_cli_bad_flag_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", str(CONFIGS / "worlds" / "default.yaml"), "--controller", "nope"])
+    assert info.value.code == 2
+
+
+def test_cli_bad_file_is_one_line_naming_the_key(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "m.yaml"
+    bad.write_text("landmarks: [A, B]\nhome: {bearings: {A: [0, 0, 1], B: [0, 0.5, 0.87]}}\n"
+                   "fov_deg: 90\ncontrol: {max_accel: -1}\n")
+    assert main(["check", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "control.max_accel" in err[0] and str(bad) in err[0]
+
+
+def test_cli_check_prints_derived_values(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["check", str(CONFIGS / "worlds" / "four_10m.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "eps bound" in out and "eps in use" in out and "chosen pair at home" in out
+    assert "NE-SW: 80.6" in out
+
+
+@pytest.mark.parametrize("world", sorted((CONFIGS / "worlds").glob("*.yaml")), ids=lambda p: p.stem)
+def test_cli_simulate_arrives_on_every_shipped_world(world: Path, tmp_path: Path) -> None:
+    out = tmp_path / "m.json"
+    plot = tmp_path / "p.png"
+    assert main(["simulate", str(world), "--json", str(out), "--plot", str(plot)]) == 0
+    m = json.loads(out.read_text())
+    assert m["arrived"] and m["fov_violations"] == 0
+    assert m["declared_arrived"] and m["error_at_declaration_m"] <= 0.3
+    assert plot.stat().st_size > 10_000
