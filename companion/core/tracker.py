@@ -301,7 +301,7 @@ class BearingTracker:
             d = tr.dim_z
             u = tr.x[:d] + (control_time_s - tr.stamp_s) * tr.x[d:]
             rows.append(u / math.sqrt(float(u @ u)))
-        bearings = np.vstack(rows) if rows else np.zeros((0, self._dim))
+        bearings = np.array(rows) if rows else np.zeros((0, self._dim))
         return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=bearings)
 
     def reset(self) -> None:
