@@ -4,6 +4,7 @@ plain-pymavlink ground station (mavutil, as MAVProxy would use it)."""
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 import time
@@ -14,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from tests.conftest import CONFIGS, REPO
+from tests.conftest import CONFIGS, REPO, free_port
 
 os.environ.setdefault("MAVLINK20", "1")  # before mavutil picks its dialect module
 
@@ -22,9 +23,13 @@ from pymavlink import mavutil
 
 
 def write_world(directory: Path, name: str, **overrides: Any) -> Path:
-    """The default world with ``overrides`` (top-level keys; dicts are merged one level)."""
+    """The default world with ``overrides`` (top-level keys; dicts are merged one level).
+
+    The Zenoh listen endpoint is moved to a free port, so that two sims never collide.
+    """
     raw = yaml.safe_load((CONFIGS / "worlds" / "default.yaml").read_text())
     raw["mission"] = str(CONFIGS / "missions" / "default.yaml")
+    raw["zenoh"] = {"listen": [f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"]}
     for key, value in overrides.items():
         if isinstance(value, dict) and isinstance(raw.get(key), dict):
             raw[key] = {**raw[key], **value}
@@ -36,9 +41,14 @@ def write_world(directory: Path, name: str, **overrides: Any) -> Path:
 
 
 @contextmanager
-def sim_process(world: Path, *args: str) -> Iterator[subprocess.Popen[bytes]]:
-    """``python -m sim.sim_node WORLD ARGS``; always ended (SIGTERM, then kill) on exit."""
-    proc = subprocess.Popen([sys.executable, "-m", "sim.sim_node", str(world), *args],
+def sim_process(world: Path, *args: str, camera: bool = False
+                ) -> Iterator[subprocess.Popen[bytes]]:
+    """``python -m sim.sim_node WORLD ARGS``; always ended (SIGTERM, then kill) on exit.
+
+    The Zenoh camera plugin is off unless ``camera``: these tests are about MAVLink.
+    """
+    extra = () if camera else ("--no-camera",)
+    proc = subprocess.Popen([sys.executable, "-m", "sim.sim_node", str(world), *args, *extra],
                             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         yield proc

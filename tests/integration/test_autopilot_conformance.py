@@ -7,6 +7,7 @@ in GUIDED at rest, so the order of the tests does not matter.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Iterator
@@ -287,17 +288,21 @@ def test_sim_telemetry_streams_and_tilt_from_acceleration(ardupilot: Sim) -> Non
     at_rest_in_guided(gcs)
     assert gcs.command(511, 30, 100000) == ACCEPTED  # ATTITUDE at 10 Hz
     counts: dict[str, int] = {}
-    end = time.monotonic() + 1.0
+    attitude_ms: list[int] = []
+    end = time.monotonic() + 2.0
     while time.monotonic() < end:
         msg = gcs.conn.recv_match(blocking=True, timeout=0.05)
         if msg is not None:
             counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
+            if msg.get_type() == "ATTITUDE":
+                attitude_ms.append(msg.time_boot_ms)
+    gaps = sorted(b - a for a, b in itertools.pairwise(attitude_ms))
 
     gcs.stream(1.0, ACCEL_YAW_RATE, accel=(1.0, 0.0, 0.0))
     pitch = gcs.wait("ATTITUDE").pitch
     gcs.setpoint(STOP)
 
-    assert 8 <= counts.get("ATTITUDE", 0) <= 12
+    assert len(gaps) >= 5 and 95 <= gaps[len(gaps) // 2] <= 105  # 10 Hz on the sim's clock
     assert counts.get("SYS_STATUS", 0) >= 1
     assert counts.get("GIMBAL_DEVICE_ATTITUDE_STATUS", 0) >= 1
     assert pitch == pytest.approx(-math.atan2(1.0, 9.80665), abs=0.02)  # nose down to go north
