@@ -1,0 +1,631 @@
+"""Benchmark: the companion's bearing-in -> setpoint-out latency and CPU share (issue 6, part 2).
+
+Run: ``.venv/bin/python bench/latency.py [--runs N] [--seconds S] [--warmup S]``.
+Prints two tables and the machine, and saves ``bench/results/latency.json`` and
+``bench/results/latency.txt``. Nothing is asserted: timings are measured, not tested.
+
+Every case starts a real ``homing fly`` process (``python -m companion.cli fly
+MISSION --quiet``) and plays both of its peers from this process, everything on
+127.0.0.1 (CONTRACT section 9):
+
+- the autopilot, on a plain UDP socket bound to 127.0.0.1 speaking MAVLink 2
+  through pymavlink's generated dialect object (never ``mavutil``, whose
+  ``udpout`` binds 0.0.0.0): HEARTBEAT at 1 Hz (quadrotor, ArduPilot, armed,
+  GUIDED = custom mode 4), LOCAL_POSITION_NED at 25 Hz with small velocities,
+  COMMAND_ACK (accepted) for every COMMAND_LONG; every
+  SET_POSITION_TARGET_LOCAL_NED is timed on arrival (``time.perf_counter``
+  after ``recvmsg``, and the kernel's SO_TIMESTAMPNS receive stamp);
+- the camera, a Zenoh peer (multicast scouting off) connected to the
+  companion's ``tcp/127.0.0.1:Z`` listener, publishing CONTRACT section 5 frames
+  on ``homing/bearings`` at the camera rate: the bearings of every landmark
+  from a point 1.5 m beside and 1 m above home (so the companion keeps homing
+  and never declares arrival), each perturbed by 0.2 deg of noise, stamped
+  with ``time.time()``; the publish time (``time.perf_counter`` just before
+  the put) is kept per frame.
+
+Geometry: ``sim.scenarios.random_world_raw`` with k landmarks (seeded); k <= 16
+in a 90 deg camera (landmarks within 35 deg of the mean bearing), k = 32 with
+landmarks within 40 deg and a 120 deg camera (the 90 deg draw rarely fits 32
+landmarks 3 deg apart).
+
+Latency (``control.rate_hz`` 2): the companion steps at once on each frame and
+waits up to one control period (0.5 s) for the next, so no periodic tick falls
+between frames and the setpoint that follows a frame is that frame's. Matching:
+a setpoint belongs to the newest frame published before it; when several
+unmatched frames were published before one setpoint (the companion's
+RingChannel(1) keeps only the newest, or a setpoint came later than the next
+frame), the setpoints that arrive before the next frame's publish go to the
+newest of them and the older frames count as "no setpoint". Such groups are
+counted as ``ambiguous``. Latency = setpoint receive time - frame publish time;
+p50, p99 and max over the frames published in the window (after the companion
+reached HOMING and a warm-up).
+
+CPU (``control.rate_hz`` 50, the product's setting): utime + stime of the
+companion process from ``/proc/PID/stat`` over the window, divided by the wall
+time, as % of one core; ``loop_jitter_ms`` (p99 lateness of the periodic
+ticks) and ``overruns`` from the companion's status on ``homing/status``.
+
+Targets (issue 6): p99 bearing -> setpoint <= 2 ms at k = 16; companion CPU <= 5 %
+of one core at 50 Hz control and 30 Hz camera.
+"""
+
+from __future__ import annotations
+
+import argparse
+import bisect
+import contextlib
+import json
+import math
+import os
+import platform
+import select
+import shlex
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from companion.config import ZenohConfig
+from companion.core.measurement import bearings_from
+from companion.core.types import BearingFrame, Detection
+from companion.io.zenoh_bus import ZenohBus
+from companion.protocol.bearing_codec import StatusMessage, decode_status, encode_bearings
+from sim.scenarios import random_world_raw
+
+REPO = Path(__file__).resolve().parent.parent
+RESULTS = REPO / "bench" / "results"
+KS = (3, 8, 16, 32)
+CAMERA_HZ = (30.0, 200.0)
+LATENCY_CONTROL_HZ = 2.0
+PRODUCT_CONTROL_HZ = 50.0
+OFFSET_FROM_HOME_M = np.array([1.5, 0.0, -1.0])
+NOISE_DEG = 0.2
+HEARTBEAT_PERIOD_S = 1.0
+POSITION_PERIOD_S = 0.04
+GUIDED = 4
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
+HOMING_TIMEOUT_S = 20.0
+ABORT = threading.Event()
+"""Set by SIGINT / SIGTERM: the running case ends, its processes are stopped, nothing is saved."""
+STOP_TIMEOUT_S = 5.0
+
+
+def free_port(kind: int) -> int:
+    """A port on 127.0.0.1 that is free right now."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def geometry(k: int) -> tuple[list[str], np.ndarray, np.ndarray, float]:
+    """Landmark ids, their positions (NED m), home (NED m) and the mission's fov_deg."""
+    world_fov, mission_fov = (100.0, 120.0) if k > 16 else (90.0, 90.0)
+    for seed in range(100):
+        try:
+            raw = random_world_raw(seed, k_range=(k, k), fov_deg=world_fov, margin_deg=10.0)
+        except RuntimeError:
+            continue
+        ids = list(raw["landmarks"])
+        return ids, np.array(list(raw["landmarks"].values())), np.array(raw["home"]), mission_fov
+    raise RuntimeError(f"no random world with {k} landmarks")
+
+
+def write_mission(path: Path, k: int, control_hz: float, udp_port: int, tcp_port: int) -> dict[str, Any]:
+    """Write a mission for k landmarks; returns what the camera needs to publish."""
+    ids, landmarks, home, fov = geometry(k)
+    home_b = bearings_from(home, landmarks)
+    view_b = bearings_from(home + OFFSET_FROM_HOME_M, landmarks)
+    mission = {
+        "landmarks": ids,
+        "home": {"bearings": {i: [round(float(c), 6) for c in b] for i, b in zip(ids, home_b, strict=True)}},
+        "fov_deg": fov,
+        "control": {"rate_hz": control_hz},
+        "mavlink": {"url": f"udpin:127.0.0.1:{udp_port}", "autopilot": "ardupilot"},
+        "zenoh": {"mode": "peer", "connect": [], "listen": [f"tcp/127.0.0.1:{tcp_port}"]},
+        "gimbal": {"enabled": False},
+    }
+    path.write_text(yaml.safe_dump(mission, sort_keys=False))
+    cos = np.clip(view_b @ view_b.T, -1.0, 1.0)
+    return {"ids": ids, "bearings": view_b, "fov_deg": fov,
+            "widest_pair_deg": math.degrees(float(np.arccos(cos.min())))}
+
+
+class Autopilot:
+    """ArduPilot-like MAVLink peer on a loopback UDP socket; times every setpoint."""
+
+    def __init__(self, companion_port: int) -> None:
+        self.addr = ("127.0.0.1", companion_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))  # loopback before the first send (CONTRACT 9)
+        self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        self.tx = mav.MAVLink(None, 1, 1)
+        self.rx = mav.MAVLink(None, 1, 1)
+        self.rx.robust_parsing = True
+        self.tx_lock = threading.Lock()
+        self.stop = threading.Event()
+        self.setpoints: list[tuple[float, float, int]] = []  # perf_counter, kernel wall s, mask
+        self.acks = 0
+        self.statustexts: list[tuple[float, str]] = []  # perf_counter, text (state changes)
+        self.boot = time.monotonic()
+        self.rng = np.random.default_rng(7)
+        self.threads = [threading.Thread(target=self._recv_loop, daemon=True),
+                        threading.Thread(target=self._telemetry_loop, daemon=True)]
+        for t in self.threads:
+            t.start()
+
+    def _send(self, msg: Any) -> None:
+        with self.tx_lock:
+            data = msg.pack(self.tx)
+        with contextlib.suppress(OSError):  # companion not bound yet / gone
+            self.sock.sendto(data, self.addr)
+
+    def _telemetry_loop(self) -> None:
+        next_hb = next_pos = time.monotonic()
+        while not self.stop.is_set():
+            now = time.monotonic()
+            if now >= next_hb:
+                next_hb += HEARTBEAT_PERIOD_S
+                self._send(self.tx.heartbeat_encode(
+                    mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                    mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_SAFETY_ARMED,
+                    GUIDED, mav.MAV_STATE_ACTIVE))
+            if now >= next_pos:
+                next_pos += POSITION_PERIOD_S
+                v = 0.02 + 0.01 * self.rng.standard_normal(3)
+                self._send(self.tx.local_position_ned_encode(
+                    int((now - self.boot) * 1000) & 0xFFFFFFFF, 0.0, 0.0, -10.0,
+                    float(v[0]), float(v[1]), float(v[2])))
+            self.stop.wait(max(0.0, min(next_hb, next_pos) - time.monotonic()))
+
+    def _recv_loop(self) -> None:
+        ancbuf = socket.CMSG_SPACE(16)
+        while not self.stop.is_set():
+            ready, _, _ = select.select([self.sock], [], [], 0.1)
+            if not ready:
+                continue
+            try:
+                data, anc, _, _ = self.sock.recvmsg(65535, ancbuf)
+            except OSError:
+                continue
+            t_rx = time.perf_counter()
+            kernel_s = math.nan
+            for level, kind, cdata in anc:
+                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(cdata) >= 16:
+                    sec, nsec = struct.unpack("qq", cdata[:16])
+                    kernel_s = sec + nsec * 1e-9
+            try:
+                msgs = self.rx.parse_buffer(data) or []
+            except mav.MAVError:
+                continue
+            for m in msgs:
+                mid = m.get_msgId()
+                if mid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED:
+                    self.setpoints.append((t_rx, kernel_s, int(m.type_mask)))
+                elif mid == mav.MAVLINK_MSG_ID_STATUSTEXT:
+                    self.statustexts.append((t_rx, str(m.text).rstrip("\x00")))
+                elif mid == mav.MAVLINK_MSG_ID_COMMAND_LONG:
+                    self.acks += 1
+                    self._send(self.tx.command_ack_encode(m.command, mav.MAV_RESULT_ACCEPTED))
+
+    def close(self) -> None:
+        self.stop.set()
+        for t in self.threads:
+            t.join(2.0)
+        self.sock.close()
+
+
+@dataclass
+class Camera:
+    """Publishes perturbed bearing frames; keeps (perf_counter, wall) publish times."""
+
+    bus: ZenohBus
+    ids: list[str]
+    bearings: np.ndarray
+    rate_hz: float
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(11))
+    published: list[tuple[float, float]] = field(default_factory=list)
+
+    def frame(self) -> bytes:
+        noise = np.radians(NOISE_DEG) * self.rng.standard_normal(self.bearings.shape)
+        b = self.bearings + noise
+        b /= np.linalg.norm(b, axis=1, keepdims=True)
+        stamp = time.time()
+        dets = tuple(Detection(landmark_id=i, bearing_ned=row) for i, row in zip(self.ids, b, strict=True))
+        return encode_bearings(BearingFrame(stamp_s=stamp, detections=dets))
+
+    def run_until(self, deadline: float, keep: bool, until: threading.Event | None = None) -> None:
+        period = 1.0 / self.rate_hz
+        nxt = time.perf_counter()
+        while nxt < deadline and not ABORT.is_set() and not (until is not None and until.is_set()):
+            delay = nxt - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            payload = self.frame()
+            t_wall, t_pub = time.time(), time.perf_counter()
+            self.bus.put("homing/bearings", payload)
+            if keep:
+                self.published.append((t_pub, t_wall))
+            nxt += period
+            if nxt < time.perf_counter() - period:
+                nxt = time.perf_counter()  # fell behind (loaded machine): do not burst
+
+
+class StatusWatch:
+    """Newest companion status; counts the statuses seen per state since :meth:`count_from_now`."""
+
+    def __init__(self, bus: ZenohBus) -> None:
+        self.sub = bus.subscribe("homing/status", decode_status)
+        self.homing = threading.Event()
+        self.states: dict[str, int] = {}
+        self._counting = False
+        self._seq = 0
+
+    def latest(self) -> StatusMessage | None:
+        got = self.sub.latest()
+        if got is None:
+            return None
+        if got.value.state == "HOMING":
+            self.homing.set()
+        if self._counting and got.seq != self._seq:
+            self.states[got.value.state] = self.states.get(got.value.state, 0) + 1
+        self._seq = got.seq
+        return got.value
+
+    def count_from_now(self) -> None:
+        self.states = {}
+        self._counting = True
+
+
+def proc_cpu_s(pid: int) -> float:
+    """utime + stime of a process (all its threads), seconds."""
+    return proc_cpu_s_path(Path(f"/proc/{pid}/stat"))
+
+
+def thread_cpu_s(pid: int) -> dict[str, float]:
+    """utime + stime per thread name (``/proc/PID/task/*/comm``, equal names summed), seconds."""
+    out: dict[str, float] = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError, ValueError):
+            name = (task / "comm").read_text().strip()
+            out[name] = out.get(name, 0.0) + proc_cpu_s_path(task / "stat")
+    return out
+
+
+def proc_cpu_s_path(stat: Path) -> float:
+    raw = stat.read_text()
+    fields = raw[raw.rindex(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def pct(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else math.nan
+
+
+def match(pub: list[float], rx: list[float]) -> tuple[dict[int, float], int, int]:
+    """Setpoints to frames (see module docstring): {frame: rx time}, extras, ambiguous groups."""
+    out: dict[int, float] = {}
+    extra = ambiguous = 0
+    next_free = j = 0
+    while j < len(rx):
+        newest = bisect.bisect_left(pub, rx[j]) - 1
+        if newest < next_free:
+            extra += 1
+            j += 1
+            continue
+        bound = pub[newest + 1] if newest + 1 < len(pub) else math.inf
+        j2 = bisect.bisect_left(rx, bound, lo=j)
+        candidates = newest - next_free + 1
+        take = min(j2 - j, candidates)
+        if candidates > 1:
+            ambiguous += 1
+        for n in range(take):
+            out[newest - take + 1 + n] = rx[j + n]
+        extra += (j2 - j) - take
+        next_free = newest + 1
+        j = j2
+    return out, extra, ambiguous
+
+
+@dataclass
+class Case:
+    k: int
+    camera_hz: float
+    control_hz: float
+    fov_deg: float = 0.0
+    widest_pair_deg: float = 0.0
+    reached_homing: bool = False
+    frames: int = 0
+    setpoints: int = 0
+    no_setpoint: int = 0
+    extra_setpoints: int = 0
+    ambiguous: int = 0
+    p50_ms: float = math.nan
+    p99_ms: float = math.nan
+    max_ms: float = math.nan
+    kernel_p50_ms: float = math.nan
+    kernel_p99_ms: float = math.nan
+    kernel_max_ms: float = math.nan
+    window_s: float = math.nan
+    cpu_pct: float = math.nan
+    cpu_by_thread_pct: dict[str, float] = field(default_factory=dict)
+    loop_jitter_ms: float = math.nan
+    overruns: int = -1
+    setpoints_sent: int = -1
+    state: str = ""
+    states_seen: dict[str, int] = field(default_factory=dict)
+    statustexts_in_window: list[str] = field(default_factory=list)
+    exit_code: int | None = None
+    stderr_tail: str = ""
+
+
+def stop_process(proc: subprocess.Popen[bytes]) -> int | None:
+    """SIGINT, then SIGKILL after a timeout; returns the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(STOP_TIMEOUT_S)
+    return proc.returncode
+
+
+def run_case(k: int, camera_hz: float, control_hz: float, seconds: float, warmup_s: float,
+             measure_cpu: bool, workdir: Path, profile: Path | None = None) -> Case:
+    """One companion process, its autopilot and camera, one measurement window."""
+    case = Case(k, camera_hz, control_hz)
+    udp_port, tcp_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
+    mission_path = workdir / f"mission_k{k}_{int(camera_hz)}hz_{int(control_hz)}.yaml"
+    scene = write_mission(mission_path, k, control_hz, udp_port, tcp_port)
+    case.fov_deg, case.widest_pair_deg = scene["fov_deg"], round(scene["widest_pair_deg"], 1)
+    err_path = workdir / f"{mission_path.stem}.stderr"
+    with err_path.open("wb") as err:
+        prefix = ["-m", "cProfile", "-o", str(profile)] if profile is not None else []
+        proc = subprocess.Popen([sys.executable, *prefix, "-m", "companion.cli", "fly", str(mission_path),
+                                 "--quiet"],
+                                cwd=REPO, stdout=subprocess.DEVNULL, stderr=err)
+    autopilot: Autopilot | None = None
+    bus: ZenohBus | None = None
+    try:
+        autopilot = Autopilot(udp_port)
+        bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{tcp_port}"], listen=[]),
+                       subscribe_bearings=False)
+        status = StatusWatch(bus)
+        camera = Camera(bus, scene["ids"], scene["bearings"], camera_hz)
+        poll_stop = threading.Event()
+
+        def poll_status() -> None:
+            while not poll_stop.wait(0.05):
+                status.latest()
+
+        poller = threading.Thread(target=poll_status, daemon=True)
+        poller.start()
+        # Publish until the companion is HOMING (link seen, tracks confirmed), then warm up.
+        camera.run_until(time.perf_counter() + HOMING_TIMEOUT_S, keep=False, until=status.homing)
+        case.reached_homing = status.homing.is_set()
+        if case.reached_homing and proc.poll() is None and not ABORT.is_set():
+            camera.run_until(time.perf_counter() + warmup_s, keep=False)
+            n_sp0 = len(autopilot.setpoints)
+            status.count_from_now()
+            threads0 = thread_cpu_s(proc.pid)
+            cpu0, wall0 = proc_cpu_s(proc.pid), time.perf_counter()
+            camera.run_until(wall0 + seconds, keep=True)
+            cpu1, wall1 = proc_cpu_s(proc.pid), time.perf_counter()
+            threads1 = thread_cpu_s(proc.pid)
+            case.cpu_by_thread_pct = {
+                name: round(100.0 * (t - threads0.get(name, 0.0)) / (wall1 - wall0), 2)
+                for name, t in sorted(threads1.items(), key=lambda kv: -kv[1])
+                if t - threads0.get(name, 0.0) > 0}
+            time.sleep(0.3)  # the last frame's setpoint, and a fresh status
+            case.window_s = wall1 - wall0
+            case.cpu_pct = 100.0 * (cpu1 - cpu0) / case.window_s
+            poll_stop.set()
+            poller.join(1.0)
+            last = status.latest()
+            case.states_seen = dict(status.states)
+            if last is not None:
+                case.state = last.state
+                case.loop_jitter_ms = float(last.extra.get("loop_jitter_ms", math.nan))
+                case.overruns = int(last.extra.get("overruns", -1))
+                case.setpoints_sent = int(last.extra.get("setpoints_sent", -1))
+            case.statustexts_in_window = [text for t, text in autopilot.statustexts if wall0 <= t <= wall1]
+            sps = autopilot.setpoints[n_sp0:]
+            case.frames = len(camera.published)
+            case.setpoints = sum(1 for t, _, _ in sps if t <= wall1)
+            if not measure_cpu:
+                pub = [p for p, _ in camera.published]
+                got, case.extra_setpoints, case.ambiguous = match(pub, [t for t, _, _ in sps])
+                lat = [1e3 * (got[i] - pub[i]) for i in sorted(got)]
+                kern_rx = {t: kt for t, kt, _ in sps}
+                klat = [1e3 * (kern_rx[got[i]] - camera.published[i][1]) for i in sorted(got)
+                        if math.isfinite(kern_rx[got[i]])]
+                case.no_setpoint = case.frames - len(got)
+                case.p50_ms, case.p99_ms, case.max_ms = pct(lat, 50), pct(lat, 99), max(lat, default=math.nan)
+                case.kernel_p50_ms, case.kernel_p99_ms = pct(klat, 50), pct(klat, 99)
+                case.kernel_max_ms = max(klat, default=math.nan)
+        poll_stop.set()
+    finally:
+        case.exit_code = stop_process(proc)
+        if bus is not None:
+            bus.close()
+        if autopilot is not None:
+            autopilot.close()
+    tail = err_path.read_text(errors="replace").strip().splitlines()[-3:]
+    case.stderr_tail = " | ".join(tail)
+    return case
+
+
+def finite(obj: Any) -> Any:
+    """NaN and inf as null, so the JSON is strict."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {key: finite(v) for key, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [finite(v) for v in obj]
+    return obj
+
+
+def machine() -> dict[str, Any]:
+    return {"cpu_count": os.cpu_count(), "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "python": platform.python_version(), "loadavg_1_5_15": list(os.getloadavg())}
+
+
+def fmt(x: float, digits: int = 2) -> str:
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{digits}f}"
+
+
+def failed(c: Case) -> str:
+    return f"{c.k:>3} {c.camera_hz:>6.0f}  never reached HOMING (exit {c.exit_code}): {c.stderr_tail}"
+
+
+def states(c: Case) -> str:
+    return " ".join(f"{name} {n}" for name, n in sorted(c.states_seen.items(), key=lambda kv: -kv[1]))
+
+
+def latency_table(cases: list[Case]) -> list[str]:
+    head = (f"{'k':>3} {'cam Hz':>6} {'frames':>6} {'no sp':>5} {'ambig':>5} {'extra':>5} "
+            f"{'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} | {'kern p50':>8} {'kern p99':>8} {'kern max':>8}"
+            "  states")
+    rows = [head, "-" * len(head)]
+    for c in cases:
+        if not c.reached_homing:
+            rows.append(failed(c))
+            continue
+        rows.append(f"{c.k:>3} {c.camera_hz:>6.0f} {c.frames:>6} {c.no_setpoint:>5} {c.ambiguous:>5} "
+                    f"{c.extra_setpoints:>5} {fmt(c.p50_ms):>7} {fmt(c.p99_ms):>7} {fmt(c.max_ms):>7} | "
+                    f"{fmt(c.kernel_p50_ms):>8} {fmt(c.kernel_p99_ms):>8} {fmt(c.kernel_max_ms):>8}"
+                    f"  {states(c)}")
+    return rows
+
+
+def cpu_table(cases: list[Case]) -> list[str]:
+    head = (f"{'k':>3} {'cam Hz':>6} {'ctl Hz':>6} {'CPU % core':>10} {'jitter p99 ms':>13} "
+            f"{'overruns':>8} {'setpoints/s':>11}  states in window (status msgs)")
+    rows = [head, "-" * len(head)]
+    for c in cases:
+        if not c.reached_homing:
+            rows.append(failed(c))
+            continue
+        rows.append(f"{c.k:>3} {c.camera_hz:>6.0f} {c.control_hz:>6.0f} {fmt(c.cpu_pct, 1):>10} "
+                    f"{fmt(c.loop_jitter_ms, 2):>13} {c.overruns:>8} "
+                    f"{fmt(c.setpoints / c.window_s, 0):>11}  {states(c)}")
+    return rows
+
+
+def profile_companion(k: int, seconds: float, warmup_s: float, top: int = 30) -> int:
+    """The CPU case under ``python -m cProfile`` (main thread only); prints the top functions
+    of the companion's own code by cumulative time and of everything by own time, and saves
+    them to ``bench/results/latency_profile.txt``."""
+    import io  # noqa: PLC0415
+    import pstats  # noqa: PLC0415
+
+    with tempfile.TemporaryDirectory(prefix="homing-profile-") as tmp:
+        out = Path(tmp) / "companion.prof"
+        case = run_case(k, CAMERA_HZ[0], PRODUCT_CONTROL_HZ, seconds, warmup_s, True, Path(tmp), out)
+        text = io.StringIO()
+        text.write(f"command: .venv/bin/python bench/latency.py {shlex.join(sys.argv[1:])}\n"
+                   f"k {k}, camera {CAMERA_HZ[0]:g} Hz, control {PRODUCT_CONTROL_HZ:g} Hz, "
+                   f"{seconds:g} s window: CPU {fmt(case.cpu_pct, 1)} % of one core under cProfile "
+                   f"(its overhead included), exit {case.exit_code}; the profile covers the whole "
+                   "process life (imports included), main thread only\n")
+        stats = pstats.Stats(str(out), stream=text)
+        stats.sort_stats("cumulative").print_stats(r"companion/(app|io|core|protocol)", top)
+        stats.sort_stats("tottime").print_stats(top)
+    print(text.getvalue())
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "latency_profile.txt").write_text(text.getvalue())
+    return 0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=1, help="repeat the whole suite (noisy machines)")
+    ap.add_argument("--seconds", type=float, default=10.0, help="measurement window per case, s")
+    ap.add_argument("--warmup", type=float, default=2.0, help="warm-up after HOMING, s")
+    ap.add_argument("--ks", type=int, nargs="+", default=list(KS))
+    ap.add_argument("--profile", type=int, metavar="K", help="instead: cProfile the companion in the "
+                    "CPU case (50 Hz control, 30 Hz camera) with K landmarks; print the top functions")
+    args = ap.parse_args()
+    if args.profile is not None:
+        return profile_companion(args.profile, args.seconds, args.warmup)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: ABORT.set())
+    command = ".venv/bin/python bench/latency.py " + shlex.join(sys.argv[1:])
+    started = time.time()
+    info = machine()
+    runs: list[dict[str, Any]] = []
+    lines: list[str] = []
+
+    def say(text: str = "") -> None:
+        print(text, flush=True)
+        lines.append(text)
+
+    say("bench/latency.py: homing fly, bearing frame (Zenoh, tcp/127.0.0.1) -> "
+        "SET_POSITION_TARGET_LOCAL_NED (UDP 127.0.0.1)")
+    say(f"machine: {info['cpu_count']} CPUs, {info['platform']}, {info['processor']}, "
+        f"Python {info['python']}; load average at start {info['loadavg_1_5_15']}")
+    say(f"command: {command}")
+    with tempfile.TemporaryDirectory(prefix="homing-latency-") as tmp:
+        for r in range(args.runs):
+            lat_cases: list[Case] = []
+            cpu_cases: list[Case] = []
+            for control_hz, cpu, out in ((LATENCY_CONTROL_HZ, False, lat_cases),
+                                         (PRODUCT_CONTROL_HZ, True, cpu_cases)):
+                for k in args.ks:
+                    for hz in CAMERA_HZ:
+                        if not ABORT.is_set():
+                            out.append(run_case(k, hz, control_hz, args.seconds, args.warmup, cpu, Path(tmp)))
+            if ABORT.is_set():
+                print("interrupted: nothing saved", file=sys.stderr)
+                return 130
+            say()
+            say(f"run {r + 1}/{args.runs} (load average now {list(os.getloadavg())})")
+            say(f"latency, control.rate_hz {LATENCY_CONTROL_HZ:g} (one setpoint per frame), "
+                f"{args.seconds:g} s per case after HOMING + {args.warmup:g} s warm-up; "
+                "publish (perf_counter) -> receive (perf_counter after recvmsg); kern = kernel "
+                "SO_TIMESTAMPNS receive stamp - time.time() at publish")
+            for row in latency_table(lat_cases):
+                say(row)
+            say()
+            say(f"CPU share at control.rate_hz {PRODUCT_CONTROL_HZ:g}, /proc/PID/stat utime+stime "
+                f"over {args.seconds:g} s; jitter and overruns from homing/status")
+            for row in cpu_table(cpu_cases):
+                say(row)
+            for c in lat_cases + cpu_cases:
+                if c.statustexts_in_window:
+                    say(f"  state changes in the window, k {c.k}, camera {c.camera_hz:g} Hz, control "
+                        f"{c.control_hz:g} Hz: " + "; ".join(c.statustexts_in_window))
+            say("CPU % of one core by thread (companion threads by name):")
+            for c in cpu_cases:
+                say(f"  k {c.k:>2}, camera {c.camera_hz:>3.0f} Hz: " + ", ".join(
+                    f"{name} {v:.1f}" for name, v in c.cpu_by_thread_pct.items()))
+            runs.append({"latency": [asdict(c) for c in lat_cases], "cpu": [asdict(c) for c in cpu_cases],
+                         "loadavg_after": list(os.getloadavg())})
+    say()
+    say("targets (issue 6): p99 bearing -> setpoint <= 2 ms at k = 16; CPU <= 5 % of one core "
+        "at 50 Hz control, 30 Hz camera. The machine is shared: timings are noisy.")
+    say(f"total {time.time() - started:.0f} s")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "latency.json").write_text(json.dumps(finite(
+        {"command": command, "machine": info, "started_unix": started, "seconds": args.seconds,
+         "warmup_s": args.warmup, "runs": runs}), indent=1, allow_nan=False) + "\n")
+    (RESULTS / "latency.txt").write_text("\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
