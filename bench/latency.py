@@ -10,7 +10,7 @@ MISSION --quiet``) and plays both of its peers from this process, everything on
 
 - the autopilot, on a plain UDP socket bound to 127.0.0.1 speaking MAVLink 2
   through pymavlink's generated dialect object (never ``mavutil``, whose
-  ``udpout`` binds 0.0.0.0): HEARTBEAT at 1 Hz (quadrotor, ArduPilot, armed,
+  ``udpout`` binds the wildcard address on its first send): HEARTBEAT at 1 Hz (quadrotor, ArduPilot, armed,
   GUIDED = custom mode 4), LOCAL_POSITION_NED at 25 Hz with small velocities,
   COMMAND_ACK (accepted) for every COMMAND_LONG; every
   SET_POSITION_TARGET_LOCAL_NED is timed on arrival (``time.perf_counter``
