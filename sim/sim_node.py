@@ -248,7 +248,8 @@ def main(argv: list[str]) -> int:
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
-    except ConfigError as exc:
+    except (ConfigError, ConnectionError) as exc:
+        # ConnectionError: the camera's Zenoh session could not open (e.g. port in use).
         print(f"homing sim: {exc}", file=sys.stderr)
         return 2
     dropped = sum(ep.codec.stats.rejected + ep.codec.stats.not_for_us for ep in ap.links)
