@@ -127,6 +127,9 @@ class EpisodeSpec:
         ``tracker`` (the companion's Kalman tracker) or ``hold`` (ablation).
     keep_trace
         Keep time series for plots.
+    match_tracker_noise
+        With ``noise_deg`` set, the tracker expects max(noise_deg, the mission's
+        ``tracker.noise_deg``), as a companion configured for that camera would.
     """
 
     world: World
@@ -140,6 +143,7 @@ class EpisodeSpec:
     bearing_filter: Literal["tracker", "hold"] = "tracker"
     keep_trace: bool = False
     max_time_s: float | None = None
+    match_tracker_noise: bool = True
 
 
 @dataclass
@@ -158,7 +162,12 @@ def make_bearing_source(spec: EpisodeSpec) -> BearingSource:
         return HeldBearings(m.landmark_ids, m.tracker.hold_s)
     from companion.core.tracker import BearingTracker  # noqa: PLC0415 (optional until built)
 
-    return BearingTracker(m.landmark_ids, noise_deg=m.tracker.noise_deg, hold_s=m.tracker.hold_s)
+    noise = m.tracker.noise_deg
+    if spec.noise_deg is not None and spec.match_tracker_noise:
+        # A companion is configured for its camera: when an experiment changes the camera
+        # noise, the tracker expects that noise (never below the mission's value).
+        noise = max(noise, spec.noise_deg)
+    return BearingTracker(m.landmark_ids, noise_deg=noise, hold_s=m.tracker.hold_s)
 
 
 def run_episode(spec: EpisodeSpec) -> EpisodeResult:
