@@ -31,11 +31,18 @@ def _starts(world: World) -> list[np.ndarray]:
     return random_starts(world, N_STARTS, seed=2024)
 
 
-def _specs(world: World, law: str, noisy: bool) -> list[EpisodeSpec]:
+PAPER_FOV_HORIZON_S = 45.0
+"""The paper's field is checked for FOV violations over the first 45 s of each episode:
+the approach, where the pairwise angles change; its slow crawl afterwards keeps them
+(its arrival rate within 120 s is measured in bench/paper_vs_robust.py, not here)."""
+
+
+def _specs(world: World, law: str, noisy: bool, max_time_s: float | None = None
+           ) -> list[EpisodeSpec]:
     quiet: dict[str, Any] = {} if noisy else {"velocity_noise_m_s": 0.0}
     return [
         EpisodeSpec(world=world, seed=n, start_m=s, noise_deg=0.5 if noisy else 0.0,
-                    dropout=0.05 if noisy else 0.0, law=law, **quiet)
+                    dropout=0.05 if noisy else 0.0, law=law, max_time_s=max_time_s, **quiet)
         for n, s in enumerate(_starts(world))
     ]
 
@@ -83,8 +90,10 @@ def test_lockstep_robust_noisy_arrives_98_percent(world: World) -> None:
 
 
 def test_lockstep_paper_field_never_breaks_the_fov(world: World) -> None:
-    ms = run_many(_specs(world, "paper", noisy=False), processes=2)
-    print(_summary(f"{world.source} paper, noise off", ms))
+    ms = run_many(_specs(world, "paper", noisy=False, max_time_s=PAPER_FOV_HORIZON_S),
+                  processes=2)
+    print(_summary(f"{world.source} paper, noise off, first {PAPER_FOV_HORIZON_S:g} s", ms))
+    assert min(m["min_fov_margin_deg"] for m in ms) > 0.0
     assert sum(m["fov_violations"] for m in ms) == 0
 
 

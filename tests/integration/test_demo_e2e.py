@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -49,9 +50,15 @@ def transitions(events: list[dict[str, Any]]) -> list[tuple[str, str, str]]:
 
 def fly(tmp_path: Path, world: str, overrides: dict[str, Any], hook: Any = None
         ) -> tuple[dict[str, Any], list[dict[str, Any]], list[dict[str, Any]]]:
+    tmp_path.mkdir(parents=True, exist_ok=True)
     log = tmp_path / "flight.jsonl"
-    m = run_demo(WORLDS / world, tmp_path, plot=tmp_path / "demo.png", log=log, json_out=None,
-                 world_overrides=overrides, quiet=True, on_tick=hook)
+    try:
+        m = run_demo(WORLDS / world, tmp_path, plot=tmp_path / "demo.png", log=log,
+                     json_out=None, world_overrides=overrides, quiet=True, on_tick=hook)
+    finally:
+        if hook is not None and hasattr(hook, "close"):
+            hook.close()
+    m["plot_path"] = str(tmp_path / "demo.png")
     ticks, events = read_log(log)
     return m, ticks, events
 
@@ -64,9 +71,46 @@ def sim_t(m: dict[str, Any], unix: float) -> float:
     return float(np.interp(unix, stamps, times))
 
 
-@pytest.mark.parametrize("world", ["default.yaml", "four_10m.yaml", "six.yaml"])
-def test_demo_arrives_on_shipped_world(tmp_path: Path, world: str) -> None:
-    m, ticks, events = fly(tmp_path, world, {"start": close_start(WORLDS / world)})
+SHIPPED = ["default.yaml", "four_10m.yaml", "six.yaml"]
+
+Flight = tuple[dict[str, Any], list[dict[str, Any]], list[dict[str, Any]]]
+
+
+def fly_all(base: Path, jobs: dict[str, tuple[str, dict[str, Any], Any]]) -> dict[str, Flight]:
+    """Fly several demos at once (each its own processes and ports): the suite stays short.
+
+    A flight that raises is re-raised by the test that reads it.
+    """
+    out: dict[str, Any] = {}
+    with ThreadPoolExecutor(max_workers=len(jobs)) as pool:
+        futures = {name: pool.submit(fly, base / name, world, overrides, hook)
+                   for name, (world, overrides, hook) in jobs.items()}
+        for name, fut in futures.items():
+            try:
+                out[name] = fut.result()
+            except Exception as exc:
+                out[name] = exc
+    return out
+
+
+def flight(flights: dict[str, Any], name: str) -> Flight:
+    got = flights[name]
+    if isinstance(got, Exception):
+        raise got
+    result: Flight = got
+    return result
+
+
+@pytest.fixture(scope="module")
+def shipped_flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    base = tmp_path_factory.mktemp("shipped")
+    return fly_all(base, {w: (w, {"start": close_start(WORLDS / w)}, None) for w in SHIPPED})
+
+
+@pytest.mark.parametrize("world", SHIPPED)
+def test_demo_arrives_on_shipped_world(shipped_flights: dict[str, Any], world: str) -> None:
+    m, ticks, events = flight(shipped_flights, world)
+    tmp_path = Path(m["plot_path"]).parent
     assert m["arrived"], m
     assert m["companion_exit"] == 0
     assert m["fov_violations"] == 0
@@ -78,10 +122,30 @@ def test_demo_arrives_on_shipped_world(tmp_path: Path, world: str) -> None:
     assert (tmp_path / "demo.png").stat().st_size > 10_000
 
 
-def test_demo_bearing_only_with_positions_off_by_a_kilometre(tmp_path: Path) -> None:
-    overrides = {"start": close_start(WORLDS / "default.yaml", 1),
-                 "vehicle": {"position_report_offset_m": [1000.0, -1000.0, 0.0]}}
-    m, _, _ = fly(tmp_path, "default.yaml", overrides)
+CAMERA_FAULTS = [{"kind": "camera_off", "at_s": 9.0, "duration_s": 2.0},
+                 {"kind": "occlude", "landmark": "A", "at_s": 14.0, "duration_s": 5.0}]
+LINK_FAULTS = [{"kind": "link_cut", "at_s": 9.0, "duration_s": 2.0},
+               {"kind": "mode", "mode": "LOITER", "at_s": 14.0, "duration_s": 3.0}]
+
+
+@pytest.fixture(scope="module")
+def fault_flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    base = tmp_path_factory.mktemp("faults")
+    world = WORLDS / "default.yaml"
+    garbage = Garbage(world)
+    flights = fly_all(base, {
+        "kilometre": ("default.yaml", {"start": close_start(world, 1), "vehicle": {
+            "position_report_offset_m": [1000.0, -1000.0, 0.0]}}, None),
+        "camera": ("default.yaml", {"start": close_start(world, 2), "faults": CAMERA_FAULTS},
+                   garbage),
+        "link": ("default.yaml", {"start": close_start(world, 3), "faults": LINK_FAULTS}, None),
+    })
+    flights["garbage_sent"] = garbage.sent
+    return flights
+
+
+def test_demo_bearing_only_with_positions_off_by_a_kilometre(fault_flights: dict[str, Any]) -> None:
+    m, _, _ = flight(fault_flights, "kilometre")
     assert m["arrived"] and m["final_error_m"] <= 0.3
     assert m["fov_violations"] == 0
 
@@ -121,17 +185,9 @@ class Garbage:
         self.sock.close()
 
 
-def test_demo_camera_outage_occlusion_and_garbage(tmp_path: Path) -> None:
-    world = WORLDS / "default.yaml"
-    faults = [{"kind": "camera_off", "at_s": 9.0, "duration_s": 2.0},
-              {"kind": "occlude", "landmark": "A", "at_s": 14.0, "duration_s": 5.0}]
-    garbage = Garbage(world)
-    try:
-        m, ticks, events = fly(tmp_path, "default.yaml",
-                               {"start": close_start(world, 2), "faults": faults}, garbage)
-    finally:
-        garbage.close()
-    assert garbage.sent >= 20
+def test_demo_camera_outage_occlusion_and_garbage(fault_flights: dict[str, Any]) -> None:
+    m, ticks, events = flight(fault_flights, "camera")
+    assert fault_flights["garbage_sent"] >= 20
     assert m["arrived"] and m["companion_exit"] == 0
     trans = transitions(events)
     # The camera stops at t = 9 s. The tracker drops landmarks after tracker.hold_s (0.3 s),
@@ -162,12 +218,8 @@ def test_demo_camera_outage_occlusion_and_garbage(tmp_path: Path) -> None:
     assert m["fov_violations"] == 0
 
 
-def test_demo_link_cut_and_pilot_takes_over_in_loiter(tmp_path: Path) -> None:
-    world = WORLDS / "default.yaml"
-    faults = [{"kind": "link_cut", "at_s": 9.0, "duration_s": 2.0},
-              {"kind": "mode", "mode": "LOITER", "at_s": 14.0, "duration_s": 3.0}]
-    m, ticks, events = fly(tmp_path, "default.yaml", {"start": close_start(world, 3),
-                                                      "faults": faults})
+def test_demo_link_cut_and_pilot_takes_over_in_loiter(fault_flights: dict[str, Any]) -> None:
+    m, ticks, events = flight(fault_flights, "link")
     assert m["arrived"] and m["companion_exit"] == 0
     waits = [e for e in events if e["event"] == "state" and e["to"] == "WAIT_MODE"
              and e["reason"] == "pilot left the mode"]
