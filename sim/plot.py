@@ -10,6 +10,7 @@ commanded acceleration, each against time. Headless (Agg backend).
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -22,9 +23,19 @@ import numpy as np
 from sim.metrics import Trace
 from sim.world import World
 
+_PYPLOT = threading.Lock()
+"""pyplot and matplotlib's mathtext parser keep global state and are not thread-safe: two
+demos plotting at once from threads (the end-to-end tests do) failed in mathtext's parser
+with a ParseException. One figure at a time."""
+
 
 def plot_episode(world: World, trace: Trace, metrics: dict[str, Any], out: Path, title: str) -> None:
-    """Write the episode figure to ``out`` (PNG)."""
+    """Write the episode figure to ``out`` (PNG). Safe to call from several threads."""
+    with _PYPLOT:
+        _plot_episode(world, trace, metrics, out, title)
+
+
+def _plot_episode(world: World, trace: Trace, metrics: dict[str, Any], out: Path, title: str) -> None:
     pos = np.asarray(trace.position_m) if trace.position_m else np.zeros((0, world.dim))
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.5))
     top, side = axes[0]
