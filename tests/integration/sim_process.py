@@ -103,12 +103,32 @@ class GroundStation:
         vx, vy, vz = self.velocity()
         return float((vx * vx + vy * vy + vz * vz) ** 0.5)
 
-    def command(self, command: int, *params: float, timeout_s: float = 3.0) -> int:
-        """COMMAND_LONG to the autopilot and the result of its COMMAND_ACK."""
+    def drain(self) -> None:
+        """Read everything already queued on the socket (remembering the latest of each type).
+
+        The sim streams telemetry to this socket whether or not a test reads it; after a few
+        seconds unread (another test running meanwhile) the kernel's receive buffer is full
+        and drops what arrives next, a COMMAND_ACK included."""
+        while (msg := self.conn.recv_match(blocking=False)) is not None:
+            self.last[msg.get_type()] = msg
+
+    def command(self, command: int, *params: float, timeout_s: float = 3.0, attempts: int = 3) -> int:
+        """COMMAND_LONG to the autopilot and the result of its COMMAND_ACK.
+
+        Like a ground station (MAVProxy, QGroundControl) it sends again, with the
+        ``confirmation`` field counting up, when no ACK comes."""
         p = [*params, *([0.0] * (7 - len(params)))]
-        self.conn.mav.command_long_send(1, 1, command, 0, *p)
-        ack = self.wait("COMMAND_ACK", timeout_s=timeout_s, command=command)
-        return int(ack.result)
+        for confirmation in range(attempts):
+            self.drain()
+            self.conn.mav.command_long_send(1, 1, command, confirmation, *p)
+            try:
+                ack = self.wait("COMMAND_ACK", timeout_s=timeout_s, command=command)
+            except AssertionError:
+                if confirmation == attempts - 1:
+                    raise
+                continue
+            return int(ack.result)
+        raise AssertionError("unreachable")
 
     def set_mode(self, custom_mode: int, sub_mode: int = 0) -> int:
         return self.command(176, 1, custom_mode, sub_mode)
