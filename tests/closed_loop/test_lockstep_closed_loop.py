@@ -5,11 +5,19 @@ start of every shipped world with noise off, and from at least 98 % with
 0.5 deg noise and 5 % dropouts, with zero FOV violations; the paper's exact
 field must never break the FOV (its arrival rate is reported, not asserted).
 Generated worlds widen the net. Episodes run on all cores (sim.batch).
+
+Size: ``make test`` flies ``HOMING_CLOSED_LOOP_STARTS`` starts per shipped world (default 6,
+so the whole suite stays within its 10-minute budget on 2 cores) and
+``HOMING_CLOSED_LOOP_WORLDS`` generated worlds (default 5, 4 starts each). The figures in the README were
+measured with the full size: ``HOMING_CLOSED_LOOP_STARTS=50 HOMING_CLOSED_LOOP_WORLDS=10
+.venv/bin/python -m pytest tests/closed_loop`` (about 30 minutes on 2 cores). The starts of
+the small run are the first starts of the full one (same seed).
 """
 
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +32,9 @@ from sim.world import World, load_world
 
 WORLDS_DIR = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 SHIPPED = sorted(WORLDS_DIR.glob("*.yaml"))
-N_STARTS = 50
+N_STARTS = int(os.environ.get("HOMING_CLOSED_LOOP_STARTS", "6"))
+N_GENERATED = int(os.environ.get("HOMING_CLOSED_LOOP_WORLDS", "5"))
+GENERATED_STARTS = max(4, N_STARTS // 6)  # 8 at the full size
 
 
 def _starts(world: World) -> list[np.ndarray]:
@@ -99,14 +109,14 @@ def test_lockstep_paper_field_never_breaks_the_fov(world: World) -> None:
 
 def test_lockstep_generated_worlds_arrive_within_300_s() -> None:
     specs = []
-    for k in range(10):
+    for k in range(N_GENERATED):
         w = random_world(500 + k, noise_deg=0.0)
         specs += [EpisodeSpec(world=w, seed=n, start_m=s, noise_deg=0.0, dropout=0.0,
                               velocity_noise_m_s=0.0, law="robust", max_time_s=300.0)
-                  for n, s in enumerate(random_starts(w, 8, seed=k))]
+                  for n, s in enumerate(random_starts(w, GENERATED_STARTS, seed=k))]
     ms = run_many(specs, processes=2)
     times = sorted(m["time_to_arrival_s"] for m in ms if m["arrived"])
-    print(_summary("10 generated worlds x 8 starts, robust, 300 s", ms))
+    print(_summary(f"{N_GENERATED} generated worlds x {GENERATED_STARTS} starts, robust, 300 s", ms))
     print("time to arrival deciles [s]:", np.percentile(times, range(0, 101, 10)).round(1).tolist())
     assert len(times) == len(ms)
     assert sum(m["fov_violations"] for m in ms) == 0
