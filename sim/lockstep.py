@@ -94,6 +94,33 @@ def field_law(preset: str) -> LawFactory:
     return make
 
 
+@dataclass(frozen=True)
+class TunedField:
+    """A law factory for parameter sweeps: a :data:`FIELD_PRESETS` setting with the
+    mission's ``accel_gain``, ``damping`` and ``field.guard_margin`` overridden where given.
+
+    A frozen dataclass rather than a closure, so that specs carrying it pickle to
+    :func:`sim.batch.run_many`'s worker processes.
+    """
+
+    preset: str = "mission"
+    accel_gain: float | None = None
+    damping_per_s: float | None = None
+    guard_margin: float | None = None
+
+    def __call__(self, params: HomingParams) -> Law:
+        p = replace(params, **FIELD_PRESETS[self.preset])
+        gains = p.gains
+        if self.accel_gain is not None:
+            gains = replace(gains, accel_gain=self.accel_gain)
+        if self.damping_per_s is not None:
+            gains = replace(gains, damping_per_s=self.damping_per_s)
+        p = replace(p, gains=gains)
+        if self.guard_margin is not None:
+            p = replace(p, guard_margin=self.guard_margin)
+        return HomingLaw(p)
+
+
 def resolve_law(law: str | LawFactory) -> LawFactory:
     """A factory from a :data:`FIELD_PRESETS` name, a peer name (:data:`sim.peers.PEERS`)
     or a factory itself."""
