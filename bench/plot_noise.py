@@ -1,7 +1,8 @@
 """Plot a ``homing bench --json`` result: arrival rate and median time per controller
 against camera noise (issue 6, part 4).
 
-Run: ``.venv/bin/python bench/plot_noise.py bench/results/standard.json bench/results/noise.png``.
+Run: ``.venv/bin/python bench/plot_noise.py bench/results/standard.json bench/results/noise.png``;
+with a rerun of some conditions, list its JSON after: its rows replace the same rows.
 Solid lines: no dropout; dashed: the bench's largest dropout.
 """
 
@@ -54,12 +55,26 @@ def plot(result: dict[str, Any], out: Path) -> None:
     plt.close(fig)
 
 
+def merge(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """One result from several: a row (controller, noise, dropout) of a later file replaces the
+    same row of an earlier one (a rerun of some conditions over a full bench)."""
+    rows: dict[tuple[Any, ...], dict[str, Any]] = {}
+    for result in results:
+        for r in result["rows"]:
+            rows[(r["controller"], r["noise_deg"], r["dropout"])] = r
+    if len(results) == 1:
+        return results[0]
+    return {"bench": " + ".join(str(r["bench"]) for r in results),
+            "episodes": sum(int(r["episodes"]) for r in rows.values()), "rows": list(rows.values())}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("json", type=Path, help="homing bench --json output")
+    parser.add_argument("json", type=Path, nargs="+",
+                        help="homing bench --json output; rows of later files replace earlier ones")
     parser.add_argument("png", type=Path, help="plot to write")
     args = parser.parse_args()
-    plot(json.loads(args.json.read_text(encoding="utf-8")), args.png)
+    plot(merge([json.loads(p.read_text(encoding="utf-8")) for p in args.json]), args.png)
     print(f"plot: {args.png}")
 
 

@@ -13,8 +13,9 @@ view minus the widest pairwise angle the camera saw): the worst over all episode
 median of the episodes' minima, and the most margin an episode spent beyond what its two
 ends force (the smaller of its margins at the start and at home, minus its minimum): the
 start's and home's geometry are the same for every setting, so this is the part the gains
-decide. Also the median path length over the straight line and the farthest arrival
-declaration from home (truth).
+decide. Also the median path length over the straight line, the farthest arrival
+declaration from home (truth), and the median over episodes of the peak speed and of the peak
+commanded acceleration.
 
 The fronts: among the settings that arrive from at least ``--min-rate`` of the episodes, those
 that no other such setting beats on both median time (lower) and a margin measure (the median
@@ -80,13 +81,15 @@ def summarise(setting: tuple[float, float, float], ms: list[dict[str, Any]],
         "max_margin_excess_deg": max(excess) if excess else None,
         "max_declaration_error_m": max(declared) if declared else None,
         "median_path_ratio": float(np.median(paths)) if paths else None,
+        "median_peak_speed_m_s": float(np.median([float(m["max_speed_mps"]) for m in ms])),
+        "median_peak_accel_cmd_m_s2": float(np.median([float(m["max_accel_cmd_mps2"]) for m in ms])),
         "fov_violating": sum(int(m["fov_violations"]) > 0 for m in ms),
     }
 
 
-FRONTS = (("median_margin_deg", True, "median over episodes of each episode's smallest FOV margin, deg"),
+FRONTS = (("median_margin_deg", True, "median of the episodes' smallest FOV margin, deg"),
           ("worst_margin_deg", True, "smallest FOV margin over all episodes, deg"),
-          ("max_margin_excess_deg", False, "most FOV margin an episode spent beyond its ends, deg"))
+          ("max_margin_excess_deg", False, "most margin spent beyond the ends, deg"))
 """The margin measures a front is drawn against: (key, higher is better, axis label)."""
 
 
@@ -111,12 +114,14 @@ def line(r: dict[str, Any], mark: str = "") -> str:
             f"{r['arrived']}/{r['n']} | {f(r['t50_s'])} | {f(r['t90_s'])} | "
             f"{f(r['worst_margin_deg'])} | {f(r['median_margin_deg'])} | {f(r['max_margin_excess_deg'])} | "
             f"{f(r['median_path_ratio'], 2)} | {f(r['max_declaration_error_m'], 2)} | "
+            f"{f(r['median_peak_speed_m_s'], 2)} | {f(r['median_peak_accel_cmd_m_s2'], 2)} | "
             f"{r['fov_violating']} |{mark}")
 
 
 HEADER = ("| accel_gain | damping | guard_margin | arrived | T50 s | T90 s | worst FOV margin deg "
           "| median FOV margin deg | margin spent beyond the ends deg | path/L | max decl. err m "
-          "| FOV-violating |\n|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| peak speed m/s | peak accel cmd m/s² | FOV-violating |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def plot(rows: list[dict[str, Any]], out: Path, min_rate: float) -> None:
