@@ -128,12 +128,30 @@ def lockstep_speed(sim_s: float) -> None:
         print(f"{name:>16} {len(world.landmark_ids):>3} {best:>7.2f} {sim / best:>12.0f}")
 
 
+def machine_reference() -> None:
+    """How fast this machine runs plain Python and small numpy calls, so that figures taken on
+    two machines can be compared (the project's machines have differed by 3x)."""
+
+    def loop() -> int:
+        s = 0
+        for i in range(1_000_000):
+            s += i
+        return s
+
+    a = np.ones(3)
+    py = best_time(loop, 1, repeat=5)
+    dot = best_time(lambda: a @ a, 10_000) * 1e6
+    print(f"machine reference: a 1e6-iteration Python loop {py * 1e3:.0f} ms, a 3-vector numpy dot "
+          f"{dot:.2f} us")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")
     args = parser.parse_args()
     print(f"# {platform.platform()}, {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}, numpy {np.__version__}")
+    machine_reference()
     number = 100 if args.quick else 500
     field_speed([2, 3, 4, 8, 16, 32, 64], number)
     print()
