@@ -83,16 +83,29 @@ class HomingStep:
     fov_margin_deg: float | None
 
 
-class HomingLaw:
-    """Bearings + velocity -> :class:`HomingStep` (pure; time-free).
+ACQUIRE_S = 1.0
+"""For this long after the first landmark is tracked, while some mission landmark has never been
+tracked, the law leaves the gimbal where it is (``gimbal_axis_ned`` None)."""
 
-    Its one piece of state is the gimbal's memory: the last tracked bearing of
-    every mission landmark. The camera aims at the mean of the tracked
-    bearings *and* the remembered bearings of landmarks not tracked now, so a
-    landmark lost to an occlusion stays inside the cone and is found again;
-    aiming at the tracked ones alone swings the cone away from the lost one
-    (seen end to end: on the default world, landmark A occluded for 5 s never
-    came back, and two landmarks do not fix the home).
+
+class HomingLaw:
+    """Bearings + velocity -> :class:`HomingStep` (pure; time comes in with the bearings).
+
+    Its state is the gimbal's memory: the last tracked bearing of every mission
+    landmark. The camera aims at the mean of the tracked bearings *and* the
+    remembered bearings of landmarks not tracked now, so a landmark lost to an
+    occlusion stays inside the cone and is found again; aiming at the tracked
+    ones alone swings the cone away from the lost one (seen end to end: on the
+    default world, landmark A occluded for 5 s never came back, and two
+    landmarks do not fix the home).
+
+    A landmark never tracked has nothing to remember, so at the start the
+    camera is not re-aimed until every landmark has been tracked once, or for
+    :data:`ACQUIRE_S` at most (a landmark hidden from the start must not hold the
+    gimbal for ever). Without this, a landmark whose track confirms a frame
+    later than the others (a dropout at 2 deg noise) was pushed out of the
+    cone by the first aim at the other two and never seen again: the vehicle
+    homed on two landmarks and never declared arrival (bench, default world).
 
     Parameters
     ----------
@@ -105,6 +118,7 @@ class HomingLaw:
         self._index = {lid: n for n, lid in enumerate(params.landmark_ids)}
         self._subsets: dict[tuple[str, ...], _Subset] = {}
         self._remembered: dict[str, FloatArray] = {}
+        self._first_tracked_s: float | None = None
 
     def usable(self, tracked: TrackedBearings) -> tuple[list[int], list[int]]:
         """Rows of ``tracked`` and of u* for the tracked mission landmarks."""
@@ -136,7 +150,7 @@ class HomingLaw:
         else:
             u = tracked.bearings_ned[sub.rows]
         ids = sub.ids
-        axis = self._aim(ids, u)
+        axis = self._aim(ids, u, tracked.stamp_s)
         if len(sub.rows) < 2 or not sub.distinct:
             return HomingStep(None, None, axis, ids, False, False, None)
         fv = navigation_field(u, sub.u_star, p.eps, p.terminal, p.range_proxy, p.guard_margin)
@@ -153,10 +167,16 @@ class HomingLaw:
         return HomingStep(fv, accel, axis, ids, all_visible, arrived, margin)
 
 
-    def _aim(self, ids: tuple[str, ...], u: FloatArray) -> FloatArray | None:
-        """Gimbal axis: mean of the tracked bearings and the remembered ones of the others."""
+    def _aim(self, ids: tuple[str, ...], u: FloatArray, t_s: float) -> FloatArray | None:
+        """Gimbal axis: mean of the tracked bearings and the remembered ones of the others;
+        None (leave the gimbal) while acquiring, see the class docstring."""
         for lid, b in zip(ids, u, strict=True):
             self._remembered[lid] = b
+        if ids and self._first_tracked_s is None:
+            self._first_tracked_s = t_s
+        if (len(self._remembered) < len(self.params.landmark_ids)
+                and (self._first_tracked_s is None or t_s - self._first_tracked_s < ACQUIRE_S)):
+            return None
         if len(self._remembered) == len(ids):
             return gimbal_axis(u)
         lost = [b for lid, b in self._remembered.items() if lid not in ids]

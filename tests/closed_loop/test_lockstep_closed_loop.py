@@ -156,3 +156,17 @@ def test_lockstep_is_deterministic_for_a_seed() -> None:
     c = run_episode(EpisodeSpec(world=world, seed=4, max_time_s=20)).metrics
     assert a == b
     assert a["final_error_m"] != c["final_error_m"]
+
+
+def test_lockstep_late_confirmed_landmark_is_not_pushed_out_of_the_cone() -> None:
+    """A bench episode (default world, 2 deg noise, 10 % dropouts) where landmark A confirmed a
+    frame after B and C: aiming at B and C at once pushed A out of the cone for good (1353
+    frames with a landmark outside it, arrival never declared). The law now leaves the gimbal
+    alone until every landmark has been tracked once (companion.core.homing.ACQUIRE_S)."""
+    world = load_world(WORLDS_DIR / "default.yaml")
+    start = np.array([-2.2443352732033564, -4.035651333673516, -16.98773173486952])
+    m = run_episode(EpisodeSpec(world=world, seed=673228719, start_m=start, noise_deg=2.0,
+                                dropout=0.1, law="robust")).metrics
+    assert m["fov_violations"] == 0
+    assert m["arrived"] and m["declared_arrived"]
+    assert m["error_at_declaration_m"] <= 0.3
