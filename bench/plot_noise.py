@@ -58,12 +58,12 @@ def plot(result: dict[str, Any], out: Path) -> None:
 def merge(results: list[dict[str, Any]]) -> dict[str, Any]:
     """One result from several: a row (controller, noise, dropout) of a later file replaces the
     same row of an earlier one (a rerun of some conditions over a full bench)."""
+    if len(results) == 1:
+        return results[0]
     rows: dict[tuple[Any, ...], dict[str, Any]] = {}
     for result in results:
         for r in result["rows"]:
             rows[(r["controller"], r["noise_deg"], r["dropout"])] = r
-    if len(results) == 1:
-        return results[0]
     return {"bench": " + ".join(str(r["bench"]) for r in results),
             "episodes": sum(int(r["episodes"]) for r in rows.values()), "rows": list(rows.values())}
 

@@ -43,25 +43,33 @@ from sim.metrics import fov_margin_deg
 from sim.scenarios import random_starts, random_world
 from sim.world import World
 
-DEFAULT = (3.0, 1.2, 0.01)
-"""The mission defaults (accel_gain, damping, guard_margin): configs/missions/default.yaml."""
+Setting = tuple[float, float, float]
+"""(accel_gain, damping, guard_margin)."""
 
 
 def floats(text: str) -> list[float]:
     return [float(x) for x in text.split(",") if x.strip()]
 
 
-def start_margin_deg(world: World, start_m: np.ndarray) -> float:
-    """The FOV margin at the start, before the controller has done anything."""
-    return fov_margin_deg(bearings_from(start_m, world.landmarks_m), math.radians(world.camera.fov_deg))
+def margin_at_deg(world: World, position_m: np.ndarray) -> float:
+    """The FOV margin at a position (a start, home): geometry, whatever the controller does."""
+    return fov_margin_deg(bearings_from(position_m, world.landmarks_m), math.radians(world.camera.fov_deg))
 
 
-def summarise(setting: tuple[float, float, float], ms: list[dict[str, Any]],
+def mission_default(world: World) -> Setting:
+    """The mission's own (accel_gain, damping, guard_margin): what the worlds fly by default."""
+    m = world.mission
+    return (m.control.accel_gain, m.control.damping, m.field.guard_margin)
+
+
+def setting_of(r: dict[str, Any]) -> Setting:
+    return (r["accel_gain"], r["damping"], r["guard_margin"])
+
+
+def summarise(setting: Setting, ms: list[dict[str, Any]],
               start_margins: list[float], home_margins: list[float]) -> dict[str, Any]:
     times = [float(m["time_to_arrival_s"]) for m in ms if m["arrived"]]
     margins = [float(m["min_fov_margin_deg"]) for m in ms if m["min_fov_margin_deg"] is not None]
-    given_up = [max(0.0, s - float(m["min_fov_margin_deg"]))
-                for m, s in zip(ms, start_margins, strict=True) if m["min_fov_margin_deg"] is not None]
     # Below the smaller of the start's and home's own margins: what the trajectory spent beyond
     # what its two ends force (an overshoot past home toward the landmarks, a swing sideways).
     excess = [max(0.0, min(s, h) - float(m["min_fov_margin_deg"]))
@@ -77,7 +85,6 @@ def summarise(setting: tuple[float, float, float], ms: list[dict[str, Any]],
         "t90_s": float(np.percentile(times, 90)) if times else None,
         "worst_margin_deg": min(margins) if margins else None,
         "median_margin_deg": float(np.median(margins)) if margins else None,
-        "max_margin_given_up_deg": max(given_up) if given_up else None,
         "max_margin_excess_deg": max(excess) if excess else None,
         "max_declaration_error_m": max(declared) if declared else None,
         "median_path_ratio": float(np.median(paths)) if paths else None,
@@ -124,7 +131,7 @@ HEADER = ("| accel_gain | damping | guard_margin | arrived | T50 s | T90 s | wor
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
-def plot(rows: list[dict[str, Any]], out: Path, min_rate: float) -> None:
+def plot(rows: list[dict[str, Any]], out: Path, min_rate: float, default: Setting) -> None:
     import matplotlib  # noqa: PLC0415 (only with --plot)
 
     matplotlib.use("Agg")
@@ -147,10 +154,10 @@ def plot(rows: list[dict[str, Any]], out: Path, min_rate: float) -> None:
         for r in front:
             ax.annotate(f"{r['accel_gain']:g}/{r['damping']:g}/{r['guard_margin']:g}",
                         (r["t50_s"], r[key]), fontsize=7, xytext=(4, 3), textcoords="offset points")
-        d = [r for r in rows if (r["accel_gain"], r["damping"], r["guard_margin"]) == DEFAULT]
+        d = [r for r in rows if setting_of(r) == default]
         if d and d[0]["t50_s"] is not None:
             ax.scatter([d[0]["t50_s"]], [d[0][key]], s=160, facecolors="none", edgecolors="red", lw=2,
-                       label="mission default 3/1.2/0.01")
+                       label="mission default {:g}/{:g}/{:g}".format(*default))
         ax.set_xlabel("median time to arrival, s")
         ax.set_ylabel(label + ("" if higher else " (lower is better)"))
         ax.grid(alpha=0.3)
@@ -158,6 +165,7 @@ def plot(rows: list[dict[str, Any]], out: Path, min_rate: float) -> None:
     fig.suptitle(f"robust field, accel_gain / damping / guard_margin (hollow grey: arrived < {min_rate:.0%})")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
+    plt.close(fig)
 
 
 def main() -> None:
@@ -181,9 +189,10 @@ def main() -> None:
         w = random_world(300 + k, noise_deg=args.noise_deg)
         episodes += [(w, n, s) for n, s in enumerate(
             random_starts(w, args.starts, seed=k, margin_deg=args.start_margin_deg))]
+    default = mission_default(episodes[0][0])
     settings = list(itertools.product(args.accel_gain, args.damping, args.guard_margin))
-    if DEFAULT not in settings:
-        settings.append(DEFAULT)
+    if default not in settings:
+        settings.append(default)
     specs = [EpisodeSpec(world=w, seed=n, start_m=s, noise_deg=args.noise_deg,
                          law=TunedField("robust", accel_gain=g, damping_per_s=c, guard_margin=m))
              for (g, c, m) in settings for (w, n, s) in episodes]
@@ -193,28 +202,26 @@ def main() -> None:
     ms = run_many(specs, processes=args.processes, progress=ProgressLine(label="sweep"))
     wall = time.time() - t0
     per = len(episodes)
-    starts = [start_margin_deg(w, s) for (w, _, s) in episodes]
-    homes = [start_margin_deg(w, w.home_m) for (w, _, _) in episodes]
+    starts = [margin_at_deg(w, s) for (w, _, s) in episodes]
+    homes = [margin_at_deg(w, w.home_m) for (w, _, _) in episodes]
     rows = [summarise(s, ms[n * per:(n + 1) * per], starts, homes) for n, s in enumerate(settings)]
 
     print(f"\nAll settings ({per} episodes each, noise {args.noise_deg} deg):\n{HEADER}")
     for r in sorted(rows, key=lambda r: (r["guard_margin"], r["accel_gain"], r["damping"])):
-        key = (r["accel_gain"], r["damping"], r["guard_margin"])
-        print(line(r, " default" if key == DEFAULT else ""))
+        print(line(r, " default" if setting_of(r) == default else ""))
     fronts = {}
     for key, higher, label in FRONTS:
         fronts[key] = pareto(rows, args.min_rate, key, higher)
         print(f"\nPareto front (arrived >= {args.min_rate:.0%}): median time against {label}:\n{HEADER}")
         for r in fronts[key]:
-            k = (r["accel_gain"], r["damping"], r["guard_margin"])
-            print(line(r, " default" if k == DEFAULT else ""))
+            print(line(r, " default" if setting_of(r) == default else ""))
     print(f"\n({wall:.0f} s wall, {len(specs)} episodes)")
     if args.json:
         args.json.write_text(json.dumps({"machine": machine(), "args": {
             k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
             "wall_s": round(wall, 1), "rows": rows, "fronts": fronts}, indent=1))
     if args.plot:
-        plot(rows, args.plot, args.min_rate)
+        plot(rows, args.plot, args.min_rate, default)
 
 
 if __name__ == "__main__":

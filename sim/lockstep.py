@@ -109,16 +109,12 @@ class TunedField:
     guard_margin: float | None = None
 
     def __call__(self, params: HomingParams) -> Law:
-        p = replace(params, **FIELD_PRESETS[self.preset])
-        gains = p.gains
-        if self.accel_gain is not None:
-            gains = replace(gains, accel_gain=self.accel_gain)
-        if self.damping_per_s is not None:
-            gains = replace(gains, damping_per_s=self.damping_per_s)
-        p = replace(p, gains=gains)
+        gains = {k: v for k, v in (("accel_gain", self.accel_gain),
+                                   ("damping_per_s", self.damping_per_s)) if v is not None}
+        options: dict[str, Any] = dict(FIELD_PRESETS[self.preset])
         if self.guard_margin is not None:
-            p = replace(p, guard_margin=self.guard_margin)
-        return HomingLaw(p)
+            options["guard_margin"] = self.guard_margin
+        return HomingLaw(replace(params, **options, gains=replace(params.gains, **gains)))
 
 
 def resolve_law(law: str | LawFactory) -> LawFactory:

@@ -10,7 +10,7 @@ Size: ``make test`` flies ``HOMING_CLOSED_LOOP_STARTS`` starts per shipped world
 so the whole suite stays within its 10-minute budget on 2 cores) and
 ``HOMING_CLOSED_LOOP_WORLDS`` generated worlds (default 5, 4 starts each). The figures in the README were
 measured with the full size: ``HOMING_CLOSED_LOOP_STARTS=50 HOMING_CLOSED_LOOP_WORLDS=10
-.venv/bin/python -m pytest tests/closed_loop`` (about 30 minutes on 2 cores). The starts of
+.venv/bin/python -m pytest tests/closed_loop`` (19 minutes on 2 cores, 2026-12-15). The starts of
 the small run are the first starts of the full one (same seed).
 """
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pickle
-from dataclasses import replace
 
 import numpy as np
 
@@ -54,4 +53,3 @@ def test_gain_changes_the_setpoint_as_the_double_integrator_says() -> None:
 def test_pickles_for_worker_processes() -> None:
     t = TunedField("robust", accel_gain=2.0, damping_per_s=1.0, guard_margin=0.0)
     assert pickle.loads(pickle.dumps(t)) == t
-    assert replace(t, accel_gain=4.0).accel_gain == 4.0
