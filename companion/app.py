@@ -2,7 +2,7 @@
 
 Frames -> tracker -> field -> control -> supervisor -> setpoints::
 
-    Zenoh bearings --> BearingTracker --> HomingLaw (field + damped double
+    Zenoh bearings --> tracker (tracker.engine) --> HomingLaw (field + damped double
     integrator) --> ArrivalMonitor --> Supervisor --> MAVLink accel / stop
                                                   --> gimbal pitch-yaw, STATUSTEXT
                                                   --> status on Zenoh, JSONL log
@@ -39,7 +39,7 @@ from companion.config import Mission, homing_params
 from companion.core.control import axis_to_pitch_yaw
 from companion.core.homing import ArrivalMonitor, HomingLaw, HomingStep
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
-from companion.core.tracker import BearingTracker
+from companion.core.tracker import tracker_from_config
 from companion.core.types import BearingFrame, FloatArray, VelocityReport
 from companion.flightlog import FlightLog
 from companion.protocol.bearing_codec import StatusMessage
@@ -139,7 +139,7 @@ class Companion:
         self.mono = mono
         self.wall = wall
         self.log = flight_log or FlightLog(None)
-        self.tracker = BearingTracker.from_config(mission.landmark_ids, mission.tracker)
+        self.tracker = tracker_from_config(mission.landmark_ids, mission.tracker)
         self.law = HomingLaw(homing_params(mission))
         self.monitor = ArrivalMonitor(self.law.params.arrival, mission.arrival.smoothing)
         self.supervisor = Supervisor(mission.mavlink.autopilot, mission.arrival.then, mono())

@@ -14,6 +14,7 @@ Bench file (unknown keys are errors; paths relative to the bench file)::
     seed: 0                  # base of the episodes' noise seeds
     max_time_s: null         # override every world's max_time_s
     bearing_filter: tracker  # tracker | hold
+    tracker_engine: mission  # mission (the worlds' tracker.engine) | filterpy | stacked
 
 Every controller of a (world, start, condition) gets the same noise seed
 (common random numbers, so controllers are compared on the same draws). Peer
@@ -68,6 +69,7 @@ class BenchFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     seed: int = 0
     max_time_s: Positive | None = None
     bearing_filter: Literal["tracker", "hold"] = "tracker"
+    tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
 
 
 @dataclass(frozen=True)
@@ -108,7 +110,7 @@ class Bench:
                             spec = EpisodeSpec(
                                 world=world, seed=seed, start_m=start, noise_deg=noise,
                                 dropout=dropout, law=name, bearing_filter=f.bearing_filter,
-                                max_time_s=f.max_time_s,
+                                max_time_s=f.max_time_s, tracker_engine=f.tracker_engine,
                             )
                             case = EpisodeCase(
                                 world=world.source, start_index=s_idx, controller=name,

@@ -150,6 +150,9 @@ class EpisodeSpec:
         ``tracker`` (the companion's Kalman tracker) or ``hold`` (ablation).
     keep_trace
         Keep time series for plots.
+    tracker_engine
+        ``mission`` (the mission's ``tracker.engine``), ``filterpy`` or ``stacked``: the
+        same filter, two implementations (equal to rounding).
     match_tracker_noise
         With ``noise_deg`` set, the tracker expects max(noise_deg, the mission's
         ``tracker.noise_deg``), as a companion configured for that camera would.
@@ -167,6 +170,7 @@ class EpisodeSpec:
     keep_trace: bool = False
     max_time_s: float | None = None
     match_tracker_noise: bool = True
+    tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
 
 
 @dataclass
@@ -183,14 +187,15 @@ def make_bearing_source(spec: EpisodeSpec) -> BearingSource:
     m = spec.world.mission
     if spec.bearing_filter == "hold":
         return HeldBearings(m.landmark_ids, m.tracker.hold_s)
-    from companion.core.tracker import BearingTracker  # noqa: PLC0415 (optional until built)
+    from companion.core.tracker import make_tracker  # noqa: PLC0415 (optional until built)
 
     noise = m.tracker.noise_deg
     if spec.noise_deg is not None and spec.match_tracker_noise:
         # A companion is configured for its camera: when an experiment changes the camera
         # noise, the tracker expects that noise (never below the mission's value).
         noise = max(noise, spec.noise_deg)
-    return BearingTracker(m.landmark_ids, noise_deg=noise, hold_s=m.tracker.hold_s)
+    engine = m.tracker.engine if spec.tracker_engine == "mission" else spec.tracker_engine
+    return make_tracker(m.landmark_ids, noise, m.tracker.hold_s, engine)
 
 
 def run_episode(spec: EpisodeSpec) -> EpisodeResult:

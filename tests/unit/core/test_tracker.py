@@ -8,10 +8,20 @@ import numpy as np
 import pytest
 
 from companion.core.measurement import add_angular_noise
+from companion.core.stacked_tracker import StackedBearingTracker
 from companion.core.tracker import BearingTracker, field_ready, home_bearings_for
 from companion.core.types import BearingFrame, Detection, TrackedBearings
 
 SIGMA = math.radians(0.5)
+
+Tracker = type[BearingTracker] | type[StackedBearingTracker]
+
+
+@pytest.fixture(params=[BearingTracker, StackedBearingTracker], ids=["filterpy", "stacked"])
+def engine(request: pytest.FixtureRequest) -> Tracker:
+    """Every behaviour test runs on both engines (``tracker.engine``)."""
+    cls: Tracker = request.param
+    return cls
 
 
 def unit(*v: float) -> np.ndarray:
@@ -34,9 +44,9 @@ def hand_r(u: np.ndarray) -> np.ndarray:
     return SIGMA**2 * (np.eye(3) - np.outer(u, u)) + 0.01 * SIGMA**2 * np.outer(u, u)
 
 
-def test_tracker_update_matches_hand_computed_kalman_step() -> None:
+def test_tracker_update_matches_hand_computed_kalman_step(engine: Tracker) -> None:
     psd, rate_std, dt = 0.02, 0.5, 1.0 / 30.0
-    tracker = BearingTracker(["A"], noise_deg=0.5, confirm_frames=2, rate_psd=psd,
+    tracker = engine(["A"], noise_deg=0.5, confirm_frames=2, rate_psd=psd,
                              init_rate_std=rate_std)
     z0 = unit(1.0, 0.2, 0.5)
     z1 = unit(1.0, 0.21, 0.5)
@@ -64,8 +74,8 @@ def test_tracker_update_matches_hand_computed_kalman_step() -> None:
                                atol=1e-12)
 
 
-def test_tracker_confirms_after_three_consistent_frames() -> None:
-    tracker = BearingTracker(["A", "B"])
+def test_tracker_confirms_after_three_consistent_frames(engine: Tracker) -> None:
+    tracker = engine(["A", "B"])
     a, b = unit(1, 0, 1), unit(0, 1, 1)
     usable = []
 
@@ -76,8 +86,8 @@ def test_tracker_confirms_after_three_consistent_frames() -> None:
     assert usable == [(), (), ("A", "B"), ("A", "B")]
 
 
-def test_tracker_gating_rejects_20_deg_outlier() -> None:
-    tracker = BearingTracker(["A"])
+def test_tracker_gating_rejects_20_deg_outlier(engine: Tracker) -> None:
+    tracker = engine(["A"])
     a = unit(1, 0, 1)
     for n in range(30):
         tracker.update(frame(n / 30, A=a))
@@ -91,8 +101,8 @@ def test_tracker_gating_rejects_20_deg_outlier() -> None:
     assert math.degrees(math.acos(min(1.0, float(est.bearings_ned[0] @ a)))) < 0.01
 
 
-def test_tracker_accepts_small_innovation() -> None:
-    tracker = BearingTracker(["A"])
+def test_tracker_accepts_small_innovation(engine: Tracker) -> None:
+    tracker = engine(["A"])
     a = unit(1, 0, 1)
     for n in range(30):
         tracker.update(frame(n / 30, A=a))
@@ -102,8 +112,8 @@ def test_tracker_accepts_small_innovation() -> None:
     assert tracker.last_accepted == 1 and tracker.gated_out == 0
 
 
-def test_tracker_false_first_detection_restarts_tentative_track() -> None:
-    tracker = BearingTracker(["A"])
+def test_tracker_false_first_detection_restarts_tentative_track(engine: Tracker) -> None:
+    tracker = engine(["A"])
     a = unit(1, 0, 1)
     false = rotate_about_z(a, math.radians(30.0))
 
@@ -116,8 +126,8 @@ def test_tracker_false_first_detection_restarts_tentative_track() -> None:
     np.testing.assert_allclose(est.bearings_ned[0], a, atol=1e-9)
 
 
-def test_tracker_holds_missed_landmark_then_drops_it() -> None:
-    tracker = BearingTracker(["A", "B"], hold_s=0.3)
+def test_tracker_holds_missed_landmark_then_drops_it(engine: Tracker) -> None:
+    tracker = engine(["A", "B"], hold_s=0.3)
     a, b = unit(1, 0, 1), unit(0, 1, 1)
     for n in range(10):
         tracker.update(frame(n / 30, A=a, B=b))
@@ -135,8 +145,8 @@ def test_tracker_holds_missed_landmark_then_drops_it() -> None:
     assert back_tentative == ("B",)
 
 
-def test_tracker_ignores_unknown_ids() -> None:
-    tracker = BearingTracker(["A"])
+def test_tracker_ignores_unknown_ids(engine: Tracker) -> None:
+    tracker = engine(["A"])
 
     for n in range(5):
         tracker.update(frame(n / 30, A=unit(1, 0, 1), Z=unit(0, 1, 0)))
@@ -144,8 +154,8 @@ def test_tracker_ignores_unknown_ids() -> None:
     assert tracker.usable_ids(5 / 30) == ("A",)
 
 
-def test_tracker_ignores_stale_frame() -> None:
-    tracker = BearingTracker(["A"], confirm_frames=1)
+def test_tracker_ignores_stale_frame(engine: Tracker) -> None:
+    tracker = engine(["A"], confirm_frames=1)
     tracker.update(frame(1.0, A=unit(1, 0, 1)))
 
     tracker.update(frame(0.5, A=unit(0, 1, 1)))
@@ -154,8 +164,8 @@ def test_tracker_ignores_stale_frame() -> None:
     np.testing.assert_allclose(tracker.estimate(1.0).bearings_ned[0], unit(1, 0, 1))
 
 
-def test_tracker_predicts_moving_bearing_to_control_time() -> None:
-    tracker = BearingTracker(["A"])
+def test_tracker_predicts_moving_bearing_to_control_time(engine: Tracker) -> None:
+    tracker = engine(["A"])
     rate = 0.3  # rad/s about z
     base = unit(1, 0, 0)
     for n in range(90):
@@ -171,10 +181,10 @@ def test_tracker_predicts_moving_bearing_to_control_time() -> None:
     assert abs(float(np.linalg.norm(est)) - 1.0) < 1e-12
 
 
-def test_tracker_reduces_noise_on_static_scene() -> None:
+def test_tracker_reduces_noise_on_static_scene(engine: Tracker) -> None:
     rng = np.random.default_rng(7)
     a = unit(1, 0.3, 1)
-    tracker = BearingTracker(["A"], noise_deg=0.5)
+    tracker = engine(["A"], noise_deg=0.5)
     raw_sq, trk_sq = [], []
 
     for n in range(300):
@@ -188,8 +198,8 @@ def test_tracker_reduces_noise_on_static_scene() -> None:
     assert math.sqrt(np.mean(trk_sq)) < 0.6 * math.sqrt(np.mean(raw_sq))
 
 
-def test_tracker_planar_bearings_shape() -> None:
-    tracker = BearingTracker(["A", "B"])
+def test_tracker_planar_bearings_shape(engine: Tracker) -> None:
+    tracker = engine(["A", "B"])
 
     for n in range(3):
         tracker.update(frame(n / 30, A=unit(1, 0), B=unit(0, 1)))

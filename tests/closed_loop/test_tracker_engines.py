@@ -1,0 +1,38 @@
+"""The two tracker engines fly the same episode: ``filterpy`` and ``stacked`` in lockstep.
+
+The stacked engine is the filterpy filter batched (tests/unit/core/test_stacked_tracker.py
+checks it frame by frame); here each shipped world flies one noisy episode (2 deg, 10 %
+dropouts: the gate is busy) under each engine, and every metric must agree.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from sim.lockstep import EpisodeSpec, run_episode
+from sim.world import load_world
+
+WORLDS = sorted((Path(__file__).resolve().parents[2] / "configs" / "worlds").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", WORLDS, ids=[p.stem for p in WORLDS])
+def test_engines_fly_the_same_episode(path: Path) -> None:
+    world = load_world(path)
+    results = {}
+    for engine in ("filterpy", "stacked"):
+        spec = EpisodeSpec(world=world, seed=11, noise_deg=2.0, dropout=0.1, law="robust",
+                           tracker_engine=engine, max_time_s=60.0)  # type: ignore[arg-type]
+        results[engine] = run_episode(spec).metrics
+    a, b = results["filterpy"], results["stacked"]
+
+    assert a.keys() == b.keys()
+    for key, va in a.items():
+        vb = b[key]
+        if isinstance(va, float) and isinstance(vb, float):
+            assert math.isclose(va, vb, rel_tol=1e-6, abs_tol=1e-6) or (
+                math.isnan(va) and math.isnan(vb)), key
+        else:
+            assert va == vb, key
