@@ -21,3 +21,7 @@ dropout: [0.0, 0.1]
 controllers: [paper, robust, paper+mean, paper+linear, alv, tron]
 seed: 0
 bearing_filter: tracker
+# The mission's tracker filter, run by the stacked engine: the same filter as the filterpy
+# one the companion flies (equal gate decisions and estimates within 1e-9; identical
+# episode metrics, tests/closed_loop/test_tracker_engines.py), 15-40 % faster in lockstep.
+tracker_engine: stacked
