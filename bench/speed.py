@@ -7,11 +7,14 @@ Run: ``.venv/bin/python bench/speed.py [--quick]``. Prints, on this machine:
   mission defaults (robust) and the paper's options;
 - ``HomingLaw.step`` (the field plus control and arrival test on tracked
   bearings, what the companion runs per control tick) at the same k;
-- ``BearingTracker.update`` frames per second and landmark updates per second
-  (a 30 Hz frame of k noisy detections, each one gated and filtered);
+- the tracker's ``update`` frames per second and landmark updates per second
+  (a 30 Hz frame of k noisy detections, each one gated and filtered), for both
+  engines (``tracker.engine``: ``filterpy``, one filterpy step per landmark, and
+  ``stacked``, all landmarks in one batch);
 - lockstep episodes (``sim.lockstep.run_episode``, robust law, tracker, 0.5 deg
   noise, 2 % dropout, 30 s simulated) as a multiple of real time at k = 3, 4, 6
-  (shipped worlds) and 8, 16 (random worlds).
+  (shipped worlds) and 8, 16 (random worlds), with each engine and with the
+  hold-last ablation (no filter: the floor the rest of the loop sets).
 
 Targets (issue 6): field <= 30 us per evaluation at k = 16; lockstep >= 500x
 real time at k = 4. Timings are the best of a few repeats (``time.perf_counter``);
@@ -32,7 +35,7 @@ import numpy as np
 
 from companion.core.field import navigation_field
 from companion.core.homing import HomingLaw, HomingParams
-from companion.core.tracker import BearingTracker
+from companion.core.tracker import make_tracker
 from companion.core.types import BearingFrame, Detection, TrackedBearings
 from sim.lockstep import EpisodeSpec, run_episode
 from sim.scenarios import random_world
@@ -85,8 +88,9 @@ def field_speed(ks: list[int], number: int) -> None:
 
 
 def tracker_speed(ks: list[int], frames: int) -> None:
-    print("BearingTracker.update (30 Hz frames of k detections, 0.5 deg noise):")
-    print(f"{'k':>4} {'us/frame':>9} {'frames/s':>9} {'us/landmark':>12} {'landmarks/s':>12}")
+    print("tracker update (30 Hz frames of k detections, 0.5 deg noise), per engine:")
+    print(f"{'k':>4} {'engine':>9} {'us/frame':>9} {'frames/s':>9} {'us/landmark':>12} "
+          f"{'landmarks/s':>12}")
     for k in ks:
         u, _ = scene(k, k)
         ids = tuple(f"L{n}" for n in range(k))
@@ -97,35 +101,48 @@ def tracker_speed(ks: list[int], frames: int) -> None:
             noisy /= np.linalg.norm(noisy, axis=1, keepdims=True)
             seq.append(BearingFrame(n / 30.0, tuple(Detection(i, b) for i, b in zip(ids, noisy,
                                                                                     strict=True))))
-        best = math.inf
-        for _ in range(3):
-            trk = BearingTracker(ids, noise_deg=0.5, hold_s=0.3)
-            t0 = time.perf_counter()
-            for fr in seq:
-                trk.update(fr)
-            best = min(best, (time.perf_counter() - t0) / frames)
-        print(f"{k:>4} {best * 1e6:>9.1f} {1.0 / best:>9.0f} {best / k * 1e6:>12.1f} "
-              f"{k / best:>12.0f}")
+        for engine in ("filterpy", "stacked"):
+            best = math.inf
+            for _ in range(3):
+                trk = make_tracker(ids, 0.5, 0.3, engine)
+                t0 = time.perf_counter()
+                for fr in seq:
+                    trk.update(fr)
+                best = min(best, (time.perf_counter() - t0) / frames)
+            print(f"{k:>4} {engine:>9} {best * 1e6:>9.1f} {1.0 / best:>9.0f} "
+                  f"{best / k * 1e6:>12.1f} {k / best:>12.0f}")
 
 
 def lockstep_speed(sim_s: float) -> None:
     print(f"lockstep run_episode (robust, tracker, 0.5 deg noise, 2 % dropout, {sim_s:g} s "
           "simulated):")
-    print(f"{'world':>16} {'k':>3} {'wall s':>7} {'x real time':>12}")
+    variants: list[tuple[str, dict[str, str]]] = [
+        ("filterpy", {"tracker_engine": "filterpy"}),
+        ("stacked", {"tracker_engine": "stacked"}),
+        ("hold", {"bearing_filter": "hold"}),
+    ]
+    print(f"{'world':>16} {'k':>3} " + " ".join(f"{'x ' + n:>11}" for n, _ in variants)
+          + "  (x real time; wall s of the stacked run)")
     cases = [(load_world(WORLDS / f"{name}.yaml"), name) for name in ("default", "four_10m", "six")]
     for k in (8, 16):
         cases.append((random_world(100 + k, k_range=(k, k)), f"random k={k}"))
     for world, name in cases:
-        spec = EpisodeSpec(world=world, seed=1, noise_deg=0.5, dropout=0.02, law="robust",
-                           max_time_s=sim_s)
-        best = math.inf
-        sim = 0.0
-        for _ in range(2):
-            t0 = time.perf_counter()
-            result = run_episode(spec)
-            best = min(best, time.perf_counter() - t0)
-            sim = result.sim_time_s
-        print(f"{name:>16} {len(world.landmark_ids):>3} {best:>7.2f} {sim / best:>12.0f}")
+        speeds = []
+        wall = 0.0
+        for vname, extra in variants:
+            spec = EpisodeSpec(world=world, seed=1, noise_deg=0.5, dropout=0.02, law="robust",
+                               max_time_s=sim_s, **extra)  # type: ignore[arg-type]
+            best = math.inf
+            sim = 0.0
+            for _ in range(2):
+                t0 = time.perf_counter()
+                result = run_episode(spec)
+                best = min(best, time.perf_counter() - t0)
+                sim = result.sim_time_s
+            speeds.append(sim / best)
+            wall = best if vname == "stacked" else wall
+        print(f"{name:>16} {len(world.landmark_ids):>3} "
+              + " ".join(f"{s:>11.0f}" for s in speeds) + f"  ({wall:.2f} s)")
 
 
 def machine_reference() -> None:
