@@ -139,12 +139,13 @@ def stop_process(proc: subprocess.Popen[bytes]) -> int | None:
 
 
 def run_case(k: int, camera_hz: float, control_hz: float, seconds: float, warmup_s: float,
-             measure_cpu: bool, workdir: Path, profile: Path | None = None) -> Case:
+             measure_cpu: bool, workdir: Path, profile: Path | None = None,
+             engine: str = "filterpy") -> Case:
     """One companion process, its autopilot and camera, one measurement window."""
     case = Case(k, camera_hz, control_hz)
     udp_port, tcp_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     mission_path = workdir / f"mission_k{k}_{int(camera_hz)}hz_{int(control_hz)}.yaml"
-    scene = write_mission(mission_path, k, control_hz, udp_port, tcp_port)
+    scene = write_mission(mission_path, k, control_hz, udp_port, tcp_port, engine)
     case.fov_deg, case.widest_pair_deg = scene["fov_deg"], round(scene["widest_pair_deg"], 1)
     err_path = workdir / f"{mission_path.stem}.stderr"
     with err_path.open("wb") as err:
@@ -313,6 +314,10 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=10.0, help="measurement window per case, s")
     ap.add_argument("--warmup", type=float, default=2.0, help="warm-up after HOMING, s")
     ap.add_argument("--ks", type=int, nargs="+", default=list(KS))
+    ap.add_argument("--engine", choices=("filterpy", "stacked"), default="filterpy",
+                    help="the companion's tracker.engine (default filterpy, the mission default)")
+    ap.add_argument("--out", default="latency", help="results name: bench/results/OUT.txt and "
+                    "OUT.json (default latency)")
     ap.add_argument("--profile", type=int, metavar="K", help="instead: cProfile the companion in the "
                     "CPU case (50 Hz control, 30 Hz camera) with K landmarks; print the top functions")
     args = ap.parse_args()
@@ -335,6 +340,7 @@ def main() -> int:
     say(f"machine: {info['cpu_count']} CPUs, {info['platform']}, {info['processor']}, "
         f"Python {info['python']}; load average at start {info['loadavg_1_5_15']}")
     say(f"command: {command}")
+    say(f"tracker.engine: {args.engine}")
     with tempfile.TemporaryDirectory(prefix="homing-latency-") as tmp:
         for r in range(args.runs):
             lat_cases: list[Case] = []
@@ -344,7 +350,8 @@ def main() -> int:
                 for k in args.ks:
                     for hz in CAMERA_HZ:
                         if not ABORT.is_set():
-                            out.append(run_case(k, hz, control_hz, args.seconds, args.warmup, cpu, Path(tmp)))
+                            out.append(run_case(k, hz, control_hz, args.seconds, args.warmup, cpu,
+                                                        Path(tmp), engine=args.engine))
             if ABORT.is_set():
                 print("interrupted: nothing saved", file=sys.stderr)
                 return 130
@@ -376,10 +383,11 @@ def main() -> int:
         "at 50 Hz control, 30 Hz camera. The machine is shared: timings are noisy.")
     say(f"total {time.time() - started:.0f} s")
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "latency.json").write_text(json.dumps(finite(
-        {"command": command, "machine": info, "started_unix": started, "seconds": args.seconds,
+    (RESULTS / f"{args.out}.json").write_text(json.dumps(finite(
+        {"command": command, "engine": args.engine, "machine": info, "started_unix": started,
+         "seconds": args.seconds,
          "warmup_s": args.warmup, "runs": runs}), indent=1, allow_nan=False) + "\n")
-    (RESULTS / "latency.txt").write_text("\n".join(lines) + "\n")
+    (RESULTS / f"{args.out}.txt").write_text("\n".join(lines) + "\n")
     return 0
 
 

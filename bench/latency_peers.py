@@ -60,8 +60,9 @@ def geometry(k: int) -> tuple[list[str], np.ndarray, np.ndarray, float]:
     raise RuntimeError(f"no random world with {k} landmarks")
 
 
-def write_mission(path: Path, k: int, control_hz: float, udp_port: int, tcp_port: int) -> dict[str, Any]:
-    """Write a mission for k landmarks; returns what the camera needs to publish."""
+def write_mission(path: Path, k: int, control_hz: float, udp_port: int, tcp_port: int,
+                  engine: str = "filterpy") -> dict[str, Any]:
+    """Write a mission for k landmarks (tracker ``engine``); returns what the camera needs."""
     ids, landmarks, home, fov = geometry(k)
     home_b = bearings_from(home, landmarks)
     view_b = bearings_from(home + OFFSET_FROM_HOME_M, landmarks)
@@ -73,6 +74,7 @@ def write_mission(path: Path, k: int, control_hz: float, udp_port: int, tcp_port
         "mavlink": {"url": f"udpin:127.0.0.1:{udp_port}", "autopilot": "ardupilot"},
         "zenoh": {"mode": "peer", "connect": [], "listen": [f"tcp/127.0.0.1:{tcp_port}"]},
         "gimbal": {"enabled": False},
+        "tracker": {"engine": engine},
     }
     path.write_text(yaml.safe_dump(mission, sort_keys=False))
     cos = np.clip(view_b @ view_b.T, -1.0, 1.0)
