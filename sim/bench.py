@@ -23,16 +23,23 @@ drives through eq. (unicycle). Episodes run with
 :func:`sim.batch.run_many` on all cores; the table (:mod:`sim.bench_table`)
 goes to stdout, a one-line progress bar to stderr, ``--json OUT`` the rows
 (and with ``--per-episode`` every episode's case and metrics).
+
+A long bench runs in parts: ``--first-start K`` flies starts K to N - 1 of each
+world with the seeds of the whole run, and ``homing bench --merge A.json B.json
+[--json OUT]`` makes one table of parts written with ``--per-episode``
+(refusing parts of different benches or the same episode twice).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -85,13 +92,17 @@ class Bench:
     worlds : tuple[World, ...]
         Loaded worlds, file order.
     starts : tuple[tuple[np.ndarray, ...], ...]
-        Per world, ``file.starts`` admissible random starts, NED m.
+        Per world, the admissible random starts this run flies, NED m: starts
+        ``first_start`` to ``file.starts - 1`` of the world's seeded list.
+    first_start : int
+        Index of the first of them (a run split in parts: ``--first-start``).
     """
 
     file: BenchFile
     source: str
     worlds: tuple[World, ...]
     starts: tuple[tuple[np.ndarray, ...], ...]
+    first_start: int = 0
 
     def cases(self) -> list[tuple[EpisodeSpec, EpisodeCase]]:
         """Every episode with what it varies, in order world, start, condition, controller."""
@@ -99,7 +110,7 @@ class Bench:
         out = []
         for w_idx, (world, starts) in enumerate(zip(self.worlds, self.starts, strict=True)):
             ctl = world.mission.control
-            for s_idx, start in enumerate(starts):
+            for s_idx, start in enumerate(starts, start=self.first_start):
                 for n_idx, noise in enumerate(f.noise_deg):
                     for d_idx, dropout in enumerate(f.dropout):
                         seed = int(np.random.SeedSequence(
@@ -126,8 +137,12 @@ class Bench:
 
 
 def build_bench(raw: dict[str, Any], source: str, base_dir: Path,
-                starts_override: int | None = None) -> Bench:
+                starts_override: int | None = None, first_start: int = 0) -> Bench:
     """Validate a raw mapping into a :class:`Bench`; ``starts_override`` replaces ``starts``.
+
+    With ``first_start`` K the bench flies starts K to N - 1 only (N the starts per
+    world), with the seeds the whole run gives them: parts run apart and merged
+    (``homing bench --merge``) are the whole run.
 
     Raises
     ------
@@ -151,6 +166,9 @@ def build_bench(raw: dict[str, Any], source: str, base_dir: Path,
     if bf.min_dist_m >= bf.max_dist_m:
         fail(source, "max_dist_m", f"must be above min_dist_m ({bf.min_dist_m:g})")
     n_starts = bf.starts if starts_override is None else starts_override
+    if not 0 <= first_start < n_starts:
+        fail(source, "starts", f"first start {first_start} is not below the {n_starts} starts "
+             "per world")
     worlds = []
     all_starts = []
     for n, name in enumerate(bf.worlds):
@@ -165,14 +183,16 @@ def build_bench(raw: dict[str, Any], source: str, base_dir: Path,
         except RuntimeError as exc:
             fail(source, f"worlds[{n}]", f"{exc} (start distance or margin too tight)")
         worlds.append(world)
-        all_starts.append(tuple(starts))
-    return Bench(file=bf, source=source, worlds=tuple(worlds), starts=tuple(all_starts))
+        all_starts.append(tuple(starts[first_start:]))
+    return Bench(file=bf, source=source, worlds=tuple(worlds), starts=tuple(all_starts),
+                 first_start=first_start)
 
 
-def load_bench(path: str | Path, starts_override: int | None = None) -> Bench:
+def load_bench(path: str | Path, starts_override: int | None = None,
+               first_start: int = 0) -> Bench:
     """Load and validate a bench file (CONTRACT section 2, ``homing bench``)."""
     p = Path(path)
-    return build_bench(read_yaml(p), str(p), p.resolve().parent, starts_override)
+    return build_bench(read_yaml(p), str(p), p.resolve().parent, starts_override, first_start)
 
 
 class ProgressLine:
@@ -220,6 +240,7 @@ def run_bench(bench: Bench, processes: int | None = None, progress: bool = True)
     rows = summarise(cases, metrics, bench.file.controllers)
     return {
         "bench": bench.source,
+        "starts": [bench.first_start, bench.first_start + len(bench.starts[0])],
         "episodes": len(specs),
         "processes": n,
         "wall_s": round(wall, 1),
@@ -230,19 +251,91 @@ def run_bench(bench: Bench, processes: int | None = None, progress: bool = True)
     }
 
 
+def merge_results(parts: Sequence[dict[str, Any]], names: Sequence[str]) -> dict[str, Any]:
+    """One result from runs of the same bench over different starts (``--first-start``).
+
+    Each part must carry its episodes (``--per-episode``); the rows are computed
+    again from all of them. Raises ValueError when the parts are of different
+    benches, lack their episodes, or fly the same episode twice.
+    """
+    if not parts:
+        raise ValueError("nothing to merge")
+    benches = {Path(p["bench"]).name for p in parts}
+    if len(benches) != 1:
+        raise ValueError(f"the parts are of different benches: {sorted(benches)}")
+    fields = [f.name for f in dataclasses.fields(EpisodeCase)]
+    cases: list[EpisodeCase] = []
+    metrics: list[dict[str, Any]] = []
+    seen: dict[tuple[Any, ...], str] = {}
+    for part, name in zip(parts, names, strict=True):
+        if "per_episode" not in part:
+            raise ValueError(f"{name}: no episodes in it (run the part with --per-episode)")
+        for rec in part["per_episode"]:
+            case = EpisodeCase(**{f: rec[f] for f in fields})
+            key = (Path(case.world).name, case.start_index, case.controller, case.noise_deg,
+                   case.dropout)
+            if key in seen:
+                raise ValueError(f"{name}: episode {key} is also in {seen[key]}")
+            seen[key] = name
+            cases.append(case)
+            metrics.append({k: v for k, v in rec.items() if k not in fields})
+    controllers = list(dict.fromkeys(c.controller for c in cases))
+    return {
+        "bench": parts[0]["bench"],
+        "merged_from": [{"file": n, "starts": p.get("starts"), "episodes": p["episodes"],
+                         "wall_s": p["wall_s"], "machine": p.get("machine")}
+                        for p, n in zip(parts, names, strict=True)],
+        "episodes": len(cases),
+        "processes": max(int(p["processes"]) for p in parts),
+        "wall_s": round(sum(float(p["wall_s"]) for p in parts), 1),
+        "sim_s": round(sum(float(m["sim_time_s"]) for m in metrics), 1),
+        "machine": parts[-1].get("machine"),
+        "rows": summarise(cases, metrics, controllers),
+        "per_episode": [{**asdict(c), **m} for c, m in zip(cases, metrics, strict=True)],
+    }
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     """``homing bench BENCH``: run, print the table, optionally write JSON."""
-    bench = load_bench(args.bench, args.starts)
+    if args.merge:
+        return _cmd_merge(args)
+    bench = load_bench(args.bench, args.starts, args.first_start)
     if args.max_time is not None:
         bench = Bench(file=msgspec.structs.replace(bench.file, max_time_s=args.max_time),
-                      source=bench.source, worlds=bench.worlds, starts=bench.starts)
+                      source=bench.source, worlds=bench.worlds, starts=bench.starts,
+                      first_start=bench.first_start)
     result = run_bench(bench, args.processes, progress=not args.quiet)
     print(f"# {bench.source}: {result['episodes']} episodes on {result['processes']} processes, "
+          f"starts {result['starts'][0]}-{result['starts'][1] - 1} of each world, "
           f"wall {result['wall_s']} s, simulated {result['sim_s']} s "
           f"({result['sim_s'] / max(result['wall_s'], 1e-9):.0f}x real time overall)")
     if any(w.vehicle.model == "unicycle" for w in bench.worlds):
         print("# peers (alv, tron) skip unicycle worlds")
     print(format_table(result["rows"]))
+    return _write_json(args, result)
+
+
+def _cmd_merge(args: argparse.Namespace) -> int:
+    names = [str(args.bench), *(str(p) for p in args.merge_more)]
+    parts = []
+    for name in names:
+        try:
+            parts.append(json.loads(Path(name).read_text(encoding="utf-8")))
+        except (OSError, ValueError) as exc:
+            print(f"homing bench --merge: {name}: {exc}", file=sys.stderr)
+            return 2
+    try:
+        result = merge_results(parts, names)
+    except (KeyError, TypeError, ValueError) as exc:
+        print(f"homing bench --merge: {exc}", file=sys.stderr)
+        return 2
+    print(f"# {result['bench']}: {result['episodes']} episodes merged from {len(parts)} runs "
+          f"({', '.join(names)}), wall {result['wall_s']} s in all, simulated {result['sim_s']} s")
+    print(format_table(result["rows"]))
+    return _write_json(args, result)
+
+
+def _write_json(args: argparse.Namespace, result: dict[str, Any]) -> int:
     if args.json is not None:
         out = dict(result)
         if not args.per_episode:
@@ -261,7 +354,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                        description="Run every world x seeded start x noise x dropout x "
                        "controller of BENCH in lockstep on all cores; print one row per "
                        "controller and condition.")
-    p.add_argument("bench", type=Path, help="bench YAML file")
+    p.add_argument("bench", type=Path, help="bench YAML file (with --merge: the first JSON)")
+    p.add_argument("merge_more", type=Path, nargs="*", metavar="MORE",
+                   help="with --merge: the other parts' JSON files")
     p.add_argument("--json", type=Path, metavar="OUT", help="write the rows as JSON ('-': stdout)")
     p.add_argument("--per-episode", action="store_true",
                    help="with --json, also write every episode's case and metrics")
@@ -269,6 +364,12 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                    help="worker processes (default: all cores)")
     p.add_argument("--starts", type=_positive_int, default=None, metavar="N",
                    help="use N starts per world instead of the file's (a smaller run)")
+    p.add_argument("--first-start", type=_non_negative_int, default=0, metavar="K",
+                   help="fly starts K to N-1 only, with the seeds the whole run gives them "
+                   "(a run in parts; merge the parts' --per-episode JSON with --merge)")
+    p.add_argument("--merge", action="store_true",
+                   help="instead of running: merge the --per-episode JSON files given as BENCH "
+                   "and MORE (parts of one bench) into one table (and --json)")
     p.add_argument("--max-time", type=_positive_float, default=None, metavar="S",
                    help="override every episode's max_time_s")
     p.add_argument("--quiet", action="store_true", help="no progress line")
@@ -279,6 +380,13 @@ def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value
 
 

@@ -137,3 +137,58 @@ def test_quick_bench_runs_via_the_cli_function(tmp_path: Path,
     printed = capsys.readouterr().out
     assert printed.count("\n") >= len(data["rows"]) + 1
     assert "tron" in printed and "T/floor" in printed
+
+
+def test_parts_of_a_bench_are_the_whole_bench() -> None:
+    whole = load_bench(CONFIGS / "bench" / "standard.yaml", starts_override=4)
+    parts = [load_bench(CONFIGS / "bench" / "standard.yaml", starts_override=4, first_start=k)
+             for k in (0, 3)]
+    head = [c for c in parts[0].cases() if c[1].start_index < 3]
+
+    def key(pair: Any) -> tuple[Any, ...]:
+        spec, case = pair
+        return (case.world, case.start_index, case.controller, case.noise_deg, case.dropout,
+                case.seed, tuple(spec.start_m))
+
+    assert [key(p) for p in whole.cases()] == [key(p) for p in parts[0].cases()]
+    assert sorted(map(key, whole.cases())) == sorted(map(key, head + parts[1].cases()))
+    assert {c.start_index for _, c in parts[1].cases()} == {3}
+
+
+def test_first_start_beyond_the_starts_names_the_key(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"starts.*first start 5"):
+        load_bench(write_bench(tmp_path, "starts: 5\n"), first_start=5)
+
+
+def test_merged_parts_give_the_rows_of_the_whole_run(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    parser = argparse.ArgumentParser(prog="homing")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    quick = str(CONFIGS / "bench" / "quick.yaml")
+    common = ["--starts", "2", "--max-time", "2", "--processes", "1", "--quiet", "--per-episode"]
+
+    def run(*extra: str) -> dict[str, Any]:
+        out = tmp_path / f"run{len(list(tmp_path.iterdir()))}.json"
+        args = parser.parse_args(["bench", quick, *common, "--json", str(out), *extra])
+        assert args.func(args) == 0
+        data: dict[str, Any] = json.loads(out.read_text())
+        data["_path"] = str(out)
+        return data
+
+    whole = run()
+    first = run("--starts", "1")
+    second = run("--first-start", "1")
+    merged_path = tmp_path / "merged.json"
+    args = parser.parse_args(["bench", "--merge", first["_path"], second["_path"], "--json",
+                              str(merged_path)])
+    capsys.readouterr()
+
+    assert args.func(args) == 0
+    merged = json.loads(merged_path.read_text())
+    assert merged["rows"] == whole["rows"]
+    assert merged["episodes"] == whole["episodes"] == first["episodes"] + second["episodes"]
+    assert "merged from 2 runs" in capsys.readouterr().out
+
+    again = parser.parse_args(["bench", "--merge", first["_path"], first["_path"]])
+    assert again.func(again) == 2
+    assert "is also in" in capsys.readouterr().err
