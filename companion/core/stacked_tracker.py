@@ -31,53 +31,23 @@ Time is data: frame stamps and control times are passed in, never read here.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 
-from companion.core.tracker import CHI2_999, RADIAL_FLOOR, TrackerSettings
+from companion.core.tracker import RADIAL_FLOOR, TrackerParams
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
 
 
-class StackedBearingTracker:
+class StackedBearingTracker(TrackerParams):
     """Kalman-filtered unit bearings, all landmarks in one array (see module docstring).
 
     Parameters and public attributes are those of
-    :class:`companion.core.tracker.BearingTracker`.
+    :class:`companion.core.tracker.BearingTracker` (:class:`TrackerParams`).
     """
 
-    def __init__(
-        self,
-        landmark_ids: Sequence[str],
-        noise_deg: float = 0.5,
-        hold_s: float = 0.3,
-        *,
-        confirm_frames: int = 3,
-        rate_psd: float = 0.005,
-        init_rate_std: float = 0.5,
-        gate_chi2: float | None = None,
-    ) -> None:
-        self.landmark_ids = tuple(landmark_ids)
-        self.noise_rad = math.radians(noise_deg)
-        self.hold_s = float(hold_s)
-        self.confirm_frames = int(confirm_frames)
-        self.rate_psd = float(rate_psd)
-        self.init_rate_std = float(init_rate_std)
-        self.gate_chi2 = gate_chi2
-        self.gated_out = 0
-        """Measurements rejected by the gate so far."""
-        self.last_accepted = 0
-        """Measurements of the last :meth:`update` that were used (gate passed or new track)."""
+    def _init_state(self) -> None:
         self._index = {lid: i for i, lid in enumerate(self.landmark_ids)}
-        self._dim = 3
         self._alloc(3)
-
-    @classmethod
-    def from_config(
-        cls, landmark_ids: Sequence[str], config: TrackerSettings
-    ) -> StackedBearingTracker:
-        """A tracker with the mission's ``tracker`` section (``noise_deg``, ``hold_s``)."""
-        return cls(landmark_ids, noise_deg=config.noise_deg, hold_s=config.hold_s)
 
     def _alloc(self, d: int) -> None:
         n = len(self.landmark_ids)
@@ -95,9 +65,6 @@ class StackedBearingTracker:
         self._active = np.zeros(n, dtype=bool)
         self._last_frame_s = -math.inf
         self._eye_d = np.eye(d)
-
-    def _gate(self) -> float:
-        return self.gate_chi2 if self.gate_chi2 is not None else CHI2_999.get(self._d, 16.266)
 
     def _noise(self, u: FloatArray, sigma: FloatArray) -> FloatArray:
         """R for each row of ``u`` (m, d), each with its sigma (m,): shape (m, d, d)."""
@@ -179,7 +146,7 @@ class StackedBearingTracker:
         s_inv = np.linalg.inv(a + r)
         s_inv_y = (s_inv @ y[:, :, None])[:, :, 0]
         m2 = (y * s_inv_y).sum(axis=1)
-        ok = old & (m2 <= self._gate())
+        ok = old & (m2 <= self._gate_for(self._d))
         rejected = old & ~ok
         self.gated_out += int(rejected.sum())
         # The Kalman update on the blocks: K = P H^T S^-1 = [A S^-1; B^T S^-1], x + K y,

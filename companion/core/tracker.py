@@ -35,7 +35,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Protocol
+from typing import Protocol, Self
 
 import numpy as np
 from filterpy.kalman import predict as kf_predict
@@ -193,8 +193,8 @@ def _observation(d: int) -> FloatArray:
     return h
 
 
-class BearingTracker:
-    """Kalman-filtered unit bearings to the mission's landmarks (see module docstring).
+class TrackerParams:
+    """The settings and counters both engines share (their ``__init__``).
 
     Parameters
     ----------
@@ -237,16 +237,33 @@ class BearingTracker:
         self.gated_out = 0
         """Measurements rejected by the gate so far."""
         self.last_accepted = 0
-        """Measurements of the last :meth:`update` that were used (gate passed or new track)."""
-        self._known = frozenset(self.landmark_ids)
-        self._tracks: dict[str, _Track] = {}
-        self._last_frame_s = -math.inf
+        """Measurements of the last ``update`` that were used (gate passed or new track)."""
         self._dim = 3  # bearing dimension of the last detection seen (for empty outputs)
+        self._last_frame_s = -math.inf
+        self._init_state()
+
+    def _init_state(self) -> None:
+        """Set up the engine's own state (called last by ``__init__``)."""
 
     @classmethod
-    def from_config(cls, landmark_ids: Sequence[str], config: TrackerSettings) -> BearingTracker:
-        """A tracker with the mission's ``tracker`` section (``noise_deg``, ``hold_s``)."""
+    def from_config(cls, landmark_ids: Sequence[str], config: TrackerSettings) -> Self:
+        """This engine with the mission's ``tracker`` section (``noise_deg``, ``hold_s``)."""
         return cls(landmark_ids, noise_deg=config.noise_deg, hold_s=config.hold_s)
+
+    def _gate_for(self, d: int) -> float:
+        return self.gate_chi2 if self.gate_chi2 is not None else CHI2_999.get(d, 16.266)
+
+
+class BearingTracker(TrackerParams):
+    """Kalman-filtered unit bearings to the mission's landmarks (see module docstring).
+
+    One filterpy step per landmark (``tracker.engine: filterpy``); parameters as
+    :class:`TrackerParams`.
+    """
+
+    def _init_state(self) -> None:
+        self._known = frozenset(self.landmark_ids)
+        self._tracks: dict[str, _Track] = {}
 
     def _new_track(self, z: FloatArray, stamp_s: float, sigma_rad: float) -> _Track:
         d = z.shape[0]
@@ -261,9 +278,6 @@ class BearingTracker:
             x=x, P=P, dim_z=d, stamp_s=stamp_s, last_seen_s=stamp_s, hits=1,
             confirmed=self.confirm_frames <= 1,
         )
-
-    def _gate(self, d: int) -> float:
-        return self.gate_chi2 if self.gate_chi2 is not None else CHI2_999.get(d, 16.266)
 
     def update(self, frame: BearingFrame) -> None:
         """Feed one camera frame (capture stamp ``frame.stamp_s``, bearings NED).
@@ -308,7 +322,7 @@ class BearingTracker:
         # H = [I, 0]: the innovation and its covariance S = H P H^T + R are slices.
         y = z - x[:d]
         s = P[:d, :d] + R
-        if mahalanobis2(y, s) > self._gate(d):
+        if mahalanobis2(y, s) > self._gate_for(d):
             self.gated_out += 1
             return False
         track.x, track.P = kf_update(x, P, z, R, _observation(d))
