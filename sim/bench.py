@@ -27,13 +27,15 @@ goes to stdout, a one-line progress bar to stderr, ``--json OUT`` the rows
 A long bench runs in parts: ``--first-start K`` flies starts K to N - 1 of each
 world with the seeds of the whole run, and ``homing bench --merge A.json B.json
 [--json OUT]`` makes one table of parts written with ``--per-episode``
-(refusing parts of different benches or the same episode twice).
+(refusing parts of different benches or the same episode twice). A ``--json``
+name ending in ``.gz`` is written and read gzip-compressed.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import gzip
 import json
 import os
 import platform
@@ -320,8 +322,8 @@ def _cmd_merge(args: argparse.Namespace) -> int:
     parts = []
     for name in names:
         try:
-            parts.append(json.loads(Path(name).read_text(encoding="utf-8")))
-        except (OSError, ValueError) as exc:
+            parts.append(read_result(name))
+        except (OSError, ValueError, EOFError) as exc:
             print(f"homing bench --merge: {name}: {exc}", file=sys.stderr)
             return 2
     try:
@@ -343,9 +345,18 @@ def _write_json(args: argparse.Namespace, result: dict[str, Any]) -> int:
         text = json.dumps(out, indent=1) + "\n"
         if str(args.json) == "-":
             sys.stdout.write(text)
+        elif str(args.json).endswith(".gz"):
+            Path(args.json).write_bytes(gzip.compress(text.encode("utf-8"), mtime=0))
         else:
             Path(args.json).write_text(text, encoding="utf-8")
     return 0
+
+
+def read_result(path: str | Path) -> dict[str, Any]:
+    """A ``--json`` result file, gzip-compressed when its name ends in ``.gz``."""
+    raw = Path(path).read_bytes()
+    data: dict[str, Any] = json.loads(gzip.decompress(raw) if str(path).endswith(".gz") else raw)
+    return data
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import math
 from pathlib import Path
@@ -188,6 +189,13 @@ def test_merged_parts_give_the_rows_of_the_whole_run(tmp_path: Path,
     assert merged["rows"] == whole["rows"]
     assert merged["episodes"] == whole["episodes"] == first["episodes"] + second["episodes"]
     assert "merged from 2 runs" in capsys.readouterr().out
+
+    packed = tmp_path / "merged.json.gz"
+    args = parser.parse_args(["bench", "--merge", first["_path"], second["_path"], "--json",
+                              str(packed), "--per-episode"])
+    assert args.func(args) == 0
+    assert json.loads(gzip.decompress(packed.read_bytes()))["rows"] == whole["rows"]
+    capsys.readouterr()
 
     again = parser.parse_args(["bench", "--merge", first["_path"], first["_path"]])
     assert again.func(again) == 2
