@@ -26,6 +26,12 @@ Model (one Kalman filter per landmark, run with filterpy's ``predict`` and
   control time (latency compensation: the frame stamps are capture times),
   renormalised to unit norm.
 
+Two engines run this one filter (mission ``tracker.engine``):
+:class:`BearingTracker` here (``filterpy``, the default: a filterpy step per
+landmark) and :class:`companion.core.stacked_tracker.StackedBearingTracker`
+(``stacked``: all landmarks in one batch of numpy operations, equal to
+rounding); :func:`tracker_from_config` builds the mission's.
+
 Time is data: frame stamps and control times are passed in, never read here.
 """
 
