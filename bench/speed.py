@@ -140,7 +140,8 @@ def lockstep_speed(sim_s: float) -> None:
                 best = min(best, time.perf_counter() - t0)
                 sim = result.sim_time_s
             speeds.append(sim / best)
-            wall = best if vname == "stacked" else wall
+            if vname == "stacked":
+                wall = best
         print(f"{name:>16} {len(world.landmark_ids):>3} "
               + " ".join(f"{s:>11.0f}" for s in speeds) + f"  ({wall:.2f} s)")
 

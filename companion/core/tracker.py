@@ -41,7 +41,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Protocol, Self
+from typing import Protocol
 
 import numpy as np
 from filterpy.kalman import predict as kf_predict
@@ -200,7 +200,8 @@ def _observation(d: int) -> FloatArray:
 
 
 class TrackerParams:
-    """The settings and counters both engines share (their ``__init__``).
+    """The settings and counters both engines share (their ``__init__``); build the
+    mission's engine with :func:`tracker_from_config`.
 
     Parameters
     ----------
@@ -250,11 +251,6 @@ class TrackerParams:
 
     def _init_state(self) -> None:
         """Set up the engine's own state (called last by ``__init__``)."""
-
-    @classmethod
-    def from_config(cls, landmark_ids: Sequence[str], config: TrackerSettings) -> Self:
-        """This engine with the mission's ``tracker`` section (``noise_deg``, ``hold_s``)."""
-        return cls(landmark_ids, noise_deg=config.noise_deg, hold_s=config.hold_s)
 
     def _gate_for(self, d: int) -> float:
         return self.gate_chi2 if self.gate_chi2 is not None else CHI2_999.get(d, 16.266)

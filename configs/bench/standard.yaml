@@ -23,5 +23,6 @@ seed: 0
 bearing_filter: tracker
 # The mission's tracker filter, run by the stacked engine: the same filter as the filterpy
 # one the companion flies (equal gate decisions and estimates within 1e-9; identical
-# episode metrics, tests/closed_loop/test_tracker_engines.py), 15-40 % faster in lockstep.
+# episode metrics, tests/closed_loop/test_tracker_engines.py), faster in lockstep: 6-39 % on
+# the shipped worlds (k = 3 to 6), 2.3x at k = 16 (bench/results/speed_2026-12-15b.txt).
 tracker_engine: stacked

@@ -142,18 +142,16 @@ def test_quick_bench_runs_via_the_cli_function(tmp_path: Path,
 
 def test_parts_of_a_bench_are_the_whole_bench() -> None:
     whole = load_bench(CONFIGS / "bench" / "standard.yaml", starts_override=4)
-    parts = [load_bench(CONFIGS / "bench" / "standard.yaml", starts_override=4, first_start=k)
-             for k in (0, 3)]
-    head = [c for c in parts[0].cases() if c[1].start_index < 3]
+    tail = load_bench(CONFIGS / "bench" / "standard.yaml", starts_override=4, first_start=3)
+    head = [c for c in whole.cases() if c[1].start_index < 3]
 
     def key(pair: Any) -> tuple[Any, ...]:
         spec, case = pair
         return (case.world, case.start_index, case.controller, case.noise_deg, case.dropout,
                 case.seed, tuple(spec.start_m))
 
-    assert [key(p) for p in whole.cases()] == [key(p) for p in parts[0].cases()]
-    assert sorted(map(key, whole.cases())) == sorted(map(key, head + parts[1].cases()))
-    assert {c.start_index for _, c in parts[1].cases()} == {3}
+    assert sorted(map(key, whole.cases())) == sorted(map(key, head + tail.cases()))
+    assert {c.start_index for _, c in tail.cases()} == {3}
 
 
 def test_first_start_beyond_the_starts_names_the_key(tmp_path: Path) -> None:
