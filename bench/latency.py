@@ -23,7 +23,7 @@ MISSION --quiet``) and plays both of its peers from this process, everything on
   with ``time.time()``; the publish time (``time.perf_counter`` just before
   the put) is kept per frame.
 
-Geometry: ``sim.scenarios.random_world_raw`` with k landmarks (seeded); k <= 16
+Geometry: ``sim.lockstep.scenarios.random_world_raw`` with k landmarks (seeded); k <= 16
 in a 90 deg camera (landmarks within 35 deg of the mean bearing), k = 32 with
 landmarks within 40 deg and a 120 deg camera (the 90 deg draw rarely fits 32
 landmarks 3 deg apart).

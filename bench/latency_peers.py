@@ -27,7 +27,7 @@ from companion.core.measurement import bearings_from
 from companion.core.types import BearingFrame, Detection
 from companion.io.zenoh_bus import ZenohBus
 from companion.protocol.bearing_codec import StatusMessage, decode_status, encode_bearings
-from sim.scenarios import random_world_raw
+from sim.lockstep.scenarios import random_world_raw
 
 OFFSET_FROM_HOME_M = np.array([1.5, 0.0, -1.0])
 NOISE_DEG = 0.2

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.batch import run_many
-from sim.lockstep import EpisodeSpec
-from sim.scenarios import random_starts, random_world
-from sim.world import load_world
+from sim.bench.batch import run_many
+from sim.lockstep.engine import EpisodeSpec
+from sim.lockstep.scenarios import random_starts, random_world
+from sim.lockstep.world import load_world
 
 WORLDS = Path(__file__).resolve().parent.parent / "configs" / "worlds"
 

@@ -11,7 +11,7 @@ Run: ``.venv/bin/python bench/speed.py [--quick]``. Prints, on this machine:
   (a 30 Hz frame of k noisy detections, each one gated and filtered), for both
   engines (``tracker.engine``: ``filterpy``, one filterpy step per landmark, and
   ``stacked``, all landmarks in one batch);
-- lockstep episodes (``sim.lockstep.run_episode``, robust law, tracker, 0.5 deg
+- lockstep episodes (``sim.lockstep.engine.run_episode``, robust law, tracker, 0.5 deg
   noise, 2 % dropout, 30 s simulated) as a multiple of real time at k = 3, 4, 6
   (shipped worlds) and 8, 16 (random worlds), with each engine and with the
   hold-last ablation (no filter: the floor the rest of the loop sets).
@@ -35,11 +35,11 @@ import numpy as np
 
 from companion.core.field import navigation_field
 from companion.core.homing import HomingLaw, HomingParams
-from companion.core.tracker import make_tracker
+from companion.core.tracking import make_tracker
 from companion.core.types import BearingFrame, Detection, TrackedBearings
-from sim.lockstep import EpisodeSpec, run_episode
-from sim.scenarios import random_world
-from sim.world import load_world
+from sim.lockstep.engine import EpisodeSpec, run_episode
+from sim.lockstep.scenarios import random_world
+from sim.lockstep.world import load_world
 
 WORLDS = Path(__file__).resolve().parent.parent / "configs" / "worlds"
 

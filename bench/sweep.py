@@ -3,8 +3,8 @@ Pareto front of median arrival time against FOV margin (issue 6, part 4).
 
     .venv/bin/python bench/sweep.py --json bench/results/sweep.json --plot bench/results/sweep.png
 
-Every setting flies the same episodes in lockstep (``sim.batch.run_many``, all cores):
-``--worlds`` random worlds (``sim.scenarios.random_world``: 3-8 landmarks, home 8-20 m up,
+Every setting flies the same episodes in lockstep (``sim.bench.batch.run_many``, all cores):
+``--worlds`` random worlds (``sim.lockstep.scenarios.random_world``: 3-8 landmarks, home 8-20 m up,
 100 deg FOV) x ``--starts`` admissible random starts 5-15 m from home, camera noise
 ``--noise-deg`` with the worlds' 2 % dropouts, the mission's tracker, limits (max_accel 3 m/s²,
 max_speed 5 m/s) and arrival test. Per setting: arrival rate (truth at rest within 0.3 m of
@@ -36,12 +36,13 @@ from typing import Any
 import numpy as np
 
 from companion.core.measurement import bearings_from
-from sim.batch import run_many
-from sim.bench import ProgressLine, machine
-from sim.lockstep import EpisodeSpec, TunedField
-from sim.metrics import fov_margin_deg
-from sim.scenarios import random_starts, random_world
-from sim.world import World
+from sim.bench.batch import run_many
+from sim.bench.command import ProgressLine, machine
+from sim.lockstep.engine import EpisodeSpec
+from sim.lockstep.laws import TunedField
+from sim.lockstep.metrics import fov_margin_deg
+from sim.lockstep.scenarios import random_starts, random_world
+from sim.lockstep.world import World
 
 Setting = tuple[float, float, float]
 """(accel_gain, damping, guard_margin)."""

@@ -1,6 +1,6 @@
 """Benchmark: tracked vs raw bearing error on a moving vehicle (issue 4, section 3).
 
-Run: ``.venv/bin/python bench/tracker.py [--seeds N]``. A camera (``sim.camera``,
+Run: ``.venv/bin/python bench/tracker.py [--seeds N]``. A camera (``sim.camera.bearing_camera``,
 30 Hz, 0.5 deg per-axis noise, 2 % dropouts, 20 ms latency) looks down at 4
 landmarks from a vehicle flying 10-18 m above them, on two trajectories:
 
@@ -29,7 +29,7 @@ import numpy as np
 
 from companion.core.measurement import bearings_from
 from companion.core.tracker import BearingTracker
-from sim.camera import Camera, CameraParams
+from sim.camera.bearing_camera import Camera, CameraParams
 
 LANDMARKS = np.array([[5.0, -8.0, 0.0], [4.0, 9.0, 0.0], [-10.0, 1.0, 0.0], [2.0, 2.0, 0.0]])
 IDS = ("A", "B", "C", "D")

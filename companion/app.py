@@ -39,7 +39,7 @@ from companion.config import Mission, homing_params
 from companion.core.control import axis_to_pitch_yaw
 from companion.core.homing import ArrivalMonitor, HomingLaw, HomingStep
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
-from companion.core.tracker import tracker_from_config
+from companion.core.tracking import tracker_from_config
 from companion.core.types import BearingFrame, FloatArray, VelocityReport
 from companion.flightlog import FlightLog
 from companion.protocol.bearing_codec import StatusMessage

@@ -81,7 +81,7 @@ def _add_sim(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     """``homing sim WORLD ...``: hand over to the simulator node's own parser."""
-    from sim.sim_node import main as sim_main  # noqa: PLC0415
+    from sim.autopilot.node import main as sim_main  # noqa: PLC0415
 
     return sim_main(list(args.rest))
 
@@ -108,7 +108,7 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def cmd_demo(args: argparse.Namespace) -> int:
     """``homing demo [WORLD]``: the networked demo."""
     from sim.demo import run_demo  # noqa: PLC0415
-    from sim.world import REPO_CONFIGS  # noqa: PLC0415
+    from sim.lockstep.world import REPO_CONFIGS  # noqa: PLC0415
 
     world = args.world or REPO_CONFIGS / "worlds" / "default.yaml"
     plot = args.plot or args.out / "demo.png"
@@ -130,7 +130,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     raw = read_yaml(args.file)
     if "start" in raw:
-        from sim.world import cone_offset, load_world  # noqa: PLC0415
+        from sim.lockstep.world import cone_offset, load_world  # noqa: PLC0415
 
         world = load_world(args.file)
         mission = world.mission
@@ -176,8 +176,8 @@ def _print_mission(mission: Any) -> None:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``homing simulate WORLD``: one lockstep episode; metrics, optional plot."""
-    from sim.lockstep import EpisodeSpec, run_episode  # noqa: PLC0415
-    from sim.world import load_world  # noqa: PLC0415
+    from sim.lockstep.engine import EpisodeSpec, run_episode  # noqa: PLC0415
+    from sim.lockstep.world import load_world  # noqa: PLC0415
 
     world = load_world(args.world)
     seed = world.file.seed if args.seed is None else args.seed
@@ -189,7 +189,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.json is not None:
         _write_json(args.json, m)
     if args.plot is not None:
-        from sim.plot import plot_episode  # noqa: PLC0415
+        from sim.lockstep.plot import plot_episode  # noqa: PLC0415
 
         plot_episode(world, result.trace, m, args.plot, f"{args.world.name} ({args.controller})")
         print(f"plot: {args.plot}")
@@ -222,7 +222,7 @@ def _add_snapshot(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
 
 
 def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    from sim.bench import add_parser  # noqa: PLC0415
+    from sim.bench.command import add_parser  # noqa: PLC0415
 
     add_parser(sub)
 

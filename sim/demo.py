@@ -40,8 +40,8 @@ import yaml
 from companion.config import ZenohConfig
 from companion.core.measurement import in_cone
 from companion.protocol.bearing_codec import StatusMessage, decode_status
-from sim.metrics import EpisodeRecorder, fov_margin_deg
-from sim.world import World, load_world
+from sim.lockstep.metrics import EpisodeRecorder, fov_margin_deg
+from sim.lockstep.world import World, load_world
 
 FINISH_GRACE_S = 5.0
 
@@ -261,7 +261,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
         print(file=sys.stderr)
     metrics = watcher.rec.finish()
     if plot is not None:
-        from sim.plot import plot_episode  # noqa: PLC0415
+        from sim.lockstep.plot import plot_episode  # noqa: PLC0415
 
         plot_episode(world, watcher.rec.trace, metrics, plot, f"{world_path.name} (demo)")
     if json_out is not None:

@@ -1,7 +1,7 @@
 """The homing law: tracked bearings + velocity -> field, acceleration, gimbal aim.
 
 This is the one composition of the pure core that every loop runs: the real
-companion (``companion.app``), the lockstep simulator (``sim.lockstep``) and
+companion (``companion.app``), the lockstep simulator (``sim.lockstep.engine``) and
 the benchmarks. It never reads a position: its inputs are bearings (with
 their landmark ids) and the velocity the autopilot reports, for the damping
 term of section IV-D.

@@ -30,7 +30,7 @@ Two engines run this one filter (mission ``tracker.engine``):
 :class:`BearingTracker` here (``filterpy``, the default: a filterpy step per
 landmark) and :class:`companion.core.stacked_tracker.StackedBearingTracker`
 (``stacked``: all landmarks in one batch of numpy operations, equal to
-rounding); :func:`tracker_from_config` builds the mission's.
+rounding); :func:`companion.core.tracking.tracker_from_config` builds the mission's.
 
 Time is data: frame stamps and control times are passed in, never read here.
 """
@@ -41,7 +41,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Protocol
 
 import numpy as np
 from filterpy.kalman import predict as kf_predict
@@ -57,54 +56,6 @@ RADIAL_FLOOR = 1e-2
 
 COINCIDENT_COS = 1.0 - 1e-12
 """Home bearings with a cosine above this are the same direction (as in companion.config)."""
-
-
-class TrackerSettings(Protocol):
-    """What the tracker reads of the mission's ``tracker`` section (``TrackerConfig``)."""
-
-    @property
-    def noise_deg(self) -> float: ...
-
-    @property
-    def hold_s(self) -> float: ...
-
-    @property
-    def engine(self) -> str: ...
-
-
-class Tracker(Protocol):
-    """What both engines offer (:class:`BearingTracker`, ``StackedBearingTracker``)."""
-
-    landmark_ids: tuple[str, ...]
-    gated_out: int
-    last_accepted: int
-
-    def update(self, frame: BearingFrame) -> None: ...
-
-    def usable_ids(self, control_time_s: float) -> tuple[str, ...]: ...
-
-    def estimate(self, control_time_s: float) -> TrackedBearings: ...
-
-    def reset(self) -> None: ...
-
-
-def make_tracker(
-    landmark_ids: Sequence[str], noise_deg: float, hold_s: float, engine: str = "filterpy"
-) -> Tracker:
-    """The mission's tracker: ``engine`` ``filterpy`` (:class:`BearingTracker`) or
-    ``stacked`` (:class:`companion.core.stacked_tracker.StackedBearingTracker`)."""
-    if engine == "stacked":
-        from companion.core.stacked_tracker import StackedBearingTracker  # noqa: PLC0415
-
-        return StackedBearingTracker(landmark_ids, noise_deg=noise_deg, hold_s=hold_s)
-    if engine != "filterpy":
-        raise ValueError(f"unknown tracker engine {engine!r} (filterpy or stacked)")
-    return BearingTracker(landmark_ids, noise_deg=noise_deg, hold_s=hold_s)
-
-
-def tracker_from_config(landmark_ids: Sequence[str], config: TrackerSettings) -> Tracker:
-    """The tracker the mission's ``tracker`` section configures (noise, hold, engine)."""
-    return make_tracker(landmark_ids, config.noise_deg, config.hold_s, config.engine)
 
 
 @dataclass(slots=True)
@@ -201,7 +152,7 @@ def _observation(d: int) -> FloatArray:
 
 class TrackerParams:
     """The settings and counters both engines share (their ``__init__``); build the
-    mission's engine with :func:`tracker_from_config`.
+    mission's engine with :func:`companion.core.tracking.tracker_from_config`.
 
     Parameters
     ----------

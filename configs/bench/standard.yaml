@@ -1,7 +1,7 @@
 # The standard bench (issue 6): every shipped world, 100 seeded random starts each
 # (5-15 m from home, every landmark 5 deg inside the camera cone), camera noise 0, 0.5
 # and 2 deg, dropout 0 and 10 %, the paper's field, the robust defaults, the two
-# one-option ablations between them, and two FOV-unaware peers (sim/peers.py). The
+# one-option ablations between them, and two FOV-unaware peers (sim/bench/peers.py). The
 # peers skip the unicycle world. Run: homing bench configs/bench/standard.yaml
 worlds:
   - ../worlds/default.yaml

@@ -4,7 +4,7 @@ The robust field (the default mission) must arrive from every admissible
 start of every shipped world with noise off, and from at least 98 % with
 0.5 deg noise and 5 % dropouts, with zero FOV violations; the paper's exact
 field must never break the FOV (its arrival rate is reported, not asserted).
-Generated worlds widen the net. Episodes run on all cores (sim.batch).
+Generated worlds widen the net. Episodes run on all cores (sim.bench.batch).
 
 Size: ``make test`` flies ``HOMING_CLOSED_LOOP_STARTS`` starts per shipped world (default 6,
 so the whole suite stays within its 10-minute budget on 2 cores) and
@@ -25,10 +25,10 @@ import numpy as np
 import pytest
 
 from companion.core.measurement import bearings_from
-from sim.batch import run_many
-from sim.lockstep import EpisodeSpec, run_episode
-from sim.scenarios import admissible, random_starts, random_world
-from sim.world import World, load_world
+from sim.bench.batch import run_many
+from sim.lockstep.engine import EpisodeSpec, run_episode
+from sim.lockstep.scenarios import admissible, random_starts, random_world
+from sim.lockstep.world import World, load_world
 
 WORLDS_DIR = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 SHIPPED = sorted(WORLDS_DIR.glob("*.yaml"))

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from sim.lockstep import EpisodeSpec, run_episode
-from sim.world import load_world
+from sim.lockstep.engine import EpisodeSpec, run_episode
+from sim.lockstep.world import load_world
 
 WORLDS = sorted((Path(__file__).resolve().parents[2] / "configs" / "worlds").glob("*.yaml"))
 

@@ -43,12 +43,12 @@ def write_world(directory: Path, name: str, **overrides: Any) -> Path:
 @contextmanager
 def sim_process(world: Path, *args: str, camera: bool = False
                 ) -> Iterator[subprocess.Popen[bytes]]:
-    """``python -m sim.sim_node WORLD ARGS``; always ended (SIGTERM, then kill) on exit.
+    """``python -m sim.autopilot.node WORLD ARGS``; always ended (SIGTERM, then kill) on exit.
 
     The Zenoh camera plugin is off unless ``camera``: these tests are about MAVLink.
     """
     extra = () if camera else ("--no-camera",)
-    proc = subprocess.Popen([sys.executable, "-m", "sim.sim_node", str(world), *args, *extra],
+    proc = subprocess.Popen([sys.executable, "-m", "sim.autopilot.node", str(world), *args, *extra],
                             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         yield proc

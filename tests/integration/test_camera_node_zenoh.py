@@ -12,9 +12,9 @@ from companion.config import ZenohConfig
 from companion.core.measurement import bearings_from, mean_bearing
 from companion.core.tracker import BearingTracker
 from companion.io.zenoh_bus import ZenohBus
-from sim.camera_node import CameraNode
-from sim.truth import SimTruth
-from sim.world import build_world
+from sim.camera.node import CameraNode
+from sim.lockstep.truth import SimTruth
+from sim.lockstep.world import build_world
 from tests.conftest import CONFIGS, free_port
 
 pytestmark = pytest.mark.timeout(60)

@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 from sim.demo import DemoPorts, Watcher, run_demo
-from sim.scenarios import random_starts
-from sim.world import load_world
+from sim.lockstep.scenarios import random_starts
+from sim.lockstep.world import load_world
 
 WORLDS = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 

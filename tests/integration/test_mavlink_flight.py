@@ -1,7 +1,7 @@
 """The companion's core and MAVLink link fly ``homing sim`` home over real loopback UDP, in
 real time.
 
-Bearings come from the lockstep camera model (:class:`sim.camera.Camera`) applied to the
+Bearings come from the lockstep camera model (:class:`sim.camera.bearing_camera.Camera`) applied to the
 truth the sim streams (``--truth-out``: position and the gimbal's camera axis); everything
 the homing law acts on otherwise goes through MAVLink: velocity from LOCAL_POSITION_NED,
 acceleration setpoints, and the gimbal pitch-yaw command that steers the camera. The test's
@@ -25,8 +25,8 @@ from companion.core.control import axis_to_pitch_yaw
 from companion.core.homing import HomingLaw
 from companion.core.tracker import BearingTracker
 from companion.io.mavlink_link import MavlinkLink
-from sim.camera import Camera, CameraParams
-from sim.world import load_world
+from sim.camera.bearing_camera import Camera, CameraParams
+from sim.lockstep.world import load_world
 from tests.conftest import free_port
 from tests.integration.sim_process import sim_process, write_world
 

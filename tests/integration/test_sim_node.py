@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from sim.sim_node import run
-from sim.truth import SimTruth
-from sim.world import load_world
+from sim.autopilot.node import run
+from sim.lockstep.truth import SimTruth
+from sim.lockstep.world import load_world
 from tests.conftest import REPO, free_port
 from tests.integration.sim_process import GroundStation, sim_process, write_world
 
@@ -47,7 +47,7 @@ def test_sim_node_bad_world_exits_2_with_one_line(tmp_path: Path) -> None:
     bad.write_text("landmarks: {A: [1, 0, 0], B: [0, 1, 0]}\nhome: [0, 0, -5]\nstart: [1, 1]\n"
                    "bogus_key: 1\n")
 
-    proc = subprocess.run([sys.executable, "-m", "sim.sim_node", str(bad)], cwd=REPO,
+    proc = subprocess.run([sys.executable, "-m", "sim.autopilot.node", str(bad)], cwd=REPO,
                           capture_output=True, timeout=30, check=False)
 
     lines = proc.stderr.decode().strip().splitlines()

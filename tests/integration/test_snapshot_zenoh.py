@@ -1,6 +1,6 @@
 """``homing snapshot`` as a process over real Zenoh on loopback, fed by the camera simulator.
 
-A :class:`sim.camera_node.CameraNode` (30 Hz, the default world's noise, dropouts and
+A :class:`sim.camera.node.CameraNode` (30 Hz, the default world's noise, dropouts and
 latency) listens on a free TCP port; the snapshot process connects to it with
 ``--connect``, multicast scouting off on both sides.
 """
@@ -23,9 +23,9 @@ import yaml
 
 from companion.core.measurement import bearings_from, mean_bearing
 from companion.core.types import FloatArray
-from sim.camera_node import CameraNode
-from sim.truth import SimTruth
-from sim.world import World, load_world
+from sim.camera.node import CameraNode
+from sim.lockstep.truth import SimTruth
+from sim.lockstep.world import World, load_world
 from tests.conftest import CONFIGS, REPO, free_port
 
 pytestmark = pytest.mark.timeout(60)

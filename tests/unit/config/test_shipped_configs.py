@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from companion.config import load_mission
-from sim.world import load_world
+from sim.lockstep.world import load_world
 
 CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 ALL = sorted(CONFIGS.rglob("*.yaml"))
@@ -31,7 +31,7 @@ def test_config_file_loads(path: Path) -> None:
         w = load_world(path)
         assert w.mission.landmark_ids == w.landmark_ids
     elif kind == "bench":
-        from sim.bench import load_bench  # noqa: PLC0415
+        from sim.bench.command import load_bench  # noqa: PLC0415
 
         assert load_bench(path).episodes()
     else:

@@ -17,8 +17,8 @@ from companion.config import MavlinkConfig
 from companion.io.mavlink_link import MavlinkLink
 from companion.protocol import mavlink_events as ev
 from companion.protocol.mavlink_codec import MavlinkCodec
-from sim.autopilot import AutopilotParams, MockAutopilot
-from sim.world import load_world
+from sim.autopilot.mock import AutopilotParams, MockAutopilot
+from sim.lockstep.world import load_world
 from tests.conftest import CONFIGS
 
 DT = 0.01

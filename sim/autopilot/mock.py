@@ -1,0 +1,354 @@
+"""Mock ArduPilot-Copter-4.x-like autopilot (or PX4-like), MAVLink in, MAVLink out, no I/O.
+
+:class:`MockAutopilot` is a state machine on simulated time. The caller (the
+``homing sim`` node, or a test) feeds each link's received bytes with
+:meth:`MockAutopilot.receive`, advances physics with :meth:`MockAutopilot.step`
+and writes what :meth:`MockAutopilot.drain` returns to each link. Every link has
+its own :class:`~companion.protocol.mavlink_codec.MavlinkCodec` (sequence,
+signing, counters), as ArduPilot has one channel per serial/UDP port.
+
+What it does, after ArduCopter (``GCS_MAVLink_Copter.cpp``, ``mode_guided.cpp``,
+``GCS_Common.cpp``) and PX4 (``mavlink_receiver.cpp``, commander offboard rules):
+
+- HEARTBEAT at 1 Hz on every link: MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_ARDUPILOTMEGA
+  (or MAV_AUTOPILOT_PX4), base mode with CUSTOM_MODE_ENABLED and SAFETY_ARMED,
+  the Copter (or PX4) custom mode. Streams SYS_STATUS, ATTITUDE (tilt from the
+  achieved acceleration), LOCAL_POSITION_NED (position shifted by the world's
+  ``position_report_offset_m``; velocity with noise) and
+  GIMBAL_DEVICE_ATTITUDE_STATUS at per-link intervals (:mod:`sim.autopilot.streams`).
+- COMMAND_LONG -> COMMAND_ACK on the link it came from (:mod:`sim.autopilot.commands`):
+  400, 22, 176, 511, 1000 handled, everything else MAV_RESULT_UNSUPPORTED.
+  SET_MODE taken (and acked with command id 11, as ArduPilot does).
+- SET_POSITION_TARGET_LOCAL_NED in GUIDED only (ArduPilot drops it silently
+  otherwise: ``if (!copter.flightmode->in_guided_mode()) return;``), read by
+  :func:`sim.autopilot.guidance.interpret_setpoint`. The last acceleration or velocity
+  setpoint is held for GUID_TIMEOUT (3 s, ``ModeGuided::accel_control_run``:
+  "set velocity to zero ... if no updates received for 3 seconds"), then the
+  vehicle brakes to a hover.
+- px4: setpoints are taken in any mode but act only in OFFBOARD; OFFBOARD is
+  refused unless setpoints have streamed for 1 s; in OFFBOARD, 1 s without one
+  (COM_OF_LOSS_T) falls back to Hold (AUTO_LOITER; COM_OBL_RC_ACT with no RC).
+- Faults from the world: ``link_cut`` drops MAVLink both ways, ``mode`` has
+  the pilot switch to a mode and back to GUIDED (OFFBOARD) after ``duration_s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from companion.protocol import mavlink_events as ev
+from companion.protocol.mavlink_codec import MavlinkCodec, SigningConfig
+from sim.autopilot import commands
+from sim.autopilot.gimbal import Gimbal
+from sim.autopilot.guidance import Target, control, interpret_setpoint, tilt_from_accel, update_heading
+from sim.autopilot.streams import StreamTable
+from sim.lockstep.truth import SimTruth
+from sim.lockstep.vehicle import VehicleParams, VehicleState, reported_velocity, step
+from sim.lockstep.world import World
+
+GUIDED_MODES = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
+HOLD_MODES = {"ardupilot": "LOITER", "px4": "AUTO_LOITER"}
+GROUND_MODES = {"ardupilot": "STABILIZE", "px4": "POSCTL"}
+TARGET_MODES = {"AUTO", "RTL", "LOITER", "GUIDED", "CIRCLE", "POSHOLD", "BRAKE", "SMART_RTL",
+                "OFFBOARD", "POSCTL", "AUTO_LOITER", "AUTO_RTL", "AUTO_MISSION"}
+
+
+@dataclass(frozen=True, slots=True)
+class AutopilotParams:
+    """Autopilot constants, with the parameter each one mimics."""
+
+    flavour: ev.Flavour = "ardupilot"
+    system_id: int = 1
+    component_id: int = 1
+    guid_timeout_s: float = 3.0          # ArduCopter GUID_TIMEOUT
+    offboard_loss_s: float = 1.0         # PX4 COM_OF_LOSS_T
+    offboard_prestream_s: float = 1.0    # PX4: stream setpoints before switching to OFFBOARD
+    ready_after_s: float = 2.0           # pre-arm checks (EKF) pass after this much time
+    land_speed_m_s: float = 0.5          # ArduCopter LAND_SPEED 50 cm/s
+    takeoff_speed_m_s: float = 2.5       # ArduCopter WPNAV_SPEED_UP 250 cm/s
+
+
+@dataclass(slots=True)
+class Link:
+    """One MAVLink endpoint of the autopilot: its codec, streams and outgoing frames."""
+
+    codec: MavlinkCodec
+    streams: StreamTable
+    outbox: list[bytes] = field(default_factory=list)
+    dropped_link_cut: int = 0
+
+
+@dataclass(slots=True)
+class Counters:
+    setpoints_taken: int = 0
+    setpoints_dropped_mode: int = 0
+    commands: int = 0
+
+
+class MockAutopilot:
+    """The mock autopilot driving :func:`sim.lockstep.vehicle.step` (see the module docstring).
+
+    Parameters
+    ----------
+    world
+        The world: start, vehicle constants, flavour, faults, landmarks (gimbal aim).
+    links
+        Number of MAVLink endpoints (companion, ground stations).
+    start_unix_s
+        Wall time of t = 0 (stamps, signing timestamps).
+    signing_key
+        32-byte MAVLink 2 signing key for every link, or None.
+    rng
+        Noise source (reported velocity).
+    """
+
+    def __init__(self, world: World, links: int = 1, *, start_unix_s: float = 0.0,
+                 signing_key: bytes | None = None, rng: np.random.Generator | None = None,
+                 params: AutopilotParams | None = None) -> None:
+        flavour: ev.Flavour = world.file.mavlink.flavour
+        self.params = params or AutopilotParams(flavour=flavour)
+        self.flavour = self.params.flavour
+        self.world = world
+        self.start_unix_s = start_unix_s
+        self.t_s = 0.0
+        self._rng = rng if rng is not None else np.random.default_rng(world.file.seed)
+        vc = world.vehicle
+        self.vehicle_params = VehicleParams(accel_tau_s=vc.accel_tau_s,
+                                            max_accel_m_s2=vc.max_accel, drag_per_s=vc.drag,
+                                            velocity_noise_m_s=vc.velocity_noise)
+        self._offset = np.asarray(vc.position_report_offset_m, dtype=np.float64)
+        start = np.asarray(world.start_m, dtype=np.float64).copy()
+        airborne = world.file.start_airborne
+        if not airborne:
+            start[2] = 0.0
+        self.state = VehicleState.at_rest(start, world.start_velocity_m_s if airborne else None)
+        self.home_m = start.copy()
+        self.gimbal = Gimbal.aimed_at(start, world.landmarks_m)
+        self.armed = airborne
+        self.landed = not airborne
+        self.mode = GUIDED_MODES[self.flavour] if airborne else GROUND_MODES[self.flavour]
+        self.target = Target.hold() if airborne else Target.simple("idle")
+        self.stream_started_s: float | None = None
+        self.last_setpoint_s: float | None = None
+        self.counters = Counters()
+        signing = (SigningConfig(signing_key, start_unix_s) if signing_key is not None else None)
+        self.links = [
+            Link(MavlinkCodec(self.params.system_id, self.params.component_id, signing),
+                 StreamTable())
+            for _ in range(links)
+        ]
+        self._next_heartbeat_s = 0.0
+        self._fault_active: set[int] = set()
+
+    @property
+    def time_boot_ms(self) -> int:
+        return int(self.t_s * 1000.0)
+
+    @property
+    def custom_mode(self) -> int:
+        value = ev.custom_mode_for(self.flavour, self.mode)
+        return 0 if value is None else value
+
+    @property
+    def in_guided(self) -> bool:
+        return self.mode == GUIDED_MODES[self.flavour]
+
+    def link_cut(self) -> bool:
+        """True while a ``link_cut`` fault is active."""
+        return any(f.kind == "link_cut" and f.at_s <= self.t_s < f.at_s + f.duration_s
+                   for f in self.world.file.faults)
+
+    def receive(self, link: int, data: bytes, *, frame_boundary: bool = False) -> None:
+        """Bytes from endpoint ``link``: decode and act on every complete message.
+
+        ``frame_boundary``: ``data`` is one whole datagram (see ``MavlinkCodec.receive_data``).
+        """
+        ep = self.links[link]
+        if self.link_cut():
+            ep.dropped_link_cut += 1
+            return
+        ep.codec.receive_data(data, frame_boundary=frame_boundary)
+        for event in ep.codec.events():
+            self._handle(ep, event)
+
+    def _handle(self, ep: Link, event: ev.Event) -> None:
+        if isinstance(event, ev.SetPositionTarget):
+            self._setpoint(event)
+        elif isinstance(event, ev.CommandLong):
+            self.counters.commands += 1
+            result = commands.handle_command(self, ep, event)
+            ep.outbox.append(ep.codec.command_ack(event.command, result, event.system_id,
+                                                  event.component_id))
+        elif isinstance(event, ev.SetMode):
+            result = commands.set_mode_by_number(self, event.base_mode, event.custom_mode)
+            ep.outbox.append(ep.codec.command_ack(mav.MAVLINK_MSG_ID_SET_MODE, result,
+                                                  event.system_id, event.component_id))
+
+    def _setpoint(self, sp: ev.SetPositionTarget) -> None:
+        now = self.t_s
+        if self.flavour == "px4":
+            # PX4 takes setpoints in any mode (they make OFFBOARD available) but acts on them
+            # only in OFFBOARD; a gap longer than COM_OF_LOSS_T restarts the stream.
+            if self.last_setpoint_s is None or now - self.last_setpoint_s > \
+                    self.params.offboard_loss_s:
+                self.stream_started_s = now
+            self.last_setpoint_s = now
+            if not self.in_guided:
+                self.counters.setpoints_dropped_mode += 1
+                return
+        elif not self.in_guided:
+            self.counters.setpoints_dropped_mode += 1
+            return
+        if self.landed:
+            self.counters.setpoints_dropped_mode += 1
+            return
+        self.counters.setpoints_taken += 1
+        self.target = interpret_setpoint(sp, self.state, now)
+
+    def offboard_available(self) -> bool:
+        """PX4: setpoints streamed for ``offboard_prestream_s`` and none missing for too long."""
+        if self.stream_started_s is None or self.last_setpoint_s is None:
+            return False
+        fresh = self.t_s - self.last_setpoint_s <= self.params.offboard_loss_s
+        return fresh and self.t_s - self.stream_started_s >= self.params.offboard_prestream_s
+
+    def enter_mode(self, name: str) -> None:
+        """Switch mode and set the target that mode implies (no checks: callers check)."""
+        if name == self.mode:
+            return
+        self.mode = name
+        if self.landed:
+            self.target = Target.simple("idle", self.t_s)
+        elif name in ("LAND", "AUTO_LAND"):
+            self.target = Target.simple("land", self.t_s)
+        elif name in ("RTL", "AUTO_RTL"):
+            self.target = replace(Target.simple("position", self.t_s),
+                                  position_m=np.array([self.home_m[0], self.home_m[1],
+                                                       min(self.state.position_m[2], -15.0)]))
+        else:
+            self.target = Target.hold(self.t_s)
+
+    def status_text(self, severity: int, text: str) -> None:
+        """Queue a STATUSTEXT on every link."""
+        for ep in self.links:
+            ep.outbox.append(ep.codec.statustext(severity, text[:50]))
+
+    def _faults(self) -> None:
+        for idx, fault in enumerate(self.world.file.faults):
+            if fault.kind != "mode":
+                continue
+            active = fault.at_s <= self.t_s < fault.at_s + fault.duration_s
+            if active and idx not in self._fault_active:
+                self._fault_active.add(idx)
+                self.enter_mode(fault.mode)
+            elif not active and idx in self._fault_active:
+                self._fault_active.discard(idx)
+                # The pilot puts the switch back; the harness forces it (no pre-stream
+                # check) and, for px4, gives the companion COM_OF_LOSS_T to resume streaming.
+                self.enter_mode(GUIDED_MODES[self.flavour])
+                self.last_setpoint_s = self.t_s
+
+    def _timeouts(self) -> None:
+        now = self.t_s
+        if self.flavour == "ardupilot":
+            if self.in_guided and self.target.kind in ("accel", "velocity") and \
+                    now - self.target.received_s > self.params.guid_timeout_s:
+                self.target = Target.hold(now)
+        elif self.in_guided and self.last_setpoint_s is not None and \
+                now - self.last_setpoint_s > self.params.offboard_loss_s:
+            # (An airborne start is in OFFBOARD before any setpoint: the loss rule starts
+            # with the first one, so a companion that starts late still finds OFFBOARD.)
+            self.status_text(mav.MAV_SEVERITY_WARNING, "Failsafe: offboard control lost")
+            self.enter_mode(HOLD_MODES["px4"])
+        if self.target.kind == "land" and self.landed:
+            self.armed = False
+            self.target = Target.simple("idle", now)
+        if self.target.kind == "position" and self.mode in ("RTL", "AUTO_RTL") and \
+                self.target.position_m is not None and \
+                float(np.linalg.norm(self.target.position_m - self.state.position_m)) < 0.5:
+            self.target = Target.simple("land", now)
+        if self.mode == "AUTO_TAKEOFF" and self.target.position_m is not None and \
+                float(np.linalg.norm(self.target.position_m - self.state.position_m)) < 0.3:
+            self.enter_mode(HOLD_MODES["px4"])
+
+    def step(self, dt_s: float) -> None:
+        """Advance the world by ``dt_s``: faults, timeouts, control, physics, gimbal, telemetry."""
+        self._faults()
+        self._timeouts()
+        if not self.armed:
+            self.target = Target.simple("fall" if not self.landed else "idle", self.t_s)
+        self.target, accel_cmd = control(self.target, self.state, self.params.land_speed_m_s)
+        heading = update_heading(self.target, self.state, dt_s)
+        new = step(self.state, accel_cmd, dt_s, self.vehicle_params, self.world.wind_m_s)
+        self.state = replace(new, heading_rad=heading)
+        self.landed = bool(self.state.position_m[2] >= 0.0 and self.state.velocity_m_s[2] >= 0.0
+                           and (self.target.kind in ("land", "idle", "fall")))
+        self.gimbal.step(dt_s, heading)
+        self.t_s += dt_s
+        self._telemetry()
+
+    def _telemetry(self) -> None:
+        now = self.t_s
+        heartbeat = now >= self._next_heartbeat_s
+        if heartbeat:
+            self._next_heartbeat_s = now + 1.0
+        for ep in self.links:
+            if heartbeat:
+                ep.outbox.append(self._heartbeat(ep.codec))
+            for msg_id in ep.streams.due(now):
+                ep.outbox.append(self._stream_message(ep.codec, msg_id))
+
+    def _heartbeat(self, codec: MavlinkCodec) -> bytes:
+        # ArduCopter GCS_MAVLINK_Copter::base_mode(): STABILIZE and MANUAL_INPUT always,
+        # GUIDED_ENABLED in the modes that fly to targets, SAFETY_ARMED when armed.
+        base = (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+                | mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
+        if self.armed:
+            base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+        if self.mode in TARGET_MODES:
+            base |= mav.MAV_MODE_FLAG_GUIDED_ENABLED
+        autopilot = (mav.MAV_AUTOPILOT_PX4 if self.flavour == "px4"
+                     else mav.MAV_AUTOPILOT_ARDUPILOTMEGA)
+        status = mav.MAV_STATE_STANDBY if self.landed else mav.MAV_STATE_ACTIVE
+        return codec.heartbeat(mav.MAV_TYPE_QUADROTOR, autopilot, base, self.custom_mode, status)
+
+    def _stream_message(self, codec: MavlinkCodec, msg_id: int) -> bytes:
+        t_ms = self.time_boot_ms
+        if msg_id == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            vel = reported_velocity(self.state, self.vehicle_params, self._rng)
+            return codec.local_position_ned(t_ms, self.state.position_m + self._offset, vel)
+        if msg_id == mav.MAVLINK_MSG_ID_ATTITUDE:
+            roll, pitch = tilt_from_accel(self.state.accel_m_s2, self.state.heading_rad)
+            return codec.attitude(t_ms, roll, pitch, self.state.heading_rad)
+        if msg_id == mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS:
+            flags = mav.GIMBAL_DEVICE_FLAGS_YAW_LOCK | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
+            return codec.gimbal_device_attitude_status(t_ms, self.gimbal.pitch_rad,
+                                                       self.gimbal.yaw_rad, flags)
+        remaining = max(0, 100 - int(self.t_s / 30.0))
+        return codec.sys_status(12600 - 10 * (100 - remaining), remaining)
+
+    def drain(self) -> list[list[bytes]]:
+        """Frames to send, one list per link (empty while a ``link_cut`` fault is active)."""
+        out = []
+        cut = self.link_cut()
+        for ep in self.links:
+            out.append([] if cut else ep.outbox)
+            ep.outbox = []
+        return out
+
+    def truth(self) -> SimTruth:
+        """Truth for plugins (camera node, truth output)."""
+        return SimTruth(t_s=self.t_s, stamp_s=self.start_unix_s + self.t_s,
+                        position_m=self.state.position_m.copy(),
+                        velocity_m_s=self.state.velocity_m_s.copy(),
+                        camera_axis_ned=self.gimbal.axis_ned)
+
+    def takeoff(self, altitude_m: float) -> None:
+        """Climb to ``altitude_m`` above home at the takeoff speed, holding the horizontal point."""
+        self.landed = False
+        goal = self.state.position_m.copy()
+        goal[2] = self.home_m[2] - altitude_m
+        self.target = replace(Target.simple("position", self.t_s), position_m=goal)

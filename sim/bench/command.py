@@ -1,0 +1,319 @@
+"""``homing bench BENCH.yaml``: worlds x seeded starts x conditions x controllers, in lockstep.
+
+Bench file (unknown keys are errors; paths relative to the bench file)::
+
+    worlds: [../worlds/default.yaml, ../worlds/six.yaml]   # world files
+    starts: 100              # seeded random starts per world (sim.lockstep.scenarios.random_starts)
+    start_seed: 0            # seed of the starts
+    min_dist_m: 5.0          # start distance from home, m
+    max_dist_m: 15.0
+    margin_deg: 5.0          # every landmark this far inside the camera cone at the start
+    noise_deg: [0, 0.5, 2]   # camera noise conditions, 1 sigma per axis, deg
+    dropout: [0, 0.1]        # camera dropout conditions, probability per landmark and frame
+    controllers: [paper, robust, paper+mean, paper+linear, alv, tron]
+    seed: 0                  # base of the episodes' noise seeds
+    max_time_s: null         # override every world's max_time_s
+    bearing_filter: tracker  # tracker | hold
+    tracker_engine: mission  # mission (the worlds' tracker.engine) | filterpy | stacked
+
+Every controller of a (world, start, condition) gets the same noise seed
+(common random numbers, so controllers are compared on the same draws). Peer
+laws (:mod:`sim.bench.peers`) are skipped on unicycle worlds, which the field
+drives through eq. (unicycle). Episodes run with
+:func:`sim.bench.batch.run_many` on all cores; the table (:mod:`sim.bench.table`)
+goes to stdout, a one-line progress bar to stderr, ``--json OUT`` the rows
+(and with ``--per-episode`` every episode's case and metrics).
+
+A long bench runs in parts: ``--first-start K`` flies starts K to N - 1 of each
+world with the seeds of the whole run, and ``homing bench --merge A.json B.json
+[--json OUT]`` makes one table of parts written with ``--per-episode``
+(refusing parts of different benches or the same episode twice). A ``--json``
+name ending in ``.gz`` is written and read gzip-compressed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import msgspec
+import numpy as np
+
+from companion.errors import ConfigError
+from companion.filedecode import decode_mapping, fail, read_yaml
+from sim.bench.batch import run_many
+from sim.bench.merge import cmd_merge, write_json
+from sim.bench.peers import CONTROLLERS, applies_to, law_factory
+from sim.bench.table import EpisodeCase, format_table, summarise
+from sim.lockstep.engine import EpisodeSpec
+from sim.lockstep.scenarios import random_starts
+from sim.lockstep.world import World, load_world
+
+NonNegative = Annotated[float, msgspec.Meta(ge=0)]
+Positive = Annotated[float, msgspec.Meta(gt=0)]
+Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
+
+
+class BenchFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """The bench file exactly as written (module docstring)."""
+
+    worlds: list[str]
+    controllers: list[str]
+    starts: Annotated[int, msgspec.Meta(ge=1)] = 100
+    start_seed: int = 0
+    min_dist_m: Positive = 5.0
+    max_dist_m: Positive = 15.0
+    margin_deg: NonNegative = 5.0
+    noise_deg: list[NonNegative] = msgspec.field(default_factory=lambda: [0.0])
+    dropout: list[Probability] = msgspec.field(default_factory=lambda: [0.0])
+    seed: int = 0
+    max_time_s: Positive | None = None
+    bearing_filter: Literal["tracker", "hold"] = "tracker"
+    tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
+
+
+@dataclass(frozen=True)
+class Bench:
+    """A validated bench: the file, its worlds and their seeded starts.
+
+    Attributes
+    ----------
+    file : BenchFile
+        Keys as given, defaults filled in.
+    source : str
+        The bench file's name.
+    worlds : tuple[World, ...]
+        Loaded worlds, file order.
+    starts : tuple[tuple[np.ndarray, ...], ...]
+        Per world, the admissible random starts this run flies, NED m: starts
+        ``first_start`` to ``file.starts - 1`` of the world's seeded list.
+    first_start : int
+        Index of the first of them (a run split in parts: ``--first-start``).
+    """
+
+    file: BenchFile
+    source: str
+    worlds: tuple[World, ...]
+    starts: tuple[tuple[np.ndarray, ...], ...]
+    first_start: int = 0
+
+    def cases(self) -> list[tuple[EpisodeSpec, EpisodeCase]]:
+        """Every episode with what it varies, in order world, start, condition, controller."""
+        f = self.file
+        out = []
+        for w_idx, (world, starts) in enumerate(zip(self.worlds, self.starts, strict=True)):
+            ctl = world.mission.control
+            for s_idx, start in enumerate(starts, start=self.first_start):
+                for n_idx, noise in enumerate(f.noise_deg):
+                    for d_idx, dropout in enumerate(f.dropout):
+                        seed = int(np.random.SeedSequence(
+                            [f.seed, w_idx, s_idx, n_idx, d_idx]).generate_state(1)[0])
+                        for name in f.controllers:
+                            if not applies_to(name, world.vehicle.model):
+                                continue
+                            spec = EpisodeSpec(
+                                world=world, seed=seed, start_m=start, noise_deg=noise,
+                                dropout=dropout, law=law_factory(name), bearing_filter=f.bearing_filter,
+                                max_time_s=f.max_time_s, tracker_engine=f.tracker_engine,
+                            )
+                            case = EpisodeCase(
+                                world=world.source, start_index=s_idx, controller=name,
+                                noise_deg=noise, dropout=dropout, seed=seed,
+                                max_accel_m_s2=ctl.max_accel, max_speed_m_s=ctl.max_speed,
+                            )
+                            out.append((spec, case))
+        return out
+
+    def episodes(self) -> list[EpisodeSpec]:
+        """Every episode spec (see :meth:`cases`)."""
+        return [spec for spec, _ in self.cases()]
+
+
+def build_bench(raw: dict[str, Any], source: str, base_dir: Path,
+                starts_override: int | None = None, first_start: int = 0) -> Bench:
+    """Validate a raw mapping into a :class:`Bench`; ``starts_override`` replaces ``starts``.
+
+    With ``first_start`` K the bench flies starts K to N - 1 only (N the starts per
+    world), with the seeds the whole run gives them: parts run apart and merged
+    (``homing bench --merge``) are the whole run.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file, the key and the reason.
+    """
+    bf = decode_mapping(raw, BenchFile, source)
+    if not bf.worlds:
+        fail(source, "worlds", "at least one world file is needed")
+    if not bf.controllers:
+        fail(source, "controllers", "at least one controller is needed")
+    for n, name in enumerate(bf.controllers):
+        if name not in CONTROLLERS:
+            fail(source, f"controllers[{n}]", f"unknown controller {name!r} (known: "
+                 f"{', '.join(CONTROLLERS)})")
+    if len(set(bf.controllers)) != len(bf.controllers):
+        fail(source, "controllers", "a controller is listed twice")
+    for key in ("noise_deg", "dropout"):
+        if not getattr(bf, key):
+            fail(source, key, "at least one value is needed")
+    if bf.min_dist_m >= bf.max_dist_m:
+        fail(source, "max_dist_m", f"must be above min_dist_m ({bf.min_dist_m:g})")
+    n_starts = bf.starts if starts_override is None else starts_override
+    if not 0 <= first_start < n_starts:
+        fail(source, "starts", f"first start {first_start} is not below the {n_starts} starts "
+             "per world")
+    worlds = []
+    all_starts = []
+    for n, name in enumerate(bf.worlds):
+        path = (base_dir / name).resolve()
+        try:
+            world = load_world(path)
+        except ConfigError as exc:
+            fail(source, f"worlds[{n}]", str(exc))
+        try:
+            starts = random_starts(world, n_starts, bf.start_seed + n, bf.min_dist_m,
+                                   bf.max_dist_m, bf.margin_deg)
+        except RuntimeError as exc:
+            fail(source, f"worlds[{n}]", f"{exc} (start distance or margin too tight)")
+        worlds.append(world)
+        all_starts.append(tuple(starts[first_start:]))
+    return Bench(file=bf, source=source, worlds=tuple(worlds), starts=tuple(all_starts),
+                 first_start=first_start)
+
+
+def load_bench(path: str | Path, starts_override: int | None = None,
+               first_start: int = 0) -> Bench:
+    """Load and validate a bench file (CONTRACT section 2, ``homing bench``)."""
+    p = Path(path)
+    return build_bench(read_yaml(p), str(p), p.resolve().parent, starts_override, first_start)
+
+
+class ProgressLine:
+    """A single updating progress line on a stream (stderr): done/total, rate, ETA."""
+
+    def __init__(self, stream: Any = None, label: str = "bench", min_interval_s: float = 0.5) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.label = label
+        self.min_interval_s = min_interval_s
+        self._t0 = time.perf_counter()
+        self._last = -1.0e9
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if done < total and now - self._last < self.min_interval_s:
+            return
+        self._last = now
+        elapsed = now - self._t0
+        eta = elapsed / done * (total - done) if done else 0.0
+        width = 30
+        filled = int(width * done / total) if total else width
+        bar = "#" * filled + "." * (width - filled)
+        self.stream.write(f"\r{self.label} [{bar}] {done}/{total} episodes, {elapsed:.0f} s, "
+                          f"ETA {eta:.0f} s ")
+        if done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def machine() -> dict[str, Any]:
+    """Where the bench ran (for the results' provenance)."""
+    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+            "cpu_count": os.cpu_count(), "python": platform.python_version()}
+
+
+def run_bench(bench: Bench, processes: int | None = None, progress: bool = True) -> dict[str, Any]:
+    """Run every episode; the rows, the episodes and the run's provenance."""
+    pairs = bench.cases()
+    specs = [spec for spec, _ in pairs]
+    cases = [case for _, case in pairs]
+    n = processes or os.cpu_count() or 1
+    t0 = time.perf_counter()
+    metrics = run_many(specs, processes=n, progress=ProgressLine() if progress else None)
+    wall = time.perf_counter() - t0
+    rows = summarise(cases, metrics, bench.file.controllers)
+    return {
+        "bench": bench.source,
+        "starts": [bench.first_start, bench.first_start + len(bench.starts[0])],
+        "episodes": len(specs),
+        "processes": n,
+        "wall_s": round(wall, 1),
+        "sim_s": round(sum(float(m["sim_time_s"]) for m in metrics), 1),
+        "machine": machine(),
+        "rows": rows,
+        "per_episode": [{**asdict(c), **m} for c, m in zip(cases, metrics, strict=True)],
+    }
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """``homing bench BENCH``: run, print the table, optionally write JSON."""
+    if args.merge:
+        return cmd_merge(args)
+    bench = load_bench(args.bench, args.starts, args.first_start)
+    if args.max_time is not None:
+        bench = Bench(file=msgspec.structs.replace(bench.file, max_time_s=args.max_time),
+                      source=bench.source, worlds=bench.worlds, starts=bench.starts,
+                      first_start=bench.first_start)
+    result = run_bench(bench, args.processes, progress=not args.quiet)
+    print(f"# {bench.source}: {result['episodes']} episodes on {result['processes']} processes, "
+          f"starts {result['starts'][0]}-{result['starts'][1] - 1} of each world, "
+          f"wall {result['wall_s']} s, simulated {result['sim_s']} s "
+          f"({result['sim_s'] / max(result['wall_s'], 1e-9):.0f}x real time overall)")
+    if any(w.vehicle.model == "unicycle" for w in bench.worlds):
+        print("# peers (alv, tron) skip unicycle worlds")
+    print(format_table(result["rows"]))
+    return write_json(args, result)
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register ``homing bench`` on the CLI's sub-command parsers."""
+    p = sub.add_parser("bench", help="many lockstep episodes on all cores; a table and --json",
+                       description="Run every world x seeded start x noise x dropout x "
+                       "controller of BENCH in lockstep on all cores; print one row per "
+                       "controller and condition.")
+    p.add_argument("bench", type=Path, help="bench YAML file (with --merge: the first JSON)")
+    p.add_argument("merge_more", type=Path, nargs="*", metavar="MORE",
+                   help="with --merge: the other parts' JSON files")
+    p.add_argument("--json", type=Path, metavar="OUT", help="write the rows as JSON ('-': stdout)")
+    p.add_argument("--per-episode", action="store_true",
+                   help="with --json, also write every episode's case and metrics")
+    p.add_argument("--processes", type=int, default=None, metavar="N",
+                   help="worker processes (default: all cores)")
+    p.add_argument("--starts", type=_positive_int, default=None, metavar="N",
+                   help="use N starts per world instead of the file's (a smaller run)")
+    p.add_argument("--first-start", type=_non_negative_int, default=0, metavar="K",
+                   help="fly starts K to N-1 only, with the seeds the whole run gives them "
+                   "(a run in parts; merge the parts' --per-episode JSON with --merge)")
+    p.add_argument("--merge", action="store_true",
+                   help="instead of running: merge the --per-episode JSON files given as BENCH "
+                   "and MORE (parts of one bench) into one table (and --json)")
+    p.add_argument("--max-time", type=_positive_float, default=None, metavar="S",
+                   help="override every episode's max_time_s")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=cmd_bench)
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value

@@ -1,0 +1,205 @@
+"""Camera simulator node: a ``homing sim`` plugin publishing camera frames over Zenoh.
+
+Called with the :class:`sim.lockstep.truth.SimTruth` of every physics step, it captures
+with :class:`sim.camera.bearing_camera.Camera` (cone, noise, dropouts, false detections as the
+world's ``camera`` section says) at ``camera.rate_hz`` of simulated time, from
+the true position along the gimbal's optical axis. Each frame carries its
+capture stamp (``truth.stamp_s``, UNIX s) and is published on the mission's
+``zenoh.bearings_key`` ``camera.latency_ms`` later in simulated time: payloads
+wait in a small queue and go out on the first physics step at or after their
+due time, so the delivery delay is quantised to the physics step (5 ms at 200
+Hz) and the caller never blocks.
+
+The Zenoh session listens / connects on the world's ``zenoh`` endpoints
+(default listen ``tcp/127.0.0.1:7447``), multicast scouting off.
+
+World faults handled here (``faults`` in the world file, times in simulated s):
+``camera_off`` (no frame captured during the window) and ``occlude``
+(``landmark`` never detected during the window).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from types import TracebackType
+
+import numpy as np
+
+from companion.config import ZenohConfig
+from companion.core.types import FloatArray
+from companion.errors import ConfigError
+from companion.io.zenoh_bus import ZenohBus
+from companion.protocol.bearing_codec import FrameKind, encode_bearings
+from sim.camera.bearing_camera import Camera, CameraParams
+from sim.lockstep.truth import SimTruth
+from sim.lockstep.world import World
+
+MAX_PENDING = 256
+"""Frames in flight at most (latency x rate); older ones are dropped if exceeded."""
+
+
+def camera_params(world: World) -> CameraParams:
+    """The world's ``camera`` section in radians and seconds."""
+    cfg = world.camera
+    return CameraParams(
+        fov_rad=math.radians(cfg.fov_deg),
+        rate_hz=cfg.rate_hz,
+        noise_rad=math.radians(cfg.noise_deg),
+        dropout=cfg.dropout,
+        latency_s=cfg.latency_ms / 1000.0,
+        false_rate=cfg.false_rate,
+    )
+
+
+def q_ned_camera(axis_ned: FloatArray) -> FloatArray:
+    """[w, x, y, z] of a roll-free camera looking along ``axis_ned`` (unit, NED).
+
+    Optical frame: z forward (the axis), x right (horizontal), y down in the image.
+    Looking straight down, "right" is taken as east.
+    """
+    f = np.asarray(axis_ned, dtype=np.float64)
+    f = f / np.linalg.norm(f)
+    right = np.cross([0.0, 0.0, 1.0], f)
+    n = float(np.linalg.norm(right))
+    right = right / n if n > 1e-9 else np.array([0.0, 1.0, 0.0])
+    down = np.cross(f, right)
+    return quaternion_from_matrix(np.column_stack([right, down, f]))
+
+
+def quaternion_from_matrix(r: FloatArray) -> FloatArray:
+    """Unit quaternion [w, x, y, z] of a rotation matrix (Shepperd's method)."""
+    tr = float(np.trace(r))
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
+    elif r[1, 1] > r[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
+        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
+        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
+    out = np.asarray(q, dtype=np.float64)
+    out /= np.linalg.norm(out)
+    return out
+
+
+class CameraNode:
+    """The camera simulator as a ``homing sim`` plugin (see module docstring).
+
+    Parameters
+    ----------
+    world
+        Truth (landmarks), ``camera`` section, ``faults``, ``zenoh`` endpoints and
+        the mission's ``zenoh.bearings_key``.
+    rng
+        The seeded Generator all camera randomness comes from.
+    publish
+        Where payloads go; None: a Zenoh session on the world's endpoints (closed
+        by :meth:`close`). Tests pass a list's ``append``.
+    frame_kind
+        ``ned`` (default) or ``camera`` (optical-frame bearings with ``q_ned_camera``
+        of the roll-free gimbal attitude, exercising the companion's rotation).
+
+    Raises
+    ------
+    ConfigError
+        A planar world (bearings on Zenoh are 3-D), or a bad Zenoh endpoint.
+    ConnectionError
+        The Zenoh session could not open (e.g. the listen port is taken).
+    """
+
+    def __init__(
+        self,
+        world: World,
+        rng: np.random.Generator,
+        *,
+        publish: Callable[[bytes], None] | None = None,
+        frame_kind: FrameKind = "ned",
+    ) -> None:
+        if world.dim != 3:
+            raise ConfigError(f"{world.source}: home: the camera node needs a 3-D world")
+        self.camera = Camera(camera_params(world), world.landmark_ids, world.landmarks_m, rng)
+        self.period_s = 1.0 / self.camera.params.rate_hz
+        self.latency_s = self.camera.params.latency_s
+        self.frame_kind: FrameKind = frame_kind
+        self.faults = tuple(f for f in world.file.faults if f.kind in ("camera_off", "occlude"))
+        self.bearings_key = world.mission.zenoh.bearings_key
+        self.captured = 0
+        """Frames captured so far."""
+        self.published = 0
+        """Payloads handed to the publisher so far."""
+        self._pending: deque[tuple[float, bytes]] = deque(maxlen=MAX_PENDING)
+        self._next_capture_s: float | None = None
+        self._bus: ZenohBus | None = None
+        if publish is None:
+            cfg = ZenohConfig(
+                mode="peer",
+                connect=list(world.file.zenoh.connect),
+                listen=list(world.file.zenoh.listen),
+                bearings_key=self.bearings_key,
+                status_key=world.mission.zenoh.status_key,
+            )
+            self._bus = ZenohBus(cfg, subscribe_bearings=False)
+            bus = self._bus
+            key = self.bearings_key
+
+            def publish(payload: bytes) -> None:
+                bus.put(key, payload)
+
+        self._publish = publish
+
+    def _active(self, kind: str, t_s: float) -> list[str | None]:
+        return [
+            f.landmark for f in self.faults
+            if f.kind == kind and f.at_s <= t_s < f.at_s + f.duration_s
+        ]
+
+    def __call__(self, truth: SimTruth) -> None:
+        """One physics step: deliver the frames now due, capture if a frame is due."""
+        t = truth.t_s
+        while self._pending and self._pending[0][0] <= t + 1e-9:
+            self._publish(self._pending.popleft()[1])
+            self.published += 1
+        if self._next_capture_s is None:
+            self._next_capture_s = t
+        if t + 1e-9 < self._next_capture_s:
+            return
+        self._next_capture_s += self.period_s
+        if self._next_capture_s <= t:  # the caller stalled: resynchronise, no burst
+            self._next_capture_s = t + self.period_s
+        if self._active("camera_off", t):
+            return
+        occluded = [lid for lid in self._active("occlude", t) if lid is not None]
+        frame = self.camera.capture(truth.stamp_s, truth.position_m, truth.camera_axis_ned,
+                                    occluded)
+        self.captured += 1
+        q = q_ned_camera(truth.camera_axis_ned) if self.frame_kind == "camera" else None
+        payload = encode_bearings(frame, self.frame_kind, q)
+        if self.latency_s <= 0.0:
+            self._publish(payload)
+            self.published += 1
+        else:
+            self._pending.append((t + self.latency_s, payload))
+
+    def close(self) -> None:
+        """Drop frames in flight and close the Zenoh session if this node opened it."""
+        self._pending.clear()
+        if self._bus is not None:
+            self._bus.close()
+            self._bus = None
+
+    def __enter__(self) -> CameraNode:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()

@@ -1,0 +1,253 @@
+"""Lockstep simulation: the companion's own core and the sim models, simulated time.
+
+One process, no sockets, no clock: as fast as the CPU allows. Per control
+tick (``control.rate_hz``) the loop
+
+1. delivers camera frames whose latency has elapsed to the bearing source
+   (the tracker, or the hold-last ablation),
+2. runs the homing law (:class:`companion.core.homing.HomingLaw`, the same
+   object ``homing fly`` runs) on the bearings and the *reported* velocity,
+3. applies the supervisor's two outcomes that matter physically: the
+   acceleration setpoint, or a zero-velocity stop (no field, or arrival
+   declared), which the autopilot's velocity loop turns into braking,
+4. advances the vehicle (``sim.lockstep.vehicle.step``) in sub-steps, capturing
+   camera frames at ``camera.rate_hz``. The camera axis follows the gimbal
+   rule (the mean of the bearings the companion tracks, so held through
+   camera misses) as the companion commands it each tick; the gimbal is
+   ideal here (the mock autopilot's gimbal model adds slew limits).
+
+The episode ends when the truth has arrived and the companion has declared
+arrival (or has not within ``DECLARATION_GRACE_S``), when a declared
+vehicle sits still away from home (a false declaration will not fix
+itself), or at ``max_time_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, replace
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+from companion.config import homing_params
+from companion.core.bearing_hold import HeldBearings
+from companion.core.control import gimbal_axis, unicycle_command
+from companion.core.homing import ArrivalMonitor, HomingStep
+from companion.core.measurement import in_cone
+from companion.core.types import BearingFrame, FloatArray, TrackedBearings
+from sim.camera.bearing_camera import Camera, CameraParams
+from sim.lockstep.laws import LawFactory, resolve_law
+from sim.lockstep.metrics import EpisodeRecorder, Trace, fov_margin_deg
+from sim.lockstep.vehicle import (
+    VehicleParams,
+    VehicleState,
+    gust_step,
+    reported_velocity,
+    step,
+    step_unicycle,
+    velocity_hold_accel,
+)
+from sim.lockstep.world import World
+
+PHYSICS_SUBSTEPS = 2
+STILL_SPEED_M_S = 0.05
+FALSE_DECLARATION_GIVE_UP_S = 3.0
+DECLARATION_GRACE_S = 15.0
+"""After the truth has arrived, how long the episode waits for the companion to declare."""
+
+
+class BearingSource(Protocol):
+    """What the loop needs from a tracker: frames in, bearings at a time out."""
+
+    def update(self, frame: BearingFrame) -> None: ...
+
+    def estimate(self, t_s: float) -> TrackedBearings: ...
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One lockstep episode: a world plus what a test or a benchmark varies.
+
+    Attributes
+    ----------
+    world
+        The world (truth, camera, vehicle, mission).
+    seed
+        Seed of the one Generator for camera and vehicle noise.
+    start_m, start_velocity_m_s
+        Override the world's start.
+    noise_deg, dropout, velocity_noise_m_s
+        Override camera noise, dropout and reported-velocity noise.
+    law
+        Which controller flies: a :data:`sim.lockstep.laws.FIELD_PRESETS` name, or a
+        factory (:class:`sim.lockstep.laws.TunedField`, the peers of :mod:`sim.bench.peers`).
+    bearing_filter
+        ``tracker`` (the companion's Kalman tracker) or ``hold`` (ablation).
+    keep_trace
+        Keep time series for plots.
+    tracker_engine
+        ``mission`` (the mission's ``tracker.engine``), ``filterpy`` or ``stacked``: the
+        same filter, two implementations (equal to rounding).
+    match_tracker_noise
+        With ``noise_deg`` set, the tracker expects max(noise_deg, the mission's
+        ``tracker.noise_deg``), as a companion configured for that camera would.
+    """
+
+    world: World
+    seed: int = 0
+    start_m: FloatArray | None = None
+    start_velocity_m_s: FloatArray | None = None
+    noise_deg: float | None = None
+    dropout: float | None = None
+    velocity_noise_m_s: float | None = None
+    law: str | LawFactory = "mission"
+    bearing_filter: Literal["tracker", "hold"] = "tracker"
+    keep_trace: bool = False
+    max_time_s: float | None = None
+    match_tracker_noise: bool = True
+    tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
+
+
+@dataclass
+class EpisodeResult:
+    """Metrics (CONTRACT section 8) and, if kept, the trace for a plot."""
+
+    metrics: dict[str, Any]
+    trace: Trace
+    sim_time_s: float
+
+
+def make_bearing_source(spec: EpisodeSpec) -> BearingSource:
+    """The tracker the mission configures, or the hold-last ablation."""
+    m = spec.world.mission
+    if spec.bearing_filter == "hold":
+        return HeldBearings(m.landmark_ids, m.tracker.hold_s)
+    from companion.core.tracking import make_tracker  # noqa: PLC0415 (imports filterpy)
+
+    noise = m.tracker.noise_deg
+    if spec.noise_deg is not None and spec.match_tracker_noise:
+        # A companion is configured for its camera: when an experiment changes the camera
+        # noise, the tracker expects that noise (never below the mission's value).
+        noise = max(noise, spec.noise_deg)
+    engine = m.tracker.engine if spec.tracker_engine == "mission" else spec.tracker_engine
+    return make_tracker(m.landmark_ids, noise, m.tracker.hold_s, engine)
+
+
+def run_episode(spec: EpisodeSpec) -> EpisodeResult:
+    """Fly one episode in lockstep and return its metrics."""
+    world = spec.world
+    mission = world.mission
+    rng = np.random.default_rng(spec.seed)
+    cam_cfg = world.camera
+    noise_deg = cam_cfg.noise_deg if spec.noise_deg is None else spec.noise_deg
+    cam = Camera(
+        CameraParams(
+            fov_rad=math.radians(cam_cfg.fov_deg),
+            rate_hz=cam_cfg.rate_hz,
+            noise_rad=math.radians(noise_deg),
+            dropout=cam_cfg.dropout if spec.dropout is None else spec.dropout,
+            latency_s=cam_cfg.latency_ms / 1000.0,
+            false_rate=cam_cfg.false_rate,
+        ),
+        world.landmark_ids,
+        world.landmarks_m,
+        rng,
+    )
+    veh = world.vehicle
+    vparams = VehicleParams(
+        accel_tau_s=veh.accel_tau_s,
+        max_accel_m_s2=veh.max_accel,
+        drag_per_s=veh.drag,
+        velocity_noise_m_s=veh.velocity_noise if spec.velocity_noise_m_s is None
+        else spec.velocity_noise_m_s,
+        ground=world.dim == 3,
+    )
+    params = homing_params(mission)
+    law = resolve_law(spec.law)(params)
+    source = make_bearing_source(spec)
+    monitor = ArrivalMonitor(params.arrival, mission.arrival.smoothing)
+    rec = EpisodeRecorder(world.home_m, world.file.arrival_radius_m, keep_trace=spec.keep_trace)
+
+    start = world.start_m if spec.start_m is None else np.asarray(spec.start_m, float)
+    v0 = world.start_velocity_m_s if spec.start_velocity_m_s is None else spec.start_velocity_m_s
+    state = VehicleState.at_rest(start, v0)
+    unicycle = veh.model == "unicycle"
+    if unicycle:
+        state = replace(state, velocity_m_s=np.zeros(2))
+    axis = gimbal_axis(cam.truth(start))
+    axis = axis if axis is not None else np.eye(world.dim)[-1]
+    wind = world.wind_m_s
+    gust = np.zeros(world.dim)
+    dt_ctrl = 1.0 / mission.control.rate_hz
+    dt_phys = dt_ctrl / PHYSICS_SUBSTEPS
+    dt_cam = 1.0 / cam.params.rate_hz
+    max_time = world.file.max_time_s if spec.max_time_s is None else spec.max_time_s
+    pending: deque[tuple[float, BearingFrame]] = deque()
+    next_capture = 0.0
+    psi_prev: float | None = None
+    declared = False
+    still_since: float | None = None
+    t = 0.0
+    n_tick = 0
+    while t <= max_time:
+        while pending and pending[0][0] <= t + 1e-9:
+            source.update(pending.popleft()[1])
+        tracked = source.estimate(t)
+        vel_report = reported_velocity(state, vparams, rng)
+        hs = law.step(tracked, vel_report)
+        speed_report = math.sqrt(float(vel_report @ vel_report))
+        if not declared and monitor.update(t, hs, speed_report):
+            declared = True
+            rec.declare(t, state.position_m)
+        if hs.gimbal_axis_ned is not None:
+            axis = hs.gimbal_axis_ned
+        stopping = declared or hs.accel_ned_m_s2 is None
+        cmd = None if stopping else hs.accel_ned_m_s2
+        rec.sample(t, state.position_m, state.velocity_m_s, cmd)
+        if rec.arrived and (declared or t - (rec.arrival_time_s or t) > DECLARATION_GRACE_S):
+            break
+        if declared and not rec.arrived:
+            speed = math.sqrt(float(state.velocity_m_s @ state.velocity_m_s))
+            still_since = (still_since if still_since is not None else t) if speed < STILL_SPEED_M_S \
+                else None
+            if still_since is not None and t - still_since > FALSE_DECLARATION_GIVE_UP_S:
+                break
+        if unicycle:
+            uc = _unicycle(hs, state, psi_prev, dt_ctrl, mission.control.k_v, mission.control.k_w)
+            psi_prev = uc[2] if uc is not None else psi_prev
+        for _ in range(PHYSICS_SUBSTEPS):
+            if unicycle:
+                speed, omega = (uc[0], uc[1]) if uc is not None and not declared else (0.0, 0.0)
+                state = step_unicycle(state, speed, omega, dt_phys)
+            else:
+                accel = cmd if cmd is not None else velocity_hold_accel(
+                    state.velocity_m_s, vparams.max_accel_m_s2)
+                gust = gust_step(gust, veh.gust, dt_phys, rng)
+                state = step(state, accel, dt_phys, vparams, wind + gust)
+            n_tick += 1
+            t = n_tick * dt_phys
+            if t + 1e-9 >= next_capture:
+                next_capture += dt_cam
+                truth = cam.truth(state.position_m)
+                inside = in_cone(truth, axis, cam.params.fov_rad)
+                rec.frame(t, fov_margin_deg(truth, cam.params.fov_rad), not bool(inside.all()))
+                frame = cam.capture(t, state.position_m, axis, truth=truth)
+                pending.append((t + cam.params.latency_s, frame))
+    return EpisodeResult(metrics=rec.finish(), trace=rec.trace, sim_time_s=t)
+
+
+def _unicycle(
+    hs: HomingStep, state: VehicleState, psi_prev: float | None, dt_s: float, k_v: float,
+    k_w: float,
+) -> tuple[float, float, float] | None:
+    """(speed, turn rate, psi) of eq. (unicycle) from the field, None without a field."""
+    fv = hs.field
+    if fv is None:
+        return None
+    n = float(np.linalg.norm(fv.f))
+    f_unit = fv.f / n if n > 1e-12 else np.zeros(2)
+    uc = unicycle_command(f_unit, state.heading_rad, float(fv.v @ fv.v_star), fv.delta_min,
+                          psi_prev, dt_s, k_v, k_w)
+    return uc.speed_m_s, uc.turn_rate_rad_s, uc.psi_rad

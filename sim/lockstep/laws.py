@@ -1,0 +1,77 @@
+"""Homing laws for lockstep experiments: the field presets of CONTRACT section 7 over a
+mission's gains, and :class:`TunedField` for sweeps.
+
+A law is anything with ``step(tracked, velocity) -> HomingStep`` (:class:`Law`); a
+:data:`LawFactory` builds one from the mission's :class:`~companion.core.homing.HomingParams`.
+Factories here are frozen dataclasses, not closures, so episode specs that carry them
+pickle to worker processes. The peers from the literature (ALV, Tron-Daniilidis) live
+in :mod:`sim.bench.peers` and are factories of the same shape.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any, Protocol
+
+from companion.core.homing import HomingLaw, HomingParams, HomingStep
+from companion.core.types import FloatArray, TrackedBearings
+
+
+class Law(Protocol):
+    """A homing law: bearings + reported velocity -> one step."""
+
+    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray) -> HomingStep: ...
+
+
+FIELD_PRESETS: dict[str, dict[str, Any]] = {
+    "mission": {},
+    "paper": {"terminal": "paper", "range_proxy": "min", "guard_margin": 0.0},
+    "robust": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01},
+    "paper+mean": {"terminal": "paper", "range_proxy": "mean", "guard_margin": 0.0},
+    "paper+linear": {"terminal": "linear", "range_proxy": "min", "guard_margin": 0.0},
+}
+"""Named field settings of the general form (CONTRACT section 7) over a mission's gains."""
+
+LawFactory = Callable[[HomingParams], Law]
+
+
+@dataclass(frozen=True)
+class TunedField:
+    """A law factory for parameter sweeps: a :data:`FIELD_PRESETS` setting with the
+    mission's ``accel_gain``, ``damping`` and ``field.guard_margin`` overridden where given.
+
+    A frozen dataclass rather than a closure, so that specs carrying it pickle to
+    :func:`sim.bench.batch.run_many`'s worker processes.
+    """
+
+    preset: str = "mission"
+    accel_gain: float | None = None
+    damping_per_s: float | None = None
+    guard_margin: float | None = None
+
+    def __call__(self, params: HomingParams) -> Law:
+        gains = {k: v for k, v in (("accel_gain", self.accel_gain),
+                                   ("damping_per_s", self.damping_per_s)) if v is not None}
+        options: dict[str, Any] = dict(FIELD_PRESETS[self.preset])
+        if self.guard_margin is not None:
+            options["guard_margin"] = self.guard_margin
+        return HomingLaw(replace(params, **options, gains=replace(params.gains, **gains)))
+
+
+def field_law(preset: str) -> LawFactory:
+    """A factory for the navigation-field law with one of :data:`FIELD_PRESETS`.
+
+    Raises
+    ------
+    KeyError
+        ``preset`` is not a :data:`FIELD_PRESETS` name.
+    """
+    if preset not in FIELD_PRESETS:
+        raise KeyError(f"unknown field preset {preset!r}; known: {', '.join(FIELD_PRESETS)}")
+    return TunedField(preset)
+
+
+def resolve_law(law: str | LawFactory) -> LawFactory:
+    """A factory from a :data:`FIELD_PRESETS` name, or the factory itself."""
+    return field_law(law) if isinstance(law, str) else law

@@ -1,0 +1,259 @@
+"""World file (CONTRACT section 4) -> typed, frozen :class:`World`.
+
+A world is the simulator's truth: landmark positions, home, start, camera,
+vehicle, endpoints. The companion never reads it. The world names a mission
+file (companion parameters, path relative to the world file, default
+``configs/missions/default.yaml``); the mission's ``landmarks``,
+``home.bearings`` and ``fov_deg`` are filled from the truth: the landmark ids,
+the bearings from ``home`` (eq. (bearingdef)) and the camera's ``fov_deg``.
+
+Positions are NED metres, 3-vectors; a world whose ``home`` has 2 numbers is
+planar (x north, y east) and runs only in lockstep.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import msgspec
+import numpy as np
+
+from companion.config import Mission, build_mission
+from companion.core.control import gimbal_axis
+from companion.core.measurement import bearings_from
+from companion.core.types import FloatArray
+from companion.filedecode import decode_mapping, fail, read_yaml
+
+REPO_CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+DEFAULT_MISSION = REPO_CONFIGS / "missions" / "default.yaml"
+
+Positive = Annotated[float, msgspec.Meta(gt=0)]
+NonNegative = Annotated[float, msgspec.Meta(ge=0)]
+Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
+
+
+
+class CameraConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    fov_deg: Annotated[float, msgspec.Meta(gt=0, lt=180)] = 90.0
+    rate_hz: Positive = 30.0
+    noise_deg: NonNegative = 0.3
+    dropout: Probability = 0.02
+    latency_ms: NonNegative = 20.0
+    false_rate: NonNegative = 0.0
+
+
+class VehicleConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    accel_tau_s: NonNegative = 0.15
+    max_accel: Positive = 5.0
+    drag: NonNegative = 0.05
+    wind: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    gust: NonNegative = 0.0
+    velocity_noise: NonNegative = 0.02
+    # Extensions. model: the planar unicycle of eq. (unicycle) is lockstep-only.
+    model: Literal["multicopter", "unicycle"] = "multicopter"
+    # Test option: the autopilot reports positions shifted by this (NED m). The homing
+    # law never reads a position, so a kilometre of error must not matter.
+    position_report_offset_m: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+class WorldMavlink(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    url: str = "udpout:127.0.0.1:14550"
+    flavour: Literal["ardupilot", "px4"] = "ardupilot"
+
+
+class WorldZenoh(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    listen: list[str] = msgspec.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
+    connect: list[str] = msgspec.field(default_factory=list)
+
+
+class Fault(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """A fault injected into the running simulator (extension, for end-to-end tests).
+
+    kind: ``camera_off`` (no frames), ``occlude`` (``landmark`` not detected),
+    ``link_cut`` (MAVLink datagrams dropped both ways), ``mode`` (the pilot
+    switches to ``mode`` and back to GUIDED/OFFBOARD after ``duration_s``).
+    """
+
+    kind: Literal["camera_off", "occlude", "link_cut", "mode"]
+    at_s: NonNegative
+    duration_s: Positive
+    landmark: str | None = None
+    mode: str = "LOITER"
+
+
+class WorldFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """The world file exactly as written (CONTRACT section 4)."""
+
+    landmarks: dict[str, list[float]]
+    home: list[float]
+    start: list[float]
+    start_velocity: list[float] | None = None
+    mission: str | None = None
+    camera: CameraConfig = msgspec.field(default_factory=CameraConfig)
+    vehicle: VehicleConfig = msgspec.field(default_factory=VehicleConfig)
+    mavlink: WorldMavlink = msgspec.field(default_factory=WorldMavlink)
+    zenoh: WorldZenoh = msgspec.field(default_factory=WorldZenoh)
+    start_airborne: bool = True
+    max_time_s: Positive = 120.0
+    arrival_radius_m: Positive = 0.3
+    faults: list[Fault] = msgspec.field(default_factory=list)
+    # Extension: the seed of the camera and vehicle noise (``--seed`` overrides it).
+    seed: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class World:
+    """A validated world with its truth as arrays and the mission it implies.
+
+    Attributes
+    ----------
+    file : WorldFile
+        The keys as given (defaults filled in).
+    source : str
+        The world file's name.
+    dim : int
+        2 (planar, lockstep only) or 3.
+    landmark_ids : tuple[str, ...]
+        Ids in file order (rows of ``landmarks_m``).
+    landmarks_m, home_m, start_m, start_velocity_m_s : FloatArray
+        Truth, NED metres (and m/s).
+    mission : Mission
+        The companion's mission with home bearings from the truth.
+    mission_path : Path
+        The mission file it was built from.
+    """
+
+    file: WorldFile
+    source: str
+    dim: int
+    landmark_ids: tuple[str, ...]
+    landmarks_m: FloatArray
+    home_m: FloatArray
+    start_m: FloatArray
+    start_velocity_m_s: FloatArray
+    mission: Mission
+    mission_path: Path
+
+    @property
+    def camera(self) -> CameraConfig:
+        return self.file.camera
+
+    @property
+    def vehicle(self) -> VehicleConfig:
+        return self.file.vehicle
+
+    @property
+    def wind_m_s(self) -> FloatArray:
+        return np.asarray(self.file.vehicle.wind[: self.dim], dtype=np.float64)
+
+
+def _vector(values: list[float], dim: int | None, source: str, key: str) -> FloatArray:
+    vec = np.asarray(values, dtype=np.float64)
+    want = (dim,) if dim is not None else None
+    if vec.ndim != 1 or vec.shape[0] not in (2, 3):
+        fail(source, key, f"expected 2 or 3 numbers, got {len(values)}")
+    if want is not None and vec.shape != want:
+        fail(source, key, f"expected {dim} numbers like 'home', got {vec.shape[0]}")
+    if not np.all(np.isfinite(vec)):
+        fail(source, key, "values must be finite numbers")
+    return vec
+
+
+def mission_overrides(ids: tuple[str, ...], bearings: FloatArray, fov_deg: float) -> dict[str, Any]:
+    """The mission keys a world fills from its truth."""
+    return {
+        "landmarks": list(ids),
+        "home": {"bearings": {lid: [float(x) for x in b] for lid, b in zip(ids, bearings, strict=True)}},
+        "fov_deg": fov_deg,
+    }
+
+
+def cone_offset(
+    position_m: FloatArray, landmarks_m: FloatArray, ids: tuple[str, ...]
+) -> tuple[float, str]:
+    """The largest angle between a landmark's bearing and the mean bearing (the
+    gimbal's aim), radians, and that landmark's id."""
+    b = bearings_from(position_m, landmarks_m)
+    axis = gimbal_axis(b)
+    if axis is None:
+        return math.pi, ids[0]
+    ang = np.arccos(np.clip(b @ axis, -1.0, 1.0))
+    n = int(np.argmax(ang))
+    return float(ang[n]), ids[n]
+
+
+def build_world(raw: dict[str, Any], source: str, base_dir: Path) -> World:
+    """Validate a raw mapping into a World (mission loaded relative to ``base_dir``).
+
+    Raises
+    ------
+    ConfigError
+        Any key is wrong (the message names it), or the mission derived
+        from the truth is invalid (e.g. the home breaks the camera's FOV).
+    """
+    wf = decode_mapping(raw, WorldFile, source)
+    home = _vector(wf.home, None, source, "home")
+    dim = home.shape[0]
+    start = _vector(wf.start, dim, source, "start")
+    vel = (
+        _vector(wf.start_velocity, dim, source, "start_velocity")
+        if wf.start_velocity is not None
+        else np.zeros(dim)
+    )
+    if len(wf.landmarks) < 2:
+        fail(source, "landmarks", f"at least 2 landmarks are needed, got {len(wf.landmarks)}")
+    ids = tuple(wf.landmarks)
+    lms = np.vstack([_vector(wf.landmarks[i], dim, source, f"landmarks.{i}") for i in ids])
+    if len(wf.vehicle.wind) != 3:
+        fail(source, "vehicle.wind", f"expected 3 numbers, got {len(wf.vehicle.wind)}")
+    if len(wf.vehicle.position_report_offset_m) != 3:
+        fail(source, "vehicle.position_report_offset_m", "expected 3 numbers")
+    if wf.vehicle.model == "unicycle" and dim != 2:
+        fail(source, "vehicle.model", "the unicycle model needs a planar (2-D) world")
+    dist = np.linalg.norm(lms - home, axis=1)
+    if np.any(dist < 1e-6):
+        fail(source, "home", "home coincides with a landmark; its bearing is undefined")
+    for fault in wf.faults:
+        if fault.kind == "occlude" and fault.landmark not in ids:
+            fail(source, "faults.landmark", f"occlude needs a landmark id of this world, got "
+                 f"{fault.landmark!r}")
+    if dim == 3 and wf.start[2] > 0.0:
+        fail(source, "start", "start is below the ground (NED z must be <= 0)")
+    half_fov = 0.5 * math.radians(wf.camera.fov_deg)
+    for key, where in (("home", home), ("start", start)):
+        worst, lid = cone_offset(where, lms, ids)
+        if worst >= half_fov:
+            fail(source, key, f"landmark {lid} is {math.degrees(worst):.1f} deg from the mean "
+                 f"bearing at {key}, outside the camera cone (half angle "
+                 f"{math.degrees(half_fov):.1f} deg) that the gimbal rule centres there")
+    mission_path = (base_dir / wf.mission).resolve() if wf.mission else DEFAULT_MISSION
+    mission_raw = read_yaml(mission_path)
+    mission_raw.update(mission_overrides(ids, bearings_from(home, lms), wf.camera.fov_deg))
+    try:
+        mission = build_mission(mission_raw, str(mission_path))
+    except ValueError as exc:
+        fail(source, "mission", f"the mission implied by this world is invalid: {exc}")
+    return World(
+        file=wf,
+        source=source,
+        dim=dim,
+        landmark_ids=ids,
+        landmarks_m=lms,
+        home_m=home,
+        start_m=start,
+        start_velocity_m_s=vel,
+        mission=mission,
+        mission_path=mission_path,
+    )
+
+
+def load_world(path: str | Path, overrides: dict[str, Any] | None = None) -> World:
+    """Load and validate a world file; ``overrides`` replace top-level keys."""
+    p = Path(path)
+    raw = read_yaml(p)
+    if overrides:
+        raw = {**raw, **overrides}
+    return build_world(raw, str(p), p.resolve().parent)

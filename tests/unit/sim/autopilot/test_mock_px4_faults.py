@@ -1,0 +1,152 @@
+"""Mock autopilot in process: px4 offboard rules, world faults, report offset, bad input."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from companion.protocol import mavlink_events as ev
+from companion.protocol.mavlink_codec import MavlinkCodec
+from tests.unit.sim.autopilot.autopilot_harness import DT, Harness, moving_north
+
+
+def test_autopilot_px4_identity_and_offboard_refused_without_prestream() -> None:
+    h = Harness(mavlink={"flavour": "px4"})
+    hb = next(e for e in h.run(0.05) if isinstance(e, ev.AutopilotHeartbeat))
+    assert (hb.flavour, hb.mode) == ("px4", "OFFBOARD")
+    h.command(mav.MAV_CMD_DO_SET_MODE, 1, 3)  # POSCTL
+
+    h.accel([0.0, 0.0, 0.0])
+    h.run(0.3)
+    refused = h.command(mav.MAV_CMD_DO_SET_MODE, 1, 6)
+
+    assert refused == mav.MAV_RESULT_TEMPORARILY_REJECTED
+    assert h.ap.mode == "POSCTL"
+
+
+def test_autopilot_px4_offboard_accepted_after_1_s_stream() -> None:
+    h = Harness(mavlink={"flavour": "px4"})
+    h.command(mav.MAV_CMD_DO_SET_MODE, 1, 3)
+
+    for _ in range(12):
+        h.send(h.gcs.stop_setpoint(1, 1))
+        h.run(0.1)
+    result = h.command(mav.MAV_CMD_DO_SET_MODE, 1, 6)
+
+    assert result == mav.MAV_RESULT_ACCEPTED and h.ap.mode == "OFFBOARD"
+
+
+def test_autopilot_px4_falls_back_to_hold_after_1_s_without_setpoints() -> None:
+    h = Harness(mavlink={"flavour": "px4"})
+    moving_north(h)
+
+    h.run(0.9)
+    still_offboard = h.ap.mode
+    h.run(0.3)
+    h.run(2.0)
+
+    assert still_offboard == "OFFBOARD"
+    assert h.ap.mode == "AUTO_LOITER"
+    assert h.speed < 0.1
+
+
+def test_autopilot_px4_has_no_3_s_timeout_while_streaming() -> None:
+    h = Harness(mavlink={"flavour": "px4"})
+
+    for _ in range(40):
+        h.accel([0.5, 0.0, 0.0])
+        h.run(0.1)
+
+    assert h.ap.mode == "OFFBOARD" and h.velocity[0] > 1.6
+
+
+def test_autopilot_link_cut_fault_drops_both_ways() -> None:
+    h = Harness(faults=[{"kind": "link_cut", "at_s": 0.5, "duration_s": 1.0}])
+    h.run(0.6)
+
+    h.accel([1.0, 0.0, 0.0])
+    during = h.run(0.8)
+    after = h.run(0.8)
+
+    assert during == []
+    assert h.speed < 0.01
+    assert any(isinstance(e, ev.AutopilotHeartbeat) for e in after)
+
+
+def test_autopilot_mode_fault_switches_and_returns_to_guided() -> None:
+    h = Harness(faults=[{"kind": "mode", "at_s": 0.5, "duration_s": 1.0, "mode": "LOITER"}])
+
+    h.run(0.7)
+    during = h.ap.mode
+    h.run(1.0)
+
+    assert during == "LOITER" and h.ap.mode == "GUIDED"
+
+
+def test_autopilot_position_report_offset_shifts_position_not_velocity() -> None:
+    h = Harness(vehicle={"velocity_noise": 0.0, "position_report_offset_m": [1000, -500, 3]})
+    gcs = MavlinkCodec(255, 190)
+    h.ap.state = replace(h.ap.state, velocity_m_s=np.array([1.0, 0.0, 0.0]))
+
+    h.ap.step(DT)
+    raw = b"".join(h.ap.drain()[0])
+    gcs.receive_data(raw)
+    list(gcs.events())
+    lpn = [m for m in mav.MAVLink(None).parse_buffer(raw) or []
+           if m.get_type() == "LOCAL_POSITION_NED"]
+
+    truth = h.ap.state.position_m
+    assert lpn and lpn[0].x == pytest.approx(truth[0] + 1000, abs=0.01)
+    assert lpn[0].y == pytest.approx(truth[1] - 500, abs=0.01)
+    assert lpn[0].vx == pytest.approx(h.ap.state.velocity_m_s[0], abs=0.01)
+
+
+def test_autopilot_garbage_and_other_system_are_counted_not_fatal() -> None:
+    h = Harness()
+    other = MavlinkCodec(255, 190).command_long(7, 1, mav.MAV_CMD_DO_SET_MODE, (1, 5))
+
+    h.send(b"\xfd\x10garbage" * 5 + other + bytes(range(256)))
+    h.run(0.05)
+
+    stats = h.ap.links[0].codec.stats
+    assert stats.rejected > 0 and stats.not_for_us == 1
+    assert h.ap.mode == "GUIDED"
+
+
+finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=32)
+vectors = st.tuples(finite_or_not, finite_or_not, finite_or_not)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.one_of(
+    st.binary(max_size=120),
+    st.tuples(st.sampled_from([400, 22, 176, 511, 1000, 183, 512, 0]),
+              st.lists(finite_or_not, min_size=7, max_size=7)),
+    st.tuples(st.integers(0, 20), st.integers(0, 0xFFFF), vectors, vectors, vectors,
+              finite_or_not, finite_or_not),
+), max_size=12))
+def test_autopilot_any_input_is_never_fatal(inputs: list[Any]) -> None:
+    h = Harness()
+    for item in inputs:
+        if isinstance(item, bytes):
+            frame = item
+        elif len(item) == 2:
+            frame = h.gcs._pack(h.gcs._mav.command_long_encode(1, 1, item[0], 0, *item[1]))
+        else:
+            fr, mask, pos, vel, acc, yaw, rate = item
+            frame = h.gcs._pack(h.gcs._mav.set_position_target_local_ned_encode(
+                0, 1, 1, fr, mask, *pos, *vel, *acc, yaw, rate))
+
+        h.send(frame)
+        h.run(0.05)
+
+    assert np.all(np.isfinite(h.ap.state.position_m))
+    assert np.all(np.isfinite(h.ap.state.velocity_m_s))
+    assert math.isfinite(h.ap.state.heading_rad) and np.all(np.isfinite(h.ap.gimbal.axis_ned))

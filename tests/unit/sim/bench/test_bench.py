@@ -1,0 +1,200 @@
+"""``homing bench``: the bench file, its episodes, the table rows and the CLI function."""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from companion.errors import ConfigError
+from sim.bench.command import add_parser, load_bench
+from sim.bench.table import ROW_COLUMNS, EpisodeCase, floor_time_s, format_table, summarise
+
+CONFIGS = Path(__file__).resolve().parents[4] / "configs"
+WORLDS = CONFIGS / "worlds"
+
+
+def write_bench(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "b.yaml"
+    path.write_text(f"worlds: [{WORLDS / 'default.yaml'}]\ncontrollers: [robust]\n{text}",
+                    encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(("text", "key", "reason"), [
+    ("startz: 3\n", "startz", "did you mean 'starts'"),
+    ("noise_deg: [0, fast]\n", "noise_deg[1]", "expected a number"),
+    ("dropout: [1.5]\n", "dropout[0]", "<= 1"),
+    ("starts: 0\n", "starts", ">= 1"),
+    ("min_dist_m: 9\nmax_dist_m: 4\n", "max_dist_m", "above min_dist_m"),
+    ("noise_deg: []\n", "noise_deg", "at least one"),
+])
+def test_bench_file_errors_name_the_key(tmp_path: Path, text: str, key: str, reason: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        load_bench(write_bench(tmp_path, text))
+    assert f": {key}: " in str(err.value)
+    assert reason in str(err.value)
+
+
+def test_bench_unknown_controller_names_its_index(tmp_path: Path) -> None:
+    path = tmp_path / "b.yaml"
+    path.write_text(f"worlds: [{WORLDS / 'default.yaml'}]\ncontrollers: [robust, alvv]\n")
+    with pytest.raises(ConfigError, match=r"controllers\[1\]: unknown controller 'alvv'"):
+        load_bench(path)
+
+
+def test_bench_missing_world_names_its_index(tmp_path: Path) -> None:
+    path = tmp_path / "b.yaml"
+    path.write_text("worlds: [nowhere.yaml]\ncontrollers: [robust]\n")
+    with pytest.raises(ConfigError, match=r"worlds\[0\]: .*cannot read"):
+        load_bench(path)
+
+
+def test_bench_episodes_cross_every_axis_and_share_seeds_across_controllers() -> None:
+    bench = load_bench(CONFIGS / "bench" / "standard.yaml", starts_override=2)
+    pairs = bench.cases()
+    f = bench.file
+    unicycle = sum(w.vehicle.model == "unicycle" for w in bench.worlds)
+    per_start = len(f.noise_deg) * len(f.dropout)
+    want = 2 * per_start * (len(bench.worlds) * len(f.controllers) - unicycle * 2)
+    assert len(pairs) == want
+    seeds: dict[tuple[str, int, float, float], set[int]] = {}
+    for _, c in pairs:
+        seeds.setdefault((c.world, c.start_index, c.noise_deg, c.dropout), set()).add(c.seed)
+    assert all(len(s) == 1 for s in seeds.values())
+    assert len({next(iter(s)) for s in seeds.values()}) == len(seeds)
+    assert not any(c.controller in ("alv", "tron") and "unicycle" in c.world for _, c in pairs)
+
+
+def test_floor_time_on_hand_computed_cases() -> None:
+    # 10 m at 3 m/s^2 and 5 m/s: 5/3 s up to speed (4.17 m), 5/3 s down, 1.67 m at 5 m/s.
+    assert floor_time_s(10.0, 3.0, 5.0) == pytest.approx(5 / 3 + 5 / 3 + (10 - 25 / 3) / 5)
+    # 3 m never reaches 5 m/s: 1.5 m up in 1 s, 1.5 m down in 1 s.
+    assert floor_time_s(3.0, 3.0, 5.0) == pytest.approx(2.0)
+    v, a = 5.0, 3.0
+    assert floor_time_s(v * v / a, a, v) == pytest.approx(2 * v / a)  # the two profiles meet
+    assert floor_time_s(0.0, a, v) == 0.0
+
+
+def metrics(arrived: bool, t: float | None, viol: int, path: float, final: float,
+            t01: float | None) -> dict[str, Any]:
+    return {"arrived": arrived, "time_to_arrival_s": t, "fov_violations": viol,
+            "path_length_m": path, "straight_line_m": 10.0, "final_error_m": final,
+            "time_to_0p1m_s": t01}
+
+
+def test_summarise_rows_on_hand_made_episodes() -> None:
+    case = EpisodeCase("w", 0, "robust", 0.5, 0.0, 1, 3.0, 5.0)
+    other = EpisodeCase("w", 0, "paper", 0.5, 0.0, 1, 3.0, 5.0)
+    ms = [metrics(True, 10.0, 0, 12.0, 0.1, 9.0), metrics(True, 20.0, 3, 14.0, 0.2, None),
+          metrics(False, None, 1, 30.0, 4.0, None), metrics(False, None, 0, 5.0, 2.0, None),
+          metrics(True, 7.0, 0, 11.0, 0.05, 6.0)]
+    rows = summarise([case] * 4 + [other], ms, ["paper", "robust"])
+    assert [r["controller"] for r in rows] == ["paper", "robust"]
+    r = rows[1]
+    assert set(r) == set(ROW_COLUMNS)
+    assert r["episodes"] == 4 and r["arrival_rate"] == 0.5
+    assert r["fov_violation_share"] == 0.5
+    assert r["median_time_s"] == 15.0 and r["p90_time_s"] == 19.0
+    assert r["median_time_0p1m_s"] == 9.0
+    assert r["path_ratio"] == 1.3  # median of 1.2 and 1.4
+    assert r["median_final_error_m"] == pytest.approx(1.1)
+    floor = floor_time_s(10.0, 3.0, 5.0)
+    assert r["floor_ratio"] == pytest.approx(round(15.0 / floor, 2))
+    assert rows[0]["p90_time_s"] == 7.0
+    table = format_table(rows)
+    assert "robust" in table.splitlines()[2] and "50.0%" in table.splitlines()[2]
+
+
+def test_quick_bench_runs_via_the_cli_function(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    parser = argparse.ArgumentParser(prog="homing")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    out = tmp_path / "quick.json"
+    args = parser.parse_args(["bench", str(CONFIGS / "bench" / "quick.yaml"), "--starts", "1",
+                              "--max-time", "3", "--processes", "1", "--quiet", "--json",
+                              str(out), "--per-episode"])
+
+    code = args.func(args)
+
+    assert code == 0
+    data = json.loads(out.read_text())
+    bench = load_bench(CONFIGS / "bench" / "quick.yaml", starts_override=1)
+    f = bench.file
+    assert len(data["rows"]) == len(f.controllers) * len(f.noise_deg) * len(f.dropout)
+    assert {(r["controller"], r["noise_deg"], r["dropout"]) for r in data["rows"]} == {
+        (c, n, d) for c in f.controllers for n in f.noise_deg for d in f.dropout}
+    for row in data["rows"]:
+        assert list(row) == list(ROW_COLUMNS)
+        assert row["episodes"] == len(f.worlds)
+        assert 0.0 <= row["arrival_rate"] <= 1.0
+    assert len(data["per_episode"]) == data["episodes"] == len(bench.episodes())
+    assert all(math.isclose(e["sim_time_s"], 3.0, abs_tol=0.05) for e in data["per_episode"])
+    printed = capsys.readouterr().out
+    assert printed.count("\n") >= len(data["rows"]) + 1
+    assert "tron" in printed and "T/floor" in printed
+
+
+def test_parts_of_a_bench_are_the_whole_bench() -> None:
+    whole = load_bench(CONFIGS / "bench" / "standard.yaml", starts_override=4)
+    tail = load_bench(CONFIGS / "bench" / "standard.yaml", starts_override=4, first_start=3)
+    head = [c for c in whole.cases() if c[1].start_index < 3]
+
+    def key(pair: Any) -> tuple[Any, ...]:
+        spec, case = pair
+        return (case.world, case.start_index, case.controller, case.noise_deg, case.dropout,
+                case.seed, tuple(spec.start_m))
+
+    assert sorted(map(key, whole.cases())) == sorted(map(key, head + tail.cases()))
+    assert {c.start_index for _, c in tail.cases()} == {3}
+
+
+def test_first_start_beyond_the_starts_names_the_key(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"starts.*first start 5"):
+        load_bench(write_bench(tmp_path, "starts: 5\n"), first_start=5)
+
+
+def test_merged_parts_give_the_rows_of_the_whole_run(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    parser = argparse.ArgumentParser(prog="homing")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    quick = str(CONFIGS / "bench" / "quick.yaml")
+    common = ["--starts", "2", "--max-time", "2", "--processes", "1", "--quiet", "--per-episode"]
+
+    def run(*extra: str) -> dict[str, Any]:
+        out = tmp_path / f"run{len(list(tmp_path.iterdir()))}.json"
+        args = parser.parse_args(["bench", quick, *common, "--json", str(out), *extra])
+        assert args.func(args) == 0
+        data: dict[str, Any] = json.loads(out.read_text())
+        data["_path"] = str(out)
+        return data
+
+    whole = run()
+    first = run("--starts", "1")
+    second = run("--first-start", "1")
+    merged_path = tmp_path / "merged.json"
+    args = parser.parse_args(["bench", "--merge", first["_path"], second["_path"], "--json",
+                              str(merged_path)])
+    capsys.readouterr()
+
+    assert args.func(args) == 0
+    merged = json.loads(merged_path.read_text())
+    assert merged["rows"] == whole["rows"]
+    assert merged["episodes"] == whole["episodes"] == first["episodes"] + second["episodes"]
+    assert "merged from 2 runs" in capsys.readouterr().out
+
+    packed = tmp_path / "merged.json.gz"
+    args = parser.parse_args(["bench", "--merge", first["_path"], second["_path"], "--json",
+                              str(packed), "--per-episode"])
+    assert args.func(args) == 0
+    assert json.loads(gzip.decompress(packed.read_bytes()))["rows"] == whole["rows"]
+    capsys.readouterr()
+
+    again = parser.parse_args(["bench", "--merge", first["_path"], first["_path"]])
+    assert again.func(again) == 2
+    assert "is also in" in capsys.readouterr().err

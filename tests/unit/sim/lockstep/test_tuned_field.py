@@ -1,0 +1,55 @@
+"""TunedField: the sweep's law factory applies exactly the overrides it names, and pickles."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+
+from companion.core.homing import HomingLaw, HomingParams
+from companion.core.types import TrackedBearings
+from sim.lockstep.laws import TunedField, field_law
+
+
+def _params() -> HomingParams:
+    home = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    home = home + 0.5
+    home /= np.linalg.norm(home, axis=1, keepdims=True)
+    return HomingParams(landmark_ids=("a", "b", "c"), home_bearings=home,
+                        fov_rad=np.radians(120.0), eps=0.05)
+
+
+def test_overrides_reach_the_law_and_nothing_else_changes() -> None:
+    base = _params()
+    law = TunedField("paper", accel_gain=1.5, damping_per_s=0.7, guard_margin=0.02)(base)
+    assert isinstance(law, HomingLaw)
+    p = law.params
+    assert (p.gains.accel_gain, p.gains.damping_per_s, p.guard_margin) == (1.5, 0.7, 0.02)
+    assert (p.terminal, p.range_proxy) == ("paper", "min")
+    assert p.gains.max_accel_m_s2 == base.gains.max_accel_m_s2
+    assert p.gains.max_speed_m_s == base.gains.max_speed_m_s
+
+
+def test_no_override_is_the_preset_itself() -> None:
+    base = _params()
+    tuned = TunedField("robust")(base)
+    plain = field_law("robust")(base)
+    assert isinstance(tuned, HomingLaw) and isinstance(plain, HomingLaw)
+    assert tuned.params == plain.params
+
+
+def test_gain_changes_the_setpoint_as_the_double_integrator_says() -> None:
+    base = _params()
+    u = base.home_bearings + np.array([0.05, -0.03, 0.02])
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    tracked = TrackedBearings(stamp_s=0.0, landmark_ids=base.landmark_ids, bearings_ned=u)
+    vel = np.zeros(3)
+    slow = TunedField("robust", accel_gain=0.5)(base).step(tracked, vel)
+    fast = TunedField("robust", accel_gain=1.0)(base).step(tracked, vel)
+    assert slow.accel_ned_m_s2 is not None and fast.accel_ned_m_s2 is not None
+    np.testing.assert_allclose(fast.accel_ned_m_s2, 2.0 * slow.accel_ned_m_s2, rtol=1e-12)
+
+
+def test_pickles_for_worker_processes() -> None:
+    t = TunedField("robust", accel_gain=2.0, damping_per_s=1.0, guard_margin=0.0)
+    assert pickle.loads(pickle.dumps(t)) == t
