@@ -24,6 +24,7 @@ ticks, ms).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
@@ -43,12 +44,14 @@ from companion.core.tracking import tracker_from_config
 from companion.core.types import BearingFrame, FloatArray, VelocityReport
 from companion.flightlog import FlightLog
 from companion.protocol.bearing_codec import StatusMessage
+from companion.protocol.mavlink_events import Intent, intent_mode
 
 log = logging.getLogger("homing.fly")
 
 VELOCITY_STALE_S = 0.5
 STATUS_PERIOD_S = 0.2
-CONTROL_MODES = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
+SEND_ERROR_REPORT_S = 5.0
+"""A failing send is logged and told to the pilot (STATUSTEXT) at most this often."""
 
 
 class Received(Protocol):
@@ -109,7 +112,7 @@ class LinkLike(Protocol):
 
     def send_statustext(self, text: str) -> None: ...
 
-    def set_mode(self, name: str) -> None: ...
+    def request(self, intent: Intent) -> None: ...
 
 
 class Companion:
@@ -155,6 +158,9 @@ class Companion:
         self._next_status_s = -math.inf
         self._lateness_ms: deque[float] = deque(maxlen=500)
         self._overruns = 0
+        self.send_errors = 0
+        self._next_error_report_s = -math.inf
+        self._control_mode = intent_mode(mission.mavlink.autopilot, "control")
 
     def ingest(self, frame: BearingFrame) -> None:
         """Fold a camera frame into the tracker (its stamp is the capture time)."""
@@ -168,7 +174,7 @@ class Companion:
         unix = self.wall()
         m = self.mission
         link = self.link
-        link.poll(now)
+        self._guarded("poll", lambda: link.poll(now), now)
         vel_report = link.velocity()
         vel_ok = vel_report is not None and link.velocity_age_s(now) <= VELOCITY_STALE_S
         velocity = vel_report.velocity_ned_m_s if vel_report is not None else np.zeros(3)
@@ -182,7 +188,7 @@ class Companion:
         alive = link.autopilot_alive(now, m.timeouts.autopilot_s)
         inputs = Inputs(
             t_s=now, link_ok=alive,
-            mode_ok=alive and status is not None and status.mode == CONTROL_MODES[m.mavlink.autopilot],
+            mode_ok=alive and status is not None and status.mode == self._control_mode,
             armed=status is not None and status.armed,
             bearings_fresh=now - self.last_frame_s <= m.timeouts.bearings_s,
             field_ok=hs.accel_ned_m_s2 is not None, velocity_ok=vel_ok, arrived=arrived,
@@ -190,18 +196,21 @@ class Companion:
             stop_requested=self.stop_requested.is_set())
         before = self.supervisor.state
         d = self.supervisor.step(inputs)
-        self._act(d, hs)
+        self._act(d, hs, now)
         if d.changed:
             if d.state is State.ARRIVED:
                 self.declared = True
             self.log.event("state", t=unix, **{"from": before.value}, to=d.state.value,
                            reason=d.reason)
             log.info("%s -> %s (%s)", before.value, d.state.value, d.reason)
-            if d.statustext:
-                link.send_statustext(d.statustext)
-        if d.request_mode:
-            link.set_mode(d.request_mode)
-            self.log.event("mode_request", t=unix, mode=d.request_mode)
+            text = d.statustext
+            if text:
+                self._guarded("STATUSTEXT", lambda: link.send_statustext(text), now)
+        handover = d.handover
+        if handover:
+            self._guarded(f"{handover} request", lambda: link.request(handover), now)
+            self.log.event("mode_request", t=unix, intent=handover,
+                           mode=intent_mode(m.mavlink.autopilot, handover))
         self._gimbal(now, hs, d)
         self._status(now, unix, hs, d)
         took_ms = (self.mono() - t0) * 1000.0
@@ -213,13 +222,40 @@ class Companion:
         self.last_step, self.last_decision = hs, d
         return d
 
-    def _act(self, d: Decision, hs: HomingStep) -> None:
-        if d.action is Action.ACCEL and hs.accel_ned_m_s2 is not None:
-            self.link.send_accel(hs.accel_ned_m_s2)
-            self.last_accel = hs.accel_ned_m_s2
+    def _act(self, d: Decision, hs: HomingStep, now: float) -> None:
+        accel = hs.accel_ned_m_s2
+        if d.action is Action.ACCEL and accel is not None and \
+                self._guarded("acceleration setpoint", lambda: self.link.send_accel(accel), now):
+            self.last_accel = accel
         elif d.action in (Action.STOP, Action.ACCEL):
-            self.link.send_stop()
+            # A stop, or an acceleration that could not be sent: brake (CONTRACT 6).
+            self._guarded("stop setpoint", self.link.send_stop, now)
             self.last_accel = np.zeros(3)
+
+    def _guarded(self, what: str, send: Callable[[], object], now: float) -> bool:
+        """Run one send (or the link poll); an error in it must not end the flight.
+
+        Any exception is caught here, at the loop's boundary with the link: one message that
+        cannot be built (``LocalProtocolError``) or sent (``OSError``), or a bug in an encoder,
+        costs that message only. It is counted, logged and told to the pilot at most every
+        :data:`SEND_ERROR_REPORT_S`; the caller keeps the safe behaviour of the state (an
+        acceleration that fails falls back to the stop setpoint).
+        """
+        try:
+            send()
+        except Exception as exc:  # the loop must survive any one send (see the docstring)
+            self.send_errors += 1
+            if now >= self._next_error_report_s:
+                self._next_error_report_s = now + SEND_ERROR_REPORT_S
+                log.error("%s failed: %s: %s (%d send errors so far; flying on)", what,
+                          type(exc).__name__, exc, self.send_errors)
+                self.log.event("send_error", t=self.wall(), what=what,
+                               error=f"{type(exc).__name__}: {exc}")
+                if what != "STATUSTEXT":
+                    with contextlib.suppress(Exception):
+                        self.link.send_statustext(f"homing: {what} failed")
+            return False
+        return True
 
     def _gimbal(self, now: float, hs: HomingStep, d: Decision) -> None:
         g = self.mission.gimbal
@@ -229,7 +265,7 @@ class Companion:
             return
         self._next_gimbal_s = now + 1.0 / g.rate_hz
         pitch, yaw = axis_to_pitch_yaw(hs.gimbal_axis_ned)
-        self.link.send_gimbal(pitch, yaw)
+        self._guarded("gimbal command", lambda: self.link.send_gimbal(pitch, yaw), now)
 
     def jitter_ms(self) -> float:
         """p99 lateness of the periodic ticks over the last 500, ms."""
@@ -252,7 +288,8 @@ class Companion:
                    "bearing_msgs_rejected": self.bus.bearings_rejected,
                    "mavlink_rejected": self.link.frames_rejected,
                    "mavlink_bytes_discarded": self.link.bytes_discarded,
-                   "gated_out": self.tracker.gated_out, "declared": self.declared}))
+                   "gated_out": self.tracker.gated_out, "declared": self.declared,
+                   "send_errors": self.send_errors}))
 
     def _log_tick(self, unix: float, hs: HomingStep, d: Decision, velocity: FloatArray,
                   new_frame: bool, took_ms: float) -> None:
@@ -289,7 +326,7 @@ class Companion:
             if d is None or d.action is Action.ACCEL:
                 # Never end on an acceleration (CONTRACT 6): leave a stop behind.
                 for _ in range(3):
-                    self.link.send_stop()
+                    self._guarded("stop setpoint", self.link.send_stop, self.mono())
             self.log.event("stop", t=self.wall(), state=self.supervisor.state.value)
 
 

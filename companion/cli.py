@@ -116,11 +116,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
     print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json)
-    if m["companion_exit"] not in (0, None):
-        print(f"homing demo: the companion exited with {m['companion_exit']} "
-              f"(see {args.out / 'fly.stderr.txt'})", file=sys.stderr)
     _print_summary(str(world), m)
     print(f"plot: {plot}\nflight log: {log}\nfiles: {args.out}")
+    if m["companion_failure"]:
+        # Even if the vehicle arrived: a companion that crashed did not finish the job
+        # (hand-over, stop) and a user must see it.
+        print(f"homing demo: the companion failed ({m['companion_failure']}); see "
+              f"{args.out / 'fly.stderr.txt'}", file=sys.stderr)
+        return 1
     return 0 if m["arrived"] else 1
 
 

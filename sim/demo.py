@@ -134,6 +134,22 @@ def _stop(proc: subprocess.Popen[bytes], sig: int, wait_s: float) -> int | None:
     return proc.returncode
 
 
+def companion_failure(exit_status: int | None, stderr_path: Path) -> str | None:
+    """Why the companion run counts as failed, or None: a non-zero exit status, or a Python
+    traceback on its stderr (an exception that a thread or a handler printed and survived is
+    still a bug a user must see)."""
+    reasons = []
+    if exit_status not in (0, None):
+        reasons.append(f"exit status {exit_status}")
+    try:
+        text = stderr_path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        text = ""
+    if "Traceback (most recent call last)" in text:
+        reasons.append("a traceback on stderr")
+    return " and ".join(reasons) if reasons else None
+
+
 class Watcher:
     """Truth stream + companion status -> metrics and the progress line."""
 
@@ -195,7 +211,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
              json_out: Path | None, world_overrides: dict[str, Any] | None = None,
              quiet: bool = False, on_tick: Hook | None = None) -> dict[str, Any]:
     """Run the networked demo; return the metrics plus ``companion_exit``,
-    ``sim_start_unix``, ``mavlink_rejected`` and the ``watcher`` (tests read its truth log).
+    ``companion_failure`` (:func:`companion_failure`), ``sim_start_unix``, ``mavlink_rejected`` and the ``watcher`` (tests read its truth log).
 
     ``on_tick(watcher, ports)`` is called every loop iteration (tests inject
     faults and garbage with it); ``world_overrides`` are merged into the world.
@@ -267,6 +283,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
     if json_out is not None:
         json_out.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     extra = watcher.status.extra if watcher.status is not None else {}
-    return {**metrics, "companion_exit": fly_exit, "sim_start_unix": watcher.sim_start_unix,
+    return {**metrics, "companion_exit": fly_exit,
+            "companion_failure": companion_failure(fly_exit, files.fly_log),
+            "sim_start_unix": watcher.sim_start_unix,
             "mavlink_rejected": extra.get("mavlink_rejected"),
             "mavlink_bytes_discarded": extra.get("mavlink_bytes_discarded"), "watcher": watcher}

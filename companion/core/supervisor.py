@@ -20,7 +20,7 @@ state and whose predicate holds fires (one transition per tick). The
 :class:`Decision` says what to send: acceleration (``ACCEL``), the
 zero-velocity stop of CONTRACT section 6 (``STOP``: an autopilot holds the
 last acceleration until its timeout, so braking by acceleration alone
-overshoots), or nothing (``SILENT``); a mode to request once; a
+overshoots), or nothing (``SILENT``); a hand-over intent (hold, land) once; a
 STATUSTEXT for the pilot on every change ("homing: HOLD, bearings lost").
 
 The companion never switches the mode back to GUIDED / OFFBOARD: the pilot
@@ -32,7 +32,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
-from typing import ClassVar
+from typing import Literal
 
 
 class State(Enum):
@@ -51,6 +51,11 @@ class Action(Enum):
     STOP = "stop"
     SILENT = "silent"
 
+
+Handover = Literal["hold", "land"]
+"""What the autopilot is asked to do after arrival (mission ``arrival.then``, but ``none``).
+The supervisor asks for an intent; the MAVLink link names the mode per autopilot
+(``companion.protocol.mavlink_events.INTENT_MODES``)."""
 
 STOP_MAX_S = 2.0
 """Longest a stop (arrival or signal) sends zero-velocity setpoints before moving on."""
@@ -107,7 +112,7 @@ class Decision:
     action: Action
     changed: bool = False
     reason: str = ""
-    request_mode: str | None = None
+    handover: Handover | None = None
     finished: bool = False
 
     @property
@@ -179,16 +184,14 @@ class Supervisor:
     Parameters
     ----------
     autopilot
-        ``ardupilot`` or ``px4``: which mode a ``hold`` / ``land`` request names,
-        and whether WAIT_MODE pre-streams stop setpoints (PX4 offboard rule).
+        ``ardupilot`` or ``px4``: whether WAIT_MODE pre-streams stop setpoints (PX4
+        enters OFFBOARD only behind a setpoint stream).
     then
-        The mission's ``arrival.then``: ``hold``, ``land`` or ``none``.
+        The mission's ``arrival.then``: ``hold``, ``land`` or ``none``; the hand-over
+        intent of the :class:`Decision` that ends ARRIVED.
     start_s
         The clock at construction.
     """
-
-    HOLD_MODE: ClassVar[dict[str, str]] = {"ardupilot": "LOITER", "px4": "AUTO.LOITER"}
-    LAND_MODE: ClassVar[dict[str, str]] = {"ardupilot": "LAND", "px4": "AUTO.LAND"}
 
     def __init__(self, autopilot: str = "ardupilot", then: str = "hold", start_s: float = 0.0) -> None:
         self.autopilot = autopilot
@@ -205,16 +208,16 @@ class Supervisor:
                 self.state = rule.target
                 self.entered_s = inputs.t_s
                 return Decision(self.state, self._action(), True, rule.reason,
-                                request_mode=self._then_mode() if handover else None,
+                                handover=self._handover() if handover else None,
                                 finished=self.state in (State.DONE, State.ABORT))
         return Decision(self.state, self._action(),
                         finished=self.state in (State.DONE, State.ABORT))
 
-    def _then_mode(self) -> str | None:
+    def _handover(self) -> Handover | None:
         if self.then == "hold":
-            return self.HOLD_MODE.get(self.autopilot)
+            return "hold"
         if self.then == "land":
-            return self.LAND_MODE.get(self.autopilot)
+            return "land"
         return None
 
     def _action(self) -> Action:

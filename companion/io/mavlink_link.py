@@ -56,7 +56,6 @@ REQUEST_RETRY_S = 1.0
 AUTOPILOT_LOST_S = 3.0
 GIMBAL_ACK_TIMEOUT_S = 2.0
 PX4_PRESTREAM_S = 1.2
-CONTROL_MODES = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
 
 
 def load_signing_key(path: str | Path) -> bytes:
@@ -235,7 +234,7 @@ class MavlinkLink:
     def in_control(self, now_s: float, timeout_s: float = AUTOPILOT_LOST_S) -> bool:
         """Alive, armed and in the mode we command in (GUIDED or OFFBOARD)."""
         return (self.autopilot_alive(now_s, timeout_s) and self.status is not None
-                and self.status.armed and self.status.mode == CONTROL_MODES[self.flavour])
+                and self.status.armed and self.status.mode == ev.intent_mode(self.flavour, "control"))
 
     @property
     def frames_rejected(self) -> int:
@@ -290,8 +289,20 @@ class MavlinkLink:
         raw = text.encode("utf-8")[:50].decode("utf-8", "ignore")
         self._send(self.codec.statustext(severity, raw))
 
+    def request(self, intent: ev.Intent) -> None:
+        """Ask the autopilot for an intent (``control``, ``hold``, ``land``): the flavour's mode
+        of :data:`companion.protocol.mavlink_events.INTENT_MODES`, sent by :meth:`set_mode`."""
+        self.set_mode(ev.intent_mode(self.flavour, intent))
+
     def set_mode(self, name: str) -> None:
-        """Ask for a mode. px4 OFFBOARD waits for a setpoint stream first (see the docstring)."""
+        """Ask for a mode by the codec's name. px4 OFFBOARD waits for a setpoint stream first
+        (see the module docstring).
+
+        Raises
+        ------
+        LocalProtocolError
+            ``name`` is not a mode of this flavour (nothing is sent).
+        """
         if self.flavour == "px4" and name == "OFFBOARD":
             self._pending_mode = name
             self._next_mode_request_s = -math.inf

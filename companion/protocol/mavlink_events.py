@@ -73,6 +73,32 @@ def px4_mode_name(custom_mode: int) -> str:
     return f"UNKNOWN_{custom_mode}"
 
 
+Intent = Literal["control", "hold", "land"]
+"""What the companion wants of the autopilot, whatever it is: ``control`` (the mode the companion
+commands in), ``hold`` (hover in place, the hand-over after arrival) and ``land``."""
+
+INTENT_MODES: dict[str, dict[Intent, str]] = {
+    # ArduCopter: GUIDED takes SET_POSITION_TARGET_LOCAL_NED (mode_guided.cpp), LOITER holds
+    # position, LAND descends at LAND_SPEED.
+    "ardupilot": {"control": "GUIDED", "hold": "LOITER", "land": "LAND"},
+    # PX4: OFFBOARD takes setpoints; Hold is AUTO_LOITER (main 4, sub 3) and Land AUTO_LAND
+    # (main 4, sub 6) in px4_custom_mode.h, which QGroundControl shows as "Hold" and "Land".
+    "px4": {"control": "OFFBOARD", "hold": "AUTO_LOITER", "land": "AUTO_LAND"},
+}
+"""The one table of mode names per intent and flavour; every other module asks it."""
+
+
+def intent_mode(flavour: Flavour, intent: Intent) -> str:
+    """The mode name of ``intent`` for ``flavour`` (a name :func:`custom_mode_for` knows).
+
+    Raises
+    ------
+    KeyError
+        ``flavour`` is not ``ardupilot`` or ``px4``.
+    """
+    return INTENT_MODES[flavour][intent]
+
+
 def custom_mode_for(flavour: Flavour, name: str) -> int | None:
     """Custom mode number for a mode name of this flavour; None if there is none."""
     if flavour == "ardupilot":

@@ -49,8 +49,8 @@ from sim.lockstep.truth import SimTruth
 from sim.lockstep.vehicle import VehicleParams, VehicleState, reported_velocity, step
 from sim.lockstep.world import World
 
-GUIDED_MODES = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
-HOLD_MODES = {"ardupilot": "LOITER", "px4": "AUTO_LOITER"}
+GUIDED_MODES = {f: modes["control"] for f, modes in ev.INTENT_MODES.items()}
+HOLD_MODES = {f: modes["hold"] for f, modes in ev.INTENT_MODES.items()}
 GROUND_MODES = {"ardupilot": "STABILIZE", "px4": "POSCTL"}
 TARGET_MODES = {"AUTO", "RTL", "LOITER", "GUIDED", "CIRCLE", "POSHOLD", "BRAKE", "SMART_RTL",
                 "OFFBOARD", "POSCTL", "AUTO_LOITER", "AUTO_RTL", "AUTO_MISSION"}

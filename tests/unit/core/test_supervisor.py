@@ -65,19 +65,19 @@ def test_supervisor_goes_silent_the_tick_the_pilot_leaves_guided_and_never_switc
     sup = homing()
     d = sup.step(replace(FLYING, t_s=1.0, mode_ok=False))
     assert d.state is State.WAIT_MODE and d.action is Action.SILENT
-    assert d.request_mode is None
+    assert d.handover is None
     for t in (1.02, 2.0, 4.0):
         d = sup.step(replace(FLYING, t_s=t, mode_ok=False))
-        assert d.action is Action.SILENT and d.request_mode is None
+        assert d.action is Action.SILENT and d.handover is None
     d = sup.step(replace(FLYING, t_s=4.02))
     assert d.state is State.HOMING
 
 
-@pytest.mark.parametrize(("autopilot", "then", "mode"), [
-    ("ardupilot", "hold", "LOITER"), ("ardupilot", "land", "LAND"), ("ardupilot", "none", None),
-    ("px4", "hold", "AUTO.LOITER"), ("px4", "land", "AUTO.LAND")])
+@pytest.mark.parametrize(("autopilot", "then", "intent"), [
+    ("ardupilot", "hold", "hold"), ("ardupilot", "land", "land"), ("ardupilot", "none", None),
+    ("px4", "hold", "hold"), ("px4", "land", "land"), ("px4", "none", None)])
 def test_supervisor_arrival_stops_then_hands_over(autopilot: str, then: str,
-                                                  mode: str | None) -> None:
+                                                  intent: str | None) -> None:
     sup = homing(autopilot, then)
     d = sup.step(replace(FLYING, t_s=10.0, arrived=True))
     assert d.state is State.ARRIVED and d.action is Action.STOP
@@ -85,7 +85,7 @@ def test_supervisor_arrival_stops_then_hands_over(autopilot: str, then: str,
     assert d.state is State.ARRIVED and d.action is Action.STOP  # not yet still
     d = sup.step(replace(FLYING, t_s=10.6, still=True))
     assert d.state is State.DONE and d.action is Action.SILENT and d.finished
-    assert d.request_mode == mode
+    assert d.handover == intent
 
 
 def test_supervisor_arrival_stop_is_bounded_in_time() -> None:

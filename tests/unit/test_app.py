@@ -1,0 +1,169 @@
+"""The companion loop (companion.app.Companion) with hand-written fakes of the link and the bus.
+
+Time is the fakes' clock: every step is driven by the test, no socket and no sleep.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from companion.app import Companion
+from companion.core.measurement import bearings_from
+from companion.core.supervisor import State
+from companion.core.types import BearingFrame, Detection, FloatArray, VelocityReport
+from companion.errors import LocalProtocolError
+from companion.protocol.bearing_codec import StatusMessage
+from companion.protocol.mavlink_events import Intent
+from sim.lockstep.world import load_world
+from tests.conftest import CONFIGS
+
+
+@dataclass
+class Status:
+    mode: str = "GUIDED"
+    armed: bool = True
+
+
+@dataclass
+class FakeLink:
+    """A link whose autopilot is alive, armed, in GUIDED and still; optionally failing sends."""
+
+    fail_accel: bool = False
+    fail_request: bool = False
+    status: Status = field(default_factory=Status)
+    setpoints_sent: int = 0
+    frames_rejected: int = 0
+    bytes_discarded: int = 0
+    sent: list[str] = field(default_factory=list)
+    texts: list[str] = field(default_factory=list)
+    requests: list[str] = field(default_factory=list)
+    now_s: float = 0.0
+
+    def poll(self, now_s: float) -> object:
+        self.now_s = now_s
+        return []
+
+    def autopilot_alive(self, now_s: float, timeout_s: float = 3.0) -> bool:
+        return True
+
+    def velocity(self) -> VelocityReport | None:
+        return VelocityReport(self.now_s, np.zeros(3))
+
+    def velocity_age_s(self, now_s: float) -> float:
+        return 0.0
+
+    def send_accel(self, accel_ned_m_s2: FloatArray) -> None:
+        if self.fail_accel:
+            raise LocalProtocolError("cannot encode SET_POSITION_TARGET_LOCAL_NED: test")
+        self.sent.append("accel")
+
+    def send_stop(self) -> None:
+        self.sent.append("stop")
+
+    def send_gimbal(self, pitch_rad: float, yaw_rad: float) -> None:
+        self.sent.append("gimbal")
+
+    def send_statustext(self, text: str) -> None:
+        self.texts.append(text)
+
+    def request(self, intent: Intent) -> None:
+        if self.fail_request:
+            raise LocalProtocolError(f"unknown mode for {intent}: test")
+        self.requests.append(intent)
+
+
+class FakeBus:
+    bearings_rejected = 0
+
+    def __init__(self) -> None:
+        self.status: list[StatusMessage] = []
+
+    def wait_bearings(self, after_seq: int, timeout_s: float) -> None:
+        return None
+
+    def publish_status(self, status: StatusMessage) -> None:
+        self.status.append(status)
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 1000.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _companion(link: FakeLink) -> tuple[Companion, Clock, FloatArray, tuple[str, ...]]:
+    world = load_world(CONFIGS / "worlds" / "default.yaml")
+    clock = Clock()
+    app = Companion(world.mission, link, FakeBus(), mono=clock, wall=clock)
+    return app, clock, bearings_from(world.start_m, world.landmarks_m), world.landmark_ids
+
+
+def _fly(app: Companion, clock: Clock, bearings: FloatArray, ids: tuple[str, ...],
+         seconds: float) -> list[State]:
+    states = []
+    for _ in range(int(seconds * 50)):
+        clock.t += 0.02
+        app.ingest(BearingFrame(clock.t, tuple(Detection(i, b) for i, b in zip(ids, bearings,
+                                                                              strict=True))))
+        states.append(app.step(new_frame=True).state)
+    return states
+
+
+def test_companion_flies_home_with_accelerations_on_a_healthy_link() -> None:
+    link = FakeLink()
+    app, clock, bearings, ids = _companion(link)
+    states = _fly(app, clock, bearings, ids, 2.0)
+    assert State.HOMING in states
+    assert "accel" in link.sent and app.send_errors == 0
+
+
+def test_a_send_that_raises_does_not_end_the_flight_and_falls_back_to_a_stop() -> None:
+    link = FakeLink(fail_accel=True)
+    app, clock, bearings, ids = _companion(link)
+    states = _fly(app, clock, bearings, ids, 8.0)
+    assert states[-1] is State.HOMING  # still flying: the supervisor never saw the error
+    assert "accel" not in link.sent
+    assert link.sent.count("stop") >= 0.9 * states.count(State.HOMING)
+    assert app.send_errors >= states.count(State.HOMING)
+    # Told to the pilot, rate-limited (one STATUSTEXT per 5 s, not one per tick).
+    failures = [t for t in link.texts if "failed" in t]
+    assert failures and failures[0].startswith("homing: acceleration setpoint failed")
+    assert len(failures) <= 2
+
+
+def test_a_handover_request_that_raises_still_finishes_the_flight() -> None:
+    world = load_world(CONFIGS / "worlds" / "default.yaml")
+    link = FakeLink(fail_request=True)
+    app, clock, _, ids = _companion(link)
+    home = bearings_from(world.home_m, world.landmarks_m)
+    states = _fly(app, clock, home, ids, 6.0)
+    assert State.ARRIVED in states and states[-1] is State.DONE
+    assert any("hold request failed" in t for t in link.texts)
+
+
+@pytest.mark.parametrize("then", ["hold", "land"])
+def test_arrival_asks_the_link_for_the_missions_handover_intent(then: str) -> None:
+    world = load_world(CONFIGS / "worlds" / "default.yaml",
+                       {"mission": str(CONFIGS / "missions" / "default.yaml")})
+    mission = world.mission
+    mission = type(mission)(**{**{f: getattr(mission, f) for f in mission.__dataclass_fields__},
+                               "file": _with_then(mission.file, then)})
+    link = FakeLink()
+    clock = Clock()
+    app = Companion(mission, link, FakeBus(), mono=clock, wall=clock)
+    states = _fly(app, clock, bearings_from(world.home_m, world.landmarks_m), world.landmark_ids,
+                  6.0)
+    assert states[-1] is State.DONE
+    assert link.requests == [then]
+
+
+def _with_then(file: object, then: str) -> object:
+    import msgspec  # noqa: PLC0415
+
+    return msgspec.structs.replace(file, arrival=msgspec.structs.replace(  # type: ignore[arg-type]
+        file.arrival, then=then))  # type: ignore[attr-defined]
