@@ -211,7 +211,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
              json_out: Path | None, world_overrides: dict[str, Any] | None = None,
              quiet: bool = False, on_tick: Hook | None = None) -> dict[str, Any]:
     """Run the networked demo; return the metrics plus ``companion_exit``,
-    ``companion_failure`` (:func:`companion_failure`), ``sim_start_unix``, ``mavlink_rejected`` and the ``watcher`` (tests read its truth log).
+    ``companion_failure`` (:func:`companion_failure`), ``sim_start_unix``,
+    ``mavlink_rejected`` and the ``watcher`` (tests read its truth log).
 
     ``on_tick(watcher, ports)`` is called every loop iteration (tests inject
     faults and garbage with it); ``world_overrides`` are merged into the world.
