@@ -181,7 +181,7 @@ class Companion:
         speed = math.sqrt(float(velocity @ velocity))
         hs = self.law.step(self.tracker.estimate(unix), velocity)
         homing = self.supervisor.state is State.HOMING
-        arrived = self.monitor.update(unix, hs, speed) if homing else False
+        arrived = self.monitor.update(unix, hs, velocity) if homing else False
         if not homing:
             self.monitor.reset()
         status = link.status

@@ -21,7 +21,7 @@ import numpy as np
 
 from companion.core.control import DoubleIntegratorGains
 from companion.core.field import eps_upper_bound
-from companion.core.homing import ArrivalThresholds, HomingParams
+from companion.core.homing import ArrivalThresholds, HomingParams, IntegralParams
 from companion.core.types import FloatArray
 from companion.filedecode import decode_mapping, fail, read_yaml
 
@@ -46,6 +46,8 @@ class FieldConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     terminal: Literal["linear", "paper"] = "linear"
     range_proxy: Literal["mean", "min"] = "mean"
     guard_margin: NonNegative = 0.01
+    # Extension: c_t in g_t = min(1, c_t sqrt(1 - v.v*)); 1 is the paper's g_t.
+    tangential_gain: Positive = 1.0
 
 
 class ControlConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -57,6 +59,14 @@ class ControlConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # Unicycle law of eq. (unicycle), for planar ground vehicles in lockstep (extension).
     k_v: Positive = 1.0
     k_w: Positive = 2.0
+    # Integral action on the field near home (extension, companion.core.homing.IntegralParams):
+    # a = accel_gain (f + I / T_i) - damping v, I the integral of f while |f| < integral_zone.
+    # It removes the offset a biased velocity estimate or a thrust error leaves (ArduCopter
+    # SITL: at rest 0.18 m from home, never declared). 0 turns it off; it must exceed
+    # 1 / damping (stability).
+    integral_time_s: NonNegative = 8.0
+    integral_max_accel: Positive = 0.6
+    integral_zone: Positive = 0.15
 
 
 class ArrivalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -266,6 +276,12 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
                 f"{eps:g} is at or above the bound min u_p*.u_q* - cos(fov) = {bound:.6g} "
                 "(section IV-C); use a smaller value or 'auto'",
             )
+    c = mf.control
+    if c.integral_time_s > 0.0 and c.integral_time_s * c.damping <= 1.0:
+        fail(source, "control.integral_time_s",
+             f"{c.integral_time_s:g} s with damping {c.damping:g}/s is unstable near home "
+             f"(it must exceed 1 / damping = {1.0 / c.damping if c.damping else math.inf:.3g} s); "
+             "use a longer time or 0 (off)")
     return Mission(
         file=mf,
         source=source,
@@ -307,6 +323,7 @@ def homing_params(mission: Mission) -> HomingParams:
         terminal=mission.field.terminal,
         range_proxy=mission.field.range_proxy,
         guard_margin=mission.field.guard_margin,
+        tangential_gain=mission.field.tangential_gain,
         gains=DoubleIntegratorGains(
             accel_gain=c.accel_gain,
             damping_per_s=c.damping,
@@ -319,4 +336,6 @@ def homing_params(mission: Mission) -> HomingParams:
             max_speed_m_s=a.max_speed,
             hold_s=a.hold_s,
         ),
+        integral=IntegralParams(time_s=c.integral_time_s, max_accel_m_s2=c.integral_max_accel,
+                                zone=c.integral_zone),
     )

@@ -10,6 +10,12 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "configs"
 
+PERFECT_VEHICLE: dict[str, float] = {"velocity_noise": 0.0, "velocity_bias_m_s": 0.0,
+                                     "velocity_bias_walk_m_s": 0.0, "accel_scale": 1.0,
+                                     "accel_offset_m_s2": 0.0}
+"""World ``vehicle`` keys for an ideal estimate and actuation: tests of rules, not of the
+error model (which the shipped worlds carry at SITL-like values)."""
+
 
 def free_port(kind: int = socket.SOCK_DGRAM) -> int:
     """A port on 127.0.0.1 that is free right now (UDP by default, TCP with SOCK_STREAM)."""

@@ -219,6 +219,8 @@ def navigation_field(
     terminal: Terminal = "paper",
     range_proxy: RangeProxy = "min",
     guard_margin: float = 0.0,
+    *,
+    tangential_gain: float = 1.0,
 ) -> FieldValue:
     """Evaluate the navigation field from bearings alone.
 
@@ -240,6 +242,10 @@ def navigation_field(
         delta_range: the chosen pair's delta (paper), or the mean over pairs.
     guard_margin : float
         m >= 0, cosine units: the FOV-guard branch starts at delta_min < -m.
+    tangential_gain : float
+        c_t > 0 in g_t = min(1, c_t sqrt(1 - v.v*)); 1 is the paper. Near home g_t is
+        about c_t theta / sqrt(2) (theta the angle between v and v*), so c_t scales the
+        stiffness of the tangential pull (an extension of CONTRACT section 7).
 
     Returns
     -------
@@ -266,6 +272,8 @@ def navigation_field(
         raise ValueError(f"eps must be positive, got {eps}")
     if not guard_margin >= 0.0:
         raise ValueError(f"guard_margin must be >= 0, got {guard_margin}")
+    if not tangential_gain > 0.0:
+        raise ValueError(f"tangential_gain must be positive, got {tangential_gain}")
     k, d = u.shape
     sum_u = u.sum(axis=0).tolist()
     home = _home_terms(u_star)
@@ -304,7 +312,7 @@ def navigation_field(
     # eq. (flown): sign(delta_i^j^) v.
     f_n = [math.copysign(1.0, delta_min) * a for a in v] if delta_min != 0.0 else [0.0] * d
 
-    g_t = min(1.0, math.sqrt(max(0.0, 1.0 - c)))
+    g_t = min(1.0, tangential_gain * math.sqrt(max(0.0, 1.0 - c)))
     if delta_min >= -guard_margin:
         s = max(0.0, c) * math.copysign(h(abs(delta_range), eps), delta_range)
         if delta_range == 0.0:

@@ -38,6 +38,33 @@ class ArrivalThresholds:
 
 
 @dataclass(frozen=True, slots=True)
+class IntegralParams:
+    """Integral action on the field near home (mission ``control.integral_*``).
+
+    The command becomes a = accel_gain (f + I / T_i) - damping v with I the time
+    integral of f, taken only near home (|f| < ``zone``, every landmark tracked) and
+    capped so that |accel_gain I / T_i| <= ``max_accel_m_s2`` (anti-windup). At rest the
+    integral must stop changing, so f = 0: the vehicle settles at home whatever constant
+    disturbance the damping and the autopilot add (a velocity-estimate bias b gives a
+    force damping * b; a thrust or tilt error an offset). Without it the vehicle rests
+    where accel_gain f = damping b (measured on ArduCopter SITL: 0.18 m out).
+
+    Near home the field is f ~ -G e (G per metre, about 1/(sqrt(2) r) across the
+    bearings, r the landmark range), so the loop is s^3 + damping s^2 + accel_gain G s +
+    accel_gain G / T_i: stable for every G when T_i > 1 / damping (Routh), which the
+    mission check enforces. ``time_s`` 0 turns it off.
+    """
+
+    time_s: float = 8.0
+    max_accel_m_s2: float = 0.6
+    zone: float = 0.15
+
+    @property
+    def enabled(self) -> bool:
+        return self.time_s > 0.0
+
+
+@dataclass(frozen=True, slots=True)
 class HomingParams:
     """Everything the homing law needs from a mission."""
 
@@ -48,8 +75,10 @@ class HomingParams:
     terminal: Terminal = "linear"
     range_proxy: RangeProxy = "mean"
     guard_margin: float = 0.01
+    tangential_gain: float = 1.0
     gains: DoubleIntegratorGains = field(default_factory=DoubleIntegratorGains)
     arrival: ArrivalThresholds = field(default_factory=ArrivalThresholds)
+    integral: IntegralParams = field(default_factory=lambda: IntegralParams(time_s=0.0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,6 +101,8 @@ class HomingStep:
         This instant passes the bearing-only arrival test (not yet held).
     fov_margin_deg : float | None
         phi_FOV minus the widest pairwise angle seen, degrees (None without a field).
+    integral_accel_m_s2 : FloatArray | None
+        The integral action's share of the command, accel_gain I / T_i (None when off).
     """
 
     field: FieldValue | None
@@ -81,7 +112,15 @@ class HomingStep:
     all_visible: bool
     arrival_condition: bool
     fov_margin_deg: float | None
+    integral_accel_m_s2: FloatArray | None = None
 
+
+STILL_FACTOR = 2.0
+"""The bearing stillness test's thresholds, in units of the convergence thresholds."""
+
+MAX_INTEGRAL_STEP_S = 0.2
+"""A gap between steps longer than this counts as this long in the integral (a stalled loop
+must not wind it up in one step)."""
 
 ACQUIRE_S = 1.0
 """For this long after the first landmark is tracked, while some mission landmark has never been
@@ -119,6 +158,13 @@ class HomingLaw:
         self._subsets: dict[tuple[str, ...], _Subset] = {}
         self._remembered: dict[str, FloatArray] = {}
         self._first_tracked_s: float | None = None
+        self._integral = np.zeros(params.home_bearings.shape[1])
+        self._integral_t_s: float | None = None
+
+    def reset_integral(self) -> None:
+        """Forget the integral action (the vehicle is not homing: stopped, held, handed over)."""
+        self._integral = np.zeros_like(self._integral)
+        self._integral_t_s = None
 
     def usable(self, tracked: TrackedBearings) -> tuple[list[int], list[int]]:
         """Rows of ``tracked`` and of u* for the tracked mission landmarks."""
@@ -152,10 +198,17 @@ class HomingLaw:
         ids = sub.ids
         axis = self._aim(ids, u, tracked.stamp_s)
         if len(sub.rows) < 2 or not sub.distinct:
+            self.reset_integral()
             return HomingStep(None, None, axis, ids, False, False, None)
-        fv = navigation_field(u, sub.u_star, p.eps, p.terminal, p.range_proxy, p.guard_margin)
-        accel = double_integrator_accel(fv.f, velocity_m_s, p.gains)
+        fv = navigation_field(u, sub.u_star, p.eps, p.terminal, p.range_proxy, p.guard_margin,
+                              tangential_gain=p.tangential_gain)
         all_visible = sub.all_visible
+        command = fv.f
+        integral_accel = None
+        if p.integral.enabled:
+            command = fv.f + self._integrate(fv.f, tracked.stamp_s, all_visible)
+            integral_accel = p.gains.accel_gain * (command - fv.f)
+        accel = double_integrator_accel(command, velocity_m_s, p.gains)
         speed = math.sqrt(float(velocity_m_s @ velocity_m_s))
         arrived = (
             all_visible
@@ -164,7 +217,21 @@ class HomingLaw:
             and speed < p.arrival.max_speed_m_s
         )
         margin = math.degrees(p.fov_rad - fv.max_pair_angle_rad)
-        return HomingStep(fv, accel, axis, ids, all_visible, arrived, margin)
+        return HomingStep(fv, accel, axis, ids, all_visible, arrived, margin, integral_accel)
+
+    def _integrate(self, f: FloatArray, t_s: float, all_visible: bool) -> FloatArray:
+        """Advance I by f dt inside the zone (frozen outside it); return I / T_i (IntegralParams)."""
+        ip = self.params.integral
+        last = self._integral_t_s
+        self._integral_t_s = t_s
+        if last is not None and all_visible and math.sqrt(float(f @ f)) < ip.zone:
+            dt = min(max(t_s - last, 0.0), MAX_INTEGRAL_STEP_S)
+            integral = self._integral + f * dt
+            cap = ip.max_accel_m_s2 * ip.time_s / self.params.gains.accel_gain
+            norm = math.sqrt(float(integral @ integral))
+            self._integral = integral * (cap / norm) if norm > cap else integral
+        out: FloatArray = self._integral / ip.time_s
+        return out
 
 
     def _aim(self, ids: tuple[str, ...], u: FloatArray, t_s: float) -> FloatArray | None:
@@ -229,17 +296,28 @@ def _has_distinct_pair(u_star: FloatArray) -> bool:
 class ArrivalMonitor:
     """The bearing-only arrival test of CONTRACT section 3, held for ``hold_s``.
 
-    Each control step contributes (v, the delta_ij, the speed) while every
-    mission landmark is tracked. Arrival is declared once the samples span
-    ``hold_s`` and, over that window, every speed was below ``max_speed``,
-    the angle between the window's mean v and v* is below ``max_angle`` and
-    the largest |mean delta_ij| is below ``max_delta``. Averaging over the
-    hold window (``smoothing="window"``) takes the camera noise out of the
-    test: an instantaneous max over k(k-1)/2 noisy pairs is biased upward by
-    the noise and rarely holds for a second (measured: at home, 0.3 deg
-    noise, six landmarks, the tracked max |delta| has median 0.0055).
-    ``smoothing="none"`` tests each instant, as written in the contract.
-    Time is passed in.
+    Each control step contributes (v, the delta_ij, the reported velocity) while every
+    mission landmark is tracked. With ``smoothing="window"`` (the default) arrival is
+    declared once the samples span ``hold_s`` and, over that window:
+
+    - converged: the angle between the window's mean v and v* is below ``max_angle``
+      and the largest |mean delta_ij| is below ``max_delta``;
+    - still, by the bearings: the first and second halves of the window agree (the
+      angle between their mean v below 2 ``max_angle``, their mean delta_ij within
+      2 ``max_delta``: a half-window mean is twice as noisy as the whole window's), so
+      the vehicle did not cross the region in ``hold_s``;
+    - still, by the autopilot: the norm of the window's mean reported velocity is
+      below ``max_speed``.
+
+    Averaging takes the camera noise out of the test: an instantaneous max over
+    k(k-1)/2 noisy pairs is biased upward by the noise and rarely holds for a second
+    (measured: at home, 0.3 deg noise, six landmarks, the tracked max |delta| has median
+    0.0055). The reported velocity is averaged too: a real EKF's velocity is noisy
+    (PX4 SITL hovering: spread 0.1-0.3 m/s), so an instantaneous speed test resets the
+    window for ever, while the bearing halves see any motion that matters. A bias
+    of the reported velocity (ArduCopter SITL: 0.022 m/s) stays in the mean: set
+    ``max_speed`` above what the autopilot reads hovering.
+    ``smoothing="none"`` tests each instant, as written in the contract. Time is passed in.
     """
 
     def __init__(self, thresholds: ArrivalThresholds, smoothing: str = "window") -> None:
@@ -250,42 +328,74 @@ class ArrivalMonitor:
         self._t: deque[float] = deque()
         self._v: deque[FloatArray] = deque()
         self._d: deque[FloatArray] = deque()
+        self._vel: deque[FloatArray] = deque()
         self._v_star: FloatArray | None = None
 
-    def update(self, t_s: float, step: HomingStep, speed_m_s: float) -> bool:
-        """Feed one control step at ``t_s``; True once the test has held for ``hold_s``."""
+    def update(self, t_s: float, step: HomingStep, velocity_m_s: FloatArray) -> bool:
+        """Feed one control step at ``t_s`` with the reported velocity (NED m/s); True once
+        the test has held for ``hold_s``."""
         th = self.thresholds
         fv = step.field
-        if fv is None or not step.all_visible or speed_m_s >= th.max_speed_m_s:
+        if fv is None or not step.all_visible:
             self.reset()
             return False
         if self.smoothing == "none":
-            if not step.arrival_condition:
+            speed = math.sqrt(float(velocity_m_s @ velocity_m_s))
+            if not step.arrival_condition or speed >= th.max_speed_m_s:
                 self.reset()
                 return False
             if not self._t:
                 self._t.append(t_s)
             return t_s - self._t[0] >= th.hold_s
+        if self._v_star is not None and self._d and self._d[-1].shape != fv.deltas.shape:
+            self.reset()
         self._t.append(t_s)
         self._v.append(fv.v)
         self._d.append(fv.deltas)
+        self._vel.append(np.asarray(velocity_m_s, dtype=np.float64))
         self._v_star = fv.v_star
         while len(self._t) > 1 and t_s - self._t[1] >= th.hold_s:
             self._t.popleft()
             self._v.popleft()
             self._d.popleft()
+            self._vel.popleft()
         if t_s - self._t[0] < th.hold_s:
             return False
-        v_mean = np.mean(self._v, axis=0)
-        n = float(np.linalg.norm(v_mean))
-        if n <= 1e-12:
+        return self._converged() and self._still()
+
+    def _converged(self) -> bool:
+        th = self.thresholds
+        assert self._v_star is not None
+        angle = _angle(np.mean(self._v, axis=0), self._v_star)
+        return angle < th.max_angle_rad and float(np.abs(np.mean(self._d, axis=0)).max()) < \
+            th.max_delta
+
+    def _still(self) -> bool:
+        th = self.thresholds
+        mean_vel = np.mean(self._vel, axis=0)
+        if math.sqrt(float(mean_vel @ mean_vel)) >= th.max_speed_m_s:
             return False
-        cos = float(v_mean @ self._v_star) / n
-        angle = math.acos(min(1.0, max(-1.0, cos)))
-        d_mean = np.mean(self._d, axis=0)
-        return angle < th.max_angle_rad and float(np.abs(d_mean).max()) < th.max_delta
+        half = len(self._t) // 2
+        if half < 1:
+            return True
+        v = np.asarray(self._v)
+        d = np.asarray(self._d)
+        first_v, second_v = v[:half].mean(axis=0), v[half:].mean(axis=0)
+        moved = float(np.abs(d[:half].mean(axis=0) - d[half:].mean(axis=0)).max())
+        return _angle(first_v, second_v) < STILL_FACTOR * th.max_angle_rad and \
+            moved < STILL_FACTOR * th.max_delta
 
     def reset(self) -> None:
         self._t.clear()
         self._v.clear()
         self._d.clear()
+        self._vel.clear()
+
+
+def _angle(a: FloatArray, b: FloatArray) -> float:
+    """Angle between two vectors (rad); pi if either is zero."""
+    na = math.sqrt(float(a @ a))
+    nb = math.sqrt(float(b @ b))
+    if na <= 1e-12 or nb <= 1e-12:
+        return math.pi
+    return math.acos(min(1.0, max(-1.0, float(a @ b) / (na * nb))))

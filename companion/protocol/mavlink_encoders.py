@@ -204,6 +204,23 @@ class MavlinkEncoders:
             sensors, sensors, sensors, int(load_permille), int(voltage_mv), -1,
             int(battery_remaining_pct), 0, 0, 0, 0, 0, 0))
 
+    def global_position_int(self, time_boot_ms: int, lat_deg: float, lon_deg: float,
+                            alt_amsl_m: float, relative_alt_m: float,
+                            velocity_m_s: Sequence[float] | FloatArray, heading_rad: float) -> bytes:
+        """GLOBAL_POSITION_INT (autopilot side): degE7, mm, cm/s NED, heading in cdeg 0..35999."""
+        vx, vy, vz = (round(100.0 * c) for c in _vec(velocity_m_s, "velocity"))
+        hdg = round(math.degrees(_num(heading_rad, "heading")) * 100.0) % 36000
+        return self._pack(self._mav.global_position_int_encode(
+            int(time_boot_ms) & 0xFFFFFFFF, round(_num(lat_deg, "lat") * 1e7),
+            round(_num(lon_deg, "lon") * 1e7), round(_num(alt_amsl_m, "alt") * 1000.0),
+            round(_num(relative_alt_m, "relative_alt") * 1000.0),
+            *(max(-32768, min(32767, c)) for c in (vx, vy, vz)), hdg))
+
+    def extended_sys_state(self, landed_state: int, vtol_state: int = 0) -> bytes:
+        """EXTENDED_SYS_STATE (autopilot side): MAV_LANDED_STATE (MAVSDK's ``in_air`` reads it)."""
+        return self._pack(self._mav.extended_sys_state_encode(_u8(vtol_state, "vtol_state"),
+                                                              _u8(landed_state, "landed_state")))
+
     def gimbal_device_attitude_status(self, time_boot_ms: int, pitch_rad: float, yaw_rad: float,
                                       flags: int) -> bytes:
         """GIMBAL_DEVICE_ATTITUDE_STATUS (autopilot side): earth-frame pitch, yaw as quaternion."""

@@ -21,6 +21,14 @@ vehicle:
   wind: [0, 0, 0]
   gust: 0.0
   velocity_noise: 0.02
+  # The autopilot's errors, as measured on ArduCopter SITL (CONTRACT section 6): the velocity
+  # estimate's bias (magnitude, seeded direction) and its slow walk; achieved acceleration
+  # 1.05 x the command plus a constant offset (magnitude, seeded direction).
+  velocity_bias_m_s: 0.03
+  velocity_bias_walk_m_s: 0.01
+  velocity_bias_tau_s: 60
+  accel_scale: 1.05
+  accel_offset_m_s2: 0.05
 mavlink: {url: "udpout:127.0.0.1:14550", flavour: ardupilot}
 zenoh: {listen: ["tcp/127.0.0.1:7447"]}
 start_airborne: true

@@ -4,7 +4,8 @@ Handled as ArduCopter does (``GCS_MAVLink_Copter.cpp`` ``handle_command_long_pac
 ``GCS_Common.cpp``):
 
 - 400 MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arms, 0 disarms. Arming before
-  the pre-arm checks pass, or in a mode that cannot arm (RTL, LAND), is
+  the pre-arm checks pass (``autopilot.ekf_ready_s``: ArduCopter SITL arms in GUIDED
+  only once the EKF uses GPS, about 42 s), or in a mode that cannot arm (RTL, LAND), is
   MAV_RESULT_FAILED with a "PreArm:"/"Arm:" STATUSTEXT; disarming in the air
   is FAILED unless param2 is 21196 (force).
 - 22 MAV_CMD_NAV_TAKEOFF: param7 altitude above home (m); armed, landed and in
@@ -32,7 +33,7 @@ from sim.autopilot.streams import StreamTable
 
 class ReadyParams(Protocol):
     @property
-    def ready_after_s(self) -> float: ...
+    def ekf_ready_s(self) -> float: ...
 
 
 class Autopilot(Protocol):
@@ -112,7 +113,7 @@ def _arm(ap: Autopilot, param1: float, param2: float) -> int:
     if param1 == 1.0:
         if ap.armed:
             return RESULT_ACCEPTED
-        if ap.t_s < ap.params.ready_after_s and not force:
+        if ap.t_s < ap.params.ekf_ready_s and not force:
             ap.status_text(mav.MAV_SEVERITY_CRITICAL, "PreArm: EKF3 still initialising")
             return RESULT_FAILED
         if ap.mode in NOT_ARMABLE and not force:

@@ -141,27 +141,34 @@ def _clamp(vec: FloatArray, limit: float) -> FloatArray:
 
 
 def _position_accel(target_m: FloatArray, state: VehicleState,
-                    velocity_ff_m_s: FloatArray) -> FloatArray:
+                    velocity_ff_m_s: FloatArray, velocity_m_s: FloatArray) -> FloatArray:
     desired = POS_P * (target_m - state.position_m)
     desired[:2] = _clamp(desired[:2], MAX_SPEED_M_S)
     desired[2] = max(-MAX_CLIMB_M_S, min(MAX_CLIMB_M_S, desired[2]))
-    return VEL_P * (desired + velocity_ff_m_s - state.velocity_m_s)
+    return VEL_P * (desired + velocity_ff_m_s - velocity_m_s)
 
 
-def control(target: Target, state: VehicleState,
-            land_speed_m_s: float) -> tuple[Target, FloatArray]:
-    """Acceleration command for ``target``; returns the target (a hold may capture its point)."""
+def control(target: Target, state: VehicleState, land_speed_m_s: float,
+            velocity_est_m_s: FloatArray | None = None) -> tuple[Target, FloatArray]:
+    """Acceleration command for ``target``; returns the target (a hold may capture its point).
+
+    ``velocity_est_m_s`` is the autopilot's velocity estimate (default: the truth): the
+    velocity loops fly on it, as a real autopilot's do on its EKF; positions are the truth
+    (an EKF's position is GPS-corrected), and whether the vehicle is still enough to capture
+    a hold point is judged on the truth too.
+    """
+    vel = state.velocity_m_s if velocity_est_m_s is None else velocity_est_m_s
     if target.kind == "accel":
         return target, target.accel_m_s2.copy()
     if target.kind == "velocity":
-        return target, VEL_P * (target.velocity_m_s - state.velocity_m_s) + target.accel_m_s2
+        return target, VEL_P * (target.velocity_m_s - vel) + target.accel_m_s2
     if target.kind == "position" and target.position_m is not None:
-        return target, _position_accel(target.position_m, state, target.velocity_m_s)
+        return target, _position_accel(target.position_m, state, target.velocity_m_s, vel)
     if target.kind == "land":
         point = target.position_m if target.position_m is not None else state.position_m.copy()
         target = replace(target, position_m=point)
-        accel = _position_accel(point, state, np.zeros(3))
-        accel[2] = VEL_P * (land_speed_m_s - state.velocity_m_s[2])
+        accel = _position_accel(point, state, np.zeros(3), vel)
+        accel[2] = VEL_P * (land_speed_m_s - vel[2])
         return target, accel
     if target.kind == "idle":
         return target, np.zeros(3)
@@ -172,9 +179,9 @@ def control(target: Target, state: VehicleState,
         if float(np.linalg.norm(state.velocity_m_s)) < HOLD_CAPTURE_SPEED_M_S:
             target = replace(target, position_m=state.position_m.copy())
         else:
-            return target, -VEL_P * state.velocity_m_s
+            return target, -VEL_P * vel
     assert target.position_m is not None
-    return target, _position_accel(target.position_m, state, np.zeros(3))
+    return target, _position_accel(target.position_m, state, np.zeros(3), vel)
 
 
 def update_heading(target: Target, state: VehicleState, dt_s: float) -> float:

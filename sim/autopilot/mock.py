@@ -25,9 +25,25 @@ What it does, after ArduCopter (``GCS_MAVLink_Copter.cpp``, ``mode_guided.cpp``,
   setpoint is held for GUID_TIMEOUT (3 s, ``ModeGuided::accel_control_run``:
   "set velocity to zero ... if no updates received for 3 seconds"), then the
   vehicle brakes to a hover.
-- px4: setpoints are taken in any mode but act only in OFFBOARD; OFFBOARD is
-  refused unless setpoints have streamed for 1 s; in OFFBOARD, 1 s without one
-  (COM_OF_LOSS_T) falls back to Hold (AUTO_LOITER; COM_OBL_RC_ACT with no RC).
+- px4: setpoints are taken in any mode but act only in OFFBOARD. A vehicle that
+  starts airborne is in Hold (AUTO_LOITER): a real PX4 cannot sit in OFFBOARD
+  without a setpoint stream. OFFBOARD is accepted once a setpoint came within
+  COM_OF_LOSS_T (one is enough: ``HealthAndArmingChecks/checks/offboardCheck.cpp``
+  sets ``offboard_control_signal_lost`` from the age of the last
+  offboard_control_mode; measured on PX4 SITL, main of 2026-03: accepted after
+  one setpoint); in OFFBOARD, COM_OF_LOSS_T (1 s) without one triggers the loss
+  action (``failsafe/failsafe.cpp`` ``fromOffboardLossActParam(COM_OBL_RC_ACT)``;
+  measured without RC: Return, AUTO_RTL), the world's ``autopilot.offboard_loss_action``.
+- The autopilot's velocity estimate (:class:`sim.lockstep.vehicle.VelocityEstimate`)
+  carries the world's bias and noise: LOCAL_POSITION_NED and GLOBAL_POSITION_INT
+  report it, and the mock's own velocity loops fly on it, as a real EKF feeds its
+  controllers; the achieved acceleration has the world's scale and offset.
+- A ground start (``start_airborne: false``), ArduPilot: the mode resets to
+  STABILIZE ``autopilot.boot_mode_reset_s`` after the first frame from a peer
+  (ArduCopter SITL: ~2.5 s after the first connection, an earlier GUIDED is lost);
+  arming is refused until ``autopilot.ekf_ready_s`` (SITL: ~42 s, the EKF using GPS).
+- EXTENDED_SYS_STATE (landed state) on both flavours, as both autopilots send it
+  (MAVSDK's ``in_air`` reads it), and GLOBAL_POSITION_INT about ``autopilot.origin``.
 - Faults from the world: ``link_cut`` drops MAVLink both ways, ``mode`` has
   the pilot switch to a mode and back to GUIDED (OFFBOARD) after ``duration_s``.
 """
@@ -44,14 +60,20 @@ from companion.protocol.mavlink_codec import MavlinkCodec, SigningConfig
 from sim.autopilot import commands
 from sim.autopilot.gimbal import Gimbal
 from sim.autopilot.guidance import Target, control, interpret_setpoint, tilt_from_accel, update_heading
-from sim.autopilot.streams import StreamTable
+from sim.autopilot.streams import DEFAULT_INTERVALS_S, PX4_INTERVALS_S, StreamTable
 from sim.lockstep.truth import SimTruth
-from sim.lockstep.vehicle import VehicleParams, VehicleState, reported_velocity, step
-from sim.lockstep.world import World
+from sim.lockstep.vehicle import VehicleState, step
+from sim.lockstep.world import World, vehicle_model
 
 GUIDED_MODES = {f: modes["control"] for f, modes in ev.INTENT_MODES.items()}
 HOLD_MODES = {f: modes["hold"] for f, modes in ev.INTENT_MODES.items()}
 GROUND_MODES = {"ardupilot": "STABILIZE", "px4": "POSCTL"}
+AIRBORNE_MODES = {"ardupilot": GUIDED_MODES["ardupilot"], "px4": HOLD_MODES["px4"]}
+"""The mode of a vehicle that starts airborne: ArduPilot in GUIDED (a convenience of the
+mock: the companion flies at once), PX4 in Hold (it cannot be in OFFBOARD without a
+stream; the pilot selects OFFBOARD once the companion streams)."""
+LOSS_MODES = {"rtl": "AUTO_RTL", "hold": "AUTO_LOITER", "land": "AUTO_LAND"}
+EARTH_RADIUS_M = 6378137.0
 TARGET_MODES = {"AUTO", "RTL", "LOITER", "GUIDED", "CIRCLE", "POSHOLD", "BRAKE", "SMART_RTL",
                 "OFFBOARD", "POSCTL", "AUTO_LOITER", "AUTO_RTL", "AUTO_MISSION"}
 
@@ -65,8 +87,10 @@ class AutopilotParams:
     component_id: int = 1
     guid_timeout_s: float = 3.0          # ArduCopter GUID_TIMEOUT
     offboard_loss_s: float = 1.0         # PX4 COM_OF_LOSS_T
-    offboard_prestream_s: float = 1.0    # PX4: stream setpoints before switching to OFFBOARD
-    ready_after_s: float = 2.0           # pre-arm checks (EKF) pass after this much time
+    offboard_prestream_s: float = 0.0    # PX4 main 2026-03: one setpoint makes OFFBOARD available
+    offboard_loss_action: str = "rtl"    # PX4 COM_OBL_RC_ACT without RC: rtl | hold | land
+    ekf_ready_s: float = 5.0             # pre-arm checks (EKF) pass after this much time
+    boot_mode_reset_s: float | None = 2.5  # ArduCopter: STABILIZE this long after first contact
     land_speed_m_s: float = 0.5          # ArduCopter LAND_SPEED 50 cm/s
     takeoff_speed_m_s: float = 2.5       # ArduCopter WPNAV_SPEED_UP 250 cm/s
 
@@ -109,17 +133,19 @@ class MockAutopilot:
                  signing_key: bytes | None = None, rng: np.random.Generator | None = None,
                  params: AutopilotParams | None = None) -> None:
         flavour: ev.Flavour = world.file.mavlink.flavour
-        self.params = params or AutopilotParams(flavour=flavour)
+        apc = world.file.autopilot
+        self.params = params or AutopilotParams(
+            flavour=flavour, offboard_loss_action=apc.offboard_loss_action,
+            ekf_ready_s=apc.ekf_ready_s, boot_mode_reset_s=apc.boot_mode_reset_s)
         self.flavour = self.params.flavour
         self.world = world
         self.start_unix_s = start_unix_s
         self.t_s = 0.0
         self._rng = rng if rng is not None else np.random.default_rng(world.file.seed)
         vc = world.vehicle
-        self.vehicle_params = VehicleParams(accel_tau_s=vc.accel_tau_s,
-                                            max_accel_m_s2=vc.max_accel, drag_per_s=vc.drag,
-                                            velocity_noise_m_s=vc.velocity_noise)
+        self.vehicle_params, self.velocity_estimate = vehicle_model(world, self._rng)
         self._offset = np.asarray(vc.position_report_offset_m, dtype=np.float64)
+        self._origin = apc.origin
         start = np.asarray(world.start_m, dtype=np.float64).copy()
         airborne = world.file.start_airborne
         if not airborne:
@@ -129,19 +155,23 @@ class MockAutopilot:
         self.gimbal = Gimbal.aimed_at(start, world.landmarks_m)
         self.armed = airborne
         self.landed = not airborne
-        self.mode = GUIDED_MODES[self.flavour] if airborne else GROUND_MODES[self.flavour]
+        self.mode = AIRBORNE_MODES[self.flavour] if airborne else GROUND_MODES[self.flavour]
         self.target = Target.hold() if airborne else Target.simple("idle")
         self.stream_started_s: float | None = None
         self.last_setpoint_s: float | None = None
         self.counters = Counters()
         signing = (SigningConfig(signing_key, start_unix_s) if signing_key is not None else None)
+        defaults = PX4_INTERVALS_S if self.flavour == "px4" else DEFAULT_INTERVALS_S
         self.links = [
             Link(MavlinkCodec(self.params.system_id, self.params.component_id, signing),
-                 StreamTable())
+                 StreamTable(dict(defaults)))
             for _ in range(links)
         ]
         self._next_heartbeat_s = 0.0
         self._fault_active: set[int] = set()
+        self._first_contact_s: float | None = None
+        self._boot_reset_done = airborne
+        self._taking_off = False
 
     @property
     def time_boot_ms(self) -> int:
@@ -172,6 +202,8 @@ class MockAutopilot:
             return
         ep.codec.receive_data(data, frame_boundary=frame_boundary)
         for event in ep.codec.events():
+            if self._first_contact_s is None:
+                self._first_contact_s = self.t_s
             self._handle(ep, event)
 
     def _handle(self, ep: Link, event: ev.Event) -> None:
@@ -209,7 +241,7 @@ class MockAutopilot:
         self.target = interpret_setpoint(sp, self.state, now)
 
     def offboard_available(self) -> bool:
-        """PX4: setpoints streamed for ``offboard_prestream_s`` and none missing for too long."""
+        """PX4: a setpoint within COM_OF_LOSS_T (and streamed for ``offboard_prestream_s``)."""
         if self.stream_started_s is None or self.last_setpoint_s is None:
             return False
         fresh = self.t_s - self.last_setpoint_s <= self.params.offboard_loss_s
@@ -257,12 +289,19 @@ class MockAutopilot:
             if self.in_guided and self.target.kind in ("accel", "velocity") and \
                     now - self.target.received_s > self.params.guid_timeout_s:
                 self.target = Target.hold(now)
-        elif self.in_guided and self.last_setpoint_s is not None and \
-                now - self.last_setpoint_s > self.params.offboard_loss_s:
-            # (An airborne start is in OFFBOARD before any setpoint: the loss rule starts
-            # with the first one, so a companion that starts late still finds OFFBOARD.)
+        elif self.in_guided and (self.last_setpoint_s is None or
+                                 now - self.last_setpoint_s > self.params.offboard_loss_s):
+            # PX4 failsafe.cpp: offboard_control_signal_lost -> COM_OBL_RC_ACT (no RC).
             self.status_text(mav.MAV_SEVERITY_WARNING, "Failsafe: offboard control lost")
-            self.enter_mode(HOLD_MODES["px4"])
+            self.enter_mode(LOSS_MODES[self.params.offboard_loss_action])
+        if not self._boot_reset_done and self.flavour == "ardupilot" and \
+                self.params.boot_mode_reset_s is not None and self._first_contact_s is not None \
+                and now - self._first_contact_s >= self.params.boot_mode_reset_s:
+            # ArduCopter SITL: the mode is reset to STABILIZE about 2.5 s after the first
+            # connection; a GUIDED request sent before is lost (measured, CONTRACT 6).
+            self._boot_reset_done = True
+            if self.landed and not self.armed:
+                self.enter_mode(GROUND_MODES["ardupilot"])
         if self.target.kind == "land" and self.landed:
             self.armed = False
             self.target = Target.simple("idle", now)
@@ -270,6 +309,10 @@ class MockAutopilot:
                 self.target.position_m is not None and \
                 float(np.linalg.norm(self.target.position_m - self.state.position_m)) < 0.5:
             self.target = Target.simple("land", now)
+        if self._taking_off and (self.target.kind != "position" or self.target.position_m is None
+                                 or float(np.linalg.norm(self.target.position_m
+                                                         - self.state.position_m)) < 0.3):
+            self._taking_off = False
         if self.mode == "AUTO_TAKEOFF" and self.target.position_m is not None and \
                 float(np.linalg.norm(self.target.position_m - self.state.position_m)) < 0.3:
             self.enter_mode(HOLD_MODES["px4"])
@@ -280,9 +323,12 @@ class MockAutopilot:
         self._timeouts()
         if not self.armed:
             self.target = Target.simple("fall" if not self.landed else "idle", self.t_s)
-        self.target, accel_cmd = control(self.target, self.state, self.params.land_speed_m_s)
+        estimate = self.velocity_estimate
+        self.target, accel_cmd = control(self.target, self.state, self.params.land_speed_m_s,
+                                         estimate.estimate(self.state.velocity_m_s))
         heading = update_heading(self.target, self.state, dt_s)
         new = step(self.state, accel_cmd, dt_s, self.vehicle_params, self.world.wind_m_s)
+        estimate.step(dt_s)
         self.state = replace(new, heading_rad=heading)
         self.landed = bool(self.state.position_m[2] >= 0.0 and self.state.velocity_m_s[2] >= 0.0
                            and (self.target.kind in ("land", "idle", "fall")))
@@ -318,8 +364,12 @@ class MockAutopilot:
     def _stream_message(self, codec: MavlinkCodec, msg_id: int) -> bytes:
         t_ms = self.time_boot_ms
         if msg_id == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            vel = reported_velocity(self.state, self.vehicle_params, self._rng)
+            vel = self.velocity_estimate.report(self.state.velocity_m_s)
             return codec.local_position_ned(t_ms, self.state.position_m + self._offset, vel)
+        if msg_id == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            return self._global_position(codec, t_ms)
+        if msg_id == mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            return codec.extended_sys_state(self.landed_state)
         if msg_id == mav.MAVLINK_MSG_ID_ATTITUDE:
             roll, pitch = tilt_from_accel(self.state.accel_m_s2, self.state.heading_rad)
             return codec.attitude(t_ms, roll, pitch, self.state.heading_rad)
@@ -329,6 +379,28 @@ class MockAutopilot:
                                                        self.gimbal.yaw_rad, flags)
         remaining = max(0, 100 - int(self.t_s / 30.0))
         return codec.sys_status(12600 - 10 * (100 - remaining), remaining)
+
+    @property
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE: on the ground, taking off, landing or in the air."""
+        if self.landed:
+            return int(mav.MAV_LANDED_STATE_ON_GROUND)
+        if self.target.kind == "land":
+            return int(mav.MAV_LANDED_STATE_LANDING)
+        climbing = self.target.kind == "position" and self.mode in ("GUIDED", "AUTO_TAKEOFF") \
+            and self.target.position_m is not None and self._taking_off
+        return int(mav.MAV_LANDED_STATE_TAKEOFF if climbing else mav.MAV_LANDED_STATE_IN_AIR)
+
+    def _global_position(self, codec: MavlinkCodec, t_ms: int) -> bytes:
+        """GLOBAL_POSITION_INT about the world's origin (flat earth: metres to degrees)."""
+        lat0, lon0, alt0 = self._origin
+        pos = self.state.position_m + self._offset
+        lat = lat0 + np.degrees(pos[0] / EARTH_RADIUS_M)
+        lon = lon0 + np.degrees(pos[1] / (EARTH_RADIUS_M * np.cos(np.radians(lat0))))
+        vel = self.velocity_estimate.estimate(self.state.velocity_m_s)
+        return codec.global_position_int(t_ms, float(lat), float(lon), alt0 - float(pos[2]),
+                                         float(self.home_m[2] - pos[2]), vel,
+                                         self.state.heading_rad)
 
     def drain(self) -> list[list[bytes]]:
         """Frames to send, one list per link (empty while a ``link_cut`` fault is active)."""
@@ -349,6 +421,7 @@ class MockAutopilot:
     def takeoff(self, altitude_m: float) -> None:
         """Climb to ``altitude_m`` above home at the takeoff speed, holding the horizontal point."""
         self.landed = False
+        self._taking_off = True
         goal = self.state.position_m.copy()
         goal[2] = self.home_m[2] - altitude_m
         self.target = replace(Target.simple("position", self.t_s), position_m=goal)

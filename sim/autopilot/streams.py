@@ -1,7 +1,10 @@
 """Per-link telemetry schedule: which message is due when (MAV_CMD_SET_MESSAGE_INTERVAL).
 
 Defaults are those of a stock ArduCopter link with SRx rates of a few hertz
-(SYS_STATUS 1 Hz, ATTITUDE 4 Hz, LOCAL_POSITION_NED 4 Hz, gimbal status 2 Hz);
+(SYS_STATUS 1 Hz, ATTITUDE 4 Hz, LOCAL_POSITION_NED and GLOBAL_POSITION_INT 4 Hz,
+EXTENDED_SYS_STATE and gimbal status 2 Hz); PX4's onboard link sends EXTENDED_SYS_STATE
+at 5 Hz (``mavlink_main.cpp`` ``configure_streams_to_default``, onboard mode; measured on
+PX4 SITL);
 a ground station or the companion changes them per link with command 511
 (param2: interval in microseconds, 0 back to the default, -1 stop), as
 ``GCS_MAVLINK::set_message_interval`` does. HEARTBEAT stays at 1 Hz and is
@@ -18,8 +21,12 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
     mav.MAVLINK_MSG_ID_ATTITUDE: 0.25,
     mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.25,
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.25,
+    mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.5,
     mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS: 0.5,
 }
+PX4_INTERVALS_S: dict[int, float] = {**DEFAULT_INTERVALS_S,
+                                     mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.2}
 MIN_INTERVAL_S = 0.001
 MAX_INTERVAL_S = 60.0
 
@@ -28,16 +35,20 @@ MAX_INTERVAL_S = 60.0
 class StreamTable:
     """Intervals (s, None = off) and next due times of the streamed messages of one link."""
 
-    intervals_s: dict[int, float | None] = field(
-        default_factory=lambda: dict(DEFAULT_INTERVALS_S))
+    defaults_s: dict[int, float] = field(default_factory=lambda: dict(DEFAULT_INTERVALS_S))
+    intervals_s: dict[int, float | None] = field(default_factory=dict)
     next_due_s: dict[int, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.intervals_s:
+            self.intervals_s = dict(self.defaults_s)
 
     def set_interval(self, msg_id: int, interval_us: float, now_s: float) -> bool:
         """Apply command 511; False if ``msg_id`` is not a streamed message (MAV_RESULT_FAILED)."""
-        if msg_id not in DEFAULT_INTERVALS_S:
+        if msg_id not in self.defaults_s:
             return False
         if interval_us == 0:
-            self.intervals_s[msg_id] = DEFAULT_INTERVALS_S[msg_id]
+            self.intervals_s[msg_id] = self.defaults_s[msg_id]
         elif interval_us < 0:
             self.intervals_s[msg_id] = None
         else:

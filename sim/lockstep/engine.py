@@ -17,9 +17,9 @@ tick (``control.rate_hz``) the loop
    ideal here (the mock autopilot's gimbal model adds slew limits).
 
 The episode ends when the truth has arrived and the companion has declared
-arrival (or has not within ``DECLARATION_GRACE_S``), when a declared
-vehicle sits still away from home (a false declaration will not fix
-itself), or at ``max_time_s``.
+arrival, when a declared vehicle sits still away from home (a false
+declaration will not fix itself), or at ``max_time_s`` (so "declared within
+the time limit" is measured, not cut short).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from collections import deque
 from dataclasses import dataclass, replace
 from typing import Any, Literal, Protocol
 
+import msgspec
 import numpy as np
 
 from companion.config import homing_params
@@ -41,21 +42,17 @@ from sim.camera.bearing_camera import Camera, CameraParams
 from sim.lockstep.laws import LawFactory, resolve_law
 from sim.lockstep.metrics import EpisodeRecorder, Trace, fov_margin_deg
 from sim.lockstep.vehicle import (
-    VehicleParams,
     VehicleState,
     gust_step,
-    reported_velocity,
     step,
     step_unicycle,
     velocity_hold_accel,
 )
-from sim.lockstep.world import World
+from sim.lockstep.world import World, vehicle_model
 
 PHYSICS_SUBSTEPS = 2
 STILL_SPEED_M_S = 0.05
 FALSE_DECLARATION_GIVE_UP_S = 3.0
-DECLARATION_GRACE_S = 15.0
-"""After the truth has arrived, how long the episode waits for the companion to declare."""
 
 
 class BearingSource(Protocol):
@@ -93,6 +90,9 @@ class EpisodeSpec:
     match_tracker_noise
         With ``noise_deg`` set, the tracker expects max(noise_deg, the mission's
         ``tracker.noise_deg``), as a companion configured for that camera would.
+    perfect_vehicle
+        Switch off the world's velocity-estimate bias and accel scale/offset (the maths
+        without the autopilot's errors).
     """
 
     world: World
@@ -108,6 +108,16 @@ class EpisodeSpec:
     max_time_s: float | None = None
     match_tracker_noise: bool = True
     tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
+    perfect_vehicle: bool = False
+
+
+def _perfect(world: World) -> World:
+    """``world`` with the autopilot's estimation and actuation errors off (velocity bias,
+    its walk, accel scale and offset); noise, drag and lag stay as the world sets them."""
+    vehicle = msgspec.structs.replace(world.vehicle, velocity_bias_m_s=0.0,
+                                      velocity_bias_walk_m_s=0.0, accel_scale=1.0,
+                                      accel_offset_m_s2=0.0)
+    return replace(world, file=msgspec.structs.replace(world.file, vehicle=vehicle))
 
 
 @dataclass
@@ -156,14 +166,11 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         rng,
     )
     veh = world.vehicle
-    vparams = VehicleParams(
-        accel_tau_s=veh.accel_tau_s,
-        max_accel_m_s2=veh.max_accel,
-        drag_per_s=veh.drag,
-        velocity_noise_m_s=veh.velocity_noise if spec.velocity_noise_m_s is None
-        else spec.velocity_noise_m_s,
-        ground=world.dim == 3,
-    )
+    # The vehicle's errors draw from their own stream, so that switching them off
+    # (``perfect_vehicle``) leaves the camera's draws as they are.
+    vparams, estimate = vehicle_model(
+        _perfect(world) if spec.perfect_vehicle else world, np.random.default_rng([spec.seed, 1]),
+        velocity_noise_m_s=spec.velocity_noise_m_s)
     params = homing_params(mission)
     law = resolve_law(spec.law)(params)
     source = make_bearing_source(spec)
@@ -195,10 +202,9 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         while pending and pending[0][0] <= t + 1e-9:
             source.update(pending.popleft()[1])
         tracked = source.estimate(t)
-        vel_report = reported_velocity(state, vparams, rng)
+        vel_report = estimate.report(state.velocity_m_s)
         hs = law.step(tracked, vel_report)
-        speed_report = math.sqrt(float(vel_report @ vel_report))
-        if not declared and monitor.update(t, hs, speed_report):
+        if not declared and monitor.update(t, hs, vel_report):
             declared = True
             rec.declare(t, state.position_m)
         if hs.gimbal_axis_ned is not None:
@@ -206,7 +212,7 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         stopping = declared or hs.accel_ned_m_s2 is None
         cmd = None if stopping else hs.accel_ned_m_s2
         rec.sample(t, state.position_m, state.velocity_m_s, cmd)
-        if rec.arrived and (declared or t - (rec.arrival_time_s or t) > DECLARATION_GRACE_S):
+        if rec.arrived and declared:
             break
         if declared and not rec.arrived:
             speed = math.sqrt(float(state.velocity_m_s @ state.velocity_m_s))
@@ -222,10 +228,12 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                 speed, omega = (uc[0], uc[1]) if uc is not None and not declared else (0.0, 0.0)
                 state = step_unicycle(state, speed, omega, dt_phys)
             else:
+                # The stop setpoint is flown by the autopilot's velocity loop, on its estimate.
                 accel = cmd if cmd is not None else velocity_hold_accel(
-                    state.velocity_m_s, vparams.max_accel_m_s2)
+                    estimate.estimate(state.velocity_m_s), vparams.max_accel_m_s2)
                 gust = gust_step(gust, veh.gust, dt_phys, rng)
                 state = step(state, accel, dt_phys, vparams, wind + gust)
+            estimate.step(dt_phys)
             n_tick += 1
             t = n_tick * dt_phys
             if t + 1e-9 >= next_capture:

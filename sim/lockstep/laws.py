@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
-from companion.core.homing import HomingLaw, HomingParams, HomingStep
+from companion.core.homing import HomingLaw, HomingParams, HomingStep, IntegralParams
 from companion.core.types import FloatArray, TrackedBearings
 
 
@@ -24,14 +24,24 @@ class Law(Protocol):
     def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray) -> HomingStep: ...
 
 
+_NO_INTEGRAL = IntegralParams(time_s=0.0)
+
 FIELD_PRESETS: dict[str, dict[str, Any]] = {
     "mission": {},
-    "paper": {"terminal": "paper", "range_proxy": "min", "guard_margin": 0.0},
+    "paper": {"terminal": "paper", "range_proxy": "min", "guard_margin": 0.0,
+              "tangential_gain": 1.0, "integral": _NO_INTEGRAL},
     "robust": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01},
-    "paper+mean": {"terminal": "paper", "range_proxy": "mean", "guard_margin": 0.0},
-    "paper+linear": {"terminal": "linear", "range_proxy": "min", "guard_margin": 0.0},
+    "robust-no-integral": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
+                           "integral": _NO_INTEGRAL},
+    "paper+mean": {"terminal": "paper", "range_proxy": "mean", "guard_margin": 0.0,
+                   "tangential_gain": 1.0, "integral": _NO_INTEGRAL},
+    "paper+linear": {"terminal": "linear", "range_proxy": "min", "guard_margin": 0.0,
+                     "tangential_gain": 1.0, "integral": _NO_INTEGRAL},
 }
-"""Named field settings of the general form (CONTRACT section 7) over a mission's gains."""
+"""Named settings of the general form (CONTRACT section 7) over a mission's gains. The paper's
+law and its one-option variants have no integral action (the paper's a = f - lambda_0 v);
+``robust`` keeps the mission's (on by default), ``robust-no-integral`` is the law before it
+(damping on the raw reported velocity, nothing to cancel its bias)."""
 
 LawFactory = Callable[[HomingParams], Law]
 

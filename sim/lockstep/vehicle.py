@@ -8,10 +8,16 @@ Multicopter under an acceleration-setpoint autopilot, NED:
 - ground at z = 0 (NED z is down): the vehicle cannot go below it; touching
   it kills the downward velocity (and, on the ground, the horizontal too).
 
+- the autopilot achieves ``accel_scale`` times the command plus a constant
+  ``accel_offset`` (a tilt / thrust-estimate error), before the clamp and lag.
+
 The same function runs in lockstep (simulated time) and inside the mock
 autopilot (real time), so both loops fly the same vehicle. The velocity the
-autopilot reports carries noise (:func:`reported_velocity`). The planar
-unicycle of eq. (unicycle) is :func:`step_unicycle`.
+autopilot *estimates* (and reports in LOCAL_POSITION_NED, and flies its own
+velocity loops on) is the truth plus a bias and noise: :class:`VelocityEstimate`
+(a constant bias, a slow random walk with a time constant, white noise), as
+measured on ArduCopter and PX4 SITL (CONTRACT section 6). The planar unicycle
+of eq. (unicycle) is :func:`step_unicycle`.
 """
 
 from __future__ import annotations
@@ -33,6 +39,8 @@ class VehicleParams:
     drag_per_s: float = 0.05
     velocity_noise_m_s: float = 0.02
     ground: bool = True
+    accel_scale: float = 1.0
+    accel_offset_m_s2: FloatArray | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,7 +87,12 @@ def step(
     wind_m_s
         Air velocity (steady wind plus any gust the caller sampled), NED m/s.
     """
-    cmd = clamp_norm(np.asarray(accel_cmd_m_s2, dtype=np.float64), params.max_accel_m_s2)
+    cmd = np.asarray(accel_cmd_m_s2, dtype=np.float64)
+    if params.accel_scale != 1.0:
+        cmd = params.accel_scale * cmd
+    if params.accel_offset_m_s2 is not None:
+        cmd = cmd + params.accel_offset_m_s2
+    cmd = clamp_norm(cmd, params.max_accel_m_s2)
     if params.accel_tau_s > 0.0:
         alpha = 1.0 - math.exp(-dt_s / params.accel_tau_s)
         accel = state.accel_m_s2 + (cmd - state.accel_m_s2) * alpha
@@ -103,10 +116,87 @@ def step(
 def reported_velocity(
     state: VehicleState, params: VehicleParams, rng: np.random.Generator
 ) -> FloatArray:
-    """The velocity the autopilot reports (LOCAL_POSITION_NED vx vy vz): truth plus noise."""
+    """Truth plus white noise of ``velocity_noise_m_s`` (no bias: see :class:`VelocityEstimate`)."""
     if params.velocity_noise_m_s <= 0.0:
         return state.velocity_m_s.copy()
     return state.velocity_m_s + rng.normal(0.0, params.velocity_noise_m_s, state.velocity_m_s.shape)
+
+
+@dataclass(frozen=True, slots=True)
+class VelocityBiasParams:
+    """The velocity estimate's bias: ``constant_m_s`` plus an Ornstein-Uhlenbeck walk of
+    stationary 1-sigma ``walk_m_s`` per axis and correlation time ``tau_s``.
+
+    Measured hovering still (CONTRACT section 6): ArduCopter SITL 0.022 m/s with the
+    position drifting 1 mm in 30 s; PX4 SITL (SIH) a 20 s mean of up to 0.16 m/s, 5 s
+    means swinging up to 0.5 m/s.
+    """
+
+    constant_m_s: FloatArray
+    walk_m_s: float = 0.0
+    tau_s: float = 60.0
+
+
+class VelocityEstimate:
+    """The autopilot's velocity estimate: truth + bias(t) + white noise.
+
+    One instance per vehicle, advanced with :meth:`step` on simulated time; the bias is
+    what both the reported LOCAL_POSITION_NED velocity and the autopilot's own velocity
+    loops see (a real EKF feeds its controllers the same estimate it reports).
+
+    Parameters
+    ----------
+    bias
+        Constant part and random walk.
+    noise_m_s
+        White noise per axis, 1 sigma, added to each report.
+    rng
+        Noise source (seeded by the caller).
+    """
+
+    def __init__(self, bias: VelocityBiasParams, noise_m_s: float,
+                 rng: np.random.Generator) -> None:
+        self.params = bias
+        self.noise_m_s = noise_m_s
+        self._rng = rng
+        self.walk_m_s = np.zeros_like(bias.constant_m_s)
+
+    @property
+    def bias_m_s(self) -> FloatArray:
+        """The bias now (constant + walk), NED m/s."""
+        out: FloatArray = self.params.constant_m_s + self.walk_m_s
+        return out
+
+    def step(self, dt_s: float) -> None:
+        """Advance the random walk by ``dt_s``."""
+        p = self.params
+        if p.walk_m_s > 0.0:
+            self.walk_m_s = gust_step(self.walk_m_s, p.walk_m_s, dt_s, self._rng, p.tau_s)
+
+    def estimate(self, velocity_m_s: FloatArray) -> FloatArray:
+        """The estimate of ``velocity_m_s`` now: truth + bias (no noise: the controllers'
+        view; the noise is per report, :meth:`report`)."""
+        out: FloatArray = np.asarray(velocity_m_s, dtype=np.float64) + self.bias_m_s
+        return out
+
+    def report(self, velocity_m_s: FloatArray) -> FloatArray:
+        """One LOCAL_POSITION_NED velocity: truth + bias + white noise."""
+        est = self.estimate(velocity_m_s)
+        if self.noise_m_s > 0.0:
+            est = est + self._rng.normal(0.0, self.noise_m_s, est.shape)
+        return est
+
+
+def seeded_vector(value: float | list[float], dim: int, rng: np.random.Generator) -> FloatArray:
+    """A world-file vector option: a list of numbers as given (first ``dim``), or a magnitude
+    with a direction drawn uniformly on the sphere (circle in 2-D) from ``rng``."""
+    if isinstance(value, list):
+        return np.asarray(value[:dim], dtype=np.float64)
+    if value == 0.0:
+        return np.zeros(dim)
+    d = rng.normal(size=dim)
+    out: FloatArray = float(value) * d / float(np.linalg.norm(d))
+    return out
 
 
 def step_unicycle(

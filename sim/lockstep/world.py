@@ -26,6 +26,7 @@ from companion.core.control import gimbal_axis
 from companion.core.measurement import bearings_from
 from companion.core.types import FloatArray
 from companion.filedecode import decode_mapping, fail, read_yaml
+from sim.lockstep.vehicle import VehicleParams, VelocityBiasParams, VelocityEstimate, seeded_vector
 
 REPO_CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 DEFAULT_MISSION = REPO_CONFIGS / "missions" / "default.yaml"
@@ -45,6 +46,9 @@ class CameraConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     false_rate: NonNegative = 0.0
 
 
+Magnitude = Annotated[float, msgspec.Meta(ge=0)]
+
+
 class VehicleConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     accel_tau_s: NonNegative = 0.15
     max_accel: Positive = 5.0
@@ -52,6 +56,17 @@ class VehicleConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     wind: list[float] = msgspec.field(default_factory=lambda: [0.0, 0.0, 0.0])
     gust: NonNegative = 0.0
     velocity_noise: NonNegative = 0.02
+    # Extensions (issue 10): the autopilot's estimation and actuation errors, at values like
+    # those measured on ArduCopter SITL by default (a `perfect` world sets them to zero).
+    # velocity_bias_m_s: the velocity estimate's constant bias, a 3-vector, or a magnitude
+    # with a direction drawn from the seed (ArduCopter SITL hovering still: 0.022 m/s).
+    velocity_bias_m_s: Magnitude | list[float] = 0.03
+    # ... plus a slow random walk (Ornstein-Uhlenbeck) of this 1-sigma and time constant.
+    velocity_bias_walk_m_s: NonNegative = 0.01
+    velocity_bias_tau_s: Positive = 60.0
+    # Achieved acceleration = accel_scale * command + accel_offset_m_s2 (SITL: 1.05 for 1.0).
+    accel_scale: Positive = 1.05
+    accel_offset_m_s2: Magnitude | list[float] = 0.05
     # Extensions. model: the planar unicycle of eq. (unicycle) is lockstep-only.
     model: Literal["multicopter", "unicycle"] = "multicopter"
     # Test option: the autopilot reports positions shifted by this (NED m). The homing
@@ -62,6 +77,23 @@ class VehicleConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 class WorldMavlink(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     url: str = "udpout:127.0.0.1:14550"
     flavour: Literal["ardupilot", "px4"] = "ardupilot"
+
+
+class AutopilotConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """How the mock autopilot behaves where the real ones differ from an ideal (extension).
+
+    ekf_ready_s: arming is refused before this (ArduCopter SITL: about 42 s until the EKF
+    uses GPS). boot_mode_reset_s: on a ground start, this long after the first MAVLink frame
+    from a peer the mode resets to STABILIZE (ArduCopter SITL: about 2.5 s; an earlier GUIDED
+    request is lost); null: never. offboard_loss_action: what PX4 does when OFFBOARD setpoints
+    stop for COM_OF_LOSS_T (measured without RC: rtl). origin: latitude, longitude (deg) and
+    altitude (m AMSL) of the local NED origin, for GLOBAL_POSITION_INT (ArduPilot SITL's).
+    """
+
+    ekf_ready_s: NonNegative = 5.0
+    boot_mode_reset_s: NonNegative | None = 2.5
+    offboard_loss_action: Literal["rtl", "hold", "land"] = "rtl"
+    origin: list[float] = msgspec.field(default_factory=lambda: [-35.363261, 149.165230, 584.0])
 
 
 class WorldZenoh(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -95,6 +127,7 @@ class WorldFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     camera: CameraConfig = msgspec.field(default_factory=CameraConfig)
     vehicle: VehicleConfig = msgspec.field(default_factory=VehicleConfig)
     mavlink: WorldMavlink = msgspec.field(default_factory=WorldMavlink)
+    autopilot: AutopilotConfig = msgspec.field(default_factory=AutopilotConfig)
     zenoh: WorldZenoh = msgspec.field(default_factory=WorldZenoh)
     start_airborne: bool = True
     max_time_s: Positive = 120.0
@@ -148,6 +181,27 @@ class World:
     @property
     def wind_m_s(self) -> FloatArray:
         return np.asarray(self.file.vehicle.wind[: self.dim], dtype=np.float64)
+
+
+def vehicle_model(world: World, rng: np.random.Generator, *,
+                  velocity_noise_m_s: float | None = None) -> tuple[VehicleParams, VelocityEstimate]:
+    """The world's vehicle: physics constants and the autopilot's velocity estimate.
+
+    The bias and offset directions (when given as magnitudes) are drawn from ``rng`` first,
+    so the same seed gives the same vehicle. ``velocity_noise_m_s`` overrides the white noise.
+    """
+    vc = world.vehicle
+    dim = world.dim
+    bias = seeded_vector(vc.velocity_bias_m_s, dim, rng)
+    offset = seeded_vector(vc.accel_offset_m_s2, dim, rng)
+    noise = vc.velocity_noise if velocity_noise_m_s is None else velocity_noise_m_s
+    params = VehicleParams(accel_tau_s=vc.accel_tau_s, max_accel_m_s2=vc.max_accel,
+                           drag_per_s=vc.drag, velocity_noise_m_s=noise, ground=dim == 3,
+                           accel_scale=vc.accel_scale,
+                           accel_offset_m_s2=offset if np.any(offset) else None)
+    estimate = VelocityEstimate(
+        VelocityBiasParams(bias, vc.velocity_bias_walk_m_s, vc.velocity_bias_tau_s), noise, rng)
+    return params, estimate
 
 
 def _vector(values: list[float], dim: int | None, source: str, key: str) -> FloatArray:
@@ -211,6 +265,12 @@ def build_world(raw: dict[str, Any], source: str, base_dir: Path) -> World:
         fail(source, "vehicle.wind", f"expected 3 numbers, got {len(wf.vehicle.wind)}")
     if len(wf.vehicle.position_report_offset_m) != 3:
         fail(source, "vehicle.position_report_offset_m", "expected 3 numbers")
+    for key in ("velocity_bias_m_s", "accel_offset_m_s2"):
+        value = getattr(wf.vehicle, key)
+        if isinstance(value, list) and (len(value) != 3 or not all(map(math.isfinite, value))):
+            fail(source, f"vehicle.{key}", "expected a magnitude or 3 finite numbers")
+    if len(wf.autopilot.origin) != 3 or not -90.0 <= wf.autopilot.origin[0] <= 90.0:
+        fail(source, "autopilot.origin", "expected [latitude deg, longitude deg, altitude m]")
     if wf.vehicle.model == "unicycle" and dim != 2:
         fail(source, "vehicle.model", "the unicycle model needs a planar (2-D) world")
     dist = np.linalg.norm(lms - home, axis=1)

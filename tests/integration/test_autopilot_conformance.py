@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import free_port
+from tests.conftest import PERFECT_VEHICLE, free_port
 from tests.integration.sim_process import GroundStation, sim_process, write_world
 
 pytestmark = pytest.mark.slow
@@ -27,6 +27,7 @@ ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 GUIDED, LOITER = 4, 5
 PX4_POSCTL, PX4_OFFBOARD, PX4_AUTO = 3, 6, 4
 PX4_AUTO_LOITER_CUSTOM = (4 << 16) | (3 << 24)
+PX4_AUTO_RTL_CUSTOM = (4 << 16) | (5 << 24)
 ARMED_FLAG = 128
 
 
@@ -48,7 +49,7 @@ def ardupilot(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Sim]:
     port, gcs_port = free_port(), free_port()
     world = write_world(tmp_path_factory.mktemp("ardupilot"), "world",
                         mavlink={"url": f"udpout:127.0.0.1:{port}", "flavour": "ardupilot"},
-                        vehicle={"velocity_noise": 0.0})
+                        vehicle=PERFECT_VEHICLE)
     with sim_process(world, "--gcs", f"udpout:127.0.0.1:{gcs_port}"):
         gcs = start_gcs(port)
         second = GroundStation(gcs_port)
@@ -64,7 +65,7 @@ def px4(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Sim]:
     port = free_port()
     world = write_world(tmp_path_factory.mktemp("px4"), "world",
                         mavlink={"url": f"udpout:127.0.0.1:{port}", "flavour": "px4"},
-                        vehicle={"velocity_noise": 0.0})
+                        vehicle=PERFECT_VEHICLE)
     with sim_process(world):
         gcs = start_gcs(port)
         try:
@@ -194,37 +195,49 @@ def test_sim_zero_velocity_setpoint_stops(ardupilot: Sim) -> None:
     assert gcs.speed() < 0.05
 
 
-def test_sim_px4_refuses_offboard_without_prestream_then_accepts(px4: Sim) -> None:
+def test_sim_px4_starts_in_hold_refuses_offboard_without_a_setpoint_accepts_after_one(
+        px4: Sim) -> None:
+    # PX4 SITL, main of 2026-03 (CONTRACT section 6): airborne in Hold; OFFBOARD accepted
+    # after ONE setpoint (MAVSDK's offboard.start() sends one, then the switch).
     gcs = px4.gcs
     hb = gcs.wait("HEARTBEAT")
     assert hb.autopilot == 12  # MAV_AUTOPILOT_PX4
-    assert gcs.set_mode(PX4_POSCTL) == ACCEPTED
+    assert hb.custom_mode == PX4_AUTO_LOITER_CUSTOM
 
     refused = gcs.set_mode(PX4_OFFBOARD)
-    gcs.stream(1.3, STOP)
     gcs.setpoint(STOP)
     accepted = gcs.set_mode(PX4_OFFBOARD)
+    gcs.last.pop("HEARTBEAT", None)
+    gcs.stream(1.5, STOP)  # keep streaming (1 s of silence would end OFFBOARD) past a heartbeat
 
     assert refused == TEMPORARILY_REJECTED
     assert accepted == ACCEPTED
-    assert gcs.wait("HEARTBEAT").custom_mode == PX4_OFFBOARD << 16
+    assert gcs.last["HEARTBEAT"].custom_mode == PX4_OFFBOARD << 16
 
 
-def test_sim_px4_position_hold_after_1_s_without_setpoints(px4: Sim) -> None:
+def test_sim_px4_leaves_offboard_for_return_1_s_after_the_last_setpoint(px4: Sim) -> None:
+    # Measured without RC: COM_OF_LOSS_T 1 s, then COM_OBL_RC_ACT falls back to Return.
     gcs = px4.gcs
     gcs.set_mode(PX4_POSCTL)
-    gcs.stream(1.3, STOP)
     gcs.setpoint(STOP)
     assert gcs.set_mode(PX4_OFFBOARD) == ACCEPTED
     gcs.stream(1.0, ACCEL_YAW_RATE, accel=(1.0, 0.0, 0.0))
     assert gcs.velocity()[0] > 0.6
 
-    gcs.pump(1.3)
-    mode_after = gcs.wait("HEARTBEAT").custom_mode
-    gcs.pump(1.5)
+    last_setpoint = time.monotonic()
+    heard: list[tuple[float, str, object]] = []
+    while time.monotonic() < last_setpoint + 2.5:
+        msg = gcs.conn.recv_match(blocking=True, timeout=0.02)
+        if msg is not None and msg.get_type() in ("HEARTBEAT", "STATUSTEXT"):
+            value = msg.custom_mode if msg.get_type() == "HEARTBEAT" else msg.text
+            heard.append((time.monotonic() - last_setpoint, msg.get_type(), value))
 
-    assert mode_after == PX4_AUTO_LOITER_CUSTOM
-    assert gcs.speed() < 0.1
+    failsafe = [t for t, kind, text in heard if kind == "STATUSTEXT" and "offboard" in str(text)]
+    assert failsafe and 0.9 <= failsafe[0] <= 1.4  # COM_OF_LOSS_T 1 s (+ the loop's lag)
+    before = [mode for t, kind, mode in heard if kind == "HEARTBEAT" and t < failsafe[0]]
+    after = [mode for t, kind, mode in heard if kind == "HEARTBEAT" and t > failsafe[0]]
+    assert all(mode == PX4_OFFBOARD << 16 for mode in before)
+    assert after and after[-1] == PX4_AUTO_RTL_CUSTOM
 
 
 def test_sim_signing_both_ways_and_unsigned_setpoint_refused(tmp_path: Path) -> None:
@@ -234,7 +247,7 @@ def test_sim_signing_both_ways_and_unsigned_setpoint_refused(tmp_path: Path) -> 
     port = free_port()
     world = write_world(tmp_path, "signed",
                         mavlink={"url": f"udpout:127.0.0.1:{port}", "flavour": "ardupilot"},
-                        vehicle={"velocity_noise": 0.0})
+                        vehicle=PERFECT_VEHICLE)
     gcs = GroundStation(port, key=key)
     try:
         with sim_process(world, "--signing-key", str(key_file)):
@@ -255,21 +268,34 @@ def test_sim_signing_both_ways_and_unsigned_setpoint_refused(tmp_path: Path) -> 
     assert signed_vx > 1.0
 
 
-def test_sim_ground_start_refuses_arming_until_ready_then_takes_off(tmp_path: Path) -> None:
+def test_sim_ground_start_is_flown_up_as_arducopter_sitl_is(tmp_path: Path) -> None:
+    # The procedure that ArduCopter SITL needs (../shared/sitl/README.md): GUIDED sent right
+    # after connecting is lost to the mode reset ~2.5 s later, so set GUIDED again until the
+    # heartbeat shows it; arming is refused (PreArm) until the EKF is ready; then take off.
     port = free_port()
     world = write_world(tmp_path, "ground", start_airborne=False,
                         mavlink={"url": f"udpout:127.0.0.1:{port}", "flavour": "ardupilot"},
-                        vehicle={"velocity_noise": 0.0})
+                        vehicle=PERFECT_VEHICLE,
+                        autopilot={"ekf_ready_s": 5.0, "boot_mode_reset_s": 2.5})
     gcs = GroundStation(port)
     try:
         with sim_process(world):
             hb = gcs.wait("HEARTBEAT", timeout_s=15.0)
+            early_guided = gcs.set_mode(GUIDED)
             refused = gcs.command(400, 1)
             text = gcs.last.get("STATUSTEXT") or gcs.wait("STATUSTEXT", timeout_s=2.0)
-            reason = text.text
-            assert gcs.set_mode(GUIDED) == ACCEPTED
-            time.sleep(max(0.0, 2.2 - gcs.wait("ATTITUDE").time_boot_ms / 1000.0))
-            armed = gcs.command(400, 1)
+            reset = gcs.wait("HEARTBEAT", timeout_s=4.0, custom_mode=0)  # back to STABILIZE
+            reset_ms = gcs.wait("ATTITUDE").time_boot_ms
+            modes = []
+            armed = FAILED
+            end = time.monotonic() + 10.0
+            while armed != ACCEPTED and time.monotonic() < end:
+                if gcs.wait("HEARTBEAT").custom_mode != GUIDED:
+                    modes.append(gcs.set_mode(GUIDED))
+                armed = gcs.command(400, 1)
+                if armed != ACCEPTED:
+                    gcs.pump(0.5)
+            armed_ms = gcs.wait("ATTITUDE").time_boot_ms
             takeoff = gcs.command(22, 0, 0, 0, 0, 0, 0, 3)
             assert gcs.command(511, 32, 100000) == ACCEPTED
             gcs.pump(3.5)
@@ -278,8 +304,11 @@ def test_sim_ground_start_refuses_arming_until_ready_then_takes_off(tmp_path: Pa
         gcs.close()
 
     assert not hb.base_mode & ARMED_FLAG and hb.custom_mode == 0  # disarmed, STABILIZE
-    assert refused == FAILED and reason.startswith("PreArm")
-    assert armed == ACCEPTED and takeoff == ACCEPTED
+    assert early_guided == ACCEPTED and reset.custom_mode == 0 and reset_ms < 5000
+    assert refused == FAILED and text.text.startswith("PreArm")
+    assert ACCEPTED in modes  # GUIDED had to be asked for again after the reset
+    assert armed == ACCEPTED and armed_ms >= 5000  # not before the EKF is ready
+    assert takeoff == ACCEPTED
     assert altitude == pytest.approx(3.0, abs=0.3)
 
 

@@ -5,23 +5,26 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from companion.protocol import mavlink_events as ev
 from companion.protocol.mavlink_codec import MavlinkCodec
 from sim.autopilot.mock import MockAutopilot
 from sim.lockstep.world import load_world
-from tests.conftest import CONFIGS
+from tests.conftest import CONFIGS, PERFECT_VEHICLE
 
 DT = 0.005
 ACCEL_ONLY_YAW_RATE = 1087
+
 
 
 class Harness:
     """An autopilot and a ground-station codec wired back to back, on simulated time."""
 
     def __init__(self, **overrides: Any) -> None:
-        base: dict[str, Any] = {"start_velocity": [0, 0, 0],
-                                "vehicle": {"velocity_noise": 0.0}}
+        # The rules, not the error model: an ideal estimate and actuation unless a test asks
+        # (the error model has its own tests).
+        base: dict[str, Any] = {"start_velocity": [0, 0, 0], "vehicle": PERFECT_VEHICLE}
         base.update(overrides)
         self.world = load_world(CONFIGS / "worlds" / "default.yaml", overrides=base)
         self.ap = MockAutopilot(self.world, links=1, start_unix_s=1.765e9)
@@ -61,7 +64,16 @@ class Harness:
         return float(np.linalg.norm(self.ap.state.velocity_m_s))
 
 
+def engage_offboard(h: Harness) -> None:
+    """PX4: one setpoint, then the switch to OFFBOARD (what MAVSDK's offboard.start() does)."""
+    h.send(h.gcs.stop_setpoint(1, 1))
+    h.run(0.05)
+    assert h.command(mav.MAV_CMD_DO_SET_MODE, 1, 6) == mav.MAV_RESULT_ACCEPTED
+
+
 def moving_north(h: Harness, seconds: float = 1.5) -> None:
+    if h.ap.flavour == "px4" and h.ap.mode != "OFFBOARD":
+        engage_offboard(h)
     for _ in range(round(seconds / 0.1)):
         h.accel([1.0, 0.0, 0.0])
         h.run(0.1)

@@ -215,22 +215,30 @@ def test_autopilot_set_message_interval_sets_the_rate() -> None:
     assert 48 <= n <= 52
 
 
-def test_autopilot_ground_start_refuses_arming_until_ready_then_takes_off() -> None:
-    h = Harness(start_airborne=False)
+def test_autopilot_ground_start_resets_the_mode_at_boot_and_arms_once_the_ekf_is_ready() -> None:
+    # As ArduCopter SITL: a GUIDED request right after connecting is lost to the mode
+    # reset ~2.5 s later; arming is refused (PreArm) until the EKF is ready (SITL ~42 s).
+    h = Harness(start_airborne=False, autopilot={"ekf_ready_s": 4.0, "boot_mode_reset_s": 2.5})
     assert h.ap.state.position_m[2] == 0.0 and not h.ap.armed
-    h.command(mav.MAV_CMD_DO_SET_MODE, 1, 4)
-
+    assert h.command(mav.MAV_CMD_DO_SET_MODE, 1, 4) == mav.MAV_RESULT_ACCEPTED
+    guided_at_first = h.ap.mode
     early = h.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     texts = [e.text for e in h.run(0.05) + h.events if isinstance(e, ev.StatusText)]
-    h.run(2.0)
+    h.run(2.5)
+    after_reset = h.ap.mode
+    too_early = h.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # ~2.6 s, EKF not ready
+    h.run(1.5)
+    assert h.command(mav.MAV_CMD_DO_SET_MODE, 1, 4) == mav.MAV_RESULT_ACCEPTED
     later = h.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     takeoff = h.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5)
     h.run(6.0)
 
-    assert early == mav.MAV_RESULT_FAILED
+    assert guided_at_first == "GUIDED" and after_reset == "STABILIZE"
+    assert early == too_early == mav.MAV_RESULT_FAILED
     assert any(t.startswith("PreArm") for t in texts)
     assert later == mav.MAV_RESULT_ACCEPTED and takeoff == mav.MAV_RESULT_ACCEPTED
     assert h.ap.state.position_m[2] == pytest.approx(-5.0, abs=0.2)
+    assert h.ap.mode == "GUIDED"  # the reset happens once
 
 
 def test_gimbal_initial_aim_is_the_mean_landmark_bearing_and_slews_limited() -> None:

@@ -14,51 +14,74 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from companion.protocol import mavlink_events as ev
 from companion.protocol.mavlink_codec import MavlinkCodec
-from tests.unit.sim.autopilot.autopilot_harness import DT, Harness, moving_north
+from tests.unit.sim.autopilot.autopilot_harness import DT, Harness, engage_offboard, moving_north
 
 
-def test_autopilot_px4_identity_and_offboard_refused_without_prestream() -> None:
+# PX4 SITL, main of 2026-03, SIH quad, no RC (CONTRACT section 6): airborne in Hold; OFFBOARD
+# accepted after ONE setpoint; with no stream after it, OFFBOARD left 1.07 s later for AUTO_RTL.
+PX4_HOLD = (4 << 16) | (3 << 24)  # px4_custom_mode.h: AUTO 4, sub LOITER 3
+PX4_RTL = (4 << 16) | (5 << 24)  # AUTO, sub RTL 5
+
+
+def test_autopilot_px4_starts_in_hold_and_refuses_offboard_without_any_setpoint() -> None:
     h = Harness(mavlink={"flavour": "px4"})
     hb = next(e for e in h.run(0.05) if isinstance(e, ev.AutopilotHeartbeat))
-    assert (hb.flavour, hb.mode) == ("px4", "OFFBOARD")
-    h.command(mav.MAV_CMD_DO_SET_MODE, 1, 3)  # POSCTL
+    assert (hb.flavour, hb.custom_mode) == ("px4", PX4_HOLD)
 
-    h.accel([0.0, 0.0, 0.0])
-    h.run(0.3)
     refused = h.command(mav.MAV_CMD_DO_SET_MODE, 1, 6)
 
     assert refused == mav.MAV_RESULT_TEMPORARILY_REJECTED
-    assert h.ap.mode == "POSCTL"
+    assert h.ap.mode == "AUTO_LOITER"
 
 
-def test_autopilot_px4_offboard_accepted_after_1_s_stream() -> None:
+def test_autopilot_px4_offboard_accepted_after_one_setpoint() -> None:
     h = Harness(mavlink={"flavour": "px4"})
-    h.command(mav.MAV_CMD_DO_SET_MODE, 1, 3)
+    h.send(h.gcs.stop_setpoint(1, 1))
+    h.run(0.05)
 
-    for _ in range(12):
-        h.send(h.gcs.stop_setpoint(1, 1))
-        h.run(0.1)
     result = h.command(mav.MAV_CMD_DO_SET_MODE, 1, 6)
 
     assert result == mav.MAV_RESULT_ACCEPTED and h.ap.mode == "OFFBOARD"
 
 
-def test_autopilot_px4_falls_back_to_hold_after_1_s_without_setpoints() -> None:
+def test_autopilot_px4_offboard_refused_when_the_only_setpoint_is_stale() -> None:
     h = Harness(mavlink={"flavour": "px4"})
-    moving_north(h)
+    h.send(h.gcs.stop_setpoint(1, 1))
+    h.run(1.1)  # older than COM_OF_LOSS_T
+
+    assert h.command(mav.MAV_CMD_DO_SET_MODE, 1, 6) == mav.MAV_RESULT_TEMPORARILY_REJECTED
+
+
+def test_autopilot_px4_one_setpoint_then_silence_leaves_offboard_for_rtl() -> None:
+    h = Harness(mavlink={"flavour": "px4"})
+    h.send(h.gcs.stop_setpoint(1, 1))
+    h.run(0.05)
+    assert h.command(mav.MAV_CMD_DO_SET_MODE, 1, 6) == mav.MAV_RESULT_ACCEPTED
 
     h.run(0.9)
     still_offboard = h.ap.mode
-    h.run(0.3)
-    h.run(2.0)
+    events = h.run(0.3)
 
     assert still_offboard == "OFFBOARD"
-    assert h.ap.mode == "AUTO_LOITER"
-    assert h.speed < 0.1
+    assert h.ap.mode == "AUTO_RTL"
+    hb = [e for e in h.run(1.0) if isinstance(e, ev.AutopilotHeartbeat)]
+    assert hb and hb[-1].custom_mode == PX4_RTL
+    assert any(isinstance(e, ev.StatusText) and "offboard" in e.text.lower() for e in events)
+
+
+@pytest.mark.parametrize(("action", "mode"), [("hold", "AUTO_LOITER"), ("land", "AUTO_LAND")])
+def test_autopilot_px4_offboard_loss_action_is_a_world_option(action: str, mode: str) -> None:
+    h = Harness(mavlink={"flavour": "px4"}, autopilot={"offboard_loss_action": action})
+    moving_north(h)
+
+    h.run(1.5)
+
+    assert h.ap.mode == mode
 
 
 def test_autopilot_px4_has_no_3_s_timeout_while_streaming() -> None:
     h = Harness(mavlink={"flavour": "px4"})
+    engage_offboard(h)
 
     for _ in range(40):
         h.accel([0.5, 0.0, 0.0])
