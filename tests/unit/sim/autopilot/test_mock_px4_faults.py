@@ -16,7 +16,6 @@ from companion.protocol import mavlink_events as ev
 from companion.protocol.mavlink_codec import MavlinkCodec
 from tests.unit.sim.autopilot.autopilot_harness import DT, Harness, engage_offboard, moving_north
 
-
 # PX4 SITL, main of 2026-03, SIH quad, no RC (CONTRACT section 6): airborne in Hold; OFFBOARD
 # accepted after ONE setpoint; with no stream after it, OFFBOARD left 1.07 s later for AUTO_RTL.
 PX4_HOLD = (4 << 16) | (3 << 24)  # px4_custom_mode.h: AUTO 4, sub LOITER 3
