@@ -8,9 +8,11 @@ endpoints to match) into the output folder, then starts::
     homing fly  MISSION' --log LOG                      (the companion, as on the drone)
 
 MAVLink goes over loopback UDP, bearings and status over loopback Zenoh
-(multicast scouting off). The demo itself only watches: the sim's truth
-stream (position, for the distance and the metrics) and the companion's
-status on Zenoh (state, landmarks in view). It prints a live progress line,
+(multicast scouting off). The demo itself watches (the sim's truth stream:
+position, for the distance and the metrics; the companion's status on Zenoh:
+state, landmarks in view) and plays the pilot on a ground-station link of the
+sim (:class:`sim.pilot.DemoPilot`: on PX4 it selects OFFBOARD once the
+companion streams, as a pilot does). It prints a live progress line,
 stops both processes at arrival, at ``max_time_s`` or on Ctrl-C (the
 companion first, with SIGINT, so it brakes with zero-velocity setpoints),
 and leaves no process behind. Then the CONTRACT section 8 metrics, the plot
@@ -42,8 +44,10 @@ from companion.core.measurement import in_cone
 from companion.protocol.bearing_codec import StatusMessage, decode_status
 from sim.lockstep.metrics import EpisodeRecorder, fov_margin_deg
 from sim.lockstep.world import World, load_world
+from sim.pilot import DemoPilot
 
 FINISH_GRACE_S = 5.0
+"""Simulated seconds the demo keeps watching after the companion exits (the hand-over)."""
 
 
 def free_port(kind: int) -> int:
@@ -61,6 +65,7 @@ class DemoPorts:
     sim_zenoh_tcp: int
     fly_zenoh_tcp: int
     truth_udp: int
+    pilot_udp: int
 
 
 Hook = Callable[["Watcher", DemoPorts], None]
@@ -105,10 +110,12 @@ def write_inputs(world: World, files: DemoFiles, mav_port: int, zenoh_port: int,
     """
     raw = msgspec.to_builtins(world.file)
     raw["mission"] = str(world.mission_path)
+    raw = merge(raw, world_overrides or {})
+    # The demo owns the endpoints: overrides change the world, not where it is served.
     raw["mavlink"]["url"] = f"udpout:127.0.0.1:{mav_port}"
     raw["zenoh"] = {"listen": [f"tcp/127.0.0.1:{zenoh_port}"], "connect": []}
-    raw = merge(raw, world_overrides or {})
     files.world.write_text(yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
+    world = load_world(files.world)  # the mission follows the overridden world (flavour, file)
     mission = msgspec.to_builtins(world.mission.file)
     mission["mavlink"]["url"] = f"udpin:127.0.0.1:{mav_port}"
     mission["mavlink"]["autopilot"] = world.file.mavlink.flavour
@@ -167,6 +174,8 @@ class Watcher:
         self.sim_start_unix: float | None = None
         self.truth_log: list[tuple[float, float, float, float]] = []
         """(sim t, UNIX stamp, distance to home, speed) per truth sample, for tests."""
+        self.modes: list[tuple[float, str, bool]] = []
+        """(sim t, mode, armed) at every change the truth stream shows."""
 
     def on_status(self, status: StatusMessage) -> None:
         self.status = status
@@ -186,6 +195,9 @@ class Watcher:
         if self.sim_start_unix is None:
             self.sim_start_unix = float(msg["stamp"]) - t
         self.truth_log.append((t, float(msg["stamp"]), self.distance_m, self.speed_m_s))
+        mode = (str(msg.get("mode")), bool(msg.get("armed")))
+        if not self.modes or self.modes[-1][1:] != mode:
+            self.modes.append((t, *mode))
         sending = self.status is not None and self.status.state in ("HOMING", "HOLD", "ARRIVED")
         setpoints = self.rec.setpoints_sent
         self.rec.sample(t, pos, vel, self._accel if sending else None)
@@ -223,9 +235,10 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
     out_dir.mkdir(parents=True, exist_ok=True)
     files = DemoFiles(out_dir, out_dir / "world.yaml", out_dir / "mission.yaml",
                       log or out_dir / "flight.jsonl", plot, json_out)
-    mav, zen, zen_fly, truth_port = (free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM),
-                                     free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM))
-    ports = DemoPorts(mav, zen, zen_fly, truth_port)
+    mav, zen, zen_fly, truth_port, pilot_port = (
+        free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM),
+        free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM))
+    ports = DemoPorts(mav, zen, zen_fly, truth_port, pilot_port)
     write_inputs(world, files, mav, zen, zen_fly, world_overrides)
     world = load_world(files.world)
     truth_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -234,8 +247,9 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
     watcher = Watcher(world)
     tty = sys.stderr.isatty()
     with files.sim_log.open("w") as sim_err, files.fly_log.open("w") as fly_err:
-        sim = _spawn(["sim", str(files.world), "--truth-out", f"udp:127.0.0.1:{truth_port}"],
-                     sim_err)
+        pilot = DemoPilot(pilot_port, world.file.mavlink.flavour)
+        sim = _spawn(["sim", str(files.world), "--truth-out", f"udp:127.0.0.1:{truth_port}",
+                      "--gcs", f"udpout:127.0.0.1:{pilot_port}"], sim_err)
         fly = _spawn(["fly", str(files.mission), "--log", str(files.log)], fly_err)
         bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{zen_fly}"], listen=[],
                                    status_key=world.mission.zenoh.status_key),
@@ -254,6 +268,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
                 if got is not None and got.seq != seq:
                     seq = got.seq
                     watcher.on_status(got.value)
+                pilot.step(time.monotonic(), watcher.status.state if watcher.status else None)
                 if on_tick is not None:
                     on_tick(watcher, ports)
                 if not quiet and time.monotonic() >= next_print:
@@ -263,8 +278,9 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
                 if watcher.t_s > world.file.max_time_s or sim.poll() is not None:
                     break
                 if fly.poll() is not None:
+                    # Watch the hand-over a little longer (the autopilot's Hold or Land).
                     done_at = done_at if done_at is not None else watcher.t_s
-                    if watcher.rec.arrived or watcher.t_s - done_at > FINISH_GRACE_S:
+                    if watcher.t_s - done_at > FINISH_GRACE_S:
                         break
         except KeyboardInterrupt:
             print("\nhoming demo: interrupted, stopping the companion and the simulator",
@@ -274,6 +290,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
             _stop(sim, signal.SIGTERM, 5.0)
             bus.close()
             truth_sock.close()
+            pilot.close()
     if not quiet and tty:
         print(file=sys.stderr)
     metrics = watcher.rec.finish()
