@@ -37,7 +37,7 @@ from typing import Protocol
 import numpy as np
 
 from companion.config import Mission, homing_params
-from companion.core.control import axis_to_pitch_yaw
+from companion.core.control import VelocityReference, axis_to_pitch_yaw
 from companion.core.homing import ArrivalMonitor, HomingLaw, HomingStep
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
 from companion.core.tracking import tracker_from_config
@@ -106,6 +106,8 @@ class LinkLike(Protocol):
 
     def send_accel(self, accel_ned_m_s2: FloatArray) -> None: ...
 
+    def send_velocity(self, velocity_ned_m_s: FloatArray, accel_ned_m_s2: FloatArray) -> None: ...
+
     def send_stop(self) -> None: ...
 
     def send_gimbal(self, pitch_rad: float, yaw_rad: float) -> None: ...
@@ -161,6 +163,9 @@ class Companion:
         self.send_errors = 0
         self._next_error_report_s = -math.inf
         self._control_mode = intent_mode(mission.mavlink.autopilot, "control")
+        self._velocity_mode = mission.mavlink.setpoint == "velocity"
+        self.vref = VelocityReference()
+        self._last_act_s = mono()
 
     def ingest(self, frame: BearingFrame) -> None:
         """Fold a camera frame into the tracker (its stamp is the capture time)."""
@@ -179,8 +184,10 @@ class Companion:
         vel_ok = vel_report is not None and link.velocity_age_s(now) <= VELOCITY_STALE_S
         velocity = vel_report.velocity_ned_m_s if vel_report is not None else np.zeros(3)
         speed = math.sqrt(float(velocity @ velocity))
-        hs = self.law.step(self.tracker.estimate(unix), velocity)
         homing = self.supervisor.state is State.HOMING
+        # Velocity mode: the law damps on its own reference (companion.core.control).
+        law_velocity = self.vref.start(velocity) if homing and self._velocity_mode else velocity
+        hs = self.law.step(self.tracker.estimate(unix), law_velocity)
         arrived = self.monitor.update(unix, hs, velocity) if homing else False
         if not homing:
             self.monitor.reset()
@@ -196,6 +203,9 @@ class Companion:
             stop_requested=self.stop_requested.is_set())
         before = self.supervisor.state
         d = self.supervisor.step(inputs)
+        if d.state is not State.HOMING:
+            self.vref.reset()
+            self.law.reset_integral()
         self._act(d, hs, now)
         if d.changed:
             if d.state is State.ARRIVED:
@@ -224,13 +234,25 @@ class Companion:
 
     def _act(self, d: Decision, hs: HomingStep, now: float) -> None:
         accel = hs.accel_ned_m_s2
-        if d.action is Action.ACCEL and accel is not None and \
-                self._guarded("acceleration setpoint", lambda: self.link.send_accel(accel), now):
+        dt = now - self._last_act_s
+        self._last_act_s = now
+        if d.action is Action.ACCEL and accel is not None and self._send_command(accel, dt, now):
             self.last_accel = accel
         elif d.action in (Action.STOP, Action.ACCEL):
             # A stop, or an acceleration that could not be sent: brake (CONTRACT 6).
             self._guarded("stop setpoint", self.link.send_stop, now)
             self.last_accel = np.zeros(3)
+
+    def _send_command(self, accel: FloatArray, dt: float, now: float) -> bool:
+        """The law's acceleration as the mission's setpoint (acceleration, or the velocity
+        reference advanced by it with the acceleration as feed-forward)."""
+        if not self._velocity_mode:
+            return self._guarded("acceleration setpoint", lambda: self.link.send_accel(accel), now)
+        if self.vref.velocity_m_s is None:
+            return False
+        velocity = self.vref.advance(accel, dt)
+        return self._guarded("velocity setpoint",
+                             lambda: self.link.send_velocity(velocity, accel), now)
 
     def _guarded(self, what: str, send: Callable[[], object], now: float) -> bool:
         """Run one send (or the link poll); an error in it must not end the flight.

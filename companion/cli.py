@@ -145,6 +145,17 @@ def cmd_check(args: argparse.Namespace) -> int:
                   f"off the mean bearing (half FOV {world.camera.fov_deg / 2:g} deg)")
         print(f"  start is {float(((world.start_m - world.home_m) ** 2).sum()) ** 0.5:.2f} m "
               "from home")
+        from sim.lockstep.arrival_region import arrival_region  # noqa: PLC0415
+
+        region = arrival_region(world)
+        radius = world.file.arrival_radius_m
+        print(f"  arrival test (noise-free, at rest): passes everywhere within "
+              f"{region.inner_m:.3f} m of home and nowhere beyond {region.outer_m:.3f} m "
+              f"(arrival_radius_m {radius:g})")
+        if region.outer_m > radius:
+            print(f"  warning: the arrival test can pass {region.outer_m:.3f} m from home, outside "
+                  f"arrival_radius_m {radius:g}: lower arrival.max_angle_deg / max_delta "
+                  "(README, Arrival thresholds)")
     else:
         from companion.config import load_mission  # noqa: PLC0415
 
@@ -162,7 +173,13 @@ def _print_mission(mission: Any) -> None:
 
     f = mission.field
     print(f"  field: terminal={f.terminal} range_proxy={f.range_proxy} "
-          f"guard_margin={f.guard_margin:g}")
+          f"guard_margin={f.guard_margin:g} tangential_gain={f.tangential_gain:g}")
+    c = mission.control
+    integral = (f"integral action T_i {c.integral_time_s:g} s (zone |f| < {c.integral_zone:g}, "
+                f"at most {c.integral_max_accel:g} m/s^2)" if c.integral_time_s > 0
+                else "no integral action")
+    print(f"  control: accel_gain {c.accel_gain:g}, damping {c.damping:g}/s, {integral}, "
+          f"{mission.mavlink.setpoint} setpoints")
     print(f"  eps bound (min u_p*.u_q* - cos fov): {mission.eps_bound:.6f}")
     how = "auto = half the bound" if f.eps == "auto" else "from the file"
     print(f"  eps in use: {mission.eps:.6f} ({how})")

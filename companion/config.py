@@ -46,8 +46,10 @@ class FieldConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     terminal: Literal["linear", "paper"] = "linear"
     range_proxy: Literal["mean", "min"] = "mean"
     guard_margin: NonNegative = 0.01
-    # Extension: c_t in g_t = min(1, c_t sqrt(1 - v.v*)); 1 is the paper's g_t.
-    tangential_gain: Positive = 1.0
+    # Extension: c_t in g_t = min(1, c_t sqrt(1 - v.v*)); 1 is the paper's g_t. Near home
+    # g_t ~ c_t theta / sqrt(2): 3 makes the tangential pull as stiff as the normal one is
+    # with the ramp (measured: T50 9.6 s against 24.7 s, README "Arriving on real autopilots").
+    tangential_gain: Positive = 3.0
 
 
 class ControlConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -87,6 +89,12 @@ class MavlinkConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # (ArduPilot turns the nose along the track per WP_YAW_BEHAVIOR). CONTRACT section 6.
     type_mask: Literal[1087, 3135] = 1087
     source_system: Annotated[int, msgspec.Meta(ge=1, le=255)] = 1
+    # Extension: accel (the contract's acceleration setpoints, type_mask above) or velocity
+    # (the companion integrates its acceleration law into a velocity reference and sends it
+    # with the acceleration as feed-forward, mask 1031: the autopilot's own velocity loop,
+    # with its integrator, then cancels drag and thrust errors; the law's damping acts on
+    # the reference, not on the autopilot's noisy velocity estimate).
+    setpoint: Literal["accel", "velocity"] = "accel"
 
 
 class ZenohConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -63,6 +63,36 @@ def double_integrator_accel(
     return accel
 
 
+class VelocityReference:
+    """The velocity reference of the ``velocity`` setpoint mode (mission ``mavlink.setpoint``).
+
+    The companion runs the damped double integrator itself: v_ref' = a with
+    a = accel_gain f - damping v_ref (the law evaluated on v_ref, not on the reported
+    velocity), and sends v_ref with a as feed-forward; the autopilot's velocity loop makes
+    the vehicle follow it. It starts from the reported velocity when homing starts (no jump)
+    and is forgotten when homing stops. Pure: time steps are passed in.
+    """
+
+    def __init__(self) -> None:
+        self.velocity_m_s: FloatArray | None = None
+
+    def start(self, velocity_m_s: FloatArray) -> FloatArray:
+        """The reference now: the reported velocity on the first call after :meth:`reset`."""
+        if self.velocity_m_s is None:
+            self.velocity_m_s = np.array(velocity_m_s, dtype=np.float64)
+        return self.velocity_m_s
+
+    def advance(self, accel_m_s2: FloatArray, dt_s: float) -> FloatArray:
+        """Integrate ``accel_m_s2`` over ``dt_s`` (0.2 s at most); the new reference."""
+        if self.velocity_m_s is None:
+            raise ValueError("VelocityReference.advance before start")
+        self.velocity_m_s = self.velocity_m_s + np.asarray(accel_m_s2) * min(max(dt_s, 0.0), 0.2)
+        return self.velocity_m_s
+
+    def reset(self) -> None:
+        self.velocity_m_s = None
+
+
 def wrap_angle(a: float) -> float:
     """Angle wrapped to (-pi, pi]."""
     return math.atan2(math.sin(a), math.cos(a))

@@ -75,10 +75,10 @@ class HomingParams:
     terminal: Terminal = "linear"
     range_proxy: RangeProxy = "mean"
     guard_margin: float = 0.01
-    tangential_gain: float = 1.0
+    tangential_gain: float = 3.0
     gains: DoubleIntegratorGains = field(default_factory=DoubleIntegratorGains)
     arrival: ArrivalThresholds = field(default_factory=ArrivalThresholds)
-    integral: IntegralParams = field(default_factory=lambda: IntegralParams(time_s=0.0))
+    integral: IntegralParams = field(default_factory=IntegralParams)
 
 
 @dataclass(frozen=True, slots=True)

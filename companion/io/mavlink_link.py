@@ -270,6 +270,14 @@ class MavlinkLink:
                                              np.asarray(accel_ned_m_s2, dtype=np.float64),
                                              type_mask=self.config.type_mask))
 
+    def send_velocity(self, velocity_ned_m_s: FloatArray, accel_ned_m_s2: FloatArray) -> None:
+        """Velocity setpoint with acceleration feed-forward, NED (mask 1031; mission
+        ``mavlink.setpoint: velocity``)."""
+        self._note_setpoint()
+        self._send(self.codec.velocity_setpoint(self.target_system, AUTOPILOT_COMPONENT,
+                                                np.asarray(velocity_ned_m_s, dtype=np.float64),
+                                                np.asarray(accel_ned_m_s2, dtype=np.float64)))
+
     def send_stop(self) -> None:
         """Zero-velocity setpoint (mask 1479): the way to stop, never a silent link."""
         self._note_setpoint()

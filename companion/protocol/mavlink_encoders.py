@@ -29,6 +29,10 @@ from companion.protocol import mavlink_events as ev
 MASK_ACCEL_YAW_RATE = 1087
 MASK_ACCEL_ONLY = 3135
 MASK_STOP_VELOCITY = 1479
+MASK_VELOCITY_ACCEL = 1031
+"""Velocity with acceleration feed-forward and yaw rate (0); position and yaw ignored.
+ArduCopter takes it as set_velaccel (GCS_MAVLink_Copter.cpp), PX4 as a trajectory setpoint
+with velocity and acceleration (mavlink_receiver.cpp)."""
 ACCEL_MASKS = (MASK_ACCEL_YAW_RATE, MASK_ACCEL_ONLY)
 STATUSTEXT_MAX_BYTES = 50
 _F32_MAX = 3.0e38
@@ -126,6 +130,16 @@ class MavlinkEncoders:
         return self.set_position_target(target_system, target_component,
                                         mav.MAV_FRAME_LOCAL_NED, type_mask,
                                         accel_m_s2=accel_ned_m_s2, time_boot_ms=time_boot_ms)
+
+    def velocity_setpoint(self, target_system: int, target_component: int,
+                          velocity_ned_m_s: Sequence[float] | FloatArray,
+                          accel_ned_m_s2: Sequence[float] | FloatArray,
+                          time_boot_ms: int = 0) -> bytes:
+        """Velocity (m/s) with acceleration feed-forward (m/s^2), NED, yaw rate 0 (mask 1031)."""
+        return self.set_position_target(target_system, target_component,
+                                        mav.MAV_FRAME_LOCAL_NED, MASK_VELOCITY_ACCEL,
+                                        velocity_m_s=velocity_ned_m_s, accel_m_s2=accel_ned_m_s2,
+                                        time_boot_ms=time_boot_ms)
 
     def stop_setpoint(self, target_system: int, target_component: int,
                       time_boot_ms: int = 0) -> bytes:

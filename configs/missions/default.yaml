@@ -13,12 +13,19 @@ field:
   terminal: linear
   range_proxy: mean
   guard_margin: 0.01
+  # c_t in g_t = min(1, c_t sqrt(1 - v.v*)) (1: the paper's): a stiffer tangential pull near home
+  tangential_gain: 3.0
 control:
   accel_gain: 3.0
   damping: 1.2
   max_accel: 3.0
   max_speed: 5.0
   rate_hz: 50
+  # Integral action on the field near home: removes the offset a biased velocity estimate or a
+  # thrust error leaves (0 turns it off; it must exceed 1 / damping).
+  integral_time_s: 8.0
+  integral_max_accel: 0.6
+  integral_zone: 0.15
 arrival:
   # 0.5, not the code default 1.0: bearings have no scale, so an angle threshold is a
   # lateral distance proportional to the range; at 20 m up, 1 deg let the companion

@@ -7,6 +7,7 @@ fov_deg: 100
 control:
   accel_gain: 1.0
   damping: 1.0
+  integral_time_s: 0      # the paper's law (x'' = -lambda_0 x' + f) has no integral action
 arrival:
   max_angle_deg: 1.0
   max_delta: 0.005

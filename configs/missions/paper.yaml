@@ -12,5 +12,7 @@ field:
   terminal: paper
   range_proxy: min
   guard_margin: 0.0
+  tangential_gain: 1.0    # g_t = min(1, sqrt(1 - v.v*)), eq. (flowadj)
 control:
   damping: 1.0
+  integral_time_s: 0      # the paper's law has no integral action

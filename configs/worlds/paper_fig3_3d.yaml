@@ -7,3 +7,6 @@ start: [8, 5, -9]
 mission: ../missions/fig3.yaml
 camera: {fov_deg: 90}
 arrival_radius_m: 0.1
+# The paper's model is an ideal double integrator (and unicycle): this world keeps the
+# autopilot's estimation and actuation errors off, so it stays the paper's setting.
+vehicle: {velocity_bias_m_s: 0, velocity_bias_walk_m_s: 0, accel_scale: 1, accel_offset_m_s2: 0}

@@ -30,7 +30,7 @@ import numpy as np
 from companion.core.control import wrap_angle
 from companion.core.types import FloatArray
 from companion.protocol.mavlink_events import SetPositionTarget
-from sim.lockstep.vehicle import VehicleState
+from sim.lockstep.vehicle import VELOCITY_LOOP_GAIN_PER_S, VehicleState, velocity_loop_accel
 
 FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED, FRAME_BODY_OFFSET_NED = 1, 7, 8, 9
 SUPPORTED_FRAMES = (FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED,
@@ -38,7 +38,7 @@ SUPPORTED_FRAMES = (FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED,
 POS_IGNORE, VEL_IGNORE, ACC_IGNORE = 0b111, 0b111 << 3, 0b111 << 6
 FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = 1 << 9, 1 << 10, 1 << 11
 
-VEL_P = 2.0
+VEL_P = VELOCITY_LOOP_GAIN_PER_S
 POS_P = 1.0
 MAX_SPEED_M_S = 5.0
 MAX_CLIMB_M_S = 2.5
@@ -161,7 +161,7 @@ def control(target: Target, state: VehicleState, land_speed_m_s: float,
     if target.kind == "accel":
         return target, target.accel_m_s2.copy()
     if target.kind == "velocity":
-        return target, VEL_P * (target.velocity_m_s - vel) + target.accel_m_s2
+        return target, velocity_loop_accel(target.velocity_m_s, target.accel_m_s2, vel)
     if target.kind == "position" and target.position_m is not None:
         return target, _position_accel(target.position_m, state, target.velocity_m_s, vel)
     if target.kind == "land":

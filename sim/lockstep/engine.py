@@ -34,7 +34,7 @@ import numpy as np
 
 from companion.config import homing_params
 from companion.core.bearing_hold import HeldBearings
-from companion.core.control import gimbal_axis, unicycle_command
+from companion.core.control import VelocityReference, gimbal_axis, unicycle_command
 from companion.core.homing import ArrivalMonitor, HomingStep
 from companion.core.measurement import in_cone
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
@@ -47,6 +47,7 @@ from sim.lockstep.vehicle import (
     step,
     step_unicycle,
     velocity_hold_accel,
+    velocity_loop_accel,
 )
 from sim.lockstep.world import World, vehicle_model
 
@@ -93,6 +94,9 @@ class EpisodeSpec:
     perfect_vehicle
         Switch off the world's velocity-estimate bias and accel scale/offset (the maths
         without the autopilot's errors).
+    setpoint
+        ``mission`` (the mission's ``mavlink.setpoint``), ``accel`` or ``velocity``: what the
+        companion sends, and so which autopilot loop flies it (module docstring).
     """
 
     world: World
@@ -109,6 +113,7 @@ class EpisodeSpec:
     match_tracker_noise: bool = True
     tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
     perfect_vehicle: bool = False
+    setpoint: Literal["mission", "accel", "velocity"] = "mission"
 
 
 def _perfect(world: World) -> World:
@@ -175,6 +180,9 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
     law = resolve_law(spec.law)(params)
     source = make_bearing_source(spec)
     monitor = ArrivalMonitor(params.arrival, mission.arrival.smoothing)
+    velocity_mode = (mission.mavlink.setpoint if spec.setpoint == "mission"
+                     else spec.setpoint) == "velocity"
+    vref = VelocityReference()
     rec = EpisodeRecorder(world.home_m, world.file.arrival_radius_m, keep_trace=spec.keep_trace)
 
     start = world.start_m if spec.start_m is None else np.asarray(spec.start_m, float)
@@ -203,7 +211,9 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
             source.update(pending.popleft()[1])
         tracked = source.estimate(t)
         vel_report = estimate.report(state.velocity_m_s)
-        hs = law.step(tracked, vel_report)
+        homing = not declared
+        law_velocity = vref.start(vel_report) if velocity_mode and homing else vel_report
+        hs = law.step(tracked, law_velocity)
         if not declared and monitor.update(t, hs, vel_report):
             declared = True
             rec.declare(t, state.position_m)
@@ -211,6 +221,12 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
             axis = hs.gimbal_axis_ned
         stopping = declared or hs.accel_ned_m_s2 is None
         cmd = None if stopping else hs.accel_ned_m_s2
+        v_ref = None
+        if velocity_mode:
+            if cmd is None:
+                vref.reset()
+            else:
+                v_ref = vref.advance(cmd, dt_ctrl)
         rec.sample(t, state.position_m, state.velocity_m_s, cmd)
         if rec.arrived and declared:
             break
@@ -228,9 +244,15 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                 speed, omega = (uc[0], uc[1]) if uc is not None and not declared else (0.0, 0.0)
                 state = step_unicycle(state, speed, omega, dt_phys)
             else:
-                # The stop setpoint is flown by the autopilot's velocity loop, on its estimate.
-                accel = cmd if cmd is not None else velocity_hold_accel(
-                    estimate.estimate(state.velocity_m_s), vparams.max_accel_m_s2)
+                # Velocity setpoints and the stop are flown by the autopilot's velocity loop,
+                # on its estimate; acceleration setpoints are flown as they are.
+                v_est = estimate.estimate(state.velocity_m_s)
+                if cmd is None:
+                    accel = velocity_hold_accel(v_est, vparams.max_accel_m_s2)
+                elif v_ref is not None:
+                    accel = velocity_loop_accel(v_ref, cmd, v_est)
+                else:
+                    accel = cmd
                 gust = gust_step(gust, veh.gust, dt_phys, rng)
                 state = step(state, accel, dt_phys, vparams, wind + gust)
             estimate.step(dt_phys)

@@ -213,8 +213,22 @@ def step_unicycle(
                         heading_rad=theta1)
 
 
+VELOCITY_LOOP_GAIN_PER_S = 2.0
+"""The autopilot's velocity loop, reduced to its proportional term (ArduCopter PSC_VELXY_P 2);
+the mock autopilot's guidance and the lockstep's setpoint models share it."""
+
+
+def velocity_loop_accel(velocity_ref_m_s: FloatArray, accel_ff_m_s2: FloatArray,
+                        velocity_est_m_s: FloatArray) -> FloatArray:
+    """The acceleration an autopilot commands for a velocity setpoint with feed-forward,
+    flying on its velocity estimate: gain (v_ref - v_est) + a_ff (m/s^2, NED)."""
+    out: FloatArray = VELOCITY_LOOP_GAIN_PER_S * (
+        np.asarray(velocity_ref_m_s) - velocity_est_m_s) + accel_ff_m_s2
+    return out
+
+
 def velocity_hold_accel(
-    velocity_m_s: FloatArray, max_accel_m_s2: float, gain_per_s: float = 2.0
+    velocity_m_s: FloatArray, max_accel_m_s2: float, gain_per_s: float = VELOCITY_LOOP_GAIN_PER_S
 ) -> FloatArray:
     """The acceleration an autopilot's velocity loop applies for a zero-velocity setpoint.
 
