@@ -33,6 +33,8 @@ FIELD_PRESETS: dict[str, dict[str, Any]] = {
     "robust": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01},
     "robust-no-integral": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
                            "integral": _NO_INTEGRAL},
+    "robust-classic": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
+                       "tangential_gain": 1.0, "integral": _NO_INTEGRAL},
     "paper+mean": {"terminal": "paper", "range_proxy": "mean", "guard_margin": 0.0,
                    "tangential_gain": 1.0, "integral": _NO_INTEGRAL},
     "paper+linear": {"terminal": "linear", "range_proxy": "min", "guard_margin": 0.0,
@@ -40,8 +42,10 @@ FIELD_PRESETS: dict[str, dict[str, Any]] = {
 }
 """Named settings of the general form (CONTRACT section 7) over a mission's gains. The paper's
 law and its one-option variants have no integral action (the paper's a = f - lambda_0 v);
-``robust`` keeps the mission's (on by default), ``robust-no-integral`` is the law before it
-(damping on the raw reported velocity, nothing to cancel its bias)."""
+``robust`` keeps the mission's (on by default); ``robust-no-integral`` drops it (damping on
+the raw reported velocity, nothing to cancel its bias); ``robust-classic`` is the robust field
+and law as shipped until 2026-12-15 (the paper's g_t, no integral), which stalled against
+ArduCopter SITL."""
 
 LawFactory = Callable[[HomingParams], Law]
 
