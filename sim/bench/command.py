@@ -15,6 +15,7 @@ Bench file (unknown keys are errors; paths relative to the bench file)::
     max_time_s: null         # override every world's max_time_s
     bearing_filter: tracker  # tracker | hold
     tracker_engine: mission  # mission (the worlds' tracker.engine) | filterpy | stacked
+    vehicle_errors: [true]   # the worlds' autopilot errors on (true), off (false), or both
 
 Every controller of a (world, start, condition) gets the same noise seed
 (common random numbers, so controllers are compared on the same draws). Peer
@@ -34,6 +35,7 @@ name ending in ``.gz`` is written and read gzip-compressed.
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import platform
 import sys
@@ -76,6 +78,8 @@ class BenchFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     max_time_s: Positive | None = None
     bearing_filter: Literal["tracker", "hold"] = "tracker"
     tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
+    # The worlds' autopilot errors (velocity bias, accel scale and offset) on, off, or both.
+    vehicle_errors: list[bool] = msgspec.field(default_factory=lambda: [True])
 
 
 @dataclass(frozen=True)
@@ -114,18 +118,21 @@ class Bench:
                     for d_idx, dropout in enumerate(f.dropout):
                         seed = int(np.random.SeedSequence(
                             [f.seed, w_idx, s_idx, n_idx, d_idx]).generate_state(1)[0])
-                        for name in f.controllers:
+                        for errors, name in itertools.product(f.vehicle_errors,
+                                                              f.controllers):
                             if not applies_to(name, world.vehicle.model):
                                 continue
                             spec = EpisodeSpec(
                                 world=world, seed=seed, start_m=start, noise_deg=noise,
-                                dropout=dropout, law=law_factory(name), bearing_filter=f.bearing_filter,
-                                max_time_s=f.max_time_s, tracker_engine=f.tracker_engine,
+                                dropout=dropout, law=law_factory(name),
+                                bearing_filter=f.bearing_filter, max_time_s=f.max_time_s,
+                                tracker_engine=f.tracker_engine, perfect_vehicle=not errors,
                             )
                             case = EpisodeCase(
                                 world=world.source, start_index=s_idx, controller=name,
                                 noise_deg=noise, dropout=dropout, seed=seed,
                                 max_accel_m_s2=ctl.max_accel, max_speed_m_s=ctl.max_speed,
+                                vehicle_errors=errors,
                             )
                             out.append((spec, case))
         return out

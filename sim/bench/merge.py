@@ -64,9 +64,8 @@ def merge_results(parts: Sequence[dict[str, Any]], names: Sequence[str]) -> dict
         if "per_episode" not in part:
             raise ValueError(f"{name}: no episodes in it (run the part with --per-episode)")
         for rec in part["per_episode"]:
-            case = EpisodeCase(**{f: rec[f] for f in fields})
-            key = (Path(case.world).name, case.start_index, case.controller, case.noise_deg,
-                   case.dropout)
+            case = EpisodeCase(**{f: rec[f] for f in fields if f in rec})
+            key = case.key
             if key in seen:
                 raise ValueError(f"{name}: episode {key} is also in {seen[key]}")
             seen[key] = name

@@ -1,7 +1,7 @@
 """Aggregation of bench episodes into the table rows of ``homing bench`` (issue 6, part 1).
 
-One row per controller and condition (camera noise, dropout), over every
-world and start of the bench:
+One row per controller and condition (camera noise, dropout, the
+autopilot's errors on or off), over every world and start of the bench:
 
 - ``arrival_rate``: share of episodes with ``arrived`` (CONTRACT section 8,
   truth within ``arrival_radius_m`` at < 0.2 m/s for 1 s);
@@ -13,6 +13,9 @@ world and start of the bench:
 - ``path_ratio``: median of ``path_length_m / straight_line_m`` over the
   arrived episodes;
 - ``median_final_error_m``: median ``final_error_m`` over all episodes;
+- ``declared_rate``: share of episodes whose companion declared arrival (its own
+  bearing-only verdict); ``max_declaration_error_m``: the farthest from home a
+  declaration was (the truth at that instant; None if none declared);
 - ``floor_ratio``: median over the arrived episodes of
   ``time_to_arrival_s / floor_time_s(straight_line_m)``, the time a straight
   flight limited by the mission's ``control.max_accel`` and
@@ -33,8 +36,11 @@ ROW_COLUMNS = (
     "controller",
     "noise_deg",
     "dropout",
+    "vehicle_errors",
     "episodes",
     "arrival_rate",
+    "declared_rate",
+    "max_declaration_error_m",
     "fov_violation_share",
     "median_time_s",
     "p90_time_s",
@@ -93,6 +99,9 @@ class EpisodeCase:
         Noise seed of the episode (the same for every controller of a start and condition).
     max_accel_m_s2, max_speed_m_s : float
         The mission's limits, for the floor time.
+    vehicle_errors : bool
+        The world's autopilot errors (velocity-estimate bias, acceleration scale and
+        offset) on, or off (``EpisodeSpec.perfect_vehicle``).
     """
 
     world: str
@@ -103,6 +112,13 @@ class EpisodeCase:
     seed: int
     max_accel_m_s2: float
     max_speed_m_s: float
+    vehicle_errors: bool = True
+
+    @property
+    def key(self) -> tuple[str, int, str, float, float, bool]:
+        """What makes an episode unique within a bench (merging refuses duplicates)."""
+        return (self.world.rsplit("/", 1)[-1], self.start_index, self.controller,
+                self.noise_deg, self.dropout, self.vehicle_errors)
 
 
 def _median(values: Sequence[float]) -> float | None:
@@ -128,12 +144,13 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
     controllers
         Controller names in the order the rows should follow.
     """
-    groups: dict[tuple[str, float, float], list[int]] = {}
+    groups: dict[tuple[str, float, float, bool], list[int]] = {}
     for n, case in enumerate(cases):
-        groups.setdefault((case.controller, case.noise_deg, case.dropout), []).append(n)
+        groups.setdefault((case.controller, case.noise_deg, case.dropout, case.vehicle_errors),
+                          []).append(n)
     order = {name: i for i, name in enumerate(controllers)}
     rows = []
-    for key in sorted(groups, key=lambda k: (order.get(k[0], len(order)), k[1], k[2])):
+    for key in sorted(groups, key=lambda k: (order.get(k[0], len(order)), not k[3], k[1], k[2])):
         idx = groups[key]
         ms = [metrics[n] for n in idx]
         arrived = [n for n in idx if metrics[n]["arrived"]]
@@ -149,12 +166,17 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
             if floor > 0.0:
                 floors.append(float(metrics[n]["time_to_arrival_s"]) / floor)
         finals = [float(m["final_error_m"]) for m in ms if m["final_error_m"] is not None]
+        declared = [float(m["error_at_declaration_m"]) for m in ms if m["declared_arrived"]
+                    and m["error_at_declaration_m"] is not None]
         rows.append({
             "controller": key[0],
             "noise_deg": key[1],
             "dropout": key[2],
+            "vehicle_errors": key[3],
             "episodes": len(idx),
             "arrival_rate": round(len(arrived) / len(idx), 4),
+            "declared_rate": round(sum(1 for m in ms if m["declared_arrived"]) / len(idx), 4),
+            "max_declaration_error_m": _round(max(declared) if declared else None, 4),
             "fov_violation_share": round(sum(1 for m in ms if m["fov_violations"] > 0) / len(idx), 4),
             "median_time_s": _round(_median(times), 2),
             "p90_time_s": _round(_p90(times), 2),
@@ -170,8 +192,11 @@ _HEADERS = (
     ("controller", "controller", 13, "s"),
     ("noise_deg", "noise", 6, "g"),
     ("dropout", "drop", 5, "g"),
+    ("vehicle_errors", "errors", 6, "s"),
     ("episodes", "n", 5, "d"),
     ("arrival_rate", "arrive", 7, ".1%"),
+    ("declared_rate", "declare", 7, ".1%"),
+    ("max_declaration_error_m", "maxdecl", 7, ".3f"),
     ("fov_violation_share", "FOVviol", 8, ".1%"),
     ("median_time_s", "T50[s]", 7, ".1f"),
     ("p90_time_s", "T90[s]", 7, ".1f"),
@@ -188,7 +213,9 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
     for row in rows:
         cells = []
         for key, _, width, fmt in _HEADERS:
-            value = row[key]
+            value = row.get(key)
+            if isinstance(value, bool):
+                value = "on" if value else "off"
             text = "-" if value is None else format(value, fmt)
             cells.append(f"{text:>{width}}")
         lines.append(" ".join(cells))
