@@ -3,12 +3,14 @@
 On PX4 a vehicle cannot sit in OFFBOARD without a setpoint stream, so it waits in Hold and
 the pilot selects OFFBOARD once the companion streams (as done against PX4 SITL, CONTRACT
 section 6; QGroundControl sends MAV_CMD_DO_SET_MODE). :class:`DemoPilot` does that for
-``homing demo``: over its own MAVLink endpoint of the simulator (``homing sim --gcs``), it
-asks for the control mode (OFFBOARD, or GUIDED) at most once a second while the companion says
-WAIT_MODE and the autopilot is in one of :data:`ENGAGE_FROM`: Hold (the start, and after
-the hand-over the companion is DONE, not waiting) and Return (after a failsafe, e.g. a lost
-link). It never takes the vehicle back from a mode a pilot chose (POSCTL, LOITER, ...): that
-is the pilot's take-over, which the companion must respect.
+``homing demo``: over its own MAVLink endpoint of the simulator (``homing sim --gcs``), on
+PX4 only, it asks for OFFBOARD at most once a second while the companion says WAIT_MODE and
+the autopilot is in Hold (:data:`ENGAGE_FROM`): the start (after the hand-over the companion
+is DONE, not waiting). After a lost link PX4 comes back to OFFBOARD by itself once the
+setpoints resume (its offboard-loss fallback clears, the pilot's intended mode is still
+OFFBOARD), so the pilot has nothing to do there. It never takes the vehicle out of a mode a
+pilot chose (POSCTL, LOITER, ...): that is the pilot's take-over, which the companion must
+respect. On ArduPilot the demo's vehicle starts in GUIDED and the pilot does nothing.
 
 Sans-IO apart from the one UDP socket on 127.0.0.1 (the simulator's ``udpout`` sends to it;
 replies go to the sender's address).
@@ -23,8 +25,8 @@ import socket
 from companion.protocol import mavlink_events as ev
 from companion.protocol.mavlink_codec import MavlinkCodec
 
-ENGAGE_FROM = {"AUTO_LOITER", "AUTO_RTL", "LOITER", "RTL"}
-"""Modes the demo's pilot takes the vehicle out of, into the companion's control mode."""
+ENGAGE_FROM = {"AUTO_LOITER"}
+"""PX4 modes the demo's pilot takes the vehicle out of, into OFFBOARD."""
 
 RETRY_S = 1.0
 
@@ -68,7 +70,8 @@ class DemoPilot:
     def step(self, now_s: float, companion_state: str | None) -> None:
         """Engage the companion if it waits and the autopilot is in a mode the pilot leaves."""
         self.poll()
-        if companion_state != "WAIT_MODE" or self.mode not in ENGAGE_FROM or self.peer is None:
+        if self.flavour != "px4" or companion_state != "WAIT_MODE" or \
+                self.mode not in ENGAGE_FROM or self.peer is None:
             return
         if now_s < self._next_request_s:
             return

@@ -53,7 +53,7 @@ class Autopilot(Protocol):
     @property
     def params(self) -> ReadyParams: ...
 
-    def enter_mode(self, name: str) -> None: ...
+    def request_mode(self, name: str) -> None: ...
 
     def status_text(self, severity: int, text: str) -> None: ...
 
@@ -140,7 +140,7 @@ def _takeoff(ap: Autopilot, altitude_m: float) -> int:
     if not ap.armed or not ap.landed:
         return RESULT_FAILED
     if ap.flavour == "px4":
-        ap.enter_mode("AUTO_TAKEOFF")
+        ap.request_mode("AUTO_TAKEOFF")
     elif ap.mode != "GUIDED":
         return RESULT_FAILED
     ap.takeoff(altitude_m)
@@ -159,5 +159,5 @@ def set_mode_by_number(ap: Autopilot, base_mode: int, custom_mode: int) -> int:
         # PX4 commander: offboard mode needs a live setpoint stream before the switch.
         ap.status_text(mav.MAV_SEVERITY_CRITICAL, "Switching to Offboard is not available")
         return RESULT_TEMPORARILY_REJECTED
-    ap.enter_mode(name)
+    ap.request_mode(name)
     return RESULT_ACCEPTED

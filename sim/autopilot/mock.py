@@ -156,6 +156,9 @@ class MockAutopilot:
         self.armed = airborne
         self.landed = not airborne
         self.mode = AIRBORNE_MODES[self.flavour] if airborne else GROUND_MODES[self.flavour]
+        self.intended_mode = self.mode
+        """PX4: the mode the pilot asked for last; a failsafe fallback flies another until it
+        clears (``failsafe.cpp`` user_intended_mode)."""
         self.target = Target.hold() if airborne else Target.simple("idle")
         self.stream_started_s: float | None = None
         self.last_setpoint_s: float | None = None
@@ -247,6 +250,11 @@ class MockAutopilot:
         fresh = self.t_s - self.last_setpoint_s <= self.params.offboard_loss_s
         return fresh and self.t_s - self.stream_started_s >= self.params.offboard_prestream_s
 
+    def request_mode(self, name: str) -> None:
+        """A mode chosen by the pilot or a ground station: it becomes the intended mode."""
+        self.intended_mode = name
+        self.enter_mode(name)
+
     def enter_mode(self, name: str) -> None:
         """Switch mode and set the target that mode implies (no checks: callers check)."""
         if name == self.mode:
@@ -275,12 +283,12 @@ class MockAutopilot:
             active = fault.at_s <= self.t_s < fault.at_s + fault.duration_s
             if active and idx not in self._fault_active:
                 self._fault_active.add(idx)
-                self.enter_mode(fault.mode)
+                self.request_mode(fault.mode)
             elif not active and idx in self._fault_active:
                 self._fault_active.discard(idx)
                 # The pilot puts the switch back; the harness forces it (no pre-stream
                 # check) and, for px4, gives the companion COM_OF_LOSS_T to resume streaming.
-                self.enter_mode(GUIDED_MODES[self.flavour])
+                self.request_mode(GUIDED_MODES[self.flavour])
                 self.last_setpoint_s = self.t_s
 
     def _timeouts(self) -> None:
@@ -289,11 +297,19 @@ class MockAutopilot:
             if self.in_guided and self.target.kind in ("accel", "velocity") and \
                     now - self.target.received_s > self.params.guid_timeout_s:
                 self.target = Target.hold(now)
-        elif self.in_guided and (self.last_setpoint_s is None or
-                                 now - self.last_setpoint_s > self.params.offboard_loss_s):
-            # PX4 failsafe.cpp: offboard_control_signal_lost -> COM_OBL_RC_ACT (no RC).
-            self.status_text(mav.MAV_SEVERITY_WARNING, "Failsafe: offboard control lost")
-            self.enter_mode(LOSS_MODES[self.params.offboard_loss_action])
+        elif self.intended_mode == "OFFBOARD":
+            # PX4 failsafe.cpp checkModeFallback: while the user's intended mode is OFFBOARD and
+            # offboard_control_signal_lost (no setpoint for COM_OF_LOSS_T), the vehicle flies
+            # the COM_OBL_RC_ACT fallback (no RC: Return); the fallback clears as soon as the
+            # signal is back, and the vehicle is in OFFBOARD again (seen on PX4 SITL: 0.4 s
+            # after the setpoints resumed). The intended mode changes only by a mode request.
+            lost = not self.offboard_available()
+            if lost and self.in_guided:
+                self.status_text(mav.MAV_SEVERITY_WARNING, "Failsafe: offboard control lost")
+                self.enter_mode(LOSS_MODES[self.params.offboard_loss_action])
+            elif not lost and not self.in_guided:
+                self.status_text(mav.MAV_SEVERITY_INFO, "Failsafe cleared: offboard control back")
+                self.enter_mode("OFFBOARD")
         if not self._boot_reset_done and self.flavour == "ardupilot" and \
                 self.params.boot_mode_reset_s is not None and self._first_contact_s is not None \
                 and now - self._first_contact_s >= self.params.boot_mode_reset_s:
@@ -315,7 +331,7 @@ class MockAutopilot:
             self._taking_off = False
         if self.mode == "AUTO_TAKEOFF" and self.target.position_m is not None and \
                 float(np.linalg.norm(self.target.position_m - self.state.position_m)) < 0.3:
-            self.enter_mode(HOLD_MODES["px4"])
+            self.request_mode(HOLD_MODES["px4"])
 
     def step(self, dt_s: float) -> None:
         """Advance the world by ``dt_s``: faults, timeouts, control, physics, gimbal, telemetry."""

@@ -172,3 +172,30 @@ def test_autopilot_any_input_is_never_fatal(inputs: list[Any]) -> None:
     assert np.all(np.isfinite(h.ap.state.position_m))
     assert np.all(np.isfinite(h.ap.state.velocity_m_s))
     assert math.isfinite(h.ap.state.heading_rad) and np.all(np.isfinite(h.ap.gimbal.axis_ned))
+
+
+def test_autopilot_px4_returns_to_offboard_when_the_setpoints_resume() -> None:
+    # PX4 failsafe.cpp checkModeFallback: the offboard-loss fallback holds only while the
+    # signal is lost; the pilot's intended mode is still OFFBOARD (PX4 SITL: back 0.4 s later).
+    h = Harness(mavlink={"flavour": "px4"})
+    moving_north(h)
+    h.run(1.3)
+    lost = h.ap.mode
+
+    h.send(h.gcs.stop_setpoint(1, 1))
+    h.run(0.05)
+
+    assert lost == "AUTO_RTL"
+    assert h.ap.mode == "OFFBOARD"
+
+
+def test_autopilot_px4_a_pilot_mode_is_not_undone_by_setpoints() -> None:
+    h = Harness(mavlink={"flavour": "px4"})
+    moving_north(h)
+    assert h.command(mav.MAV_CMD_DO_SET_MODE, 1, 3) == mav.MAV_RESULT_ACCEPTED  # POSCTL
+
+    for _ in range(20):
+        h.send(h.gcs.stop_setpoint(1, 1))
+        h.run(0.05)
+
+    assert h.ap.mode == "POSCTL"
