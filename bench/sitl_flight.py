@@ -311,21 +311,44 @@ def interp_rows(t_query: np.ndarray, t: np.ndarray, rows: np.ndarray) -> np.ndar
 # --------------------------------------------------------------------------- MAVLink
 
 
-def _connect(url: str, source_component: int, timeout_s: float) -> Any:
-    """A pymavlink connection, retried while a TCP port is not listening yet."""
+def _connect(url: str, source_component: int, timeout_s: float,
+             peer: tuple[str, int] | None = None) -> Any:
+    """A pymavlink connection, retried while a TCP port is not listening yet.
+
+    ``peer``: for a ``udpin:`` URL, the only sender to accept. The socket is connect()ed to it,
+    so the kernel drops datagrams from anybody else. Without that, any program sending to the
+    well-known port (a mock autopilot's default ``udpout:127.0.0.1:14550``) is read as a second
+    system 1, and pymavlink's udpin writes every command to every sender it has heard.
+    """
     from pymavlink import mavutil  # noqa: PLC0415
 
     deadline = time.monotonic() + timeout_s
     last: Exception | None = None
     while time.monotonic() < deadline:
         try:
-            return mavutil.mavlink_connection(url, source_system=255,
+            conn = mavutil.mavlink_connection(url, source_system=255,
                                               source_component=source_component,
                                               autoreconnect=False)
         except OSError as exc:
             last = exc
             time.sleep(0.2)
+            continue
+        if peer is not None and url.startswith("udpin:"):
+            conn.port.connect(peer)
+            conn.clients = {peer}
+            conn.clients_last_alive = {peer: time.time()}
+        return conn
     raise SetupError(f"cannot open {url} within {timeout_s:.0f} s: {last}")
+
+
+def parse_peer(text: str) -> tuple[str, int] | None:
+    """``127.0.0.1:PORT`` -> (host, port); empty -> None (accept any sender)."""
+    if not text:
+        return None
+    host, _, port = text.rpartition(":")
+    if host != "127.0.0.1" or not port.isdigit():
+        raise argparse.ArgumentTypeError(f"expected 127.0.0.1:PORT, got {text!r}")
+    return host, int(port)
 
 
 @dataclass
@@ -355,11 +378,12 @@ class AutopilotLink:
         ArduCopter: the store SIM_STATE goes to (the truth shares the GCS link).
     """
 
-    def __init__(self, url: str, flavour: str, truth: TruthStore | None, connect_timeout_s: float) -> None:
+    def __init__(self, url: str, flavour: str, truth: TruthStore | None, connect_timeout_s: float,
+                 peer: tuple[str, int] | None = None) -> None:
         self.url = url
         self.flavour = flavour
         self.truth = truth
-        self.conn = _connect(url, 190, connect_timeout_s)
+        self.conn = _connect(url, 190, connect_timeout_s, peer)
         self.state = LinkState()
         self.modes: list[tuple[float, str, bool]] = []
         """(UNIX s, mode name, armed) at every change seen in the autopilot's HEARTBEAT."""
@@ -556,10 +580,11 @@ class AutopilotLink:
 class Px4TruthLink:
     """HIL_STATE_QUATERNION from PX4 SIH's display link into a :class:`TruthStore`."""
 
-    def __init__(self, url: str, truth: TruthStore, rate_hz: float) -> None:
+    def __init__(self, url: str, truth: TruthStore, rate_hz: float,
+                 peer: tuple[str, int] | None = None) -> None:
         self.truth = truth
         self.rate_hz = rate_hz
-        self.conn = _connect(url, 192, 10.0)
+        self.conn = _connect(url, 192, 10.0, peer)
         self._asked = 0.0
         self._asks = 0
         self._stop = threading.Event()
@@ -896,10 +921,11 @@ class Pilot:
         return out
 
     def wait_still_at(self, target: np.ndarray, what: str, timeout_s: float,
-                      still_timeout_s: float = 15.0) -> None:
+                      still_timeout_s: float = 15.0, each: Callable[[], None] | None = None) -> None:
         """Until the truth is within --start-tol-m of ``target`` (SetupError after ``timeout_s``),
         then until it also stays under 0.2 m/s for --settle-s (after ``still_timeout_s`` more, a
-        warning and on: PX4's SIH quad wanders at 0.1-0.25 m/s in Hold, docs/sitl.md)."""
+        warning and on: PX4's SIH quad wanders at 0.1-0.25 m/s in Hold, docs/sitl.md). ``each`` is
+        called every 50 ms (the pilot's setpoint refresh)."""
         tol, settle = self.args.start_tol_m, self.args.settle_s
         deadline = time.monotonic() + timeout_s
         still_deadline: float | None = None
@@ -927,7 +953,32 @@ class Pilot:
                                  f"{timeout_s:.0f} s (truth at {where_now})")
             if not self.link.alive(5.0):
                 raise SetupError(f"{what}: the autopilot's heartbeat stopped")
+            if each is not None:
+                each()
             time.sleep(0.05)
+
+    def start_tracker(self, start: np.ndarray, send: Callable[[np.ndarray], None],
+                      min_change_m: float) -> Callable[[], None]:
+        """A refresh of the local-frame setpoint for the true ``start``, at most once a second.
+
+        The setpoint is the start plus the autopilot's local frame minus the truth's, so the
+        truth reaches the start although the estimate drifts (PX4's EKF wandered 0.5-1 m from
+        the SIH truth; with a setpoint fixed at takeoff the truth took 86 s to come within 0.5 m).
+        """
+        next_s = 0.0
+        sent: np.ndarray | None = None
+
+        def refresh() -> None:
+            nonlocal next_s, sent
+            if time.monotonic() < next_s:
+                return
+            next_s = time.monotonic() + 1.0
+            target = start + self.local_offset()
+            if sent is None or float(np.linalg.norm(target - sent)) >= min_change_m:
+                sent = target
+                send(target)
+
+        return refresh
 
     def prepare(self) -> None:
         raise NotImplementedError
@@ -1023,10 +1074,12 @@ class ArduPilotPilot(Pilot):
             time.sleep(2.0)
 
     def fly_to_start(self, start: np.ndarray) -> None:
-        target = start + self.local_offset()
-        self.link.position_target(target)
-        self.note(f"GUIDED position setpoint to the start {start.tolist()} (local {np.round(target, 2)})")
-        self.wait_still_at(start, "at the start", 90.0)
+        # GUIDED holds a position target with no time-out; re-sent only when the frame offset moved
+        # by 10 cm or more (each new target restarts the position controller's path).
+        refresh = self.start_tracker(start, self.link.position_target, 0.1)
+        refresh()
+        self.note(f"GUIDED position setpoint to the start {start.tolist()}")
+        self.wait_still_at(start, "at the start", 90.0, each=refresh)
 
     def finish(self) -> None:
         """GUIDED with a position setpoint where the vehicle is: it holds there with no RC (LOITER
@@ -1107,15 +1160,19 @@ class Px4Pilot(Pilot):
 
     def fly_to_start(self, start: np.ndarray) -> None:
         link = self.link
-        self._target = start + self.local_offset()
+
+        def set_target(target: np.ndarray) -> None:
+            self._target = target
+
+        refresh = self.start_tracker(start, set_target, 0.0)
+        refresh()
         self._stream = threading.Thread(target=self._stream_run, name="px4-pilot-stream", daemon=True)
         self._stream.start()
         try:
             time.sleep(PX4_OFFBOARD_STREAM_S)
             link.ensure_mode("OFFBOARD", 20.0)
-            self.note(f"OFFBOARD with the pilot's position setpoints to the start {start.tolist()} "
-                      f"(local {np.round(self._target, 2).tolist()})")
-            self.wait_still_at(start, "at the start", 90.0)
+            self.note(f"OFFBOARD with the pilot's position setpoints (10 Hz) to the start {start.tolist()}")
+            self.wait_still_at(start, "at the start", 90.0, each=refresh)
             link.ensure_mode("AUTO_LOITER", 10.0)
             self.note("Hold (AUTO_LOITER)")
         finally:
@@ -1495,7 +1552,8 @@ def print_summary(s: dict[str, Any], why: list[str]) -> None:
     print(f"  companion exit status {comp['exit_status']}, traceback on stderr: "
           f"{'yes' if comp['traceback'] else 'no'}; truth {s.get('truth_rate_hz')} Hz, "
           f"LOCAL_POSITION_NED {s.get('local_position_rate_hz')} Hz")
-    print("  modes: " + ", ".join(f"{x['mode']}@{x['t_s']}" for x in s["modes"]))
+    print("  modes: " + ", ".join(f"{x['mode']}{'' if x['armed'] else ' (disarmed)'}@{x['t_s']}"
+                                  for x in s["modes"]))
     print("  companion states: " + ", ".join(f"{x['state']}@{x['t_s']}" for x in s["companion_states"]))
 
 
@@ -1603,6 +1661,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--truth-url", default=FLAVOURS["px4"]["truth"],
                    help="PX4 only: the SIH link carrying HIL_STATE_QUATERNION")
     p.add_argument("--truth-hz", type=float, default=50.0, help="truth message rate asked for")
+    p.add_argument("--gcs-peer", default="auto", metavar="127.0.0.1:PORT",
+                   help="udpin GCS link: the only sender accepted (auto: PX4's 127.0.0.1:18570 with the "
+                        "default --gcs-url; '' accepts any)")
+    p.add_argument("--truth-peer", type=parse_peer, default=("127.0.0.1", 19450),
+                   metavar="127.0.0.1:PORT", help="PX4 SIH link: the only sender accepted")
     g = p.add_argument_group("scenario (NED metres about the takeoff point; z = 0 is the ground)")
     g.add_argument("--world", type=Path, default=None,
                    help="take landmarks, home, start, camera.fov_deg and mission from a world file")
@@ -1638,6 +1701,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--plot", type=Path, default=None, metavar="PNG", help="episode plot")
     args = p.parse_args(argv)
     fl = FLAVOURS[args.autopilot]
+    try:
+        if args.gcs_peer == "auto":
+            # px4-rc.mavlink: the GCS link sends from udp_gcs_port_local = 18570 + instance.
+            px4_default = args.gcs_url is None and args.autopilot == "px4"
+            args.gcs_peer = ("127.0.0.1", 18570) if px4_default else None
+        else:
+            args.gcs_peer = parse_peer(args.gcs_peer)
+    except argparse.ArgumentTypeError as exc:
+        p.error(f"--gcs-peer: {exc}")
     args.gcs_url = args.gcs_url or fl["gcs"]
     args.companion_url = args.companion_url or fl["companion"]
     for key in ("gcs_url", "companion_url", "truth_url"):
@@ -1669,9 +1741,6 @@ def main(argv: list[str] | None = None) -> int:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out_dir: Path = args.out or REPO / "out" / "sitl" / f"{args.autopilot}-{stamp}"
     out_dir.mkdir(parents=True, exist_ok=True)
-    logging.basicConfig(level=logging.INFO, format="[%(relativeCreated)7.0f ms] %(message)s",
-                        handlers=[logging.StreamHandler(sys.stderr),
-                                  logging.FileHandler(out_dir / "sitl_flight.log", mode="w")])
     try:
         world = build_scenario(args)
         zenoh_port = free_port(socket.SOCK_STREAM)
@@ -1679,6 +1748,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ValueError, OSError) as exc:
         print(f"sitl_flight: {exc}", file=sys.stderr)
         return 2
+    logging.basicConfig(level=logging.INFO, format="[%(relativeCreated)7.0f ms] %(message)s",
+                        handlers=[logging.StreamHandler(sys.stderr),
+                                  logging.FileHandler(out_dir / "sitl_flight.log", mode="w")])
     args.mission_final = mission
     files = {"out": str(out_dir), "world": str(out_dir / "world.yaml"),
              "mission": str(out_dir / "mission.yaml"), "flight_log": str(out_dir / "flight.jsonl"),
@@ -1775,10 +1847,11 @@ def _fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Ph
         renice(os.getpid(), args.renice)
     phase("connect")
     run.truth = truth = TruthStore(flavour)
-    run.link = link = AutopilotLink(args.gcs_url, flavour, truth if flavour == "ardupilot" else None, 30.0)
+    run.link = link = AutopilotLink(args.gcs_url, flavour, truth if flavour == "ardupilot" else None, 30.0,
+                                    args.gcs_peer)
     stack.callback(link.close)
     if flavour == "px4":
-        truth_link = Px4TruthLink(args.truth_url, truth, args.truth_hz)
+        truth_link = Px4TruthLink(args.truth_url, truth, args.truth_hz, args.truth_peer)
         stack.callback(truth_link.close)
     pilot: Pilot = (ArduPilotPilot if flavour == "ardupilot" else Px4Pilot)(link, truth, args)
     run.pilot = pilot
