@@ -169,7 +169,9 @@ POSITION_ONLY_MASK = 3576
 """SET_POSITION_TARGET_LOCAL_NED type_mask: position used; velocity, acceleration, yaw, yaw rate ignored."""
 MSG_ID = {"SIM_STATE": 108, "HIL_STATE_QUATERNION": 115, "LOCAL_POSITION_NED": 32,
           "GLOBAL_POSITION_INT": 33, "GPS_RAW_INT": 24, "EKF_STATUS_REPORT": 193,
-          "EXTENDED_SYS_STATE": 245, "HOME_POSITION": 242, "SYS_STATUS": 1}
+          "EXTENDED_SYS_STATE": 245, "HOME_POSITION": 242, "SYS_STATUS": 1, "ATTITUDE": 30,
+          "ATTITUDE_QUATERNION": 31, "ATTITUDE_TARGET": 83, "POSITION_TARGET_LOCAL_NED": 85,
+          "SERVO_OUTPUT_RAW": 36, "HIL_ACTUATOR_CONTROLS": 93}
 EKF_POS_HORIZ_ABS = 16
 EKF_CONST_POS_MODE = 128
 RC_RELEASE = 0
@@ -529,9 +531,11 @@ class AutopilotLink:
                 self._cond.wait(left)
 
     def message_interval(self, name: str, rate_hz: float) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL on this link; ``rate_hz`` 0 stops the message (-1)."""
         msg_id = MSG_ID[name]
+        interval = 1e6 / rate_hz if rate_hz > 0 else -1
         self.send(lambda mav: mav.command_long_send(1, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
-                                                    1e6 / rate_hz, 0, 0, 0, 0, 0))
+                                                    interval, 0, 0, 0, 0, 0))
 
     def request_message(self, name: str) -> None:
         msg_id = MSG_ID[name]
@@ -612,6 +616,9 @@ class Px4TruthLink:
                 with contextlib.suppress(OSError):
                     self.conn.mav.command_long_send(1, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
                                                     1e6 / self.rate_hz, 0, 0, 0, 0, 0)
+                    # HIL_ACTUATOR_CONTROLS comes at 200 Hz on this link and is not read here.
+                    self.conn.mav.command_long_send(1, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                    MSG_ID["HIL_ACTUATOR_CONTROLS"], -1, 0, 0, 0, 0, 0)
 
     def close(self) -> None:
         self._stop.set()
@@ -1114,7 +1121,7 @@ class Px4Pilot(Pilot):
     def prepare(self) -> None:
         link = self.link
         link.wait_for("autopilot heartbeat", lambda s: s.mode is not None, 60.0)
-        link.message_interval("EXTENDED_SYS_STATE", 5.0)
+        self.streams()
         self.wait_truth()
         st = link.wait_for("GPS fix and home position", lambda s: s.gps_fix >= 3 and s.home is not None,
                            120.0, poke=lambda: link.request_message("HOME_POSITION"), poke_every_s=3.0)
@@ -1151,6 +1158,18 @@ class Px4Pilot(Pilot):
                           and s.relative_alt_m >= height - 1.0 and s.mode == "AUTO_LOITER", 90.0)
             self.note("takeoff done, in Hold")
         self.airborne_s = time.time()
+
+    def streams(self) -> None:
+        # px4-rc.mavlink streams ATTITUDE, ATTITUDE_QUATERNION, ATTITUDE_TARGET,
+        # POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW, GLOBAL_POSITION_INT and LOCAL_POSITION_NED
+        # at 50 Hz each on the GCS link: some 400 messages a second that pymavlink decodes in
+        # Python. On a loaded machine that starved this script's camera thread (the companion
+        # lost its bearings for > 0.3 s); only what the pilot reads is kept.
+        for name in ("ATTITUDE", "ATTITUDE_QUATERNION", "ATTITUDE_TARGET", "POSITION_TARGET_LOCAL_NED",
+                     "SERVO_OUTPUT_RAW"):
+            self.link.message_interval(name, 0.0)
+        self.link.message_interval("GLOBAL_POSITION_INT", 5.0)
+        self.link.message_interval("EXTENDED_SYS_STATE", 5.0)
 
     def _stream_run(self) -> None:
         while not self._stream_stop.wait(0.1):
@@ -1354,7 +1373,10 @@ class RunRecord:
         self.end_reason = ""
         self.hover_from_s: float | None = None
         self.interrupted = False
+        self.renice_later: list[int] = []
         self.load_average: dict[str, list[float]] = {"start": [round(x, 2) for x in os.getloadavg()]}
+        self.cpu_start = (time.process_time(), time.monotonic())
+        self.cpu_percent: float | None = None
 
     def link_modes(self) -> list[tuple[float, str, bool]]:
         return list(self.link.modes) if self.link is not None else []
@@ -1441,7 +1463,8 @@ def measure(run: RunRecord) -> tuple[dict[str, Any], EpisodeRecorder | None]:
     last30 = ts - ts[0] >= tail if len(ts) else np.zeros(0, dtype=bool)
     if last30.any():
         d = np.linalg.norm(ps[last30] - world.home_m, axis=1)
-        out["last_30s"] = {"mean_error_m": round(float(d.mean()), 3),
+        out["last_30s"] = {"window_s": round(float(ts[last30][-1] - ts[last30][0]), 1),
+                           "mean_error_m": round(float(d.mean()), 3),
                            "max_error_m": round(float(d.max()), 3),
                            "drift_m": round(float(np.linalg.norm(ps[last30][-1] - ps[last30][0])), 3),
                            "mean_true_speed_mps": round(float(np.linalg.norm(vs[last30], axis=1).mean()), 3)}
@@ -1465,6 +1488,7 @@ def measure(run: RunRecord) -> tuple[dict[str, Any], EpisodeRecorder | None]:
     events = flight_log_events(Path(run.files["flight_log"]))
     out["homing_interruptions"] = interruptions(events, t0, end)
     out["load_average"] = run.load_average
+    out["script_cpu_percent"] = run.cpu_percent
     out["flight_log_tail"] = flight_log_tail(Path(run.files["flight_log"]),
                                              declared_t if declared_t is not None else end, 20.0)
     out["status_extra"] = dict(last.extra)
@@ -1520,8 +1544,9 @@ def print_summary(s: dict[str, Any], why: list[str]) -> None:
               f"{m['min_fov_margin_deg']} deg; bearings rejected {m['bearing_msgs_rejected']}")
         if "last_30s" in s:
             l30 = s["last_30s"]
-            print(f"  last 30 s: mean error {l30['mean_error_m']} m (max {l30['max_error_m']}), drift "
-                  f"{l30['drift_m']} m, mean true speed {l30['mean_true_speed_mps']} m/s")
+            print(f"  last {l30['window_s']} s: mean error {l30['mean_error_m']} m (max "
+                  f"{l30['max_error_m']}), drift {l30['drift_m']} m, mean true speed "
+                  f"{l30['mean_true_speed_mps']} m/s")
         tail = s.get("flight_log_tail")
         if tail:
             print(f"  last {tail['window_s']} s of HOMING (flight log): angle to home "
@@ -1543,15 +1568,17 @@ def print_summary(s: dict[str, Any], why: list[str]) -> None:
                   f"{vb.get('all_std_error_ned_m_s')} m/s")
     stalls = s.get("sitl_stalls", {}).get("truth")
     if stalls and stalls["count"]:
-        print(f"  WARNING: the SITL stalled {stalls['count']} times during homing (truth gaps > 0.25 s, "
-              f"longest {stalls['max_s']} s, {stalls['total_s']} s in all; load average "
+        print(f"  WARNING: the truth stream paused {stalls['count']} times during homing (gaps > 0.25 s, "
+              f"longest {stalls['max_s']} s, {stalls['total_s']} s in all: a starved SITL or script; load "
+              f"average "
               f"{s.get('load_average')}); the companion left HOMING for: {s.get('homing_interruptions')}")
     elif s.get("homing_interruptions"):
         print(f"  the companion left HOMING for: {s['homing_interruptions']}")
     comp = s["companion"]
     print(f"  companion exit status {comp['exit_status']}, traceback on stderr: "
           f"{'yes' if comp['traceback'] else 'no'}; truth {s.get('truth_rate_hz')} Hz, "
-          f"LOCAL_POSITION_NED {s.get('local_position_rate_hz')} Hz")
+          f"LOCAL_POSITION_NED {s.get('local_position_rate_hz')} Hz; this script "
+          f"{s.get('script_cpu_percent')} % of a core")
     print("  modes: " + ", ".join(f"{x['mode']}{'' if x['armed'] else ' (disarmed)'}@{x['t_s']}"
                                   for x in s["modes"]))
     print("  companion states: " + ", ".join(f"{x['state']}@{x['t_s']}" for x in s["companion_states"]))
@@ -1843,6 +1870,8 @@ def _fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Ph
         if args.renice is not None:
             for pid in sitl.pids:
                 renice(pid, args.renice)
+            # PX4 starts most of its threads while it boots: renice those once it flies.
+            run.renice_later = sitl.pids
     if args.renice is not None:
         renice(os.getpid(), args.renice)
     phase("connect")
@@ -1860,6 +1889,8 @@ def _fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Ph
 
     phase("arm and take off")
     pilot.prepare()
+    for pid in run.renice_later:
+        renice(pid, args.renice)
     run.hover_from_s = pilot.airborne_s
     phase("fly to the start")
     pilot.fly_to_start(world.start_m)
@@ -1905,6 +1936,8 @@ def _fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Ph
         log.error("interrupted: stopping the companion and the SITL, then measuring what was flown")
     stop_companion()
     run.load_average["end"] = [round(x, 2) for x in os.getloadavg()]
+    cpu0, wall0 = run.cpu_start
+    run.cpu_percent = round(100.0 * (time.process_time() - cpu0) / max(1e-9, time.monotonic() - wall0), 1)
     if run.companion_exit is not None and run.homing_end_s is None:
         run.homing_end_s = time.time()
 
