@@ -7,7 +7,7 @@ Run (from the repository, with its ``.venv``)::
     .venv/bin/python bench/sitl_flight.py --autopilot ardupilot --connect \\
         --set control.damping=1.0 --noise-deg 0.5
 
-Not part of ``make test``: a run takes 2-5 minutes of wall time and needs the
+Not part of ``make test``: a run takes 3-6 minutes of wall time and needs the
 SITL builds of ``docs/sitl.md`` (outside the repository). Nothing is asserted;
 the figures are printed, written with ``--json`` and drawn with ``--plot``.
 
@@ -29,6 +29,13 @@ What one run does, every socket on 127.0.0.1 (CONTRACT section 9):
    start, Hold (AUTO_LOITER) and a wait until still; ``homing fly`` starts
    (it streams stop setpoints while it waits), and after 1.5 s of that stream
    the pilot selects OFFBOARD, as a user would. Every mode change is recorded.
+   The setpoints to the start are the true start plus the offset of the
+   autopilot's local frame from the truth, refreshed every second. PX4's UDP
+   links are connect()ed to PX4's own source ports (``--gcs-peer``,
+   ``--truth-peer``), so another program sending to the well-known port
+   (a mock autopilot's default ``udpout:127.0.0.1:14550``) is not read as a
+   second system 1 and gets none of the pilot's commands; the PX4 streams the
+   pilot does not read (~400 messages/s) are switched off.
    ArduCopter's RC throttle input defaults to 1000 without a transmitter
    (``AP_RCProtocol_UDP.cpp`` ``set_default_pwm_input_values``), so LOITER
    after the hand-over would descend; with ``--rc-centre`` (default) the pilot
@@ -75,7 +82,11 @@ What one run does, every socket on 127.0.0.1 (CONTRACT section 9):
    receive time, averaged over the stretches of >= 1 s where the true speed
    stayed under 0.1 m/s), the companion's exit status and whether its stderr
    holds a traceback, and the last seconds of HOMING from its flight log.
-   ``--max-time-s`` bounds the homing phase.
+   ``--max-time-s`` bounds the homing phase. Also the pauses of the truth
+   stream (a loaded machine starves the SITL: up to 1 s at load averages of
+   6-10 on 2 cores, and every pause sends the companion to HOLD), why the
+   companion left HOMING, the load average and this script's CPU; a run with
+   pauses is flagged, ``--renice N`` gives the processes a nice value.
 
 Exit status: 0 when the companion declared arrival within the arrival radius,
 the autopilot reached the hand-over mode and the companion exited 0 without a
@@ -174,7 +185,6 @@ MSG_ID = {"SIM_STATE": 108, "HIL_STATE_QUATERNION": 115, "LOCAL_POSITION_NED": 3
           "SERVO_OUTPUT_RAW": 36, "HIL_ACTUATOR_CONTROLS": 93}
 EKF_POS_HORIZ_ABS = 16
 EKF_CONST_POS_MODE = 128
-RC_RELEASE = 0
 RC_IGNORE = 65535
 
 LATLON_TO_M = 0.011131884502145034
@@ -187,14 +197,12 @@ STILL_MIN_S = 1.0
 REST_SPEED_M_S = 0.2
 REST_HOLD_S = 1.0
 PX4_OFFBOARD_STREAM_S = 1.5
-"""PX4 SITL accepted OFFBOARD and held it after a 1.5 s setpoint stream (docs/sitl.md)."""
+"""PX4 SITL accepted OFFBOARD and held it after a 1.5 s setpoint stream (/work/shared/sitl/px4.md)."""
 
 
 class SetupError(RuntimeError):
     """A step before the homing phase did not complete (time-out, refusal, dead SITL)."""
 
-
-# --------------------------------------------------------------------------- geometry
 
 
 class Projection:
@@ -309,8 +317,6 @@ def interp_rows(t_query: np.ndarray, t: np.ndarray, rows: np.ndarray) -> np.ndar
     """Linear interpolation of each column of ``rows`` (sampled at ``t``) at ``t_query``."""
     return np.column_stack([np.interp(t_query, t, rows[:, k]) for k in range(rows.shape[1])])
 
-
-# --------------------------------------------------------------------------- MAVLink
 
 
 def _connect(url: str, source_component: int, timeout_s: float,
@@ -627,8 +633,6 @@ class Px4TruthLink:
             self.conn.close()
 
 
-# --------------------------------------------------------------------------- SITL process
-
 
 def tcp_listening(port: int) -> bool:
     """Whether a TCP socket listens on ``port`` (read from /proc/net/tcp*, no connection made:
@@ -719,8 +723,6 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-# --------------------------------------------------------------------------- camera
-
 
 @dataclass
 class FrameRecord:
@@ -800,8 +802,6 @@ class CameraFeed:
         self._thread.join(2.0)
 
 
-# --------------------------------------------------------------------------- companion
-
 
 class StatusLog:
     """Every status the companion publishes, with its receive time (a Zenoh decode hook)."""
@@ -866,8 +866,6 @@ class CompanionProcess:
         self._err.close()
         return self.proc.returncode
 
-
-# --------------------------------------------------------------------------- pilots
 
 
 class Pilot:
@@ -1218,8 +1216,6 @@ class Px4Pilot(Pilot):
         self.link.ensure_mode("OFFBOARD", 20.0)
         self.note("OFFBOARD selected for the companion")
 
-
-# --------------------------------------------------------------------------- measures
 
 
 def time_to_rest(t: np.ndarray, pos: np.ndarray, vel: np.ndarray, home: np.ndarray,
@@ -1583,8 +1579,6 @@ def print_summary(s: dict[str, Any], why: list[str]) -> None:
                                   for x in s["modes"]))
     print("  companion states: " + ", ".join(f"{x['state']}@{x['t_s']}" for x in s["companion_states"]))
 
-
-# --------------------------------------------------------------------------- set-up
 
 
 def parse_vec(text: str) -> list[float]:
