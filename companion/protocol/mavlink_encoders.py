@@ -212,11 +212,36 @@ class MavlinkEncoders:
             _num(yaw_rad, "yaw"), *_vec(rates_rad_s, "rates")))
 
     def sys_status(self, voltage_mv: int, battery_remaining_pct: int, load_permille: int = 100,
-                   sensors: int = 0) -> bytes:
-        """SYS_STATUS (autopilot side) with the given sensor bits, battery and load."""
+                   sensors: int = 0, health: int | None = None) -> bytes:
+        """SYS_STATUS (autopilot side): ``sensors`` present and enabled, ``health`` healthy
+        (default: ``sensors``; MAV_SYS_STATUS_SENSOR bits, MAV_SYS_STATUS_PREARM_CHECK
+        among them), battery and load."""
+        healthy = sensors if health is None else health
         return self._pack(self._mav.sys_status_encode(
-            sensors, sensors, sensors, int(load_permille), int(voltage_mv), -1,
+            sensors, sensors, healthy, int(load_permille), int(voltage_mv), -1,
             int(battery_remaining_pct), 0, 0, 0, 0, 0, 0))
+
+    def autopilot_version(self, capabilities: int, flight_sw_version: int, uid: int) -> bytes:
+        """AUTOPILOT_VERSION (autopilot side): MAV_PROTOCOL_CAPABILITY bits, the version as
+        both autopilots pack it (major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE)
+        and a 64-bit hardware id; custom versions, vendor and product zero."""
+        if not 0 <= int(flight_sw_version) < 2**32 or not 0 <= int(uid) < 2**64:
+            raise LocalProtocolError("AUTOPILOT_VERSION: version must be uint32, uid uint64")
+        zeros = [0] * 8
+        return self._pack(self._mav.autopilot_version_encode(
+            int(capabilities) & (2**64 - 1), int(flight_sw_version), 0, 0, 0, zeros, zeros,
+            zeros, 0, 0, int(uid)))
+
+    def home_position(self, time_usec: int, lat_deg: float, lon_deg: float, alt_amsl_m: float,
+                      position_m: Sequence[float] | FloatArray, yaw_rad: float = 0.0) -> bytes:
+        """HOME_POSITION (autopilot side): geodetic (degE7, mm) and local NED position (m) of
+        home, the heading there as a quaternion; approach vector zero (PX4 ``HOME_POSITION.hpp``)."""
+        half = 0.5 * _num(yaw_rad, "yaw")
+        q = (math.cos(half), 0.0, 0.0, math.sin(half))
+        return self._pack(self._mav.home_position_encode(
+            round(_num(lat_deg, "lat") * 1e7), round(_num(lon_deg, "lon") * 1e7),
+            round(_num(alt_amsl_m, "alt") * 1000.0), *_vec(position_m, "home position"), q,
+            0.0, 0.0, 0.0, int(time_usec) & (2**64 - 1)))
 
     def global_position_int(self, time_boot_ms: int, lat_deg: float, lon_deg: float,
                             alt_amsl_m: float, relative_alt_m: float,

@@ -16,6 +16,14 @@ Handled as ArduCopter does (``GCS_MAVLink_Copter.cpp`` ``handle_command_long_pac
 - 511 MAV_CMD_SET_MESSAGE_INTERVAL: per link, see :mod:`sim.autopilot.streams`.
 - 1000 MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW: param1 pitch deg (up +), param2 yaw
   deg, param5 flags (GIMBAL_MANAGER_FLAGS_YAW_LOCK: earth-frame yaw).
+- 512 MAV_CMD_REQUEST_MESSAGE (param1 the message id), and the older 520
+  MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES (AUTOPILOT_VERSION) and 410 MAV_CMD_GET_HOME_POSITION
+  (HOME_POSITION): the message once on the link it was asked on, then ACCEPTED (PX4
+  ``mavlink_receiver.cpp`` ``handle_request_message_command``; ArduPilot ``GCS_Common.cpp``
+  ``handle_command_request_message``). A message the mock cannot send: px4 DENIED,
+  ardupilot FAILED; ArduPilot acks a HOME_POSITION request before home is set and sends nothing.
+  MAVSDK asks for AUTOPILOT_VERSION and HOME_POSITION on connection and again every 2 s until
+  HOME_POSITION comes (its telemetry health ``is_home_position_ok``).
 - anything else: MAV_RESULT_UNSUPPORTED.
 """
 
@@ -27,6 +35,7 @@ from typing import Protocol
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from companion.protocol import mavlink_events as ev
+from companion.protocol.mavlink_codec import MavlinkCodec
 from sim.autopilot.gimbal import Gimbal
 from sim.autopilot.streams import StreamTable
 
@@ -61,12 +70,19 @@ class Autopilot(Protocol):
 
     def takeoff(self, altitude_m: float) -> None: ...
 
+    def message_frame(self, codec: MavlinkCodec, msg_id: int) -> bytes | None: ...
+
 
 class Endpoint(Protocol):
     """The link a command came in on (:class:`sim.autopilot.mock.Link`)."""
 
+    outbox: list[bytes]
+
     @property
     def streams(self) -> StreamTable: ...
+
+    @property
+    def codec(self) -> MavlinkCodec: ...
 
 RESULT_ACCEPTED: int = mav.MAV_RESULT_ACCEPTED
 RESULT_DENIED: int = mav.MAV_RESULT_DENIED
@@ -74,6 +90,8 @@ RESULT_FAILED: int = mav.MAV_RESULT_FAILED
 RESULT_TEMPORARILY_REJECTED: int = mav.MAV_RESULT_TEMPORARILY_REJECTED
 RESULT_UNSUPPORTED: int = mav.MAV_RESULT_UNSUPPORTED
 FORCE_MAGIC = 21196
+LEGACY_REQUESTS = {mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                   mav.MAV_CMD_GET_HOME_POSITION: mav.MAVLINK_MSG_ID_HOME_POSITION}
 NOT_ARMABLE = {"RTL", "LAND", "AUTO_RTL", "AUTO_LAND"}
 
 
@@ -105,7 +123,24 @@ def handle_command(ap: Autopilot, ep: Endpoint, cmd: ev.CommandLong) -> int:
         ok = ap.gimbal.command(math.radians(p[0]), math.radians(p[1]),
                                yaw_lock=bool(flags & mav.GIMBAL_MANAGER_FLAGS_YAW_LOCK))
         return RESULT_ACCEPTED if ok else RESULT_DENIED
+    if cmd.command == mav.MAV_CMD_REQUEST_MESSAGE:
+        if not (math.isfinite(p[0]) and 0 <= p[0] < 2**24):
+            return RESULT_DENIED if ap.flavour == "px4" else RESULT_FAILED
+        return _request_message(ap, ep, round(p[0]))
+    if cmd.command in LEGACY_REQUESTS:
+        return _request_message(ap, ep, LEGACY_REQUESTS[cmd.command])
     return RESULT_UNSUPPORTED
+
+
+def _request_message(ap: Autopilot, ep: Endpoint, msg_id: int) -> int:
+    frame = ap.message_frame(ep.codec, msg_id)
+    if frame is not None:
+        # Before the ACK, as PX4 sends it (the stream's request_message, then the ack).
+        ep.outbox.append(frame)
+        return RESULT_ACCEPTED
+    if ap.flavour == "ardupilot" and msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:
+        return RESULT_ACCEPTED  # send_home_position() returns early until home is set
+    return RESULT_DENIED if ap.flavour == "px4" else RESULT_FAILED
 
 
 def _arm(ap: Autopilot, param1: float, param2: float) -> int:

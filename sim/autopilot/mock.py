@@ -44,6 +44,10 @@ What it does, after ArduCopter (``GCS_MAVLink_Copter.cpp``, ``mode_guided.cpp``,
   arming is refused until ``autopilot.ekf_ready_s`` (SITL: ~42 s, the EKF using GPS).
 - EXTENDED_SYS_STATE (landed state) on both flavours, as both autopilots send it
   (MAVSDK's ``in_air`` reads it), and GLOBAL_POSITION_INT about ``autopilot.origin``.
+- Messages on request (MAV_CMD_REQUEST_MESSAGE, :mod:`sim.autopilot.commands`): the streamed
+  ones, AUTOPILOT_VERSION (the SITL's version; only the capabilities the mock serves) and
+  HOME_POSITION (the start, once the EKF is ready; px4 also streams it at 0.5 Hz). SYS_STATUS
+  carries the sensor bits and the pre-arm check health, as MAVSDK's ``health`` reads them.
 - Faults from the world: ``link_cut`` drops MAVLink both ways, ``mode`` has
   the pilot switch to a mode and back to GUIDED (OFFBOARD) after ``duration_s``.
 """
@@ -76,6 +80,23 @@ LOSS_MODES = {"rtl": "AUTO_RTL", "hold": "AUTO_LOITER", "land": "AUTO_LAND"}
 EARTH_RADIUS_M = 6378137.0
 TARGET_MODES = {"AUTO", "RTL", "LOITER", "GUIDED", "CIRCLE", "POSHOLD", "BRAKE", "SMART_RTL",
                 "OFFBOARD", "POSCTL", "AUTO_LOITER", "AUTO_RTL", "AUTO_MISSION"}
+SENSORS_PRESENT = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                   | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+                   | mav.MAV_SYS_STATUS_SENSOR_GPS | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+                   | mav.MAV_SYS_STATUS_SENSOR_BATTERY | mav.MAV_SYS_STATUS_AHRS)
+"""SYS_STATUS sensors both autopilots report present, enabled and (here, always) healthy:
+ArduPilot ``GCS.cpp`` ``update_sensor_status_flags``, PX4 ``streams/SYS_STATUS.hpp``
+(``fillOutComponent`` per health component). MAVSDK's health (global position ok: GPS present
+and healthy) reads them."""
+FLIGHT_SW_VERSIONS = {"px4": (1 << 24) | (18 << 16), "ardupilot": (4 << 24) | (7 << 16)}
+"""AUTOPILOT_VERSION.flight_sw_version, major << 24 | minor << 16 | patch << 8 | type, of the
+SITLs the mock follows: PX4 v1.18.0-dev (``version.c`` FIRMWARE_TYPE_DEV 0), ArduCopter
+V4.7.0-dev (``GCS_Common.cpp`` ``send_autopilot_version``, FIRMWARE_VERSION_TYPE_DEV 0)."""
+CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
+"""What the mock implements, no more: PX4 and ArduPilot also claim parameters, missions, FTP
+and COMMAND_INT, which the mock does not serve, so a client must not be told it can use them."""
+MOCK_UID = 0x484F4D494E470000
 
 
 @dataclass(frozen=True, slots=True)
@@ -361,7 +382,9 @@ class MockAutopilot:
             if heartbeat:
                 ep.outbox.append(self._heartbeat(ep.codec))
             for msg_id in ep.streams.due(now):
-                ep.outbox.append(self._stream_message(ep.codec, msg_id))
+                frame = self.message_frame(ep.codec, msg_id)
+                if frame is not None:
+                    ep.outbox.append(frame)
 
     def _heartbeat(self, codec: MavlinkCodec) -> bytes:
         # ArduCopter GCS_MAVLINK_Copter::base_mode(): STABILIZE and MANUAL_INPUT always,
@@ -377,7 +400,48 @@ class MockAutopilot:
         status = mav.MAV_STATE_STANDBY if self.landed else mav.MAV_STATE_ACTIVE
         return codec.heartbeat(mav.MAV_TYPE_QUADROTOR, autopilot, base, self.custom_mode, status)
 
-    def _stream_message(self, codec: MavlinkCodec, msg_id: int) -> bytes:
+    @property
+    def home_valid(self) -> bool:
+        """Home is known once the EKF has a position (pre-arm checks pass) or the vehicle is armed."""
+        return self.armed or self.t_s >= self.params.ekf_ready_s
+
+    @property
+    def armable(self) -> bool:
+        """SYS_STATUS MAV_SYS_STATUS_PREARM_CHECK healthy: ArduPilot ``GCS.cpp`` "healthy if armed
+        or checks are passing"; PX4 ``SYS_STATUS.hpp`` when arming is possible in the current
+        mode. The mock's checks are those of command 400 (:mod:`sim.autopilot.commands`)."""
+        return self.armed or (self.t_s >= self.params.ekf_ready_s
+                              and self.mode not in commands.NOT_ARMABLE)
+
+    def message_frame(self, codec: MavlinkCodec, msg_id: int) -> bytes | None:
+        """Message ``msg_id`` as it stands now, framed by ``codec`` (a stream, or an answer to
+        MAV_CMD_REQUEST_MESSAGE); None when the mock has no such message to send: an id it
+        does not produce, or HOME_POSITION before home is known (PX4 ``HOME_POSITION.hpp``
+        sends only a valid home)."""
+        if msg_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
+            return self._heartbeat(codec)
+        if msg_id == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return codec.autopilot_version(CAPABILITIES, FLIGHT_SW_VERSIONS[self.flavour],
+                                           MOCK_UID + self.params.system_id)
+        if msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:
+            if not self.home_valid:
+                return None
+            lat, lon, alt = self._geodetic(self.home_m + self._offset)
+            return codec.home_position(round(self.t_s * 1e6), lat, lon, alt,
+                                       self.home_m + self._offset)
+        if msg_id == mav.MAVLINK_MSG_ID_SYS_STATUS:
+            remaining = max(0, 100 - int(self.t_s / 30.0))
+            # ArduPilot reports PREARM_CHECK present and enabled; PX4 only sets its health bit.
+            present = SENSORS_PRESENT | (mav.MAV_SYS_STATUS_PREARM_CHECK
+                                         if self.flavour == "ardupilot" else 0)
+            health = SENSORS_PRESENT | (mav.MAV_SYS_STATUS_PREARM_CHECK if self.armable else 0)
+            return codec.sys_status(12600 - 10 * (100 - remaining), remaining, sensors=present,
+                                    health=health)
+        if msg_id in DEFAULT_INTERVALS_S:
+            return self._stream_message(codec, msg_id)
+        return None
+
+    def _stream_message(self, codec: MavlinkCodec, msg_id: int) -> bytes | None:
         t_ms = self.time_boot_ms
         if msg_id == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
             vel = self.velocity_estimate.report(self.state.velocity_m_s)
@@ -393,8 +457,7 @@ class MockAutopilot:
             flags = mav.GIMBAL_DEVICE_FLAGS_YAW_LOCK | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
             return codec.gimbal_device_attitude_status(t_ms, self.gimbal.pitch_rad,
                                                        self.gimbal.yaw_rad, flags)
-        remaining = max(0, 100 - int(self.t_s / 30.0))
-        return codec.sys_status(12600 - 10 * (100 - remaining), remaining)
+        return None
 
     @property
     def landed_state(self) -> int:
@@ -409,14 +472,18 @@ class MockAutopilot:
 
     def _global_position(self, codec: MavlinkCodec, t_ms: int) -> bytes:
         """GLOBAL_POSITION_INT about the world's origin (flat earth: metres to degrees)."""
-        lat0, lon0, alt0 = self._origin
         pos = self.state.position_m + self._offset
-        lat = lat0 + np.degrees(pos[0] / EARTH_RADIUS_M)
-        lon = lon0 + np.degrees(pos[1] / (EARTH_RADIUS_M * np.cos(np.radians(lat0))))
+        lat, lon, alt = self._geodetic(pos)
         vel = self.velocity_estimate.estimate(self.state.velocity_m_s)
-        return codec.global_position_int(t_ms, float(lat), float(lon), alt0 - float(pos[2]),
-                                         float(self.home_m[2] - pos[2]), vel,
-                                         self.state.heading_rad)
+        return codec.global_position_int(t_ms, lat, lon, alt, float(self.home_m[2] - pos[2]),
+                                         vel, self.state.heading_rad)
+
+    def _geodetic(self, position_m: np.ndarray) -> tuple[float, float, float]:
+        """Latitude, longitude (deg) and altitude (m AMSL) of a local NED position (flat earth)."""
+        lat0, lon0, alt0 = self._origin
+        lat = lat0 + np.degrees(position_m[0] / EARTH_RADIUS_M)
+        lon = lon0 + np.degrees(position_m[1] / (EARTH_RADIUS_M * np.cos(np.radians(lat0))))
+        return float(lat), float(lon), alt0 - float(position_m[2])
 
     def drain(self) -> list[list[bytes]]:
         """Frames to send, one list per link (empty while a ``link_cut`` fault is active)."""

@@ -3,8 +3,8 @@
 Defaults are those of a stock ArduCopter link with SRx rates of a few hertz
 (SYS_STATUS 1 Hz, ATTITUDE 4 Hz, LOCAL_POSITION_NED and GLOBAL_POSITION_INT 4 Hz,
 EXTENDED_SYS_STATE and gimbal status 2 Hz); PX4's onboard link sends EXTENDED_SYS_STATE
-at 5 Hz (``mavlink_main.cpp`` ``configure_streams_to_default``, onboard mode; measured on
-PX4 SITL);
+at 5 Hz and HOME_POSITION at 0.5 Hz (``mavlink_main.cpp`` ``configure_streams_to_default``,
+onboard mode; EXTENDED_SYS_STATE measured on PX4 SITL);
 a ground station or the companion changes them per link with command 511
 (param2: interval in microseconds, 0 back to the default, -1 stop), as
 ``GCS_MAVLINK::set_message_interval`` does. HEARTBEAT stays at 1 Hz and is
@@ -26,7 +26,9 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS: 0.5,
 }
 PX4_INTERVALS_S: dict[int, float] = {**DEFAULT_INTERVALS_S,
-                                     mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.2}
+                                     mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.2,
+                                     # mavlink_main.cpp, onboard mode: HOME_POSITION 0.5 Hz
+                                     mav.MAVLINK_MSG_ID_HOME_POSITION: 2.0}
 MIN_INTERVAL_S = 0.001
 MAX_INTERVAL_S = 60.0
 
