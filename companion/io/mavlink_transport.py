@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import logging
 import select
 import socket
 from collections.abc import Callable
@@ -31,6 +32,8 @@ from typing import Any, Protocol
 from pymavlink import mavutil
 
 from companion.errors import ConfigError
+
+log = logging.getLogger(__name__)
 
 MAX_DATAGRAM = 65535
 MAX_READS_PER_POLL = 256
@@ -248,7 +251,16 @@ class SerialTransport:
             self._port = self._opener(self.device, self.baud)
         except (OSError, ImportError, ValueError) as exc:
             self.errors += 1
+            if str(exc) != self.last_error:
+                # Said once per new reason (retried every second): a missing device or a
+                # missing pyserial must not look like a silent autopilot.
+                log.warning("%s: cannot open the serial port: %s: %s (retrying every %.0f s)",
+                            self.url, type(exc).__name__, exc, RECONNECT_S)
             self.last_error = str(exc)
+            return
+        if self.last_error:
+            log.info("%s: serial port open", self.url)
+            self.last_error = ""
 
     def recv(self, now_s: float) -> list[bytes]:
         self._open(now_s)
