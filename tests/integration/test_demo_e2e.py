@@ -36,6 +36,24 @@ def close_start(world_file: Path, seed: int = 0) -> list[float]:
     return [float(x) for x in start]
 
 
+def slow_mission(directory: Path, max_speed_m_s: float = 0.8) -> str:
+    """The default mission with a low speed limit, for the fault flights: the law of the
+    mission defaults homes a 5-6 m start in about 8 s, before the faults would begin; at
+    this limit the flight spans them (a slow setting, not another law)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / "slow_mission.yaml"
+    text = (WORLDS.parent / "missions" / "default.yaml").read_text()
+    path.write_text(text.replace("  max_speed: 5.0", f"  max_speed: {max_speed_m_s}"))
+    return str(path)
+
+
+def far_start(world_file: Path, seed: int = 0) -> list[float]:
+    """An admissible start 13-15 m from home (with :func:`slow_mission`: ~20 s of flight)."""
+    world = load_world(world_file)
+    start = random_starts(world, 1, seed=seed, min_dist_m=13.0, max_dist_m=15.0)[0]
+    return [float(x) for x in start]
+
+
 def read_log(path: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     ticks, events = [], []
     for line in path.read_text().splitlines():
@@ -136,9 +154,10 @@ def fault_flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     flights = fly_all(base, {
         "kilometre": ("default.yaml", {"start": close_start(world, 1), "vehicle": {
             "position_report_offset_m": [1000.0, -1000.0, 0.0]}}, None),
-        "camera": ("default.yaml", {"start": close_start(world, 2), "faults": CAMERA_FAULTS},
-                   garbage),
-        "link": ("default.yaml", {"start": close_start(world, 3), "faults": LINK_FAULTS}, None),
+        "camera": ("default.yaml", {"start": far_start(world, 2), "faults": CAMERA_FAULTS,
+                                    "mission": slow_mission(base)}, garbage),
+        "link": ("default.yaml", {"start": far_start(world, 3), "faults": LINK_FAULTS,
+                                  "mission": slow_mission(base)}, None),
     })
     flights["garbage_sent"] = garbage.sent
     return flights

@@ -18,9 +18,11 @@ import pytest
 from tests.integration.test_demo_e2e import (
     WORLDS,
     close_start,
+    far_start,
     flight,
     fly_all,
     sim_t,
+    slow_mission,
     transitions,
 )
 
@@ -50,8 +52,8 @@ def px4_flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
                                   "mission": _mission(base, "hold")}, None),
         "land": ("default.yaml", {**PX4, "start": close_start(world, 5),
                                   "mission": _mission(base, "land"), "max_time_s": 90}, None),
-        "faults": ("default.yaml", {**PX4, "start": close_start(world, 6), "faults": FAULTS},
-                   None),
+        "faults": ("default.yaml", {**PX4, "start": far_start(world, 6), "faults": FAULTS,
+                                    "mission": slow_mission(base, 0.5)}, None),
     })
 
 

@@ -1,0 +1,64 @@
+# The companion's mission for PX4 (OFFBOARD): the default mission with velocity setpoints.
+# Measured against PX4 SITL (SIH quad, bench/sitl_flight.py, README "Arriving on real
+# autopilots"): with acceleration-only setpoints PX4 does not compensate drag or thrust
+# errors and the law damps on an EKF velocity whose error spread was 0.13-0.37 m/s; the
+# vehicle wandered 1-2 m and never declared. With velocity setpoints (the law integrated into
+# a velocity reference, the acceleration as feed-forward) PX4's own velocity loop does that
+# work, and the companion declared 0.15 m from home.
+# landmarks / home.bearings / fov_deg match configs/worlds/default.yaml; a world that
+# names this file replaces them with its own truth.
+landmarks: [A, B, C]
+home:
+  bearings:
+    A: [0.2822, -0.4515, 0.8465]
+    B: [0.2229, 0.5016, 0.8359]
+    C: [-0.5538, 0.0554, 0.8308]
+fov_deg: 90
+field:
+  eps: auto
+  terminal: linear
+  range_proxy: mean
+  guard_margin: 0.01
+  # c_t in g_t = min(1, c_t sqrt(1 - v.v*)) (1: the paper's): a stiffer tangential pull near home
+  tangential_gain: 3.0
+control:
+  accel_gain: 3.0
+  damping: 1.2
+  max_accel: 3.0
+  max_speed: 5.0
+  rate_hz: 50
+  # Integral action on the field near home: removes the offset a biased velocity estimate or a
+  # thrust error leaves (0 turns it off; it must exceed 1 / damping).
+  integral_time_s: 8.0
+  integral_max_accel: 0.6
+  integral_zone: 0.15
+arrival:
+  # 0.5, not the code default 1.0: bearings have no scale, so an angle threshold is a
+  # lateral distance proportional to the range; at 20 m up, 1 deg let the companion
+  # declare 0.34 m from home (10 of 80 random-world starts); 0.5 deg declared every one
+  # within 0.3 m (README, "Arrival thresholds").
+  max_angle_deg: 0.5
+  max_delta: 0.005
+  max_speed: 0.2
+  hold_s: 1.0
+  then: hold
+mavlink:
+  url: udpin:127.0.0.1:14540   # PX4's onboard (API) link
+  autopilot: px4
+  setpoint: velocity
+  signing_key_file: null
+zenoh:
+  mode: peer
+  connect: [tcp/127.0.0.1:7447]
+  listen: []
+  bearings_key: homing/bearings
+  status_key: homing/status
+tracker:
+  noise_deg: 0.5
+  hold_s: 0.3
+gimbal:
+  enabled: true
+  rate_hz: 10
+timeouts:
+  bearings_s: 0.5
+  autopilot_s: 3.0
