@@ -23,7 +23,10 @@ from sim.lockstep.world import load_world
 
 WORLDS = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 SITL = WORLDS / "sitl_arducopter.yaml"
-ERRORS_ON = [p for p in sorted(WORLDS.glob("*.yaml")) if "paper_fig3" not in p.name]
+# The shipped worlds with the ArduCopter-SITL-like default errors (the Fig. 3 worlds keep the
+# paper's ideal vehicle; px4_sih, far noisier, is counted over starts in its own test).
+ERRORS_ON = [p for p in sorted(WORLDS.glob("*.yaml"))
+             if "paper_fig3" not in p.name and p.name != "px4_sih.yaml"]
 
 
 def test_the_biased_mock_reproduces_the_arducopter_sitl_stall() -> None:
@@ -65,3 +68,21 @@ def test_every_shipped_world_with_autopilot_errors_declares_within_the_radius(pa
     assert max(declared) <= world.file.arrival_radius_m
     assert all(m["arrived"] for m in ms)
     assert np.median([m["time_to_arrival_s"] for m in ms]) <= 40.0
+
+
+def test_px4_sih_like_vehicle_classic_law_wanders_mission_law_declares() -> None:
+    # configs/worlds/px4_sih.yaml carries PX4 SITL's measured errors: the law until
+    # 2026-12-15 wandered there 1-2 m and never declared; the PX4 mission (velocity
+    # setpoints) declared. Counted over starts: single episodes of this vehicle are a lottery.
+    world = load_world(WORLDS / "px4_sih.yaml")
+    starts = random_starts(world, 6, seed=3)
+    specs = [EpisodeSpec(world=world, seed=n, start_m=s, law=law)
+             for law in ("robust-classic", "mission") for n, s in enumerate(starts)]
+    ms = run_many(specs, processes=2)
+    classic, mission = ms[:6], ms[6:]
+    print("px4_sih classic:", [(m["declared_arrived"], m["final_error_m"]) for m in classic])
+    print("px4_sih mission:", [(m["declared_arrived"], m["error_at_declaration_m"]) for m in mission])
+    assert sum(m["declared_arrived"] for m in classic) <= 1
+    assert np.median([m["final_error_m"] for m in classic]) >= 0.5
+    declared = [m["error_at_declaration_m"] for m in mission if m["declared_arrived"]]
+    assert len(declared) >= 4 and max(declared) <= 0.3
