@@ -37,8 +37,9 @@ from typing import Protocol
 import numpy as np
 
 from companion.config import Mission, homing_params
+from companion.core.arrival import ArrivalMonitor
 from companion.core.control import VelocityReference, axis_to_pitch_yaw
-from companion.core.homing import ArrivalMonitor, HomingLaw, HomingStep
+from companion.core.homing import HomingLaw, HomingStep
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
 from companion.core.tracking import tracker_from_config
 from companion.core.types import BearingFrame, FloatArray, VelocityReport

@@ -19,9 +19,10 @@ from typing import Annotated, Any, Literal
 import msgspec
 import numpy as np
 
+from companion.core.arrival import ArrivalThresholds
 from companion.core.control import DoubleIntegratorGains
 from companion.core.field import eps_upper_bound
-from companion.core.homing import ArrivalThresholds, HomingParams, IntegralParams
+from companion.core.homing import HomingParams, IntegralParams
 from companion.core.types import FloatArray
 from companion.filedecode import decode_mapping, fail, read_yaml
 

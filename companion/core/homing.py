@@ -17,24 +17,14 @@ the supervisor stops the vehicle.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from companion.core.arrival import ArrivalThresholds
 from companion.core.control import DoubleIntegratorGains, double_integrator_accel, gimbal_axis
 from companion.core.field import COINCIDENT_COS, FieldValue, RangeProxy, Terminal, navigation_field
 from companion.core.types import FloatArray, TrackedBearings
-
-
-@dataclass(frozen=True, slots=True)
-class ArrivalThresholds:
-    """Bearing-only arrival test (mission ``arrival``), radians / cosine units / m/s / s."""
-
-    max_angle_rad: float = math.radians(1.0)
-    max_delta: float = 0.005
-    max_speed_m_s: float = 0.2
-    hold_s: float = 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,9 +104,6 @@ class HomingStep:
     fov_margin_deg: float | None
     integral_accel_m_s2: FloatArray | None = None
 
-
-STILL_FACTOR = 2.0
-"""The bearing stillness test's thresholds, in units of the convergence thresholds."""
 
 MAX_INTEGRAL_STEP_S = 0.2
 """A gap between steps longer than this counts as this long in the integral (a stalled loop
@@ -291,111 +278,3 @@ def _has_distinct_pair(u_star: FloatArray) -> bool:
         return False
     cos = u_star @ u_star.T
     return bool(np.any(cos[np.triu_indices(u_star.shape[0], 1)] < COINCIDENT_COS))
-
-
-class ArrivalMonitor:
-    """The bearing-only arrival test of CONTRACT section 3, held for ``hold_s``.
-
-    Each control step contributes (v, the delta_ij, the reported velocity) while every
-    mission landmark is tracked. With ``smoothing="window"`` (the default) arrival is
-    declared once the samples span ``hold_s`` and, over that window:
-
-    - converged: the angle between the window's mean v and v* is below ``max_angle``
-      and the largest |mean delta_ij| is below ``max_delta``;
-    - still, by the bearings: the first and second halves of the window agree (the
-      angle between their mean v below 2 ``max_angle``, their mean delta_ij within
-      2 ``max_delta``: a half-window mean is twice as noisy as the whole window's), so
-      the vehicle did not cross the region in ``hold_s``;
-    - still, by the autopilot: the norm of the window's mean reported velocity is
-      below ``max_speed``.
-
-    Averaging takes the camera noise out of the test: an instantaneous max over
-    k(k-1)/2 noisy pairs is biased upward by the noise and rarely holds for a second
-    (measured: at home, 0.3 deg noise, six landmarks, the tracked max |delta| has median
-    0.0055). The reported velocity is averaged too: a real EKF's velocity is noisy
-    (PX4 SITL hovering: spread 0.1-0.3 m/s), so an instantaneous speed test resets the
-    window for ever, while the bearing halves see any motion that matters. A bias
-    of the reported velocity (ArduCopter SITL: 0.022 m/s) stays in the mean: set
-    ``max_speed`` above what the autopilot reads hovering.
-    ``smoothing="none"`` tests each instant, as written in the contract. Time is passed in.
-    """
-
-    def __init__(self, thresholds: ArrivalThresholds, smoothing: str = "window") -> None:
-        if smoothing not in ("window", "none"):
-            raise ValueError(f"smoothing must be 'window' or 'none', got {smoothing!r}")
-        self.thresholds = thresholds
-        self.smoothing = smoothing
-        self._t: deque[float] = deque()
-        self._v: deque[FloatArray] = deque()
-        self._d: deque[FloatArray] = deque()
-        self._vel: deque[FloatArray] = deque()
-        self._v_star: FloatArray | None = None
-
-    def update(self, t_s: float, step: HomingStep, velocity_m_s: FloatArray) -> bool:
-        """Feed one control step at ``t_s`` with the reported velocity (NED m/s); True once
-        the test has held for ``hold_s``."""
-        th = self.thresholds
-        fv = step.field
-        if fv is None or not step.all_visible:
-            self.reset()
-            return False
-        if self.smoothing == "none":
-            speed = math.sqrt(float(velocity_m_s @ velocity_m_s))
-            if not step.arrival_condition or speed >= th.max_speed_m_s:
-                self.reset()
-                return False
-            if not self._t:
-                self._t.append(t_s)
-            return t_s - self._t[0] >= th.hold_s
-        if self._v_star is not None and self._d and self._d[-1].shape != fv.deltas.shape:
-            self.reset()
-        self._t.append(t_s)
-        self._v.append(fv.v)
-        self._d.append(fv.deltas)
-        self._vel.append(np.asarray(velocity_m_s, dtype=np.float64))
-        self._v_star = fv.v_star
-        while len(self._t) > 1 and t_s - self._t[1] >= th.hold_s:
-            self._t.popleft()
-            self._v.popleft()
-            self._d.popleft()
-            self._vel.popleft()
-        if t_s - self._t[0] < th.hold_s:
-            return False
-        return self._converged() and self._still()
-
-    def _converged(self) -> bool:
-        th = self.thresholds
-        assert self._v_star is not None
-        angle = _angle(np.mean(self._v, axis=0), self._v_star)
-        return angle < th.max_angle_rad and float(np.abs(np.mean(self._d, axis=0)).max()) < \
-            th.max_delta
-
-    def _still(self) -> bool:
-        th = self.thresholds
-        mean_vel = np.mean(self._vel, axis=0)
-        if math.sqrt(float(mean_vel @ mean_vel)) >= th.max_speed_m_s:
-            return False
-        half = len(self._t) // 2
-        if half < 1:
-            return True
-        v = np.asarray(self._v)
-        d = np.asarray(self._d)
-        first_v, second_v = v[:half].mean(axis=0), v[half:].mean(axis=0)
-        moved = float(np.abs(d[:half].mean(axis=0) - d[half:].mean(axis=0)).max())
-        return _angle(first_v, second_v) < STILL_FACTOR * th.max_angle_rad and \
-            moved < STILL_FACTOR * th.max_delta
-
-    def reset(self) -> None:
-        self._t.clear()
-        self._v.clear()
-        self._d.clear()
-        self._vel.clear()
-
-
-def _angle(a: FloatArray, b: FloatArray) -> float:
-    """Angle between two vectors (rad); pi if either is zero."""
-    na = math.sqrt(float(a @ a))
-    nb = math.sqrt(float(b @ b))
-    if na <= 1e-12 or nb <= 1e-12:
-        return math.pi
-    return math.acos(min(1.0, max(-1.0, float(a @ b) / (na * nb))))

@@ -33,9 +33,10 @@ import msgspec
 import numpy as np
 
 from companion.config import homing_params
+from companion.core.arrival import ArrivalMonitor
 from companion.core.bearing_hold import HeldBearings
 from companion.core.control import VelocityReference, gimbal_axis, unicycle_command
-from companion.core.homing import ArrivalMonitor, HomingStep
+from companion.core.homing import HomingStep
 from companion.core.measurement import in_cone
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
 from sim.camera.bearing_camera import Camera, CameraParams
