@@ -51,16 +51,43 @@ def double_integrator_accel(
         NED m/s^2, norm <= ``max_accel_m_s2``. Above ``max_speed_m_s`` only the
         braking component (along -v) is kept, so the command never speeds up.
     """
+    return double_integrator_accel_batch(field_f, velocity_m_s, gains.accel_gain,
+                                         gains.damping_per_s, gains.max_accel_m_s2,
+                                         gains.max_speed_m_s)
+
+
+def double_integrator_accel_batch(
+    field_f: FloatArray,
+    velocity_m_s: FloatArray,
+    accel_gain: float | FloatArray,
+    damping_per_s: float | FloatArray,
+    max_accel_m_s2: float | FloatArray,
+    max_speed_m_s: float | FloatArray,
+) -> FloatArray:
+    """:func:`double_integrator_accel` over leading batch axes: the one implementation.
+
+    ``field_f`` and ``velocity_m_s`` are (..., d); the gains scalars or arrays of the
+    leading shape (one per episode).
+    """
     vel = np.asarray(velocity_m_s, dtype=np.float64)
-    accel = gains.accel_gain * np.asarray(field_f, dtype=np.float64) - gains.damping_per_s * vel
-    speed = math.sqrt(float(vel @ vel))
-    if speed > gains.max_speed_m_s:
-        along = float(accel @ vel) / speed
-        accel = (min(along, 0.0) / speed) * vel
-    norm = math.sqrt(float(accel @ accel))
-    if norm > gains.max_accel_m_s2:
-        accel = accel * (gains.max_accel_m_s2 / norm)
-    return accel
+    f = np.asarray(field_f, dtype=np.float64)
+    gain = np.asarray(accel_gain, dtype=np.float64)[..., None]
+    damping = np.asarray(damping_per_s, dtype=np.float64)[..., None]
+    max_accel = np.asarray(max_accel_m_s2, dtype=np.float64)
+    accel = gain * f - damping * vel
+    speed = np.sqrt((vel * vel).sum(axis=-1))
+    fast = speed > max_speed_m_s
+    if np.any(fast):
+        safe = np.where(fast, speed, 1.0)
+        along = (accel * vel).sum(axis=-1) / safe
+        accel = np.where(fast[..., None], (np.minimum(along, 0.0) / safe)[..., None] * vel, accel)
+    norm = np.sqrt((accel * accel).sum(axis=-1))
+    over = norm > max_accel
+    if np.any(over):
+        accel = np.where(over[..., None], accel * (max_accel / np.where(over, norm, 1.0))[..., None],
+                         accel)
+    out: FloatArray = accel
+    return out
 
 
 class VelocityReference:
@@ -132,14 +159,58 @@ def unicycle_command(
     dt_s
         Control period.
     """
-    if np.any(f_unit):
-        psi = math.atan2(float(f_unit[1]), float(f_unit[0]))
+    speed, omega, psi = unicycle_command_batch(
+        np.asarray(f_unit, dtype=np.float64), np.float64(heading_rad), np.float64(cos_v_vstar),
+        np.float64(delta), np.float64(math.nan if psi_prev_rad is None else psi_prev_rad),
+        dt_s, k_v, k_w)
+    return UnicycleCommand(speed_m_s=float(speed), turn_rate_rad_s=float(omega),
+                           psi_rad=float(psi))
+
+
+def _wrap(a: FloatArray) -> FloatArray:
+    out: FloatArray = np.arctan2(np.sin(a), np.cos(a))
+    return out
+
+
+def unicycle_command_batch(
+    f_unit: FloatArray,
+    heading_rad: FloatArray | float,
+    cos_v_vstar: FloatArray | float,
+    delta: FloatArray | float,
+    psi_prev_rad: FloatArray | float,
+    dt_s: float,
+    k_v: float | FloatArray = 1.0,
+    k_w: float | FloatArray = 2.0,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`unicycle_command` over leading batch axes: (speed, turn rate, psi).
+
+    ``f_unit`` (..., 2), the rest (...); ``psi_prev_rad`` NaN where there is no previous
+    psi (the start).
+    """
+    has_f = (f_unit != 0.0).any(axis=-1)
+    first = np.isnan(psi_prev_rad)
+    psi = np.where(has_f, np.arctan2(f_unit[..., 1], f_unit[..., 0]),
+                   np.where(first, heading_rad, psi_prev_rad))
+    if dt_s > 0:
+        dpsi = np.where(first, 0.0, _wrap(psi - np.where(first, 0.0, psi_prev_rad)) / dt_s)
     else:
-        psi = heading_rad if psi_prev_rad is None else psi_prev_rad
-    dpsi = 0.0 if psi_prev_rad is None or dt_s <= 0 else wrap_angle(psi - psi_prev_rad) / dt_s
-    speed = k_v * (math.sqrt(max(0.0, 1.0 - cos_v_vstar)) + abs(delta))
-    omega = -k_w * wrap_angle(heading_rad - psi) + dpsi
-    return UnicycleCommand(speed_m_s=speed, turn_rate_rad_s=omega, psi_rad=psi)
+        dpsi = np.zeros(np.shape(psi))
+    speed = k_v * (np.sqrt(np.maximum(0.0, 1.0 - cos_v_vstar)) + np.abs(delta))
+    omega = -k_w * _wrap(heading_rad - psi) + dpsi
+    return speed, omega, psi
+
+
+def unicycle_from_field(
+    f: FloatArray, v: FloatArray, v_star: FloatArray, delta_min: FloatArray | float,
+    heading_rad: FloatArray | float, psi_prev_rad: FloatArray | float, dt_s: float,
+    k_v: float | FloatArray, k_w: float | FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Eq. (unicycle) from the field's terms, batched: f° = f / |f| (0 below 1e-12), v.v*
+    and delta_min of the field (:func:`unicycle_command_batch`); shapes (..., 2) and (...)."""
+    n = np.sqrt((f * f).sum(axis=-1, keepdims=True))
+    f_unit = np.where(n > 1e-12, f / np.where(n > 1e-12, n, 1.0), 0.0)
+    return unicycle_command_batch(f_unit, heading_rad, (v * v_star).sum(axis=-1), delta_min,
+                                  psi_prev_rad, dt_s, k_v, k_w)
 
 
 def gimbal_axis(bearings_in_view: FloatArray) -> FloatArray | None:
@@ -147,9 +218,26 @@ def gimbal_axis(bearings_in_view: FloatArray) -> FloatArray | None:
     b = np.asarray(bearings_in_view, dtype=np.float64)
     if b.shape[0] == 0:
         return None
-    s = b.sum(axis=0)
-    n = float(np.linalg.norm(s))
-    return s / n if n > 1e-9 else None
+    axis, ok = gimbal_axis_batch(b)
+    return axis if bool(ok) else None
+
+
+def gimbal_axis_batch(bearings: FloatArray, mask: np.ndarray | None = None
+                      ) -> tuple[FloatArray, np.ndarray]:
+    """:func:`gimbal_axis` over leading batch axes: (axis (..., d), defined (...)).
+
+    ``bearings`` (..., k, d), ``mask`` (..., k) the rows in view (None: all). The sum runs
+    in row order (a row out of the mask adds an exact 0). Where undefined (no row, or a
+    sum below 1e-9) the axis is 0 and ``defined`` False.
+    """
+    b = np.asarray(bearings, dtype=np.float64)
+    if mask is not None:
+        b = np.where(mask[..., None], b, 0.0)
+    s = b.sum(axis=-2)
+    n = np.sqrt((s * s).sum(axis=-1, keepdims=True))
+    ok = n > 1e-9
+    out: FloatArray = np.where(ok, s / np.where(ok, n, 1.0), 0.0)
+    return out, ok[..., 0]
 
 
 def axis_to_pitch_yaw(axis_ned: FloatArray) -> tuple[float, float]:

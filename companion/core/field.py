@@ -29,7 +29,11 @@ With m = 0, ``min`` and ``paper`` this is eq. (flowadj) term by term: for
 delta > 0 only b_eps(delta) is non-zero and f_n° = +v; for delta < 0 only
 b_eps(-delta) is and f_n° = -v.
 
-Everything is vectorised over pairs (no Python loop) and always finite.
+Everything is vectorised over pairs (no Python loop) and always finite, and
+broadcasts over a leading batch axis (:func:`navigation_field_batch`, with a mask
+for the landmarks each episode tracks): the batched lockstep engine evaluates the
+field of many episodes in one call of the same code that ``navigation_field``
+runs for one.
 """
 
 from __future__ import annotations
@@ -110,22 +114,27 @@ class FieldValue:
 
 def bump(x: float, eps: float) -> float:
     """The paper's cubic bump b_eps of eq. (bump): 0, 3x²/eps² - 2x³/eps³, 1."""
-    if x <= 0.0:
-        return 0.0
-    if x >= eps:
-        return 1.0
-    r = x / eps
-    return r * r * (3.0 - 2.0 * r)
+    return float(_bump(np.float64(x), eps))
 
 
 def ramp(x: float, eps: float) -> float:
     """The saturated ramp x -> min(1, max(0, x / eps)) (``terminal="linear"``)."""
-    if x <= 0.0:
-        return 0.0
-    return 1.0 if x >= eps else x / eps
+    return float(_ramp(np.float64(x), eps))
 
 
-_TERMINALS = {"paper": bump, "linear": ramp}
+def _bump(x: FloatArray | np.float64, eps: FloatArray | float) -> FloatArray:
+    # r clipped to [0, 1]: r² (3 - 2r) is then exactly 0 at or below 0 and 1 at or above eps.
+    r = np.minimum(1.0, np.maximum(0.0, x / eps))
+    out: FloatArray = r * r * (3.0 - 2.0 * r)
+    return out
+
+
+def _ramp(x: FloatArray | np.float64, eps: FloatArray | float) -> FloatArray:
+    out: FloatArray = np.minimum(1.0, np.maximum(0.0, x / eps))
+    return out
+
+
+_TERMINALS = {"paper": _bump, "linear": _ramp}
 
 
 @lru_cache(maxsize=64)
@@ -135,6 +144,11 @@ def _pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
     i.setflags(write=False)
     j.setflags(write=False)
     return i, j
+
+
+def pair_indices(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(i, j) of the k(k-1)/2 pairs i < j in row-major order: the order of ``deltas``."""
+    return _pairs(k)
 
 
 def eps_upper_bound(u_star: FloatArray, fov_rad: float) -> float:
@@ -153,26 +167,29 @@ def eps_upper_bound(u_star: FloatArray, fov_rad: float) -> float:
     return float(cos.min() - math.cos(fov_rad))
 
 
-def _unit_list(x: list[float]) -> list[float]:
-    """x / |x| for a short vector of floats; zeros where |x| <= _TINY or not finite."""
-    n = math.sqrt(sum(a * a for a in x))
-    if n <= _TINY or not math.isfinite(n):
-        return [0.0] * len(x)
-    return [a / n for a in x]
+def _unit(x: FloatArray) -> tuple[FloatArray, np.ndarray]:
+    """(x / |x| along the last axis, |x| > _TINY); zeros where |x| <= _TINY (Definition of f°).
+
+    ``x`` is finite (the caller checked), so an infinite norm can only come from overflow,
+    and x / inf is the 0 the Definition asks for too.
+    """
+    n = np.sqrt((x * x).sum(axis=-1, keepdims=True))
+    ok = n > _TINY
+    out: FloatArray = x / np.where(ok, n, np.inf)
+    return out, ok[..., 0]
 
 
 @dataclass(frozen=True, slots=True)
 class _HomeTerms:
-    """What the field needs of u* alone, computed once per set of home bearings."""
+    """What the field needs of u* alone: computed once per set of home bearings when
+    there is no mask (a mission has few landmark subsets)."""
 
     finite: bool
-    v_star: list[float]
-    v_star_array: FloatArray
-    flat: np.ndarray  # flat indices of the (i < j) pairs into a (k, k) matrix
+    sum_star: FloatArray
+    v_star: FloatArray
     cos: FloatArray  # u_i*.u_j* over all pairs
-    valid: np.ndarray | None  # mask of pairs with distinct desired bearings; None: all
-    i: np.ndarray  # row and column of the valid pairs
-    j: np.ndarray
+    distinct: np.ndarray  # pairs with distinct desired bearings
+    all_distinct: bool
 
 
 _HOME_CACHE: dict[tuple[tuple[int, ...], bytes], _HomeTerms] = {}
@@ -180,36 +197,207 @@ _HOME_CACHE_SIZE = 256
 
 
 def _home_terms(u_star: FloatArray) -> _HomeTerms:
-    """:class:`_HomeTerms` of ``u_star``, cached by value (a mission has few landmark subsets)."""
+    i, j = _pairs(u_star.shape[-2])
+    cos = (u_star[..., i, :] * u_star[..., j, :]).sum(axis=-1)
+    distinct = cos < COINCIDENT_COS
+    sum_star = u_star.sum(axis=-2)
+    return _HomeTerms(finite=math.isfinite(sum_star.sum()), sum_star=sum_star,
+                      v_star=_unit(sum_star)[0], cos=cos, distinct=distinct,
+                      all_distinct=bool(distinct.all()))
+
+
+def _home_terms_cached(u_star: FloatArray) -> _HomeTerms:
     key = (u_star.shape, u_star.tobytes())
     got = _HOME_CACHE.get(key)
-    if got is not None:
-        return got
-    k = u_star.shape[0]
-    sum_star = u_star.sum(axis=0).tolist()
-    v_star = _unit_list(sum_star)
+    if got is None:
+        got = _home_terms(u_star)
+        for a in (got.sum_star, got.v_star, got.cos, got.distinct):
+            a.setflags(write=False)
+        if len(_HOME_CACHE) >= _HOME_CACHE_SIZE:
+            _HOME_CACHE.clear()
+        _HOME_CACHE[key] = got
+    return got
+
+
+@dataclass(frozen=True, slots=True)
+class FieldBatch:
+    """The navigation field and its terms over a leading batch shape B (``u`` was (B, k, d)).
+
+    The attributes of :class:`FieldValue` as arrays, shapes (B, d) for vectors and (B,)
+    for scalars, plus:
+
+    Attributes
+    ----------
+    pair_index : np.ndarray
+        (B,) int: the index of (i^, j^) in :func:`pair_indices` order (rows of ``u``, of
+        all k rows also under a mask); meaningless where ``has_pair`` is False.
+    has_pair : np.ndarray
+        (B,) bool: there is a valid pair (else delta_min = delta_range = 0).
+    deltas : FloatArray
+        (B, k(k-1)/2): delta_ij over every pair in :func:`pair_indices` order, 0 where
+        the pair is not valid.
+    valid : np.ndarray
+        (B, k(k-1)/2) bool: both rows in the mask and distinct desired bearings.
+    """
+
+    f: FloatArray
+    f_t: FloatArray
+    f_n: FloatArray
+    v: FloatArray
+    v_star: FloatArray
+    delta_min: FloatArray
+    pair_index: np.ndarray
+    has_pair: np.ndarray
+    delta_range: FloatArray
+    g_t: FloatArray
+    s: FloatArray
+    delta_abs_max: FloatArray
+    max_pair_angle_rad: FloatArray
+    deltas: FloatArray
+    valid: np.ndarray
+
+    @property
+    def g_n(self) -> FloatArray:
+        """|s|, (B,)."""
+        out: FloatArray = np.abs(self.s)
+        return out
+
+    @property
+    def pair(self) -> np.ndarray:
+        """(B, 2) int: (i^, j^) of eq. (chosenpair), (-1, -1) where there is no valid pair."""
+        i, j = _pairs(self.v.shape[-1] and round(0.5 + math.sqrt(0.25 + 2 * self.deltas.shape[-1])))
+        out: np.ndarray = np.where(self.has_pair[..., None],
+                                   np.stack([i[self.pair_index], j[self.pair_index]], axis=-1), -1)
+        return out
+
+    @property
+    def angle_to_home_rad(self) -> FloatArray:
+        """angle(v, v*), radians, (B,)."""
+        out: FloatArray = np.arccos(np.clip((self.v * self.v_star).sum(axis=-1), -1.0, 1.0))
+        return out
+
+
+def navigation_field_batch(
+    u: FloatArray,
+    u_star: FloatArray,
+    eps: float | FloatArray,
+    terminal: Terminal = "paper",
+    range_proxy: RangeProxy = "min",
+    guard_margin: float | FloatArray = 0.0,
+    *,
+    tangential_gain: float | FloatArray = 1.0,
+    mask: np.ndarray | None = None,
+) -> FieldBatch:
+    """:func:`navigation_field` over a leading batch shape: the one implementation of the field.
+
+    ``navigation_field(u, u_star, ...)`` on (k, d) is this function on one set of
+    bearings. Here ``u`` and ``u_star`` are (B, k, d) (B any leading shape, also none;
+    ``u_star`` may also be (k, d), shared), ``eps``, ``guard_margin`` and
+    ``tangential_gain`` scalars or arrays of shape B, and ``mask`` (B, k) picks the rows each field is evaluated on
+    (the landmarks tracked now): the field of the masked rows alone, with v* their mean
+    home bearing, exactly as if they were passed without the others. Sums run in row
+    order (a row left out adds an exact 0) and the pairs' mean is a running sum, so a
+    masked evaluation rounds exactly as the same rows passed alone.
+
+    Raises
+    ------
+    ValueError
+        As :func:`navigation_field`.
+    """
+    u = np.asarray(u, dtype=np.float64)
+    u_star = np.asarray(u_star, dtype=np.float64)
+    if (u.ndim < 2 or u_star.shape[-2:] != u.shape[-2:] or u.shape[-1] not in (2, 3)
+            or u.shape[-2] < 1):
+        raise ValueError(f"u and u_star must both have shape (..., k, d), d in 2, 3; got "
+                         f"{u.shape}, {u_star.shape}")
+    h = _TERMINALS.get(terminal)
+    if h is None:
+        raise ValueError(f"terminal must be 'paper' or 'linear', got {terminal!r}")
+    if range_proxy not in ("min", "mean"):
+        raise ValueError(f"range_proxy must be 'min' or 'mean', got {range_proxy!r}")
+    if not (eps > 0.0 if isinstance(eps, float | int) else np.all(np.greater(eps, 0.0))):
+        raise ValueError(f"eps must be positive, got {eps}")
+    if not (guard_margin >= 0.0 if isinstance(guard_margin, float | int)
+            else np.all(np.greater_equal(guard_margin, 0.0))):
+        raise ValueError(f"guard_margin must be >= 0, got {guard_margin}")
+    if not (tangential_gain > 0.0 if isinstance(tangential_gain, float | int)
+            else np.all(np.greater(tangential_gain, 0.0))):
+        raise ValueError(f"tangential_gain must be positive, got {tangential_gain}")
+    k = u.shape[-2]
     i, j = _pairs(k)
-    cos = (u_star @ u_star.T)[i, j]
-    ok = cos < COINCIDENT_COS
-    valid = None if ok.all() else ok
-    flat = i * k + j
-    v_star_array = np.array(v_star)
-    for a in (flat, cos, v_star_array):
-        a.setflags(write=False)
-    terms = _HomeTerms(
-        finite=all(math.isfinite(a) for a in sum_star),
-        v_star=v_star,
-        v_star_array=v_star_array,
-        flat=flat,
-        cos=cos,
-        valid=valid,
-        i=i if valid is None else i[valid],
-        j=j if valid is None else j[valid],
+    if mask is None:
+        home = _home_terms_cached(u_star) if u_star.ndim == 2 else _home_terms(u_star)
+        both = None
+        valid = home.distinct
+        all_valid = home.all_distinct
+    else:
+        m = np.asarray(mask, dtype=bool)
+        u = np.where(m[..., None], u, 0.0)
+        home = _home_terms(np.where(m[..., None], u_star, 0.0))
+        both = m[..., i] & m[..., j]
+        valid = both & home.distinct
+        all_valid = False
+    sum_u = u.sum(axis=-2)
+    # A NaN or inf anywhere in the bearings reaches these sums.
+    if not (home.finite and math.isfinite(sum_u.sum())):
+        raise ValueError("bearings must be finite")
+
+    v, v_defined = _unit(sum_u)
+    v_star = home.v_star
+    c = (v * v_star).sum(axis=-1)
+
+    # eq. (flowt): P(v) v* = v* - v (v.v*) for unit v; undefined (so 0) without v.
+    f_t = np.where(v_defined[..., None], -(v_star - v * c[..., None]), 0.0)
+    f_t_unit, _ = _unit(f_t)
+
+    cos_now = (u[..., i, :] * u[..., j, :]).sum(axis=-1)
+    if both is None:
+        widest = cos_now.min(axis=-1, initial=np.inf)
+    else:
+        widest = np.where(both, cos_now, np.inf).min(axis=-1, initial=np.inf)
+    max_angle = np.arccos(np.minimum(1.0, np.maximum(-1.0, widest)))
+    if k < 2 or both is not None:
+        max_angle = np.where(widest == np.inf, 0.0, max_angle)
+    delta = cos_now - home.cos
+    has: np.ndarray
+    if all_valid:
+        has = np.ones(delta.shape[:-1], dtype=bool)
+        delta_min = delta.min(axis=-1)
+        p = delta.argmin(axis=-1)
+        top = delta.max(axis=-1)
+    else:
+        delta = np.where(valid, delta, 0.0)
+        has = np.asarray(valid.any(axis=-1))
+        low = np.where(valid, delta, np.inf)
+        p = low.argmin(axis=-1, keepdims=True) if k > 1 else np.zeros((*has.shape, 1), int)
+        delta_min = np.where(has, np.take_along_axis(low, p, axis=-1)[..., 0], 0.0) \
+            if k > 1 else np.zeros(has.shape)
+        p = p[..., 0]
+        top = np.where(valid, delta, -np.inf).max(axis=-1, initial=-np.inf)
+    delta_abs_max = np.where(has, np.maximum(-delta_min, top), 0.0)
+    if range_proxy == "min":
+        delta_range = delta_min
+    else:
+        count = valid.sum(axis=-1) if not all_valid else delta.shape[-1]
+        delta_range = np.where(has, np.cumsum(delta, axis=-1)[..., -1] / np.maximum(count, 1), 0.0) \
+            if k > 1 else np.zeros(has.shape)
+
+    # eq. (flown): sign(delta_i^j^) v (0 where delta is 0).
+    f_n = np.sign(delta_min)[..., None] * v
+
+    g_t = np.minimum(1.0, tangential_gain * np.sqrt(np.maximum(0.0, 1.0 - c)))
+    margin = guard_margin
+    # h(0) = 0 for both terminals, so s = 0 where delta_range = 0 as the general form says.
+    pull = np.maximum(0.0, c) * np.copysign(h(np.abs(delta_range), eps), delta_range)
+    push = -h(-(delta_min + margin), eps)
+    s = np.where(delta_min >= -margin, pull, push)
+    f = g_t[..., None] * f_t_unit + s[..., None] * v
+    return FieldBatch(
+        f=f, f_t=f_t, f_n=f_n, v=v, v_star=v_star, delta_min=delta_min, pair_index=p,
+        has_pair=has, delta_range=delta_range, g_t=g_t, s=s, delta_abs_max=delta_abs_max,
+        max_pair_angle_rad=max_angle, deltas=delta,
+        valid=valid if valid.shape == delta.shape else np.broadcast_to(valid, delta.shape),
     )
-    if len(_HOME_CACHE) >= _HOME_CACHE_SIZE:
-        _HOME_CACHE.clear()
-    _HOME_CACHE[key] = terms
-    return terms
 
 
 def navigation_field(
@@ -226,7 +414,8 @@ def navigation_field(
 
     With the keyword defaults this is the paper exactly (eq. (flowadj)); the
     mission defaults (``terminal="linear"``, ``range_proxy="mean"``,
-    ``guard_margin=0.01``) are the robust field (module docstring).
+    ``guard_margin=0.01``) are the robust field (module docstring). It is
+    :func:`navigation_field_batch` on one set of bearings.
 
     Parameters
     ----------
@@ -260,79 +449,27 @@ def navigation_field(
     """
     u = np.asarray(u, dtype=np.float64)
     u_star = np.asarray(u_star, dtype=np.float64)
-    if u.ndim != 2 or u.shape != u_star.shape or u.shape[1] not in (2, 3) or u.shape[0] < 1:
+    if u.ndim != 2 or u.shape != u_star.shape:
         raise ValueError(f"u and u_star must both have shape (k, d), d in 2, 3; got {u.shape}, "
                          f"{u_star.shape}")
-    h = _TERMINALS.get(terminal)
-    if h is None:
-        raise ValueError(f"terminal must be 'paper' or 'linear', got {terminal!r}")
-    if range_proxy not in ("min", "mean"):
-        raise ValueError(f"range_proxy must be 'min' or 'mean', got {range_proxy!r}")
-    if not eps > 0.0:
-        raise ValueError(f"eps must be positive, got {eps}")
-    if not guard_margin >= 0.0:
-        raise ValueError(f"guard_margin must be >= 0, got {guard_margin}")
-    if not tangential_gain > 0.0:
-        raise ValueError(f"tangential_gain must be positive, got {tangential_gain}")
-    k, d = u.shape
-    sum_u = u.sum(axis=0).tolist()
-    home = _home_terms(u_star)
-    # A NaN or inf anywhere in the bearings reaches these sums.
-    if not (home.finite and all(math.isfinite(a) for a in sum_u)):
-        raise ValueError("bearings must be finite")
-
-    # 3-vectors as Python floats: a numpy call per 3-vector costs more than the arithmetic.
-    v = _unit_list(sum_u)
-    v_star = home.v_star
-    c = sum(a * b for a, b in zip(v, v_star, strict=True))
-    v_defined = any(v)
-
-    # eq. (flowt): P(v) v* = v* - v (v.v*) for unit v; undefined (so 0) without v.
-    f_t = [-(b - a * c) for a, b in zip(v, v_star, strict=True)] if v_defined else [0.0] * d
-    f_t_unit = _unit_list(f_t)
-
-    cos_now = np.take(u @ u.T, home.flat)
-    max_angle = math.acos(min(1.0, max(-1.0, float(cos_now.min())))) if k > 1 else 0.0
-    delta = cos_now - home.cos
-    if home.valid is not None:
-        delta = delta[home.valid]
-    i, j = home.i, home.j
-    if delta.size:
-        p = int(delta.argmin())
-        delta_min = float(delta[p])
-        pair = (int(i[p]), int(j[p]))
-        delta_range = delta_min if range_proxy == "min" else float(delta.sum()) / delta.size
-        delta_abs_max = max(-delta_min, float(delta.max()))
-    else:
-        delta_min = 0.0
-        pair = (-1, -1)
-        delta_range = 0.0
-        delta_abs_max = 0.0
-
-    # eq. (flown): sign(delta_i^j^) v.
-    f_n = [math.copysign(1.0, delta_min) * a for a in v] if delta_min != 0.0 else [0.0] * d
-
-    g_t = min(1.0, tangential_gain * math.sqrt(max(0.0, 1.0 - c)))
-    if delta_min >= -guard_margin:
-        s = max(0.0, c) * math.copysign(h(abs(delta_range), eps), delta_range)
-        if delta_range == 0.0:
-            s = 0.0
-    else:
-        s = -h(-(delta_min + guard_margin), eps)
-    f = [g_t * a + s * b for a, b in zip(f_t_unit, v, strict=True)]
+    b = navigation_field_batch(u, u_star, eps, terminal, range_proxy, guard_margin,
+                               tangential_gain=tangential_gain)
+    has = bool(b.has_pair)
+    i, j = _pairs(u.shape[0])
+    p = int(b.pair_index)
     return FieldValue(
-        f=np.array(f),
-        f_t=np.array(f_t),
-        f_n=np.array(f_n),
-        v=np.array(v),
-        v_star=home.v_star_array,
-        delta_min=delta_min,
-        pair=pair,
-        delta_range=delta_range,
-        g_t=g_t,
-        g_n=abs(s),
-        s=s,
-        delta_abs_max=delta_abs_max,
-        max_pair_angle_rad=max_angle,
-        deltas=delta,
+        f=b.f,
+        f_t=b.f_t,
+        f_n=b.f_n,
+        v=b.v,
+        v_star=b.v_star,
+        delta_min=float(b.delta_min),
+        pair=(int(i[p]), int(j[p])) if has else (-1, -1),
+        delta_range=float(b.delta_range),
+        g_t=float(b.g_t),
+        g_n=abs(float(b.s)),
+        s=float(b.s),
+        delta_abs_max=float(b.delta_abs_max),
+        max_pair_angle_rad=float(b.max_pair_angle_rad),
+        deltas=b.deltas if b.valid.all() else b.deltas[b.valid],
     )

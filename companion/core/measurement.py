@@ -9,6 +9,11 @@ the same measurement model):
 - angular noise: a bearing is perturbed by a small rotation, per-axis 1-sigma
   ``sigma_rad`` in the plane orthogonal to u; its covariance on the unit
   sphere's tangent plane is sigma² P(u) (what the tracker uses as R).
+
+Every function broadcasts over leading batch axes (shapes ``(..., k, d)``), so the
+batched lockstep engine (:mod:`sim.lockstep.batched`) runs the same geometry on many
+episodes at once; dot products are written as elementwise products summed over the
+last axis, one formula for one episode and for many (a BLAS dot rounds differently).
 """
 
 from __future__ import annotations
@@ -21,32 +26,44 @@ from companion.core.types import FloatArray
 
 
 def bearings_from(position_m: FloatArray, landmarks_m: FloatArray) -> FloatArray:
-    """Unit bearings from ``position_m`` (d,) to each row of ``landmarks_m`` (k, d).
+    """Unit bearings from ``position_m`` (..., d) to each row of ``landmarks_m`` (..., k, d).
 
     A landmark at the position itself has no bearing; its row is returned as
     zeros (the caller treats it as not visible).
     """
-    diff = np.asarray(landmarks_m, dtype=np.float64) - np.asarray(position_m, dtype=np.float64)
-    # sqrt(add.reduce(x * x)) along rows: what np.linalg.norm(axis=1) computes.
-    norm = np.sqrt((diff * diff).sum(axis=1, keepdims=True))
+    diff = (np.asarray(landmarks_m, dtype=np.float64)
+            - np.asarray(position_m, dtype=np.float64)[..., None, :])
+    # sqrt(add.reduce(x * x)) along rows: what np.linalg.norm(axis=-1) computes.
+    norm = np.sqrt((diff * diff).sum(axis=-1, keepdims=True))
     if bool((norm > 1e-9).all()):
         direct: FloatArray = diff / norm
         return direct
-    out = np.zeros_like(diff)
-    ok = norm[:, 0] > 1e-9
-    out[ok] = diff[ok] / norm[ok]
+    ok = norm > 1e-9
+    out: FloatArray = np.where(ok, diff / np.where(ok, norm, 1.0), 0.0)
     return out
 
 
-def in_cone(bearings: FloatArray, axis: FloatArray, fov_rad: float) -> np.ndarray:
-    """Boolean mask: which unit bearings lie inside the cone of full angle ``fov_rad``.
+def cone_cos(fov_rad: float) -> float:
+    """cos(phi_FOV / 2): a unit bearing b is inside the cone around ``axis`` when
+    b.axis >= this (computed once per camera with :func:`math.cos`)."""
+    return math.cos(0.5 * fov_rad)
 
-    ``axis`` is the camera's optical axis (unit, NED). Zero rows are never inside.
+
+def in_cone(bearings: FloatArray, axis: FloatArray, fov_rad: float | FloatArray,
+            *, cos_half: float | FloatArray | None = None) -> np.ndarray:
+    """Boolean mask: which unit bearings (..., k, d) lie inside the cone of full angle ``fov_rad``.
+
+    ``axis`` (..., d) is the camera's optical axis (unit, NED). Zero rows are never inside.
+    ``cos_half``: :func:`cone_cos` of ``fov_rad`` if the caller has it already (a batch of
+    cameras passes one per episode, shape (...)).
     """
-    cos_half = math.cos(0.5 * fov_rad)
-    dots = np.asarray(bearings, dtype=np.float64) @ np.asarray(axis, dtype=np.float64)
-    nonzero = np.any(bearings != 0.0, axis=1)
-    mask: np.ndarray = (dots >= cos_half) & nonzero
+    if cos_half is None:
+        cos_half = (cone_cos(float(fov_rad)) if np.ndim(fov_rad) == 0
+                    else np.array([cone_cos(f) for f in np.ravel(fov_rad)]).reshape(np.shape(fov_rad)))
+    b = np.asarray(bearings, dtype=np.float64)
+    dots = (b * np.asarray(axis, dtype=np.float64)[..., None, :]).sum(axis=-1)
+    nonzero = np.any(b != 0.0, axis=-1)
+    mask: np.ndarray = (dots >= np.asarray(cos_half)[..., None]) & nonzero
     return mask
 
 
@@ -58,34 +75,43 @@ def mean_bearing(bearings: FloatArray) -> FloatArray:
 
 
 def tangent_basis(u: FloatArray) -> FloatArray:
-    """Rows spanning the plane orthogonal to unit ``u``: shape (d-1, d)."""
+    """Rows spanning the plane orthogonal to unit ``u`` (..., d): shape (..., d-1, d)."""
     u = np.asarray(u, dtype=np.float64)
-    if u.shape[0] == 2:
-        return np.array([[-u[1], u[0]]])
-    helper = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    if u.shape[-1] == 2:
+        return np.stack([-u[..., 1], u[..., 0]], axis=-1)[..., None, :]
+    helper = np.where((np.abs(u[..., 0]) < 0.9)[..., None], np.array([1.0, 0.0, 0.0]),
+                      np.array([0.0, 1.0, 0.0]))
     e1 = np.cross(u, helper)
-    e1 /= np.linalg.norm(e1)
+    e1 = e1 / np.sqrt((e1 * e1).sum(axis=-1, keepdims=True))
     e2 = np.cross(u, e1)
-    return np.vstack([e1, e2])
+    return np.stack([e1, e2], axis=-2)
+
+
+def perturb_bearings(u: FloatArray, draw: FloatArray) -> FloatArray:
+    """Unit bearings (..., k, d) rotated by a noise draw of the same shape (see
+    :func:`add_angular_noise`): u + P(u) n, renormalised."""
+    u = np.asarray(u, dtype=np.float64)
+    n = draw - u * np.sum(draw * u, axis=-1, keepdims=True)
+    w = u + n
+    out: FloatArray = w / np.sqrt(np.sum(w * w, axis=-1, keepdims=True))
+    return out
 
 
 def add_angular_noise(
     u: FloatArray, sigma_rad: float, rng: np.random.Generator
 ) -> FloatArray:
-    """Perturb unit bearings (k, d) by per-axis angular noise of 1-sigma ``sigma_rad``.
+    """Perturb unit bearings (..., k, d) by per-axis angular noise of 1-sigma ``sigma_rad``.
 
     Each row moves by the tangent-plane projection P(u) n of an isotropic
     N(0, sigma² I) draw n (so independent N(0, sigma²) along every tangent
     axis, covariance sigma² P(u)), then is renormalised: a small rotation.
+    The draw is ``rng.normal(0, sigma_rad, u.shape)``; nothing is drawn when
+    ``sigma_rad`` is 0.
     """
     u = np.asarray(u, dtype=np.float64)
-    if sigma_rad <= 0.0 or u.shape[0] == 0:
+    if sigma_rad <= 0.0 or u.shape[-2] == 0:
         return u.copy()
-    n = rng.normal(0.0, sigma_rad, size=u.shape)
-    n -= u * np.sum(n * u, axis=1, keepdims=True)
-    w = u + n
-    out: FloatArray = w / np.sqrt(np.sum(w * w, axis=1, keepdims=True))
-    return out
+    return perturb_bearings(u, rng.normal(0.0, sigma_rad, size=u.shape))
 
 
 def angular_noise_cov(u: FloatArray, sigma_rad: float) -> FloatArray:

@@ -25,17 +25,198 @@ One behaviour differs, on a path no camera takes: a detection whose dimension
 (2 or 3) differs from the tracks' restarts every track in the new dimension,
 where the per-landmark tracker restarts only that landmark's.
 
+The filter's maths are module functions on :class:`StackedTracks`, arrays with
+any leading batch shape: ``(n, ...)`` for one tracker (this class), ``(N, n, ...)``
+for N episodes at once (the batched lockstep engine, :mod:`sim.lockstep.batched`),
+so one implementation serves both.
+
 Time is data: frame stamps and control times are passed in, never read here.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, fields
+from functools import lru_cache
 
 import numpy as np
 
 from companion.core.tracker import RADIAL_FLOOR, TrackerParams
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
+
+
+@dataclass
+class StackedTracks:
+    """Every landmark's filter, stacked over a leading shape L (``(n,)`` for one tracker,
+    ``(N, n)`` for N episodes): state x = [u, u_dot] and P = [[A, B], [B^T, C]].
+
+    Attributes
+    ----------
+    u, w : FloatArray
+        Bearing and bearing rate, (L, d).
+    a, b, c : FloatArray
+        Covariance blocks, (L, d, d).
+    stamp : FloatArray
+        Time of each filter's state, s, (L).
+    last_seen : FloatArray
+        Stamp of the last accepted measurement, s (-inf: never), (L).
+    hits : np.ndarray
+        Accepted measurements since the track started, (L) int.
+    confirmed, active : np.ndarray
+        (L) bool.
+    """
+
+    u: FloatArray
+    w: FloatArray
+    a: FloatArray
+    b: FloatArray
+    c: FloatArray
+    stamp: FloatArray
+    last_seen: FloatArray
+    hits: np.ndarray
+    confirmed: np.ndarray
+    active: np.ndarray
+
+    @classmethod
+    def empty(cls, shape: tuple[int, ...], d: int) -> StackedTracks:
+        """No track yet, for landmarks of leading shape ``shape`` and bearings of dimension d."""
+        return cls(
+            u=np.zeros((*shape, d)), w=np.zeros((*shape, d)), a=np.zeros((*shape, d, d)),
+            b=np.zeros((*shape, d, d)), c=np.zeros((*shape, d, d)), stamp=np.zeros(shape),
+            last_seen=np.full(shape, -math.inf), hits=np.zeros(shape, dtype=np.int64),
+            confirmed=np.zeros(shape, dtype=bool), active=np.zeros(shape, dtype=bool),
+        )
+
+    def take(self, rows: np.ndarray) -> StackedTracks:
+        """The tracks of the episodes ``rows`` (an index along the first axis)."""
+        return StackedTracks(**{f.name: getattr(self, f.name)[rows] for f in fields(self)})
+
+
+def stacked_noise(u: FloatArray, sigma: FloatArray) -> FloatArray:
+    """R for each bearing of ``u`` (..., d), each with its sigma (...): shape (..., d, d)."""
+    d = u.shape[-1]
+    n = np.sqrt((u * u).sum(axis=-1))
+    unit = u / np.where(n > 1e-12, n, 1.0)[..., None]
+    outer = unit[..., :, None] * unit[..., None, :]
+    s2 = (sigma * sigma)[..., None, None]
+    r: FloatArray = s2 * (_eye(d) + (RADIAL_FLOOR - 1.0) * outer)
+    return r
+
+
+@lru_cache(maxsize=4)
+def _eye(d: int) -> FloatArray:
+    e = np.eye(d)
+    e.setflags(write=False)
+    return e
+
+
+def stacked_expire(tracks: StackedTracks, t_s: float, hold_s: float | FloatArray) -> None:
+    """A new frame at ``t_s``: tracks with no accepted measurement for longer than ``hold_s``
+    (scalar, or one per episode of shape L[:-1]) are dropped."""
+    hold = np.asarray(hold_s, dtype=np.float64)[..., None] if np.ndim(hold_s) else hold_s
+    tracks.active &= ~(t_s - tracks.last_seen > hold)
+
+
+def stacked_apply(
+    tracks: StackedTracks,
+    z: FloatArray,
+    seen: np.ndarray,
+    sigma: FloatArray,
+    t_s: float,
+    rate_psd: float,
+    init_rate_std: float,
+    confirm_frames: int,
+    gate: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """At most one detection per landmark at ``t_s``: start, or predict-gate-update (in place).
+
+    ``z`` (L, d) the detections where ``seen`` (L), each with its ``sigma`` (L). Every
+    step runs on all rows at once (an operation costs about the same for 4 rows as for
+    1); masks pick which rows take the result. Returns, per leading shape L[:-1], the
+    measurements used and the ones the gate rejected.
+    """
+    old = seen & tracks.active
+    fresh = seen & ~tracks.active
+    # Predict rows in ``old`` to t: F = [[I, dt I], [0, I]] on the blocks, plus Q(dt).
+    dt = np.where(old, np.round(t_s - tracks.stamp, 9), 0.0)  # as tracker.transition rounds
+    q = rate_psd
+    d = z.shape[-1]
+    eye = _eye(d)
+    dt1 = dt[..., None, None]
+    a, b, c = tracks.a, tracks.b, tracks.c
+    bt = np.swapaxes(b, -1, -2)
+    a = a + dt1 * (b + bt) + (dt1 * dt1) * c + (q / 3.0) * (dt1 * dt1 * dt1) * eye
+    b = b + dt1 * c + (q / 2.0) * (dt1 * dt1) * eye
+    c = c + (q * dt1) * eye
+    u = tracks.u + dt[..., None] * tracks.w
+    w = tracks.w
+    # Gate on y^T S^-1 y with S = A + R (H = [I, 0]).
+    r = stacked_noise(u, sigma)
+    y = z - u
+    s_inv = np.linalg.inv(a + r)
+    s_inv_y = (s_inv @ y[..., None])[..., 0]
+    m2 = (y * s_inv_y).sum(axis=-1)
+    ok = old & (m2 <= gate)
+    rejected = old & ~ok
+    # The Kalman update on the blocks: K = P H^T S^-1 = [A S^-1; B^T S^-1], x + K y,
+    # P - K S K^T (= filterpy's Joseph form (I - K H) P (I - K H)^T + K R K^T for this,
+    # the optimal, gain): A - K_top A, B - K_top B, C - K_bot B; A and C re-symmetrised.
+    bt = np.swapaxes(b, -1, -2)
+    k_top = a @ s_inv
+    k_bot = bt @ s_inv
+    u_new = u + (a @ s_inv_y[..., None])[..., 0]
+    w_new = w + (bt @ s_inv_y[..., None])[..., 0]
+    a_new = a - k_top @ a
+    a_new = 0.5 * (a_new + np.swapaxes(a_new, -1, -2))
+    b_new = b - k_top @ b
+    c_new = c - k_bot @ b
+    c_new = 0.5 * (c_new + np.swapaxes(c_new, -1, -2))
+    # Commit: updated where the gate passed, predicted where it failed, restarted where
+    # new (or where a tentative track's measurement failed the gate).
+    restart = fresh | (rejected & ~tracks.confirmed)
+    keep_pred = rejected & ~restart
+    if ok.all():
+        tracks.u, tracks.w, tracks.a, tracks.b, tracks.c = u_new, w_new, a_new, b_new, c_new
+    else:
+        for dst, upd in ((tracks.u, u_new), (tracks.w, w_new)):
+            np.copyto(dst, upd, where=ok[..., None])
+        for dst3, upd3 in ((tracks.a, a_new), (tracks.b, b_new), (tracks.c, c_new)):
+            np.copyto(dst3, upd3, where=ok[..., None, None])
+    if keep_pred.any():
+        tracks.u[keep_pred], tracks.a[keep_pred] = u[keep_pred], a[keep_pred]
+        tracks.b[keep_pred], tracks.c[keep_pred] = b[keep_pred], c[keep_pred]
+    if restart.any():
+        tracks.u[restart] = z[restart]
+        tracks.w[restart] = 0.0
+        tracks.a[restart] = stacked_noise(z[restart], sigma[restart])
+        tracks.b[restart] = 0.0
+        tracks.c[restart] = init_rate_std**2 * eye
+    tracks.stamp[seen] = t_s
+    tracks.last_seen[ok | restart] = t_s
+    tracks.hits[ok] += 1
+    tracks.hits[restart] = 1
+    tracks.confirmed[ok] |= tracks.hits[ok] >= confirm_frames
+    tracks.confirmed[restart] = confirm_frames <= 1
+    tracks.active |= restart
+    return ok.sum(axis=-1) + fresh.sum(axis=-1), rejected.sum(axis=-1)
+
+
+def stacked_usable(tracks: StackedTracks, control_time_s: float,
+                   hold_s: float | FloatArray) -> np.ndarray:
+    """Confirmed tracks refreshed within ``hold_s`` of ``control_time_s``, (L) bool."""
+    hold = np.asarray(hold_s, dtype=np.float64)[..., None] if np.ndim(hold_s) else hold_s
+    out: np.ndarray = tracks.active & tracks.confirmed & (control_time_s - tracks.last_seen <= hold)
+    return out
+
+
+def stacked_estimate(tracks: StackedTracks, control_time_s: float,
+                     usable: np.ndarray) -> FloatArray:
+    """The usable tracks' bearings predicted to ``control_time_s``, unit rows (L, d); other
+    rows 0. The filters are not changed."""
+    u = tracks.u + (control_time_s - tracks.stamp)[..., None] * tracks.w
+    n = np.sqrt((u * u).sum(axis=-1, keepdims=True))
+    out: FloatArray = np.where(usable[..., None], u / np.where(usable[..., None], n, 1.0), 0.0)
+    return out
 
 
 class StackedBearingTracker(TrackerParams):
@@ -50,30 +231,9 @@ class StackedBearingTracker(TrackerParams):
         self._alloc(3)
 
     def _alloc(self, d: int) -> None:
-        n = len(self.landmark_ids)
         self._d = d
-        # State x = [u, u_dot] as two (n, d) arrays; P = [[A, B], [B^T, C]] as three (n, d, d).
-        self._u = np.zeros((n, d))
-        self._w = np.zeros((n, d))
-        self._a = np.zeros((n, d, d))
-        self._b = np.zeros((n, d, d))
-        self._c = np.zeros((n, d, d))
-        self._stamp = np.zeros(n)
-        self._last_seen = np.full(n, -math.inf)
-        self._hits = np.zeros(n, dtype=np.int64)
-        self._confirmed = np.zeros(n, dtype=bool)
-        self._active = np.zeros(n, dtype=bool)
+        self._tracks = StackedTracks.empty((len(self.landmark_ids),), d)
         self._last_frame_s = -math.inf
-        self._eye_d = np.eye(d)
-
-    def _noise(self, u: FloatArray, sigma: FloatArray) -> FloatArray:
-        """R for each row of ``u`` (m, d), each with its sigma (m,): shape (m, d, d)."""
-        n = np.sqrt((u * u).sum(axis=1))
-        unit = u / np.where(n > 1e-12, n, 1.0)[:, None]
-        outer = unit[:, :, None] * unit[:, None, :]
-        s2 = (sigma * sigma)[:, None, None]
-        r: FloatArray = s2 * (self._eye_d + (RADIAL_FLOOR - 1.0) * outer)
-        return r
 
     def update(self, frame: BearingFrame) -> None:
         """Feed one camera frame (capture stamp ``frame.stamp_s``, bearings NED).
@@ -85,7 +245,7 @@ class StackedBearingTracker(TrackerParams):
         if not math.isfinite(t) or t <= self._last_frame_s:
             return
         self._last_frame_s = t
-        self._active &= ~(t - self._last_seen > self.hold_s)
+        stacked_expire(self._tracks, t, self.hold_s)
         # Detections of mission landmarks; a repeated id is applied in a later pass, as
         # the per-landmark tracker applies it after the first.
         passes: list[dict[int, tuple[FloatArray, float]]] = [{}]
@@ -113,12 +273,7 @@ class StackedBearingTracker(TrackerParams):
         self.last_accepted = accepted
 
     def _apply(self, found: dict[int, tuple[FloatArray, float]], t: float) -> int:
-        """One detection for each landmark in ``found``: start, or predict-gate-update.
-
-        Every step runs on all n rows at once (a handful of landmarks: an operation costs
-        the same for 4 rows as for 1); masks pick which rows take the result.
-        Returns the number of measurements used.
-        """
+        """One detection for each landmark in ``found`` (:func:`stacked_apply`); the count used."""
         n, d = len(self.landmark_ids), self._d
         seen = np.zeros(n, dtype=bool)
         z = np.zeros((n, d))
@@ -127,72 +282,13 @@ class StackedBearingTracker(TrackerParams):
             seen[i] = True
             z[i] = zi
             sigma[i] = si
-        old = seen & self._active
-        fresh = seen & ~self._active
-        # Predict rows in ``old`` to t: F = [[I, dt I], [0, I]] on the blocks, plus Q(dt).
-        dt = np.where(old, np.round(t - self._stamp, 9), 0.0)  # as tracker.transition rounds
-        q = self.rate_psd
-        dt1 = dt[:, None, None]
-        a, b, c, eye = self._a, self._b, self._c, self._eye_d
-        bt = np.swapaxes(b, 1, 2)
-        a = a + dt1 * (b + bt) + (dt1 * dt1) * c + (q / 3.0) * (dt1 * dt1 * dt1) * eye
-        b = b + dt1 * c + (q / 2.0) * (dt1 * dt1) * eye
-        c = c + (q * dt1) * eye
-        u = self._u + dt[:, None] * self._w
-        w = self._w
-        # Gate on y^T S^-1 y with S = A + R (H = [I, 0]).
-        r = self._noise(u, sigma)
-        y = z - u
-        s_inv = np.linalg.inv(a + r)
-        s_inv_y = (s_inv @ y[:, :, None])[:, :, 0]
-        m2 = (y * s_inv_y).sum(axis=1)
-        ok = old & (m2 <= self._gate_for(self._d))
-        rejected = old & ~ok
-        self.gated_out += int(rejected.sum())
-        # The Kalman update on the blocks: K = P H^T S^-1 = [A S^-1; B^T S^-1], x + K y,
-        # P - K S K^T (= filterpy's Joseph form (I - K H) P (I - K H)^T + K R K^T for this,
-        # the optimal, gain): A - K_top A, B - K_top B, C - K_bot B; A and C re-symmetrised.
-        bt = np.swapaxes(b, 1, 2)
-        k_top = a @ s_inv
-        k_bot = bt @ s_inv
-        u_new = u + (a @ s_inv_y[:, :, None])[:, :, 0]
-        w_new = w + (bt @ s_inv_y[:, :, None])[:, :, 0]
-        a_new = a - k_top @ a
-        a_new = 0.5 * (a_new + np.swapaxes(a_new, 1, 2))
-        b_new = b - k_top @ b
-        c_new = c - k_bot @ b
-        c_new = 0.5 * (c_new + np.swapaxes(c_new, 1, 2))
-        # Commit: updated where the gate passed, predicted where it failed, restarted where
-        # new (or where a tentative track's measurement failed the gate).
-        restart = fresh | (rejected & ~self._confirmed)
-        keep_pred = rejected & ~restart
-        if ok.all():
-            self._u, self._w, self._a, self._b, self._c = u_new, w_new, a_new, b_new, c_new
-        else:
-            for dst, upd in ((self._u, u_new), (self._w, w_new)):
-                np.copyto(dst, upd, where=ok[:, None])
-            for dst3, upd3 in ((self._a, a_new), (self._b, b_new), (self._c, c_new)):
-                np.copyto(dst3, upd3, where=ok[:, None, None])
-        if keep_pred.any():
-            self._u[keep_pred], self._a[keep_pred] = u[keep_pred], a[keep_pred]
-            self._b[keep_pred], self._c[keep_pred] = b[keep_pred], c[keep_pred]
-        if restart.any():
-            self._u[restart] = z[restart]
-            self._w[restart] = 0.0
-            self._a[restart] = self._noise(z[restart], sigma[restart])
-            self._b[restart] = 0.0
-            self._c[restart] = self.init_rate_std**2 * eye
-        self._stamp[seen] = t
-        self._last_seen[ok | restart] = t
-        self._hits[ok] += 1
-        self._hits[restart] = 1
-        self._confirmed[ok] |= self._hits[ok] >= self.confirm_frames
-        self._confirmed[restart] = self.confirm_frames <= 1
-        self._active |= restart
-        return int(ok.sum() + fresh.sum())
+        used, rejected = stacked_apply(self._tracks, z, seen, sigma, t, self.rate_psd,
+                                       self.init_rate_std, self.confirm_frames, self._gate_for(d))
+        self.gated_out += int(rejected)
+        return int(used)
 
     def _usable(self, control_time_s: float) -> np.ndarray:
-        return self._active & self._confirmed & (control_time_s - self._last_seen <= self.hold_s)
+        return stacked_usable(self._tracks, control_time_s, self.hold_s)
 
     def usable_ids(self, control_time_s: float) -> tuple[str, ...]:
         """Confirmed landmarks refreshed within ``hold_s`` of ``control_time_s``, mission order."""
@@ -203,13 +299,13 @@ class StackedBearingTracker(TrackerParams):
 
         The filters are not changed. Rows follow the mission's landmark order.
         """
-        rows = np.flatnonzero(self._usable(control_time_s))
+        usable = self._usable(control_time_s)
+        rows = np.flatnonzero(usable)
         ids = tuple(self.landmark_ids[i] for i in rows)
         if not ids:
             return TrackedBearings(stamp_s=control_time_s, landmark_ids=(),
                                    bearings_ned=np.zeros((0, self._dim)))
-        u = self._u[rows] + (control_time_s - self._stamp[rows])[:, None] * self._w[rows]
-        u /= np.sqrt(np.einsum("ij,ij->i", u, u))[:, None]
+        u = stacked_estimate(self._tracks, control_time_s, usable)[rows]
         return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=u)
 
     def reset(self) -> None:

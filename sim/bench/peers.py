@@ -48,7 +48,7 @@ a picklable factory for :class:`sim.lockstep.engine.EpisodeSpec`.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -56,29 +56,36 @@ import numpy as np
 from companion.core.control import double_integrator_accel
 from companion.core.homing import HomingLaw, HomingParams, HomingStep
 from companion.core.types import FloatArray, TrackedBearings
-from sim.lockstep.laws import FIELD_PRESETS, Law, LawFactory, field_law
+from sim.lockstep.laws import FIELD_PRESETS, BatchLaw, Law, LawFactory, field_law
 
 CostShape = Literal["angle2", "linear"]
 
 
-def alv_direction(u: FloatArray, u_star: FloatArray) -> FloatArray:
+def alv_direction(u: FloatArray, u_star: FloatArray, mask: np.ndarray | None = None) -> FloatArray:
     """ALV(x) - ALV(x*) = (1/k) sum (u_i - u_i*) (Lambrinos et al. 1998).
 
     Parameters
     ----------
     u, u_star
-        Current and home unit bearings, shape (k, d), same landmark order, a common frame.
+        Current and home unit bearings, shape (..., k, d), same landmark order, a common frame.
+    mask
+        (..., k): the rows to use (the tracked landmarks); None: all. A row left out adds
+        an exact 0, so a mask gives the value of its rows passed alone.
 
     Returns
     -------
     FloatArray
-        The homing direction, unitless, norm <= 2, shape (d,); zeros for k = 0.
+        The homing direction, unitless, norm <= 2, shape (..., d); zeros for k = 0.
     """
     u = np.asarray(u, dtype=np.float64)
     u_star = np.asarray(u_star, dtype=np.float64)
-    if u.shape[0] == 0:
-        return np.zeros(u.shape[1])
-    out: FloatArray = (u - u_star).sum(axis=0) / u.shape[0]
+    diff = u - u_star
+    if mask is None:
+        k = np.full(u.shape[:-2], u.shape[-2])
+    else:
+        diff = np.where(mask[..., None], diff, 0.0)
+        k = mask.sum(axis=-1)
+    out: FloatArray = diff.sum(axis=-2) / np.maximum(k, 1)[..., None]
     return out
 
 
@@ -90,41 +97,46 @@ def tron_cost_terms(c: FloatArray, shape: CostShape) -> tuple[FloatArray, FloatA
     return f, theta
 
 
-def tron_direction(u: FloatArray, u_star: FloatArray, shape: CostShape = "angle2") -> FloatArray:
+def tron_direction(u: FloatArray, u_star: FloatArray, shape: CostShape = "angle2",
+                   mask: np.ndarray | None = None) -> FloatArray:
     """-(1/k) grad phi of phi(x) = sum_i d_i f(u_i.u_i*) (Tron & Daniilidis 2014), bearings only.
 
     Parameters
     ----------
     u, u_star
-        Current and home unit bearings, shape (k, d), same order, a common frame.
+        Current and home unit bearings, shape (..., k, d), same order, a common frame.
     shape
         ``"angle2"``: f(c) = arccos(c)^2 / 2 (default); ``"linear"``: f(c) = 1 - c
         (then this is exactly :func:`alv_direction`).
+    mask
+        (..., k): the rows to use; None: all (as :func:`alv_direction`).
 
     Returns
     -------
     FloatArray
-        -(1/k) grad phi in the units of a bearing (phi is in metres, x in metres), shape (d,).
-        Finite for all unit inputs; zeros for k = 0.
+        -(1/k) grad phi in the units of a bearing (phi is in metres, x in metres), shape
+        (..., d). Finite for all unit inputs; zeros for k = 0.
     """
     u = np.asarray(u, dtype=np.float64)
     u_star = np.asarray(u_star, dtype=np.float64)
-    k = u.shape[0]
-    if k == 0:
-        return np.zeros(u.shape[1])
-    c = np.einsum("ij,ij->i", u, u_star)
+    c = (u * u_star).sum(axis=-1)
     f, theta = tron_cost_terms(c, shape)
-    tangent = u_star - np.clip(c, -1.0, 1.0)[:, None] * u  # P(u_i) u_i*, norm sin(theta_i)
+    tangent = u_star - np.clip(c, -1.0, 1.0)[..., None] * u  # P(u_i) u_i*, norm sin(theta_i)
     if shape == "linear":
         # f'(c) = -1: f'(c) P(u) u* = -P(u) u*.
         normal_part = -tangent
     else:
         # f'(c) = -theta / sin(theta), so f'(c) P(u) u* = -theta t, t = P(u) u* / sin(theta).
-        sin = np.sqrt(np.einsum("ij,ij->i", tangent, tangent))
+        sin = np.sqrt((tangent * tangent).sum(axis=-1))
         scale = np.where(sin > 1e-12, theta / np.where(sin > 1e-12, sin, 1.0), 0.0)
-        normal_part = -scale[:, None] * tangent
-    grad_neg = (f[:, None] * u + normal_part).sum(axis=0)
-    out: FloatArray = grad_neg / k
+        normal_part = -scale[..., None] * tangent
+    terms = f[..., None] * u + normal_part
+    if mask is None:
+        k = np.full(u.shape[:-2], u.shape[-2])
+    else:
+        terms = np.where(mask[..., None], terms, 0.0)
+        k = mask.sum(axis=-1)
+    out: FloatArray = terms.sum(axis=-2) / np.maximum(k, 1)[..., None]
     return out
 
 
@@ -168,14 +180,42 @@ class PeerLaw:
         return replace(base, accel_ned_m_s2=accel)
 
 
-def alv_law(params: HomingParams) -> Law:
-    """Factory of the ALV peer (a module-level function, so specs carrying it pickle)."""
-    return PeerLaw(params, alv_direction)
+def _alv_batch(u: FloatArray, u_star: FloatArray, mask: np.ndarray) -> FloatArray:
+    return alv_direction(u, u_star, mask)
 
 
-def tron_law(params: HomingParams) -> Law:
-    """Factory of the Tron-Daniilidis peer (module-level, picklable)."""
-    return PeerLaw(params, tron_direction)
+def _tron_batch(u: FloatArray, u_star: FloatArray, mask: np.ndarray) -> FloatArray:
+    return tron_direction(u, u_star, "angle2", mask)
+
+
+_DIRECTIONS: dict[str, tuple[Direction, Callable[[FloatArray, FloatArray, np.ndarray], FloatArray]]] = {
+    "alv": (alv_direction, _alv_batch),
+    "tron": (tron_direction, _tron_batch),
+}
+
+
+@dataclass(frozen=True)
+class PeerFactory:
+    """Factory of a peer law by name (a frozen dataclass, so specs carrying it pickle).
+
+    Calling it builds the scalar :class:`PeerLaw`; :meth:`batch_law` tells the batched
+    engine the same thing: the mission's field constants, with the peer's direction.
+    """
+
+    name: str
+
+    def __call__(self, params: HomingParams) -> Law:
+        return PeerLaw(params, _DIRECTIONS[self.name][0])
+
+    def batch_law(self, params: HomingParams) -> BatchLaw:
+        return BatchLaw(params, direction=_DIRECTIONS[self.name][1], name=self.name)
+
+
+alv_law = PeerFactory("alv")
+"""Factory of the ALV peer."""
+
+tron_law = PeerFactory("tron")
+"""Factory of the Tron-Daniilidis peer."""
 
 
 PEERS: dict[str, LawFactory] = {"alv": alv_law, "tron": tron_law}

@@ -34,13 +34,14 @@ import numpy as np
 
 from companion.config import homing_params
 from companion.core.bearing_hold import HeldBearings
-from companion.core.control import VelocityReference, gimbal_axis, unicycle_command
+from companion.core.control import VelocityReference, gimbal_axis, unicycle_from_field
 from companion.core.homing import ArrivalMonitor, HomingStep
 from companion.core.measurement import in_cone
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
 from sim.camera.bearing_camera import Camera, CameraParams
 from sim.lockstep.laws import LawFactory, resolve_law
 from sim.lockstep.metrics import EpisodeRecorder, Trace, fov_margin_deg
+from sim.lockstep.streams import EpisodeStreams
 from sim.lockstep.vehicle import (
     VehicleState,
     gust_step,
@@ -73,7 +74,8 @@ class EpisodeSpec:
     world
         The world (truth, camera, vehicle, mission).
     seed
-        Seed of the one Generator for camera and vehicle noise.
+        Seed of the episode's random streams (:mod:`sim.lockstep.streams`: one per
+        purpose, so the batched engine draws the same numbers).
     start_m, start_velocity_m_s
         Override the world's start.
     noise_deg, dropout, velocity_noise_m_s
@@ -154,7 +156,7 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
     """Fly one episode in lockstep and return its metrics."""
     world = spec.world
     mission = world.mission
-    rng = np.random.default_rng(spec.seed)
+    streams = EpisodeStreams.from_seed(spec.seed)
     cam_cfg = world.camera
     noise_deg = cam_cfg.noise_deg if spec.noise_deg is None else spec.noise_deg
     cam = Camera(
@@ -168,13 +170,13 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         ),
         world.landmark_ids,
         world.landmarks_m,
-        rng,
+        streams.camera,
     )
     veh = world.vehicle
     # The vehicle's errors draw from their own stream, so that switching them off
     # (``perfect_vehicle``) leaves the camera's draws as they are.
     vparams, estimate = vehicle_model(
-        _perfect(world) if spec.perfect_vehicle else world, np.random.default_rng([spec.seed, 1]),
+        _perfect(world) if spec.perfect_vehicle else world, streams.vehicle,
         velocity_noise_m_s=spec.velocity_noise_m_s)
     params = homing_params(mission)
     law = resolve_law(spec.law)(params)
@@ -253,7 +255,7 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                     accel = velocity_loop_accel(v_ref, cmd, v_est)
                 else:
                     accel = cmd
-                gust = gust_step(gust, veh.gust, dt_phys, rng)
+                gust = gust_step(gust, veh.gust, dt_phys, streams.gust)
                 state = step(state, accel, dt_phys, vparams, wind + gust)
             estimate.step(dt_phys)
             n_tick += 1
@@ -276,8 +278,7 @@ def _unicycle(
     fv = hs.field
     if fv is None:
         return None
-    n = float(np.linalg.norm(fv.f))
-    f_unit = fv.f / n if n > 1e-12 else np.zeros(2)
-    uc = unicycle_command(f_unit, state.heading_rad, float(fv.v @ fv.v_star), fv.delta_min,
-                          psi_prev, dt_s, k_v, k_w)
-    return uc.speed_m_s, uc.turn_rate_rad_s, uc.psi_rad
+    speed, omega, psi = unicycle_from_field(
+        fv.f, fv.v, fv.v_star, np.float64(fv.delta_min), np.float64(state.heading_rad),
+        np.float64(math.nan if psi_prev is None else psi_prev), dt_s, k_v, k_w)
+    return float(speed), float(omega), float(psi)

@@ -6,6 +6,11 @@ A law is anything with ``step(tracked, velocity) -> HomingStep`` (:class:`Law`);
 Factories here are frozen dataclasses, not closures, so episode specs that carry them
 pickle to worker processes. The peers from the literature (ALV, Tron-Daniilidis) live
 in :mod:`sim.bench.peers` and are factories of the same shape.
+
+A factory that the batched engine (:mod:`sim.lockstep.batched`) can fly also has
+``batch_law(params) -> BatchLaw`` (:class:`Batchable`): the homing constants it flies
+with and, for a peer, the homing direction that replaces the field. A factory without
+it (a closure in a test) flies in the scalar engine.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 from companion.core.homing import HomingLaw, HomingParams, HomingStep, IntegralParams
+from companion.core.homing_batch import BatchDirection
 from companion.core.types import FloatArray, TrackedBearings
 
 
@@ -51,6 +57,34 @@ LawFactory = Callable[[HomingParams], Law]
 
 
 @dataclass(frozen=True)
+class BatchLaw:
+    """How the batched engine flies a law.
+
+    Attributes
+    ----------
+    params
+        The homing constants the law flies with (field options, gains, arrival test).
+    direction
+        None: the navigation field flies; else the peer's homing direction
+        (:data:`companion.core.homing_batch.BatchDirection`) in place of the field.
+    name
+        What batches are grouped by along with the field options (one law per batch).
+    """
+
+    params: HomingParams
+    direction: BatchDirection | None = None
+    name: str = "field"
+
+
+class Batchable(Protocol):
+    """A law factory the batched engine can fly."""
+
+    def __call__(self, params: HomingParams) -> Law: ...
+
+    def batch_law(self, params: HomingParams) -> BatchLaw: ...
+
+
+@dataclass(frozen=True)
 class TunedField:
     """A law factory for parameter sweeps: a :data:`FIELD_PRESETS` setting with the
     mission's ``accel_gain``, ``damping`` and ``field.guard_margin`` overridden where given.
@@ -65,12 +99,20 @@ class TunedField:
     guard_margin: float | None = None
 
     def __call__(self, params: HomingParams) -> Law:
+        return HomingLaw(self.params(params))
+
+    def params(self, params: HomingParams) -> HomingParams:
+        """The mission's constants with this setting's options and gains."""
         gains = {k: v for k, v in (("accel_gain", self.accel_gain),
                                    ("damping_per_s", self.damping_per_s)) if v is not None}
         options: dict[str, Any] = dict(FIELD_PRESETS[self.preset])
         if self.guard_margin is not None:
             options["guard_margin"] = self.guard_margin
-        return HomingLaw(replace(params, **options, gains=replace(params.gains, **gains)))
+        return replace(params, **options, gains=replace(params.gains, **gains))
+
+    def batch_law(self, params: HomingParams) -> BatchLaw:
+        """The field with :meth:`params` (:class:`Batchable`)."""
+        return BatchLaw(self.params(params))
 
 
 def field_law(preset: str) -> LawFactory:

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.core.field import pair_indices
 from companion.core.types import FloatArray
 
 ARRIVAL_SPEED_M_S = 0.2
@@ -109,20 +110,18 @@ class EpisodeRecorder:
         if self._start is None:
             self._start = pos.copy()
         if self._last is not None:
-            step = pos - self._last
-            self._path_m += math.sqrt(float(step @ step))  # = np.linalg.norm for a vector
+            self._path_m += _norm(pos - self._last)
         self._last = pos.copy()
-        off = pos - self.home_m
-        dist = math.sqrt(float(off @ off))
+        dist = _norm(pos - self.home_m)
         self._final_error = dist
         vel = np.asarray(velocity_m_s, dtype=np.float64)
-        speed = math.sqrt(float(vel @ vel))
+        speed = _norm(vel)
         self._max_speed = max(self._max_speed, speed)
         accel_norm = 0.0
         if accel_cmd_m_s2 is not None:
             self.setpoints_sent += 1
             cmd = np.asarray(accel_cmd_m_s2, dtype=np.float64)
-            accel_norm = math.sqrt(float(cmd @ cmd))
+            accel_norm = _norm(cmd)
             self._max_accel = max(self._max_accel, accel_norm)
         if self._t_0p1 is None and dist <= 0.1:
             self._t_0p1 = t_s
@@ -179,6 +178,11 @@ class EpisodeRecorder:
         }
 
 
+def _norm(x: FloatArray) -> float:
+    """|x| as the batched recorder computes it (products summed; a BLAS dot rounds otherwise)."""
+    return math.sqrt(float((x * x).sum()))
+
+
 def _round(x: float | None, digits: int = 3) -> float | None:
     if x is None or not math.isfinite(x):
         return None
@@ -186,10 +190,137 @@ def _round(x: float | None, digits: int = 3) -> float | None:
 
 
 def fov_margin_deg(truth_bearings: FloatArray, fov_rad: float) -> float:
-    """phi_FOV minus the widest pairwise angle of the true bearings, degrees."""
+    """phi_FOV minus the widest pairwise angle of the true bearings (k, d), degrees."""
     b = np.asarray(truth_bearings, dtype=np.float64)
     if b.shape[0] < 2:
         return math.degrees(fov_rad)
-    cos = b @ b.T
-    widest = math.acos(min(1.0, max(-1.0, float(cos.min()))))
-    return math.degrees(fov_rad - widest)
+    return float(fov_margin_deg_batch(b, fov_rad))
+
+
+def fov_margin_deg_batch(truth_bearings: FloatArray, fov_rad: float | FloatArray) -> FloatArray:
+    """:func:`fov_margin_deg` over leading batch axes: bearings (..., k, d), k >= 2, fov (...)."""
+    b = truth_bearings
+    i, j = pair_indices(b.shape[-2])
+    cos = (b[..., i, :] * b[..., j, :]).sum(axis=-1).min(axis=-1)
+    out: FloatArray = np.degrees(fov_rad - np.arccos(np.minimum(1.0, np.maximum(-1.0, cos))))
+    return out
+
+
+class BatchRecorder:
+    """:class:`EpisodeRecorder` for N episodes at once (no traces), arrays of shape (N,).
+
+    The same definitions, tick by tick, on the episodes still running; :meth:`take` keeps
+    the rows of the episodes that go on, :meth:`finish_rows` gives the metrics of the rows
+    that end.
+
+    Parameters
+    ----------
+    home_m
+        Truth home per episode, (N, d).
+    arrival_radius_m
+        Success radius per episode, (N,).
+    """
+
+    _ARRAYS = ("home_m", "radius_m", "start", "last", "path_m", "rest_since", "arrival_time_s",
+               "t_0p1", "max_speed", "max_accel", "min_margin", "fov_violations",
+               "setpoints_sent", "declared_time_s", "error_at_declaration_m", "final_error")
+
+    def __init__(self, home_m: FloatArray, arrival_radius_m: FloatArray) -> None:
+        n, d = home_m.shape
+        self.home_m = np.asarray(home_m, dtype=np.float64)
+        self.radius_m = np.asarray(arrival_radius_m, dtype=np.float64)
+        self.start = np.full((n, d), np.nan)
+        self.last = np.full((n, d), np.nan)
+        self.path_m = np.zeros(n)
+        self.rest_since = np.full(n, np.nan)
+        self.arrival_time_s = np.full(n, np.nan)
+        self.t_0p1 = np.full(n, np.nan)
+        self.max_speed = np.zeros(n)
+        self.max_accel = np.zeros(n)
+        self.min_margin = np.full(n, np.inf)
+        self.fov_violations = np.zeros(n, dtype=np.int64)
+        self.setpoints_sent = np.zeros(n, dtype=np.int64)
+        self.declared_time_s = np.full(n, np.nan)
+        self.error_at_declaration_m = np.full(n, np.nan)
+        self.final_error = np.full(n, np.nan)
+
+    @property
+    def arrived(self) -> np.ndarray:
+        out: np.ndarray = ~np.isnan(self.arrival_time_s)
+        return out
+
+    def sample(self, t_s: float, position_m: FloatArray, velocity_m_s: FloatArray,
+               accel_cmd_m_s2: FloatArray, sent: np.ndarray) -> None:
+        """One control tick of truth for every episode; ``sent`` (N,) where a setpoint
+        ``accel_cmd_m_s2`` (N, d) was sent."""
+        first = np.isnan(self.start[:, 0])
+        if first.any():
+            self.start[first] = position_m[first]
+        step = position_m - self.last
+        # The first sample has no previous one: its NaN step adds nothing.
+        self.path_m += np.where(first, 0.0, np.sqrt((step * step).sum(axis=-1)))
+        self.last = position_m.copy()
+        off = position_m - self.home_m
+        dist = np.sqrt((off * off).sum(axis=-1))
+        self.final_error = dist
+        speed = np.sqrt((velocity_m_s * velocity_m_s).sum(axis=-1))
+        self.max_speed = np.maximum(self.max_speed, speed)
+        self.setpoints_sent += sent
+        accel_norm = np.sqrt((accel_cmd_m_s2 * accel_cmd_m_s2).sum(axis=-1))
+        self.max_accel = np.where(sent, np.maximum(self.max_accel, accel_norm), self.max_accel)
+        self.t_0p1 = np.where(np.isnan(self.t_0p1) & (dist <= 0.1), t_s, self.t_0p1)
+        waiting = np.isnan(self.arrival_time_s)
+        at_rest = dist <= self.radius_m
+        at_rest &= speed < ARRIVAL_SPEED_M_S
+        self.rest_since = np.where(waiting & at_rest & np.isnan(self.rest_since), t_s,
+                                   np.where(waiting & ~at_rest, np.nan, self.rest_since))
+        done = waiting & at_rest & (t_s - self.rest_since >= ARRIVAL_HOLD_S)
+        self.arrival_time_s = np.where(done, self.rest_since, self.arrival_time_s)
+
+    def frame(self, fov_margin_deg: FloatArray, violation: np.ndarray) -> None:
+        """One camera frame: truth FOV margin (N,) and whether a landmark left the cone (N,)."""
+        self.min_margin = np.minimum(self.min_margin, fov_margin_deg)
+        self.fov_violations += violation
+
+    def declare(self, t_s: float, position_m: FloatArray, rows: np.ndarray) -> None:
+        """The companion of each episode in ``rows`` (bool (N,)) declared arrival at ``t_s``."""
+        rows = rows & np.isnan(self.declared_time_s)
+        if rows.any():
+            self.declared_time_s[rows] = t_s
+            for n in np.flatnonzero(rows):  # as EpisodeRecorder.declare, once per episode
+                self.error_at_declaration_m[n] = np.linalg.norm(position_m[n] - self.home_m[n])
+
+    def take(self, rows: np.ndarray) -> None:
+        """Keep the episodes ``rows`` (an index array or a mask), in that order."""
+        for name in self._ARRAYS:
+            setattr(self, name, getattr(self, name)[rows])
+
+    def finish_rows(self, rows: np.ndarray) -> list[dict[str, Any]]:
+        """The CONTRACT section 8 metrics of the episodes ``rows`` (as :meth:`EpisodeRecorder.finish`)."""
+        out = []
+        for n in np.flatnonzero(rows) if rows.dtype == bool else rows:
+            start = self.start[n]
+            straight = (float(np.linalg.norm(start - self.home_m[n]))
+                        if not np.isnan(start[0]) else 0.0)
+            margin = float(self.min_margin[n])
+            out.append({
+                "arrived": bool(not np.isnan(self.arrival_time_s[n])),
+                "time_to_arrival_s": _round(_none(self.arrival_time_s[n])),
+                "declared_arrived": bool(not np.isnan(self.declared_time_s[n])),
+                "error_at_declaration_m": _round(_none(self.error_at_declaration_m[n]), 4),
+                "time_to_0p1m_s": _round(_none(self.t_0p1[n])),
+                "final_error_m": _round(float(self.final_error[n]), 4),
+                "path_length_m": _round(float(self.path_m[n])),
+                "straight_line_m": _round(straight),
+                "min_fov_margin_deg": _round(margin if math.isfinite(margin) else None),
+                "fov_violations": int(self.fov_violations[n]),
+                "max_speed_mps": _round(float(self.max_speed[n])),
+                "max_accel_cmd_mps2": _round(float(self.max_accel[n])),
+                "setpoints_sent": int(self.setpoints_sent[n]),
+                "bearing_msgs_rejected": 0,
+            })
+        return out
+
+
+def _none(x: np.floating[Any] | float) -> float | None:
+    return None if math.isnan(x) else float(x)

@@ -1,0 +1,289 @@
+"""The homing law and the arrival test for N episodes at once (the batched lockstep engine).
+
+:class:`BatchHomingLaw` is :class:`companion.core.homing.HomingLaw` on arrays with a
+leading episode axis, and :class:`BatchArrivalMonitor` is
+:class:`companion.core.homing.ArrivalMonitor`; their maths are the core's own
+broadcasting functions (:func:`companion.core.field.navigation_field_batch`,
+:func:`companion.core.control.double_integrator_accel_batch`,
+:func:`companion.core.control.gimbal_axis_batch`). What is composed here is what
+the scalar classes compose, per episode:
+
+- the field on the tracked subset (a mask over the mission's landmarks), with v*
+  the subset's mean home bearing; no field with fewer than two tracked
+  landmarks of distinct home bearings;
+- the acceleration law on the field (or on a peer's homing direction);
+- the gimbal aim: the mean of the tracked bearings and the remembered bearings
+  of the landmarks lost, summed in the order the scalar law sums them (tracked
+  in mission order, then the lost ones in the order they were first tracked),
+  left alone while acquiring (:data:`companion.core.homing.ACQUIRE_S`);
+- the bearing-only arrival condition and, in the monitor, its hold window.
+
+The episodes share the control clock (the engine groups them so). Bearing-only
+like the scalar law: the inputs are bearings, a mask and the reported velocity.
+
+A safety filter (issue 13) goes between :meth:`BatchHomingLaw.step`'s acceleration
+and the setpoint, as one more batched stage in the engine.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
+from companion.core.field import FieldBatch, RangeProxy, Terminal, navigation_field_batch
+from companion.core.homing import ACQUIRE_S
+from companion.core.types import FloatArray
+
+BatchDirection = Callable[[FloatArray, FloatArray, np.ndarray], FloatArray]
+"""(u (N, k, d), u_star (N, k, d), mask (N, k)) -> a homing direction (N, d) that replaces
+the field in the acceleration law (a peer law from the literature)."""
+
+
+@dataclass(frozen=True)
+class BatchHomingParams:
+    """:class:`companion.core.homing.HomingParams` of N episodes: arrays of shape (N,)
+    (``home_bearings`` (N, k, d)); the field's two options are common to the batch."""
+
+    home_bearings: FloatArray
+    eps: FloatArray
+    guard_margin: FloatArray
+    accel_gain: FloatArray
+    damping_per_s: FloatArray
+    max_accel_m_s2: FloatArray
+    max_speed_m_s: FloatArray
+    max_angle_rad: FloatArray
+    max_delta: FloatArray
+    arrival_max_speed_m_s: FloatArray
+    terminal: Terminal
+    range_proxy: RangeProxy
+
+    def take(self, rows: np.ndarray) -> BatchHomingParams:
+        """The constants of the episodes ``rows``."""
+        return BatchHomingParams(
+            home_bearings=self.home_bearings[rows], eps=self.eps[rows],
+            guard_margin=self.guard_margin[rows], accel_gain=self.accel_gain[rows],
+            damping_per_s=self.damping_per_s[rows], max_accel_m_s2=self.max_accel_m_s2[rows],
+            max_speed_m_s=self.max_speed_m_s[rows], max_angle_rad=self.max_angle_rad[rows],
+            max_delta=self.max_delta[rows], arrival_max_speed_m_s=self.arrival_max_speed_m_s[rows],
+            terminal=self.terminal, range_proxy=self.range_proxy,
+        )
+
+
+@dataclass(frozen=True)
+class BatchStep:
+    """One evaluation of the law for N episodes (:class:`companion.core.homing.HomingStep`).
+
+    Attributes
+    ----------
+    field : FieldBatch
+        The field on each episode's tracked subset (meaningless where ``has_field`` is False).
+    has_field : np.ndarray
+        (N,) bool: two or more tracked landmarks with distinct home bearings.
+    accel_ned_m_s2 : FloatArray
+        (N, d) the setpoint where ``has_field``.
+    aim_ned : FloatArray
+        (N, d) the gimbal axis where ``aim_defined``.
+    aim_defined : np.ndarray
+        (N,) bool: HomingStep.gimbal_axis_ned is not None.
+    all_visible : np.ndarray
+        (N,) bool: every mission landmark is tracked (and there is a field).
+    arrival_condition : np.ndarray
+        (N,) bool: this instant passes the bearing-only arrival test.
+    """
+
+    field: FieldBatch
+    has_field: np.ndarray
+    accel_ned_m_s2: FloatArray
+    aim_ned: FloatArray
+    aim_defined: np.ndarray
+    all_visible: np.ndarray
+    arrival_condition: np.ndarray
+
+
+class BatchHomingLaw:
+    """:class:`companion.core.homing.HomingLaw` for N episodes (module docstring).
+
+    Parameters
+    ----------
+    params
+        The episodes' constants.
+    direction
+        None: the field flies; else a peer's homing direction (:data:`BatchDirection`),
+        with the field still evaluated for the arrival test and the gimbal, as
+        :class:`sim.bench.peers.PeerLaw` does.
+    """
+
+    def __init__(self, params: BatchHomingParams, direction: BatchDirection | None = None) -> None:
+        self.params = params
+        self.direction = direction
+        n, k, d = params.home_bearings.shape
+        self._remembered = np.zeros((n, k, d))
+        self._have = np.zeros((n, k), dtype=bool)
+        self._rank = np.zeros((n, k), dtype=np.int64)
+        self._first_tracked_s = np.full(n, np.nan)
+
+    def take(self, rows: np.ndarray) -> None:
+        """Keep the episodes ``rows``."""
+        self.params = self.params.take(rows)
+        self._remembered = self._remembered[rows]
+        self._have = self._have[rows]
+        self._rank = self._rank[rows]
+        self._first_tracked_s = self._first_tracked_s[rows]
+
+    def step(self, t_s: float, u: FloatArray, tracked: np.ndarray,
+             velocity_m_s: FloatArray) -> BatchStep:
+        """Evaluate the field and the control law on each episode's tracked bearings.
+
+        Parameters
+        ----------
+        t_s
+            The control time (common to the batch).
+        u
+            Unit bearings (N, k, d) in mission order; rows not ``tracked`` are ignored.
+        tracked
+            (N, k) bool: the landmarks the tracker offers now.
+        velocity_m_s
+            Reported velocity (N, d), NED m/s.
+        """
+        p = self.params
+        aim, aim_defined = self._aim(t_s, u, tracked)
+        fb = navigation_field_batch(u, p.home_bearings, p.eps, p.terminal, p.range_proxy,
+                                    p.guard_margin, mask=tracked)
+        count = tracked.sum(axis=-1)
+        has_field = (count >= 2) & fb.has_pair
+        g = fb.f if self.direction is None else self.direction(u, p.home_bearings, tracked)
+        accel = double_integrator_accel_batch(g, velocity_m_s, p.accel_gain, p.damping_per_s,
+                                              p.max_accel_m_s2, p.max_speed_m_s)
+        all_visible = has_field & (count == tracked.shape[-1])
+        speed = np.sqrt((velocity_m_s * velocity_m_s).sum(axis=-1))
+        arrived = (all_visible & (fb.angle_to_home_rad < p.max_angle_rad)
+                   & (fb.delta_abs_max < p.max_delta) & (speed < p.arrival_max_speed_m_s))
+        return BatchStep(field=fb, has_field=has_field, accel_ned_m_s2=accel, aim_ned=aim,
+                         aim_defined=aim_defined, all_visible=all_visible,
+                         arrival_condition=arrived)
+
+    def _aim(self, t_s: float, u: FloatArray, tracked: np.ndarray) -> tuple[FloatArray, np.ndarray]:
+        """HomingLaw._aim per episode: remember, wait while acquiring, then the mean of the
+        tracked bearings followed by the remembered bearings of the lost landmarks."""
+        new = tracked & ~self._have
+        if new.any():
+            base = self._have.sum(axis=-1, keepdims=True)
+            self._rank = np.where(new, base + np.cumsum(new, axis=-1) - 1, self._rank)
+            self._have |= new
+        self._remembered = np.where(tracked[..., None], u, self._remembered)
+        self._first_tracked_s = np.where(np.isnan(self._first_tracked_s) & tracked.any(axis=-1),
+                                         t_s, self._first_tracked_s)
+        k = tracked.shape[-1]
+        acquiring = (self._have.sum(axis=-1) < k) & (
+            np.isnan(self._first_tracked_s) | (t_s - self._first_tracked_s < ACQUIRE_S))
+        lost = self._have & ~tracked
+        if lost.any():
+            # vstack([u, *lost]) in the scalar law: tracked rows, then lost rows by rank.
+            order = np.argsort(np.where(lost, self._rank, k), axis=-1, kind="stable")
+            rows = np.take_along_axis(np.where(lost[..., None], self._remembered, 0.0),
+                                      order[..., None], axis=-2)
+            stacked = np.concatenate([np.where(tracked[..., None], u, 0.0), rows], axis=-2)
+            axis, ok = gimbal_axis_batch(stacked)
+            ok &= (tracked | lost).any(axis=-1)
+        else:
+            axis, ok = gimbal_axis_batch(u, tracked)
+            ok &= tracked.any(axis=-1)
+        return axis, ok & ~acquiring
+
+
+class BatchArrivalMonitor:
+    """:class:`companion.core.homing.ArrivalMonitor` for N episodes on a common control clock.
+
+    Each episode's window is the run of control ticks since it last reset; the
+    scalar monitor pops samples while the second is at least ``hold_s`` old, so a
+    full window is the ticks from J to now, J the last tick at least ``hold_s``
+    before now (common to the batch), and an episode is ready when its run began
+    at J or before. The samples sit in a ring written twice (at i mod R and
+    i mod R + R) so that every window is one contiguous slice, averaged in time
+    order as the scalar monitor averages its deque.
+
+    Parameters
+    ----------
+    hold_s
+        The hold window (common to the batch).
+    smoothing
+        ``window`` or ``none``, as the scalar monitor.
+    n, d, pairs
+        Episodes, bearing dimension, landmark pairs.
+    max_ticks
+        The longest window in control ticks (a bound on hold_s / dt + 2).
+    """
+
+    def __init__(self, hold_s: float, smoothing: str, n: int, d: int, pairs: int,
+                 max_ticks: int) -> None:
+        if smoothing not in ("window", "none"):
+            raise ValueError(f"smoothing must be 'window' or 'none', got {smoothing!r}")
+        self.hold_s = hold_s
+        self.smoothing = smoothing
+        self._ring = max_ticks + 1
+        self._v = np.zeros((n, 2 * self._ring, d))
+        self._d = np.zeros((n, 2 * self._ring, pairs))
+        self._since = np.full(n, -1, dtype=np.int64)
+        self._since_s = np.full(n, np.nan)
+        self._times: list[float] = []
+        self._j = -1
+
+    def take(self, rows: np.ndarray) -> None:
+        """Keep the episodes ``rows``."""
+        self._v = self._v[rows]
+        self._d = self._d[rows]
+        self._since = self._since[rows]
+        self._since_s = self._since_s[rows]
+
+    def update(self, t_s: float, step: BatchStep, speed_m_s: FloatArray,
+               max_angle_rad: FloatArray, max_delta: FloatArray,
+               max_speed_m_s: FloatArray) -> np.ndarray:
+        """Feed one control tick (every episode); (N,) bool: the test has held for ``hold_s``.
+
+        Call once per control tick, in time order; an episode whose result no longer
+        matters (declared already) may go on being fed.
+        """
+        now = len(self._times)
+        self._times.append(t_s)
+        times = self._times
+        while self._j + 1 <= now and t_s - times[self._j + 1] >= self.hold_s:
+            self._j += 1
+        valid = step.has_field & step.all_visible & (speed_m_s < max_speed_m_s)
+        if self.smoothing == "none":
+            valid &= step.arrival_condition
+        fresh = valid & (self._since < 0)
+        self._since = np.where(valid, np.where(fresh, now, self._since), -1)
+        self._since_s = np.where(valid, np.where(fresh, t_s, self._since_s), np.nan)
+        if self.smoothing == "none":
+            out: np.ndarray = valid & (t_s - self._since_s >= self.hold_s)
+            return out
+        slot = now % self._ring
+        fb = step.field
+        for at in (slot, slot + self._ring):
+            self._v[:, at] = fb.v
+            self._d[:, at] = fb.deltas
+        j = self._j
+        if j < 0 or now - j + 1 > self._ring:
+            if j >= 0:
+                raise ValueError("the hold window is longer than max_ticks")
+            return np.zeros(valid.shape, dtype=bool)
+        ready: np.ndarray = valid & (self._since <= j)
+        if not ready.any():
+            return ready
+        lo = j % self._ring
+        hi = lo + now - j + 1
+        rows = np.flatnonzero(ready)
+        v_mean = np.mean(self._v[rows, lo:hi], axis=1)
+        n = np.sqrt((v_mean * v_mean).sum(axis=-1))
+        v_star = fb.v_star[rows]
+        cos = (v_mean * v_star).sum(axis=-1) / np.where(n > 1e-12, n, 1.0)
+        angle = np.arccos(np.minimum(1.0, np.maximum(-1.0, cos)))
+        d_mean = np.mean(self._d[rows, lo:hi], axis=1)
+        worst = np.where(fb.valid[rows], np.abs(d_mean), 0.0).max(axis=-1, initial=0.0)
+        ok = (n > 1e-12) & (angle < max_angle_rad[rows]) & (worst < max_delta[rows])
+        result = np.zeros(valid.shape, dtype=bool)
+        result[rows] = ok
+        return result

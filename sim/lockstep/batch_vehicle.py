@@ -1,0 +1,146 @@
+"""The vehicle models of :mod:`sim.lockstep.vehicle` over a leading episode axis.
+
+The same equations as the scalar reference, written on arrays of shape (N, d)
+with one parameter per episode (N,), for the batched lockstep engine
+(:mod:`sim.lockstep.batched`); ``tests/unit/sim/lockstep/test_batched.py``
+checks the two engines fly the same episodes. Norms are products summed over
+the last axis; per-episode constants that need a transcendental function (the
+lag's ``1 - exp(-dt / tau)``, the gust's decay) are computed with :mod:`math`
+once per episode, as the scalar model computes them.
+
+Where issue 10 adds terms to the scalar model (a velocity bias, an acceleration
+scale and offset), each is one more array operation here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.core.types import FloatArray
+
+
+@dataclass(frozen=True)
+class BatchVehicle:
+    """Per-episode vehicle constants, shape (N,) (wind (N, d)).
+
+    Attributes
+    ----------
+    alpha
+        The lag's step factor 1 - exp(-dt / tau) per physics step; NaN where tau = 0
+        (no lag: the achieved acceleration is the clamped command).
+    max_accel_m_s2, drag_per_s, wind_m_s, gust_m_s, velocity_noise_m_s
+        As :class:`sim.lockstep.vehicle.VehicleParams` and the world's ``vehicle``.
+    gust_decay, gust_scale
+        The Ornstein-Uhlenbeck gust's a = exp(-dt / tau) and sigma sqrt(1 - a^2).
+    ground
+        3-D worlds: the ground at z = 0.
+    """
+
+    alpha: FloatArray
+    max_accel_m_s2: FloatArray
+    drag_per_s: FloatArray
+    wind_m_s: FloatArray
+    gust_m_s: FloatArray
+    gust_decay: FloatArray
+    gust_scale: FloatArray
+    velocity_noise_m_s: FloatArray
+    ground: bool
+
+    @classmethod
+    def build(cls, accel_tau_s: list[float], max_accel_m_s2: list[float], drag_per_s: list[float],
+              wind_m_s: list[FloatArray], gust_m_s: list[float], velocity_noise_m_s: list[float],
+              dt_s: float, ground: bool, gust_tau_s: float = 2.0) -> BatchVehicle:
+        """Constants for N episodes, each step factor as the scalar model computes it."""
+        alpha = [1.0 - math.exp(-dt_s / tau) if tau > 0.0 else math.nan for tau in accel_tau_s]
+        a = math.exp(-dt_s / gust_tau_s)
+        return cls(
+            alpha=np.array(alpha), max_accel_m_s2=np.array(max_accel_m_s2, dtype=np.float64),
+            drag_per_s=np.array(drag_per_s, dtype=np.float64),
+            wind_m_s=np.array(wind_m_s, dtype=np.float64).reshape(len(alpha), -1),
+            gust_m_s=np.array(gust_m_s, dtype=np.float64),
+            gust_decay=np.full(len(alpha), a),
+            gust_scale=np.array([s * math.sqrt(1.0 - a * a) for s in gust_m_s]),
+            velocity_noise_m_s=np.array(velocity_noise_m_s, dtype=np.float64),
+            ground=ground,
+        )
+
+    def take(self, rows: np.ndarray) -> BatchVehicle:
+        """The constants of the episodes ``rows``."""
+        return BatchVehicle(
+            alpha=self.alpha[rows], max_accel_m_s2=self.max_accel_m_s2[rows],
+            drag_per_s=self.drag_per_s[rows], wind_m_s=self.wind_m_s[rows],
+            gust_m_s=self.gust_m_s[rows], gust_decay=self.gust_decay[rows],
+            gust_scale=self.gust_scale[rows], velocity_noise_m_s=self.velocity_noise_m_s[rows],
+            ground=self.ground,
+        )
+
+
+def clamp_norm_batch(x: FloatArray, limit: FloatArray) -> FloatArray:
+    """Each row of ``x`` (N, d) scaled down to norm ``limit`` (N,) if longer."""
+    n = np.sqrt((x * x).sum(axis=-1))
+    over = (n > limit) & (limit > 0.0)
+    if not over.any():
+        return x
+    out: FloatArray = np.where(over[:, None], x * (limit / np.where(over, n, 1.0))[:, None], x)
+    return out
+
+
+def step_batch(
+    position_m: FloatArray,
+    velocity_m_s: FloatArray,
+    accel_m_s2: FloatArray,
+    accel_cmd_m_s2: FloatArray,
+    dt_s: float,
+    vehicle: BatchVehicle,
+    air_m_s: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`sim.lockstep.vehicle.step` for N episodes: (position, velocity, achieved accel).
+
+    ``air_m_s`` (N, d): the wind plus the gust, as the scalar caller passes ``wind + gust``.
+    """
+    cmd = clamp_norm_batch(accel_cmd_m_s2, vehicle.max_accel_m_s2)
+    lag = np.isfinite(vehicle.alpha)
+    accel = np.where(lag[:, None], accel_m_s2 + (cmd - accel_m_s2) * vehicle.alpha[:, None], cmd)
+    total = accel - vehicle.drag_per_s[:, None] * (velocity_m_s - air_m_s)
+    vel = velocity_m_s + total * dt_s
+    pos = position_m + 0.5 * (velocity_m_s + vel) * dt_s
+    if vehicle.ground and pos.shape[1] == 3:
+        down = pos[:, 2] >= 0.0
+        if down.any():
+            pos = pos.copy()
+            vel = vel.copy()
+            pos[down, 2] = 0.0
+            vel[down, 2] = np.minimum(vel[down, 2], 0.0)
+            rest = down & (vel[:, 2] == 0.0) & (accel[:, 2] >= -1e-9)
+            vel[rest, :2] = 0.0  # resting on the ground: no sliding
+    return pos, vel, accel
+
+
+def velocity_hold_accel_batch(velocity_m_s: FloatArray, max_accel_m_s2: FloatArray,
+                              gain_per_s: float = 2.0) -> FloatArray:
+    """:func:`sim.lockstep.vehicle.velocity_hold_accel` for N episodes: -gain v, clamped."""
+    return clamp_norm_batch(-gain_per_s * velocity_m_s, max_accel_m_s2)
+
+
+def gust_step_batch(gust_m_s: FloatArray, vehicle: BatchVehicle, draw: FloatArray) -> FloatArray:
+    """:func:`sim.lockstep.vehicle.gust_step` for N episodes, with the standard-normal draws
+    (N, d) of this substep (rows of episodes without gust are 0)."""
+    out: FloatArray = np.where(
+        (vehicle.gust_m_s > 0.0)[:, None],
+        vehicle.gust_decay[:, None] * gust_m_s + vehicle.gust_scale[:, None] * draw, 0.0)
+    return out
+
+
+def step_unicycle_batch(position_m: FloatArray, heading_rad: FloatArray, speed_m_s: FloatArray,
+                        turn_rate_rad_s: FloatArray, dt_s: float
+                        ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`sim.lockstep.vehicle.step_unicycle` for N episodes: (position, velocity, heading)."""
+    theta1 = heading_rad + turn_rate_rad_s * dt_s
+    mid = 0.5 * (heading_rad + theta1)
+    heading = np.stack([np.cos(mid), np.sin(mid)], axis=-1)
+    vel = speed_m_s[:, None] * np.stack([np.cos(theta1), np.sin(theta1)], axis=-1)
+    pos = position_m + (speed_m_s * dt_s)[:, None] * heading
+    return pos, vel, theta1
