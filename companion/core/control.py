@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.core.batchops import any_last, dot_last, norm_last, sum_rows
 from companion.core.types import FloatArray
 
 
@@ -75,13 +76,13 @@ def double_integrator_accel_batch(
     damping = np.asarray(damping_per_s, dtype=np.float64)[..., None]
     max_accel = np.asarray(max_accel_m_s2, dtype=np.float64)
     accel = gain * f - damping * vel
-    speed = np.sqrt((vel * vel).sum(axis=-1))
+    speed = norm_last(vel)
     fast = speed > max_speed_m_s
     if np.any(fast):
         safe = np.where(fast, speed, 1.0)
-        along = (accel * vel).sum(axis=-1) / safe
+        along = dot_last(accel, vel) / safe
         accel = np.where(fast[..., None], (np.minimum(along, 0.0) / safe)[..., None] * vel, accel)
-    norm = np.sqrt((accel * accel).sum(axis=-1))
+    norm = norm_last(accel)
     over = norm > max_accel
     if np.any(over):
         accel = np.where(over[..., None], accel * (max_accel / np.where(over, norm, 1.0))[..., None],
@@ -187,7 +188,7 @@ def unicycle_command_batch(
     ``f_unit`` (..., 2), the rest (...); ``psi_prev_rad`` NaN where there is no previous
     psi (the start).
     """
-    has_f = (f_unit != 0.0).any(axis=-1)
+    has_f = any_last(f_unit != 0.0)
     first = np.isnan(psi_prev_rad)
     psi = np.where(has_f, np.arctan2(f_unit[..., 1], f_unit[..., 0]),
                    np.where(first, heading_rad, psi_prev_rad))
@@ -207,9 +208,9 @@ def unicycle_from_field(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Eq. (unicycle) from the field's terms, batched: f° = f / |f| (0 below 1e-12), v.v*
     and delta_min of the field (:func:`unicycle_command_batch`); shapes (..., 2) and (...)."""
-    n = np.sqrt((f * f).sum(axis=-1, keepdims=True))
+    n = norm_last(f)[..., None]
     f_unit = np.where(n > 1e-12, f / np.where(n > 1e-12, n, 1.0), 0.0)
-    return unicycle_command_batch(f_unit, heading_rad, (v * v_star).sum(axis=-1), delta_min,
+    return unicycle_command_batch(f_unit, heading_rad, dot_last(v, v_star), delta_min,
                                   psi_prev_rad, dt_s, k_v, k_w)
 
 
@@ -233,8 +234,8 @@ def gimbal_axis_batch(bearings: FloatArray, mask: np.ndarray | None = None
     b = np.asarray(bearings, dtype=np.float64)
     if mask is not None:
         b = np.where(mask[..., None], b, 0.0)
-    s = b.sum(axis=-2)
-    n = np.sqrt((s * s).sum(axis=-1, keepdims=True))
+    s = sum_rows(b)
+    n = norm_last(s)[..., None]
     ok = n > 1e-9
     out: FloatArray = np.where(ok, s / np.where(ok, n, 1.0), 0.0)
     return out, ok[..., 0]

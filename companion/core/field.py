@@ -45,6 +45,17 @@ from typing import Literal
 
 import numpy as np
 
+from companion.core.batchops import (
+    any_last,
+    argmin_last,
+    count_last,
+    dot_last,
+    max_last,
+    min_last,
+    norm_last,
+    running_sum_last,
+    sum_rows,
+)
 from companion.core.types import FloatArray
 
 Terminal = Literal["paper", "linear"]
@@ -173,7 +184,7 @@ def _unit(x: FloatArray) -> tuple[FloatArray, np.ndarray]:
     ``x`` is finite (the caller checked), so an infinite norm can only come from overflow,
     and x / inf is the 0 the Definition asks for too.
     """
-    n = np.sqrt((x * x).sum(axis=-1, keepdims=True))
+    n = norm_last(x)[..., None]
     ok = n > _TINY
     out: FloatArray = x / np.where(ok, n, np.inf)
     return out, ok[..., 0]
@@ -198,9 +209,9 @@ _HOME_CACHE_SIZE = 256
 
 def _home_terms(u_star: FloatArray) -> _HomeTerms:
     i, j = _pairs(u_star.shape[-2])
-    cos = (u_star[..., i, :] * u_star[..., j, :]).sum(axis=-1)
+    cos = dot_last(u_star[..., i, :], u_star[..., j, :])
     distinct = cos < COINCIDENT_COS
-    sum_star = u_star.sum(axis=-2)
+    sum_star = sum_rows(u_star)
     return _HomeTerms(finite=math.isfinite(sum_star.sum()), sum_star=sum_star,
                       v_star=_unit(sum_star)[0], cos=cos, distinct=distinct,
                       all_distinct=bool(distinct.all()))
@@ -273,7 +284,7 @@ class FieldBatch:
     @property
     def angle_to_home_rad(self) -> FloatArray:
         """angle(v, v*), radians, (B,)."""
-        out: FloatArray = np.arccos(np.clip((self.v * self.v_star).sum(axis=-1), -1.0, 1.0))
+        out: FloatArray = np.arccos(np.minimum(1.0, np.maximum(-1.0, dot_last(self.v, self.v_star))))
         return out
 
 
@@ -337,24 +348,26 @@ def navigation_field_batch(
         both = m[..., i] & m[..., j]
         valid = both & home.distinct
         all_valid = False
-    sum_u = u.sum(axis=-2)
+    sum_u = sum_rows(u)
     # A NaN or inf anywhere in the bearings reaches these sums.
     if not (home.finite and math.isfinite(sum_u.sum())):
         raise ValueError("bearings must be finite")
 
     v, v_defined = _unit(sum_u)
     v_star = home.v_star
-    c = (v * v_star).sum(axis=-1)
+    c = dot_last(v, v_star)
 
     # eq. (flowt): P(v) v* = v* - v (v.v*) for unit v; undefined (so 0) without v.
     f_t = np.where(v_defined[..., None], -(v_star - v * c[..., None]), 0.0)
     f_t_unit, _ = _unit(f_t)
 
-    cos_now = (u[..., i, :] * u[..., j, :]).sum(axis=-1)
-    if both is None:
-        widest = cos_now.min(axis=-1, initial=np.inf)
+    cos_now = dot_last(u[..., i, :], u[..., j, :])
+    if k < 2:
+        widest = np.full(cos_now.shape[:-1], np.inf)
+    elif both is None:
+        widest = min_last(cos_now)
     else:
-        widest = np.where(both, cos_now, np.inf).min(axis=-1, initial=np.inf)
+        widest = min_last(np.where(both, cos_now, np.inf))
     max_angle = np.arccos(np.minimum(1.0, np.maximum(-1.0, widest)))
     if k < 2 or both is not None:
         max_angle = np.where(widest == np.inf, 0.0, max_angle)
@@ -362,24 +375,27 @@ def navigation_field_batch(
     has: np.ndarray
     if all_valid:
         has = np.ones(delta.shape[:-1], dtype=bool)
-        delta_min = delta.min(axis=-1)
-        p = delta.argmin(axis=-1)
-        top = delta.max(axis=-1)
+        delta_min = min_last(delta)
+        p = argmin_last(delta)
+        top = max_last(delta)
+    elif k < 2:
+        has = np.zeros(delta.shape[:-1], dtype=bool)
+        delta_min = np.zeros(has.shape)
+        p = np.zeros(has.shape, dtype=np.int64)
+        top = np.zeros(has.shape)
     else:
         delta = np.where(valid, delta, 0.0)
-        has = np.asarray(valid.any(axis=-1))
+        has = np.asarray(any_last(np.broadcast_to(valid, delta.shape)))
         low = np.where(valid, delta, np.inf)
-        p = low.argmin(axis=-1, keepdims=True) if k > 1 else np.zeros((*has.shape, 1), int)
-        delta_min = np.where(has, np.take_along_axis(low, p, axis=-1)[..., 0], 0.0) \
-            if k > 1 else np.zeros(has.shape)
-        p = p[..., 0]
-        top = np.where(valid, delta, -np.inf).max(axis=-1, initial=-np.inf)
+        p = argmin_last(low)
+        delta_min = np.where(has, min_last(low), 0.0)
+        top = max_last(np.where(valid, delta, -np.inf))
     delta_abs_max = np.where(has, np.maximum(-delta_min, top), 0.0)
     if range_proxy == "min":
         delta_range = delta_min
     else:
-        count = valid.sum(axis=-1) if not all_valid else delta.shape[-1]
-        delta_range = np.where(has, np.cumsum(delta, axis=-1)[..., -1] / np.maximum(count, 1), 0.0) \
+        count = count_last(np.broadcast_to(valid, delta.shape)) if not all_valid else delta.shape[-1]
+        delta_range = np.where(has, running_sum_last(delta) / np.maximum(count, 1), 0.0) \
             if k > 1 else np.zeros(has.shape)
 
     # eq. (flown): sign(delta_i^j^) v (0 where delta is 0).

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
 from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
 from companion.core.field import FieldBatch, RangeProxy, Terminal, navigation_field_batch
 from companion.core.homing import ACQUIRE_S
@@ -152,13 +153,13 @@ class BatchHomingLaw:
         aim, aim_defined = self._aim(t_s, u, tracked)
         fb = navigation_field_batch(u, p.home_bearings, p.eps, p.terminal, p.range_proxy,
                                     p.guard_margin, mask=tracked)
-        count = tracked.sum(axis=-1)
+        count = count_last(tracked)
         has_field = (count >= 2) & fb.has_pair
         g = fb.f if self.direction is None else self.direction(u, p.home_bearings, tracked)
         accel = double_integrator_accel_batch(g, velocity_m_s, p.accel_gain, p.damping_per_s,
                                               p.max_accel_m_s2, p.max_speed_m_s)
         all_visible = has_field & (count == tracked.shape[-1])
-        speed = np.sqrt((velocity_m_s * velocity_m_s).sum(axis=-1))
+        speed = norm_last(velocity_m_s)
         arrived = (all_visible & (fb.angle_to_home_rad < p.max_angle_rad)
                    & (fb.delta_abs_max < p.max_delta) & (speed < p.arrival_max_speed_m_s))
         return BatchStep(field=fb, has_field=has_field, accel_ned_m_s2=accel, aim_ned=aim,
@@ -170,14 +171,14 @@ class BatchHomingLaw:
         tracked bearings followed by the remembered bearings of the lost landmarks."""
         new = tracked & ~self._have
         if new.any():
-            base = self._have.sum(axis=-1, keepdims=True)
+            base = count_last(self._have)[..., None]
             self._rank = np.where(new, base + np.cumsum(new, axis=-1) - 1, self._rank)
             self._have |= new
         self._remembered = np.where(tracked[..., None], u, self._remembered)
-        self._first_tracked_s = np.where(np.isnan(self._first_tracked_s) & tracked.any(axis=-1),
+        self._first_tracked_s = np.where(np.isnan(self._first_tracked_s) & any_last(tracked),
                                          t_s, self._first_tracked_s)
         k = tracked.shape[-1]
-        acquiring = (self._have.sum(axis=-1) < k) & (
+        acquiring = (count_last(self._have) < k) & (
             np.isnan(self._first_tracked_s) | (t_s - self._first_tracked_s < ACQUIRE_S))
         lost = self._have & ~tracked
         if lost.any():
@@ -187,10 +188,10 @@ class BatchHomingLaw:
                                       order[..., None], axis=-2)
             stacked = np.concatenate([np.where(tracked[..., None], u, 0.0), rows], axis=-2)
             axis, ok = gimbal_axis_batch(stacked)
-            ok &= (tracked | lost).any(axis=-1)
+            ok &= any_last(tracked | lost)
         else:
             axis, ok = gimbal_axis_batch(u, tracked)
-            ok &= tracked.any(axis=-1)
+            ok &= any_last(tracked)
         return axis, ok & ~acquiring
 
 
@@ -277,12 +278,12 @@ class BatchArrivalMonitor:
         hi = lo + now - j + 1
         rows = np.flatnonzero(ready)
         v_mean = np.mean(self._v[rows, lo:hi], axis=1)
-        n = np.sqrt((v_mean * v_mean).sum(axis=-1))
+        n = norm_last(v_mean)
         v_star = fb.v_star[rows]
-        cos = (v_mean * v_star).sum(axis=-1) / np.where(n > 1e-12, n, 1.0)
+        cos = dot_last(v_mean, v_star) / np.where(n > 1e-12, n, 1.0)
         angle = np.arccos(np.minimum(1.0, np.maximum(-1.0, cos)))
         d_mean = np.mean(self._d[rows, lo:hi], axis=1)
-        worst = np.where(fb.valid[rows], np.abs(d_mean), 0.0).max(axis=-1, initial=0.0)
+        worst = max_last(np.where(fb.valid[rows], np.abs(d_mean), 0.0))
         ok = (n > 1e-12) & (angle < max_angle_rad[rows]) & (worst < max_delta[rows])
         result = np.zeros(valid.shape, dtype=bool)
         result[rows] = ok

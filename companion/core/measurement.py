@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from companion.core.batchops import any_last, dot_last, norm_last
 from companion.core.types import FloatArray
 
 
@@ -34,7 +35,7 @@ def bearings_from(position_m: FloatArray, landmarks_m: FloatArray) -> FloatArray
     diff = (np.asarray(landmarks_m, dtype=np.float64)
             - np.asarray(position_m, dtype=np.float64)[..., None, :])
     # sqrt(add.reduce(x * x)) along rows: what np.linalg.norm(axis=-1) computes.
-    norm = np.sqrt((diff * diff).sum(axis=-1, keepdims=True))
+    norm = norm_last(diff)[..., None]
     if bool((norm > 1e-9).all()):
         direct: FloatArray = diff / norm
         return direct
@@ -61,8 +62,8 @@ def in_cone(bearings: FloatArray, axis: FloatArray, fov_rad: float | FloatArray,
         cos_half = (cone_cos(float(fov_rad)) if np.ndim(fov_rad) == 0
                     else np.array([cone_cos(f) for f in np.ravel(fov_rad)]).reshape(np.shape(fov_rad)))
     b = np.asarray(bearings, dtype=np.float64)
-    dots = (b * np.asarray(axis, dtype=np.float64)[..., None, :]).sum(axis=-1)
-    nonzero = np.any(b != 0.0, axis=-1)
+    dots = dot_last(b, np.asarray(axis, dtype=np.float64)[..., None, :])
+    nonzero = any_last(b != 0.0)
     mask: np.ndarray = (dots >= np.asarray(cos_half)[..., None]) & nonzero
     return mask
 
@@ -82,7 +83,7 @@ def tangent_basis(u: FloatArray) -> FloatArray:
     helper = np.where((np.abs(u[..., 0]) < 0.9)[..., None], np.array([1.0, 0.0, 0.0]),
                       np.array([0.0, 1.0, 0.0]))
     e1 = np.cross(u, helper)
-    e1 = e1 / np.sqrt((e1 * e1).sum(axis=-1, keepdims=True))
+    e1 = e1 / norm_last(e1)[..., None]
     e2 = np.cross(u, e1)
     return np.stack([e1, e2], axis=-2)
 
@@ -91,9 +92,9 @@ def perturb_bearings(u: FloatArray, draw: FloatArray) -> FloatArray:
     """Unit bearings (..., k, d) rotated by a noise draw of the same shape (see
     :func:`add_angular_noise`): u + P(u) n, renormalised."""
     u = np.asarray(u, dtype=np.float64)
-    n = draw - u * np.sum(draw * u, axis=-1, keepdims=True)
+    n = draw - u * dot_last(draw, u)[..., None]
     w = u + n
-    out: FloatArray = w / np.sqrt(np.sum(w * w, axis=-1, keepdims=True))
+    out: FloatArray = w / norm_last(w)[..., None]
     return out
 
 

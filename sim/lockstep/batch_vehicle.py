@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.core.batchops import norm_last
 from companion.core.types import FloatArray
 
 
@@ -80,7 +81,7 @@ class BatchVehicle:
 
 def clamp_norm_batch(x: FloatArray, limit: FloatArray) -> FloatArray:
     """Each row of ``x`` (N, d) scaled down to norm ``limit`` (N,) if longer."""
-    n = np.sqrt((x * x).sum(axis=-1))
+    n = norm_last(x)
     over = (n > limit) & (limit > 0.0)
     if not over.any():
         return x

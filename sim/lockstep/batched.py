@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from companion.config import homing_params
+from companion.core.batchops import all_last, norm_last
 from companion.core.control import gimbal_axis, unicycle_from_field
 from companion.core.field import pair_indices
 from companion.core.homing_batch import BatchArrivalMonitor, BatchHomingLaw, BatchHomingParams
@@ -334,7 +335,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         """One camera frame of every episode: the metrics' FOV terms, then the detections."""
         truth = bearings_from(st.pos, ep.landmarks)
         inside = in_cone(truth, st.axis, ep.fov, cos_half=ep.cos_half)
-        rec.frame(fov_margin_deg_batch(truth, ep.fov), np.asarray(~inside.all(axis=-1)))
+        rec.frame(fov_margin_deg_batch(truth, ep.fov), ~all_last(inside))
         z, keep = detect(truth, inside, ep.dropout, drops.next() if drops.any else None,
                          noises.next() if noises.any else None)
         if noises.any:
@@ -374,7 +375,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         # 2. The homing law on the bearings and the reported velocity.
         vel_report = st.vel + vnoise.next() if vnoise.any else st.vel
         hs = homing.step(t, u, usable, vel_report)
-        speed_report = np.sqrt((vel_report * vel_report).sum(axis=-1))
+        speed_report = norm_last(vel_report)
         declared = st.declared
         hp = homing.params
         newly = ~declared & monitor.update(t, hs, speed_report, hp.max_angle_rad, hp.max_delta,
@@ -396,7 +397,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         done = arrived & (declared | (t - np.where(arrival == 0.0, t, arrival) > DECLARATION_GRACE_S))
         false_decl = declared & ~arrived
         if false_decl.any():
-            speed = np.sqrt((st.vel * st.vel).sum(axis=-1))
+            speed = norm_last(st.vel)
             still = np.where(speed < STILL_SPEED_M_S, np.where(np.isnan(st.still), t, st.still),
                              np.nan)
             still = np.where(false_decl, still, st.still)

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.core.batchops import dot_last, min_last, norm_last
 from companion.core.field import pair_indices
 from companion.core.types import FloatArray
 
@@ -201,7 +202,7 @@ def fov_margin_deg_batch(truth_bearings: FloatArray, fov_rad: float | FloatArray
     """:func:`fov_margin_deg` over leading batch axes: bearings (..., k, d), k >= 2, fov (...)."""
     b = truth_bearings
     i, j = pair_indices(b.shape[-2])
-    cos = (b[..., i, :] * b[..., j, :]).sum(axis=-1).min(axis=-1)
+    cos = min_last(dot_last(b[..., i, :], b[..., j, :]))
     out: FloatArray = np.degrees(fov_rad - np.arccos(np.minimum(1.0, np.maximum(-1.0, cos))))
     return out
 
@@ -258,15 +259,14 @@ class BatchRecorder:
             self.start[first] = position_m[first]
         step = position_m - self.last
         # The first sample has no previous one: its NaN step adds nothing.
-        self.path_m += np.where(first, 0.0, np.sqrt((step * step).sum(axis=-1)))
+        self.path_m += np.where(first, 0.0, norm_last(step))
         self.last = position_m.copy()
-        off = position_m - self.home_m
-        dist = np.sqrt((off * off).sum(axis=-1))
+        dist = norm_last(position_m - self.home_m)
         self.final_error = dist
-        speed = np.sqrt((velocity_m_s * velocity_m_s).sum(axis=-1))
+        speed = norm_last(velocity_m_s)
         self.max_speed = np.maximum(self.max_speed, speed)
         self.setpoints_sent += sent
-        accel_norm = np.sqrt((accel_cmd_m_s2 * accel_cmd_m_s2).sum(axis=-1))
+        accel_norm = norm_last(accel_cmd_m_s2)
         self.max_accel = np.where(sent, np.maximum(self.max_accel, accel_norm), self.max_accel)
         self.t_0p1 = np.where(np.isnan(self.t_0p1) & (dist <= 0.1), t_s, self.t_0p1)
         waiting = np.isnan(self.arrival_time_s)
