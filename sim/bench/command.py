@@ -21,7 +21,10 @@ Every controller of a (world, start, condition) gets the same noise seed
 (common random numbers, so controllers are compared on the same draws). Peer
 laws (:mod:`sim.bench.peers`) are skipped on unicycle worlds, which the field
 drives through eq. (unicycle). Episodes run with
-:func:`sim.bench.batch.run_many` on all cores; the table (:mod:`sim.bench.table`)
+:func:`sim.bench.batch.run_many` on all cores, with the batched engine by default
+(``--engine scalar``: the reference, one episode at a time; both give the same
+metrics), or on a Dask cluster with ``--cluster ADDRESS`` (:mod:`sim.bench.cluster`;
+``local`` starts one on this machine); the table (:mod:`sim.bench.table`)
 goes to stdout, a one-line progress bar to stderr, ``--json OUT`` the rows
 (and with ``--per-episode`` every episode's case and metrics).
 
@@ -49,7 +52,7 @@ import numpy as np
 
 from companion.errors import ConfigError
 from companion.filedecode import decode_mapping, fail, read_yaml
-from sim.bench.batch import run_many
+from sim.bench.batch import BATCH_SIZE, ENGINES, Engine, run_many
 from sim.bench.merge import cmd_merge, write_json
 from sim.bench.peers import CONTROLLERS, applies_to, law_factory
 from sim.bench.table import EpisodeCase, format_table, summarise
@@ -234,20 +237,37 @@ def machine() -> dict[str, Any]:
             "cpu_count": os.cpu_count(), "python": platform.python_version()}
 
 
-def run_bench(bench: Bench, processes: int | None = None, progress: bool = True) -> dict[str, Any]:
-    """Run every episode; the rows, the episodes and the run's provenance."""
+def run_bench(bench: Bench, processes: int | None = None, progress: bool = True,
+              engine: Engine = "batched", cluster: str | None = None,
+              batch_size: int = BATCH_SIZE) -> dict[str, Any]:
+    """Run every episode; the rows, the episodes and the run's provenance.
+
+    ``cluster``: a Dask scheduler address, or ``local`` (:mod:`sim.bench.cluster`);
+    None: worker processes on this machine.
+    """
     pairs = bench.cases()
     specs = [spec for spec, _ in pairs]
     cases = [case for _, case in pairs]
     n = processes or os.cpu_count() or 1
+    line = ProgressLine() if progress else None
     t0 = time.perf_counter()
-    metrics = run_many(specs, processes=n, progress=ProgressLine() if progress else None)
+    if cluster is None:
+        metrics = run_many(specs, processes=n, progress=line, engine=engine,
+                           batch_size=batch_size)
+    else:
+        from sim.bench.cluster import run_on_cluster  # noqa: PLC0415 (imports dask)
+
+        metrics, n = run_on_cluster(specs, cluster, workers=processes, progress=line,
+                                    engine=engine, batch_size=batch_size,
+                                    log=sys.stderr if progress else None)
     wall = time.perf_counter() - t0
     rows = summarise(cases, metrics, bench.file.controllers)
     return {
         "bench": bench.source,
         "starts": [bench.first_start, bench.first_start + len(bench.starts[0])],
         "episodes": len(specs),
+        "engine": engine,
+        "cluster": cluster,
         "processes": n,
         "wall_s": round(wall, 1),
         "sim_s": round(sum(float(m["sim_time_s"]) for m in metrics), 1),
@@ -266,8 +286,22 @@ def cmd_bench(args: argparse.Namespace) -> int:
         bench = Bench(file=msgspec.structs.replace(bench.file, max_time_s=args.max_time),
                       source=bench.source, worlds=bench.worlds, starts=bench.starts,
                       first_start=bench.first_start)
-    result = run_bench(bench, args.processes, progress=not args.quiet)
-    print(f"# {bench.source}: {result['episodes']} episodes on {result['processes']} processes, "
+    if args.cluster is None:
+        result = run_bench(bench, args.processes, progress=not args.quiet, engine=args.engine,
+                           batch_size=args.batch_size)
+    else:
+        from sim.bench.cluster import ClusterError  # noqa: PLC0415 (imports dask)
+
+        try:
+            result = run_bench(bench, args.processes, progress=not args.quiet,
+                               engine=args.engine, cluster=args.cluster,
+                               batch_size=args.batch_size)
+        except ClusterError as exc:
+            print(f"homing bench: --cluster {args.cluster}: {exc}", file=sys.stderr)
+            return 2
+    where = f"cluster {args.cluster}, {result['processes']} workers" if args.cluster else \
+        f"{result['processes']} processes"
+    print(f"# {bench.source}: {result['episodes']} episodes, {args.engine} engine, {where}, "
           f"starts {result['starts'][0]}-{result['starts'][1] - 1} of each world, "
           f"wall {result['wall_s']} s, simulated {result['sim_s']} s "
           f"({result['sim_s'] / max(result['wall_s'], 1e-9):.0f}x real time overall)")
@@ -301,6 +335,15 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                    "and MORE (parts of one bench) into one table (and --json)")
     p.add_argument("--max-time", type=_positive_float, default=None, metavar="S",
                    help="override every episode's max_time_s")
+    p.add_argument("--engine", choices=ENGINES, default="batched",
+                   help="batched (default: episodes advance together, many per numpy call) or "
+                   "scalar (the reference, one episode at a time); the same metrics")
+    p.add_argument("--batch-size", type=_positive_int, default=BATCH_SIZE, metavar="N",
+                   help=f"episodes per batch, one task each (default {BATCH_SIZE})")
+    p.add_argument("--cluster", default=None, metavar="ADDRESS",
+                   help="run the tasks on a Dask cluster: a scheduler address "
+                   "(tcp://HOST:8786), or 'local' to start one on this machine (127.0.0.1, "
+                   "--processes workers, no dashboard); needs 'pip install homing[cluster]'")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=cmd_bench)
 
