@@ -14,17 +14,23 @@ Run: ``.venv/bin/python bench/speed.py [--quick]``. Prints, on this machine:
 - lockstep episodes (``sim.lockstep.engine.run_episode``, robust law, tracker, 0.5 deg
   noise, 2 % dropout, 30 s simulated) as a multiple of real time at k = 3, 4, 6
   (shipped worlds) and 8, 16 (random worlds), with each engine and with the
-  hold-last ablation (no filter: the floor the rest of the loop sets).
+  hold-last ablation (no filter: the floor the rest of the loop sets);
+- the batched lockstep engine (``sim.lockstep.batched.run_batch``, the same episodes,
+  N of them from N seeded starts and seeds, one batch on one core) as a multiple of
+  real time per core: simulated seconds of all N episodes over the wall time, for
+  N = 1, 64, 256, 1024 (``--batch N,...``).
 
 Targets (issue 6): field <= 30 us per evaluation at k = 16; lockstep >= 500x
-real time at k = 4. Timings are the best of a few repeats (``time.perf_counter``);
-nothing is asserted.
+real time at k = 4. Issue 12: the batched engine >= 1,000x real time per core at
+k = 4. Timings are the best of a few repeats (``time.perf_counter``); nothing is
+asserted. The load average is printed: the machine is shared.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import platform
 import time
 from collections.abc import Callable
@@ -37,9 +43,10 @@ from companion.core.field import navigation_field
 from companion.core.homing import HomingLaw, HomingParams
 from companion.core.tracking import make_tracker
 from companion.core.types import BearingFrame, Detection, TrackedBearings
+from sim.lockstep.batched import run_batch
 from sim.lockstep.engine import EpisodeSpec, run_episode
-from sim.lockstep.scenarios import random_world
-from sim.lockstep.world import load_world
+from sim.lockstep.scenarios import random_starts, random_world
+from sim.lockstep.world import World, load_world
 
 WORLDS = Path(__file__).resolve().parent.parent / "configs" / "worlds"
 
@@ -123,10 +130,7 @@ def lockstep_speed(sim_s: float) -> None:
     ]
     print(f"{'world':>16} {'k':>3} " + " ".join(f"{'x ' + n:>11}" for n, _ in variants)
           + "  (x real time; wall s of the stacked run)")
-    cases = [(load_world(WORLDS / f"{name}.yaml"), name) for name in ("default", "four_10m", "six")]
-    for k in (8, 16):
-        cases.append((random_world(100 + k, k_range=(k, k)), f"random k={k}"))
-    for world, name in cases:
+    for world, name in lockstep_cases():
         speeds = []
         wall = 0.0
         for vname, extra in variants:
@@ -146,6 +150,39 @@ def lockstep_speed(sim_s: float) -> None:
               + " ".join(f"{s:>11.0f}" for s in speeds) + f"  ({wall:.2f} s)")
 
 
+def lockstep_cases() -> list[tuple[World, str]]:
+    cases = [(load_world(WORLDS / f"{name}.yaml"), name) for name in ("default", "four_10m", "six")]
+    for k in (8, 16):
+        cases.append((random_world(100 + k, k_range=(k, k)), f"random k={k}"))
+    return cases
+
+
+def batched_speed(sim_s: float, sizes: list[int]) -> None:
+    print(f"batched lockstep run_batch (robust, stacked tracker, 0.5 deg noise, 2 % dropout, "
+          f"{sim_s:g} s max; N seeded starts and seeds, one batch, one core), x real time:")
+    print(f"{'world':>16} {'k':>3} " + " ".join(f"{'N=' + str(n):>9}" for n in sizes)
+          + "  (wall s of the largest)")
+    for world, name in lockstep_cases():
+        starts = random_starts(world, 64, seed=1)
+        speeds = []
+        wall = 0.0
+        for n in sizes:
+            specs = [EpisodeSpec(world=world, seed=i, start_m=starts[i % 64], noise_deg=0.5,
+                                 dropout=0.02, law="robust", max_time_s=sim_s,
+                                 tracker_engine="stacked") for i in range(n)]
+            best = math.inf
+            sim = 0.0
+            for _ in range(2 if n < 256 else 1):
+                t0 = time.perf_counter()
+                results = run_batch(specs)
+                best = min(best, time.perf_counter() - t0)
+                sim = sum(r.sim_time_s for r in results)
+            speeds.append(sim / best)
+            wall = best
+        print(f"{name:>16} {len(world.landmark_ids):>3} "
+              + " ".join(f"{s:>9.0f}" for s in speeds) + f"  ({wall:.1f} s)", flush=True)
+
+
 def machine_reference() -> None:
     """How fast this machine runs plain Python and small numpy calls, so that figures taken on
     two machines can be compared (the project's machines have differed by 3x)."""
@@ -160,22 +197,33 @@ def machine_reference() -> None:
     py = best_time(loop, 1, repeat=5)
     dot = best_time(lambda: a @ a, 10_000) * 1e6
     print(f"machine reference: a 1e6-iteration Python loop {py * 1e3:.0f} ms, a 3-vector numpy dot "
-          f"{dot:.2f} us")
+          f"{dot:.2f} us; load average {', '.join(f'{x:.1f}' for x in os.getloadavg())} on "
+          f"{os.cpu_count()} cores")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")
+    parser.add_argument("--only", choices=("field", "tracker", "lockstep", "batched"), default=None,
+                        help="run one part only")
+    parser.add_argument("--batch", type=lambda t: [int(x) for x in t.split(",")],
+                        default=[1, 64, 256, 1024], help="batch sizes N (comma-separated)")
     args = parser.parse_args()
     print(f"# {platform.platform()}, {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}, numpy {np.__version__}")
     machine_reference()
     number = 100 if args.quick else 500
-    field_speed([2, 3, 4, 8, 16, 32, 64], number)
-    print()
-    tracker_speed([3, 4, 8, 16, 32], 30 if args.quick else 300)
-    print()
-    lockstep_speed(5.0 if args.quick else 30.0)
+    if args.only in (None, "field"):
+        field_speed([2, 3, 4, 8, 16, 32, 64], number)
+        print()
+    if args.only in (None, "tracker"):
+        tracker_speed([3, 4, 8, 16, 32], 30 if args.quick else 300)
+        print()
+    if args.only in (None, "lockstep"):
+        lockstep_speed(5.0 if args.quick else 30.0)
+        print()
+    if args.only in (None, "batched"):
+        batched_speed(5.0 if args.quick else 30.0, [n for n in args.batch if not args.quick or n <= 64])
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@ Pareto front of median arrival time against FOV margin (issue 6, part 4).
 
     .venv/bin/python bench/sweep.py --json bench/results/sweep.json --plot bench/results/sweep.png
 
-Every setting flies the same episodes in lockstep (``sim.bench.batch.run_many``, all cores):
+Every setting flies the same episodes in lockstep (``sim.bench.batch.run_many``, all cores,
+the batched engine unless ``--engine scalar``):
 ``--worlds`` random worlds (``sim.lockstep.scenarios.random_world``: 3-8 landmarks, home 8-20 m up,
 100 deg FOV) x ``--starts`` admissible random starts 5-15 m from home, camera noise
 ``--noise-deg`` with the worlds' 2 % dropouts, the mission's tracker, limits (max_accel 3 m/s²,
@@ -36,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from companion.core.measurement import bearings_from
-from sim.bench.batch import run_many
+from sim.bench.batch import ENGINES, run_many
 from sim.bench.command import ProgressLine, machine
 from sim.lockstep.engine import EpisodeSpec
 from sim.lockstep.laws import TunedField
@@ -181,6 +182,8 @@ def main() -> None:
     p.add_argument("--guard-margin", type=floats, default=floats("0,0.01,0.03"))
     p.add_argument("--min-rate", type=float, default=0.9)
     p.add_argument("--processes", type=int, default=None)
+    p.add_argument("--engine", choices=ENGINES, default="batched",
+                   help="batched (default) or scalar (the reference); the same metrics")
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--plot", type=Path, default=None)
     args = p.parse_args()
@@ -200,7 +203,8 @@ def main() -> None:
     print(f"{len(settings)} settings x {len(episodes)} episodes = {len(specs)} lockstep episodes",
           flush=True)
     t0 = time.time()
-    ms = run_many(specs, processes=args.processes, progress=ProgressLine(label="sweep"))
+    ms = run_many(specs, processes=args.processes, progress=ProgressLine(label="sweep"),
+                  engine=args.engine)
     wall = time.time() - t0
     per = len(episodes)
     starts = [margin_at_deg(w, s) for (w, _, s) in episodes]

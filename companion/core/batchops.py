@@ -17,11 +17,14 @@ import numpy as np
 from companion.core.types import FloatArray
 
 _MANY = 32
-"""From this many output elements on, explicit element-wise operations are faster."""
+"""From this many output elements on, explicit element-wise operations are faster..."""
+
+_SHORT = 8
+"""... along an axis this long or shorter (beyond it, one numpy reduction is faster)."""
 
 
 def _many(x: np.ndarray, axis: int) -> bool:
-    return x.ndim > 1 and x.size // x.shape[axis] >= _MANY
+    return x.ndim > 1 and x.shape[axis] <= _SHORT and x.size // x.shape[axis] >= _MANY
 
 
 def sum_last(x: FloatArray) -> FloatArray:

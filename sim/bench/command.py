@@ -41,6 +41,7 @@ import argparse
 import itertools
 import os
 import platform
+import resource
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -251,6 +252,7 @@ def run_bench(bench: Bench, processes: int | None = None, progress: bool = True,
     n = processes or os.cpu_count() or 1
     line = ProgressLine() if progress else None
     t0 = time.perf_counter()
+    cpu0 = _cpu_s()
     if cluster is None:
         metrics = run_many(specs, processes=n, progress=line, engine=engine,
                            batch_size=batch_size)
@@ -261,6 +263,7 @@ def run_bench(bench: Bench, processes: int | None = None, progress: bool = True,
                                     engine=engine, batch_size=batch_size,
                                     log=sys.stderr if progress else None)
     wall = time.perf_counter() - t0
+    cpu = _cpu_s() - cpu0
     rows = summarise(cases, metrics, bench.file.controllers)
     return {
         "bench": bench.source,
@@ -270,11 +273,22 @@ def run_bench(bench: Bench, processes: int | None = None, progress: bool = True,
         "cluster": cluster,
         "processes": n,
         "wall_s": round(wall, 1),
+        # CPU seconds of this process and its worker processes (None on a cluster): the
+        # cost in core-seconds, whatever else shared the machine.
+        "cpu_s": round(cpu, 1) if cluster is None else None,
+        "load_average": [round(x, 2) for x in os.getloadavg()],
         "sim_s": round(sum(float(m["sim_time_s"]) for m in metrics), 1),
         "machine": machine(),
         "rows": rows,
         "per_episode": [{**asdict(c), **m} for c, m in zip(cases, metrics, strict=True)],
     }
+
+
+def _cpu_s() -> float:
+    """CPU seconds (user + system) of this process and of its children that have ended."""
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -305,6 +319,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
           f"starts {result['starts'][0]}-{result['starts'][1] - 1} of each world, "
           f"wall {result['wall_s']} s, simulated {result['sim_s']} s "
           f"({result['sim_s'] / max(result['wall_s'], 1e-9):.0f}x real time overall)")
+    if result["cpu_s"]:
+        print(f"# CPU {result['cpu_s']} s ({result['sim_s'] / result['cpu_s']:.0f}x real time per "
+              f"core-second); load average at the end "
+              f"{', '.join(str(x) for x in result['load_average'])}")
     if any(w.vehicle.model == "unicycle" for w in bench.worlds):
         print("# peers (alv, tron) skip unicycle worlds")
     print(format_table(result["rows"]))
