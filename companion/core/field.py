@@ -304,9 +304,10 @@ def navigation_field_batch(
     ``navigation_field(u, u_star, ...)`` on (k, d) is this function on one set of
     bearings. Here ``u`` and ``u_star`` are (B, k, d) (B any leading shape, also none;
     ``u_star`` may also be (k, d), shared), ``eps``, ``guard_margin`` and
-    ``tangential_gain`` scalars or arrays of shape B, and ``mask`` (B, k) picks the rows each field is evaluated on
-    (the landmarks tracked now): the field of the masked rows alone, with v* their mean
-    home bearing, exactly as if they were passed without the others. Sums run in row
+    ``tangential_gain`` scalars or arrays of shape B, and ``mask`` (B, k) picks the rows
+    each field is evaluated on (the landmarks tracked now): the field of the masked rows
+    alone, with v* their mean home bearing, exactly as if they were passed without the
+    others. Sums run in row
     order (a row left out adds an exact 0) and the pairs' mean is a running sum, so a
     masked evaluation rounds exactly as the same rows passed alone.
 

@@ -11,6 +11,8 @@ the scalar classes compose, per episode:
 - the field on the tracked subset (a mask over the mission's landmarks), with v*
   the subset's mean home bearing; no field with fewer than two tracked
   landmarks of distinct home bearings;
+- the integral action on the field near home (per-episode integral with its zone,
+  cap and reset, :class:`companion.core.homing.IntegralParams`);
 - the acceleration law on the field (or on a peer's homing direction);
 - the gimbal aim: the mean of the tracked bearings and the remembered bearings
   of the landmarks lost, summed in the order the scalar law sums them (tracked
@@ -35,7 +37,7 @@ import numpy as np
 from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
 from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
 from companion.core.field import FieldBatch, RangeProxy, Terminal, navigation_field_batch
-from companion.core.homing import ACQUIRE_S
+from companion.core.homing import ACQUIRE_S, MAX_INTEGRAL_STEP_S, STILL_FACTOR
 from companion.core.types import FloatArray
 
 BatchDirection = Callable[[FloatArray, FloatArray, np.ndarray], FloatArray]
@@ -46,11 +48,14 @@ the field in the acceleration law (a peer law from the literature)."""
 @dataclass(frozen=True)
 class BatchHomingParams:
     """:class:`companion.core.homing.HomingParams` of N episodes: arrays of shape (N,)
-    (``home_bearings`` (N, k, d)); the field's two options are common to the batch."""
+    (``home_bearings`` (N, k, d)); the field's two options are common to the batch.
+    ``integral_time_s`` 0 turns the integral off; ``integral_cap`` is
+    max_accel T_i / accel_gain, the integral's norm limit."""
 
     home_bearings: FloatArray
     eps: FloatArray
     guard_margin: FloatArray
+    tangential_gain: FloatArray
     accel_gain: FloatArray
     damping_per_s: FloatArray
     max_accel_m_s2: FloatArray
@@ -58,6 +63,9 @@ class BatchHomingParams:
     max_angle_rad: FloatArray
     max_delta: FloatArray
     arrival_max_speed_m_s: FloatArray
+    integral_time_s: FloatArray
+    integral_cap: FloatArray
+    integral_zone: FloatArray
     terminal: Terminal
     range_proxy: RangeProxy
 
@@ -65,10 +73,13 @@ class BatchHomingParams:
         """The constants of the episodes ``rows``."""
         return BatchHomingParams(
             home_bearings=self.home_bearings[rows], eps=self.eps[rows],
-            guard_margin=self.guard_margin[rows], accel_gain=self.accel_gain[rows],
+            guard_margin=self.guard_margin[rows], tangential_gain=self.tangential_gain[rows],
+            accel_gain=self.accel_gain[rows],
             damping_per_s=self.damping_per_s[rows], max_accel_m_s2=self.max_accel_m_s2[rows],
             max_speed_m_s=self.max_speed_m_s[rows], max_angle_rad=self.max_angle_rad[rows],
             max_delta=self.max_delta[rows], arrival_max_speed_m_s=self.arrival_max_speed_m_s[rows],
+            integral_time_s=self.integral_time_s[rows], integral_cap=self.integral_cap[rows],
+            integral_zone=self.integral_zone[rows],
             terminal=self.terminal, range_proxy=self.range_proxy,
         )
 
@@ -125,6 +136,8 @@ class BatchHomingLaw:
         self._have = np.zeros((n, k), dtype=bool)
         self._rank = np.zeros((n, k), dtype=np.int64)
         self._first_tracked_s = np.full(n, np.nan)
+        self._integral = np.zeros((n, d))
+        self._integral_t_s = np.full(n, np.nan)
 
     def take(self, rows: np.ndarray) -> None:
         """Keep the episodes ``rows``."""
@@ -133,6 +146,8 @@ class BatchHomingLaw:
         self._have = self._have[rows]
         self._rank = self._rank[rows]
         self._first_tracked_s = self._first_tracked_s[rows]
+        self._integral = self._integral[rows]
+        self._integral_t_s = self._integral_t_s[rows]
 
     def step(self, t_s: float, u: FloatArray, tracked: np.ndarray,
              velocity_m_s: FloatArray) -> BatchStep:
@@ -152,19 +167,49 @@ class BatchHomingLaw:
         p = self.params
         aim, aim_defined = self._aim(t_s, u, tracked)
         fb = navigation_field_batch(u, p.home_bearings, p.eps, p.terminal, p.range_proxy,
-                                    p.guard_margin, mask=tracked)
+                                    p.guard_margin, tangential_gain=p.tangential_gain,
+                                    mask=tracked)
         count = count_last(tracked)
         has_field = (count >= 2) & fb.has_pair
-        g = fb.f if self.direction is None else self.direction(u, p.home_bearings, tracked)
+        all_visible = has_field & (count == tracked.shape[-1])
+        command = self._integrate(fb.f, t_s, has_field, all_visible)
+        g = command if self.direction is None else self.direction(u, p.home_bearings, tracked)
         accel = double_integrator_accel_batch(g, velocity_m_s, p.accel_gain, p.damping_per_s,
                                               p.max_accel_m_s2, p.max_speed_m_s)
-        all_visible = has_field & (count == tracked.shape[-1])
         speed = norm_last(velocity_m_s)
         arrived = (all_visible & (fb.angle_to_home_rad < p.max_angle_rad)
                    & (fb.delta_abs_max < p.max_delta) & (speed < p.arrival_max_speed_m_s))
         return BatchStep(field=fb, has_field=has_field, accel_ned_m_s2=accel, aim_ned=aim,
                          aim_defined=aim_defined, all_visible=all_visible,
                          arrival_condition=arrived)
+
+    def _integrate(self, f: FloatArray, t_s: float, has_field: np.ndarray,
+                   all_visible: np.ndarray) -> FloatArray:
+        """HomingLaw._integrate per episode: f + I / T_i where the integral is on; I reset
+        where there is no field, advanced by f dt inside the zone, capped."""
+        p = self.params
+        on = p.integral_time_s > 0.0
+        if not on.any():
+            return f
+        reset = on & ~has_field
+        self._integral[reset] = 0.0
+        self._integral_t_s[reset] = np.nan
+        live = on & has_field
+        last = self._integral_t_s
+        grow = live & ~np.isnan(last) & all_visible & (norm_last(f) < p.integral_zone)
+        if grow.any():
+            dt = np.minimum(np.maximum(t_s - last, 0.0), MAX_INTEGRAL_STEP_S)
+            integral = self._integral + f * dt[:, None]
+            n = norm_last(integral)
+            over = n > p.integral_cap
+            integral = np.where(over[:, None],
+                                integral * (p.integral_cap / np.where(over, n, 1.0))[:, None],
+                                integral)
+            self._integral = np.where(grow[:, None], integral, self._integral)
+        self._integral_t_s = np.where(live, t_s, self._integral_t_s)
+        out: FloatArray = np.where(
+            live[:, None], f + self._integral / np.where(on, p.integral_time_s, 1.0)[:, None], f)
+        return out
 
     def _aim(self, t_s: float, u: FloatArray, tracked: np.ndarray) -> tuple[FloatArray, np.ndarray]:
         """HomingLaw._aim per episode: remember, wait while acquiring, then the mean of the
@@ -202,9 +247,13 @@ class BatchArrivalMonitor:
     scalar monitor pops samples while the second is at least ``hold_s`` old, so a
     full window is the ticks from J to now, J the last tick at least ``hold_s``
     before now (common to the batch), and an episode is ready when its run began
-    at J or before. The samples sit in a ring written twice (at i mod R and
-    i mod R + R) so that every window is one contiguous slice, averaged in time
-    order as the scalar monitor averages its deque.
+    at J or before. The samples (v, the delta_ij, the reported velocity) sit in a
+    ring written twice (at i mod R and i mod R + R), so that every window, and each
+    of its halves, is one contiguous slice, averaged in time order as the scalar
+    monitor averages its deque; then the same tests: converged (the window's mean v
+    and delta_ij), still by the bearings (the two halves agree within
+    :data:`companion.core.homing.STILL_FACTOR` times the thresholds) and still by
+    the autopilot (the mean reported velocity).
 
     Parameters
     ----------
@@ -226,6 +275,7 @@ class BatchArrivalMonitor:
         self.smoothing = smoothing
         self._ring = max_ticks + 1
         self._v = np.zeros((n, 2 * self._ring, d))
+        self._vel = np.zeros((n, 2 * self._ring, d))
         self._d = np.zeros((n, 2 * self._ring, pairs))
         self._since = np.full(n, -1, dtype=np.int64)
         self._since_s = np.full(n, np.nan)
@@ -235,14 +285,16 @@ class BatchArrivalMonitor:
     def take(self, rows: np.ndarray) -> None:
         """Keep the episodes ``rows``."""
         self._v = self._v[rows]
+        self._vel = self._vel[rows]
         self._d = self._d[rows]
         self._since = self._since[rows]
         self._since_s = self._since_s[rows]
 
-    def update(self, t_s: float, step: BatchStep, speed_m_s: FloatArray,
+    def update(self, t_s: float, step: BatchStep, velocity_m_s: FloatArray,
                max_angle_rad: FloatArray, max_delta: FloatArray,
                max_speed_m_s: FloatArray) -> np.ndarray:
-        """Feed one control tick (every episode); (N,) bool: the test has held for ``hold_s``.
+        """Feed one control tick (every episode) with the reported velocities (N, d); (N,)
+        bool: the test has held for ``hold_s``.
 
         Call once per control tick, in time order; an episode whose result no longer
         matters (declared already) may go on being fed.
@@ -252,9 +304,9 @@ class BatchArrivalMonitor:
         times = self._times
         while self._j + 1 <= now and t_s - times[self._j + 1] >= self.hold_s:
             self._j += 1
-        valid = step.has_field & step.all_visible & (speed_m_s < max_speed_m_s)
+        valid = step.has_field & step.all_visible
         if self.smoothing == "none":
-            valid &= step.arrival_condition
+            valid &= step.arrival_condition & (norm_last(velocity_m_s) < max_speed_m_s)
         fresh = valid & (self._since < 0)
         self._since = np.where(valid, np.where(fresh, now, self._since), -1)
         self._since_s = np.where(valid, np.where(fresh, t_s, self._since_s), np.nan)
@@ -265,6 +317,7 @@ class BatchArrivalMonitor:
         fb = step.field
         for at in (slot, slot + self._ring):
             self._v[:, at] = fb.v
+            self._vel[:, at] = velocity_m_s
             self._d[:, at] = fb.deltas
         j = self._j
         if j < 0 or now - j + 1 > self._ring:
@@ -274,17 +327,39 @@ class BatchArrivalMonitor:
         ready: np.ndarray = valid & (self._since <= j)
         if not ready.any():
             return ready
-        lo = j % self._ring
-        hi = lo + now - j + 1
         rows = np.flatnonzero(ready)
-        v_mean = np.mean(self._v[rows, lo:hi], axis=1)
-        n = norm_last(v_mean)
-        v_star = fb.v_star[rows]
-        cos = dot_last(v_mean, v_star) / np.where(n > 1e-12, n, 1.0)
-        angle = np.arccos(np.minimum(1.0, np.maximum(-1.0, cos)))
-        d_mean = np.mean(self._d[rows, lo:hi], axis=1)
-        worst = max_last(np.where(fb.valid[rows], np.abs(d_mean), 0.0))
-        ok = (n > 1e-12) & (angle < max_angle_rad[rows]) & (worst < max_delta[rows])
+        lo = j % self._ring
+        length = now - j + 1
+        mid = lo + length // 2
+        hi = lo + length
+        v = self._v[rows]
+        d = self._d[rows]
+        pairs = fb.valid[rows]
+        angle_max = max_angle_rad[rows]
+        delta_max = max_delta[rows]
+        converged = ((_angle(np.mean(v[:, lo:hi], axis=1), fb.v_star[rows]) < angle_max)
+                     & (_worst(np.mean(d[:, lo:hi], axis=1), pairs) < delta_max))
+        still = norm_last(np.mean(self._vel[rows, lo:hi], axis=1)) < max_speed_m_s[rows]
+        if length // 2 >= 1:
+            first_v, second_v = np.mean(v[:, lo:mid], axis=1), np.mean(v[:, mid:hi], axis=1)
+            moved = _worst(np.mean(d[:, lo:mid], axis=1) - np.mean(d[:, mid:hi], axis=1), pairs)
+            still &= ((_angle(first_v, second_v) < STILL_FACTOR * angle_max)
+                      & (moved < STILL_FACTOR * delta_max))
         result = np.zeros(valid.shape, dtype=bool)
-        result[rows] = ok
+        result[rows] = converged & still
         return result
+
+
+def _angle(a: FloatArray, b: FloatArray) -> FloatArray:
+    """companion.core.homing._angle per row: pi where either vector is (about) zero."""
+    na = norm_last(a)
+    nb = norm_last(b)
+    ok = (na > 1e-12) & (nb > 1e-12)
+    cos = dot_last(a, b) / np.where(ok, na * nb, 1.0)
+    out: FloatArray = np.where(ok, np.arccos(np.minimum(1.0, np.maximum(-1.0, cos))), np.pi)
+    return out
+
+
+def _worst(d: FloatArray, valid: np.ndarray) -> FloatArray:
+    """max |d| over the valid pairs, per row."""
+    return max_last(np.where(valid, np.abs(d), 0.0))

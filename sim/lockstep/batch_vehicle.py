@@ -8,24 +8,27 @@ the last axis; per-episode constants that need a transcendental function (the
 lag's ``1 - exp(-dt / tau)``, the gust's decay) are computed with :mod:`math`
 once per episode, as the scalar model computes them.
 
-Where issue 10 adds terms to the scalar model (a velocity bias, an acceleration
-scale and offset), each is one more array operation here.
+The terms issue 10 added to the scalar model are one array operation each here:
+the achieved acceleration's scale and offset (:func:`step_batch`), the velocity
+estimate's bias walk (:func:`walk_step_batch`); the estimate itself (truth + bias +
+walk, plus white noise in a report) is formed by the engine.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from companion.core.batchops import norm_last
 from companion.core.types import FloatArray
+from sim.lockstep.vehicle import VehicleParams, VelocityEstimate
 
 
 @dataclass(frozen=True)
 class BatchVehicle:
-    """Per-episode vehicle constants, shape (N,) (wind (N, d)).
+    """Per-episode vehicle constants, shape (N,) (vectors (N, d)).
 
     Attributes
     ----------
@@ -36,6 +39,12 @@ class BatchVehicle:
         As :class:`sim.lockstep.vehicle.VehicleParams` and the world's ``vehicle``.
     gust_decay, gust_scale
         The Ornstein-Uhlenbeck gust's a = exp(-dt / tau) and sigma sqrt(1 - a^2).
+    accel_scale, accel_offset_m_s2, has_offset
+        The achieved acceleration's scale and offset (issue 10; the offset only where
+        the scalar model has one).
+    bias_m_s, walk_m_s, walk_decay, walk_scale
+        The velocity estimate's constant bias, its walk's sigma, a = exp(-dt / tau) and
+        sigma sqrt(1 - a^2) (:class:`sim.lockstep.vehicle.VelocityEstimate`).
     ground
         3-D worlds: the ground at z = 0.
     """
@@ -48,35 +57,49 @@ class BatchVehicle:
     gust_decay: FloatArray
     gust_scale: FloatArray
     velocity_noise_m_s: FloatArray
+    accel_scale: FloatArray
+    accel_offset_m_s2: FloatArray
+    has_offset: np.ndarray
+    bias_m_s: FloatArray
+    walk_m_s: FloatArray
+    walk_decay: FloatArray
+    walk_scale: FloatArray
     ground: bool
 
     @classmethod
-    def build(cls, accel_tau_s: list[float], max_accel_m_s2: list[float], drag_per_s: list[float],
-              wind_m_s: list[FloatArray], gust_m_s: list[float], velocity_noise_m_s: list[float],
-              dt_s: float, ground: bool, gust_tau_s: float = 2.0) -> BatchVehicle:
+    def build(cls, params: list[VehicleParams], estimates: list[VelocityEstimate],
+              wind_m_s: list[FloatArray], gust_m_s: list[float], dt_s: float,
+              gust_tau_s: float = 2.0) -> BatchVehicle:
         """Constants for N episodes, each step factor as the scalar model computes it."""
-        alpha = [1.0 - math.exp(-dt_s / tau) if tau > 0.0 else math.nan for tau in accel_tau_s]
+        d = len(wind_m_s[0])
         a = math.exp(-dt_s / gust_tau_s)
+        walk_a = [math.exp(-dt_s / e.params.tau_s) for e in estimates]
         return cls(
-            alpha=np.array(alpha), max_accel_m_s2=np.array(max_accel_m_s2, dtype=np.float64),
-            drag_per_s=np.array(drag_per_s, dtype=np.float64),
-            wind_m_s=np.array(wind_m_s, dtype=np.float64).reshape(len(alpha), -1),
+            alpha=np.array([1.0 - math.exp(-dt_s / p.accel_tau_s) if p.accel_tau_s > 0.0
+                            else math.nan for p in params]),
+            max_accel_m_s2=np.array([p.max_accel_m_s2 for p in params]),
+            drag_per_s=np.array([p.drag_per_s for p in params]),
+            wind_m_s=np.array(wind_m_s, dtype=np.float64).reshape(len(params), d),
             gust_m_s=np.array(gust_m_s, dtype=np.float64),
-            gust_decay=np.full(len(alpha), a),
+            gust_decay=np.full(len(params), a),
             gust_scale=np.array([s * math.sqrt(1.0 - a * a) for s in gust_m_s]),
-            velocity_noise_m_s=np.array(velocity_noise_m_s, dtype=np.float64),
-            ground=ground,
+            velocity_noise_m_s=np.array([e.noise_m_s for e in estimates]),
+            accel_scale=np.array([p.accel_scale for p in params]),
+            accel_offset_m_s2=np.array([p.accel_offset_m_s2 if p.accel_offset_m_s2 is not None
+                                        else np.zeros(d) for p in params]).reshape(-1, d),
+            has_offset=np.array([p.accel_offset_m_s2 is not None for p in params]),
+            bias_m_s=np.array([e.params.constant_m_s for e in estimates]).reshape(-1, d),
+            walk_m_s=np.array([e.params.walk_m_s for e in estimates]),
+            walk_decay=np.array(walk_a),
+            walk_scale=np.array([e.params.walk_m_s * math.sqrt(1.0 - w * w)
+                                 for e, w in zip(estimates, walk_a, strict=True)]),
+            ground=params[0].ground,
         )
 
     def take(self, rows: np.ndarray) -> BatchVehicle:
         """The constants of the episodes ``rows``."""
-        return BatchVehicle(
-            alpha=self.alpha[rows], max_accel_m_s2=self.max_accel_m_s2[rows],
-            drag_per_s=self.drag_per_s[rows], wind_m_s=self.wind_m_s[rows],
-            gust_m_s=self.gust_m_s[rows], gust_decay=self.gust_decay[rows],
-            gust_scale=self.gust_scale[rows], velocity_noise_m_s=self.velocity_noise_m_s[rows],
-            ground=self.ground,
-        )
+        return BatchVehicle(**{f.name: (getattr(self, f.name) if f.name == "ground"
+                                        else getattr(self, f.name)[rows]) for f in fields(self)})
 
 
 def clamp_norm_batch(x: FloatArray, limit: FloatArray) -> FloatArray:
@@ -102,7 +125,10 @@ def step_batch(
 
     ``air_m_s`` (N, d): the wind plus the gust, as the scalar caller passes ``wind + gust``.
     """
-    cmd = clamp_norm_batch(accel_cmd_m_s2, vehicle.max_accel_m_s2)
+    cmd = vehicle.accel_scale[:, None] * accel_cmd_m_s2
+    if vehicle.has_offset.any():
+        cmd = np.where(vehicle.has_offset[:, None], cmd + vehicle.accel_offset_m_s2, cmd)
+    cmd = clamp_norm_batch(cmd, vehicle.max_accel_m_s2)
     lag = np.isfinite(vehicle.alpha)
     accel = np.where(lag[:, None], accel_m_s2 + (cmd - accel_m_s2) * vehicle.alpha[:, None], cmd)
     total = accel - vehicle.drag_per_s[:, None] * (velocity_m_s - air_m_s)
@@ -132,6 +158,15 @@ def gust_step_batch(gust_m_s: FloatArray, vehicle: BatchVehicle, draw: FloatArra
     out: FloatArray = np.where(
         (vehicle.gust_m_s > 0.0)[:, None],
         vehicle.gust_decay[:, None] * gust_m_s + vehicle.gust_scale[:, None] * draw, 0.0)
+    return out
+
+
+def walk_step_batch(walk_m_s: FloatArray, vehicle: BatchVehicle, draw: FloatArray) -> FloatArray:
+    """:meth:`sim.lockstep.vehicle.VelocityEstimate.step` for N episodes (the bias walk), with
+    this substep's standard-normal draws (N, d) (0 where there is no walk)."""
+    out: FloatArray = np.where(
+        (vehicle.walk_m_s > 0.0)[:, None],
+        vehicle.walk_decay[:, None] * walk_m_s + vehicle.walk_scale[:, None] * draw, walk_m_s)
     return out
 
 

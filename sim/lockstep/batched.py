@@ -70,19 +70,22 @@ from sim.lockstep.batch_vehicle import (
     step_batch,
     step_unicycle_batch,
     velocity_hold_accel_batch,
+    walk_step_batch,
 )
 from sim.lockstep.engine import (
-    DECLARATION_GRACE_S,
     FALSE_DECLARATION_GIVE_UP_S,
     PHYSICS_SUBSTEPS,
     STILL_SPEED_M_S,
     EpisodeResult,
     EpisodeSpec,
+    _perfect,
     run_episode,
 )
 from sim.lockstep.laws import BatchLaw, resolve_law
 from sim.lockstep.metrics import BatchRecorder, Trace, fov_margin_deg_batch
 from sim.lockstep.streams import EpisodeStreams
+from sim.lockstep.vehicle import VehicleParams, VelocityEstimate
+from sim.lockstep.world import vehicle_model
 
 BLOCK = 64
 """Events drawn ahead per stream and episode (a refill is one Generator call per episode)."""
@@ -145,6 +148,26 @@ def _uniform(shape: tuple[int, ...]) -> Draw:
 
 def _poisson(lam: float) -> Draw:
     return lambda g, b: g.poisson(lam, b)
+
+
+def _vehicle_draws(rng: np.random.Generator, estimate: VelocityEstimate,
+                   d: int) -> tuple[np.random.Generator, Draw] | None:
+    """The vehicle-error stream's draws per control tick, as (3, d) standard normals: the
+    report's noise (row 0, when there is noise), then the bias walk's draw of each physics
+    substep (rows 1-2, when there is a walk), in the order the scalar engine draws them."""
+    noise = estimate.noise_m_s > 0.0
+    walk = estimate.params.walk_m_s > 0.0
+    if not (noise or walk):
+        return None
+    rows = slice(0 if noise else 1, 3 if walk else 1)
+    width = rows.stop - rows.start
+
+    def draw(g: np.random.Generator, b: int) -> np.ndarray:
+        out = np.zeros((b, 3, d))
+        out[:, rows] = g.standard_normal((b, width, d))
+        return out
+
+    return rng, draw
 
 
 def _batch_law(spec: EpisodeSpec) -> BatchLaw | None:
@@ -220,9 +243,10 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         "landmarks", "home", "start", "v0", "fov", "cos_half", "noise_rad", "dropout",
         "false_rate", "trk_sigma", "trk_hold", "max_time", "radius", "axis", "k_v", "k_w",
         "index")}
-    veh: dict[str, list[Any]] = {name: [] for name in (
-        "accel_tau_s", "max_accel_m_s2", "drag_per_s", "wind_m_s", "gust_m_s",
-        "velocity_noise_m_s")}
+    vparams: list[VehicleParams] = []
+    estimates: list[VelocityEstimate] = []
+    winds: list[FloatArray] = []
+    gust_sigma: list[float] = []
     streams: list[EpisodeStreams] = []
     for idx, spec in enumerate(specs):
         world = spec.world
@@ -254,24 +278,24 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         cols["k_v"].append(mission.control.k_v)
         cols["k_w"].append(mission.control.k_w)
         cols["index"].append(idx)
-        v = world.vehicle
-        veh["accel_tau_s"].append(v.accel_tau_s)
-        veh["max_accel_m_s2"].append(v.max_accel)
-        veh["drag_per_s"].append(v.drag)
-        veh["wind_m_s"].append(world.wind_m_s)
-        veh["gust_m_s"].append(v.gust)
-        veh["velocity_noise_m_s"].append(v.velocity_noise if spec.velocity_noise_m_s is None
-                                         else spec.velocity_noise_m_s)
-        streams.append(EpisodeStreams.from_seed(spec.seed))
+        es = EpisodeStreams.from_seed(spec.seed)
+        streams.append(es)
+        # The scalar engine's vehicle, built the same way (its first draws are the bias and
+        # offset directions); its stream then goes on in the blocks below.
+        vp, estimate = vehicle_model(_perfect(world) if spec.perfect_vehicle else world,
+                                     es.vehicle, velocity_noise_m_s=spec.velocity_noise_m_s)
+        vparams.append(vp)
+        estimates.append(estimate)
+        winds.append(world.wind_m_s)
+        gust_sigma.append(world.vehicle.gust)
     ep = _Columns({name: np.array(vals) for name, vals in cols.items()})
-    vehicle = BatchVehicle.build(
-        veh["accel_tau_s"], veh["max_accel_m_s2"], veh["drag_per_s"], veh["wind_m_s"],
-        veh["gust_m_s"], veh["velocity_noise_m_s"], dt_s=dt_phys, ground=d == 3)
+    vehicle = BatchVehicle.build(vparams, estimates, winds, gust_sigma, dt_s=dt_phys)
     params = [bl.params for bl in laws if bl is not None]
     law_params = BatchHomingParams(
         home_bearings=np.array([p.home_bearings for p in params]),
         eps=np.array([p.eps for p in params]),
         guard_margin=np.array([p.guard_margin for p in params]),
+        tangential_gain=np.array([p.tangential_gain for p in params]),
         accel_gain=np.array([p.gains.accel_gain for p in params]),
         damping_per_s=np.array([p.gains.damping_per_s for p in params]),
         max_accel_m_s2=np.array([p.gains.max_accel_m_s2 for p in params]),
@@ -279,6 +303,11 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         max_angle_rad=np.array([p.arrival.max_angle_rad for p in params]),
         max_delta=np.array([p.arrival.max_delta for p in params]),
         arrival_max_speed_m_s=np.array([p.arrival.max_speed_m_s for p in params]),
+        integral_time_s=np.array([p.integral.time_s if p.integral.enabled else 0.0
+                                  for p in params]),
+        integral_cap=np.array([p.integral.max_accel_m_s2 * p.integral.time_s / p.gains.accel_gain
+                               for p in params]),
+        integral_zone=np.array([p.integral.zone for p in params]),
         terminal=params[0].terminal, range_proxy=params[0].range_proxy,
     )
     homing = BatchHomingLaw(law_params, laws[0].direction if laws[0] is not None else None)
@@ -292,8 +321,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
     held_u = np.zeros((n, k, d))
     held_stamp = np.full((n, k), -math.inf)
 
-    vnoise = BlockDraws([(s.velocity, _normal(float(sig), (d,))) if sig > 0.0 else None
-                         for s, sig in zip(streams, vehicle.velocity_noise_m_s, strict=True)], (d,))
+    errors = BlockDraws([_vehicle_draws(s.vehicle, e, d) for s, e in zip(streams, estimates,
+                                                                         strict=True)], (3, d))
     gusts = BlockDraws([(s.gust, lambda g, b: g.normal(size=(b, d))) if sig > 0.0 else None
                         for s, sig in zip(streams, vehicle.gust_m_s, strict=True)], (d,))
     drops = BlockDraws([(s.camera.dropout, _uniform((k,))) if p > 0.0 else None
@@ -307,6 +336,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
     st = _Columns({
         "pos": ep.start.astype(np.float64), "vel": ep.v0.astype(np.float64),
         "acc": np.zeros((n, d)), "heading": np.zeros(n), "gust": np.zeros((n, d)),
+        "walk": np.zeros((n, d)),
         "axis": ep.axis.copy(), "declared": np.zeros(n, dtype=bool),
         "still": np.full(n, np.nan), "psi_prev": np.full(n, np.nan),
     })
@@ -322,7 +352,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         for idx, metrics in zip(ep.index[done], rec.finish_rows(done), strict=True):
             results[int(idx)] = EpisodeResult(metrics=metrics, trace=Trace(), sim_time_s=t)
         rows = np.flatnonzero(~done)
-        for obj in (ep, st, rec, homing, monitor, vnoise, gusts, drops, noises, falses):
+        for obj in (ep, st, rec, homing, monitor, errors, gusts, drops, noises, falses):
             obj.take(rows)
         tracks = tracks.take(rows)
         vehicle = vehicle.take(rows)
@@ -373,12 +403,18 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             usable = stacked_usable(tracks, t, ep.trk_hold)
             u = stacked_estimate(tracks, t, usable)
         # 2. The homing law on the bearings and the reported velocity.
-        vel_report = st.vel + vnoise.next() if vnoise.any else st.vel
+        # The autopilot's estimate (truth + bias + walk) and its report (+ white noise).
+        draws = errors.next() if errors.any else None
+        estimate_v = st.vel + (vehicle.bias_m_s + st.walk)
+        vel_report = estimate_v
+        if draws is not None:
+            noisy = vehicle.velocity_noise_m_s > 0.0
+            vel_report = np.where(noisy[:, None], estimate_v
+                                  + vehicle.velocity_noise_m_s[:, None] * draws[:, 0], estimate_v)
         hs = homing.step(t, u, usable, vel_report)
-        speed_report = norm_last(vel_report)
         declared = st.declared
         hp = homing.params
-        newly = ~declared & monitor.update(t, hs, speed_report, hp.max_angle_rad, hp.max_delta,
+        newly = ~declared & monitor.update(t, hs, vel_report, hp.max_angle_rad, hp.max_delta,
                                            hp.arrival_max_speed_m_s)
         if newly.any():
             declared = declared | newly
@@ -394,7 +430,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         rec.sample(t, st.pos, st.vel, cmd, sent)
         arrival = rec.arrival_time_s
         arrived = ~np.isnan(arrival)
-        done = arrived & (declared | (t - np.where(arrival == 0.0, t, arrival) > DECLARATION_GRACE_S))
+        done = arrived & declared
         false_decl = declared & ~arrived
         if false_decl.any():
             speed = norm_last(st.vel)
@@ -409,6 +445,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                 break
             keep = ~done
             cmd, sent, has_field, declared = cmd[keep], sent[keep], has_field[keep], st.declared
+            if draws is not None:
+                draws = draws[keep]
             if unicycle:
                 fb_f, fb_v, fb_v_star, fb_delta = (fb.f[keep], fb.v[keep], fb.v_star[keep],
                                                    fb.delta_min[keep])
@@ -422,14 +460,16 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             go = has_field & ~declared
             uc_speed = np.where(go, uc_speed, 0.0)
             uc_omega = np.where(go, uc_omega, 0.0)
-        for _ in range(PHYSICS_SUBSTEPS):
+        for sub in range(PHYSICS_SUBSTEPS):
             if unicycle:
                 pos, vel, heading = step_unicycle_batch(st.pos, st.heading, uc_speed, uc_omega,
                                                         dt_phys)
                 st.set("heading", heading)
             else:
-                accel = np.where(sent[:, None], cmd,
-                                 velocity_hold_accel_batch(st.vel, vehicle.max_accel_m_s2))
+                # The stop setpoint is flown by the autopilot's velocity loop, on its estimate.
+                hold = velocity_hold_accel_batch(st.vel + (vehicle.bias_m_s + st.walk),
+                                                 vehicle.max_accel_m_s2)
+                accel = np.where(sent[:, None], cmd, hold)
                 if gusts.any:
                     st.set("gust", gust_step_batch(st.gust, vehicle, gusts.next()))
                 pos, vel, acc = step_batch(st.pos, st.vel, st.acc, accel, dt_phys, vehicle,
@@ -437,6 +477,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                 st.set("acc", acc)
             st.set("pos", pos)
             st.set("vel", vel)
+            if draws is not None:
+                st.set("walk", walk_step_batch(st.walk, vehicle, draws[:, 1 + sub]))
             n_tick += 1
             t = n_tick * dt_phys
             if t + 1e-9 >= next_capture:

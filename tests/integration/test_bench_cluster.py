@@ -20,12 +20,12 @@ import pytest
 
 pytest.importorskip("distributed")
 
-import cloudpickle  # noqa: E402 (a dependency of distributed)
+import cloudpickle
 
-from sim.bench.batch import Engine, run_many, run_task  # noqa: E402
-from sim.bench.cluster import run_on_cluster  # noqa: E402
-from sim.bench.command import load_bench, run_bench  # noqa: E402
-from sim.lockstep.engine import EpisodeSpec  # noqa: E402
+from sim.bench.batch import Engine, run_many, run_task
+from sim.bench.cluster import run_on_cluster
+from sim.bench.command import load_bench, run_bench
+from sim.lockstep.engine import EpisodeSpec
 
 QUICK = Path(__file__).resolve().parents[2] / "configs" / "bench" / "quick.yaml"
 MARKER_ENV = "HOMING_TEST_KILL_MARKER"

@@ -1,9 +1,13 @@
 """The batched lockstep engine flies the scalar engine's episodes: the same metrics, one by one.
 
-Every shipped world, plain and with a faulty camera (1 deg noise, 10 % dropouts, 0.5
-false detections per frame) plus gusts and wind, under the field presets, both peers,
-the hold-last filter and tuned gains, in one call of the batched engine (so the
-batches mix starts, seeds and conditions and lose episodes at different ticks). The
+Every shipped world, plain (with the autopilot errors every world now carries by default:
+a seeded velocity-estimate bias and its walk, accel scale 1.05 and a seeded offset) and
+with a faulty camera (1 deg noise, 10 % dropouts, 0.5 false detections per frame) plus
+gusts, wind, more velocity noise, a given bias vector, a faster walk and a larger
+offset, under the field presets (the robust one with its integral action), both peers,
+the hold-last filter, tuned gains and a perfect vehicle, in one call of the batched
+engine (so the batches mix starts, seeds and conditions and lose episodes at different
+ticks). The
 scalar engine (``run_episode``, the reference) flies each alone with the stacked
 tracker (the batched engine's formulation of the one filter).
 
@@ -33,6 +37,10 @@ from sim.lockstep.laws import TunedField
 from sim.lockstep.scenarios import random_starts
 from sim.lockstep.world import World, load_world
 
+# The scalar reference flies 56 episodes (about 40 CPU seconds); on a shared machine that
+# takes longer than the suite's 300 s default.
+pytestmark = pytest.mark.timeout(1200)
+
 WORLDS = sorted((Path(__file__).resolve().parents[4] / "configs" / "worlds").glob("*.yaml"))
 MAX_TIME_S = 30.0
 
@@ -41,13 +49,15 @@ def faulty(path: Path) -> World:
     raw = yaml.safe_load(path.read_text(encoding="utf-8"))
     camera = {**raw.get("camera", {}), "noise_deg": 1.0, "dropout": 0.1, "false_rate": 0.5}
     vehicle = dict(raw.get("vehicle", {}))
+    vehicle.update(velocity_noise=0.05, velocity_bias_walk_m_s=0.05, velocity_bias_tau_s=5.0,
+                   accel_scale=0.9, accel_offset_m_s2=0.15)
     if vehicle.get("model") != "unicycle":
-        vehicle.update(gust=0.3, wind=[0.4, -0.2, 0.0], velocity_noise=0.05)
+        vehicle.update(gust=0.3, wind=[0.4, -0.2, 0.0], velocity_bias_m_s=[0.05, -0.03, 0.02])
     return load_world(path, {"camera": camera, "vehicle": vehicle})
 
 
 def specs_for(path: Path) -> list[EpisodeSpec]:
-    """Seven episodes per world: the field, a peer (the paper's field on the unicycle), the
+    """Eight episodes per world: the field, a peer (the paper's field on the unicycle), the
     hold-last filter and tuned gains, over the plain and the faulty camera."""
     plain = load_world(path)
     bad = faulty(path)
@@ -67,6 +77,7 @@ def specs_for(path: Path) -> list[EpisodeSpec]:
         spec(bad, 5, near, "robust", bearing_filter="hold"),
         spec(plain, 6, far, fast, noise_deg=2.0, dropout=0.2),
         spec(bad, 7, far, fast, noise_deg=0.0),
+        spec(bad, 8, near, law_factory("robust"), perfect_vehicle=True),
     ]
 
 
