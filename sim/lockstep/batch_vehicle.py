@@ -23,7 +23,7 @@ import numpy as np
 
 from companion.core.batchops import norm_last
 from companion.core.types import FloatArray
-from sim.lockstep.vehicle import VehicleParams, VelocityEstimate
+from sim.lockstep.vehicle import VELOCITY_LOOP_GAIN_PER_S, VehicleParams, VelocityEstimate
 
 
 @dataclass(frozen=True)
@@ -147,7 +147,7 @@ def step_batch(
 
 
 def velocity_hold_accel_batch(velocity_m_s: FloatArray, max_accel_m_s2: FloatArray,
-                              gain_per_s: float = 2.0) -> FloatArray:
+                              gain_per_s: float = VELOCITY_LOOP_GAIN_PER_S) -> FloatArray:
     """:func:`sim.lockstep.vehicle.velocity_hold_accel` for N episodes: -gain v, clamped."""
     return clamp_norm_batch(-gain_per_s * velocity_m_s, max_accel_m_s2)
 

@@ -84,7 +84,7 @@ from sim.lockstep.engine import (
 from sim.lockstep.laws import BatchLaw, resolve_law
 from sim.lockstep.metrics import BatchRecorder, Trace, fov_margin_deg_batch
 from sim.lockstep.streams import EpisodeStreams
-from sim.lockstep.vehicle import VehicleParams, VelocityEstimate
+from sim.lockstep.vehicle import VELOCITY_LOOP_GAIN_PER_S, VehicleParams, VelocityEstimate
 from sim.lockstep.world import vehicle_model
 
 BLOCK = 64
@@ -242,7 +242,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
     cols: dict[str, list[Any]] = {name: [] for name in (
         "landmarks", "home", "start", "v0", "fov", "cos_half", "noise_rad", "dropout",
         "false_rate", "trk_sigma", "trk_hold", "max_time", "radius", "axis", "k_v", "k_w",
-        "index")}
+        "vmode", "index")}
     vparams: list[VehicleParams] = []
     estimates: list[VelocityEstimate] = []
     winds: list[FloatArray] = []
@@ -277,6 +277,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         cols["axis"].append(axis if axis is not None else np.eye(d)[-1])
         cols["k_v"].append(mission.control.k_v)
         cols["k_w"].append(mission.control.k_w)
+        cols["vmode"].append((mission.mavlink.setpoint if spec.setpoint == "mission"
+                              else spec.setpoint) == "velocity")
         cols["index"].append(idx)
         es = EpisodeStreams.from_seed(spec.seed)
         streams.append(es)
@@ -336,10 +338,12 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
     st = _Columns({
         "pos": ep.start.astype(np.float64), "vel": ep.v0.astype(np.float64),
         "acc": np.zeros((n, d)), "heading": np.zeros(n), "gust": np.zeros((n, d)),
-        "walk": np.zeros((n, d)),
+        "walk": np.zeros((n, d)), "vref": np.zeros((n, d)), "vref_on": np.zeros(n, dtype=bool),
         "axis": ep.axis.copy(), "declared": np.zeros(n, dtype=bool),
         "still": np.full(n, np.nan), "psi_prev": np.full(n, np.nan),
     })
+    velocity_mode = bool(ep.vmode.any())
+    vref_dt = min(max(dt_ctrl, 0.0), 0.2)  # as VelocityReference.advance limits the step
     pending: deque[list[Any]] = deque()
     results: list[EpisodeResult | None] = [None] * n
     t = 0.0
@@ -411,8 +415,18 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             noisy = vehicle.velocity_noise_m_s > 0.0
             vel_report = np.where(noisy[:, None], estimate_v
                                   + vehicle.velocity_noise_m_s[:, None] * draws[:, 0], estimate_v)
-        hs = homing.step(t, u, usable, vel_report)
         declared = st.declared
+        # Velocity setpoints: the law runs on the companion's own velocity reference, which
+        # starts from the report when homing starts (VelocityReference).
+        law_velocity = vel_report
+        if velocity_mode:
+            use = ep.vmode & ~declared
+            start = use & ~st.vref_on
+            if start.any():
+                st.set("vref", np.where(start[:, None], vel_report, st.vref))
+                st.set("vref_on", st.vref_on | start)
+            law_velocity = np.where(use[:, None], st.vref, vel_report)
+        hs = homing.step(t, u, usable, law_velocity)
         hp = homing.params
         newly = ~declared & monitor.update(t, hs, vel_report, hp.max_angle_rad, hp.max_delta,
                                            hp.arrival_max_speed_m_s)
@@ -427,6 +441,11 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         has_field = hs.has_field
         fb = hs.field
         sent = ~declared & has_field
+        flown = None
+        if velocity_mode:
+            flown = ep.vmode & sent
+            st.set("vref_on", st.vref_on & ~(ep.vmode & ~sent))
+            st.set("vref", np.where(flown[:, None], st.vref + cmd * vref_dt, st.vref))
         rec.sample(t, st.pos, st.vel, cmd, sent)
         arrival = rec.arrival_time_s
         arrived = ~np.isnan(arrival)
@@ -447,6 +466,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             cmd, sent, has_field, declared = cmd[keep], sent[keep], has_field[keep], st.declared
             if draws is not None:
                 draws = draws[keep]
+            if flown is not None:
+                flown = flown[keep]
             if unicycle:
                 fb_f, fb_v, fb_v_star, fb_delta = (fb.f[keep], fb.v[keep], fb.v_star[keep],
                                                    fb.delta_min[keep])
@@ -467,9 +488,13 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                 st.set("heading", heading)
             else:
                 # The stop setpoint is flown by the autopilot's velocity loop, on its estimate.
-                hold = velocity_hold_accel_batch(st.vel + (vehicle.bias_m_s + st.walk),
-                                                 vehicle.max_accel_m_s2)
-                accel = np.where(sent[:, None], cmd, hold)
+                v_est = st.vel + (vehicle.bias_m_s + st.walk)
+                hold = velocity_hold_accel_batch(v_est, vehicle.max_accel_m_s2)
+                flying = cmd
+                if flown is not None:
+                    flying = np.where(flown[:, None],
+                                      VELOCITY_LOOP_GAIN_PER_S * (st.vref - v_est) + cmd, cmd)
+                accel = np.where(sent[:, None], flying, hold)
                 if gusts.any:
                     st.set("gust", gust_step_batch(st.gust, vehicle, gusts.next()))
                 pos, vel, acc = step_batch(st.pos, st.vel, st.acc, accel, dt_phys, vehicle,

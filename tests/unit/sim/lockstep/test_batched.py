@@ -5,7 +5,7 @@ a seeded velocity-estimate bias and its walk, accel scale 1.05 and a seeded offs
 with a faulty camera (1 deg noise, 10 % dropouts, 0.5 false detections per frame) plus
 gusts, wind, more velocity noise, a given bias vector, a faster walk and a larger
 offset, under the field presets (the robust one with its integral action), both peers,
-the hold-last filter, tuned gains and a perfect vehicle, in one call of the batched
+the hold-last filter, tuned gains, velocity setpoints and a perfect vehicle, in one call of the batched
 engine (so the batches mix starts, seeds and conditions and lose episodes at different
 ticks). The
 scalar engine (``run_episode``, the reference) flies each alone with the stacked
@@ -76,7 +76,7 @@ def specs_for(path: Path) -> list[EpisodeSpec]:
         spec(bad, 4, far, law_factory(peers[1])),
         spec(bad, 5, near, "robust", bearing_filter="hold"),
         spec(plain, 6, far, fast, noise_deg=2.0, dropout=0.2),
-        spec(bad, 7, far, fast, noise_deg=0.0),
+        spec(bad, 7, far, fast, noise_deg=0.0, setpoint="velocity"),
         spec(bad, 8, near, law_factory("robust"), perfect_vehicle=True),
     ]
 
