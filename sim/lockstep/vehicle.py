@@ -227,6 +227,18 @@ def velocity_loop_accel(velocity_ref_m_s: FloatArray, accel_ff_m_s2: FloatArray,
     return out
 
 
+POSITION_LOOP_GAIN_PER_S = 1.0
+"""The autopilot's position loop (ArduCopter PSC_POSXY_P 1), shared with the mock's guidance."""
+
+def position_hold_accel(point_m: FloatArray, position_m: FloatArray,
+                        velocity_est_m_s: FloatArray, max_accel_m_s2: float) -> FloatArray:
+    """The acceleration of an autopilot holding ``point_m`` (its Hold / LOITER after the
+    companion's hand-over): position loop on the position (GPS-corrected, so the truth here),
+    velocity loop on its velocity estimate, clamped."""
+    desired = POSITION_LOOP_GAIN_PER_S * (np.asarray(point_m) - position_m)
+    return clamp_norm(VELOCITY_LOOP_GAIN_PER_S * (desired - velocity_est_m_s), max_accel_m_s2)
+
+
 def velocity_hold_accel(
     velocity_m_s: FloatArray, max_accel_m_s2: float, gain_per_s: float = VELOCITY_LOOP_GAIN_PER_S
 ) -> FloatArray:

@@ -1,0 +1,366 @@
+"""The homing law and the arrival test for N episodes at once (the batched lockstep engine).
+
+:class:`BatchHomingLaw` is :class:`companion.core.homing.HomingLaw` on arrays with a
+leading episode axis, and :class:`BatchArrivalMonitor` is
+:class:`companion.core.arrival.ArrivalMonitor`; their maths are the core's own
+broadcasting functions (:func:`companion.core.field.navigation_field_batch`,
+:func:`companion.core.control.double_integrator_accel_batch`,
+:func:`companion.core.control.gimbal_axis_batch`). What is composed here is what
+the scalar classes compose, per episode:
+
+- the field on the tracked subset (a mask over the mission's landmarks), with v*
+  the subset's mean home bearing; no field with fewer than two tracked
+  landmarks of distinct home bearings;
+- the integral action on the field near home (per-episode integral with its zone,
+  cap and reset, :class:`companion.core.homing.IntegralParams`);
+- the acceleration law on the field (or on a peer's homing direction);
+- the gimbal aim: the mean of the tracked bearings and the remembered bearings
+  of the landmarks lost, summed in the order the scalar law sums them (tracked
+  in mission order, then the lost ones in the order they were first tracked),
+  left alone while acquiring (:data:`companion.core.homing.ACQUIRE_S`);
+- the bearing-only arrival condition and, in the monitor, its hold window.
+
+The episodes share the control clock (the engine groups them so). Bearing-only
+like the scalar law: the inputs are bearings, a mask and the reported velocity.
+
+A safety filter (issue 13) goes between :meth:`BatchHomingLaw.step`'s acceleration
+and the setpoint, as one more batched stage in the engine.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.core.arrival import STILL_FACTOR
+from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
+from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
+from companion.core.field import FieldBatch, RangeProxy, Terminal, navigation_field_batch
+from companion.core.homing import ACQUIRE_S, MAX_INTEGRAL_STEP_S
+from companion.core.types import FloatArray
+
+BatchDirection = Callable[[FloatArray, FloatArray, np.ndarray], FloatArray]
+"""(u (N, k, d), u_star (N, k, d), mask (N, k)) -> a homing direction (N, d) that replaces
+the field in the acceleration law (a peer law from the literature)."""
+
+
+@dataclass(frozen=True)
+class BatchHomingParams:
+    """:class:`companion.core.homing.HomingParams` of N episodes: arrays of shape (N,)
+    (``home_bearings`` (N, k, d)); the field's two options are common to the batch.
+    ``integral_time_s`` 0 turns the integral off; ``integral_cap`` is
+    max_accel T_i / accel_gain, the integral's norm limit."""
+
+    home_bearings: FloatArray
+    eps: FloatArray
+    guard_margin: FloatArray
+    tangential_gain: FloatArray
+    accel_gain: FloatArray
+    damping_per_s: FloatArray
+    max_accel_m_s2: FloatArray
+    max_speed_m_s: FloatArray
+    max_angle_rad: FloatArray
+    max_delta: FloatArray
+    arrival_max_speed_m_s: FloatArray
+    integral_time_s: FloatArray
+    integral_cap: FloatArray
+    integral_zone: FloatArray
+    terminal: Terminal
+    range_proxy: RangeProxy
+
+    def take(self, rows: np.ndarray) -> BatchHomingParams:
+        """The constants of the episodes ``rows``."""
+        return BatchHomingParams(
+            home_bearings=self.home_bearings[rows], eps=self.eps[rows],
+            guard_margin=self.guard_margin[rows], tangential_gain=self.tangential_gain[rows],
+            accel_gain=self.accel_gain[rows],
+            damping_per_s=self.damping_per_s[rows], max_accel_m_s2=self.max_accel_m_s2[rows],
+            max_speed_m_s=self.max_speed_m_s[rows], max_angle_rad=self.max_angle_rad[rows],
+            max_delta=self.max_delta[rows], arrival_max_speed_m_s=self.arrival_max_speed_m_s[rows],
+            integral_time_s=self.integral_time_s[rows], integral_cap=self.integral_cap[rows],
+            integral_zone=self.integral_zone[rows],
+            terminal=self.terminal, range_proxy=self.range_proxy,
+        )
+
+
+@dataclass(frozen=True)
+class BatchStep:
+    """One evaluation of the law for N episodes (:class:`companion.core.homing.HomingStep`).
+
+    Attributes
+    ----------
+    field : FieldBatch
+        The field on each episode's tracked subset (meaningless where ``has_field`` is False).
+    has_field : np.ndarray
+        (N,) bool: two or more tracked landmarks with distinct home bearings.
+    accel_ned_m_s2 : FloatArray
+        (N, d) the setpoint where ``has_field``.
+    aim_ned : FloatArray
+        (N, d) the gimbal axis where ``aim_defined``.
+    aim_defined : np.ndarray
+        (N,) bool: HomingStep.gimbal_axis_ned is not None.
+    all_visible : np.ndarray
+        (N,) bool: every mission landmark is tracked (and there is a field).
+    arrival_condition : np.ndarray
+        (N,) bool: this instant passes the bearing-only arrival test.
+    """
+
+    field: FieldBatch
+    has_field: np.ndarray
+    accel_ned_m_s2: FloatArray
+    aim_ned: FloatArray
+    aim_defined: np.ndarray
+    all_visible: np.ndarray
+    arrival_condition: np.ndarray
+
+
+class BatchHomingLaw:
+    """:class:`companion.core.homing.HomingLaw` for N episodes (module docstring).
+
+    Parameters
+    ----------
+    params
+        The episodes' constants.
+    direction
+        None: the field flies; else a peer's homing direction (:data:`BatchDirection`),
+        with the field still evaluated for the arrival test and the gimbal, as
+        :class:`sim.bench.peers.PeerLaw` does.
+    """
+
+    def __init__(self, params: BatchHomingParams, direction: BatchDirection | None = None) -> None:
+        self.params = params
+        self.direction = direction
+        n, k, d = params.home_bearings.shape
+        self._remembered = np.zeros((n, k, d))
+        self._have = np.zeros((n, k), dtype=bool)
+        self._rank = np.zeros((n, k), dtype=np.int64)
+        self._first_tracked_s = np.full(n, np.nan)
+        self._integral = np.zeros((n, d))
+        self._integral_t_s = np.full(n, np.nan)
+
+    def take(self, rows: np.ndarray) -> None:
+        """Keep the episodes ``rows``."""
+        self.params = self.params.take(rows)
+        self._remembered = self._remembered[rows]
+        self._have = self._have[rows]
+        self._rank = self._rank[rows]
+        self._first_tracked_s = self._first_tracked_s[rows]
+        self._integral = self._integral[rows]
+        self._integral_t_s = self._integral_t_s[rows]
+
+    def step(self, t_s: float, u: FloatArray, tracked: np.ndarray,
+             velocity_m_s: FloatArray) -> BatchStep:
+        """Evaluate the field and the control law on each episode's tracked bearings.
+
+        Parameters
+        ----------
+        t_s
+            The control time (common to the batch).
+        u
+            Unit bearings (N, k, d) in mission order; rows not ``tracked`` are ignored.
+        tracked
+            (N, k) bool: the landmarks the tracker offers now.
+        velocity_m_s
+            Reported velocity (N, d), NED m/s.
+        """
+        p = self.params
+        aim, aim_defined = self._aim(t_s, u, tracked)
+        fb = navigation_field_batch(u, p.home_bearings, p.eps, p.terminal, p.range_proxy,
+                                    p.guard_margin, tangential_gain=p.tangential_gain,
+                                    mask=tracked)
+        count = count_last(tracked)
+        has_field = (count >= 2) & fb.has_pair
+        all_visible = has_field & (count == tracked.shape[-1])
+        command = self._integrate(fb.f, t_s, has_field, all_visible)
+        g = command if self.direction is None else self.direction(u, p.home_bearings, tracked)
+        accel = double_integrator_accel_batch(g, velocity_m_s, p.accel_gain, p.damping_per_s,
+                                              p.max_accel_m_s2, p.max_speed_m_s)
+        speed = norm_last(velocity_m_s)
+        arrived = (all_visible & (fb.angle_to_home_rad < p.max_angle_rad)
+                   & (fb.delta_abs_max < p.max_delta) & (speed < p.arrival_max_speed_m_s))
+        return BatchStep(field=fb, has_field=has_field, accel_ned_m_s2=accel, aim_ned=aim,
+                         aim_defined=aim_defined, all_visible=all_visible,
+                         arrival_condition=arrived)
+
+    def _integrate(self, f: FloatArray, t_s: float, has_field: np.ndarray,
+                   all_visible: np.ndarray) -> FloatArray:
+        """HomingLaw._integrate per episode: f + I / T_i where the integral is on; I reset
+        where there is no field, advanced by f dt inside the zone, capped."""
+        p = self.params
+        on = p.integral_time_s > 0.0
+        if not on.any():
+            return f
+        reset = on & ~has_field
+        self._integral[reset] = 0.0
+        self._integral_t_s[reset] = np.nan
+        live = on & has_field
+        last = self._integral_t_s
+        grow = live & ~np.isnan(last) & all_visible & (norm_last(f) < p.integral_zone)
+        if grow.any():
+            dt = np.minimum(np.maximum(t_s - last, 0.0), MAX_INTEGRAL_STEP_S)
+            integral = self._integral + f * dt[:, None]
+            n = norm_last(integral)
+            over = n > p.integral_cap
+            integral = np.where(over[:, None],
+                                integral * (p.integral_cap / np.where(over, n, 1.0))[:, None],
+                                integral)
+            self._integral = np.where(grow[:, None], integral, self._integral)
+        self._integral_t_s = np.where(live, t_s, self._integral_t_s)
+        out: FloatArray = np.where(
+            live[:, None], f + self._integral / np.where(on, p.integral_time_s, 1.0)[:, None], f)
+        return out
+
+    def _aim(self, t_s: float, u: FloatArray, tracked: np.ndarray) -> tuple[FloatArray, np.ndarray]:
+        """HomingLaw._aim per episode: remember, wait while acquiring, then the mean of the
+        tracked bearings followed by the remembered bearings of the lost landmarks."""
+        new = tracked & ~self._have
+        if new.any():
+            base = count_last(self._have)[..., None]
+            self._rank = np.where(new, base + np.cumsum(new, axis=-1) - 1, self._rank)
+            self._have |= new
+        self._remembered = np.where(tracked[..., None], u, self._remembered)
+        self._first_tracked_s = np.where(np.isnan(self._first_tracked_s) & any_last(tracked),
+                                         t_s, self._first_tracked_s)
+        k = tracked.shape[-1]
+        acquiring = (count_last(self._have) < k) & (
+            np.isnan(self._first_tracked_s) | (t_s - self._first_tracked_s < ACQUIRE_S))
+        lost = self._have & ~tracked
+        if lost.any():
+            # vstack([u, *lost]) in the scalar law: tracked rows, then lost rows by rank.
+            order = np.argsort(np.where(lost, self._rank, k), axis=-1, kind="stable")
+            rows = np.take_along_axis(np.where(lost[..., None], self._remembered, 0.0),
+                                      order[..., None], axis=-2)
+            stacked = np.concatenate([np.where(tracked[..., None], u, 0.0), rows], axis=-2)
+            axis, ok = gimbal_axis_batch(stacked)
+            ok &= any_last(tracked | lost)
+        else:
+            axis, ok = gimbal_axis_batch(u, tracked)
+            ok &= any_last(tracked)
+        return axis, ok & ~acquiring
+
+
+class BatchArrivalMonitor:
+    """:class:`companion.core.arrival.ArrivalMonitor` for N episodes on a common control clock.
+
+    Each episode's window is the run of control ticks since it last reset; the
+    scalar monitor pops samples while the second is at least ``hold_s`` old, so a
+    full window is the ticks from J to now, J the last tick at least ``hold_s``
+    before now (common to the batch), and an episode is ready when its run began
+    at J or before. The samples (v, the delta_ij, the reported velocity) sit in a
+    ring written twice (at i mod R and i mod R + R), so that every window, and each
+    of its halves, is one contiguous slice, averaged in time order as the scalar
+    monitor averages its deque; then the same tests: converged (the window's mean v
+    and delta_ij), still by the bearings (the two halves agree within
+    :data:`companion.core.arrival.STILL_FACTOR` times the thresholds) and still by
+    the autopilot (the mean reported velocity).
+
+    Parameters
+    ----------
+    hold_s
+        The hold window (common to the batch).
+    smoothing
+        ``window`` or ``none``, as the scalar monitor.
+    n, d, pairs
+        Episodes, bearing dimension, landmark pairs.
+    max_ticks
+        The longest window in control ticks (a bound on hold_s / dt + 2).
+    """
+
+    def __init__(self, hold_s: float, smoothing: str, n: int, d: int, pairs: int,
+                 max_ticks: int) -> None:
+        if smoothing not in ("window", "none"):
+            raise ValueError(f"smoothing must be 'window' or 'none', got {smoothing!r}")
+        self.hold_s = hold_s
+        self.smoothing = smoothing
+        self._ring = max_ticks + 1
+        self._v = np.zeros((n, 2 * self._ring, d))
+        self._vel = np.zeros((n, 2 * self._ring, d))
+        self._d = np.zeros((n, 2 * self._ring, pairs))
+        self._since = np.full(n, -1, dtype=np.int64)
+        self._since_s = np.full(n, np.nan)
+        self._times: list[float] = []
+        self._j = -1
+
+    def take(self, rows: np.ndarray) -> None:
+        """Keep the episodes ``rows``."""
+        self._v = self._v[rows]
+        self._vel = self._vel[rows]
+        self._d = self._d[rows]
+        self._since = self._since[rows]
+        self._since_s = self._since_s[rows]
+
+    def update(self, t_s: float, step: BatchStep, velocity_m_s: FloatArray,
+               max_angle_rad: FloatArray, max_delta: FloatArray,
+               max_speed_m_s: FloatArray) -> np.ndarray:
+        """Feed one control tick (every episode) with the reported velocities (N, d); (N,)
+        bool: the test has held for ``hold_s``.
+
+        Call once per control tick, in time order; an episode whose result no longer
+        matters (declared already) may go on being fed.
+        """
+        now = len(self._times)
+        self._times.append(t_s)
+        times = self._times
+        while self._j + 1 <= now and t_s - times[self._j + 1] >= self.hold_s:
+            self._j += 1
+        valid = step.has_field & step.all_visible
+        if self.smoothing == "none":
+            valid &= step.arrival_condition & (norm_last(velocity_m_s) < max_speed_m_s)
+        fresh = valid & (self._since < 0)
+        self._since = np.where(valid, np.where(fresh, now, self._since), -1)
+        self._since_s = np.where(valid, np.where(fresh, t_s, self._since_s), np.nan)
+        if self.smoothing == "none":
+            out: np.ndarray = valid & (t_s - self._since_s >= self.hold_s)
+            return out
+        slot = now % self._ring
+        fb = step.field
+        for at in (slot, slot + self._ring):
+            self._v[:, at] = fb.v
+            self._vel[:, at] = velocity_m_s
+            self._d[:, at] = fb.deltas
+        j = self._j
+        if j < 0 or now - j + 1 > self._ring:
+            if j >= 0:
+                raise ValueError("the hold window is longer than max_ticks")
+            return np.zeros(valid.shape, dtype=bool)
+        ready: np.ndarray = valid & (self._since <= j)
+        if not ready.any():
+            return ready
+        rows = np.flatnonzero(ready)
+        lo = j % self._ring
+        length = now - j + 1
+        mid = lo + length // 2
+        hi = lo + length
+        v = self._v[rows]
+        d = self._d[rows]
+        pairs = fb.valid[rows]
+        angle_max = max_angle_rad[rows]
+        delta_max = max_delta[rows]
+        converged = ((_angle(np.mean(v[:, lo:hi], axis=1), fb.v_star[rows]) < angle_max)
+                     & (_worst(np.mean(d[:, lo:hi], axis=1), pairs) < delta_max))
+        still = norm_last(np.mean(self._vel[rows, lo:hi], axis=1)) < max_speed_m_s[rows]
+        if length // 2 >= 1:
+            first_v, second_v = np.mean(v[:, lo:mid], axis=1), np.mean(v[:, mid:hi], axis=1)
+            moved = _worst(np.mean(d[:, lo:mid], axis=1) - np.mean(d[:, mid:hi], axis=1), pairs)
+            still &= ((_angle(first_v, second_v) < STILL_FACTOR * angle_max)
+                      & (moved < STILL_FACTOR * delta_max))
+        result = np.zeros(valid.shape, dtype=bool)
+        result[rows] = converged & still
+        return result
+
+
+def _angle(a: FloatArray, b: FloatArray) -> FloatArray:
+    """companion.core.homing._angle per row: pi where either vector is (about) zero."""
+    na = norm_last(a)
+    nb = norm_last(b)
+    ok = (na > 1e-12) & (nb > 1e-12)
+    cos = dot_last(a, b) / np.where(ok, na * nb, 1.0)
+    out: FloatArray = np.where(ok, np.arccos(np.minimum(1.0, np.maximum(-1.0, cos))), np.pi)
+    return out
+
+
+def _worst(d: FloatArray, valid: np.ndarray) -> FloatArray:
+    """max |d| over the valid pairs, per row."""
+    return max_last(np.where(valid, np.abs(d), 0.0))
