@@ -9,6 +9,7 @@ it exactly with its keyword defaults.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -38,8 +39,8 @@ def reference_bump(x: float, eps: float) -> float:
     return a2 * x**2 + a3 * x**3
 
 
-def reference_paper_field(u: np.ndarray, u_star: np.ndarray, eps: float) -> np.ndarray:
-    """Section III, term by term, with explicit loops."""
+def reference_paper_terms(u: np.ndarray, u_star: np.ndarray, eps: float) -> dict[str, Any]:
+    """Section III, term by term, with explicit loops: every term of eq. (flowadj)."""
     k, d = u.shape
     s = sum(u[i] for i in range(k))
     s_star = sum(u_star[i] for i in range(k))
@@ -48,11 +49,13 @@ def reference_paper_field(u: np.ndarray, u_star: np.ndarray, eps: float) -> np.n
     P = np.eye(d) - np.outer(v, v) / (v @ v)
     f_t = -P @ v_star
     best, delta_hat = None, math.inf
+    deltas = []
     for i in range(k):
         for j in range(i + 1, k):
             if u_star[i] @ u_star[j] >= COINCIDENT:
                 continue
             delta = u[i] @ u[j] - u_star[i] @ u_star[j]
+            deltas.append(delta)
             if delta < delta_hat:
                 best, delta_hat = (i, j), delta
     assert best is not None
@@ -62,7 +65,50 @@ def reference_paper_field(u: np.ndarray, u_star: np.ndarray, eps: float) -> np.n
     fn0 = f_n / nn if nn > 0 else np.zeros(d)
     g_t = min(1.0, math.sqrt(1.0 - v @ v_star))
     g_n = max(0.0, v @ v_star) * reference_bump(delta_hat, eps) + reference_bump(-delta_hat, eps)
-    return g_t * ft0 + g_n * fn0
+    widest = max(math.acos(max(-1.0, min(1.0, float(u[i] @ u[j]))))
+                 for i in range(k) for j in range(i + 1, k))
+    return {"v": v, "v_star": v_star, "deltas": np.array(deltas), "pair": best,
+            "delta_min": delta_hat, "delta_range": delta_hat, "f_t": f_t, "f_n": f_n,
+            "g_t": g_t, "g_n": g_n, "s": float(fn0 @ v) * g_n,
+            "delta_abs_max": max(abs(x) for x in deltas), "max_pair_angle_rad": widest,
+            "f": g_t * ft0 + g_n * fn0}
+
+
+def reference_paper_field(u: np.ndarray, u_star: np.ndarray, eps: float) -> np.ndarray:
+    """f of section III (the sum of the terms above)."""
+    f: np.ndarray = reference_paper_terms(u, u_star, eps)["f"]
+    return f
+
+
+def reference_general_terms(u: np.ndarray, u_star: np.ndarray, eps: float, terminal: str,
+                            proxy: str, margin: float) -> dict[str, Any]:
+    """CONTRACT section 7's general form, written from the contract's text (loops, no numpy
+    tricks): the paper's terms for v, v*, f_t, the deltas and the pair, then s by branch."""
+    ref = reference_paper_terms(u, u_star, eps)
+    h = reference_bump if terminal == "paper" else (lambda x, e: min(1.0, max(0.0, x / e)))
+    deltas = ref["deltas"]
+    delta_min = ref["delta_min"]
+    delta_range = delta_min if proxy == "min" else sum(deltas) / len(deltas)
+    c = float(ref["v"] @ ref["v_star"])
+    if delta_min >= -margin:
+        s = max(0.0, c) * float(np.sign(delta_range)) * h(abs(delta_range), eps)
+    else:
+        s = -h(-(delta_min + margin), eps)
+    nt = np.linalg.norm(ref["f_t"])
+    ft0 = ref["f_t"] / nt if nt > 0 else np.zeros(u.shape[1])
+    return {**ref, "delta_range": delta_range, "s": s, "g_n": abs(s),
+            "f": ref["g_t"] * ft0 + s * ref["v"]}
+
+
+TERMS = ("v", "v_star", "deltas", "delta_min", "delta_range", "f_t", "f_n", "g_t", "g_n", "s",
+         "delta_abs_max", "max_pair_angle_rad", "f")
+
+
+def assert_terms_equal(got: Any, want: dict[str, Any]) -> None:
+    assert got.pair == want["pair"]
+    for name in TERMS:
+        np.testing.assert_allclose(getattr(got, name), want[name], rtol=0, atol=1e-12,
+                                   err_msg=name)
 
 
 @st.composite
@@ -96,6 +142,31 @@ def test_field_defaults_equal_the_paper_reference(scene: tuple[np.ndarray, ...])
     got = navigation_field(u, u_star, EPS)
     want = reference_paper_field(u, u_star, EPS)
     np.testing.assert_allclose(got.f, want, atol=1e-12)
+
+
+@given(scenes())
+@settings(max_examples=300, deadline=None)
+def test_field_terms_equal_the_paper_reference_term_by_term(scene: tuple[np.ndarray, ...]) -> None:
+    """v, v*, the deltas, the pair, f_t, f_n, g_t, g_n, s: each, not only their sum f."""
+    lms, home, x = scene
+    u, u_star = bearings(x, lms), bearings(home, lms)
+    if np.linalg.norm(u.sum(0)) < 1e-6 or np.linalg.norm(u_star.sum(0)) < 1e-6:
+        return
+    assert_terms_equal(navigation_field(u, u_star, EPS), reference_paper_terms(u, u_star, EPS))
+
+
+@given(scenes(), st.sampled_from(["paper", "linear"]), st.sampled_from(["min", "mean"]),
+       st.sampled_from([0.0, 0.01, 0.2]), st.sampled_from([0.05, 0.3]))
+@settings(max_examples=300, deadline=None)
+def test_field_general_form_equals_the_contract_term_by_term(
+    scene: tuple[np.ndarray, ...], terminal: str, proxy: str, margin: float, eps: float
+) -> None:
+    lms, home, x = scene
+    u, u_star = bearings(x, lms), bearings(home, lms)
+    if np.linalg.norm(u.sum(0)) < 1e-6 or np.linalg.norm(u_star.sum(0)) < 1e-6:
+        return
+    got = navigation_field(u, u_star, eps, terminal, proxy, margin)  # type: ignore[arg-type]
+    assert_terms_equal(got, reference_general_terms(u, u_star, eps, terminal, proxy, margin))
 
 
 @given(scenes())
