@@ -64,29 +64,37 @@ def random_frames(seed: int, k: int, d: int, n: int) -> list[BearingFrame]:
     return frames
 
 
-def assert_same(frames: list[BearingFrame], k: int, **kwargs: float) -> None:
+def assert_same(frames: list[BearingFrame], k: int, **kwargs: float) -> tuple[int, int]:
+    """Both engines on ``frames``; returns (measurements used, estimates compared non-empty)."""
     ids = [f"L{i}" for i in range(k)]
+    used = estimated = 0
     a = BearingTracker(ids, **kwargs)  # type: ignore[arg-type]
     b = StackedBearingTracker(ids, **kwargs)  # type: ignore[arg-type]
     for frame in frames:
         a.update(frame)
         b.update(frame)
         assert (a.last_accepted, a.gated_out) == (b.last_accepted, b.gated_out)
+        used += b.last_accepted
         for lead in (0.0, 0.02, 0.35):
             ta = a.estimate(frame.stamp_s + lead)
             tb = b.estimate(frame.stamp_s + lead)
             assert ta.landmark_ids == tb.landmark_ids
             assert ta.bearings_ned.shape == tb.bearings_ned.shape
             np.testing.assert_allclose(tb.bearings_ned, ta.bearings_ned, rtol=0, atol=1e-9)
+            estimated += bool(tb.landmark_ids)
+    return used, estimated
 
 
 @pytest.mark.parametrize(("seed", "k", "d"), [(1, 4, 3), (2, 16, 3), (3, 6, 2), (4, 1, 3)])
 def test_stacked_engine_matches_filterpy_on_a_faulty_camera(seed: int, k: int, d: int) -> None:
     frames = random_frames(seed, k, d, 600)
-    accepted_any = sum(len(f.detections) for f in frames)
-    assert accepted_any > 300  # the sequence exercises the filter, not only faults
 
-    assert_same(frames, k)
+    used, estimated = assert_same(frames, k)
+
+    # The sequence exercises the filter, not only its faults: measurements the filters used
+    # (gate passed or a new track), not raw detections, and estimates of confirmed tracks.
+    assert used > 300
+    assert estimated > 3 * 600 // 2
 
 
 @settings(max_examples=25, deadline=None)

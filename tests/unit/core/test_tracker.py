@@ -195,7 +195,9 @@ def test_tracker_reduces_noise_on_static_scene(engine: Tracker) -> None:
             trk_sq.append(math.acos(min(1.0, float(tracker.estimate(n / 30).bearings_ned[0] @ a)))
                           ** 2)
 
-    assert math.sqrt(np.mean(trk_sq)) < 0.6 * math.sqrt(np.mean(raw_sq))
+    ratio = math.sqrt(np.mean(trk_sq)) / math.sqrt(np.mean(raw_sq))
+    # docs/benchmarks.md: at most half the raw error (0.455 here; 4x the rate noise gives 0.52)
+    assert ratio <= 0.5, f"tracked / raw RMS error {ratio:.3f}"
 
 
 def test_tracker_planar_bearings_shape(engine: Tracker) -> None:
