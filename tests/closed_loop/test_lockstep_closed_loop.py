@@ -70,12 +70,38 @@ def world(request: pytest.FixtureRequest) -> World:
     return load_world(request.param)
 
 
+def _cone_ok(world: World, x: np.ndarray, margin_deg: float) -> bool:
+    """Admissibility written out from the scenarios' docstring, not with its functions: above
+    the ground, 1 m clear of every landmark, each landmark within fov/2 - margin of the mean
+    bearing (the gimbal's aim)."""
+    if world.dim == 3 and x[2] > -1.0:
+        return False
+    rays = [p - x for p in world.landmarks_m]
+    if min(float(np.linalg.norm(r)) for r in rays) < 1.0:
+        return False
+    units = [r / np.linalg.norm(r) for r in rays]
+    mean = sum(units) / np.linalg.norm(sum(units))
+    limit = math.radians(0.5 * world.camera.fov_deg - margin_deg)
+    return all(math.acos(min(1.0, float(b @ mean))) <= limit for b in units)
+
+
 def test_lockstep_starts_are_admissible(world: World) -> None:
+    """The starts are what the module docstring says (5-15 m out, every landmark 5 deg inside
+    the cone), by an independent check; and ``admissible`` itself, which chose them, agrees
+    with that check on random points in and out of the cone (so a filter that let every
+    point through would fail here)."""
     starts = _starts(world)
     assert len(starts) == N_STARTS
+    assert len({tuple(s) for s in starts}) == N_STARTS
     for s in starts:
         assert 5.0 <= float(np.linalg.norm(s - world.home_m)) <= 15.0
-        assert admissible(world, s, margin_deg=5.0)
+        assert _cone_ok(world, s, margin_deg=5.0)
+    rng = np.random.default_rng(7)
+    corners = np.vstack([world.landmarks_m, world.home_m])
+    probes = rng.uniform(corners.min(0) - 5.0, corners.max(0) + 5.0, size=(300, world.dim))
+    verdicts = [_cone_ok(world, x, 5.0) for x in probes]
+    assert 10 <= sum(verdicts) <= 290  # both kinds of point are probed
+    assert [admissible(world, x, margin_deg=5.0) for x in probes] == verdicts
 
 
 def test_lockstep_robust_noise_free_arrives_from_every_start(world: World) -> None:

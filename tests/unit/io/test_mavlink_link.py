@@ -7,6 +7,8 @@ these tests need no socket and no sleep (the link's clock is the ``now_s`` we pa
 from __future__ import annotations
 
 import logging
+import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -98,13 +100,22 @@ def test_link_heartbeat_at_1_hz_as_onboard_controller_191() -> None:
 
 
 def test_link_stops_heartbeat_when_the_loop_stops_polling() -> None:
+    """The heartbeat is the loop's: no thread or timer of the link's sends it, so a stuck loop
+    goes silent and the autopilot sees the companion lost. A link that beat from a thread of its
+    own (on the wall clock: it has no other) would send within the 1.3 s of wall time below."""
+    threads_before = set(threading.enumerate())
     rig = Rig()
     rig.run(1.5)
+    started = set(threading.enumerate()) - threads_before
     before = len(rig.sent(ev.PeerHeartbeat))
 
-    for _ in range(300):
+    stuck_until = time.monotonic() + 1.3
+    while time.monotonic() < stuck_until:
         rig.ap.step(DT)  # the autopilot goes on, the companion's loop is stuck
+        time.sleep(DT)
 
+    assert before == 2  # at 0 s and 1 s of the link's clock
+    assert not started
     assert len(rig.sent(ev.PeerHeartbeat)) == before
 
 
