@@ -10,6 +10,7 @@ in :mod:`sim.bench.peers` and are factories of the same shape.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
@@ -39,6 +40,10 @@ FIELD_PRESETS: dict[str, dict[str, Any]] = {
                    "tangential_gain": 1.0, "integral": _NO_INTEGRAL},
     "paper+linear": {"terminal": "linear", "range_proxy": "min", "guard_margin": 0.0,
                      "tangential_gain": 1.0, "integral": _NO_INTEGRAL},
+    # An ablation, not a law to fly: the robust field without its FOV guard. With m = inf
+    # the pull branch of CONTRACT section 7 (delta_min >= -m) always holds, which is the
+    # field with its repel branch deleted (tests/closed_loop/test_fov_guard.py).
+    "robust-noguard": {"terminal": "linear", "range_proxy": "mean", "guard_margin": math.inf},
 }
 """Named settings of the general form (CONTRACT section 7) over a mission's gains. The paper's
 law and its one-option variants have no integral action (the paper's a = f - lambda_0 v);

@@ -62,6 +62,22 @@ def random_starts(
     raise RuntimeError(f"{world.source}: only {len(out)} of {n} admissible starts found")
 
 
+def widening_direction(world: World, position_m: FloatArray, step_m: float = 1e-4) -> FloatArray:
+    """The unit direction that widens the landmarks' cone fastest at ``position_m``: the
+    gradient (central differences) of the worst landmark's angle from the mean bearing, so
+    a velocity along it heads for the FOV constraint's obstacle set."""
+    x = np.asarray(position_m, dtype=np.float64)
+    grad = np.zeros(world.dim)
+    for k in range(world.dim):
+        e = np.zeros(world.dim)
+        e[k] = step_m
+        up, _ = cone_offset(x + e, world.landmarks_m, world.landmark_ids)
+        down, _ = cone_offset(x - e, world.landmarks_m, world.landmark_ids)
+        grad[k] = (up - down) / (2.0 * step_m)
+    out: FloatArray = grad / np.linalg.norm(grad)
+    return out
+
+
 def random_world_raw(
     seed: int,
     k_range: tuple[int, int] = (3, 8),

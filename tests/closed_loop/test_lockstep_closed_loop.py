@@ -24,9 +24,12 @@ from typing import Any
 import numpy as np
 import pytest
 
+from companion.core.homing import HomingLaw, HomingParams, HomingStep
 from companion.core.measurement import bearings_from
+from companion.core.types import TrackedBearings
 from sim.bench.batch import run_many
 from sim.lockstep.engine import EpisodeSpec, run_episode
+from sim.lockstep.laws import Law, field_law
 from sim.lockstep.scenarios import admissible, random_starts, random_world
 from sim.lockstep.world import World, load_world
 
@@ -157,8 +160,6 @@ def test_lockstep_unicycle_fig3b_converges_and_heading_follows_psi() -> None:
     # The heading (direction of travel) converges to psi, the direction of f°: after the
     # initial turn, successive displacements point where the field points.
     from companion.config import homing_params  # noqa: PLC0415
-    from companion.core.homing import HomingLaw  # noqa: PLC0415
-    from companion.core.types import TrackedBearings  # noqa: PLC0415
 
     law = HomingLaw(homing_params(world.mission))
     errors = []
@@ -184,15 +185,41 @@ def test_lockstep_is_deterministic_for_a_seed() -> None:
     assert a["final_error_m"] != c["final_error_m"]
 
 
+class _FirstTracked:
+    """A law factory: the mission's robust field, noting when each landmark was first tracked
+    (the bearings the law is given are the tracker's confirmed ones)."""
+
+    def __init__(self) -> None:
+        self.first_s: dict[str, float] = {}
+
+    def __call__(self, params: HomingParams) -> Law:
+        inner = field_law("robust")(params)
+        first = self.first_s
+
+        class Recording:
+            def step(self, tracked: TrackedBearings, velocity_m_s: np.ndarray) -> HomingStep:
+                for lid in tracked.landmark_ids:
+                    first.setdefault(lid, tracked.stamp_s)
+                return inner.step(tracked, velocity_m_s)
+
+        return Recording()
+
+
 def test_lockstep_late_confirmed_landmark_is_not_pushed_out_of_the_cone() -> None:
     """A bench episode (default world, 2 deg noise, 10 % dropouts) where landmark A confirmed a
     frame after B and C: aiming at B and C at once pushed A out of the cone for good (1353
     frames with a landmark outside it, arrival never declared). The law now leaves the gimbal
-    alone until every landmark has been tracked once (companion.core.homing.ACQUIRE_S)."""
+    alone until every landmark has been tracked once (companion.core.homing.ACQUIRE_S).
+    The episode is asserted to be that case (A first tracked after B and C), so a change that
+    makes it an ordinary episode fails here instead of leaving the regression untested."""
     world = load_world(WORLDS_DIR / "default.yaml")
     start = np.array([-2.2443352732033564, -4.035651333673516, -16.98773173486952])
+    law = _FirstTracked()
     m = run_episode(EpisodeSpec(world=world, seed=673228719, start_m=start, noise_deg=2.0,
-                                dropout=0.1, law="robust")).metrics
+                                dropout=0.1, law=law)).metrics
+    first = law.first_s
+    assert set(first) == {"A", "B", "C"}
+    assert first["A"] > max(first["B"], first["C"]), first
     assert m["fov_violations"] == 0
     assert m["arrived"] and m["declared_arrived"]
     assert m["error_at_declaration_m"] <= 0.3

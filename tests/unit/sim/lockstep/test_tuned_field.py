@@ -53,3 +53,31 @@ def test_gain_changes_the_setpoint_as_the_double_integrator_says() -> None:
 def test_pickles_for_worker_processes() -> None:
     t = TunedField("robust", accel_gain=2.0, damping_per_s=1.0, guard_margin=0.0)
     assert pickle.loads(pickle.dumps(t)) == t
+
+
+def test_noguard_ablation_is_robust_with_the_repel_branch_deleted() -> None:
+    """``robust-noguard`` differs from ``robust`` only where the guard acts: at bearings where a
+    pair is wider than at home by more than the margin (delta_min < -0.01) it keeps pulling
+    with the mean's sign, the branch ``if delta_min >= -m`` made always true."""
+    base = _params()
+    guarded = field_law("robust")(base)
+    bare = field_law("robust-noguard")(base)
+    assert isinstance(guarded, HomingLaw) and isinstance(bare, HomingLaw)
+    assert (bare.params.terminal, bare.params.range_proxy) == ("linear", "mean")
+    # One pair opened by 0.2 rad, the third bearing pulled in: delta_min << 0 < mean delta.
+    u = base.home_bearings.copy()
+    u[0] = u[0] + 0.25 * (u[0] - u[1])
+    u[2] = u[2] + 0.6 * (u[0] + u[1] - 2 * u[2]) / 2
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    tracked = TrackedBearings(stamp_s=0.0, landmark_ids=base.landmark_ids, bearings_ned=u)
+    g = guarded.step(tracked, np.zeros(3)).field
+    b = bare.step(tracked, np.zeros(3)).field
+    assert g is not None and b is not None
+    assert g.delta_min < -0.01 < 0.0 < g.delta_range
+    assert g.s < 0.0 < b.s  # the guard repels; without it the mean pulls on
+    u = base.home_bearings + np.array([0.004, -0.002, 0.001])
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    near = TrackedBearings(stamp_s=0.0, landmark_ids=base.landmark_ids, bearings_ned=u)
+    g_near = guarded.step(near, np.zeros(3))
+    assert g_near.field is not None and g_near.field.delta_min >= -0.01
+    np.testing.assert_array_equal(g_near.accel_ned_m_s2, bare.step(near, np.zeros(3)).accel_ned_m_s2)
