@@ -147,7 +147,12 @@ def test_quick_bench_runs_via_the_cli_function(tmp_path: Path,
     for row in data["rows"]:
         assert list(row) == list(ROW_COLUMNS)
         assert row["episodes"] == len(f.worlds)
-        assert 0.0 <= row["arrival_rate"] <= 1.0
+        mine = [e for e in data["per_episode"] if (e["controller"], e["noise_deg"], e["dropout"])
+                == (row["controller"], row["noise_deg"], row["dropout"])]
+        assert len(mine) == row["episodes"]
+        # 3 s is too short to fly 5 m and hold for 1 s: no episode arrives, and the row says so.
+        assert not any(e["arrived"] for e in mine)
+        assert row["arrival_rate"] == 0.0 and row["median_time_s"] is None
     assert len(data["per_episode"]) == data["episodes"] == len(bench.episodes())
     assert all(math.isclose(e["sim_time_s"], 3.0, abs_tol=0.05) for e in data["per_episode"])
     printed = capsys.readouterr().out
@@ -178,12 +183,18 @@ def test_merged_parts_give_the_rows_of_the_whole_run(tmp_path: Path,
                                                      capsys: pytest.CaptureFixture[str]) -> None:
     parser = argparse.ArgumentParser(prog="homing")
     add_parser(parser.add_subparsers(dest="command", required=True))
-    quick = str(CONFIGS / "bench" / "quick.yaml")
-    common = ["--starts", "2", "--max-time", "2", "--processes", "1", "--quiet", "--per-episode"]
+    # Long enough for most episodes to arrive (the robust field at 9 and 21 s, the paper's at
+    # 19 s and never), so the time columns are compared too: at 2 s they were all empty.
+    quick = tmp_path / "small.yaml"
+    quick.write_text(f"worlds: [{WORLDS / 'paper_fig3_2d.yaml'}]\nstarts: 2\nnoise_deg: [0.0]\n"
+                     "dropout: [0.0]\ncontrollers: [robust, paper]\n", encoding="utf-8")
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    common = ["--starts", "2", "--max-time", "25", "--processes", "1", "--quiet", "--per-episode"]
 
     def run(*extra: str) -> dict[str, Any]:
-        out = tmp_path / f"run{len(list(tmp_path.iterdir()))}.json"
-        args = parser.parse_args(["bench", quick, *common, "--json", str(out), *extra])
+        out = parts / f"run{len(list(parts.iterdir()))}.json"
+        args = parser.parse_args(["bench", str(quick), *common, "--json", str(out), *extra])
         assert args.func(args) == 0
         data: dict[str, Any] = json.loads(out.read_text())
         data["_path"] = str(out)
@@ -200,6 +211,9 @@ def test_merged_parts_give_the_rows_of_the_whole_run(tmp_path: Path,
     assert args.func(args) == 0
     merged = json.loads(merged_path.read_text())
     assert merged["rows"] == whole["rows"]
+    assert merged["rows"] != first["rows"] and merged["rows"] != second["rows"]
+    times = [r["median_time_s"] for r in whole["rows"]]
+    assert all(t is not None for t in times), times  # every row's time column is compared
     assert merged["episodes"] == whole["episodes"] == first["episodes"] + second["episodes"]
     assert "merged from 2 runs" in capsys.readouterr().out
 
