@@ -343,3 +343,125 @@ def test_field_is_finite_and_bounded_everywhere(scene: tuple[np.ndarray, ...], t
     values = [*fv.f, *fv.f_t, *fv.f_n, fv.s, fv.g_t, fv.g_n, fv.delta_min, fv.delta_range]
     assert all(math.isfinite(float(c)) for c in values)
     assert np.linalg.norm(fv.f) <= math.sqrt(2) + 1e-12
+
+
+# Edges of the input and of the branches (each found by a mutant that survived the tests above;
+# tests/mutation/equivalent.md lists the ones no test can tell apart).
+
+
+def test_field_terms_with_coincident_desired_bearings_skip_that_pair() -> None:
+    """Landmark 3 behind landmark 1 as seen from home: one pair of equal u*, left out of the
+    deltas and the pair (eq. (chosenpair)); every term as the transcription says."""
+    rng = np.random.default_rng(5)
+    home = np.zeros(3)
+    lms = rng.uniform(-5, 5, (3, 3))
+    lms = np.vstack([lms, home + 2.0 * (lms[1] - home)])
+    for x in rng.uniform(-9, 9, (20, 3)):
+        u, u_star = bearings(x, lms), bearings(home, lms)
+        want = reference_paper_terms(u, u_star, EPS)
+        assert len(want["deltas"]) == 5
+        assert_terms_equal(navigation_field(u, u_star, EPS), want)
+
+
+def test_field_with_every_desired_bearing_equal_has_no_pair_and_no_normal_term() -> None:
+    u_star = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    u = np.array([[0.6, 0.0, 0.8], [0.0, 0.6, 0.8]])
+    fv = navigation_field(u, u_star, EPS, "linear", "mean", 0.01)
+    assert fv.pair == (-1, -1)
+    assert (fv.delta_min, fv.delta_range, fv.delta_abs_max, fv.s, fv.g_n) == (0.0, 0.0, 0.0, 0.0, 0.0)
+    assert fv.deltas.size == 0
+    np.testing.assert_array_equal(fv.f_n, 0.0)
+    np.testing.assert_allclose(fv.f, fv.g_t * fv.f_t / np.linalg.norm(fv.f_t), atol=1e-15)
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_field_of_one_landmark_is_defined_and_has_no_pair(d: int) -> None:
+    u = np.eye(d)[:1]
+    u_star = np.eye(d)[1:2]
+    fv = navigation_field(u, u_star, EPS)
+    assert fv.pair == (-1, -1) and fv.max_pair_angle_rad == 0.0
+    assert np.all(np.isfinite(fv.f))
+
+
+def test_field_at_home_has_no_normal_direction() -> None:
+    """sign(0) = 0 in eq. (flown): at home f_n is zero, not v."""
+    rng = np.random.default_rng(2)
+    lms = rng.uniform(-5, 5, (4, 3))
+    u_star = bearings(np.array([0.0, 0.0, 9.0]), lms)
+    fv = navigation_field(u_star, u_star, EPS)
+    assert fv.delta_min == 0.0
+    np.testing.assert_array_equal(fv.f_n, 0.0)
+
+
+def test_field_opposite_bearings_whose_cosine_rounds_below_minus_one() -> None:
+    a = np.array([0.36486176735685877, 0.9240647543268905, -0.11393077078653184])
+    u = np.vstack([a, -a])
+    assert float(u[0] @ u[1]) < -1.0  # rounding: acos of it would raise
+    fv = navigation_field(u, np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), EPS)
+    assert fv.max_pair_angle_rad == math.pi
+
+
+def test_field_guard_starts_strictly_below_minus_the_margin() -> None:
+    """delta_min == -m exactly (here 0, one pair at its home angle, the others narrower) is
+    still the pull branch: s follows the mean, it is not the guard's -h(0) = 0."""
+    u_star = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    u = u_star.copy()
+    u[2] = unit(np.array([0.3, 0.3, 1.0]))
+    fv = navigation_field(u, u_star, 0.5, "linear", "mean", 0.0)
+    assert fv.delta_min == 0.0 and fv.pair == (0, 1) and fv.delta_range > 0.0
+    assert fv.s > 0.0
+
+
+def test_field_pull_at_a_delta_of_exactly_one() -> None:
+    """Desired bearings 90 deg apart, both now the same: delta = 1, a full pull along v."""
+    u_star = np.array([[1.0, 0.0], [0.0, 1.0]])
+    u = np.array([[1.0, 0.0], [1.0, 0.0]])
+    for proxy in ("min", "mean"):
+        fv = navigation_field(u, u_star, EPS, "linear", proxy)  # type: ignore[arg-type]
+        assert fv.delta_range == 1.0
+        assert fv.s == pytest.approx(math.sqrt(0.5))
+
+
+def test_field_computes_in_double_precision_whatever_the_input_dtype() -> None:
+    rng = np.random.default_rng(4)
+    lms = rng.uniform(-5, 5, (4, 3))
+    u32 = bearings(np.array([3.0, 4.0, 8.0]), lms).astype(np.float32)
+    s32 = bearings(np.zeros(3), lms).astype(np.float32)
+    got = navigation_field(u32, s32, EPS)
+    want = navigation_field(u32.astype(np.float64), s32.astype(np.float64), EPS)
+    for name in TERMS:
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    assert eps_upper_bound(s32, 1.5) == eps_upper_bound(s32.astype(np.float64), 1.5)
+
+
+def test_field_cached_home_terms_are_read_only() -> None:
+    """v* is shared with the cache of home terms: a caller writing to it must fail, not
+    change the next evaluation's v*."""
+    u = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    fv = navigation_field(u, u, EPS)
+    with pytest.raises(ValueError, match="read-only"):
+        fv.v_star[0] = 5.0
+
+
+def test_eps_upper_bound_takes_the_minimum_over_every_pair() -> None:
+    """Four bearings in 3-D (k != d); the smallest cosine is that of pair (1, 3), -0.36."""
+    u_star = np.array([[1.0, 0.0, 0.0], [0.8, 0.6, 0.0], [0.0, 0.6, 0.8], [0.0, -0.6, 0.8]])
+    assert eps_upper_bound(u_star, math.radians(90)) == pytest.approx(-0.36, abs=1e-12)
+
+
+@pytest.mark.parametrize(("u", "what"), [
+    (np.zeros((0, 3)), "k = 0"),
+    (np.ones((2, 4)) / 2.0, "d = 4"),
+    (np.ones((2, 1)), "d = 1"),
+])
+def test_field_rejects_shapes_outside_k_ge_1_and_d_in_2_3(u: np.ndarray, what: str) -> None:
+    with pytest.raises(ValueError, match="shape"):
+        navigation_field(u, u, EPS)
+
+
+def test_field_error_messages_name_the_input() -> None:
+    u = np.eye(3)[:2]
+    with pytest.raises(ValueError, match=r"^guard_margin must be >= 0, got -0.1$"):
+        navigation_field(u, u, 0.1, guard_margin=-0.1)
+    with pytest.raises(ValueError, match=r"^bearings must be finite$"):
+        navigation_field(np.array([[np.inf, 0, 0], [0, 1.0, 0]]), u, 0.1)
