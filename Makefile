@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck pytest clean
+.PHONY: demo test lint typecheck pytest clean mutate
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -25,6 +25,13 @@ pytest: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 test: lint typecheck pytest
+
+# Mutation testing (docs/testing.md), not part of `make test`: long, so niced, one child.
+# MUTANTS narrows it, e.g. make mutate MUTANTS='companion.core.field.*'.
+MUTANTS ?=
+mutate: $(STAMP)
+	HOMING_MUTATION=1 nice -n 19 $(BIN)/mutmut run --max-children 1 $(MUTANTS)
+	$(BIN)/python tests/mutation/score.py
 
 clean:
 	rm -rf $(VENV)

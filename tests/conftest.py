@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import os
 import socket
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+if os.environ.get("HOMING_MUTATION"):
+    # `make mutate`: mutmut's trampolines slow every call, so a deadline would count a slow
+    # mutant as killed; derandomised so that a mutant's verdict is the same from run to run.
+    settings.register_profile("mutation", deadline=None, derandomize=True, database=None)
+    settings.load_profile("mutation")
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "configs"
