@@ -17,7 +17,9 @@ not (8 of them; 2 more close to home in ``--min-dist 1 --max-dist 6``). The sear
 that from such starts the guarded field itself loses a landmark in about half the episodes
 (the guard bounds pairwise angles, not the gimbal's cone): the harsh-starts issue's safety
 filter, not this test, is where that is measured. Noise is off, so each episode is a fixed
-property of the field and the models; positions and velocities are rounded to the mm.
+property of the field and the models; positions and velocities are rounded to the mm. The
+search ran on the law before integral action (issue 10); the frame counts noted are those
+of the law with it, which keeps all six episodes of this kind.
 """
 
 from __future__ import annotations
@@ -36,19 +38,19 @@ WORLDS_DIR = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 
 EPISODES: list[tuple[str, list[float], list[float], str]] = [
     ("four_10m", [-6.471, 7.642, -1.436], [0.0, 0.0, 0.0],
-     "at rest 3.7 deg inside the edge, 1.4 m up, 2.2 m from a landmark; ablation: 1086 frames"),
+     "at rest 3.7 deg inside the edge, 1.4 m up, 2.2 m from a landmark; ablation: 1746 frames"),
     ("four_10m", [-0.286, 8.356, -6.501], [0.039, -0.911, 1.191],
-     "3.0 deg inside, 1.5 m/s toward the obstacle set; ablation: 1047 frames"),
+     "3.0 deg inside, 1.5 m/s toward the obstacle set; ablation: 1784 frames"),
     ("four_10m", [1.99, -9.367, -5.405], [-0.329, 1.006, 1.063],
-     "3.1 deg inside, 1.5 m/s toward the obstacle set; ablation: 1082 frames"),
+     "3.1 deg inside, 1.5 m/s toward the obstacle set; ablation: 1783 frames"),
     ("six", [9.938, -0.389, -4.708], [-1.264, -0.291, 0.754],
-     "3.0 deg inside, 5.1 m from a landmark, 1.5 m/s toward the obstacle set; ablation: 55"),
+     "3.0 deg inside, 5.1 m from a landmark, 1.5 m/s toward the obstacle set; ablation: 58"),
     ("default", [-6.658, 9.446, -7.273], [0.745, -0.813, 1.017],
-     "2.0 deg inside, 1.5 m/s toward the obstacle set; ablation: 25 frames"),
+     "2.0 deg inside, 1.5 m/s toward the obstacle set; ablation: 16 frames"),
     ("near_coincident", [-2.602, -0.84, -9.436], [0.511, 0.041, 1.41],
-     "2.5 deg inside, 3.7 m from home, 1.5 m/s toward the obstacle set; ablation: 8 frames"),
+     "2.5 deg inside, 3.7 m from home, 1.5 m/s toward the obstacle set; ablation: 3 frames"),
 ]
-MAX_TIME_S = 60.0
+MAX_TIME_S = 90.0
 
 
 def _spec(world: World, start: list[float], v0: list[float], law: str) -> EpisodeSpec:

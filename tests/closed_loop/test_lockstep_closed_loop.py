@@ -210,8 +210,10 @@ def test_lockstep_late_confirmed_landmark_is_not_pushed_out_of_the_cone() -> Non
     frame after B and C: aiming at B and C at once pushed A out of the cone for good (1353
     frames with a landmark outside it, arrival never declared). The law now leaves the gimbal
     alone until every landmark has been tracked once (companion.core.homing.ACQUIRE_S).
-    The episode is asserted to be that case (A first tracked after B and C), so a change that
-    makes it an ordinary episode fails here instead of leaving the regression untested."""
+    The episode is asserted to be that case (one landmark first tracked after the others:
+    since the vehicle's own noise stream of issue 10 it is C, a frame after A and B), so a
+    change that makes it an ordinary episode fails here instead of leaving the regression
+    untested (with ACQUIRE_S = 0 the late landmark is never tracked)."""
     world = load_world(WORLDS_DIR / "default.yaml")
     start = np.array([-2.2443352732033564, -4.035651333673516, -16.98773173486952])
     law = _FirstTracked()
@@ -219,7 +221,8 @@ def test_lockstep_late_confirmed_landmark_is_not_pushed_out_of_the_cone() -> Non
                                 dropout=0.1, law=law)).metrics
     first = law.first_s
     assert set(first) == {"A", "B", "C"}
-    assert first["A"] > max(first["B"], first["C"]), first
+    late = max(first, key=first.__getitem__)
+    assert first[late] > max(t for lid, t in first.items() if lid != late), first
     assert m["fov_violations"] == 0
     assert m["arrived"] and m["declared_arrived"]
     assert m["error_at_declaration_m"] <= 0.3

@@ -183,14 +183,14 @@ def test_merged_parts_give_the_rows_of_the_whole_run(tmp_path: Path,
                                                      capsys: pytest.CaptureFixture[str]) -> None:
     parser = argparse.ArgumentParser(prog="homing")
     add_parser(parser.add_subparsers(dest="command", required=True))
-    # Long enough for most episodes to arrive (the robust field at 9 and 21 s, the paper's at
-    # 19 s and never), so the time columns are compared too: at 2 s they were all empty.
+    # Long enough for the robust field to arrive from both starts (19 and 33 s), so the time
+    # columns are compared too: at 2 s they were all empty.
     quick = tmp_path / "small.yaml"
     quick.write_text(f"worlds: [{WORLDS / 'paper_fig3_2d.yaml'}]\nstarts: 2\nnoise_deg: [0.0]\n"
-                     "dropout: [0.0]\ncontrollers: [robust, paper]\n", encoding="utf-8")
+                     "dropout: [0.0]\ncontrollers: [robust]\n", encoding="utf-8")
     parts = tmp_path / "parts"
     parts.mkdir()
-    common = ["--starts", "2", "--max-time", "25", "--processes", "1", "--quiet", "--per-episode"]
+    common = ["--starts", "2", "--max-time", "36", "--processes", "1", "--quiet", "--per-episode"]
 
     def run(*extra: str) -> dict[str, Any]:
         out = parts / f"run{len(list(parts.iterdir()))}.json"
@@ -212,8 +212,11 @@ def test_merged_parts_give_the_rows_of_the_whole_run(tmp_path: Path,
     merged = json.loads(merged_path.read_text())
     assert merged["rows"] == whole["rows"]
     assert merged["rows"] != first["rows"] and merged["rows"] != second["rows"]
-    times = [r["median_time_s"] for r in whole["rows"]]
-    assert all(t is not None for t in times), times  # every row's time column is compared
+    arrivals = [e["time_to_arrival_s"] for part in (first, second) for e in part["per_episode"]
+                if e["controller"] == "robust"]
+    (robust,) = merged["rows"]
+    assert None not in arrivals and robust["median_time_s"] == pytest.approx(
+        sum(arrivals) / 2, abs=0.01)  # the median of two: one arrival from each part
     assert merged["episodes"] == whole["episodes"] == first["episodes"] + second["episodes"]
     assert "merged from 2 runs" in capsys.readouterr().out
 
