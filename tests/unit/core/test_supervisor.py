@@ -120,9 +120,78 @@ def test_supervisor_aborts_silently_when_disarmed_under_it() -> None:
     assert d.state is State.ABORT and d.action is Action.SILENT and d.finished
 
 
-def test_supervisor_rule_table_has_the_rules_these_tests_cover() -> None:
-    # A new rule without a test shows up here: keep the table and the tests in step.
-    assert len(RULES) == 16
+W, M, H, D = State.WAIT_LINK, State.WAIT_MODE, State.HOMING, State.HOLD
+ARR, STP, DONE, ABORT = State.ARRIVED, State.STOPPING, State.DONE, State.ABORT
+OK = {"link_ok": True, "mode_ok": True, "armed": True, "bearings_fresh": True, "field_ok": True,
+      "velocity_ok": True}
+
+# Every transition of the module docstring, written from it (not from RULES), one per rule and
+# source state: (from, inputs, seconds in the state, to, reason).
+TRANSITIONS: list[tuple[State, dict[str, bool], float, State, str]] = [
+    *[(s, {**OK, "stop_requested": True}, 0.5, STP, "stop requested") for s in (M, H, D, ARR)],
+    *[(s, {**OK, "link_ok": False, "stop_requested": True}, 0.5, DONE, "stop requested, no link")
+      for s in (W, M, H, D, ARR, STP)],
+    (W, {**OK, "stop_requested": True}, 0.5, DONE, "stop requested"),
+    (STP, {**OK, "stop_requested": True, "still": True}, 0.5, DONE, "stopped"),
+    (STP, {**OK, "stop_requested": True}, STOP_MAX_S, DONE, "stopped"),
+    *[(s, {**OK, "link_ok": False}, 0.5, W, "autopilot lost") for s in (M, H, D, ARR)],
+    *[(s, {**OK, "armed": False}, 0.5, ABORT, "disarmed") for s in (H, D, ARR)],
+    *[(s, {**OK, "mode_ok": False}, 0.5, M, "pilot left the mode") for s in (H, D)],
+    (W, OK, 0.5, M, "autopilot seen"),
+    (M, OK, 0.5, H, "homing"),
+    *[(M, {**OK, lost: False}, 0.5, D, "in mode, no bearings")
+      for lost in ("bearings_fresh", "field_ok", "velocity_ok")],
+    (H, {**OK, "arrived": True}, 0.5, ARR, "arrived"),
+    (H, {**OK, "bearings_fresh": False}, 0.5, D, "bearings lost"),
+    (H, {**OK, "field_ok": False}, 0.5, D, "under 2 landmarks"),
+    (H, {**OK, "velocity_ok": False}, 0.5, D, "no velocity"),
+    (D, OK, 0.5, H, "bearings back"),
+    (ARR, {**OK, "still": True}, 0.5, DONE, "arrived and still"),
+    (ARR, OK, STOP_MAX_S, DONE, "arrived and still"),
+]
+ACTION = {H: Action.ACCEL, D: Action.STOP, ARR: Action.STOP, STP: Action.STOP}
+
+
+@pytest.mark.parametrize(("source", "inputs", "elapsed_s", "target", "reason"), TRANSITIONS,
+                         ids=[f"{t[0].value}-{t[4]}-{n}" for n, t in enumerate(TRANSITIONS)])
+def test_supervisor_transition(source: State, inputs: dict[str, bool], elapsed_s: float,
+                               target: State, reason: str) -> None:
+    sup = Supervisor("ardupilot", "land", start_s=10.0)
+    sup.state = source
+
+    d = sup.step(Inputs(t_s=10.0 + elapsed_s, **inputs))
+
+    assert (d.state, d.reason, d.changed) == (target, reason, True)
+    assert d.action is ACTION.get(target, Action.SILENT)
+    assert d.finished is (target in (DONE, ABORT))
+    assert d.handover == ("land" if (source, target) == (ARR, DONE) else None)
+    assert sup.entered_s == 10.0 + elapsed_s
+
+
+@pytest.mark.parametrize(("source", "inputs", "elapsed_s"), [
+    (W, {}, 5.0), (M, {**OK, "armed": False}, 5.0), (H, OK, 5.0), (D, {**OK, "field_ok": False}, 5.0),
+    (ARR, OK, STOP_MAX_S - 0.01), (STP, {**OK, "stop_requested": True}, STOP_MAX_S - 0.01),
+    (DONE, {**OK, "stop_requested": True}, 5.0), (ABORT, {**OK, "link_ok": False}, 5.0)])
+def test_supervisor_stays_where_no_rule_holds(source: State, inputs: dict[str, bool],
+                                              elapsed_s: float) -> None:
+    sup = Supervisor(start_s=10.0)
+    sup.state = source
+
+    d = sup.step(Inputs(t_s=10.0 + elapsed_s, **inputs))
+
+    assert (d.state, d.changed, d.reason) == (source, False, "")
+    assert sup.entered_s == 10.0
+
+
+def test_supervisor_every_rule_from_every_source_state_has_a_transition_test() -> None:
+    """Coverage of the table, not a count: each (source, target, reason) of RULES is one of
+    TRANSITIONS and each of TRANSITIONS is a rule. A rule added without a test, removed, or
+    with its target changed fails here (and its transition test fails too)."""
+    covered = {(s, t, r) for s, _, _, t, r in TRANSITIONS}
+    rules = {(s, rule.target, rule.reason) for rule in RULES for s in rule.sources}
+
+    assert rules - covered == set(), "rules without a transition test"
+    assert covered - rules == set(), "transition tests without a rule"
 
 
 def test_supervisor_statustext_fits_mavlink() -> None:
