@@ -1,0 +1,186 @@
+"""The bearing-only arrival test (CONTRACT section 3): ArrivalMonitor and the law's per-instant
+``arrival_condition``.
+
+Each clause is tested on both sides of its threshold with hand-made samples: the angle of the
+window's mean v to v*, the largest |mean delta_ij| (``max_delta``), the window's mean reported
+velocity, the two half-windows agreeing (the vehicle did not cross the region), the hold, the
+resets; and ``smoothing: none``, which tests each instant on the law's ``arrival_condition``
+(angle, ``delta_abs_max``, speed).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from companion.core.field import FieldValue
+from companion.core.homing import (
+    ArrivalMonitor,
+    ArrivalThresholds,
+    HomingLaw,
+    HomingParams,
+    HomingStep,
+)
+from companion.core.types import TrackedBearings
+
+TH = ArrivalThresholds(max_angle_rad=math.radians(1.0), max_delta=0.005, max_speed_m_s=0.2,
+                       hold_s=1.0)
+V_STAR = np.array([0.0, 0.0, 1.0])
+DT = 0.02
+
+
+def field(angle_deg: float = 0.0, deltas: tuple[float, ...] = (0.0, 0.0, 0.0)) -> FieldValue:
+    """A field value whose v is ``angle_deg`` from v* (about the x axis) with these deltas."""
+    a = math.radians(angle_deg)
+    v = np.array([0.0, math.sin(a), math.cos(a)])
+    d = np.array(deltas)
+    zero = np.zeros(3)
+    return FieldValue(f=zero, f_t=zero, f_n=zero, v=v, v_star=V_STAR, delta_min=float(d.min()),
+                      pair=(0, 1), delta_range=float(d.mean()), g_t=0.0, g_n=0.0, s=0.0,
+                      delta_abs_max=float(np.abs(d).max()), max_pair_angle_rad=1.0, deltas=d)
+
+
+def step(fv: FieldValue | None, all_visible: bool = True, condition: bool = True) -> HomingStep:
+    return HomingStep(fv, None, None, ("A", "B", "C"), all_visible, condition, None)
+
+
+def feed(monitor: ArrivalMonitor, samples: list[tuple[HomingStep, np.ndarray]], t0: float = 0.0
+         ) -> list[bool]:
+    return [monitor.update(t0 + n * DT, s, vel) for n, (s, vel) in enumerate(samples)]
+
+
+STILL = np.zeros(3)
+
+
+def test_arrival_declared_once_the_samples_span_hold_s() -> None:
+    got = feed(ArrivalMonitor(TH), [(step(field()), STILL)] * 60)
+    first = got.index(True)
+    assert first * DT == pytest.approx(TH.hold_s)
+    assert all(got[first:])
+
+
+@pytest.mark.parametrize(("delta", "declared"), [(0.0049, True), (-0.0049, True),
+                                                 (0.0051, False), (-0.0051, False)])
+def test_arrival_needs_every_mean_delta_under_max_delta(delta: float, declared: bool) -> None:
+    """The delta half of the test: v = v* exactly, one pair's mean |delta| either side of 0.005."""
+    got = feed(ArrivalMonitor(TH), [(step(field(0.0, (0.0, delta, 0.001))), STILL)] * 60)
+    assert got[-1] is declared
+
+
+@pytest.mark.parametrize(("angle_deg", "declared"), [(0.95, True), (1.05, False)])
+def test_arrival_needs_the_mean_v_within_max_angle(angle_deg: float, declared: bool) -> None:
+    got = feed(ArrivalMonitor(TH), [(step(field(angle_deg)), STILL)] * 60)
+    assert got[-1] is declared
+
+
+def test_arrival_averages_the_noise_out_of_the_deltas_and_the_speed() -> None:
+    """Alternating samples: each instant fails (|delta| 0.008, 0.3 m/s) but the window's means
+    (delta 0.001, speed 0.02 m/s) pass; the half-windows agree."""
+    a = (step(field(0.0, (0.009, 0.0, 0.0))), np.array([0.32, 0.0, 0.0]))
+    b = (step(field(0.0, (-0.007, 0.0, 0.0))), np.array([-0.28, 0.0, 0.0]))
+    got = feed(ArrivalMonitor(TH), [a, b] * 30)
+    assert got[-1] is True
+
+
+@pytest.mark.parametrize(("vel", "declared"), [((0.19, 0.0, 0.0), True), ((0.0, 0.15, 0.15), False)])
+def test_arrival_needs_the_mean_reported_velocity_under_max_speed(vel: tuple[float, ...],
+                                                                  declared: bool) -> None:
+    got = feed(ArrivalMonitor(TH), [(step(field()), np.array(vel))] * 60)
+    assert got[-1] is declared
+
+
+@pytest.mark.parametrize(("first", "second", "declared"), [
+    # The 51 samples split 25 | 26, so the second half's mean carries one sample of the first.
+    ((0.9, (0.0,) * 3), (-0.9, (0.0,) * 3), True),   # halves 1.73 deg apart: under 2 max_angle
+    ((1.1, (0.0,) * 3), (-1.1, (0.0,) * 3), False),  # 2.12 deg apart: it moved through home
+    ((0.0, (0.0048, 0.0, 0.0)), (0.0, (-0.0048, 0.0, 0.0)), True),   # 0.0092 < 2 max_delta
+    ((0.0, (0.0055, 0.0, 0.0)), (0.0, (-0.0055, 0.0, 0.0)), False),  # 0.0106
+])
+def test_arrival_needs_both_half_windows_to_agree(first: tuple[float, tuple[float, ...]],
+                                                  second: tuple[float, tuple[float, ...]],
+                                                  declared: bool) -> None:
+    """The window's means are at home either way; the halves tell a pass through it from a
+    stop (the reported velocity says nothing here: it is zero throughout)."""
+    a = [(step(field(first[0], first[1])), STILL)] * 26
+    b = [(step(field(second[0], second[1])), STILL)] * 25
+    got = feed(ArrivalMonitor(TH), a + b)
+    assert got[-1] is declared
+
+
+@pytest.mark.parametrize("lost", ["no field", "a landmark out of view"])
+def test_arrival_window_restarts_when_the_field_or_a_landmark_goes(lost: str) -> None:
+    monitor = ArrivalMonitor(TH)
+    good = [(step(field()), STILL)] * 40
+    gap = step(None) if lost == "no field" else step(field(), all_visible=False)
+    got = feed(monitor, [*good, (gap, STILL), *good, *good])
+    assert not any(got[:41 + 49])  # 40 good samples, the gap, then the hold again from zero
+    assert got[41 + 50] is True
+
+
+def test_arrival_window_restarts_when_the_pairs_change() -> None:
+    monitor = ArrivalMonitor(TH)
+    got = feed(monitor, [(step(field(0.0, (0.0,) * 3)), STILL)] * 40
+               + [(step(field(0.0, (0.0,) * 6)), STILL)] * 51)
+    assert not any(got[:90]) and got[90] is True
+
+
+def test_arrival_without_smoothing_tests_each_instant_of_the_law() -> None:
+    monitor = ArrivalMonitor(TH, smoothing="none")
+    ok, bad = step(field(), condition=True), step(field(), condition=False)
+    got = feed(monitor, [(ok, STILL)] * 30 + [(bad, STILL)] + [(ok, STILL)] * 51)
+    assert not any(got[:81]) and got[81] is True
+    fast = feed(ArrivalMonitor(TH, smoothing="none"),
+                [(ok, np.array([0.0, 0.0, 0.2]))] * 60)  # an instantaneous speed at the limit
+    assert not any(fast)
+
+
+def test_arrival_monitor_refuses_an_unknown_smoothing() -> None:
+    with pytest.raises(ValueError, match="smoothing must be 'window' or 'none', got 'mean'"):
+        ArrivalMonitor(TH, smoothing="mean")
+
+
+def _law() -> HomingLaw:
+    home = np.array([[0.5, 0.0, 0.866], [-0.25, 0.433, 0.866], [-0.25, -0.433, 0.866]])
+    home /= np.linalg.norm(home, axis=1, keepdims=True)
+    return HomingLaw(HomingParams(landmark_ids=("A", "B", "C"), home_bearings=home,
+                                  fov_rad=math.radians(100.0), eps=0.05, arrival=TH))
+
+
+def _widened(law: HomingLaw, target_delta: float) -> np.ndarray:
+    """Home bearings with landmark A tilted (toward +x, away from B and C) until the largest
+    |delta_ij| is ``target_delta`` (bisection)."""
+    home = law.params.home_bearings
+    lo, hi = 0.0, 0.1
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        u = home.copy()
+        u[0] = u[0] + mid * np.array([1.0, 0.0, 0.0])
+        u[0] /= np.linalg.norm(u[0])
+        d = np.abs(u @ u.T - home @ home.T).max()
+        lo, hi = (mid, hi) if d < target_delta else (lo, mid)
+    return u
+
+
+@pytest.mark.parametrize(("delta", "passes"), [(0.0045, True), (0.0055, False)])
+def test_law_arrival_condition_reads_delta_abs_max(delta: float, passes: bool) -> None:
+    """The per-instant test of ``smoothing: none``: v within 1 deg of v* here in both cases, so
+    the largest |delta_ij| (FieldValue.delta_abs_max) decides."""
+    law = _law()
+    u = _widened(law, delta)
+    hs = law.step(TrackedBearings(0.0, ("A", "B", "C"), u), np.zeros(3))
+    assert hs.field is not None
+    assert hs.field.delta_abs_max == pytest.approx(delta, rel=1e-6)
+    assert hs.field.angle_to_home_rad < TH.max_angle_rad
+    assert hs.arrival_condition is passes
+
+
+def test_law_arrival_condition_needs_every_landmark_and_a_slow_vehicle() -> None:
+    law = _law()
+    home = law.params.home_bearings
+    at_home = TrackedBearings(0.0, ("A", "B", "C"), home)
+    assert law.step(at_home, np.array([0.0, 0.19, 0.0])).arrival_condition
+    assert not law.step(at_home, np.array([0.0, 0.21, 0.0])).arrival_condition
+    two = TrackedBearings(0.0, ("A", "B"), home[:2])
+    assert not law.step(two, np.zeros(3)).arrival_condition
