@@ -64,8 +64,20 @@ def _summary(name: str, ms: list[dict[str, Any]]) -> str:
     t = [m["time_to_arrival_s"] for m in ms if m["arrived"]]
     med = f"{np.median(t):.1f}" if t else "-"
     p90 = f"{np.percentile(t, 90):.1f}" if t else "-"
+    declared = [m["error_at_declaration_m"] for m in ms if m["declared_arrived"]]
+    farthest = f"{max(declared):.3f} m" if declared else "-"
     return (f"{name}: {len(t)}/{len(ms)} arrived, median {med} s, p90 {p90} s, "
-            f"FOV-violating episodes {sum(m['fov_violations'] > 0 for m in ms)}")
+            f"FOV-violating episodes {sum(m['fov_violations'] > 0 for m in ms)}, "
+            f"{len(declared)}/{len(ms)} declared, farthest declaration {farthest}")
+
+
+def _assert_every_episode_declared_near_home(ms: list[dict[str, Any]]) -> None:
+    """README (Arrival thresholds): every episode declared arrival, none farther than 0.3 m."""
+    never = [n for n, m in enumerate(ms) if not m["declared_arrived"]]
+    assert not never, f"episodes that never declared arrival: {never}"
+    far = [(n, m["error_at_declaration_m"]) for n, m in enumerate(ms)
+           if m["error_at_declaration_m"] > 0.3]
+    assert not far, f"declared farther than 0.3 m from home: {far}"
 
 
 @pytest.fixture(scope="module", params=SHIPPED, ids=lambda p: p.stem)
@@ -115,9 +127,7 @@ def test_lockstep_robust_noise_free_arrives_from_every_start(world: World) -> No
     assert all(m["time_to_arrival_s"] <= world.file.max_time_s for m in ms)
     assert sum(m["fov_violations"] for m in ms) == 0
     # The companion's own bearing-only verdict comes, and close to home.
-    declared = [m["error_at_declaration_m"] for m in ms if m["declared_arrived"]]
-    assert len(declared) >= 0.9 * len(ms)
-    assert max(declared) <= 0.3
+    _assert_every_episode_declared_near_home(ms)
 
 
 def test_lockstep_robust_noisy_arrives_98_percent(world: World) -> None:
@@ -125,7 +135,7 @@ def test_lockstep_robust_noisy_arrives_98_percent(world: World) -> None:
     print(_summary(f"{world.source} robust, 0.5 deg noise, 5 % dropouts", ms))
     assert sum(m["arrived"] for m in ms) >= math.ceil(0.98 * len(ms))
     assert sum(m["fov_violations"] for m in ms) == 0
-    assert all((m["error_at_declaration_m"] or 0.0) <= 0.3 for m in ms)
+    _assert_every_episode_declared_near_home(ms)
 
 
 def test_lockstep_paper_field_never_breaks_the_fov(world: World) -> None:
