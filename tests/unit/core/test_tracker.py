@@ -9,7 +9,13 @@ import pytest
 
 from companion.core.measurement import add_angular_noise
 from companion.core.stacked_tracker import StackedBearingTracker
-from companion.core.tracker import BearingTracker, field_ready, home_bearings_for
+from companion.core.tracker import (
+    BearingTracker,
+    field_ready,
+    home_bearings_for,
+    mahalanobis2,
+    measurement_noise,
+)
 from companion.core.types import BearingFrame, Detection, TrackedBearings
 
 SIGMA = math.radians(0.5)
@@ -225,3 +231,101 @@ def test_home_bearings_for_follows_tracked_order() -> None:
     tracked = TrackedBearings(0.0, ("C", "A"), np.zeros((2, 3)))
 
     np.testing.assert_array_equal(home_bearings_for(tracked, ("A", "B", "C"), home), home[[2, 0]])
+
+
+# Edges found by mutants that survived the tests above (tests/mutation/equivalent.md lists the
+# ones no test can tell apart).
+
+
+def test_tracker_defaults_are_the_documented_ones(engine: Tracker) -> None:
+    tracker = engine(["A"])
+    assert tracker.noise_rad == pytest.approx(math.radians(0.5)) and tracker.hold_s == 0.3
+    assert (tracker.confirm_frames, tracker.rate_psd, tracker.init_rate_std) == (3, 0.005, 0.5)
+    assert (tracker.gated_out, tracker.last_accepted) == (0, 0)
+    empty = tracker.estimate(2.5)
+    assert empty.stamp_s == 2.5 and empty.landmark_ids == () and empty.bearings_ned.shape == (0, 3)
+
+
+def test_tracker_estimate_carries_the_control_time(engine: Tracker) -> None:
+    tracker = engine(["A"], confirm_frames=1)
+    tracker.update(frame(1.0, A=unit(1, 0, 1)))
+    assert tracker.estimate(1.25).stamp_s == 1.25
+
+
+def test_tracker_ignores_a_frame_with_the_same_stamp(engine: Tracker) -> None:
+    tracker = engine(["A"], confirm_frames=2)
+    tracker.update(frame(1.0, A=unit(1, 0, 1)))
+
+    tracker.update(frame(1.0, A=unit(1, 0, 1)))
+
+    assert tracker.last_accepted == 0
+    assert tracker.usable_ids(1.0) == ()  # a second frame at 1.0 s would have confirmed A
+
+
+def _gate_offset(d: int, m2: float, dt: float = 1 / 30) -> tuple[np.ndarray, np.ndarray]:
+    """A first bearing z0 and a second z1 whose squared Mahalanobis distance to the prediction
+    is ``m2``, from the filter's equations written out (defaults: 0.5 deg, psd 0.005, 0.5/s)."""
+    sigma, psd, rate_std = math.radians(0.5), 0.005, 0.5
+    z0 = np.eye(d)[-1]
+    r = sigma**2 * (np.eye(d) - np.outer(z0, z0)) + 0.01 * sigma**2 * np.outer(z0, z0)
+    a_pred = r + dt**2 * rate_std**2 * np.eye(d) + psd * dt**3 / 3 * np.eye(d)
+    s = a_pred + r  # S = H P H^T + R at the predicted bearing, which is z0
+    t = np.eye(d)[0]
+    scale = math.sqrt(m2 / float(t @ np.linalg.solve(s, t)))
+    return z0, z0 + scale * t
+
+
+@pytest.mark.parametrize(("d", "m2", "gated"), [(2, 13.0, False), (2, 14.6, True),
+                                               (3, 14.6, False), (3, 17.0, True)])
+def test_tracker_default_gate_is_the_chi2_999_point_of_the_dimension(
+        engine: Tracker, d: int, m2: float, gated: bool) -> None:
+    """13.816 for 2 degrees of freedom, 16.266 for 3: a distance of 14.6 passes in 3-D only."""
+    z0, z1 = _gate_offset(d, m2)
+    tracker = engine(["A"])
+    tracker.update(frame(0.0, A=z0))
+
+    tracker.update(frame(1 / 30, A=z1))
+
+    assert tracker.gated_out == int(gated)
+
+
+def test_tracker_custom_gate_replaces_the_default(engine: Tracker) -> None:
+    z0, z1 = _gate_offset(3, 4.0)
+    tracker = engine(["A"], gate_chi2=3.0)
+    tracker.update(frame(0.0, A=z0))
+
+    tracker.update(frame(1 / 30, A=z1))
+
+    assert tracker.gated_out == 1
+
+
+@pytest.mark.parametrize("d", [1, 2, 3, 4, 6])
+def test_mahalanobis2_is_y_s_inverse_y_in_every_dimension(d: int) -> None:
+    rng = np.random.default_rng(d)
+    a = rng.normal(size=(d, d))
+    s = a @ a.T + 0.1 * np.eye(d)
+    y = rng.normal(size=d)
+    assert mahalanobis2(y, s) == pytest.approx(float(y @ np.linalg.inv(s) @ y), rel=1e-10)
+
+
+def test_measurement_noise_of_a_zero_vector_is_isotropic() -> None:
+    np.testing.assert_allclose(measurement_noise(np.zeros(3), 0.01), 1e-4 * np.eye(3), atol=1e-18)
+
+
+def test_home_bearings_for_gives_float64_rows() -> None:
+    home = np.eye(3, dtype=np.float32)
+    tracked = TrackedBearings(0.0, ("B",), np.zeros((1, 3)))
+    out = home_bearings_for(tracked, ("A", "B", "C"), home)
+    assert out.dtype == np.float64
+
+
+def test_tracker_reset_forgets_every_track_and_the_last_stamp(engine: Tracker) -> None:
+    tracker = engine(["A"], confirm_frames=1)
+    tracker.update(frame(5.0, A=unit(1, 0, 1)))
+    assert tracker.usable_ids(5.0) == ("A",)
+
+    tracker.reset()
+
+    assert tracker.usable_ids(5.0) == () and tracker.estimate(5.0).landmark_ids == ()
+    tracker.update(frame(1.0, A=unit(0, 1, 1)))  # older than before the reset: taken now
+    np.testing.assert_allclose(tracker.estimate(1.0).bearings_ned[0], unit(0, 1, 1))
