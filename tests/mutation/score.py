@@ -7,11 +7,12 @@ past its timeout), survived, equivalent, not run, and the score
 
     killed / (mutants run - equivalent)
 
-against the targets of issue 11: 90 % in companion/core and companion/protocol, 80 % in the
-mock autopilot's rules. Survivors that are not listed as equivalent are printed by name
-(``mutmut show NAME`` shows the diff). Exit status 1 when a module with results misses its
-target or an unlisted survivor remains; listed names that are no longer survivors (killed
-by a new test, or renumbered by a code change) are reported so the list stays true.
+(a timeout counts as killed, and is shown apart) against the targets of issue 11: 90 % in
+companion/core and companion/protocol, 80 % in the mock autopilot's rules. Survivors that
+are not listed as equivalent are printed by name (``mutmut show NAME`` shows the diff).
+Exit status 1 when a module with results misses its target or an unlisted survivor
+remains; listed names that are no longer survivors (killed by a new test, or renumbered by
+a code change) are reported so the list stays true.
 
     .venv/bin/python tests/mutation/score.py [--markdown]
 """
@@ -27,7 +28,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 EQUIVALENT = Path(__file__).resolve().parent / "equivalent.md"
-KILLED = {1, 3, -24, 24, 36, 152, 255}  # a failing test; a timeout (SIGXCPU) counts as detected
+FAILED = {1, 3}  # a test failed (3: pytest's internal error, as mutmut counts it)
+TIMEOUT = {-24, 24, 36, 152, 255}  # ran past its time limit (SIGXCPU): counted as detected
+KILLED = FAILED | TIMEOUT
 SURVIVED = 0
 MOCK_RULES = ("sim.autopilot.mock", "sim.autopilot.guidance", "sim.autopilot.commands")
 NAME = re.compile(r"`([\w.]+__mutmut_\d+)`")
@@ -46,7 +49,11 @@ def results(mutants_dir: Path) -> dict[str, dict[str, int | None]]:
     """module -> {mutant name: exit code (None: not run)} from mutmut's meta files."""
     out: dict[str, dict[str, int | None]] = {}
     for meta in sorted(mutants_dir.rglob("*.py.meta")):
-        codes = json.loads(meta.read_text(encoding="utf-8"))["exit_code_by_key"]
+        try:
+            codes = json.loads(meta.read_text(encoding="utf-8"))["exit_code_by_key"]
+        except (json.JSONDecodeError, KeyError):
+            print(f"{meta}: unreadable (a run is writing it?), skipped", file=sys.stderr)
+            continue
         if codes:
             module = ".".join(meta.relative_to(mutants_dir).with_suffix("").with_suffix("").parts)
             out[module] = codes
@@ -67,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     for module, codes in results(args.mutants).items():
         count = Counter("not run" if c is None else "killed" if c in KILLED
                         else "survived" if c == SURVIVED else "other" for c in codes.values())
+        timeouts = sum(c in TIMEOUT for c in codes.values())
         survivors = {n for n, c in codes.items() if c == SURVIVED}
         survivors_all |= survivors
         equivalent = survivors & listed
@@ -78,14 +86,17 @@ def main(argv: list[str] | None = None) -> int:
         score = count["killed"] / denominator if denominator else None
         if score is not None and score < target(module):
             failing.append(module)
-        rows.append((module, len(codes), count["killed"], count["survived"], len(equivalent),
-                     count["not run"], count["other"], score))
-    head = ("module", "mutants", "killed", "survived", "equivalent", "not run", "other", "score")
+        rows.append((module, len(codes), count["killed"], timeouts, count["survived"],
+                     len(equivalent), count["not run"], count["other"], score))
+    head = ("module", "mutants", "killed", "of which timeout", "survived", "equivalent",
+            "not run", "other", "score")
     if args.markdown:
         print("| " + " | ".join(head) + " |")
         print("|" + " --- |" * len(head))
     else:
-        print(f"{head[0]:<36}" + "".join(f"{h:>11}" for h in head[1:]))
+        short = ("mutants", "killed", "timeout", "survived", "equivalent", "not run", "other",
+                 "score")
+        print(f"{head[0]:<36}" + "".join(f"{h:>11}" for h in short))
     for module, *nums, score in rows:
         text = "-" if score is None else f"{100 * score:.1f} %"
         if args.markdown:
