@@ -213,7 +213,8 @@ def test_demo_camera_outage_occlusion_and_garbage(fault_flights: dict[str, Any])
     assert ("HOMING", "ARRIVED", "arrived") in trans
     # Garbage changed nothing but the rejected counters.
     assert m["bearing_msgs_rejected"] >= 10
-    assert m["mavlink_rejected"] is not None
+    # Each random datagram is its own frame boundary, so each is rejected at least once.
+    assert m["mavlink_rejected"] >= fault_flights["garbage_sent"]
     assert m["mavlink_rejected"] + m["mavlink_bytes_discarded"] >= 1000
     assert m["fov_violations"] == 0
 
