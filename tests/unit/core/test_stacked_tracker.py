@@ -121,3 +121,17 @@ def test_stacked_engine_gates_at_least_once_in_the_fault_sequence() -> None:
         tracker.update(frame)
 
     assert tracker.gated_out > 20
+
+
+def test_stacked_engine_applies_an_id_repeated_three_times_in_order() -> None:
+    a = _unit(np.array([1.0, 0.0, 1.0]))
+    frames = [BearingFrame(n / 30, (Detection("L0", a), Detection("L1", a))) for n in range(5)]
+    b = _unit(np.array([1.0, 0.01, 1.0]))
+    c = _unit(np.array([1.0, -0.01, 1.0]))
+    frames.append(BearingFrame(6 / 30, (Detection("L0", a), Detection("L0", b),
+                                        Detection("L0", c), Detection("L1", a))))
+    frames += [BearingFrame(n / 30, (Detection("L0", a),)) for n in range(7, 10)]
+
+    used, estimated = assert_same(frames, 2)
+
+    assert used == 2 * 5 + 4 + 3 and estimated > 0

@@ -329,3 +329,13 @@ def test_tracker_reset_forgets_every_track_and_the_last_stamp(engine: Tracker) -
     assert tracker.usable_ids(5.0) == () and tracker.estimate(5.0).landmark_ids == ()
     tracker.update(frame(1.0, A=unit(0, 1, 1)))  # older than before the reset: taken now
     np.testing.assert_allclose(tracker.estimate(1.0).bearings_ned[0], unit(0, 1, 1))
+
+
+def test_tracker_keeps_a_track_refreshed_exactly_hold_s_ago(engine: Tracker) -> None:
+    """Dropped only when *longer* than hold_s without a measurement (0.25 s is exact in binary)."""
+    tracker = engine(["A"], hold_s=0.25, confirm_frames=2)
+    tracker.update(frame(0.0, A=unit(1, 0, 1)))
+
+    tracker.update(frame(0.25, A=unit(1, 0, 1)))
+
+    assert tracker.usable_ids(0.25) == ("A",)  # the second measurement confirmed the track
