@@ -13,7 +13,8 @@ How they were found: ``bench/fov_guard_search.py`` (``--starts 30``, the shipped
 positions from ``random_starts(..., margin_deg=0.5)`` kept within 4 deg of the edge, at 2-15 m
 from home, speeds 0, 1.5 and 3 m/s along ``widening_direction``; noise off) flew 375
 episodes a law; these are the ones where the guarded field kept the cone and the ablation did
-not (8 of them; 2 more close to home in ``--min-dist 1 --max-dist 6``). The search also found
+not (8 of them; 2 more close to home with ``--min-dist 1 --max-dist 6``, in
+``bench/results/fov_guard_search_close.txt``). The search also found
 that from such starts the guarded field itself loses a landmark in about half the episodes
 (the guard bounds pairwise angles, not the gimbal's cone): the harsh-starts issue's safety
 filter, not this test, is where that is measured. Noise is off, so each episode is a fixed
