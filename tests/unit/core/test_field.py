@@ -350,17 +350,22 @@ def test_field_is_finite_and_bounded_everywhere(scene: tuple[np.ndarray, ...], t
 
 
 def test_field_terms_with_coincident_desired_bearings_skip_that_pair() -> None:
-    """Landmark 3 behind landmark 1 as seen from home: one pair of equal u*, left out of the
-    deltas and the pair (eq. (chosenpair)); every term as the transcription says."""
+    """Landmark 1 behind landmark 0 as seen from home: pair (0, 1) has equal u*, left out of
+    the deltas and the pair (eq. (chosenpair)); every term as the transcription says."""
     rng = np.random.default_rng(5)
     home = np.zeros(3)
     lms = rng.uniform(-5, 5, (3, 3))
-    lms = np.vstack([lms, home + 2.0 * (lms[1] - home)])
-    for x in rng.uniform(-9, 9, (20, 3)):
+    lms = np.vstack([lms[:1], home + 2.0 * (lms[0] - home), lms[1:]])
+    pairs = set()
+    for x in rng.uniform(-9, 9, (60, 3)):
         u, u_star = bearings(x, lms), bearings(home, lms)
         want = reference_paper_terms(u, u_star, EPS)
         assert len(want["deltas"]) == 5
         assert_terms_equal(navigation_field(u, u_star, EPS), want)
+        pairs.add(want["pair"])
+    # The argmin lands on (2, 3) too, where row indices not filtered like the deltas would
+    # name (1, 3): the mask must apply to both.
+    assert {(1, 3), (2, 3)} <= pairs
 
 
 def test_field_with_every_desired_bearing_equal_has_no_pair_and_no_normal_term() -> None:
@@ -436,11 +441,26 @@ def test_field_computes_in_double_precision_whatever_the_input_dtype() -> None:
 
 def test_field_cached_home_terms_are_read_only() -> None:
     """v* is shared with the cache of home terms: a caller writing to it must fail, not
-    change the next evaluation's v*."""
-    u = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-    fv = navigation_field(u, u, EPS)
+    change the next evaluation's v*. (Home bearings of their own, so that the cache entry is
+    made by this test and not by an earlier one.)"""
+    u = unit(np.array([0.123, 0.456, 0.789])), unit(np.array([-0.321, 0.654, 0.987]))
+    fv = navigation_field(np.array(u), np.array(u), EPS)
     with pytest.raises(ValueError, match="read-only"):
         fv.v_star[0] = 5.0
+
+
+def test_field_equal_bearings_whose_cosine_rounds_above_one() -> None:
+    a = np.array([0.36486176735685877, 0.9240647543268905, -0.11393077078653184])
+    u = np.vstack([a, a])
+    assert float(u[0] @ u[1]) > 1.0  # rounding: acos of it would raise
+    fv = navigation_field(u, np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), EPS)
+    assert fv.max_pair_angle_rad == 0.0
+
+
+def test_field_tangential_gain_must_be_positive() -> None:
+    u = np.eye(3)[:2]
+    with pytest.raises(ValueError, match=r"^tangential_gain must be positive, got 0.0$"):
+        navigation_field(u, u, 0.1, tangential_gain=0.0)
 
 
 def test_eps_upper_bound_takes_the_minimum_over_every_pair() -> None:

@@ -180,7 +180,17 @@ def test_supervisor_stays_where_no_rule_holds(source: State, inputs: dict[str, b
     d = sup.step(Inputs(t_s=10.0 + elapsed_s, **inputs))
 
     assert (d.state, d.changed, d.reason) == (source, False, "")
+    assert d.finished is (source in (DONE, ABORT)) and d.handover is None
     assert sup.entered_s == 10.0
+
+
+def test_supervisor_defaults_hand_over_hold_after_arrival() -> None:
+    sup = Supervisor()
+    sup.state = ARR
+
+    d = sup.step(Inputs(t_s=1.0, **OK, still=True))
+
+    assert (d.state, d.handover) == (DONE, "hold")
 
 
 def test_supervisor_every_rule_from_every_source_state_has_a_transition_test() -> None:
