@@ -5,6 +5,7 @@ is the process: its signal handlers, the loop that turns the request into zero-v
 setpoints (CONTRACT section 6: never end on an acceleration), and the exit status 0 that
 README promises for a signal. The companion is stopped mid-flight, 2 s into HOMING, far from
 home; the truth the sim streams shows the vehicle braking under the stop setpoints.
+(Measured 19 s for both signals on a loaded machine.)
 """
 
 from __future__ import annotations
@@ -90,7 +91,8 @@ def test_fly_stops_with_zero_velocity_setpoints_and_exits_0_on_signal(tmp_path: 
                 ticks = [r for r in _records(files.log) if r["kind"] == "tick"]
                 if homing_since is None and ticks and ticks[-1]["state"] == "HOMING":
                     homing_since = time.monotonic()
-                if homing_since is not None and time.monotonic() - homing_since >= 2.0:
+                if homing_since is not None and time.monotonic() - homing_since >= 2.0 and \
+                        ticks[-1]["state"] == "HOMING":
                     break
             assert homing_since is not None, f"never HOMING: {(tmp_path / 'fly.err').read_text()}"
             _drain_truth(truth_sock, truth)
@@ -111,7 +113,11 @@ def test_fly_stops_with_zero_velocity_setpoints_and_exits_0_on_signal(tmp_path: 
     stopping = [r for r in records if r["kind"] == "tick" and r["state"] == "STOPPING"]
     assert status == 0, (tmp_path / "fly.err").read_text()
     assert "Traceback" not in (tmp_path / "fly.err").read_text()
-    assert ("HOMING", "STOPPING", "stop requested") in changes
+    # Signalled in HOMING; on a loaded machine a camera frame late by more than the tracker's
+    # hold can put it in HOLD (also flying, also stop setpoints) in the tick the signal lands.
+    into_stop = [c for c in changes if c[1] == "STOPPING"]
+    assert len(into_stop) == 1 and into_stop[0][0] in ("HOMING", "HOLD"), changes
+    assert into_stop[0][2] == "stop requested"
     assert changes[-1][1] == "DONE" and changes[-1][2] == "stopped"
     assert stopping and all(t["action"] == "stop" for t in stopping)
     last = [r for r in records if r["kind"] == "tick"][-1]
