@@ -116,3 +116,9 @@ def test_gimbal_axis_of_one_bearing_is_that_bearing_in_double() -> None:
     axis = gimbal_axis(one)
     assert axis is not None and axis.dtype == np.float64
     np.testing.assert_allclose(axis, one[0].astype(np.float64) / np.linalg.norm(one[0]))
+
+
+def test_double_integrator_above_max_speed_never_accelerates_along_v() -> None:
+    v = np.array([5.0001, 0.0, 0.0])
+    f = np.array([2.5, 0.0, 0.0])  # 3 f - 1.2 v = 1.5 along v: forward, so nothing is kept
+    np.testing.assert_array_equal(double_integrator_accel(f, v, GAINS), 0.0)

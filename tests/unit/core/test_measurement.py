@@ -132,3 +132,25 @@ def test_angular_noise_cov_is_computed_in_double_precision() -> None:
     u32 = np.array([0.48, 0.6, 0.64], dtype=np.float32)
     np.testing.assert_array_equal(angular_noise_cov(u32, 0.01),
                                   angular_noise_cov(u32.astype(np.float64), 0.01))
+
+
+def test_bearings_from_slow_path_keeps_rows_under_a_metre() -> None:
+    got = bearings_from(np.zeros(3), np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.5]]))
+    np.testing.assert_array_equal(got, [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+@pytest.mark.parametrize("u", [[0.0, 1.0, 0.0], [math.sqrt(0.5), math.sqrt(0.5), 0.0],
+                               [math.sqrt(0.5), 0.0, math.sqrt(0.5)]])
+def test_tangent_basis_is_finite_where_a_fixed_helper_would_be_parallel(u: list[float]) -> None:
+    basis = tangent_basis(np.array(u))
+    assert np.all(np.isfinite(basis))
+    np.testing.assert_allclose(basis @ basis.T, np.eye(2), atol=1e-12)
+
+
+def test_mean_bearing_of_one_bearing_and_of_none_in_double() -> None:
+    one = np.array([[0.6, 0.8]], dtype=np.float32)
+    got = mean_bearing(one)
+    assert got.dtype == np.float64 and got.shape == (2,)
+    np.testing.assert_allclose(got, [0.6, 0.8], atol=1e-7)
+    undefined = mean_bearing(np.array([[1.0, 0.0], [-1.0, 0.0]]))
+    assert undefined.shape == (2,) and undefined.dtype == np.float64
