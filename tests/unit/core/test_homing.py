@@ -151,3 +151,13 @@ def test_integral_resets_when_the_field_goes() -> None:
     law.reset_integral()
     np.testing.assert_allclose(law.step(tracked(1.0, u), np.zeros(3)).integral_accel_m_s2, 0.0,
                                atol=1e-15)
+
+
+def test_law_skips_rows_of_ids_outside_the_mission() -> None:
+    law, u = HomingLaw(params()), near(3.0)
+    mixed = TrackedBearings(stamp_s=1.0, landmark_ids=("A", "X", "B", "C"),
+                            bearings_ned=np.vstack([u[0], [0.0, 1.0, 0.0], u[1], u[2]]))
+    got = law.step(mixed, np.zeros(3))
+    want = HomingLaw(params()).step(tracked(1.0, u), np.zeros(3))
+    assert got.field is not None and want.field is not None and got.visible_ids == IDS
+    np.testing.assert_array_equal(got.field.f, want.field.f)
