@@ -53,7 +53,7 @@ class FakeAutopilot:
     modes: list[str] = field(default_factory=list)
     takeoffs: list[float] = field(default_factory=list)
 
-    def enter_mode(self, name: str) -> None:
+    def request_mode(self, name: str) -> None:
         self.modes.append(name)
         self.mode = name
 
