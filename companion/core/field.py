@@ -374,16 +374,16 @@ def navigation_field_batch(
         max_angle = np.where(widest == np.inf, 0.0, max_angle)
     delta = cos_now - home.cos
     has: np.ndarray
-    if all_valid:
-        has = np.ones(delta.shape[:-1], dtype=bool)
-        delta_min = min_last(delta)
-        p = argmin_last(delta)
-        top = max_last(delta)
-    elif k < 2:
+    if k < 2:  # no pair (and an empty all() is True: test k first)
         has = np.zeros(delta.shape[:-1], dtype=bool)
         delta_min = np.zeros(has.shape)
         p = np.zeros(has.shape, dtype=np.int64)
         top = np.zeros(has.shape)
+    elif all_valid:
+        has = np.ones(delta.shape[:-1], dtype=bool)
+        delta_min = min_last(delta)
+        p = argmin_last(delta)
+        top = max_last(delta)
     else:
         delta = np.where(valid, delta, 0.0)
         has = np.asarray(any_last(np.broadcast_to(valid, delta.shape)))

@@ -9,6 +9,7 @@ it exactly with its keyword defaults.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -38,8 +39,8 @@ def reference_bump(x: float, eps: float) -> float:
     return a2 * x**2 + a3 * x**3
 
 
-def reference_paper_field(u: np.ndarray, u_star: np.ndarray, eps: float) -> np.ndarray:
-    """Section III, term by term, with explicit loops."""
+def reference_paper_terms(u: np.ndarray, u_star: np.ndarray, eps: float) -> dict[str, Any]:
+    """Section III, term by term, with explicit loops: every term of eq. (flowadj)."""
     k, d = u.shape
     s = sum(u[i] for i in range(k))
     s_star = sum(u_star[i] for i in range(k))
@@ -48,11 +49,13 @@ def reference_paper_field(u: np.ndarray, u_star: np.ndarray, eps: float) -> np.n
     P = np.eye(d) - np.outer(v, v) / (v @ v)
     f_t = -P @ v_star
     best, delta_hat = None, math.inf
+    deltas = []
     for i in range(k):
         for j in range(i + 1, k):
             if u_star[i] @ u_star[j] >= COINCIDENT:
                 continue
             delta = u[i] @ u[j] - u_star[i] @ u_star[j]
+            deltas.append(delta)
             if delta < delta_hat:
                 best, delta_hat = (i, j), delta
     assert best is not None
@@ -62,7 +65,50 @@ def reference_paper_field(u: np.ndarray, u_star: np.ndarray, eps: float) -> np.n
     fn0 = f_n / nn if nn > 0 else np.zeros(d)
     g_t = min(1.0, math.sqrt(1.0 - v @ v_star))
     g_n = max(0.0, v @ v_star) * reference_bump(delta_hat, eps) + reference_bump(-delta_hat, eps)
-    return g_t * ft0 + g_n * fn0
+    widest = max(math.acos(max(-1.0, min(1.0, float(u[i] @ u[j]))))
+                 for i in range(k) for j in range(i + 1, k))
+    return {"v": v, "v_star": v_star, "deltas": np.array(deltas), "pair": best,
+            "delta_min": delta_hat, "delta_range": delta_hat, "f_t": f_t, "f_n": f_n,
+            "g_t": g_t, "g_n": g_n, "s": float(fn0 @ v) * g_n,
+            "delta_abs_max": max(abs(x) for x in deltas), "max_pair_angle_rad": widest,
+            "f": g_t * ft0 + g_n * fn0}
+
+
+def reference_paper_field(u: np.ndarray, u_star: np.ndarray, eps: float) -> np.ndarray:
+    """f of section III (the sum of the terms above)."""
+    f: np.ndarray = reference_paper_terms(u, u_star, eps)["f"]
+    return f
+
+
+def reference_general_terms(u: np.ndarray, u_star: np.ndarray, eps: float, terminal: str,
+                            proxy: str, margin: float) -> dict[str, Any]:
+    """CONTRACT section 7's general form, written from the contract's text (loops, no numpy
+    tricks): the paper's terms for v, v*, f_t, the deltas and the pair, then s by branch."""
+    ref = reference_paper_terms(u, u_star, eps)
+    h = reference_bump if terminal == "paper" else (lambda x, e: min(1.0, max(0.0, x / e)))
+    deltas = ref["deltas"]
+    delta_min = ref["delta_min"]
+    delta_range = delta_min if proxy == "min" else sum(deltas) / len(deltas)
+    c = float(ref["v"] @ ref["v_star"])
+    if delta_min >= -margin:
+        s = max(0.0, c) * float(np.sign(delta_range)) * h(abs(delta_range), eps)
+    else:
+        s = -h(-(delta_min + margin), eps)
+    nt = np.linalg.norm(ref["f_t"])
+    ft0 = ref["f_t"] / nt if nt > 0 else np.zeros(u.shape[1])
+    return {**ref, "delta_range": delta_range, "s": s, "g_n": abs(s),
+            "f": ref["g_t"] * ft0 + s * ref["v"]}
+
+
+TERMS = ("v", "v_star", "deltas", "delta_min", "delta_range", "f_t", "f_n", "g_t", "g_n", "s",
+         "delta_abs_max", "max_pair_angle_rad", "f")
+
+
+def assert_terms_equal(got: Any, want: dict[str, Any]) -> None:
+    assert got.pair == want["pair"]
+    for name in TERMS:
+        np.testing.assert_allclose(getattr(got, name), want[name], rtol=0, atol=1e-12,
+                                   err_msg=name)
 
 
 @st.composite
@@ -96,6 +142,31 @@ def test_field_defaults_equal_the_paper_reference(scene: tuple[np.ndarray, ...])
     got = navigation_field(u, u_star, EPS)
     want = reference_paper_field(u, u_star, EPS)
     np.testing.assert_allclose(got.f, want, atol=1e-12)
+
+
+@given(scenes())
+@settings(max_examples=300, deadline=None)
+def test_field_terms_equal_the_paper_reference_term_by_term(scene: tuple[np.ndarray, ...]) -> None:
+    """v, v*, the deltas, the pair, f_t, f_n, g_t, g_n, s: each, not only their sum f."""
+    lms, home, x = scene
+    u, u_star = bearings(x, lms), bearings(home, lms)
+    if np.linalg.norm(u.sum(0)) < 1e-6 or np.linalg.norm(u_star.sum(0)) < 1e-6:
+        return
+    assert_terms_equal(navigation_field(u, u_star, EPS), reference_paper_terms(u, u_star, EPS))
+
+
+@given(scenes(), st.sampled_from(["paper", "linear"]), st.sampled_from(["min", "mean"]),
+       st.sampled_from([0.0, 0.01, 0.2]), st.sampled_from([0.05, 0.3]))
+@settings(max_examples=300, deadline=None)
+def test_field_general_form_equals_the_contract_term_by_term(
+    scene: tuple[np.ndarray, ...], terminal: str, proxy: str, margin: float, eps: float
+) -> None:
+    lms, home, x = scene
+    u, u_star = bearings(x, lms), bearings(home, lms)
+    if np.linalg.norm(u.sum(0)) < 1e-6 or np.linalg.norm(u_star.sum(0)) < 1e-6:
+        return
+    got = navigation_field(u, u_star, eps, terminal, proxy, margin)  # type: ignore[arg-type]
+    assert_terms_equal(got, reference_general_terms(u, u_star, eps, terminal, proxy, margin))
 
 
 @given(scenes())
@@ -272,3 +343,145 @@ def test_field_is_finite_and_bounded_everywhere(scene: tuple[np.ndarray, ...], t
     values = [*fv.f, *fv.f_t, *fv.f_n, fv.s, fv.g_t, fv.g_n, fv.delta_min, fv.delta_range]
     assert all(math.isfinite(float(c)) for c in values)
     assert np.linalg.norm(fv.f) <= math.sqrt(2) + 1e-12
+
+
+# Edges of the input and of the branches (each found by a mutant that survived the tests above;
+# tests/mutation/equivalent.md lists the ones no test can tell apart).
+
+
+def test_field_terms_with_coincident_desired_bearings_skip_that_pair() -> None:
+    """Landmark 1 behind landmark 0 as seen from home: pair (0, 1) has equal u*, left out of
+    the deltas and the pair (eq. (chosenpair)); every term as the transcription says."""
+    rng = np.random.default_rng(5)
+    home = np.zeros(3)
+    lms = rng.uniform(-5, 5, (3, 3))
+    lms = np.vstack([lms[:1], home + 2.0 * (lms[0] - home), lms[1:]])
+    pairs = set()
+    for x in rng.uniform(-9, 9, (60, 3)):
+        u, u_star = bearings(x, lms), bearings(home, lms)
+        want = reference_paper_terms(u, u_star, EPS)
+        assert len(want["deltas"]) == 5
+        assert_terms_equal(navigation_field(u, u_star, EPS), want)
+        pairs.add(want["pair"])
+    # The argmin lands on (2, 3) too, where row indices not filtered like the deltas would
+    # name (1, 3): the mask must apply to both.
+    assert {(1, 3), (2, 3)} <= pairs
+
+
+def test_field_with_every_desired_bearing_equal_has_no_pair_and_no_normal_term() -> None:
+    u_star = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    u = np.array([[0.6, 0.0, 0.8], [0.0, 0.6, 0.8]])
+    fv = navigation_field(u, u_star, EPS, "linear", "mean", 0.01)
+    assert fv.pair == (-1, -1)
+    assert (fv.delta_min, fv.delta_range, fv.delta_abs_max, fv.s, fv.g_n) == (0.0, 0.0, 0.0, 0.0, 0.0)
+    assert fv.deltas.size == 0
+    np.testing.assert_array_equal(fv.f_n, 0.0)
+    np.testing.assert_allclose(fv.f, fv.g_t * fv.f_t / np.linalg.norm(fv.f_t), atol=1e-15)
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_field_of_one_landmark_is_defined_and_has_no_pair(d: int) -> None:
+    u = np.eye(d)[:1]
+    u_star = np.eye(d)[1:2]
+    fv = navigation_field(u, u_star, EPS)
+    assert fv.pair == (-1, -1) and fv.max_pair_angle_rad == 0.0
+    assert np.all(np.isfinite(fv.f))
+
+
+def test_field_at_home_has_no_normal_direction() -> None:
+    """sign(0) = 0 in eq. (flown): at home f_n is zero, not v."""
+    rng = np.random.default_rng(2)
+    lms = rng.uniform(-5, 5, (4, 3))
+    u_star = bearings(np.array([0.0, 0.0, 9.0]), lms)
+    fv = navigation_field(u_star, u_star, EPS)
+    assert fv.delta_min == 0.0
+    np.testing.assert_array_equal(fv.f_n, 0.0)
+
+
+def test_field_opposite_bearings_whose_cosine_rounds_below_minus_one() -> None:
+    a = np.array([0.36486176735685877, 0.9240647543268905, -0.11393077078653184])
+    u = np.vstack([a, -a])
+    assert float(u[0] @ u[1]) < -1.0  # rounding: acos of it would raise
+    fv = navigation_field(u, np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), EPS)
+    assert fv.max_pair_angle_rad == math.pi
+
+
+def test_field_guard_starts_strictly_below_minus_the_margin() -> None:
+    """delta_min == -m exactly (here 0, one pair at its home angle, the others narrower) is
+    still the pull branch: s follows the mean, it is not the guard's -h(0) = 0."""
+    u_star = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    u = u_star.copy()
+    u[2] = unit(np.array([0.3, 0.3, 1.0]))
+    fv = navigation_field(u, u_star, 0.5, "linear", "mean", 0.0)
+    assert fv.delta_min == 0.0 and fv.pair == (0, 1) and fv.delta_range > 0.0
+    assert fv.s > 0.0
+
+
+def test_field_pull_at_a_delta_of_exactly_one() -> None:
+    """Desired bearings 90 deg apart, both now the same: delta = 1, a full pull along v."""
+    u_star = np.array([[1.0, 0.0], [0.0, 1.0]])
+    u = np.array([[1.0, 0.0], [1.0, 0.0]])
+    for proxy in ("min", "mean"):
+        fv = navigation_field(u, u_star, EPS, "linear", proxy)  # type: ignore[arg-type]
+        assert fv.delta_range == 1.0
+        assert fv.s == pytest.approx(math.sqrt(0.5))
+
+
+def test_field_computes_in_double_precision_whatever_the_input_dtype() -> None:
+    rng = np.random.default_rng(4)
+    lms = rng.uniform(-5, 5, (4, 3))
+    u32 = bearings(np.array([3.0, 4.0, 8.0]), lms).astype(np.float32)
+    s32 = bearings(np.zeros(3), lms).astype(np.float32)
+    got = navigation_field(u32, s32, EPS)
+    want = navigation_field(u32.astype(np.float64), s32.astype(np.float64), EPS)
+    for name in TERMS:
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    assert eps_upper_bound(s32, 1.5) == eps_upper_bound(s32.astype(np.float64), 1.5)
+
+
+def test_field_cached_home_terms_are_read_only() -> None:
+    """v* is shared with the cache of home terms: a caller writing to it must fail, not
+    change the next evaluation's v*. (Home bearings of their own, so that the cache entry is
+    made by this test and not by an earlier one.)"""
+    u = unit(np.array([0.123, 0.456, 0.789])), unit(np.array([-0.321, 0.654, 0.987]))
+    fv = navigation_field(np.array(u), np.array(u), EPS)
+    with pytest.raises(ValueError, match="read-only"):
+        fv.v_star[0] = 5.0
+
+
+def test_field_equal_bearings_whose_cosine_rounds_above_one() -> None:
+    a = np.array([0.36486176735685877, 0.9240647543268905, -0.11393077078653184])
+    u = np.vstack([a, a])
+    assert float(u[0] @ u[1]) > 1.0  # rounding: acos of it would raise
+    fv = navigation_field(u, np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), EPS)
+    assert fv.max_pair_angle_rad == 0.0
+
+
+def test_field_tangential_gain_must_be_positive() -> None:
+    u = np.eye(3)[:2]
+    with pytest.raises(ValueError, match=r"^tangential_gain must be positive, got 0.0$"):
+        navigation_field(u, u, 0.1, tangential_gain=0.0)
+
+
+def test_eps_upper_bound_takes_the_minimum_over_every_pair() -> None:
+    """Four bearings in 3-D (k != d); the smallest cosine is that of pair (1, 3), -0.36."""
+    u_star = np.array([[1.0, 0.0, 0.0], [0.8, 0.6, 0.0], [0.0, 0.6, 0.8], [0.0, -0.6, 0.8]])
+    assert eps_upper_bound(u_star, math.radians(90)) == pytest.approx(-0.36, abs=1e-12)
+
+
+@pytest.mark.parametrize(("u", "what"), [
+    (np.zeros((0, 3)), "k = 0"),
+    (np.ones((2, 4)) / 2.0, "d = 4"),
+    (np.ones((2, 1)), "d = 1"),
+])
+def test_field_rejects_shapes_outside_k_ge_1_and_d_in_2_3(u: np.ndarray, what: str) -> None:
+    with pytest.raises(ValueError, match="shape"):
+        navigation_field(u, u, EPS)
+
+
+def test_field_error_messages_name_the_input() -> None:
+    u = np.eye(3)[:2]
+    with pytest.raises(ValueError, match=r"^guard_margin must be >= 0, got -0.1$"):
+        navigation_field(u, u, 0.1, guard_margin=-0.1)
+    with pytest.raises(ValueError, match=r"^bearings must be finite$"):
+        navigation_field(np.array([[np.inf, 0, 0], [0, 1.0, 0]]), u, 0.1)
