@@ -15,8 +15,8 @@ import math
 import numpy as np
 import pytest
 
-from companion.core.field import FieldValue
 from companion.core.arrival import ArrivalMonitor, ArrivalThresholds
+from companion.core.field import FieldValue
 from companion.core.homing import HomingLaw, HomingParams, HomingStep
 from companion.core.types import TrackedBearings
 
