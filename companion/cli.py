@@ -258,8 +258,15 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
 ]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``homing`` argument parser with every sub-command."""
+ON_THE_DRONE = ("fly", "snapshot")
+"""Sub-commands that run on the companion computer: their parser is built without
+``homing bench``'s, whose options live in sim/ (importing the simulator and the batched
+engine costs the companion's start-up time and memory for nothing)."""
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``homing`` argument parser with every sub-command (only the drone's own ones when
+    ``command`` is one of :data:`ON_THE_DRONE`)."""
     parser = argparse.ArgumentParser(
         prog="homing",
         description="Bearing-only visual homing (Karimian & Tron) for multicopters: companion "
@@ -267,6 +274,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in SUBCOMMANDS:
+        if command in ON_THE_DRONE and add is _add_bench:
+            continue
         add(sub)
     return parser
 
@@ -277,7 +286,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if argv[:1] == ["sim"]:
         # The simulator node owns its flags (and --help); hand the rest over unparsed.
         return cmd_sim(argparse.Namespace(rest=argv[1:]))
-    parser = build_parser()
+    parser = build_parser(argv[0] if argv else None)
     args = parser.parse_args(argv)
     try:
         code: int = args.func(args)

@@ -53,3 +53,16 @@ def test_cli_simulate_arrives_on_every_shipped_world(world: Path, tmp_path: Path
     assert m["arrived"] and m["fov_violations"] == 0
     assert m["declared_arrived"] and m["error_at_declaration_m"] <= 0.3
     assert plot.stat().st_size > 10_000
+
+
+def test_homing_fly_starts_without_importing_the_simulator(tmp_path: Path) -> None:
+    """The companion on the drone must not pull in sim/ (the bench's parser lives there)."""
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    code = ("import sys\nfrom companion.cli import main\n"
+            "try:\n    main(['fly', '--help'])\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m == 'sim' or m.startswith('sim.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=tmp_path, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]"
