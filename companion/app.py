@@ -51,6 +51,11 @@ log = logging.getLogger("homing.fly")
 
 VELOCITY_STALE_S = 0.5
 STATUS_PERIOD_S = 0.2
+HANDOVER_CONFIRM_S = 3.0
+"""How long the companion waits for the autopilot to show the hand-over mode before exiting."""
+
+HANDOVER_RETRY_S = 1.0
+
 SEND_ERROR_REPORT_S = 5.0
 """A failing send is logged and told to the pilot (STATUSTEXT) at most this often."""
 
@@ -131,18 +136,22 @@ class Companion:
         Zenoh bus (``companion.io.zenoh_bus.ZenohBus`` or a test fake).
     mono, wall
         Monotonic and UNIX clocks, seconds.
+    sleep
+        Waits (only while confirming the hand-over; the loop itself waits on the bearings).
     flight_log
         JSONL log (``--log``), or a disabled one.
     """
 
     def __init__(self, mission: Mission, link: LinkLike, bus: BearingsIn, *,
                  mono: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep,
                  wall: Callable[[], float] = time.time,
                  flight_log: FlightLog | None = None) -> None:
         self.mission = mission
         self.link = link
         self.bus = bus
         self.mono = mono
+        self.sleep = sleep
         self.wall = wall
         self.log = flight_log or FlightLog(None)
         self.tracker = tracker_from_config(mission.landmark_ids, mission.tracker)
@@ -328,6 +337,39 @@ class Companion:
             "angle_to_home_deg": math.degrees(fv.angle_to_home_rad) if fv else None,
             "fov_margin_deg": hs.fov_margin_deg, "frame": new_frame, "loop_ms": took_ms})
 
+    def confirm_handover(self, intent: Intent) -> bool:
+        """After the hand-over request: keep the link alive until the autopilot's heartbeat
+        shows the mode, asking again every :data:`HANDOVER_RETRY_S`, for at most
+        :data:`HANDOVER_CONFIRM_S`; nothing but the request is sent. A request is a single
+        COMMAND_LONG that a busy link can lose (and closing a TCP link with unread telemetry
+        resets it, dropping what was not sent yet): ground stations resend until they see the
+        mode. True if confirmed; False is logged and told to the pilot."""
+        mode = intent_mode(self.mission.mavlink.autopilot, intent)
+        start = self.mono()
+        next_request = start + HANDOVER_RETRY_S
+        while True:
+            now = self.mono()
+            self._guarded("poll", lambda: self.link.poll(now), now)
+            status = self.link.status
+            if status is not None and status.mode == mode:
+                log.info("handed over: the autopilot is in %s", mode)
+                self.log.event("handover", t=self.wall(), mode=mode, confirmed=True,
+                               after_s=round(now - start, 3))
+                return True
+            if now - start >= HANDOVER_CONFIRM_S:
+                log.warning("the autopilot did not switch to %s within %.0f s; it keeps its "
+                            "mode (%s)", mode, HANDOVER_CONFIRM_S,
+                            status.mode if status is not None else "unknown")
+                self.log.event("handover", t=self.wall(), mode=mode, confirmed=False,
+                               after_s=round(now - start, 3))
+                self._guarded("STATUSTEXT", lambda: self.link.send_statustext(
+                    f"homing: {mode} not confirmed"), now)
+                return False
+            if now >= next_request:
+                next_request = now + HANDOVER_RETRY_S
+                self._guarded(f"{intent} request", lambda: self.link.request(intent), now)
+            self.sleep(0.02)
+
     def run(self) -> int:
         """The loop, until DONE (exit 0), ABORT (exit 1); a signal ends it through STOPPING."""
         self.log.event("start", t=self.wall(), mission=self.mission.source)
@@ -344,6 +386,8 @@ class Companion:
                 d = self.step(new_frame=got is not None)
                 next_tick = self.mono() + self.period_s
                 if d.finished:
+                    if d.handover:
+                        self.confirm_handover(d.handover)
                     return 0 if d.state is State.DONE else 1
         finally:
             if d is None or d.action is Action.ACCEL:

@@ -167,3 +167,47 @@ def _with_then(file: object, then: str) -> object:
 
     return msgspec.structs.replace(file, arrival=msgspec.structs.replace(  # type: ignore[arg-type]
         file.arrival, then=then))  # type: ignore[attr-defined]
+
+
+class ModeSwitchingLink(FakeLink):
+    """The autopilot switches to LOITER only after ``after`` hold requests (lost ones first)."""
+
+    def __init__(self, after: int | None) -> None:
+        super().__init__()
+        self.after = after
+
+    def request(self, intent: Intent) -> None:
+        super().request(intent)
+        if self.after is not None and len(self.requests) >= self.after:
+            self.status.mode = "LOITER"
+
+
+def _sleeping_companion(link: FakeLink) -> tuple[Companion, Clock]:
+    world = load_world(CONFIGS / "worlds" / "default.yaml")
+    clock = Clock()
+
+    def sleep(seconds: float) -> None:
+        clock.t += seconds
+
+    return Companion(world.mission, link, FakeBus(), mono=clock, wall=clock, sleep=sleep), clock
+
+
+def test_the_handover_is_asked_again_until_the_autopilot_shows_the_mode() -> None:
+    link = ModeSwitchingLink(after=3)
+    app, clock = _sleeping_companion(link)
+    link.requests.append("hold")  # the first request, sent by the step that finished
+    t0 = clock.t
+    assert app.confirm_handover("hold")
+    assert link.requests == ["hold", "hold", "hold"]  # resent once a second until seen
+    assert 1.9 <= clock.t - t0 <= 2.1
+    assert link.sent == []  # nothing else goes out while waiting
+
+
+def test_an_unconfirmed_handover_gives_up_after_3_s_and_tells_the_pilot() -> None:
+    link = ModeSwitchingLink(after=None)
+    app, clock = _sleeping_companion(link)
+    t0 = clock.t
+    assert not app.confirm_handover("hold")
+    assert 3.0 <= clock.t - t0 <= 3.1
+    assert len(link.requests) == 2  # at 1 s and 2 s
+    assert any("not confirmed" in t for t in link.texts)
