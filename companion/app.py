@@ -25,6 +25,7 @@ ticks, ms).
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import math
 import threading
@@ -349,7 +350,7 @@ class Companion:
         next_request = start + HANDOVER_RETRY_S
         while True:
             now = self.mono()
-            self._guarded("poll", lambda: self.link.poll(now), now)
+            self._guarded("poll", functools.partial(self.link.poll, now), now)
             status = self.link.status
             if status is not None and status.mode == mode:
                 log.info("handed over: the autopilot is in %s", mode)
