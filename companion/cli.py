@@ -102,6 +102,9 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="the companion's flight log (default DIR/flight.jsonl)")
     p.add_argument("--json", type=Path, default=None, metavar="METRICS",
                    help="write the metrics as JSON")
+    p.add_argument("--camera", choices=["bearing", "render"], default="bearing",
+                   help="bearing: the bearing-level camera simulator (default); render: rendered "
+                        "images through `homing detect` (docs/detect.md)")
     p.set_defaults(func=cmd_demo)
 
 
@@ -115,7 +118,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     log = args.log or args.out / "flight.jsonl"
     print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
-    m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json)
+    m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera)
     _print_summary(str(world), m)
     print(f"plot: {plot}\nflight log: {log}\nfiles: {args.out}")
     if m["companion_failure"]:
@@ -241,6 +244,12 @@ def _add_snapshot(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     add_parser(sub)
 
 
+def _add_detect(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from companion.detect.command import add_parser  # noqa: PLC0415
+
+    add_parser(sub)
+
+
 def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from sim.bench.command import add_parser  # noqa: PLC0415
 
@@ -255,6 +264,7 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
     _add_check,
     _add_simulate,
     _add_bench,
+    _add_detect,
 ]
 
 

@@ -221,13 +221,16 @@ class Watcher:
 
 def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | None,
              json_out: Path | None, world_overrides: dict[str, Any] | None = None,
-             quiet: bool = False, on_tick: Hook | None = None) -> dict[str, Any]:
+             quiet: bool = False, on_tick: Hook | None = None,
+             camera: str = "bearing") -> dict[str, Any]:
     """Run the networked demo; return the metrics plus ``companion_exit``,
     ``companion_failure`` (:func:`companion_failure`), ``sim_start_unix``,
     ``mavlink_rejected`` and the ``watcher`` (tests read its truth log).
 
     ``on_tick(watcher, ports)`` is called every loop iteration (tests inject
     faults and garbage with it); ``world_overrides`` are merged into the world.
+    ``camera="render"``: the simulator renders images and ``homing detect`` turns them
+    into bearings (:class:`RenderChain`).
     """
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
 
@@ -241,6 +244,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
     ports = DemoPorts(mav, zen, zen_fly, truth_port, pilot_port)
     write_inputs(world, files, mav, zen, zen_fly, world_overrides)
     world = load_world(files.world)
+    chain = RenderChain(world, files, zen) if camera == "render" else None
     truth_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     truth_sock.bind(("127.0.0.1", truth_port))
     truth_sock.setblocking(False)
@@ -249,7 +253,10 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
     with files.sim_log.open("w") as sim_err, files.fly_log.open("w") as fly_err:
         pilot = DemoPilot(pilot_port, world.file.mavlink.flavour)
         sim = _spawn(["sim", str(files.world), "--truth-out", f"udp:127.0.0.1:{truth_port}",
-                      "--gcs", f"udpout:127.0.0.1:{pilot_port}"], sim_err)
+                      "--gcs", f"udpout:127.0.0.1:{pilot_port}",
+                      *(chain.sim_args if chain is not None else [])], sim_err)
+        if chain is not None:
+            chain.start()
         fly = _spawn(["fly", str(files.mission), "--log", str(files.log)], fly_err)
         bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{zen_fly}"], listen=[],
                                    status_key=world.mission.zenoh.status_key),
@@ -287,6 +294,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
                   file=sys.stderr)
         finally:
             fly_exit = _stop(fly, signal.SIGINT, 6.0)
+            if chain is not None:
+                chain.stop()
             _stop(sim, signal.SIGTERM, 5.0)
             bus.close()
             truth_sock.close()
@@ -306,3 +315,49 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
             "sim_start_unix": watcher.sim_start_unix,
             "mavlink_rejected": extra.get("mavlink_rejected"),
             "mavlink_bytes_discarded": extra.get("mavlink_bytes_discarded"), "watcher": watcher}
+
+
+class RenderChain:
+    """``homing demo --camera render``: pixels -> ``homing detect`` -> bearings -> ``homing fly``.
+
+    The simulator renders frames (``--camera render``) and serves a second MAVLink
+    endpoint (``--gcs``) on which ``homing detect`` reads the gimbal attitude; the
+    detector subscribes to the images on the simulator's Zenoh port and listens on its own
+    port, which the companion's mission is rewritten to connect to for the bearings.
+    Files: ``camera.yaml`` (the detector's camera file: the renderer's intrinsics) and
+    ``detect.stderr.txt`` in the demo folder.
+    """
+
+    def __init__(self, world: World, files: DemoFiles, sim_zenoh_port: int) -> None:
+        from sim.camera.image_node import camera_file_for, render_config  # noqa: PLC0415
+
+        self.attitude_port = free_port(socket.SOCK_DGRAM)
+        self.detect_zenoh_port = free_port(socket.SOCK_STREAM)
+        self.camera_file = files.out_dir / "camera.yaml"
+        self.log_path = files.out_dir / "detect.stderr.txt"
+        key = render_config(world).image_key
+        cam = camera_file_for(
+            world, source=f"zenoh:{key}", mavlink_url=f"udpin:127.0.0.1:{self.attitude_port}",
+            zenoh={"mode": "peer", "connect": [f"tcp/127.0.0.1:{sim_zenoh_port}"],
+                   "listen": [f"tcp/127.0.0.1:{self.detect_zenoh_port}"],
+                   "bearings_key": world.mission.zenoh.bearings_key})
+        self.camera_file.write_text(yaml.safe_dump(cam, sort_keys=False), encoding="utf-8")
+        mission = yaml.safe_load(files.mission.read_text(encoding="utf-8"))
+        mission["zenoh"]["connect"] = [f"tcp/127.0.0.1:{self.detect_zenoh_port}"]
+        files.mission.write_text(yaml.safe_dump(mission, sort_keys=False), encoding="utf-8")
+        self.sim_args = ["--camera", "render", "--gcs", f"udpout:127.0.0.1:{self.attitude_port}"]
+        self.proc: subprocess.Popen[bytes] | None = None
+        self._log: IO[str] | None = None
+        self.exit_code: int | None = None
+
+    def start(self) -> None:
+        """Start ``homing detect`` on the camera file."""
+        self._log = self.log_path.open("w")
+        self.proc = _spawn(["detect", str(self.camera_file)], self._log)
+
+    def stop(self) -> None:
+        """Stop the detector (SIGINT: it prints its counters) and close its log."""
+        if self.proc is not None:
+            self.exit_code = _stop(self.proc, signal.SIGINT, 5.0)
+        if self._log is not None:
+            self._log.close()

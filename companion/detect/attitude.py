@@ -40,8 +40,7 @@ from typing import Literal
 import numpy as np
 
 from companion.core.types import FloatArray
-from companion.detect.geometry import q_ned_camera_from_gimbal, quat_multiply, quat_yaw, slerp, \
-    yaw_of
+from companion.detect.geometry import q_ned_camera_from_gimbal, quat_multiply, quat_yaw, slerp, yaw_of
 
 AttitudeSource = Literal["gimbal", "mount", "frame"]
 MountFrame = Literal["body", "earth"]

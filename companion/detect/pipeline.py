@@ -4,7 +4,7 @@
 detects the markers, maps their ids to landmark ids, and turns each marker's corners
 into a unit ray through its centre with a 1-sigma angle
 (:func:`companion.detect.geometry.marker_ray`). What it cannot use is reported, not
-raised: a frame of the wrong size raises :class:`BadFrame` (nothing is published for
+raised: a frame of the wrong size raises :class:`FrameError` (nothing is published for
 it); a marker whose id is not in the map, a landmark seen twice in one frame
 (ambiguous: both copies are dropped) and a degenerate quadrilateral are listed in
 :attr:`FrameBearings.rejected` with their reason, and the other markers of the frame
@@ -25,7 +25,7 @@ from companion.detect.geometry import Calibration, marker_ray
 from companion.detect.markers import MarkerDetector, RawMarker
 
 
-class BadFrame(ValueError):
+class FrameError(ValueError):
     """A frame the pipeline cannot use at all; ``reason`` is a short counter name."""
 
     def __init__(self, reason: str, message: str) -> None:
@@ -57,11 +57,11 @@ def to_grey(image: np.ndarray) -> np.ndarray:
 
     Raises
     ------
-    BadFrame
+    FrameError
         Not a 2-D or 3-D uint8 array with 1, 3 or 4 channels.
     """
     if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
-        raise BadFrame("decode", "frame is not an 8-bit image")
+        raise FrameError("decode", "frame is not an 8-bit image")
     if image.ndim == 2:
         return image
     if image.ndim == 3 and image.shape[2] == 1:
@@ -70,7 +70,7 @@ def to_grey(image: np.ndarray) -> np.ndarray:
         return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     if image.ndim == 3 and image.shape[2] == 4:
         return cv2.cvtColor(image, cv2.COLOR_BGRA2GRAY)
-    raise BadFrame("decode", f"frame of shape {image.shape} is not a mono or colour image")
+    raise FrameError("decode", f"frame of shape {image.shape} is not a mono or colour image")
 
 
 class BearingPipeline:
@@ -100,13 +100,13 @@ class BearingPipeline:
 
         Raises
         ------
-        BadFrame
+        FrameError
             ``decode`` (not an image) or ``size`` (not the calibration's size).
         """
         grey = to_grey(image)
         h, w = grey.shape
         if (w, h) != (self.calib.width_px, self.calib.height_px):
-            raise BadFrame("size", f"frame is {w}x{h} but the calibration "
+            raise FrameError("size", f"frame is {w}x{h} but the calibration "
                            f"({self.calib.source}) is for {self.calib.width_px}x"
                            f"{self.calib.height_px}")
         return self.measure(self.detector.detect(grey))

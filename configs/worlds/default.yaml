@@ -14,6 +14,8 @@ camera:
   dropout: 0.02
   latency_ms: 20
   false_rate: 0.0
+  # `homing sim --camera render` (issue 14): markers of 3.0 m are >= 20 px across at the start
+  render: {width: 640, height: 480, marker_size_m: 3.0, exposure_ms: 8, noise_grey: 2.0}
 vehicle:
   accel_tau_s: 0.15
   max_accel: 5.0

@@ -3,4 +3,7 @@
 landmarks: {NE: [6, 6, 0], SE: [-6, 6, 0], SW: [-6, -6, 0], NW: [6, -6, 0]}
 home: [0, 0, -10]
 start: [8, -5, -16]
-camera: {fov_deg: 100}
+camera:
+  fov_deg: 100
+  # `homing sim --camera render` (issue 14): markers of 2.8 m are >= 20 px across at the start
+  render: {width: 640, height: 480, marker_size_m: 2.8, exposure_ms: 8, noise_grey: 2.0}

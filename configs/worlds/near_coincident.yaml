@@ -5,4 +5,7 @@
 landmarks: {P1: [6, -6, -2], P2: [6.75, -6.45, -1], Q: [-5, 4, 0], R: [3, 7, 0]}
 home: [0, 0, -12]
 start: [-7, -6, -17]
-camera: {fov_deg: 100}
+camera:
+  fov_deg: 100
+  # `homing sim --camera render` (issue 14): markers of 2.6 m are >= 20 px across at the start
+  render: {width: 640, height: 480, marker_size_m: 2.6, exposure_ms: 8, noise_grey: 2.0}

@@ -5,7 +5,10 @@ landmarks: {A: [0, 0, 0], B: [0, 3, 0], C: [-1, 1.5, 0]}
 home: [2, 1, -2]
 start: [8, 5, -9]
 mission: ../missions/fig3.yaml
-camera: {fov_deg: 90}
+camera:
+  fov_deg: 90
+  # `homing sim --camera render` (issue 14): markers of 1.3 m are >= 20 px across at the start
+  render: {width: 640, height: 480, marker_size_m: 1.3, exposure_ms: 8, noise_grey: 2.0}
 arrival_radius_m: 0.1
 # The paper's model is an ideal double integrator (and unicycle): this world keeps the
 # autopilot's estimation and actuation errors off, so it stays the paper's setting.

@@ -46,6 +46,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import FrameType
+from typing import Any
 
 import numpy as np
 
@@ -208,6 +209,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--truth-hz", type=float, default=50.0, help="truth stream rate (50)")
     p.add_argument("--no-camera", action="store_true",
                    help="do not run the Zenoh camera simulator (MAVLink only)")
+    p.add_argument("--camera", choices=["bearing", "render"], default="bearing",
+                   help="bearing: the bearing-level camera (default, fast); render: draw the "
+                        "markers and publish images on camera.render.image_key, for homing "
+                        "detect (sim/camera/image_node.py)")
     p.add_argument("--camera-frame", choices=["ned", "camera"], default="ned",
                    help="publish bearings level and north-aligned (ned, default) or in the "
                         "optical frame with q_ned_camera (camera)")
@@ -231,8 +236,15 @@ def main(argv: list[str]) -> int:
             print(f"homing sim: {world.file.mavlink.flavour} on {world.file.mavlink.url}"
                   + "".join(f", gcs {u}" for u in args.gcs), file=sys.stderr, flush=True)
             plugins: list[Plugin] = []
-            camera = None
-            if not args.no_camera:
+            camera: Any = None
+            on_start = None
+            if not args.no_camera and args.camera == "render":
+                from sim.camera.image_node import ImageCameraNode  # noqa: PLC0415 (OpenCV)
+
+                camera = ImageCameraNode(world, np.random.default_rng(world.file.seed + 1))
+                plugins.append(camera)
+                on_start = camera.attach
+            elif not args.no_camera:
                 from sim.camera.node import CameraNode  # noqa: PLC0415 (needs zenoh)
 
                 camera = CameraNode(world, np.random.default_rng(world.file.seed + 1),
@@ -241,7 +253,7 @@ def main(argv: list[str]) -> int:
             try:
                 ap = run(world, args.gcs, args.speedup, plugins, stop, physics_hz=args.physics_hz,
                          signing_key=key, duration_s=duration, truth_out=args.truth_out,
-                         truth_hz=args.truth_hz)
+                         truth_hz=args.truth_hz, on_start=on_start)
             finally:
                 if camera is not None:
                     camera.close()

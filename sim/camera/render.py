@@ -8,6 +8,7 @@ What it draws (grey, uint8):
 - markers: textured squares (OpenCV's ArUco / AprilTag bitmaps with one white cell of
   quiet zone around the black square) of edge ``size_m`` (the black square) centred on
   the landmark, facing up (on the ground or on a post top) or toward a point;
+- occlusion: markers are drawn far to near (a near marker covers a far one);
 - motion blur: the camera moves over the exposure (position along the velocity, attitude
   along the angular velocity); the markers are the average of N poses spread over the
   exposure (N from the image motion, one sample per ``blur_step_px``), composited over
@@ -103,8 +104,8 @@ def undistort_newton(xy_d: FloatArray, dist: FloatArray, iterations: int = 30) -
     h = 1e-7
     for _ in range(iterations):
         f0 = distort_normalized(x, dist) - target
-        jx = (distort_normalized(x + [h, 0.0], dist) - target - f0) / h
-        jy = (distort_normalized(x + [0.0, h], dist) - target - f0) / h
+        jx = (distort_normalized(x + np.array([h, 0.0]), dist) - target - f0) / h
+        jy = (distort_normalized(x + np.array([0.0, h]), dist) - target - f0) / h
         det = jx[:, 0] * jy[:, 1] - jy[:, 0] * jx[:, 1]
         det = np.where(np.abs(det) < 1e-12, 1e-12, det)
         dx = (jy[:, 1] * f0[:, 0] - jy[:, 0] * f0[:, 1]) / det
@@ -254,13 +255,14 @@ class MarkerRenderer:
         self._textures: dict[tuple[int, int], np.ndarray] = {}
         for plate in self.plates:
             for level in MIP_LEVELS:
-                img = cv2.aruco.generateImageMarker(d, plate.marker_id, self._cells * level, 1)
-                tex = np.where(img > 127, WHITE, BLACK).astype(np.float32)
+                img = np.asarray(cv2.aruco.generateImageMarker(d, plate.marker_id, self._cells * level,
+                                                                 borderBits=1))
+                face = np.where(img > 127, WHITE, BLACK).astype(np.float32)
                 pad = QUIET_CELLS * level
-                tex = cv2.copyMakeBorder(tex, pad, pad, pad, pad, cv2.BORDER_CONSTANT,
-                                         value=WHITE)
-                self._textures[(plate.marker_id, level)] = cv2.merge(
-                    [tex, np.ones_like(tex)])
+                tex = np.asarray(cv2.copyMakeBorder(face, pad, pad, pad, pad,
+                                                    cv2.BORDER_CONSTANT, value=WHITE))
+                self._textures[(plate.marker_id, level)] = np.asarray(cv2.merge(
+                    [tex, np.ones_like(tex)]))
         self._setup_canvas()
         if background == "texture":
             low = rng.random((24, 24)).astype(np.float32)
@@ -387,8 +389,8 @@ class MarkerRenderer:
         warped = cv2.warpPerspective(tex, shift @ h, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
                                      borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0, 0))
         slot = acc.setdefault(index, [np.zeros((y1 - y0, x1 - x0, 2), np.float32), 0])
-        slot[0] += warped  # type: ignore[operator]
-        slot[1] += 1  # type: ignore[operator]
+        slot[0] += warped
+        slot[1] += 1
 
     def _roi(self, quads: list[FloatArray]) -> tuple[int, int, int, int] | None:
         w, h = self._canvas_size
@@ -411,14 +413,24 @@ class MarkerRenderer:
         motion_px = rate * exposure_s * f
         return int(min(self.max_blur_samples, max(1, math.ceil(motion_px / self.blur_step_px))))
 
-    def render(self, pose: CameraPose, exposure_s: float = 0.0) -> np.ndarray:
-        """One frame at mid-exposure ``pose``, uint8 (height, width)."""
+    def render(self, pose: CameraPose, exposure_s: float = 0.0,
+               hidden: frozenset[int] = frozenset()) -> np.ndarray:
+        """One frame at mid-exposure ``pose``, uint8 (height, width).
+
+        ``hidden``: indexes of plates not drawn (an occlusion fault).
+        """
         canvas = self._draw_background(pose)
         self._draw_posts(canvas, pose)
         n = self.blur_samples(pose, exposure_s)
         poses = [pose.at(((i + 0.5) / n - 0.5) * exposure_s) for i in range(n)] if n > 1 \
             else [pose]
-        for index, plate in enumerate(self.plates):
+        # Painter's algorithm: far markers first, so a near one covers what it hides.
+        order = sorted(range(len(self.plates)), key=lambda i: -float(np.linalg.norm(
+            self.plates[i].centre_ned - pose.position_m)))
+        for index in order:
+            plate = self.plates[index]
+            if index in hidden:
+                continue
             quads = [q for q in (self._plate_quad(plate, p) for p in poses) if q is not None]
             if not quads:
                 continue

@@ -37,6 +37,31 @@ Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
 
 
 
+class RenderConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """``camera.render``: the image-rendering camera (``homing sim --camera render``).
+
+    Focal length from ``fov_deg`` over the short side unless ``focal_px`` is given;
+    ``dist_coeffs`` are OpenCV's k1 k2 p1 p2 k3; markers of ``dictionary`` with ids from
+    ``marker_ids`` (default: 0, 1, ... in landmark order), ``marker_size_m`` the black
+    square's edge, flat facing up (ground or post top) or vertical facing home.
+    """
+
+    width: Annotated[int, msgspec.Meta(ge=16, le=4096)] = 640
+    height: Annotated[int, msgspec.Meta(ge=16, le=4096)] = 480
+    marker_size_m: Positive = 1.0
+    exposure_ms: NonNegative = 8.0
+    focal_px: Positive | None = None
+    dist_coeffs: list[float] = msgspec.field(default_factory=list)
+    noise_grey: NonNegative = 2.0
+    encoding: Literal["mono8", "jpeg"] = "mono8"
+    jpeg_quality: Annotated[int, msgspec.Meta(ge=1, le=100)] = 90
+    dictionary: str = "apriltag_36h11"
+    marker_ids: dict[str, int] | None = None
+    facing: Literal["up", "home"] = "up"
+    background: Literal["texture", "flat"] = "texture"
+    image_key: str = "homing/camera/image"
+
+
 class CameraConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     fov_deg: Annotated[float, msgspec.Meta(gt=0, lt=180)] = 90.0
     rate_hz: Positive = 30.0
@@ -44,6 +69,8 @@ class CameraConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     dropout: Probability = 0.02
     latency_ms: NonNegative = 20.0
     false_rate: NonNegative = 0.0
+    # Extension (issue 14): render images instead of bearings; None: not configured.
+    render: RenderConfig | None = None
 
 
 Magnitude = Annotated[float, msgspec.Meta(ge=0)]
