@@ -315,7 +315,7 @@ class MarkerRenderer:
 
     def _draw_background(self, pose: CameraPose) -> np.ndarray:
         w, h = self._canvas_size
-        if self.background == "flat":
+        if self.background == "flat" or pose.position_m[2] > -0.01:  # no ground seen from it
             return np.full((h, w), FLAT, dtype=np.float32)
         t = GROUND_TEXTURE_PX
         step = 2.0 * GROUND_HALF_M / t
@@ -455,6 +455,7 @@ class MarkerRenderer:
         if self._lut is not None:
             idx = self._rng.integers(0, 256, canvas.shape, dtype=np.uint8)
             canvas += cv2.LUT(idx, self._lut)
+        canvas += 0.5  # round, not truncate, to uint8
         np.clip(canvas, 0.0, 255.0, out=canvas)
         out: np.ndarray = canvas.astype(np.uint8)
         return out

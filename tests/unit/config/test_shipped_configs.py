@@ -30,6 +30,14 @@ def test_config_file_loads(path: Path) -> None:
     elif kind == "worlds":
         w = load_world(path)
         assert w.mission.landmark_ids == w.landmark_ids
+    elif kind == "cameras":
+        from companion.detect.camera_file import load_camera  # noqa: PLC0415
+
+        assert load_camera(path).marker_ids
+    elif kind == "calibrations":
+        from companion.detect.calibration import load_calibration  # noqa: PLC0415
+
+        assert load_calibration(path).check() is None
     elif kind == "bench":
         from sim.bench.command import load_bench  # noqa: PLC0415
 
