@@ -21,7 +21,7 @@ are errors, every error is one line naming the file, the key and the reason::
       dictionary: apriltag_36h11
       size_m: 0.5                     # printed black-square edge (for the record: a bearing
                                       # needs no size)
-      refine: subpix                  # subpix | apriltag | contour | none
+      refine: contour                 # contour | subpix | apriltag | none
       ids: {0: A, 1: B, 2: C}         # marker id -> landmark id (the mission's landmarks)
       min_corner_sigma_px: 0.1
     attitude:
@@ -77,7 +77,7 @@ class MarkersSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     ids: dict[int, str]
     dictionary: str = "apriltag_36h11"
     size_m: Positive | None = None
-    refine: Refine = "subpix"
+    refine: Refine = "contour"
     min_corner_sigma_px: Positive = 0.1
 
 

@@ -3,9 +3,12 @@
 :class:`MarkerDetector` wraps ``cv2.aruco.ArucoDetector``: a grey image in, the
 integer ids and the four corners of every marker found out, corners in pixels in
 the ArUco order (top-left, top-right, bottom-right, bottom-left of the marker as
-printed, clockwise). Corner refinement (``refine``) is OpenCV's: ``subpix``
-(``cornerSubPix`` on the corners, the default here: it measured best on the rendered
-frames, docs/detect.md), ``apriltag`` (the AprilTag quad fit), ``contour`` or ``none``.
+printed, clockwise). Corner refinement (``refine``) is OpenCV's: ``contour`` (lines fitted
+to the marker's edges, corners at their intersections; the default here: on rendered
+frames it gave the smallest bearing error, p50 0.017 deg and p99 0.087 deg against
+0.023 / 0.21 for ``subpix``, and a ``sigma_deg`` that matches the errors, docs/detect.md),
+``subpix`` (``cornerSubPix`` at each corner), ``apriltag`` (the AprilTag quad fit) or
+``none``.
 """
 
 from __future__ import annotations
@@ -74,13 +77,13 @@ class MarkerDetector:
         Corner refinement method.
     """
 
-    def __init__(self, dictionary_name: str = "apriltag_36h11", refine: Refine = "subpix") -> None:
+    def __init__(self, dictionary_name: str = "apriltag_36h11", refine: Refine = "contour") -> None:
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = _REFINE[refine]
-        # The sub-pixel window: OpenCV (>= 4.9) caps it at relativeCornerRefinmentWinSize
+        # For refine: subpix. OpenCV (>= 4.9) caps the window at relativeCornerRefinmentWinSize
         # cells (default 0.3: about one pixel on a marker 25 px across, too small to fit);
         # half a cell, at most 3 px, measured best on rendered markers (corner RMS 0.22 px
-        # against 0.45 px at 0.3, docs/detect.md); a whole cell reaches the data bits.
+        # against 0.45 px at 0.3); a whole cell reaches the data bits.
         params.cornerRefinementWinSize = 3
         if hasattr(params, "relativeCornerRefinmentWinSize"):
             params.relativeCornerRefinmentWinSize = 0.5

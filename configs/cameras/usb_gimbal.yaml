@@ -8,7 +8,7 @@ calibration:
 markers:
   dictionary: apriltag_36h11
   size_m: 0.5                     # the printed black square's edge
-  refine: subpix
+  refine: contour                 # the default: lines fitted to the edges
   ids: {0: A, 1: B, 2: C}         # tag id -> the mission's landmark id
 attitude:
   source: gimbal                  # GIMBAL_DEVICE_ATTITUDE_STATUS (+ ATTITUDE for vehicle-frame yaw)
