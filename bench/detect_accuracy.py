@@ -14,8 +14,10 @@ asserted: these are measurements.
    published bearing (rotated into NED) and the true bearing to the marker's centre.
    Binned by range and by off-axis angle; p50/p99 in degrees, detection rate, and how
    often the error is within the claimed ``sigma_deg`` (for a 2-axis Gaussian of
-   per-axis sigma, 39 % within 1 sigma and 86 % within 2). The corner refinement methods
-   are compared on the same frames.
+   per-axis sigma, 39 % within 1 sigma and 86 % within 2). Frames whose marker is partly
+   outside the picture (close and far off axis) are counted apart: detection rates are
+   over markers wholly in the image. The corner refinement methods are compared on the
+   same frames.
 2. CPU per frame (``time.process_time``, one thread: ``cv2.setNumThreads(1)``) of the
    renderer and of the detection pipeline at 640x480, the default world's start, and the
    share of one core each needs at 30 Hz.
@@ -55,7 +57,13 @@ from companion.detect.geometry import Calibration  # noqa: E402
 from companion.detect.markers import MarkerDetector  # noqa: E402
 from companion.detect.pipeline import BearingPipeline  # noqa: E402
 from sim.camera.image_node import axis_rotation, camera_file_for, render_setup  # noqa: E402
-from sim.camera.render import CameraPose, MarkerPlate, MarkerRenderer, PinholeCamera  # noqa: E402
+from sim.camera.render import (  # noqa: E402
+    CameraPose,
+    MarkerPlate,
+    MarkerRenderer,
+    PinholeCamera,
+    project_points,
+)
 from sim.lockstep.world import load_world  # noqa: E402
 
 WORLDS = REPO / "configs" / "worlds"
@@ -109,7 +117,11 @@ def accuracy(frames: int, blur: bool, refine: str, seed: int = 1) -> list[dict[s
         img = renderer.render(pose, 0.008 if blur else 0.0)
         found = pipe.process(img)
         truth = -pos / np.linalg.norm(pos)
-        row: dict[str, float] = {"range_m": rng_m, "off_deg": off, "detected": 0.0}
+        corners, depth = project_points(plate.corners_ned(), pos, rot, cam)
+        whole = bool(np.all(depth > 0) and np.all(corners >= 0) and np.all(
+            corners[:, 0] <= 639) and np.all(corners[:, 1] <= 479))
+        row: dict[str, float] = {"range_m": rng_m, "off_deg": off, "detected": 0.0,
+                                 "whole": float(whole)}
         if found.rays:
             b = rot @ found.rays[0].ray_cam
             row.update(detected=1.0,
@@ -120,10 +132,10 @@ def accuracy(frames: int, blur: bool, refine: str, seed: int = 1) -> list[dict[s
 
 
 def table(rows: list[dict[str, float]], key: str, bins: list[tuple[int, int]], unit: str) -> list[str]:
-    out = [f"| {key} {unit} | n | detected | err p50 deg | err p99 deg | within 1 sigma | "
-           "within 2 sigma |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    out = [f"| {key} {unit} | n (whole in the image) | detected | err p50 deg | err p99 deg | "
+           "within 1 sigma | within 2 sigma |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for lo, hi in [*bins, (bins[0][0], bins[-1][1])]:
-        sel = [r for r in rows if lo <= r[key] < hi]
+        sel = [r for r in rows if lo <= r[key] < hi and r["whole"]]
         det = [r for r in sel if r["detected"]]
         if not sel:
             continue
@@ -280,15 +292,18 @@ def main() -> None:
     for blur in (False, True):
         rows = accuracy(args.frames, blur, "contour")
         result[f"accuracy_blur_{blur}"] = rows
-        lines += [f"## accuracy, refine contour (the default), {'with' if blur else 'without'} motion blur "
-                  f"({args.frames} frames)", ""]
+        part = sum(1 for r in rows if not r["whole"])
+        lines += [f"## accuracy, refine contour (the default), {'with' if blur else 'without'} "
+                  f"motion blur ({args.frames} frames; {part} with the marker partly outside the "
+                  "image are left out, of which "
+                  f"{sum(1 for r in rows if not r['whole'] and r['detected'])} were detected)", ""]
         lines += [*table(rows, "range_m", RANGE_BINS, "m"), ""]
         lines += [*table(rows, "off_deg", OFF_BINS, "deg"), ""]
         print("\n".join(lines[-14:]), flush=True)
     lines += ["## corner refinement (no blur, same frames, all ranges)", "",
               "| refine | detected | err p50 deg | err p99 deg |", "| --- | --- | --- | --- |"]
     for refine in ("contour", "subpix", "apriltag", "none"):
-        rows = accuracy(min(args.frames, 1000), False, refine)
+        rows = [r for r in accuracy(min(args.frames, 1000), False, refine) if r["whole"]]
         det = [r for r in rows if r["detected"]]
         err = np.array([r["err_deg"] for r in det])
         lines.append(f"| {refine} | {len(det) / len(rows):.3f} | {np.percentile(err, 50):.3f} | "

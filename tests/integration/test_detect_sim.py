@@ -4,7 +4,9 @@ The simulator renders the default world from its start (the mock holds position,
 gimbal aimed at the landmarks) and serves the detector a second MAVLink endpoint for
 the gimbal attitude. A Zenoh session in the test hears both the image stream (whose
 header carries the true attitude and position) and the detector's bearings, and
-compares each bearing with the truth at its capture stamp.
+compares each bearing with the truth at its capture stamp. Meanwhile ``homing
+snapshot`` (the how-to's check) averages the detector's bearings into a mission file,
+compared with the true bearings from where the vehicle hovers.
 """
 
 from __future__ import annotations
@@ -76,6 +78,11 @@ def test_rendered_frames_become_true_bearings_with_gimbal_attitude(tmp_path: Pat
                                    lambda s: bearings.append(s.payload.to_bytes()))
         session.declare_subscriber("homing/detect/status",
                                    lambda s: statuses.append(json.loads(s.payload.to_bytes())))
+        snap = subprocess.run(
+            [sys.executable, "-m", "companion.cli", "snapshot", "--connect",
+             f"tcp/127.0.0.1:{det_zenoh}", "--out", str(tmp_path / "mission.yaml"), "--mission",
+             str(CONFIGS / "missions" / "default.yaml"), "--seconds", "4"],
+            capture_output=True, text=True, timeout=60, check=False)
         det.wait(60)
     finally:
         for p in (det, sim):
@@ -110,3 +117,10 @@ def test_rendered_frames_become_true_bearings_with_gimbal_attitude(tmp_path: Pat
     # The gimbal attitude arrives as float32 over MAVLink and is interpolated to the stamp.
     assert float(np.percentile(errors, 99)) < 0.3
     assert statuses and "latency_ms" in statuses[-1]
+    assert snap.returncode == 0, snap.stdout + snap.stderr
+    mission = yaml.safe_load((tmp_path / "mission.yaml").read_text())
+    hover = world.start_m  # the mock holds its start: the truth the snapshot should find
+    for lid, b in mission["home"]["bearings"].items():
+        u = world.landmarks_m[world.landmark_ids.index(lid)] - hover
+        u /= np.linalg.norm(u)
+        assert math.degrees(math.acos(min(1.0, float(np.dot(b, u))))) < 0.2
