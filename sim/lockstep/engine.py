@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Literal, Protocol
 
@@ -57,6 +58,16 @@ from sim.lockstep.world import World, vehicle_model
 PHYSICS_SUBSTEPS = 2
 STILL_SPEED_M_S = 0.05
 FALSE_DECLARATION_GIVE_UP_S = 3.0
+
+
+class Capture(Protocol):
+    """A camera replacing the bearing camera (``EpisodeSpec.camera``)."""
+
+    def __call__(self, t_s: float, state: VehicleState, axis_ned: FloatArray,
+                 truth: FloatArray) -> BearingFrame: ...
+
+
+CaptureFactory = Callable[[World, np.random.Generator], Capture]
 
 
 class BearingSource(Protocol):
@@ -101,6 +112,10 @@ class EpisodeSpec:
     setpoint
         ``mission`` (the mission's ``mavlink.setpoint``), ``accel`` or ``velocity``: what the
         companion sends, and so which autopilot loop flies it (module docstring).
+    camera
+        ``(world, rng) -> capture``: replaces the bearing camera; ``capture(t, state, axis,
+        truth)`` returns the frame captured at t (:mod:`sim.camera.pixel_loop` renders
+        and detects). None: the bearing camera.
     """
 
     world: World
@@ -118,6 +133,7 @@ class EpisodeSpec:
     tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
     perfect_vehicle: bool = False
     setpoint: Literal["mission", "accel", "velocity"] = "mission"
+    camera: CaptureFactory | None = None
 
 
 def _perfect(world: World) -> World:
@@ -188,6 +204,7 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                      else spec.setpoint) == "velocity"
     vref = VelocityReference()
     rec = EpisodeRecorder(world.home_m, world.file.arrival_radius_m, keep_trace=spec.keep_trace)
+    capture = spec.camera(world, rng) if spec.camera is not None else None
 
     start = world.start_m if spec.start_m is None else np.asarray(spec.start_m, float)
     v0 = world.start_velocity_m_s if spec.start_velocity_m_s is None else spec.start_velocity_m_s
@@ -276,7 +293,8 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                 truth = cam.truth(state.position_m)
                 inside = in_cone(truth, axis, cam.params.fov_rad)
                 rec.frame(t, fov_margin_deg(truth, cam.params.fov_rad), not bool(inside.all()))
-                frame = cam.capture(t, state.position_m, axis, truth=truth)
+                frame = (cam.capture(t, state.position_m, axis, truth=truth) if capture is None
+                         else capture(t, state, axis, truth))
                 pending.append((t + cam.params.latency_s, frame))
     return EpisodeResult(metrics=rec.finish(), trace=rec.trace, sim_time_s=t)
 
