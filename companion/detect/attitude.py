@@ -22,11 +22,14 @@ are UNIX time. :class:`ClockOffset` estimates UNIX - boot as the minimum of
 (receive time - boot time) over a sliding window: the least-delayed message bounds the
 offset from above and the transport delay only adds, so the minimum converges to
 offset + the smallest delay (sub-millisecond on loopback, a few ms on a serial link).
-The window (10 s) lets it follow a drifting or re-based clock; a boot time that jumps
-back (a reboot) restarts it. Samples are kept on the UNIX axis and interpolated to the
-capture time (slerp between the two samples around it); a capture time outside the
-samples holds the nearest one if it is at most ``max_age_s`` away, else there is no
-attitude for that frame.
+The window (10 s) lets it follow a drifting clock; a boot time that jumps back (a
+reboot) restarts it; and when every message of the last second says the offset is more
+than 50 ms above the window's minimum (the autopilot's clock stepped, as the simulator's
+does when it falls behind and re-bases its UNIX stamps), the older samples are dropped,
+so it follows within a second instead of ten. A lone late message changes nothing.
+Samples are kept on the UNIX axis and interpolated to the capture time (slerp between
+the two samples around it); a capture time outside the samples holds the nearest one if
+it is at most ``max_age_s`` away, else there is no attitude for that frame.
 """
 
 from __future__ import annotations
@@ -50,6 +53,8 @@ FLAG_YAW_IN_VEHICLE_FRAME = 32
 FLAG_YAW_IN_EARTH_FRAME = 64
 HISTORY = 256
 OFFSET_WINDOW_S = 10.0
+OFFSET_SETTLE_S = 1.0
+OFFSET_STEP_S = 0.05
 REBOOT_JUMP_S = 1.0
 
 
@@ -83,11 +88,16 @@ def yaw_in_earth_frame(flags: int) -> bool:
 class ClockOffset:
     """UNIX - boot time of one autopilot (see the module docstring)."""
 
-    def __init__(self, window_s: float = OFFSET_WINDOW_S) -> None:
+    def __init__(self, window_s: float = OFFSET_WINDOW_S, settle_s: float = OFFSET_SETTLE_S,
+                 step_s: float = OFFSET_STEP_S) -> None:
         self.window_s = window_s
+        self.settle_s = settle_s
+        self.step_s = step_s
         self._samples: deque[tuple[float, float]] = deque()
         self._last_boot_s = -math.inf
         self.resets = 0
+        self.steps = 0
+        """Times the estimate followed a step of the offset."""
 
     def update(self, boot_s: float, received_unix_s: float) -> None:
         """One message of boot time ``boot_s`` received at ``received_unix_s``."""
@@ -98,6 +108,14 @@ class ClockOffset:
         self._samples.append((received_unix_s, received_unix_s - boot_s))
         while self._samples and self._samples[0][0] < received_unix_s - self.window_s:
             self._samples.popleft()
+        since = received_unix_s - self.settle_s
+        if self._samples[0][0] < since:
+            recent = [o for t, o in self._samples if t >= since]
+            older = [o for t, o in self._samples if t < since]
+            if min(recent) > min(older) + self.step_s:
+                while self._samples[0][0] < since:
+                    self._samples.popleft()
+                self.steps += 1
 
     @property
     def offset_s(self) -> float | None:

@@ -45,6 +45,17 @@ def test_clock_offset_forgets_outside_the_window_and_on_reboot() -> None:
     assert c.resets == 1 and c.offset_s == pytest.approx(UNIX0 + 3.9)
 
 
+def test_clock_offset_follows_a_step_within_a_second_but_not_a_late_message() -> None:
+    c = ClockOffset()
+    for n in range(500):  # 5 s at 100 Hz, 2 ms of delay
+        c.update(0.01 * n, UNIX0 + 0.01 * n + 0.002)
+    c.update(5.0, UNIX0 + 5.0 + 0.3)  # one message 300 ms late
+    assert c.offset_s == pytest.approx(UNIX0 + 0.002)
+    for n in range(1, 150):  # the clock steps: 0.5 s more between boot and UNIX time
+        c.update(5.0 + 0.01 * n, UNIX0 + 5.5 + 0.01 * n + 0.002)
+    assert c.steps >= 1 and c.offset_s == pytest.approx(UNIX0 + 0.502)
+
+
 def test_history_interpolates_and_holds_within_max_age() -> None:
     h = AttitudeHistory()
     h.add(10.0, quat_from_euler(0.0, 0.0, 0.0))
