@@ -204,7 +204,8 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                      else spec.setpoint) == "velocity"
     vref = VelocityReference()
     rec = EpisodeRecorder(world.home_m, world.file.arrival_radius_m, keep_trace=spec.keep_trace)
-    capture = spec.camera(world, rng) if spec.camera is not None else None
+    # A camera that replaces the bearing camera draws from its noise stream.
+    capture = spec.camera(world, streams.camera.noise) if spec.camera is not None else None
 
     start = world.start_m if spec.start_m is None else np.asarray(spec.start_m, float)
     v0 = world.start_velocity_m_s if spec.start_velocity_m_s is None else spec.start_velocity_m_s
