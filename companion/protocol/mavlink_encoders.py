@@ -60,6 +60,25 @@ def _u8(value: int, what: str) -> int:
     return int(value)
 
 
+def set_mode_params(flavour: ev.Flavour, mode: str) -> tuple[float, float, float]:
+    """param1..param3 of MAV_CMD_DO_SET_MODE (176) selecting ``mode`` of ``flavour``.
+
+    param1 is MAV_MODE_FLAG_CUSTOM_MODE_ENABLED. ArduPilot: param2 is the Copter mode
+    number. PX4: param2 main mode, param3 sub mode (``px4_custom_mode.h``).
+
+    Raises
+    ------
+    LocalProtocolError
+        ``mode`` is not a mode of ``flavour``.
+    """
+    custom = ev.custom_mode_for(flavour, mode)
+    if custom is None:
+        raise LocalProtocolError(f"unknown {flavour} mode {mode!r}")
+    if flavour == "px4":
+        return (1.0, float((custom >> 16) & 0xFF), float((custom >> 24) & 0xFF))
+    return (1.0, float(custom), 0.0)
+
+
 class MavlinkEncoders:
     """Encoder half of the codec (mixed into MavlinkCodec, which provides ``_mav``/``_pack``)."""
 
@@ -166,15 +185,8 @@ class MavlinkEncoders:
 
         ArduPilot: param2 is the Copter mode number. PX4: param2 main mode, param3 sub mode.
         """
-        custom = ev.custom_mode_for(flavour, mode)
-        if custom is None:
-            raise LocalProtocolError(f"unknown {flavour} mode {mode!r}")
-        if flavour == "px4":
-            params = (1.0, float((custom >> 16) & 0xFF), float((custom >> 24) & 0xFF))
-        else:
-            params = (1.0, float(custom), 0.0)
         return self.command_long(target_system, target_component, mav.MAV_CMD_DO_SET_MODE,
-                                 params)
+                                 set_mode_params(flavour, mode))
 
     def set_mode_message(self, target_system: int, base_mode: int, custom_mode: int) -> bytes:
         """The SET_MODE message (older ground stations use it instead of the command)."""
