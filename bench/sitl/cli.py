@@ -1,0 +1,238 @@
+"""The command line of ``bench/sitl_flight.py``: options, the run's files, the exit status.
+
+Exit status: 0 when the companion declared arrival within the arrival radius, the autopilot
+reached the hand-over mode and the companion exited 0 without a traceback; 1 when the flight
+ran but one of those failed (the summary says which); 2 for bad options, scenario or mission;
+3 when the SITL or the set-up failed (each step has a time-out and says what it waited for);
+130 on Ctrl-C. With ``--json`` the figures (or the error and the phase it happened in) are
+written in every case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import math
+import signal
+import socket
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from bench.sitl import REPO
+from bench.sitl.errors import SetupError
+from bench.sitl.flight import Phase, RunRecord, fly
+from bench.sitl.launch import FLAVOURS, SITL_DIR
+from bench.sitl.measure import measure, verdict
+from bench.sitl.report import print_summary, save_samples, write_json
+from bench.sitl.scenario import DEFAULT_HOME, DEFAULT_START, build_mission_raw, build_scenario
+from companion.errors import ConfigError
+from sim.demo import free_port
+
+log = logging.getLogger("sitl_flight")
+
+
+def parse_vec(text: str) -> list[float]:
+    """``N,E,D`` -> three finite floats."""
+    parts = [float(x) for x in text.replace(" ", "").split(",")]
+    if len(parts) != 3 or not all(math.isfinite(x) for x in parts):
+        raise argparse.ArgumentTypeError(f"expected N,E,D (three numbers), got {text!r}")
+    return parts
+
+
+def parse_landmark(text: str) -> tuple[str, list[float]]:
+    """``ID=N,E,D`` -> (id, position)."""
+    name, sep, rest = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected ID=N,E,D, got {text!r}")
+    return name, parse_vec(rest)
+
+
+def parse_set(text: str) -> tuple[list[str], Any]:
+    """``KEY=VALUE`` -> (dotted key's parts, the value read as YAML)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key or any(not p for p in key.split(".")):
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE with a dotted mission key, got {text!r}")
+    return key.split("."), yaml.safe_load(value)
+
+
+def parse_peer(text: str) -> tuple[str, int] | None:
+    """``127.0.0.1:PORT`` -> (host, port); empty -> None (accept any sender)."""
+    if not text:
+        return None
+    host, _, port = text.rpartition(":")
+    if host != "127.0.0.1" or not port.isdigit():
+        raise argparse.ArgumentTypeError(f"expected 127.0.0.1:PORT, got {text!r}")
+    return host, int(port)
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="bench/sitl_flight.py",
+                                description="Fly homing fly against ArduCopter or PX4 SITL and measure it.",
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--autopilot", choices=sorted(FLAVOURS), required=True)
+    how = p.add_mutually_exclusive_group()
+    how.add_argument("--launch", dest="launch", action="store_true", default=True,
+                     help="start the SITL in a fresh run directory and kill it at the end")
+    how.add_argument("--connect", dest="launch", action="store_false",
+                     help="use a SITL that is already running (left running, in a hold mode)")
+    p.add_argument("--ardupilot-launcher", type=Path, default=FLAVOURS["ardupilot"]["launcher"])
+    p.add_argument("--px4-launcher", type=Path, default=FLAVOURS["px4"]["launcher"])
+    p.add_argument("--runs-dir", type=Path, default=SITL_DIR / "runs",
+                   help="where --launch makes the fresh run directory")
+    p.add_argument("--gcs-url", default=None, help="the pilot's link (default per autopilot: "
+                   "tcp:127.0.0.1:5760 / udpin:127.0.0.1:14550)")
+    p.add_argument("--companion-url", default=None, help="the companion's mavlink.url (default "
+                   "tcp:127.0.0.1:5762 / udpin:127.0.0.1:14540)")
+    p.add_argument("--truth-url", default=FLAVOURS["px4"]["truth"],
+                   help="PX4 only: the SIH link carrying HIL_STATE_QUATERNION")
+    p.add_argument("--truth-hz", type=float, default=50.0, help="truth message rate asked for")
+    p.add_argument("--gcs-peer", default="auto", metavar="127.0.0.1:PORT",
+                   help="udpin GCS link: the only sender accepted (auto: PX4's 127.0.0.1:18570 with the "
+                        "default --gcs-url; '' accepts any)")
+    p.add_argument("--truth-peer", type=parse_peer, default=("127.0.0.1", 19450),
+                   metavar="127.0.0.1:PORT", help="PX4 SIH link: the only sender accepted")
+    g = p.add_argument_group("scenario (NED metres about the takeoff point; z = 0 is the ground)")
+    g.add_argument("--world", type=Path, default=None,
+                   help="take landmarks, home, start, camera.fov_deg and mission from a world file")
+    g.add_argument("--landmark", type=parse_landmark, action="append", default=[], metavar="ID=N,E,D",
+                   help="a landmark (repeat; replaces the default four)")
+    g.add_argument("--home", type=parse_vec, default=None, metavar="N,E,D",
+                   help=f"home (default {DEFAULT_HOME})")
+    g.add_argument("--start", type=parse_vec, default=None, metavar="N,E,D",
+                   help=f"start (default {DEFAULT_START}, 11.5 m from home)")
+    g.add_argument("--fov-deg", type=float, default=None, help="camera FOV (default 90)")
+    g.add_argument("--noise-deg", type=float, default=0.0, help="bearing noise per axis, 1 sigma")
+    g.add_argument("--rate-hz", type=float, default=30.0, help="camera frame rate")
+    g.add_argument("--latency-ms", type=float, default=0.0, help="capture -> publish delay")
+    g.add_argument("--dropout", type=float, default=0.0, help="probability a landmark is missed")
+    g.add_argument("--seed", type=int, default=0, help="camera noise seed")
+    c = p.add_argument_group("companion")
+    c.add_argument("--mission", type=Path, default=None,
+                   help="base mission (default configs/missions/default.yaml)")
+    c.add_argument("--set", type=parse_set, action="append", default=[], metavar="KEY=VALUE",
+                   help="override a mission key, e.g. control.damping=1.0 (YAML value; repeat)")
+    c.add_argument("--max-time-s", type=float, default=200.0, help="bound of the homing phase")
+    c.add_argument("--handover-wait-s", type=float, default=5.0,
+                   help="watch this long after the companion exits (the hand-over)")
+    p.add_argument("--start-tol-m", type=float, default=0.5, help="how close to the start counts")
+    p.add_argument("--settle-s", type=float, default=3.0, help="how long still at the start")
+    p.add_argument("--rc-centre", action=argparse.BooleanOptionalAction, default=True,
+                   help="ArduCopter: RC override with centred sticks once airborne (LOITER holds)")
+    p.add_argument("--renice", type=int, default=None, metavar="N",
+                   help="nice value for the SITL, the companion and this script (e.g. -5 on a loaded "
+                        "machine, where the SITL stalls; negative values need root)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default out/sitl/AUTOPILOT-TIME)")
+    p.add_argument("--json", type=Path, default=None, metavar="OUT", help="write the summary as JSON")
+    p.add_argument("--plot", type=Path, default=None, metavar="PNG", help="episode plot")
+    args = p.parse_args(argv)
+    fl = FLAVOURS[args.autopilot]
+    try:
+        if args.gcs_peer == "auto":
+            # px4-rc.mavlink: the GCS link sends from udp_gcs_port_local = 18570 + instance.
+            px4_default = args.gcs_url is None and args.autopilot == "px4"
+            args.gcs_peer = ("127.0.0.1", 18570) if px4_default else None
+        else:
+            args.gcs_peer = parse_peer(args.gcs_peer)
+    except argparse.ArgumentTypeError as exc:
+        p.error(f"--gcs-peer: {exc}")
+    args.gcs_url = args.gcs_url or fl["gcs"]
+    args.companion_url = args.companion_url or fl["companion"]
+    for key in ("gcs_url", "companion_url", "truth_url"):
+        url = str(getattr(args, key))
+        if not url.startswith(("tcp:127.0.0.1:", "udpin:127.0.0.1:", "udpout:127.0.0.1:")):
+            p.error(f"--{key.replace('_', '-')} {url}: only loopback (127.0.0.1) endpoints are allowed")
+    if args.rate_hz <= 0 or args.noise_deg < 0 or args.latency_ms < 0 or not 0 <= args.dropout < 1:
+        p.error("--rate-hz must be > 0, --noise-deg and --latency-ms >= 0, --dropout in [0, 1)")
+    return args
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one flight (module docstring); the exit status."""
+    args = parse_args(argv)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out_dir: Path = args.out or REPO / "out" / "sitl" / f"{args.autopilot}-{stamp}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        world = build_scenario(args)
+        zenoh_port = free_port(socket.SOCK_STREAM)
+        mission = build_mission_raw(args, world, zenoh_port)
+    except (ConfigError, ValueError, OSError) as exc:
+        print(f"sitl_flight: {exc}", file=sys.stderr)
+        return 2
+    logging.basicConfig(level=logging.INFO, format="[%(relativeCreated)7.0f ms] %(message)s",
+                        handlers=[logging.StreamHandler(sys.stderr),
+                                  logging.FileHandler(out_dir / "sitl_flight.log", mode="w")])
+    args.mission_final = mission
+    files = {"out": str(out_dir), "world": str(out_dir / "world.yaml"),
+             "mission": str(out_dir / "mission.yaml"), "flight_log": str(out_dir / "flight.jsonl"),
+             "companion_stderr": str(out_dir / "fly.stderr.txt"), "log": str(out_dir / "sitl_flight.log"),
+             "samples": str(out_dir / "samples.json.gz")}
+    Path(files["world"]).write_text(yaml.safe_dump(args.world_raw, sort_keys=False), encoding="utf-8")
+    Path(files["mission"]).write_text(yaml.safe_dump(mission, sort_keys=False), encoding="utf-8")
+    log.info("scenario: %d landmarks, home %s, start %s (%.2f m from home), FOV %g deg, noise %g deg, "
+             "%g Hz, latency %g ms; files in %s", len(world.landmark_ids), world.home_m.tolist(),
+             world.start_m.tolist(), float(np.linalg.norm(world.start_m - world.home_m)),
+             world.camera.fov_deg, args.noise_deg, args.rate_hz, args.latency_ms, out_dir)
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    summary: dict[str, Any] = {}
+    phase = Phase()
+    run: RunRecord | None = None
+    code = 3
+    try:
+        with contextlib.ExitStack() as stack:
+            run = RunRecord(args, world, files)
+            fly(run, zenoh_port, stack, phase)
+        # Everything is stopped and closed here; the records stay.
+        phase("measure")
+        summary, rec = measure(run)
+        why = verdict(summary, world.file.arrival_radius_m)
+        if run.interrupted:
+            why.append("interrupted")
+        summary["success"] = not why
+        summary["not_done"] = why
+        code = 130 if run.interrupted else 0 if not why else 1
+        if rec is not None and args.plot is not None:
+            from sim.lockstep.plot import plot_episode  # noqa: PLC0415
+
+            plot_episode(world, rec.trace, summary["metrics"], args.plot,
+                         f"{FLAVOURS[args.autopilot]['name']} (sitl_flight)")
+            files["plot"] = str(args.plot)
+        save_samples(run, Path(files["samples"]))
+    except SetupError as exc:
+        log.error("sitl_flight: %s: %s", phase.name, exc)
+        summary = {**summary, "error": str(exc), "phase": phase.name}
+        code = 3
+    except KeyboardInterrupt:
+        log.error("sitl_flight: interrupted during %s; everything stopped", phase.name)
+        summary = {**summary, "error": "interrupted", "phase": phase.name}
+        code = 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if run is not None and "modes" not in summary:
+        summary["modes"] = [{"t_unix": round(t, 2), "mode": m, "armed": a} for t, m, a in run.link_modes()]
+        summary["pilot"] = [{"t_unix": round(t, 2), "what": w} for t, w in run.pilot_timeline()]
+    summary["files"] = files
+    summary["scenario"] = {"landmarks": {k: list(v) for k, v in zip(world.landmark_ids,
+                                                                      world.landmarks_m.tolist(),
+                                                                      strict=True)},
+                           "home": world.home_m.tolist(), "start": world.start_m.tolist(),
+                           "fov_deg": world.camera.fov_deg, "noise_deg": args.noise_deg,
+                           "rate_hz": args.rate_hz, "latency_ms": args.latency_ms,
+                           "dropout": args.dropout, "seed": args.seed,
+                           "set": {".".join(k): v for k, v in args.set}}
+    if "metrics" in summary:
+        print_summary(summary, summary["not_done"])
+    print(f"files: {out_dir}")
+    if args.json is not None:
+        write_json(args.json, summary)
+    return code

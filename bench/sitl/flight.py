@@ -1,0 +1,218 @@
+"""One run: the SITL, the links, the pilot's set-up, the bearings, the companion, the homing phase.
+
+:func:`fly` sets everything up in order (a :class:`Phase` names the step an error happened in)
+and registers each stop and close on the caller's :class:`contextlib.ExitStack`, so whatever
+happens everything is stopped, in reverse order, before the run is measured. The Zenoh session
+listens on a free loopback TCP port with multicast scouting off; the mission connects to it,
+and the status the companion publishes comes back on it. :func:`watch` is the homing phase,
+until the companion exits (plus ``--handover-wait-s``), ``--max-time-s`` after its first
+HOMING, or the autopilot's heartbeat stops. :class:`RunRecord` keeps all a run gathered.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.sitl.camera import CameraFeed, world_camera
+from bench.sitl.companion import CompanionProcess, StatusLog
+from bench.sitl.errors import SetupError
+from bench.sitl.launch import Sitl, renice
+from bench.sitl.link import AutopilotLink, Px4TruthLink
+from bench.sitl.pilot import ArduPilotPilot, Pilot, Px4Pilot
+from bench.sitl.truth import TruthStore
+from companion.config import ZenohConfig
+from companion.errors import ConfigError
+from sim.lockstep.world import World
+
+log = logging.getLogger("sitl_flight")
+
+
+class Phase:
+    """Where the run is (reported with an error)."""
+
+    def __init__(self) -> None:
+        self.name = "set-up"
+
+    def __call__(self, name: str) -> None:
+        self.name = name
+        log.info("--- %s", name)
+
+
+class RunRecord:
+    """Everything a run gathered, for :func:`bench.sitl.measure.measure` (filled in as it goes)."""
+
+    def __init__(self, args: argparse.Namespace, world: World, files: dict[str, str]) -> None:
+        self.args = args
+        self.world = world
+        self.files = files
+        self.truth = TruthStore(args.autopilot)
+        self.link: AutopilotLink | None = None
+        self.pilot: Pilot | None = None
+        self.statuses = StatusLog()
+        self.camera: CameraFeed | None = None
+        self.companion: CompanionProcess | None = None
+        self.companion_exit: int | None = None
+        self.fly_started_s: float | None = None
+        self.homing_end_s: float | None = None
+        self.end_reason = ""
+        self.hover_from_s: float | None = None
+        self.interrupted = False
+        self.renice_later: list[int] = []
+        self.load_average: dict[str, list[float]] = {"start": [round(x, 2) for x in os.getloadavg()]}
+        self.cpu_start = (time.process_time(), time.monotonic())
+        self.cpu_percent: float | None = None
+
+    def link_modes(self) -> list[tuple[float, str, bool]]:
+        return list(self.link.modes) if self.link is not None else []
+
+    def pilot_timeline(self) -> list[tuple[float, str]]:
+        return list(self.pilot.timeline) if self.pilot is not None else []
+
+
+def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Phase) -> None:
+    """Set up and fly; ``stack`` stops and closes everything, in reverse order, whatever happens."""
+    from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
+
+    args, world, files = run.args, run.world, run.files
+    flavour = args.autopilot
+    urls = [args.gcs_url, args.companion_url] + ([args.truth_url] if flavour == "px4" else [])
+    if args.launch:
+        phase("launch the SITL")
+        run_dir = args.runs_dir / f"sitl_flight-{flavour}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+        launcher = args.ardupilot_launcher if flavour == "ardupilot" else args.px4_launcher
+        sitl = Sitl(flavour, launcher, run_dir, urls)
+        stack.callback(sitl.stop)
+        files["sitl_run_dir"] = str(run_dir)
+        if args.renice is not None:
+            for pid in sitl.pids:
+                renice(pid, args.renice)
+            # PX4 starts most of its threads while it boots: renice those once it flies.
+            run.renice_later = sitl.pids
+    if args.renice is not None:
+        renice(os.getpid(), args.renice)
+    phase("connect")
+    run.truth = truth = TruthStore(flavour)
+    run.link = link = AutopilotLink(args.gcs_url, flavour, truth if flavour == "ardupilot" else None, 30.0,
+                                    args.gcs_peer)
+    stack.callback(link.close)
+    if flavour == "px4":
+        truth_link = Px4TruthLink(args.truth_url, truth, args.truth_hz, args.truth_peer)
+        stack.callback(truth_link.close)
+    pilot: Pilot = (ArduPilotPilot if flavour == "ardupilot" else Px4Pilot)(link, truth, args)
+    run.pilot = pilot
+    if not args.launch:
+        stack.callback(pilot.finish)  # a launched SITL is killed; a user's is left holding
+
+    phase("arm and take off")
+    pilot.prepare()
+    for pid in run.renice_later:
+        renice(pid, args.renice)
+    run.hover_from_s = pilot.airborne_s
+    phase("fly to the start")
+    pilot.fly_to_start(world.start_m)
+
+    phase("bearings and companion")
+    cfg = ZenohConfig(mode="peer", connect=[], listen=[f"tcp/127.0.0.1:{zenoh_port}"],
+                      bearings_key=world.mission.zenoh.bearings_key,
+                      status_key=world.mission.zenoh.status_key)
+    try:
+        bus = ZenohBus(cfg, subscribe_bearings=False)
+    except (ConnectionError, ConfigError) as exc:
+        raise SetupError(f"Zenoh session on tcp/127.0.0.1:{zenoh_port}: {exc}") from exc
+    stack.callback(bus.close)
+    statuses = run.statuses
+    bus.subscribe(str(args.mission_final["zenoh"]["status_key"]), statuses.decode)
+    key = str(args.mission_final["zenoh"]["bearings_key"])
+    feed = CameraFeed(world_camera(world, args.seed), truth, lambda payload: bus.put(key, payload),
+                      world.camera.latency_ms / 1000.0)
+    stack.callback(feed.close)
+    run.camera = feed
+    companion = CompanionProcess(Path(files["mission"]), Path(files["flight_log"]),
+                                 Path(files["companion_stderr"]))
+    run.companion = companion
+    run.fly_started_s = companion.started_s
+
+    def stop_companion() -> None:
+        run.companion_exit = companion.stop()
+
+    stack.callback(stop_companion)
+    phase("hand control to the companion")
+    pilot.engage(statuses, companion)
+    phase("homing")
+    try:
+        watch(run, companion)
+    except KeyboardInterrupt:
+        run.interrupted = True
+        run.homing_end_s = run.homing_end_s or time.time()
+        run.end_reason = run.end_reason or "interrupted"
+        log.error("interrupted: stopping the companion and the SITL, then measuring what was flown")
+    stop_companion()
+    run.load_average["end"] = [round(x, 2) for x in os.getloadavg()]
+    cpu0, wall0 = run.cpu_start
+    run.cpu_percent = round(100.0 * (time.process_time() - cpu0) / max(1e-9, time.monotonic() - wall0), 1)
+    if run.companion_exit is not None and run.homing_end_s is None:
+        run.homing_end_s = time.time()
+
+
+def watch(run: RunRecord, companion: CompanionProcess) -> None:
+    """The homing phase: until the companion exits (plus the hand-over wait) or --max-time-s."""
+    args, pilot, link = run.args, run.pilot, run.link
+    assert pilot is not None and link is not None
+    engaged = time.time()
+    t0: float | None = None
+    next_print = 0.0
+    tty = sys.stderr.isatty()
+    while True:
+        pilot.tick()
+        now = time.time()
+        if t0 is None:
+            t0 = run.statuses.first(lambda s: s.state == "HOMING")
+            if t0 is None and now - engaged > 30.0:
+                got = run.statuses.latest()
+                run.homing_end_s, run.end_reason = now, "no HOMING within 30 s"
+                log.error("the companion did not start homing within 30 s (state %s)",
+                          got[1].state if got else "no status")
+                return
+        code = companion.poll()
+        if code is not None and companion.exited_s is not None:
+            if run.homing_end_s is None:
+                run.homing_end_s, run.end_reason = companion.exited_s, f"companion exited {code}"
+            if now - companion.exited_s >= args.handover_wait_s:
+                return
+        elif t0 is not None and now - t0 > args.max_time_s:
+            run.homing_end_s, run.end_reason = now, f"max time {args.max_time_s:g} s"
+            log.info("max time reached; stopping the companion")
+            return
+        if not link.alive(5.0):
+            run.homing_end_s, run.end_reason = now, "autopilot heartbeat lost"
+            log.error("the autopilot's heartbeat stopped")
+            return
+        if now >= next_print:
+            next_print = now + (0.5 if tty else 2.0)
+            print(("\r" if tty else "") + progress(run, now - (t0 if t0 is not None else engaged)),
+                  end="" if tty else "\n", file=sys.stderr, flush=True)
+        time.sleep(0.05)
+
+
+def progress(run: RunRecord, t_rel: float) -> str:
+    """The live line: time, companion state, autopilot mode, distance, speed, landmarks, angle."""
+    truth = run.truth.latest()
+    got = run.statuses.latest()
+    home = run.world.home_m
+    dist = float(np.linalg.norm(truth.position_m - home)) if truth else math.nan
+    speed = float(np.linalg.norm(truth.velocity_m_s)) if truth else math.nan
+    st = got[1] if got else None
+    mode = run.link.snapshot().mode if run.link is not None else None
+    angle = st.angle_to_home_deg if st is not None and st.angle_to_home_deg is not None else math.nan
+    return (f"t={t_rel:6.1f} s  {st.state if st else 'starting':<9} {mode or '-':<11}"
+            f" {dist:6.2f} m from home  {speed:4.2f} m/s  landmarks {','.join(st.visible) if st else '-'}"
+            f"  angle {angle:5.2f} deg")

@@ -1,0 +1,43 @@
+"""bench/sitl/scenario.py: the mission built from the options and --set (home bearings from the
+truth, the run's endpoints, the overrides), and a misspelt key stops the run before anything
+starts (exit status 2 of the command line). The flight itself is a benchmark, not a test."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench.sitl.cli import main, parse_args
+from bench.sitl.scenario import DEFAULT_LANDMARKS, build_mission_raw, build_scenario
+from companion.core.measurement import bearings_from
+from companion.errors import ConfigError
+
+
+def _args(tmp_path: Path, *extra: str) -> argparse.Namespace:
+    return parse_args(["--autopilot", "ardupilot", "--out", str(tmp_path), *extra])
+
+
+def test_mission_takes_home_bearings_from_the_truth_and_set_overrides(tmp_path: Path) -> None:
+    args = _args(tmp_path, "--set", "control.damping=0.7", "--set", "arrival.then=land")
+    world = build_scenario(args)
+    mission = build_mission_raw(args, world, 7999)
+    assert mission["control"]["damping"] == 0.7
+    assert mission["arrival"]["then"] == "land"
+    assert mission["mavlink"] == {**mission["mavlink"], "url": "tcp:127.0.0.1:5762",
+                                  "autopilot": "ardupilot"}
+    assert mission["zenoh"]["connect"] == ["tcp/127.0.0.1:7999"]
+    home = np.array([0.0, 0.0, -12.0])
+    lms = np.array([DEFAULT_LANDMARKS[k] for k in mission["landmarks"]])
+    want = bearings_from(home, lms)
+    got = np.array([mission["home"]["bearings"][k] for k in mission["landmarks"]])
+    assert np.allclose(got, want)
+
+
+def test_a_misspelt_mission_key_stops_before_anything_starts(tmp_path: Path) -> None:
+    args = _args(tmp_path, "--set", "control.dampng=1")
+    with pytest.raises(ConfigError, match="dampng"):
+        build_mission_raw(args, build_scenario(args), 7999)
+    assert main(["--autopilot", "px4", "--out", str(tmp_path), "--set", "control.dampng=1"]) == 2
