@@ -20,6 +20,7 @@ lint: $(STAMP)
 
 typecheck: $(STAMP)
 	$(BIN)/mypy --strict companion sim
+	$(BIN)/mypy --strict -p bench.sitl
 
 pytest: $(STAMP)
 	$(BIN)/python -m pytest -q
