@@ -303,3 +303,202 @@ def test_decode_status_rejects_bad_message(payload: bytes) -> None:
 def test_decode_status_random_input_only_remote_error(data: bytes) -> None:
     with contextlib.suppress(RemoteProtocolError):
         decode_status(data)
+
+
+# --- Rules the mutation run (tests/mutation) found unguarded: each rejection names its rule,
+# the limits are inclusive, and the encoder's defaults and optional fields are written.
+
+
+@pytest.mark.parametrize("kind", [bytearray, memoryview])
+def test_decode_accepts_bytearray_and_memoryview(kind: type) -> None:
+    payload = kind(raw(good_message()))
+
+    frame = decode_bearings(payload)
+    status = decode_status(kind(encode_status(sample_status())))
+
+    assert [d.landmark_id for d in frame.detections] == ["A", "B"]
+    assert status == sample_status()
+
+
+REASONS: dict[str, tuple[Any, str]] = {
+    # The message of the rule that must reject it (a message rejected by another rule, or for
+    # no stated reason, is a different program).
+    "duplicate_id": (BAD_MESSAGES["duplicate_id"], r"^duplicate detection id 'A'$"),
+    "bearing_too_long": (good_message(detections=[{"id": "A", "bearing": [0.9, 0.9, 0.0]}]),
+                         r"^bearing of 'A' has norm 1\.273, outside 1 \+- 0\.05$"),
+    "camera_without_q": (BAD_MESSAGES["camera_without_q"],
+                         r"^frame 'camera' needs q_ned_camera \[w, x, y, z\]$"),
+    "camera_q_not_unit": (BAD_MESSAGES["camera_q_not_unit"],
+                          r"^q_ned_camera must be a unit quaternion \(norm within 1 \+- 0\.05\), "
+                          r"norm 0\.500$"),
+    "id_empty": (BAD_MESSAGES["id_empty"], r"^bad bearings message: .*\$\.detections\[0\]\.id"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(REASONS))
+def test_decode_bearings_rejection_names_its_rule(kind: str) -> None:
+    msg, reason = REASONS[kind]
+
+    with pytest.raises(RemoteProtocolError, match=reason):
+        decode_bearings(raw(msg))
+
+
+def test_decode_rejections_of_size_and_type_name_their_rule() -> None:
+    big = raw(good_message(pad="x" * MAX_PAYLOAD_BYTES))
+
+    with pytest.raises(RemoteProtocolError, match=rf"^payload of {len(big)} bytes exceeds 65536$"):
+        decode_bearings(big)
+    with pytest.raises(RemoteProtocolError, match=rf"^payload of {len(big)} bytes exceeds 65536$"):
+        decode_status(big)
+    with pytest.raises(RemoteProtocolError, match=r"^payload must be bytes, got str$"):
+        decode_bearings("{}")  # type: ignore[arg-type]
+    with pytest.raises(RemoteProtocolError, match=r"^status must be a JSON object$"):
+        decode_status(b"[1]")
+    with pytest.raises(RemoteProtocolError, match=r"^bad status message: .*stamp"):
+        decode_status(b'{"stamp": "x"}')
+
+
+def padded(msg: dict[str, Any], size: int) -> bytes:
+    """``msg`` with an ignored key padded so the payload is exactly ``size`` bytes."""
+    base = len(raw({**msg, "pad": ""}))
+    out = raw({**msg, "pad": "x" * (size - base)})
+    assert len(out) == size
+    return out
+
+
+def test_payload_of_exactly_64_kib_is_accepted_and_one_byte_more_is_not() -> None:
+    at_limit = padded(good_message(), MAX_PAYLOAD_BYTES)
+    status = json.loads(encode_status(sample_status()))
+
+    assert len(decode_bearings(at_limit).detections) == 2
+    assert decode_status(padded(status, MAX_PAYLOAD_BYTES)).extra["pad"].startswith("x")
+    with pytest.raises(RemoteProtocolError):
+        decode_bearings(padded(good_message(), MAX_PAYLOAD_BYTES + 1))
+    with pytest.raises(RemoteProtocolError):
+        decode_status(padded(status, MAX_PAYLOAD_BYTES + 1))
+
+
+def test_decode_bearings_normalises_every_component() -> None:
+    msg = good_message(detections=[{"id": "A", "bearing": [0.48 * 1.04, 0.6 * 1.04, 0.64 * 1.04]}])
+
+    frame = decode_bearings(raw(msg))
+
+    np.testing.assert_allclose(frame.detections[0].bearing_ned, [0.48, 0.6, 0.64], atol=1e-12)
+
+
+def test_decode_bearings_camera_frame_normalises_the_quaternion() -> None:
+    # The level north-looking camera of the test above, its quaternion 4 % too long: still
+    # a rotation (forward is north, exactly unit), not a rotation scaled by 1.04^2.
+    msg = good_message(frame="camera", q_ned_camera=[0.52, 0.52, 0.52, 0.52],
+                       detections=[{"id": "fwd", "bearing": [0.0, 0.0, 1.0]},
+                                   {"id": "right", "bearing": [1.0, 0.0, 0.0]}])
+
+    frame = decode_bearings(raw(msg))
+
+    np.testing.assert_allclose(frame.detections[0].bearing_ned, [1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(frame.detections[1].bearing_ned, [0.0, 1.0, 0.0], atol=1e-12)
+
+
+def test_decoded_bearings_are_read_only() -> None:
+    frame = decode_bearings(raw(good_message()))
+
+    with pytest.raises(ValueError, match="read-only"):
+        frame.detections[0].bearing_ned[0] = 1.0
+
+
+def test_encode_bearings_default_is_the_ned_frame_with_sigma_in_degrees() -> None:
+    frame = BearingFrame(5.5, (Detection("A", np.array([0.0, 0.6, 0.8])),
+                               Detection("B", np.array([1.0, 0.0, 0.0]), math.radians(0.3))))
+
+    msg = json.loads(encode_bearings(frame))
+
+    assert msg["stamp"] == 5.5 and msg["frame"] == "ned" and "q_ned_camera" not in msg
+    assert msg["detections"] == [{"id": "A", "bearing": [0.0, 0.6, 0.8]},
+                                 {"id": "B", "bearing": [1.0, 0.0, 0.0],
+                                  "sigma_deg": pytest.approx(0.3)}]
+
+
+@pytest.mark.parametrize("kind", ["ned", "camera"])
+def test_encode_bearings_of_an_empty_frame(kind: str) -> None:
+    q = np.array([0.5, 0.5, 0.5, 0.5])
+
+    msg = json.loads(encode_bearings(BearingFrame(1.0, ()), kind, q))  # type: ignore[arg-type]
+
+    assert msg["detections"] == [] and msg["frame"] == kind
+
+
+def test_encode_bearings_takes_64_detections_and_an_int_quaternion() -> None:
+    frame = BearingFrame(1.0, tuple(Detection(f"L{i}", np.array([0.0, 0.0, 1.0]))
+                                    for i in range(64)))
+
+    msg = json.loads(encode_bearings(frame, "camera", np.array([1, 0, 0, 0])))
+
+    assert len(msg["detections"]) == 64 and msg["q_ned_camera"] == [1.0, 0.0, 0.0, 0.0]
+
+
+def encoded_size(id_len: int) -> int:
+    dets = tuple(Detection(f"{i:02d}" + "x" * (id_len - 2 if i == 0 else 0),
+                           np.array([0.0, 0.0, 1.0])) for i in range(64))
+    return len(encode_bearings(BearingFrame(1.0, dets)))
+
+
+def test_encoded_frame_of_exactly_64_kib_is_accepted() -> None:
+    # 64 detections; the first id is padded until the payload is 65536 bytes.
+    id_len = 2 + MAX_PAYLOAD_BYTES - encoded_size(2)
+    assert encoded_size(id_len) == MAX_PAYLOAD_BYTES
+    with pytest.raises(LocalProtocolError, match=r"^encoded frame is 65537 bytes, over 65536$"):
+        encoded_size(id_len + 1)
+
+
+ENCODE_REASONS: list[tuple[BearingFrame, str, Any, str]] = [
+    (BearingFrame(math.inf, ()), "ned", None, r"^stamp must be finite$"),
+    (BearingFrame(1.0, (Detection("L", np.array([1.0, 0, 0])),) * 65), "ned", None,
+     r"^at most 64 detections per frame$"),
+    (BearingFrame(1.0, (Detection("", np.array([1.0, 0, 0])),)), "ned", None,
+     r"^detection ids must be distinct non-empty strings$"),
+    (BearingFrame(1.0, (Detection(7, np.array([1.0, 0, 0])),)), "ned", None,  # type: ignore[arg-type]
+     r"^detection ids must be distinct non-empty strings$"),
+    (BearingFrame(1.0, (Detection("A", np.array([1.0, 0])),)), "ned", None,
+     r"^bearings must be 3-vectors$"),
+    (BearingFrame(1.0, (Detection("A", np.array([math.nan, 0, 0])),)), "ned", None,
+     r"^bearings must be finite$"),
+    (BearingFrame(1.0, (Detection("A", np.array([0.9, 0, 0])),)), "ned", None,
+     r"^bearings must be unit vectors \(norm within 1 \+- 0\.05\)$"),
+    (BearingFrame(1.0, ()), "camera", None, r"^frame 'camera' needs q_ned_camera$"),
+    (BearingFrame(1.0, ()), "camera", np.array([1.0, 0.0, 0.0]),
+     r"^q_ned_camera must be 4 finite numbers \[w, x, y, z\]$"),
+    (BearingFrame(1.0, ()), "camera", np.array([math.nan, 0.0, 0.0, 0.0]),
+     r"^q_ned_camera must be 4 finite numbers \[w, x, y, z\]$"),
+    (BearingFrame(1.0, ()), "camera", np.array([0.5, 0.0, 0.0, 0.0]),
+     r"^q_ned_camera must be a unit quaternion"),
+    (BearingFrame(1.0, ()), "enu", None, r"^unknown frame kind 'enu'; use 'ned' or 'camera'$"),
+]
+
+
+@pytest.mark.parametrize(("frame", "kind", "q", "reason"), ENCODE_REASONS)
+def test_encode_bearings_rejection_names_its_rule(frame: BearingFrame, kind: str, q: Any,
+                                                  reason: str) -> None:
+    with pytest.raises(LocalProtocolError, match=reason):
+        encode_bearings(frame, kind, q)  # type: ignore[arg-type]
+
+
+def test_status_round_trip_with_every_optional_number_set() -> None:
+    status = StatusMessage(7.0, "HOMING", ("A",), 1.5, 0.02, (0.0, 1.0, -1.0), 12.25)
+
+    back = decode_status(encode_status(status))
+
+    assert back.fov_margin_deg == 12.25 and back == status
+
+
+def test_encode_status_writes_a_non_finite_acceleration_as_zero() -> None:
+    status = StatusMessage(1.0, "HOLD", (), None, None, (math.nan, math.inf, 1.5), None)
+
+    assert json.loads(encode_status(status))["accel_cmd"] == [0.0, 0.0, 1.5]
+
+
+def test_encode_status_rejections_name_their_rule() -> None:
+    with pytest.raises(LocalProtocolError,
+                       match=r"^status extra keys collide with contract keys: \['stamp'\]$"):
+        encode_status(sample_status(stamp=3))
+    with pytest.raises(LocalProtocolError, match=r"^status not encodable: "):
+        encode_status(sample_status(blob=object()))

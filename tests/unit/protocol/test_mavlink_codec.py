@@ -336,3 +336,189 @@ def test_codec_quaternion_round_trip(pitch: float, yaw: float) -> None:
 
     assert p2 == pytest.approx(pitch, abs=1e-9)
     assert math.cos(y2 - yaw) == pytest.approx(1.0, abs=1e-9)
+
+
+# --- Rules the mutation run (tests/mutation) found unguarded: every field of every event, each
+# rejection's reason and counter, the resynchronisation's byte accounting, the signing limits.
+
+
+def test_signing_config_limits_name_their_rule() -> None:
+    assert SigningConfig(KEY, START_UNIX_S, link_id=255).link_id == 255
+    assert SigningConfig(KEY, START_UNIX_S, link_id=0).link_id == 0
+    with pytest.raises(LocalProtocolError, match=r"^signing link id must be 0\.\.255, got 256$"):
+        SigningConfig(KEY, START_UNIX_S, link_id=256)
+    with pytest.raises(LocalProtocolError, match=r"^signing link id must be 0\.\.255, got -1$"):
+        SigningConfig(KEY, START_UNIX_S, link_id=-1)
+    with pytest.raises(LocalProtocolError, match=r"^a MAVLink signing key has 32 bytes, got 5$"):
+        SigningConfig(b"short", START_UNIX_S)
+
+
+def strict_reason(codec: MavlinkCodec, data: bytes, *, boundary: bool = False) -> str:
+    codec.receive_data(data, frame_boundary=boundary)
+    with pytest.raises(RemoteProtocolError) as info:
+        codec.next_event()
+    return str(info.value)
+
+
+def test_strict_rejections_name_their_reason_and_count_it() -> None:
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    signed = MavlinkCodec(1, 191, SigningConfig(KEY, START_UNIX_S))
+    good = signed.stop_setpoint(1, 1)
+    forged = MavlinkCodec(1, 191, SigningConfig(bytes(32), START_UNIX_S)).stop_setpoint(1, 1)
+
+    cut = MavlinkCodec(1, 191, strict=True)
+    assert strict_reason(cut, frames[1][:15], boundary=True) == \
+        "frame cut short at the end of a datagram"
+    assert cut.stats.bad_header == 1
+    rx = MavlinkCodec(1, 1, SigningConfig(KEY, START_UNIX_S), strict=True)
+    assert strict_reason(rx, MavlinkCodec(1, 191).stop_setpoint(1, 1)) == \
+        "unsigned frame refused: signing is required"
+    assert strict_reason(rx, forged) == "frame with a bad signature refused"
+    rx.receive_data(good)
+    assert isinstance(rx.next_event(), ev.SetPositionTarget)
+    assert strict_reason(rx, good) == "frame with a replayed or stale timestamp refused"
+    assert (rx.stats.unsigned_refused, rx.stats.bad_signature) == (1, 2)
+    bad = MavlinkCodec(1, 1)
+    nan = bad._pack(bad._mav.local_position_ned_encode(0, 0.0, 0.0, 0.0, 0.0, float("nan"), 0.0))
+    values = MavlinkCodec(1, 191, strict=True)
+    assert strict_reason(values, nan).startswith(
+        "LOCAL_POSITION_NED with invalid values: expected 3 finite numbers, got (0.0, nan, 0.0)")
+    assert values.stats.invalid_values == 1
+
+
+def test_a_pymavlink_decode_error_is_counted_as_undecodable(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The boundary's promise: whatever pymavlink's decode raises (the codec's framing leaves
+    it nothing to find in practice, but a pymavlink release may) is a rejected frame."""
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    lenient, strict = MavlinkCodec(1, 191), MavlinkCodec(1, 191, strict=True)
+    for codec in (lenient, strict):
+        def broken(buf: bytearray) -> None:
+            raise mav.MAVError("payload garbled")
+        monkeypatch.setattr(codec._mav, "decode", broken)
+
+    lenient.receive_data(frames[0] + frames[2])
+
+    assert drain(lenient) == []
+    assert lenient.stats.undecodable == 2 and lenient.stats.rejected == 2
+    assert strict_reason(strict, frames[0]) == "undecodable frame: payload garbled"
+    assert strict.stats.undecodable == 1
+
+
+def test_statustext_given_as_bytes_is_decoded_as_utf8_with_replacement(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """pymavlink releases that hand char arrays over as bytes: the text is still a str."""
+    codec = MavlinkCodec(1, 191)
+    decode = codec._mav.decode
+
+    def as_bytes(buf: bytearray) -> mav.MAVLink_message:
+        msg = decode(buf)
+        msg.text = b"caf\xc3\xa9 \xff"
+        return msg
+
+    monkeypatch.setattr(codec._mav, "decode", as_bytes)
+    codec.receive_data(MavlinkCodec(1, 1).statustext(mav.MAV_SEVERITY_INFO, "x"))
+
+    (text,) = drain(codec)
+
+    assert isinstance(text, ev.StatusText) and text.text == "caf\u00e9 \ufffd"
+
+
+def test_resynchronising_drops_one_byte_per_false_start() -> None:
+    """Three 0xFD bytes before a heartbeat, in one datagram: each is a false start (the next
+    bytes make no MAVLink 2 header), so three bytes are discarded and the frame is kept."""
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    codec = MavlinkCodec(1, 191)
+
+    codec.receive_data(b"\xfd\xfd\xfd" + frames[0], frame_boundary=True)
+
+    assert isinstance(codec.next_event(), ev.AutopilotHeartbeat)
+    assert (codec.stats.bytes_discarded, codec.stats.bad_header) == (3, 3)
+
+
+def test_a_single_false_start_right_before_a_frame_costs_one_byte() -> None:
+    frames = autopilot_frames(MavlinkCodec(1, 1))
+    codec = MavlinkCodec(1, 191)
+
+    codec.receive_data(b"\xfd" + frames[2], frame_boundary=True)
+
+    assert isinstance(codec.next_event(), ev.CommandAck)
+    assert codec.stats.bytes_discarded == 1
+
+
+def test_a_message_addressed_to_a_system_only_reaches_every_component() -> None:
+    """SET_MODE has target_system and no target_component: the whole system takes it."""
+    gcs = MavlinkCodec(255, 190)
+    codec = MavlinkCodec(1, 191)
+
+    codec.receive_data(gcs.set_mode_message(1, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)
+                       + gcs.set_mode_message(2, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 5))
+
+    (event,) = drain(codec)
+
+    assert event == ev.SetMode(system_id=255, component_id=190, target_system=1,
+                               base_mode=mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode=4)
+    assert codec.stats.not_for_us == 1
+
+
+def test_every_event_carries_every_field_of_its_message() -> None:
+    ap = MavlinkCodec(7, 3)
+    gcs = MavlinkCodec(9, 190)
+    rx = MavlinkCodec(7, 191)
+    rx.receive_data(
+        ap.heartbeat(mav.MAV_TYPE_HEXAROTOR, mav.MAV_AUTOPILOT_GENERIC, 0x51, 77,
+                     mav.MAV_STATE_CRITICAL)
+        + gcs.heartbeat(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE)
+        + ap.local_position_ned(2500, [1.0, 2.0, 3.0], [0.25, -0.5, 0.75])
+        + ap.command_ack(400, mav.MAV_RESULT_DENIED, 7, 191)
+        + ap.gimbal_device_attitude_status(1250, 0.1, -0.2, 44)
+        + ap.statustext(mav.MAV_SEVERITY_ERROR, "low battery")
+        + gcs.set_position_target(7, 191, mav.MAV_FRAME_BODY_NED, 0x0DC7,
+                                  position_m=[1.0, 2.0, 3.0], velocity_m_s=[4.0, 5.0, 6.0],
+                                  accel_m_s2=[7.0, 8.0, 9.0], yaw_rad=0.5, yaw_rate_rad_s=-0.25,
+                                  time_boot_ms=4321)
+        + gcs.command_long(7, 191, 511, (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0), confirmation=2)
+        + gcs.set_mode_message(7, 1, 0x40000)
+    )
+
+    hb, peer, vel, ack, gimbal, text, sp, cmd, mode = drain(rx)
+
+    assert hb == ev.AutopilotHeartbeat(system_id=7, component_id=3, flavour="other",
+                                       mode="UNKNOWN_77", custom_mode=77, base_mode=0x51,
+                                       armed=False, mav_type=mav.MAV_TYPE_HEXAROTOR,
+                                       system_status=mav.MAV_STATE_CRITICAL)
+    assert peer == ev.PeerHeartbeat(system_id=9, component_id=190, mav_type=mav.MAV_TYPE_GCS)
+    assert isinstance(vel, ev.LocalVelocity) and (vel.system_id, vel.stamp_s) == (7, 2.5)
+    np.testing.assert_array_equal(vel.velocity_ned_m_s, [0.25, -0.5, 0.75])
+    assert ack == ev.CommandAck(system_id=7, component_id=3, command=400,
+                                result=mav.MAV_RESULT_DENIED)
+    assert isinstance(gimbal, ev.GimbalAttitude)
+    assert (gimbal.system_id, gimbal.stamp_s, gimbal.flags) == (7, 1.25, 44)
+    assert (gimbal.pitch_rad, gimbal.yaw_rad) == (pytest.approx(0.1, abs=1e-6),
+                                                  pytest.approx(-0.2, abs=1e-6))
+    assert text == ev.StatusText(system_id=7, component_id=3, severity=mav.MAV_SEVERITY_ERROR,
+                                 text="low battery")
+    assert isinstance(sp, ev.SetPositionTarget)
+    assert (sp.system_id, sp.component_id, sp.target_system, sp.target_component,
+            sp.time_boot_ms, sp.frame, sp.type_mask) == (9, 190, 7, 191, 4321,
+                                                         mav.MAV_FRAME_BODY_NED, 0x0DC7)
+    np.testing.assert_array_equal(sp.position_m, [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(sp.velocity_m_s, [4.0, 5.0, 6.0])
+    np.testing.assert_array_equal(sp.accel_m_s2, [7.0, 8.0, 9.0])
+    assert (sp.yaw_rad, sp.yaw_rate_rad_s) == (0.5, -0.25)
+    assert cmd == ev.CommandLong(system_id=9, component_id=190, target_system=7,
+                                 target_component=191, command=511, confirmation=2,
+                                 params=(1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0))
+    assert mode == ev.SetMode(system_id=9, component_id=190, target_system=7, base_mode=1,
+                              custom_mode=0x40000)
+    assert rx.stats.events == 9 and rx.stats.ignored == 0
+
+
+def test_messages_the_project_does_not_read_are_counted_as_ignored() -> None:
+    rx = MavlinkCodec(1, 191)
+    ap = MavlinkCodec(1, 1)
+
+    rx.receive_data(ap.attitude(10, 0.1, 0.2, 0.3) + ap.sys_status(12000, 80)
+                    + ap.extended_sys_state(mav.MAV_LANDED_STATE_IN_AIR))
+
+    assert drain(rx) == []
+    assert (rx.stats.frames, rx.stats.ignored, rx.stats.rejected) == (3, 3, 0)
