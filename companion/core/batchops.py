@@ -32,7 +32,7 @@ def sum_last(x: FloatArray) -> FloatArray:
     n = x.shape[-1]
     if n >= 8:
         raise ValueError(f"sum_last is for short axes (< 8), got {n}")
-    if not _many(x, -1) or n == 0:
+    if n == 0 or not _many(x, -1):
         out: FloatArray = x.sum(axis=-1)
         return out
     acc = x[..., 0].copy()
@@ -55,7 +55,7 @@ def norm_last(x: FloatArray) -> FloatArray:
 def sum_rows(x: FloatArray) -> FloatArray:
     """x.sum(axis=-2), row after row (as numpy sums along a non-last axis)."""
     n = x.shape[-2]
-    if not _many(x, -2) or n == 0:
+    if n == 0 or not _many(x, -2):
         out: FloatArray = x.sum(axis=-2)
         return out
     acc = x[..., 0, :].copy()
@@ -102,7 +102,7 @@ def argmin_last(x: FloatArray) -> np.ndarray:
 
 def any_last(x: np.ndarray) -> np.ndarray:
     """x.any(axis=-1) for a boolean array."""
-    if not _many(x, -1) or x.shape[-1] == 0:
+    if x.shape[-1] == 0 or not _many(x, -1):
         out: np.ndarray = np.asarray(x.any(axis=-1))
         return out
     acc = x[..., 0].copy()
@@ -113,7 +113,7 @@ def any_last(x: np.ndarray) -> np.ndarray:
 
 def all_last(x: np.ndarray) -> np.ndarray:
     """x.all(axis=-1) for a boolean array."""
-    if not _many(x, -1) or x.shape[-1] == 0:
+    if x.shape[-1] == 0 or not _many(x, -1):
         out: np.ndarray = np.asarray(x.all(axis=-1))
         return out
     acc = x[..., 0].copy()
@@ -124,7 +124,7 @@ def all_last(x: np.ndarray) -> np.ndarray:
 
 def count_last(x: np.ndarray) -> np.ndarray:
     """x.sum(axis=-1) for a boolean array: how many are True."""
-    if not _many(x, -1) or x.shape[-1] == 0:
+    if x.shape[-1] == 0 or not _many(x, -1):
         out: np.ndarray = x.sum(axis=-1)
         return out
     acc = x[..., 0].astype(np.int64)
