@@ -277,6 +277,9 @@ class FieldBatch:
     def pair(self) -> np.ndarray:
         """(B, 2) int: (i^, j^) of eq. (chosenpair), (-1, -1) where there is no valid pair."""
         i, j = _pairs(self.v.shape[-1] and round(0.5 + math.sqrt(0.25 + 2 * self.deltas.shape[-1])))
+        if i.size == 0:  # one landmark: no pair to index
+            none: np.ndarray = np.full((*self.has_pair.shape, 2), -1)
+            return none
         out: np.ndarray = np.where(self.has_pair[..., None],
                                    np.stack([i[self.pair_index], j[self.pair_index]], axis=-1), -1)
         return out
