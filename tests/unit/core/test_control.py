@@ -9,11 +9,17 @@ import pytest
 
 from companion.core.control import (
     DoubleIntegratorGains,
+    VelocityReference,
     axis_to_pitch_yaw,
     double_integrator_accel,
+    double_integrator_accel_batch,
     gimbal_axis,
+    gimbal_axis_batch,
     pitch_yaw_to_axis,
     unicycle_command,
+    unicycle_command_batch,
+    unicycle_from_field,
+    wrap_angle,
 )
 
 GAINS = DoubleIntegratorGains(accel_gain=3.0, damping_per_s=1.2, max_accel_m_s2=3.0,
@@ -122,3 +128,160 @@ def test_double_integrator_above_max_speed_never_accelerates_along_v() -> None:
     v = np.array([5.0001, 0.0, 0.0])
     f = np.array([2.5, 0.0, 0.0])  # 3 f - 1.2 v = 1.5 along v: forward, so nothing is kept
     np.testing.assert_array_equal(double_integrator_accel(f, v, GAINS), 0.0)
+
+
+# --- The batched forms (the batched engine's one implementation), the velocity reference and
+# eq. (unicycle) from the field's terms: what the mutation run (tests/mutation) found reached
+# by no unit test once the 140 s engine-equality test left its selection.
+
+
+def test_double_integrator_batch_with_per_episode_gains_equals_each_episode() -> None:
+    rng = np.random.default_rng(0)
+    for n in (5, 40):  # both batchops paths
+        f = rng.normal(size=(n, 3))
+        v = rng.normal(size=(n, 3)) * 4.0
+        gains = [DoubleIntegratorGains(*rng.uniform([1, 0.5, 0.5, 1], [4, 2, 3, 5]))
+                 for _ in range(n)]
+        col = {name: np.array([getattr(g, name) for g in gains])
+               for name in ("accel_gain", "damping_per_s", "max_accel_m_s2", "max_speed_m_s")}
+
+        got = double_integrator_accel_batch(f, v, col["accel_gain"], col["damping_per_s"],
+                                            col["max_accel_m_s2"], col["max_speed_m_s"])
+
+        for e, g in enumerate(gains):
+            raw = g.accel_gain * f[e] - g.damping_per_s * v[e]
+            speed = float(np.linalg.norm(v[e]))
+            if speed > g.max_speed_m_s:  # only the braking component along -v (section IV-D)
+                raw = min(float(raw @ v[e]) / speed, 0.0) * v[e] / speed
+            norm = float(np.linalg.norm(raw))
+            want = raw * g.max_accel_m_s2 / norm if norm > g.max_accel_m_s2 else raw
+            np.testing.assert_allclose(got[e], want, rtol=0, atol=1e-12)
+            np.testing.assert_array_equal(got[e], double_integrator_accel(f[e], v[e], g))
+
+
+def test_double_integrator_batch_in_the_plane() -> None:
+    got = double_integrator_accel_batch(np.array([[1.0, 0.0], [0.0, 0.1]]),
+                                        np.array([[0.0, 0.0], [0.0, 0.0]]), 3.0, 1.0, 2.0, 5.0)
+
+    np.testing.assert_allclose(got, [[2.0, 0.0], [0.0, 0.3]])
+
+
+def test_velocity_reference_starts_from_the_reported_velocity_and_integrates() -> None:
+    ref = VelocityReference()
+    assert ref.velocity_m_s is None
+
+    start = ref.start(np.array([1, 2, 3]))
+    again = ref.start(np.array([9.0, 9.0, 9.0]))  # only the first call after reset counts
+    after = ref.advance(np.array([1.0, -1.0, 0.5]), 0.1)
+
+    assert start.dtype == np.float64 and start.tolist() == [1.0, 2.0, 3.0]
+    assert again.tolist() == [1.0, 2.0, 3.0]
+    np.testing.assert_allclose(after, [1.1, 1.9, 3.05])
+    np.testing.assert_allclose(ref.velocity_m_s, [1.1, 1.9, 3.05])
+
+
+def test_velocity_reference_step_is_clipped_to_0_to_0_2_s() -> None:
+    ref = VelocityReference()
+    ref.start(np.zeros(3))
+
+    np.testing.assert_allclose(ref.advance(np.array([1.0, 0.0, 0.0]), 5.0), [0.2, 0.0, 0.0])
+    np.testing.assert_allclose(ref.advance(np.array([1.0, 0.0, 0.0]), -1.0), [0.2, 0.0, 0.0])
+    np.testing.assert_allclose(ref.advance(np.array([1.0, 0.0, 0.0]), 0.2), [0.4, 0.0, 0.0])
+
+
+def test_velocity_reference_reset_and_advance_before_start() -> None:
+    ref = VelocityReference()
+    ref.start(np.ones(3))
+    ref.reset()
+
+    assert ref.velocity_m_s is None
+    with pytest.raises(ValueError, match=r"^VelocityReference\.advance before start$"):
+        ref.advance(np.ones(3), 0.1)
+    assert ref.start(np.array([0.0, 0.5, 0.0])).tolist() == [0.0, 0.5, 0.0]
+
+
+def test_wrap_angle_to_minus_pi_pi() -> None:
+    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+    assert wrap_angle(-3 * math.pi / 2) == pytest.approx(math.pi / 2)
+    assert wrap_angle(0.5) == pytest.approx(0.5)
+    assert wrap_angle(math.pi) == pytest.approx(math.pi)
+
+
+def test_unicycle_batch_equals_the_paper_per_episode() -> None:
+    rng = np.random.default_rng(1)
+    for n in (5, 40):
+        f = rng.normal(size=(n, 2))
+        f[0] = 0.0  # no field: psi keeps the last value
+        f_unit = f / np.where(np.linalg.norm(f, axis=1, keepdims=True) > 0,
+                              np.linalg.norm(f, axis=1, keepdims=True), 1.0)
+        heading = rng.uniform(-math.pi, math.pi, n)
+        cos_vv = rng.uniform(0.5, 1.0, n)
+        delta = rng.normal(size=n) * 0.1
+        prev = rng.uniform(-math.pi, math.pi, n)
+        prev[1] = math.nan  # the start
+        k_v, k_w = rng.uniform(0.5, 2.0, n), rng.uniform(1.0, 3.0, n)
+
+        speed, omega, psi = unicycle_command_batch(f_unit, heading, cos_vv, delta, prev, 0.1,
+                                                   k_v, k_w)
+
+        for e in range(n):
+            # eq. (unicycle): psi the heading of f°, dpsi by finite difference
+            want_psi = (math.atan2(f_unit[e, 1], f_unit[e, 0]) if np.any(f_unit[e])
+                        else heading[e] if math.isnan(prev[e]) else prev[e])
+            d_psi = 0.0 if math.isnan(prev[e]) else wrap_angle(want_psi - prev[e]) / 0.1
+            assert psi[e] == pytest.approx(want_psi, abs=1e-12)
+            assert speed[e] == pytest.approx(k_v[e] * (math.sqrt(1 - cos_vv[e]) + abs(delta[e])),
+                                             abs=1e-12)
+            assert omega[e] == pytest.approx(-k_w[e] * wrap_angle(heading[e] - want_psi) + d_psi,
+                                             abs=1e-9)
+
+
+def test_unicycle_from_field_normalises_f_and_takes_the_field_terms() -> None:
+    f = np.array([[0.0, 2.0], [1e-13, 0.0], [3.0, 4.0]])
+    v = np.array([[1.0, 0.0], [0.6, 0.8], [0.0, 1.0]])
+    v_star = np.array([[0.6, 0.8], [0.6, 0.8], [0.0, 1.0]])
+    delta = np.array([-0.1, 0.2, 0.0])
+    heading = np.array([0.0, 0.5, 1.0])
+    prev = np.array([math.nan, 0.25, math.nan])
+
+    speed, omega, psi = unicycle_from_field(f, v, v_star, delta, heading, prev, 0.1, 1.5, 2.0)
+
+    # f° is (0, 1); a field of 1e-13 counts as zero (psi keeps 0.25); (3, 4) -> (0.6, 0.8).
+    np.testing.assert_allclose(psi, [math.pi / 2, 0.25, math.atan2(4, 3)], atol=1e-12)
+    np.testing.assert_allclose(speed, [1.5 * (math.sqrt(1 - 0.6) + 0.1),
+                                       1.5 * (math.sqrt(1 - 1.0) + 0.2), 0.0], atol=1e-7)
+    np.testing.assert_allclose(omega, [-2.0 * (0.0 - math.pi / 2), -2.0 * (0.5 - 0.25),
+                                       -2.0 * (1.0 - math.atan2(4, 3))], atol=1e-12)
+
+
+def test_gimbal_axis_batch_with_a_mask() -> None:
+    b = np.array([[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]],
+                  [[1.0, 0, 0], [-1.0, 0, 0], [0, 0, 1.0]],
+                  [[0, 0, 1.0], [0, 1.0, 0], [1.0, 0, 0]]])
+    mask = np.array([[True, True, False], [True, True, False], [False, False, False]])
+
+    axis, ok = gimbal_axis_batch(b, mask)
+    all_axis, all_ok = gimbal_axis_batch(b)
+
+    np.testing.assert_allclose(axis[0], np.array([1.0, 1.0, 0.0]) / math.sqrt(2))
+    assert ok.tolist() == [True, False, False]
+    np.testing.assert_array_equal(axis[1:], 0.0)
+    np.testing.assert_allclose(all_axis, [np.ones(3) / math.sqrt(3), [0.0, 0.0, 1.0],
+                                          np.ones(3) / math.sqrt(3)])
+    assert all_ok.tolist() == [True, True, True]
+
+
+def test_gimbal_axis_batch_many_episodes_and_a_sum_below_1e_9() -> None:
+    rng = np.random.default_rng(2)
+    b = rng.normal(size=(40, 3, 3))
+    b[5, 1] = -b[5, 0] + 1e-10  # rows 0 and 1 cancel to 1e-10 with the mask below
+    mask = np.ones((40, 3), dtype=bool)
+    mask[5, 2] = False
+
+    axis, ok = gimbal_axis_batch(b, mask)
+
+    assert not ok[5] and ok.sum() == 39
+    for e in range(40):
+        if e != 5:
+            s = b[e][mask[e]].sum(axis=0)
+            np.testing.assert_allclose(axis[e], s / np.linalg.norm(s), atol=1e-12)
