@@ -321,3 +321,98 @@ def test_main_bad_input_exits_2_without_listening(tmp_path: Path,
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 3 and all(line.startswith("homing snapshot: ") for line in err)
     assert "--seconds" in err[1]
+
+
+# --- Rules the mutation run (tests/mutation) checks: each refusal's exact text, the spread of
+# known angles, bearings that cancel out, the planar case, the rounding of the frame count.
+
+
+def swing(u: FloatArray, deg: float, n: int) -> list[FloatArray]:
+    """n bearings alternating +deg and -deg about z from a horizontal u: each exactly deg
+    from their mean u, so the RMS spread is deg."""
+    return [rotate_z(u, math.radians(deg if i % 2 else -deg)) for i in range(n)]
+
+
+def test_snapshot_spread_is_the_rms_angle_and_the_refusal_names_the_worst() -> None:
+    a = swing(np.array([1.0, 0.0, 0.0]), 1.5, 20)
+    b = swing(np.array([0.0, 2.0, 0.0]), 1.2, 20)  # not unit on the wire: normalised
+    frames = [BearingFrame(float(i), (Detection("A", a[i]), Detection("B", b[i])))
+              for i in range(20)]
+
+    result = summarise_snapshot(frames, ["A", "B"])
+
+    assert [math.degrees(s.spread_rad) for s in result.stats] == [pytest.approx(1.5),
+                                                                  pytest.approx(1.2)]
+    np.testing.assert_allclose(result.stats[0].bearing_ned, [1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(result.stats[1].bearing_ned, [0.0, 1.0, 0.0], atol=1e-12)
+    assert result.refusal == (
+        "bearings not steady: A spread 1.50 deg RMS > 1 deg (is the vehicle moving? hover "
+        "still at home, or raise --max-spread-deg for a noisy camera)")
+    loose = summarise_snapshot(frames, ["A", "B"], SnapshotCriteria(math.radians(1.6)))
+    assert loose.accepted
+
+
+def test_snapshot_of_bearings_that_cancel_out_is_refused() -> None:
+    u = np.array([0.0, 0.0, 1.0])
+    frames = [BearingFrame(float(i), (Detection("A", u if i % 2 else -u),)) for i in range(10)]
+
+    result = summarise_snapshot(frames, ["A"])
+
+    (stats,) = result.stats
+    assert stats.spread_rad == math.pi and stats.frames_seen == 10
+    np.testing.assert_array_equal(stats.bearing_ned, [0.0, 0.0, 0.0])
+    assert (result.refusal or "").startswith("bearings not steady: A spread 180.00 deg RMS")
+
+
+def test_snapshot_in_the_plane() -> None:
+    rows = [np.array([math.cos(a), math.sin(a)]) for a in
+            (math.radians(30.0 + (2.0 if i % 2 else -2.0)) for i in range(10))]
+    frames = [BearingFrame(float(i), (Detection("A", rows[i]),)) for i in range(10)]
+
+    result = summarise_snapshot(frames, ["A"], SnapshotCriteria(math.radians(3.0)))
+
+    (stats,) = result.stats
+    assert math.degrees(stats.spread_rad) == pytest.approx(2.0)
+    np.testing.assert_allclose(stats.bearing_ned, [math.cos(math.radians(30.0)),
+                                                   math.sin(math.radians(30.0))], atol=1e-12)
+    assert result.accepted
+
+
+def test_snapshot_seen_fraction_is_not_rounded_up_by_float_error() -> None:
+    """0.3 of 10 frames is 3 (0.3 * 10 is 3.0000000000000004 in floats)."""
+    frames = frames_at(TRUTH, 10, drop={"C": 4})  # C in frames 0, 4, 8: 3 of 10
+    crit = SnapshotCriteria(min_seen_fraction=0.3, min_frames=1)
+
+    assert summarise_snapshot(frames, ["A", "B", "C"], crit).accepted
+    two = frames_at(TRUTH, 10, drop={"C": 5})  # 2 of 10
+    assert summarise_snapshot(two, ["A", "B", "C"], crit).refusal == (
+        "landmark(s) not seen often enough: C in 2 of 10 frames (need >= 3)")
+
+
+def test_snapshot_lists_every_rare_landmark_and_takes_each_id_once() -> None:
+    frames = frames_at(TRUTH, 10, drop={"A": 4, "C": 5})
+
+    result = summarise_snapshot(frames, ["A", "B", "A", "C"])
+
+    assert result.landmark_ids == ("A", "B", "C")
+    assert result.refusal == ("landmark(s) not seen often enough: A in 3, C in 2 of 10 frames "
+                              "(need >= 5)")
+
+
+def test_snapshot_refusals_without_frames_or_landmarks_say_so() -> None:
+    assert summarise_snapshot([], ["A"]).refusal == (
+        "no bearings frame received in the window (is the camera pipeline publishing on this "
+        "key and endpoint?)")
+    assert summarise_snapshot([BearingFrame(0.0)] * 10).refusal == \
+        "no landmark detected in 10 frame(s)"
+    assert summarise_snapshot([BearingFrame(0.0)] * 3, []).refusal == \
+        "no landmark detected in 3 frame(s)"
+
+
+def test_snapshot_result_bearings_in_order() -> None:
+    result = summarise_snapshot(frames_at(TRUTH, 30), ["C", "A"])
+
+    assert list(result.bearings()) == ["C", "A"]
+    assert result.ignored == ("B",)
+    for s in result.stats:
+        np.testing.assert_array_equal(result.bearings()[s.landmark_id], s.bearing_ned)
