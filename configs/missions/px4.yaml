@@ -5,6 +5,18 @@
 # vehicle wandered 1-2 m and never declared. With velocity setpoints (the law integrated into
 # a velocity reference, the acceleration as feed-forward) PX4's own velocity loop does that
 # work, and the companion declared 0.15 m from home.
+#
+# Twice the default mission's stiffness near home (field.tangential_gain 6, control.accel_gain 6):
+# with velocity setpoints the vehicle's true velocity is the reference minus the estimate's error
+# b(t), and the position loop near home is first order with bandwidth a = K / damping (K: the
+# law's acceleration per metre off home). Its wander is about b / a, and PX4's error walks
+# (spread 0.13-0.37 m/s, correlated over about 2 s): at the default stiffness (a about 0.25 1/s
+# at 15 m up) the mock of configs/worlds/px4_sih.yaml wandered 0.3-1.2 m about home and declared
+# in 29 of 40 noisy starts; at twice the stiffness in 80 of 80 (noise off and 0.5 deg), farthest
+# declaration 0.24 m, T50 14.5 s (was 38.9 s). Measured 2026-12-16 with the lockstep of
+# tests/closed_loop/test_lockstep_closed_loop.py at 80 starts. Not for narrow-FOV planar worlds:
+# on the paper_fig3 2-D worlds with PX4's errors the faster approach broke the cone in 11 of 20
+# starts (0 of 20 at the default gains); the FOV safety filter (issue 13) is the way there.
 # landmarks / home.bearings / fov_deg match configs/worlds/default.yaml; a world that
 # names this file replaces them with its own truth.
 landmarks: [A, B, C]
@@ -19,10 +31,11 @@ field:
   terminal: linear
   range_proxy: mean
   guard_margin: 0.01
-  # c_t in g_t = min(1, c_t sqrt(1 - v.v*)) (1: the paper's): a stiffer tangential pull near home
-  tangential_gain: 3.0
+  # c_t in g_t = min(1, c_t sqrt(1 - v.v*)) (1: the paper's): a stiffer tangential pull near home.
+  # 6 here, not the default mission's 3 (and accel_gain 6, not 3): see the header.
+  tangential_gain: 6.0
 control:
-  accel_gain: 3.0
+  accel_gain: 6.0
   damping: 1.2
   max_accel: 3.0
   max_speed: 5.0
