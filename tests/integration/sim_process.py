@@ -65,6 +65,7 @@ class GroundStation:
     """A mavutil ``udpin`` endpoint on 127.0.0.1 that the sim sends to (``udpout``)."""
 
     def __init__(self, port: int, key: bytes | None = None, system_id: int = 255) -> None:
+        self.last_setpoint_s = 0.0  # time.monotonic() of the last setpoint sent
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}",
                                                source_system=system_id, source_component=190)
         if key is not None:
@@ -137,6 +138,7 @@ class GroundStation:
                  velocity: tuple[float, float, float] = (0.0, 0.0, 0.0), frame: int = 1) -> None:
         self.conn.mav.set_position_target_local_ned_send(
             0, 1, 1, frame, type_mask, 0, 0, 0, *velocity, *accel, 0, 0)
+        self.last_setpoint_s = time.monotonic()
 
     def stream(self, seconds: float, type_mask: int,
                accel: tuple[float, float, float] = (0.0, 0.0, 0.0),

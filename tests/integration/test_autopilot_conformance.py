@@ -222,9 +222,11 @@ def test_sim_px4_leaves_offboard_for_return_1_s_after_the_last_setpoint(px4: Sim
     gcs.setpoint(STOP)
     assert gcs.set_mode(PX4_OFFBOARD) == ACCEPTED
     gcs.stream(1.0, ACCEL_YAW_RATE, accel=(1.0, 0.0, 0.0))
+    # The clock starts at the last send, not after the velocity read below (which waits for a
+    # LOCAL_POSITION_NED: under load that wait made the failsafe look early, 0.8998 s).
+    last_setpoint = gcs.last_setpoint_s
     assert gcs.velocity()[0] > 0.6
 
-    last_setpoint = time.monotonic()
     heard: list[tuple[float, str, object]] = []
     while time.monotonic() < last_setpoint + 2.5:
         msg = gcs.conn.recv_match(blocking=True, timeout=0.02)
