@@ -208,11 +208,11 @@ def test_zenoh_bus_1khz_publisher_newest_wins_no_backlog(
     assert rss[-1] - rss[len(rss) // 5] < 20 * 1024 * 1024  # flat after warm-up
 
 
-def test_zenoh_bus_open_close_50_times_leaves_no_thread() -> None:
+def test_zenoh_bus_open_close_25_times_leaves_no_thread() -> None:
     baseline = threading.active_count()
     os_threads: list[int] = []
 
-    for _ in range(50):
+    for _ in range(25):  # a thread or OS thread leaked per cycle shows by the fifth
         port = free_port(socket.SOCK_STREAM)
         with ZenohBus(listen_cfg(port), subscribe_bearings=False) as a, \
                 ZenohBus(connect_cfg(port)) as b:

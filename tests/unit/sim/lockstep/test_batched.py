@@ -126,9 +126,15 @@ def test_batched_engine_gives_the_scalar_metrics_episode_by_episode(
 
 
 def test_batched_engine_in_small_batches_is_the_same(scalar_results: list[Any]) -> None:
-    batch = run_batched(SPECS, max_batch=3)
+    """Batches of 3 (one batch key's episodes split over several batches), on every
+    condition of three worlds (the 3-D default, the planar and the unicycle Fig. 3 worlds):
+    all 72 specs in batches of 3 cost 43 s of the suite's 10 minutes for no other path."""
+    names = ("default.yaml", "paper_fig3_2d.yaml", "paper_fig3_unicycle.yaml")
+    some = [n for n, s in enumerate(SPECS) if Path(s.world.source).name in names]
+    assert len(some) == 8 * len(names)
+    batch = run_batched([SPECS[n] for n in some], max_batch=3)
 
-    assert differences(SPECS, scalar_results, batch) == []
+    assert differences([SPECS[n] for n in some], [scalar_results[n] for n in some], batch) == []
 
 
 def test_a_wrong_batch_step_is_caught(scalar_results: list[Any],
