@@ -14,6 +14,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -61,35 +62,43 @@ def camera_file(path: Path, source: str, zenoh_port: int, **changes: Any) -> Pat
         "markers": {"ids": {0: "A", 1: "B", 2: "C"}, "size_m": 1.2},
         "attitude": {"source": "mount"},
         "mount": {"frame": "earth", "roll_deg": 0, "pitch_deg": -60, "yaw_deg": 0},
-        "zenoh": {"mode": "peer", "connect": [], "listen": [f"tcp/127.0.0.1:{zenoh_port}"]},
+        # The detector connects to the test's session, which listens before the detector
+        # starts: the other way round the test's connect retried with back-off while the
+        # detector started, and on a loaded machine missed most of the 40 frames (11 seen).
+        "zenoh": {"mode": "peer", "connect": [f"tcp/127.0.0.1:{zenoh_port}"], "listen": []},
         **changes,
     }
     path.write_text(yaml.safe_dump(raw))
     return path
 
 
-def collect(port: int, proc: subprocess.Popen[bytes], wait_s: float) -> tuple[list[bytes],
-                                                                              list[dict[str, Any]]]:
-    """Raw bearing payloads and status messages until the process exits."""
+def collect(port: int, start: Callable[[], subprocess.Popen[bytes]], wait_s: float
+            ) -> tuple[subprocess.Popen[bytes], list[bytes], list[dict[str, Any]]]:
+    """Listen on ``port``, then start the detector; its raw bearing payloads and status
+    messages until it exits."""
     payloads: list[bytes] = []
     statuses: list[dict[str, Any]] = []
     # A plain session with callback subscribers: every sample, not only the newest.
-    session = zenoh.open(session_config(ZenohConfig(connect=[f"tcp/127.0.0.1:{port}"])))
+    session = zenoh.open(session_config(ZenohConfig(connect=[],
+                                                    listen=[f"tcp/127.0.0.1:{port}"])))
+    proc: subprocess.Popen[bytes] | None = None
     try:
         session.declare_subscriber("homing/bearings",
                                    lambda s: payloads.append(s.payload.to_bytes()))
         session.declare_subscriber("homing/detect/status",
                                    lambda s: statuses.append(json.loads(s.payload.to_bytes())))
+        proc = start()
         deadline = time.monotonic() + wait_s
         while proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
         time.sleep(0.3)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait(10)
+        if proc is not None:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait(10)
         session.close()  # type: ignore[no-untyped-call]
-    return payloads, statuses
+    return proc, payloads, statuses
 
 
 def start_detect(cam: Path, *args: str) -> subprocess.Popen[bytes]:
@@ -103,14 +112,15 @@ def test_detect_publishes_contract_frames_from_a_video_file(tmp_path: Path) -> N
     write_video(video)
     port = free_port(socket.SOCK_STREAM)
     cam = camera_file(tmp_path / "cam.yaml", str(video), port)
-    proc = start_detect(cam, "--json", str(tmp_path / "final.json"))
-    payloads, statuses = collect(port, proc, 60.0)
+    proc, payloads, statuses = collect(
+        port, lambda: start_detect(cam, "--json", str(tmp_path / "final.json")), 60.0)
     assert proc.returncode == 0
     final = json.loads((tmp_path / "final.json").read_text())
     assert final["frames"] == FRAMES and final["published"] == FRAMES
     assert final["rejected"] == {}
-    # The subscriber joined while the detector was starting: most frames reach it.
-    assert len(payloads) >= FRAMES // 2
+    # The subscriber was there before the detector: every frame reaches it (a few may be
+    # lost while the detector's session learns of the subscriber).
+    assert len(payloads) >= FRAMES - 5
     frames: list[BearingFrame] = [decode_bearings(p) for p in payloads]  # the contract decoder
     q = quat_from_matrix(R)
     for p in payloads:
@@ -135,8 +145,7 @@ def test_detect_publishes_contract_frames_from_a_video_file(tmp_path: Path) -> N
 def test_detect_keeps_running_when_the_camera_does_not_open(tmp_path: Path) -> None:
     port = free_port(socket.SOCK_STREAM)
     cam = camera_file(tmp_path / "cam.yaml", str(tmp_path / "missing.avi"), port)
-    proc = start_detect(cam, "--duration", "3")
-    payloads, statuses = collect(port, proc, 20.0)
+    proc, payloads, statuses = collect(port, lambda: start_detect(cam, "--duration", "3"), 20.0)
     assert proc.returncode == 0
     assert payloads == []
     assert proc.stderr is not None
@@ -155,8 +164,9 @@ def test_detect_drops_frames_of_the_wrong_size_and_says_so_once(tmp_path: Path) 
     k[0, 2], k[1, 2] = 400.0, 300.0
     cam = camera_file(tmp_path / "cam.yaml", str(video), port,
                       calibration={"width": 800, "height": 600, "camera_matrix": k.tolist()})
-    proc = start_detect(cam, "--no-realtime", "--json", str(tmp_path / "final.json"))
-    payloads, _ = collect(port, proc, 60.0)
+    proc, payloads, _ = collect(
+        port, lambda: start_detect(cam, "--no-realtime", "--json", str(tmp_path / "final.json")),
+        60.0)
     final = json.loads((tmp_path / "final.json").read_text())
     assert proc.returncode == 0 and payloads == []
     assert final["published"] == 0 and final["rejected"] == {"size": FRAMES}
