@@ -37,12 +37,12 @@ from sim.lockstep.laws import TunedField
 from sim.lockstep.scenarios import random_starts
 from sim.lockstep.world import World, load_world
 
-# The scalar reference flies 56 episodes (about 40 CPU seconds); on a shared machine that
+# The scalar reference flies 72 episodes of at most 20 s (about 27 CPU seconds); on a shared machine that
 # takes longer than the suite's 300 s default.
 pytestmark = pytest.mark.timeout(1200)
 
 WORLDS = sorted((Path(__file__).resolve().parents[4] / "configs" / "worlds").glob("*.yaml"))
-MAX_TIME_S = 30.0
+MAX_TIME_S = 20.0
 
 
 def faulty(path: Path) -> World:
