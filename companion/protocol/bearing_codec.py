@@ -89,6 +89,28 @@ def quaternion_matrix(q_wxyz: FloatArray) -> FloatArray:
     )
 
 
+def quaternion_from_matrix(r: FloatArray) -> FloatArray:
+    """Unit quaternion [w, x, y, z], w >= 0, of a rotation matrix (Shepperd's method): the
+    inverse of :func:`quaternion_matrix` (``q_ned_camera`` of a camera-to-NED rotation)."""
+    m = np.asarray(r, dtype=np.float64)
+    tr = float(np.trace(m))
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    out = np.asarray(q, dtype=np.float64)
+    out /= np.linalg.norm(out)
+    return out if out[0] >= 0.0 else -out
+
+
 def _unit_quaternion(q: tuple[float, ...], error: type[Exception]) -> FloatArray:
     n = math.sqrt(sum(c * c for c in q))
     if not abs(n - 1.0) <= NORM_TOLERANCE:

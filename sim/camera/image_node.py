@@ -34,7 +34,7 @@ from companion.detect.geometry import q_ned_camera_from_gimbal
 from companion.detect.image_codec import encode_image
 from companion.detect.markers import DICTIONARIES
 from companion.errors import ConfigError
-from companion.protocol.bearing_codec import quaternion_matrix
+from companion.protocol.bearing_codec import quaternion_from_matrix, quaternion_matrix
 from companion.protocol.mavlink_events import pitch_yaw_to_quaternion
 from sim.camera.render import CameraPose, MarkerPlate, MarkerRenderer, PinholeCamera
 from sim.lockstep.truth import SimTruth
@@ -193,10 +193,8 @@ class ImageCameraNode:
         image = self.renderer.render(pose, self.exposure_s, hidden)
         self._seq += 1
         cfg = self.setup.config
-        from companion.detect.geometry import quat_from_matrix  # noqa: PLC0415
-
         payload = encode_image(image, truth.stamp_s, seq=self._seq, encoding=cfg.encoding,
-                               jpeg_quality=cfg.jpeg_quality, q_ned_camera=quat_from_matrix(r_now),
+                               jpeg_quality=cfg.jpeg_quality, q_ned_camera=quaternion_from_matrix(r_now),
                                position_m=truth.position_m)
         self._publish(payload)
         self.captured += 1

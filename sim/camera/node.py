@@ -31,7 +31,7 @@ from companion.config import ZenohConfig
 from companion.core.types import FloatArray
 from companion.errors import ConfigError
 from companion.io.zenoh_bus import ZenohBus
-from companion.protocol.bearing_codec import FrameKind, encode_bearings
+from companion.protocol.bearing_codec import FrameKind, encode_bearings, quaternion_from_matrix
 from sim.camera.bearing_camera import Camera, CameraParams
 from sim.lockstep.truth import SimTruth
 from sim.lockstep.world import World
@@ -66,26 +66,6 @@ def q_ned_camera(axis_ned: FloatArray) -> FloatArray:
     right = right / n if n > 1e-9 else np.array([0.0, 1.0, 0.0])
     down = np.cross(f, right)
     return quaternion_from_matrix(np.column_stack([right, down, f]))
-
-
-def quaternion_from_matrix(r: FloatArray) -> FloatArray:
-    """Unit quaternion [w, x, y, z] of a rotation matrix (Shepperd's method)."""
-    tr = float(np.trace(r))
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
-    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
-    elif r[1, 1] > r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
-    out = np.asarray(q, dtype=np.float64)
-    out /= np.linalg.norm(out)
-    return out
 
 
 class CameraNode:
