@@ -23,6 +23,7 @@ from companion.core.arrival import ArrivalThresholds
 from companion.core.control import DoubleIntegratorGains
 from companion.core.field import eps_upper_bound
 from companion.core.homing import HomingParams, IntegralParams
+from companion.core.safety import SafetyParams
 from companion.core.types import FloatArray
 from companion.filedecode import decode_mapping, fail, read_yaml
 
@@ -126,6 +127,26 @@ class TimeoutsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     autopilot_s: Positive = 3.0
 
 
+class SafetyConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """The FOV safety filter (extension, issue 13: companion.core.safety, docs/safety.md): a
+    control barrier function between the law's acceleration and the setpoint that keeps every
+    landmark ``margin_deg`` inside the camera cone (``cone``) or every pair ``margin_deg``
+    below the FOV (``pairwise``, the paper's model)."""
+
+    enabled: bool = False
+    margin_deg: NonNegative = 2.0
+    constraint: Literal["cone", "pairwise"] = "cone"
+    reaction_time_s: Positive = 0.3
+    gain_per_s: Positive = 2.0
+    recovery_gain_per_s: Positive = 20.0
+    brake_share: Annotated[float, msgspec.Meta(gt=0, le=1)] = 0.5
+    smoothing_deg: Positive = 0.5
+    min_range_m: Positive = 1.0
+    max_range_m: Positive = 1000.0
+    initial_range_m: Positive = 10.0
+    velocity_error_m_s: NonNegative = 0.1
+
+
 class MissionFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The mission file exactly as written (CONTRACT section 3)."""
 
@@ -140,6 +161,7 @@ class MissionFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     tracker: TrackerConfig = msgspec.field(default_factory=TrackerConfig)
     gimbal: GimbalConfig = msgspec.field(default_factory=GimbalConfig)
     timeouts: TimeoutsConfig = msgspec.field(default_factory=TimeoutsConfig)
+    safety: SafetyConfig = msgspec.field(default_factory=SafetyConfig)
 
 
 @dataclass(frozen=True, slots=True)
@@ -203,6 +225,18 @@ class Mission:
     @property
     def timeouts(self) -> TimeoutsConfig:
         return self.file.timeouts
+
+    @property
+    def safety(self) -> SafetyConfig:
+        return self.file.safety
+
+    def home_cone_deg(self) -> float:
+        """The widest angle between a home bearing and their mean (the gimbal's aim at
+        home), degrees: what the safety filter's cone must contain."""
+        s = self.home_bearings.sum(axis=0)
+        axis = s / float(np.linalg.norm(s))
+        cos = np.clip(self.home_bearings @ axis, -1.0, 1.0)
+        return math.degrees(float(np.arccos(cos.min())))
 
     def desired_pair_angles_deg(self) -> dict[tuple[str, str], float]:
         """Angle between u_i* and u_j* for every pair i < j, degrees."""
@@ -291,6 +325,30 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
              f"{c.integral_time_s:g} s with damping {c.damping:g}/s is unstable near home "
              f"(it must exceed 1 / damping = {1.0 / c.damping if c.damping else math.inf:.3g} s); "
              "use a longer time or 0 (off)")
+    sf = mf.safety
+    if sf.enabled:
+        if sf.min_range_m >= sf.max_range_m:
+            fail(source, "safety.max_range_m", f"must be above safety.min_range_m "
+                 f"({sf.min_range_m:g})")
+        if not sf.min_range_m <= sf.initial_range_m <= sf.max_range_m:
+            fail(source, "safety.initial_range_m", "must lie between min_range_m and max_range_m")
+        s = u_star.sum(axis=0)
+        norm = float(np.linalg.norm(s))
+        if sf.constraint == "cone":
+            room = 0.5 * mf.fov_deg - sf.margin_deg
+            home = (math.degrees(float(np.arccos(np.clip((u_star @ s / norm).min(), -1.0, 1.0))))
+                    if norm > 1e-9 else 180.0)
+            what = "a home bearing lies"
+            where = "off their mean (the gimbal's aim): the cone the filter keeps, fov/2 - margin"
+        else:
+            room = mf.fov_deg - sf.margin_deg
+            home = widest
+            what = "the widest desired pairwise angle is"
+            where = "and the filter keeps every pair below fov - margin"
+        if room <= 0.0 or home >= room:
+            fail(source, "safety.margin_deg", f"{sf.margin_deg:g} deg leaves no room at home: {what} "
+                 f"{home:.1f} deg {where} = {room:.1f} deg; lower the margin or set "
+                 "safety.enabled: false")
     return Mission(
         file=mf,
         source=source,
@@ -348,3 +406,15 @@ def homing_params(mission: Mission) -> HomingParams:
         integral=IntegralParams(time_s=c.integral_time_s, max_accel_m_s2=c.integral_max_accel,
                                 zone=c.integral_zone),
     )
+
+
+def safety_params(mission: Mission) -> SafetyParams:
+    """The safety filter's settings from a validated mission (degrees to radians)."""
+    sf = mission.safety
+    return SafetyParams(
+        enabled=sf.enabled, margin_rad=math.radians(sf.margin_deg), constraint=sf.constraint,
+        reaction_s=sf.reaction_time_s, gain_per_s=sf.gain_per_s,
+        recovery_gain_per_s=sf.recovery_gain_per_s, brake_share=sf.brake_share,
+        smoothing_rad=math.radians(sf.smoothing_deg), min_range_m=sf.min_range_m,
+        max_range_m=sf.max_range_m, initial_range_m=sf.initial_range_m,
+        velocity_error_m_s=sf.velocity_error_m_s)

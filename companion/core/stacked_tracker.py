@@ -243,6 +243,52 @@ def stacked_estimate(tracks: StackedTracks, control_time_s: float,
     return out
 
 
+def _tangential(m: FloatArray, unit: FloatArray) -> FloatArray:
+    """The mean of a (..., d, d) block over the plane orthogonal to ``unit`` (..., d):
+    (tr m - u^T m u) / (d - 1)."""
+    d = m.shape[-1]
+    trace = m[..., 0, 0] + m[..., 1, 1] + (m[..., 2, 2] if d == 3 else 0.0)
+    mu = dot_last(m, unit[..., None, :])  # (m u) row by row
+    out: FloatArray = (trace - dot_last(unit, mu)) / (d - 1)
+    return out
+
+
+def stacked_rates(tracks: StackedTracks, control_time_s: float, usable: np.ndarray,
+                  rate_psd: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The usable tracks' bearing rates at ``control_time_s``: (rates (L, d), sigma (L),
+    lag (L)).
+
+    - rate: of the unit estimate u_hat = u_p / |u_p|, u_p = u + dt w (what
+      :func:`stacked_estimate` returns): P(u_hat) w / |u_p|, tangent to u_hat;
+    - sigma: its 1-sigma per tangent axis, sqrt of the rate covariance C's mean over the
+      tangent plane plus rate_psd dt (C predicted to the control time);
+    - lag: how far the rate lags the true rate while the bearing accelerates, s. A
+      constant-rate filter updated every T with gains alpha = A / (A + R) and
+      beta = T B / (A + R) (A, B the position and cross covariance, tangent means) reports,
+      under a constant bearing acceleration, the rate of T (alpha / beta - 1/2) = A / B - T/2
+      ago (the alpha-beta filter's steady velocity bias over the acceleration); A / B is
+      returned (T / 2, 17 ms at 30 Hz, is left in: the frame rate is the camera's, not the
+      tracker's). Infinite while B <= 0 (a new track knows no rate).
+
+    Rows not usable are 0 (sigma 0, lag 0). The filters are not changed.
+    """
+    dt = control_time_s - tracks.stamp
+    u = tracks.u + dt[..., None] * tracks.w
+    n = norm_last(u)
+    safe = np.where(usable, n, 1.0)
+    unit = u / safe[..., None]
+    w = tracks.w
+    tangent = w - unit * dot_last(unit, w)[..., None]
+    rates: FloatArray = np.where(usable[..., None], tangent / safe[..., None], 0.0)
+    c = _tangential(tracks.c, unit)
+    sigma: FloatArray = np.where(usable, np.sqrt(np.maximum(c + rate_psd * dt, 0.0)), 0.0)
+    a = _tangential(tracks.a, unit)
+    b = _tangential(tracks.b, unit)
+    known = b > 1e-15
+    lag: FloatArray = np.where(usable, np.where(known, a / np.where(known, b, 1.0), np.inf), 0.0)
+    return rates, sigma, lag
+
+
 class StackedBearingTracker(TrackerParams):
     """Kalman-filtered unit bearings, all landmarks in one array (see module docstring).
 
@@ -330,7 +376,10 @@ class StackedBearingTracker(TrackerParams):
             return TrackedBearings(stamp_s=control_time_s, landmark_ids=(),
                                    bearings_ned=np.zeros((0, self._dim)))
         u = stacked_estimate(self._tracks, control_time_s, usable)[rows]
-        return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=u)
+        rates, sigma, lag = stacked_rates(self._tracks, control_time_s, usable, self.rate_psd)
+        return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=u,
+                               rates_ned=rates[rows], rate_sigma=sigma[rows],
+                               rate_lag_s=lag[rows])
 
     def reset(self) -> None:
         """Forget every track (e.g. after a long camera outage)."""

@@ -301,18 +301,39 @@ class BearingTracker(TrackerParams):
         """
         ids = self.usable_ids(control_time_s)
         rows = []
+        rates = []
+        sigmas: list[float] = []
+        lags: list[float] = []
         for lid in ids:
             tr = self._tracks[lid]
             d = tr.dim_z
-            u = tr.x[:d] + (control_time_s - tr.stamp_s) * tr.x[d:]
-            rows.append(u / math.sqrt(float(u @ u)))
+            dt = control_time_s - tr.stamp_s
+            u = tr.x[:d] + dt * tr.x[d:]
+            n = math.sqrt(float(u @ u))
+            unit = u / n
+            rows.append(unit)
+            # As stacked_tracker.stacked_rates: d/dt (u / |u|) = P(u_hat) u_dot / |u|; the
+            # rate sigma and the lag A / B from the tangent means of the covariance blocks.
+            w = tr.x[d:]
+            rates.append((w - unit * float(unit @ w)) / n)
+            c = _tangential(tr.P[d:, d:], unit)
+            sigmas.append(math.sqrt(max(c + self.rate_psd * dt, 0.0)))
+            b = _tangential(tr.P[:d, d:], unit)
+            lags.append(_tangential(tr.P[:d, :d], unit) / b if b > 1e-15 else math.inf)
         bearings = np.array(rows) if rows else np.zeros((0, self._dim))
-        return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=bearings)
+        return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=bearings,
+                               rates_ned=np.array(rates) if rates else np.zeros((0, self._dim)),
+                               rate_sigma=np.array(sigmas), rate_lag_s=np.array(lags))
 
     def reset(self) -> None:
         """Forget every track (e.g. after a long camera outage)."""
         self._tracks.clear()
         self._last_frame_s = -math.inf
+
+
+def _tangential(m: FloatArray, unit: FloatArray) -> float:
+    """The mean of a d x d block over the plane orthogonal to ``unit``: (tr m - u^T m u) / (d - 1)."""
+    return float((np.trace(m) - unit @ m @ unit) / (m.shape[0] - 1))
 
 
 def home_bearings_for(

@@ -71,8 +71,30 @@ class AccelCommand:
 
 @dataclass(frozen=True, slots=True)
 class TrackedBearings:
-    """The tracker's estimate at one control time: ids and unit bearings, same order."""
+    """The tracker's estimate at one control time: ids and unit bearings, same order.
+
+    Attributes
+    ----------
+    stamp_s : float
+        The control time the estimate is predicted to, s.
+    landmark_ids : tuple[str, ...]
+        The landmarks tracked now.
+    bearings_ned : FloatArray
+        Unit bearings, NED, (k, d), rows in ``landmark_ids`` order.
+    rates_ned : FloatArray | None
+        d/dt of each unit bearing, 1/s, (k, d), tangent to it (orthogonal to its row of
+        ``bearings_ned``); None where the source does not estimate rates (the hold-last
+        ablation). The safety filter reads it (issue 13); the homing law does not.
+    rate_sigma : FloatArray | None
+        1-sigma of each rate, 1/s per axis, (k,) (the tracker's covariance).
+    rate_lag_s : FloatArray | None
+        How far behind the true rate each rate is while the bearing accelerates, s, (k,)
+        (the constant-rate filter's lag; inf for a track with no rate yet).
+    """
 
     stamp_s: float
     landmark_ids: tuple[str, ...]
     bearings_ned: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    rates_ned: FloatArray | None = None
+    rate_sigma: FloatArray | None = None
+    rate_lag_s: FloatArray | None = None

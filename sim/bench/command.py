@@ -16,6 +16,15 @@ Bench file (unknown keys are errors; paths relative to the bench file)::
     bearing_filter: tracker  # tracker | hold
     tracker_engine: mission  # mission (the worlds' tracker.engine) | filterpy | stacked
     vehicle_errors: [true]   # the worlds' autopilot errors on (true), off (false), or both
+    random_worlds: 0         # add this many seeded random worlds (sim.lockstep.scenarios.random_world)
+    random_world_seed: 0     # ... with seeds random_world_seed, random_world_seed + 1, ...
+    edge_deg: null           # [lo, hi]: starts whose worst landmark is lo-hi deg inside the cone's
+                             # edge (sim.lockstep.scenarios.edge_starts) instead of margin_deg inside
+    start_speed_m_s: [0, 0]  # [lo, hi]: each start's speed, uniform (seeded per world)
+    start_directions: [widening]  # widening (toward the FOV obstacle set) and/or random: each
+                             # start position is flown once per direction
+    recoverability: false    # label each start recoverable or not (sim.lockstep.recoverability)
+    recoverable_margin_deg: 0.5  # ... recoverable: a witness history clears the cone's edge by this
 
 Every controller of a (world, start, condition) gets the same noise seed
 (common random numbers, so controllers are compared on the same draws). Peer
@@ -38,6 +47,7 @@ name ending in ``.gz`` is written and read gzip-compressed.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import os
 import platform
@@ -58,7 +68,7 @@ from sim.bench.merge import cmd_merge, write_json
 from sim.bench.peers import CONTROLLERS, applies_to, law_factory
 from sim.bench.table import EpisodeCase, format_table, summarise
 from sim.lockstep.engine import EpisodeSpec
-from sim.lockstep.scenarios import random_starts
+from sim.lockstep.scenarios import edge_starts, random_starts, random_world, start_velocity
 from sim.lockstep.world import World, load_world
 
 NonNegative = Annotated[float, msgspec.Meta(ge=0)]
@@ -84,6 +94,15 @@ class BenchFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
     # The worlds' autopilot errors (velocity bias, accel scale and offset) on, off, or both.
     vehicle_errors: list[bool] = msgspec.field(default_factory=lambda: [True])
+    # Issue 13's harsh starts (module docstring).
+    random_worlds: Annotated[int, msgspec.Meta(ge=0)] = 0
+    random_world_seed: int = 0
+    edge_deg: list[NonNegative] | None = None
+    start_speed_m_s: list[NonNegative] = msgspec.field(default_factory=lambda: [0.0, 0.0])
+    start_directions: list[Literal["widening", "random"]] = msgspec.field(
+        default_factory=lambda: ["widening"])
+    recoverability: bool = False
+    recoverable_margin_deg: NonNegative = 0.5
 
 
 @dataclass(frozen=True)
@@ -100,9 +119,12 @@ class Bench:
         Loaded worlds, file order.
     starts : tuple[tuple[np.ndarray, ...], ...]
         Per world, the admissible random starts this run flies, NED m: starts
-        ``first_start`` to ``file.starts - 1`` of the world's seeded list.
+        ``first_start`` to ``file.starts - 1`` of the world's seeded list (with several
+        ``start_directions``, each position once per direction, in that order).
     first_start : int
         Index of the first of them (a run split in parts: ``--first-start``).
+    velocities : tuple[tuple[np.ndarray | None, ...], ...]
+        Per world and start, its start velocity (None: the world's, at rest).
     """
 
     file: BenchFile
@@ -110,14 +132,42 @@ class Bench:
     worlds: tuple[World, ...]
     starts: tuple[tuple[np.ndarray, ...], ...]
     first_start: int = 0
+    velocities: tuple[tuple[np.ndarray | None, ...], ...] = ()
 
-    def cases(self) -> list[tuple[EpisodeSpec, EpisodeCase]]:
-        """Every episode with what it varies, in order world, start, condition, controller."""
+    def _velocities(self) -> tuple[tuple[np.ndarray | None, ...], ...]:
+        return self.velocities or tuple((None,) * len(s) for s in self.starts)
+
+    def recoverability(self, processes: int | None = None) -> dict[tuple[int, int], float]:
+        """The best witness margin of each start (world index, start index), degrees
+        (:func:`sim.lockstep.recoverability.recovery`, on ``processes`` workers)."""
+        from sim.lockstep.recoverability import recovery_many  # noqa: PLC0415
+
+        jobs = []
+        keys = []
+        for w_idx, (world, starts, vels) in enumerate(zip(self.worlds, self.starts,
+                                                          self._velocities(), strict=True)):
+            for s_idx, (start, v0) in enumerate(zip(starts, vels, strict=True),
+                                                start=self.first_start):
+                v = np.zeros(world.dim) if v0 is None else v0
+                jobs.append((world, start, v, world.mission.control.max_accel, s_idx))
+                keys.append((w_idx, s_idx))
+        verdicts = recovery_many(jobs, processes)
+        return {key: r.margin_deg for key, r in zip(keys, verdicts, strict=True)}
+
+    def cases(self, recoverable: dict[tuple[int, int], float] | None = None
+              ) -> list[tuple[EpisodeSpec, EpisodeCase]]:
+        """Every episode with what it varies, in order world, start, condition, controller;
+        ``recoverable`` (:meth:`recoverability`'s margins) labels the cases: recoverable
+        where the margin is at least ``recoverable_margin_deg``."""
         f = self.file
         out = []
-        for w_idx, (world, starts) in enumerate(zip(self.worlds, self.starts, strict=True)):
+        for w_idx, (world, starts, vels) in enumerate(zip(self.worlds, self.starts,
+                                                          self._velocities(), strict=True)):
             ctl = world.mission.control
-            for s_idx, start in enumerate(starts, start=self.first_start):
+            for s_idx, (start, v0) in enumerate(zip(starts, vels, strict=True),
+                                                start=self.first_start):
+                margin = None if recoverable is None else recoverable[(w_idx, s_idx)]
+                saved = None if margin is None else margin >= f.recoverable_margin_deg
                 for n_idx, noise in enumerate(f.noise_deg):
                     for d_idx, dropout in enumerate(f.dropout):
                         seed = int(np.random.SeedSequence(
@@ -127,7 +177,8 @@ class Bench:
                             if not applies_to(name, world.vehicle.model):
                                 continue
                             spec = EpisodeSpec(
-                                world=world, seed=seed, start_m=start, noise_deg=noise,
+                                world=world, seed=seed, start_m=start, start_velocity_m_s=v0,
+                                noise_deg=noise,
                                 dropout=dropout, law=law_factory(name),
                                 bearing_filter=f.bearing_filter, max_time_s=f.max_time_s,
                                 tracker_engine=f.tracker_engine, perfect_vehicle=not errors,
@@ -136,7 +187,9 @@ class Bench:
                                 world=world.source, start_index=s_idx, controller=name,
                                 noise_deg=noise, dropout=dropout, seed=seed,
                                 max_accel_m_s2=ctl.max_accel, max_speed_m_s=ctl.max_speed,
-                                vehicle_errors=errors,
+                                vehicle_errors=errors, recoverable=saved,
+                                recovery_margin_deg=(None if margin is None
+                                                     else round(margin, 3)),
                             )
                             out.append((spec, case))
         return out
@@ -176,26 +229,55 @@ def build_bench(raw: dict[str, Any], source: str, base_dir: Path,
     if bf.min_dist_m >= bf.max_dist_m:
         fail(source, "max_dist_m", f"must be above min_dist_m ({bf.min_dist_m:g})")
     n_starts = bf.starts if starts_override is None else starts_override
-    if not 0 <= first_start < n_starts:
-        fail(source, "starts", f"first start {first_start} is not below the {n_starts} starts "
+    directions = list(dict.fromkeys(bf.start_directions))
+    if not directions:
+        fail(source, "start_directions", "at least one direction is needed")
+    n_flown = n_starts * len(directions)
+    if not 0 <= first_start < n_flown:
+        fail(source, "starts", f"first start {first_start} is not below the {n_flown} starts "
              "per world")
+    for key in ("edge_deg", "start_speed_m_s"):
+        pair = getattr(bf, key)
+        if pair is not None and (len(pair) != 2 or pair[0] > pair[1]):
+            fail(source, key, f"expected [lo, hi] with lo <= hi, got {pair}")
     worlds = []
     all_starts = []
+    all_velocities = []
+    loaded: list[tuple[str, World]] = []
     for n, name in enumerate(bf.worlds):
         path = (base_dir / name).resolve()
         try:
-            world = load_world(path)
+            loaded.append((f"worlds[{n}]", load_world(path)))
         except ConfigError as exc:
             fail(source, f"worlds[{n}]", str(exc))
+    for n in range(bf.random_worlds):
+        loaded.append((f"random_worlds ({n})", random_world(bf.random_world_seed + n)))
+    moving = bf.start_speed_m_s[1] > 0.0
+    for n, (where, world) in enumerate(loaded):
         try:
-            starts = random_starts(world, n_starts, bf.start_seed + n, bf.min_dist_m,
-                                   bf.max_dist_m, bf.margin_deg)
+            if bf.edge_deg is None:
+                positions = random_starts(world, n_starts, bf.start_seed + n, bf.min_dist_m,
+                                          bf.max_dist_m, bf.margin_deg)
+            else:
+                positions = edge_starts(world, n_starts, bf.start_seed + n, bf.min_dist_m,
+                                        bf.max_dist_m, (bf.edge_deg[0], bf.edge_deg[1]))
         except RuntimeError as exc:
-            fail(source, f"worlds[{n}]", f"{exc} (start distance or margin too tight)")
+            fail(source, where, f"{exc} (start distance or margin too tight)")
+        rng = np.random.default_rng([bf.start_seed + n, 13])
+        starts: list[np.ndarray] = []
+        velocities: list[np.ndarray | None] = []
+        for position in positions:
+            for direction in directions:
+                starts.append(position)
+                lo, hi = bf.start_speed_m_s
+                speed = float(rng.uniform(lo, hi)) if moving else 0.0
+                velocities.append(start_velocity(world, position, speed, direction, rng)
+                                  if moving else None)
         worlds.append(world)
         all_starts.append(tuple(starts[first_start:]))
+        all_velocities.append(tuple(velocities[first_start:]))
     return Bench(file=bf, source=source, worlds=tuple(worlds), starts=tuple(all_starts),
-                 first_start=first_start)
+                 first_start=first_start, velocities=tuple(all_velocities))
 
 
 def load_bench(path: str | Path, starts_override: int | None = None,
@@ -246,13 +328,16 @@ def run_bench(bench: Bench, processes: int | None = None, progress: bool = True,
     ``cluster``: a Dask scheduler address, or ``local`` (:mod:`sim.bench.cluster`);
     None: worker processes on this machine.
     """
-    pairs = bench.cases()
+    t0 = time.perf_counter()
+    cpu0 = _cpu_s()
+    recoverable = (bench.recoverability(processes or os.cpu_count() or 1)
+                   if bench.file.recoverability else None)
+    recoverability_s = time.perf_counter() - t0
+    pairs = bench.cases(recoverable)
     specs = [spec for spec, _ in pairs]
     cases = [case for _, case in pairs]
     n = processes or os.cpu_count() or 1
     line = ProgressLine() if progress else None
-    t0 = time.perf_counter()
-    cpu0 = _cpu_s()
     if cluster is None:
         metrics = run_many(specs, processes=n, progress=line, engine=engine,
                            batch_size=batch_size)
@@ -273,6 +358,7 @@ def run_bench(bench: Bench, processes: int | None = None, progress: bool = True,
         "cluster": cluster,
         "processes": n,
         "wall_s": round(wall, 1),
+        "recoverability_wall_s": round(recoverability_s, 1) if recoverable is not None else None,
         # CPU seconds of this process and its worker processes (None on a cluster): the
         # cost in core-seconds, whatever else shared the machine.
         "cpu_s": round(cpu, 1) if cluster is None else None,
@@ -297,9 +383,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return cmd_merge(args)
     bench = load_bench(args.bench, args.starts, args.first_start)
     if args.max_time is not None:
-        bench = Bench(file=msgspec.structs.replace(bench.file, max_time_s=args.max_time),
-                      source=bench.source, worlds=bench.worlds, starts=bench.starts,
-                      first_start=bench.first_start)
+        bench = dataclasses.replace(
+            bench, file=msgspec.structs.replace(bench.file, max_time_s=args.max_time))
     if args.cluster is None:
         result = run_bench(bench, args.processes, progress=not args.quiet, engine=args.engine,
                            batch_size=args.batch_size)

@@ -20,7 +20,18 @@ autopilot's errors on or off), over every world and start of the bench:
   ``time_to_arrival_s / floor_time_s(straight_line_m)``, the time a straight
   flight limited by the mission's ``control.max_accel`` and
   ``control.max_speed`` would need (:func:`floor_time_s`); 1 is the physical
-  limit, larger is slower.
+  limit, larger is slower;
+- what the speed costs (issue 13), medians over all episodes of each episode's peak:
+  ``median_max_speed_mps``, ``median_max_accel_mps2`` (commanded) and
+  ``median_max_tilt_deg`` (the tilt the commands ask, :func:`sim.lockstep.metrics.tilt_deg`);
+  ``safety_share``: share of episodes in which the safety filter acted;
+- the FOV in depth (issue 13's harsh bench): ``median_frames_out`` (frames with a
+  landmark outside the cone, median over the violating episodes) and
+  ``max_fov_excess_deg`` (the worst violation's depth over every episode: how far a
+  landmark lay outside the cone); where the bench computes recoverability
+  (:mod:`sim.lockstep.recoverability`), ``recoverable_episodes`` and
+  ``fov_violation_share_recoverable`` (share of the recoverable episodes with a violation;
+  None elsewhere).
 """
 
 from __future__ import annotations
@@ -48,6 +59,14 @@ ROW_COLUMNS = (
     "path_ratio",
     "median_final_error_m",
     "floor_ratio",
+    "median_max_speed_mps",
+    "median_max_accel_mps2",
+    "median_max_tilt_deg",
+    "safety_share",
+    "median_frames_out",
+    "max_fov_excess_deg",
+    "recoverable_episodes",
+    "fov_violation_share_recoverable",
 )
 """Keys of every row of the table and of ``--json`` ``rows``."""
 
@@ -102,6 +121,12 @@ class EpisodeCase:
     vehicle_errors : bool
         The world's autopilot errors (velocity-estimate bias, acceleration scale and
         offset) on, or off (``EpisodeSpec.perfect_vehicle``).
+    recoverable : bool | None
+        Whether the start can be saved (:mod:`sim.lockstep.recoverability`: a witness
+        clears the cone's edge by the bench's ``recoverable_margin_deg``); None where the
+        bench does not compute it.
+    recovery_margin_deg : float | None
+        The best witness's margin, degrees (negative: none found).
     """
 
     world: str
@@ -113,6 +138,8 @@ class EpisodeCase:
     max_accel_m_s2: float
     max_speed_m_s: float
     vehicle_errors: bool = True
+    recoverable: bool | None = None
+    recovery_margin_deg: float | None = None
 
     @property
     def key(self) -> tuple[str, int, str, float, float, bool]:
@@ -168,6 +195,11 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
         finals = [float(m["final_error_m"]) for m in ms if m["final_error_m"] is not None]
         declared = [float(m["error_at_declaration_m"]) for m in ms if m["declared_arrived"]
                     and m["error_at_declaration_m"] is not None]
+        violating = [m for m in ms if m["fov_violations"] > 0]
+        rec = [metrics[n] for n in idx if cases[n].recoverable]
+        known = any(cases[n].recoverable is not None for n in idx)
+        excess = [float(m["max_fov_excess_deg"]) for m in ms if m.get("max_fov_excess_deg")
+                  is not None]
         rows.append({
             "controller": key[0],
             "noise_deg": key[1],
@@ -184,6 +216,22 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
             "path_ratio": _round(_median(paths)),
             "median_final_error_m": _round(_median(finals), 4),
             "floor_ratio": _round(_median(floors), 2),
+            "median_max_speed_mps": _round(_median([float(m["max_speed_mps"]) for m in ms
+                                                    if m.get("max_speed_mps") is not None]), 2),
+            "median_max_accel_mps2": _round(_median([float(m["max_accel_cmd_mps2"]) for m in ms
+                                                     if m.get("max_accel_cmd_mps2") is not None]),
+                                            2),
+            "median_max_tilt_deg": _round(_median([float(m["max_tilt_deg"]) for m in ms
+                                                   if m.get("max_tilt_deg") is not None]), 1),
+            "safety_share": round(sum(1 for m in ms if m.get("safety_ticks", 0) > 0) / len(idx),
+                                  4),
+            "median_frames_out": _round(_median([float(m["fov_violations"]) for m in violating]),
+                                        1),
+            "max_fov_excess_deg": _round(max(excess) if excess else None, 2),
+            "recoverable_episodes": len(rec) if known else None,
+            "fov_violation_share_recoverable": (
+                round(sum(1 for m in rec if m["fov_violations"] > 0) / len(rec), 4)
+                if known and rec else None),
         })
     return rows
 
@@ -204,15 +252,30 @@ _HEADERS = (
     ("path_ratio", "path/L", 7, ".2f"),
     ("median_final_error_m", "err[m]", 7, ".3f"),
     ("floor_ratio", "T/floor", 8, ".2f"),
+    ("median_max_speed_mps", "vmax", 5, ".2f"),
+    ("median_max_accel_mps2", "amax", 5, ".2f"),
+    ("median_max_tilt_deg", "tilt", 5, ".1f"),
+    ("safety_share", "safety", 7, ".1%"),
+)
+
+_HARSH_HEADERS = (
+    ("recoverable_episodes", "n_rec", 6, "d"),
+    ("fov_violation_share_recoverable", "viol_rec", 8, ".1%"),
+    ("median_frames_out", "frames", 7, ".0f"),
+    ("max_fov_excess_deg", "depth", 6, ".2f"),
 )
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The rows as a fixed-width text table (``-`` for a missing value)."""
-    lines = [" ".join(f"{title:>{width}}" for _, title, width, _ in _HEADERS)]
+    """The rows as a fixed-width text table (``-`` for a missing value); the harsh bench's
+    columns (recoverable episodes, their violations, frames out, depth) where it has them."""
+    headers: tuple[tuple[str, str, int, str], ...] = _HEADERS
+    if any(row.get("recoverable_episodes") is not None for row in rows):
+        headers = (*_HEADERS, *_HARSH_HEADERS)
+    lines = [" ".join(f"{title:>{width}}" for _, title, width, _ in headers)]
     for row in rows:
         cells = []
-        for key, _, width, fmt in _HEADERS:
+        for key, _, width, fmt in headers:
             value = row.get(key)
             if isinstance(value, bool):
                 value = "on" if value else "off"

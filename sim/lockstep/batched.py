@@ -43,22 +43,24 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from companion.config import homing_params
+from companion.config import homing_params, safety_params
 from companion.core.batchops import all_last, norm_last
 from companion.core.control import gimbal_axis, unicycle_from_field
 from companion.core.field import pair_indices
 from companion.core.homing_batch import BatchArrivalMonitor, BatchHomingLaw, BatchHomingParams
 from companion.core.measurement import bearings_from, cone_cos, in_cone
+from companion.core.safety import SafetyFilter
 from companion.core.stacked_tracker import (
     StackedTracks,
     stacked_apply,
     stacked_estimate,
     stacked_expire,
+    stacked_rates,
     stacked_usable,
 )
 from companion.core.tracker import TrackerParams
@@ -82,8 +84,8 @@ from sim.lockstep.engine import (
     _perfect,
     run_episode,
 )
-from sim.lockstep.laws import BatchLaw, resolve_law
-from sim.lockstep.metrics import BatchRecorder, Trace, fov_margin_deg_batch
+from sim.lockstep.laws import BatchLaw, resolve_law, safety_for
+from sim.lockstep.metrics import BatchRecorder, Trace, fov_excess_deg, fov_margin_deg_batch
 from sim.lockstep.streams import EpisodeStreams
 from sim.lockstep.vehicle import (
     VELOCITY_LOOP_GAIN_PER_S,
@@ -180,8 +182,11 @@ def _batch_law(spec: EpisodeSpec) -> BatchLaw | None:
     make = getattr(factory, "batch_law", None)
     if make is None:
         return None
-    law: BatchLaw = make(homing_params(spec.world.mission))
-    return law
+    mission = spec.world.mission
+    law: BatchLaw = make(homing_params(mission))
+    safety = (safety_for(spec.law, safety_params(mission))
+              if spec.world.vehicle.model != "unicycle" else None)
+    return replace(law, safety=safety) if safety is not None else law
 
 
 def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
@@ -195,7 +200,7 @@ def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
     m = w.mission
     return (w.dim, len(w.landmark_ids), m.control.rate_hz, w.camera.rate_hz, w.camera.latency_ms,
             w.vehicle.model, spec.bearing_filter, law.params.terminal, law.params.range_proxy,
-            law.name, m.arrival.smoothing, m.arrival.hold_s)
+            law.name, m.arrival.smoothing, m.arrival.hold_s, law.safety)
 
 
 @dataclass
@@ -318,6 +323,9 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         terminal=params[0].terminal, range_proxy=params[0].range_proxy,
     )
     homing = BatchHomingLaw(law_params, laws[0].direction if laws[0] is not None else None)
+    safety_settings = laws[0].safety if laws[0] is not None else None
+    safety = (SafetyFilter(safety_settings, w0.landmark_ids, d, ep.fov, law_params.max_accel_m_s2,
+                           shape=(n,)) if safety_settings is not None else None)
     hold_s = params[0].arrival.hold_s
     monitor = BatchArrivalMonitor(hold_s, m0.arrival.smoothing, n, d, len(pair_indices(k)[0]),
                                   max_ticks=math.ceil(hold_s / dt_ctrl) + 3)
@@ -364,6 +372,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         rows = np.flatnonzero(~done)
         for obj in (ep, st, rec, homing, monitor, errors, gusts, drops, noises, falses):
             obj.take(rows)
+        if safety is not None:
+            safety.take(rows)
         tracks = tracks.take(rows)
         vehicle = vehicle.take(rows)
         false_gens = [false_gens[r] for r in rows]
@@ -375,7 +385,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         """One camera frame of every episode: the metrics' FOV terms, then the detections."""
         truth = bearings_from(st.pos, ep.landmarks)
         inside = in_cone(truth, st.axis, ep.fov, cos_half=ep.cos_half)
-        rec.frame(fov_margin_deg_batch(truth, ep.fov), ~all_last(inside))
+        rec.frame(fov_margin_deg_batch(truth, ep.fov), ~all_last(inside),
+                  fov_excess_deg(truth, st.axis, ep.fov))
         z, keep = detect(truth, inside, ep.dropout, drops.next() if drops.any else None,
                          noises.next() if noises.any else None)
         if noises.any:
@@ -442,11 +453,22 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             rec.declare(t, st.pos, newly)
         st.set("axis", np.where(hs.aim_defined[:, None], hs.aim_ned, st.axis))
         # 3. The setpoint, or a zero-velocity stop (no field, or arrival declared).
-        # SAFETY FILTER (issue 13): the filtered acceleration replaces hs.accel_ned_m_s2 here.
         cmd = hs.accel_ned_m_s2
         has_field = hs.has_field
         fb = hs.field
         sent = ~declared & has_field
+        if safety is not None:
+            # The safety filter (companion.core.safety) between the law and the setpoint, on
+            # the tracker's bearings and rates and the reported velocity, every tick.
+            if hold_filter:
+                rates = np.zeros_like(u)
+                rate_sigma = np.full(usable.shape, np.inf)
+                rate_lag = np.full(usable.shape, np.inf)
+            else:
+                rates, rate_sigma, rate_lag = stacked_rates(tracks, t, usable, trk.rate_psd)
+            sb = safety.step(t, u, rates, rate_sigma, rate_lag, usable, vel_report, cmd, sent)
+            cmd = sb.accel_ned_m_s2
+            rec.safety(sb.active)
         flown = None
         if velocity_mode:
             flown = ep.vmode & sent

@@ -33,16 +33,17 @@ from typing import Any, Literal, Protocol
 import msgspec
 import numpy as np
 
-from companion.config import homing_params
+from companion.config import homing_params, safety_params
 from companion.core.arrival import ArrivalMonitor
 from companion.core.bearing_hold import HeldBearings
 from companion.core.control import VelocityReference, gimbal_axis, unicycle_from_field
 from companion.core.homing import HomingStep
 from companion.core.measurement import in_cone
+from companion.core.safety import SafetyFilter
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
 from sim.camera.bearing_camera import Camera, CameraParams
-from sim.lockstep.laws import LawFactory, resolve_law
-from sim.lockstep.metrics import EpisodeRecorder, Trace, fov_margin_deg
+from sim.lockstep.laws import LawFactory, resolve_law, safety_for
+from sim.lockstep.metrics import EpisodeRecorder, Trace, fov_excess_deg, fov_margin_deg
 from sim.lockstep.streams import EpisodeStreams
 from sim.lockstep.vehicle import (
     VehicleState,
@@ -198,6 +199,9 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         velocity_noise_m_s=spec.velocity_noise_m_s)
     params = homing_params(mission)
     law = resolve_law(spec.law)(params)
+    settings = safety_for(spec.law, safety_params(mission)) if veh.model != "unicycle" else None
+    safety = (SafetyFilter(settings, mission.landmark_ids, world.dim, params.fov_rad,
+                           params.gains.max_accel_m_s2) if settings is not None else None)
     source = make_bearing_source(spec)
     monitor = ArrivalMonitor(params.arrival, mission.arrival.smoothing)
     velocity_mode = (mission.mavlink.setpoint if spec.setpoint == "mission"
@@ -244,6 +248,12 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
             axis = hs.gimbal_axis_ned
         stopping = declared or hs.accel_ned_m_s2 is None
         cmd = None if stopping else hs.accel_ned_m_s2
+        if safety is not None:
+            # The safety filter between the law and the setpoint (every tick: its range
+            # estimates follow the motion while there is no command too).
+            ss = safety.step_tracked(tracked, vel_report, cmd)
+            cmd = ss.accel_ned_m_s2
+            rec.safety(ss.active)
         v_ref = None
         if velocity_mode:
             if cmd is None:
@@ -293,7 +303,8 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                 next_capture += dt_cam
                 truth = cam.truth(state.position_m)
                 inside = in_cone(truth, axis, cam.params.fov_rad)
-                rec.frame(t, fov_margin_deg(truth, cam.params.fov_rad), not bool(inside.all()))
+                rec.frame(t, fov_margin_deg(truth, cam.params.fov_rad), not bool(inside.all()),
+                          float(fov_excess_deg(truth, axis, cam.params.fov_rad)))
                 frame = (cam.capture(t, state.position_m, axis, truth=truth) if capture is None
                          else capture(t, state, axis, truth))
                 pending.append((t + cam.params.latency_s, frame))

@@ -22,6 +22,7 @@ from typing import Any, Protocol
 
 from companion.core.homing import HomingLaw, HomingParams, HomingStep, IntegralParams
 from companion.core.homing_batch import BatchDirection
+from companion.core.safety import SafetyParams
 from companion.core.types import FloatArray, TrackedBearings
 
 
@@ -50,6 +51,9 @@ FIELD_PRESETS: dict[str, dict[str, Any]] = {
     # the pull branch of CONTRACT section 7 (delta_min >= -m) always holds, which is the
     # field with its repel branch deleted (tests/closed_loop/test_fov_guard.py).
     "robust-noguard": {"terminal": "linear", "range_proxy": "mean", "guard_margin": math.inf},
+    # The robust field with the FOV safety filter (issue 13, companion.core.safety) on, with
+    # the mission's safety settings: the filtered law of the harsh bench.
+    "robust+safety": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01},
 }
 """Named settings of the general form (CONTRACT section 7) over a mission's gains. The paper's
 law and its one-option variants have no integral action (the paper's a = f - lambda_0 v);
@@ -57,6 +61,11 @@ law and its one-option variants have no integral action (the paper's a = f - lam
 the raw reported velocity, nothing to cancel its bias); ``robust-classic`` is the robust field
 and law as shipped until 2026-12-15 (the paper's g_t, no integral), which stalled against
 ArduCopter SITL."""
+
+PRESET_SAFETY: dict[str, bool | None] = {"mission": None, "robust+safety": True}
+"""Whether a preset flies with the safety filter: True (on, the mission's settings), None (as
+the mission's ``safety.enabled`` says), False for every preset not listed (the laws as they
+are: the filter is a separate stage, compared with and without)."""
 
 LawFactory = Callable[[HomingParams], Law]
 
@@ -79,6 +88,8 @@ class BatchLaw:
     params: HomingParams
     direction: BatchDirection | None = None
     name: str = "field"
+    safety: SafetyParams | None = None
+    """The safety filter it flies with (filled in by the engine from :func:`safety_for`)."""
 
 
 class Batchable(Protocol):
@@ -92,7 +103,11 @@ class Batchable(Protocol):
 @dataclass(frozen=True)
 class TunedField:
     """A law factory for parameter sweeps: a :data:`FIELD_PRESETS` setting with the
-    mission's ``accel_gain``, ``damping`` and ``field.guard_margin`` overridden where given.
+    mission's ``accel_gain``, ``damping``, ``max_accel``, ``field.guard_margin`` and
+    ``field.tangential_gain`` overridden where given, ``gain_scale`` times the (mission's or
+    given) ``accel_gain``, and the safety filter on (``safety`` True, with the mission's
+    settings or ``safety_params``), off (False) or as the preset says (None,
+    :data:`PRESET_SAFETY`).
 
     A frozen dataclass rather than a closure, so that specs carrying it pickle to
     :func:`sim.bench.batch.run_many`'s worker processes.
@@ -102,22 +117,52 @@ class TunedField:
     accel_gain: float | None = None
     damping_per_s: float | None = None
     guard_margin: float | None = None
+    safety: bool | None = None
+    safety_params: SafetyParams | None = None
+    tangential_gain: float | None = None
+    max_accel_m_s2: float | None = None
+    gain_scale: float | None = None
 
     def __call__(self, params: HomingParams) -> Law:
         return HomingLaw(self.params(params))
 
+    def safety_for(self, mission: SafetyParams) -> SafetyParams | None:
+        """The safety filter this law flies with (None: none), given the mission's settings:
+        ``safety_params`` if given, else the mission's, on where ``safety`` (or the preset's
+        :data:`PRESET_SAFETY`; None there: as the mission says)."""
+        on = self.safety if self.safety is not None else PRESET_SAFETY.get(self.preset, False)
+        base = self.safety_params if self.safety_params is not None else mission
+        if on is None:
+            return base if base.enabled else None
+        return replace(base, enabled=True) if on else None
+
     def params(self, params: HomingParams) -> HomingParams:
         """The mission's constants with this setting's options and gains."""
         gains = {k: v for k, v in (("accel_gain", self.accel_gain),
-                                   ("damping_per_s", self.damping_per_s)) if v is not None}
+                                   ("damping_per_s", self.damping_per_s),
+                                   ("max_accel_m_s2", self.max_accel_m_s2)) if v is not None}
+        if self.gain_scale is not None:
+            gains["accel_gain"] = gains.get("accel_gain", params.gains.accel_gain) * self.gain_scale
         options: dict[str, Any] = dict(FIELD_PRESETS[self.preset])
         if self.guard_margin is not None:
             options["guard_margin"] = self.guard_margin
+        if self.tangential_gain is not None:
+            options["tangential_gain"] = self.tangential_gain
         return replace(params, **options, gains=replace(params.gains, **gains))
 
     def batch_law(self, params: HomingParams) -> BatchLaw:
         """The field with :meth:`params` (:class:`Batchable`)."""
         return BatchLaw(self.params(params))
+
+
+def safety_for(law: str | LawFactory, mission: SafetyParams) -> SafetyParams | None:
+    """The safety filter ``law`` flies with, given the mission's settings: the factory's
+    ``safety_for`` (:class:`TunedField`); a factory without one flies without a filter."""
+    choose = getattr(resolve_law(law), "safety_for", None)
+    if choose is None:
+        return None
+    out: SafetyParams | None = choose(mission)
+    return out
 
 
 def field_law(preset: str) -> LawFactory:

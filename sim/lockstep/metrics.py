@@ -14,6 +14,13 @@ Definitions:
   bearings of the landmarks (the paper's constraint, eq. (FOV)).
 - fov_violations: camera frames in which a landmark that should be in view
   (every landmark not occluded by an injected fault) lay outside the cone.
+- max_fov_excess_deg: the depth of the worst violation: the largest angle by which a
+  landmark lay outside the camera cone (its angle from the camera axis minus fov / 2) in
+  any frame; 0 if none ever did (extension, issue 13).
+- max_tilt_deg: the largest tilt the commanded accelerations ask of a multicopter, the angle
+  between the thrust a - g and the vertical, atan(|a_horizontal| / (g - a_down)) (planar
+  worlds: atan(|a| / g)); what a faster setting costs the camera (extension, issue 13).
+- safety_ticks: control ticks in which the safety filter changed the command (extension).
 """
 
 from __future__ import annotations
@@ -46,7 +53,12 @@ METRIC_KEYS = (
     "max_accel_cmd_mps2",
     "setpoints_sent",
     "bearing_msgs_rejected",
+    "max_fov_excess_deg",
+    "max_tilt_deg",
+    "safety_ticks",
 )
+
+GRAVITY_M_S2 = 9.80665
 
 
 @dataclass
@@ -94,6 +106,9 @@ class EpisodeRecorder:
         self.declared_time_s: float | None = None
         self.error_at_declaration_m: float | None = None
         self._final_error = math.nan
+        self._max_excess = 0.0
+        self._max_tilt = 0.0
+        self.safety_ticks = 0
 
     @property
     def arrived(self) -> bool:
@@ -124,6 +139,7 @@ class EpisodeRecorder:
             cmd = np.asarray(accel_cmd_m_s2, dtype=np.float64)
             accel_norm = _norm(cmd)
             self._max_accel = max(self._max_accel, accel_norm)
+            self._max_tilt = max(self._max_tilt, float(tilt_deg(cmd)))
         if self._t_0p1 is None and dist <= 0.1:
             self._t_0p1 = t_s
         if self.arrival_time_s is None:
@@ -141,14 +157,21 @@ class EpisodeRecorder:
             tr.distance_m.append(dist)
             tr.accel_cmd_m_s2.append(accel_norm)
 
-    def frame(self, t_s: float, fov_margin_deg: float, violation: bool) -> None:
-        """One camera frame: truth FOV margin and whether a landmark left the cone."""
+    def frame(self, t_s: float, fov_margin_deg: float, violation: bool,
+              excess_deg: float = 0.0) -> None:
+        """One camera frame: truth FOV margin, whether a landmark left the cone, and by how
+        much the worst one lay outside it (deg, <= 0 inside)."""
         self._min_margin = min(self._min_margin, fov_margin_deg)
+        self._max_excess = max(self._max_excess, excess_deg)
         if violation:
             self.fov_violations += 1
         if self.keep_trace:
             self.trace.frame_t_s.append(t_s)
             self.trace.fov_margin_deg.append(fov_margin_deg)
+
+    def safety(self, active: bool) -> None:
+        """One control tick: whether the safety filter changed the command."""
+        self.safety_ticks += int(active)
 
     def declare(self, t_s: float, position_m: FloatArray) -> None:
         """The companion declared arrival (bearing-only) at ``t_s``."""
@@ -176,6 +199,9 @@ class EpisodeRecorder:
             "max_accel_cmd_mps2": _round(self._max_accel),
             "setpoints_sent": self.setpoints_sent,
             "bearing_msgs_rejected": self.bearing_msgs_rejected,
+            "max_fov_excess_deg": _round(self._max_excess),
+            "max_tilt_deg": _round(self._max_tilt, 2),
+            "safety_ticks": self.safety_ticks,
         }
 
 
@@ -196,6 +222,31 @@ def fov_margin_deg(truth_bearings: FloatArray, fov_rad: float) -> float:
     if b.shape[0] < 2:
         return math.degrees(fov_rad)
     return float(fov_margin_deg_batch(b, fov_rad))
+
+
+def fov_excess_deg(truth_bearings: FloatArray, axis: FloatArray, fov_rad: float | FloatArray
+                   ) -> FloatArray:
+    """The worst landmark's angle from the camera ``axis`` minus fov / 2, degrees (> 0: that
+    far outside the cone), over leading batch axes: bearings (..., k, d), axis (..., d).
+    Zero rows (no bearing) do not count."""
+    b = np.asarray(truth_bearings, dtype=np.float64)
+    dots = dot_last(b, np.asarray(axis, dtype=np.float64)[..., None, :])
+    dots = np.where(norm_last(b) > 0.0, dots, 1.0)
+    worst = np.minimum(1.0, np.maximum(-1.0, min_last(dots)))
+    out: FloatArray = np.degrees(np.arccos(worst) - 0.5 * np.asarray(fov_rad))
+    return out
+
+
+def tilt_deg(accel_m_s2: FloatArray) -> FloatArray:
+    """The tilt a multicopter needs for the acceleration (..., d), degrees: the angle between
+    the thrust a - g and the vertical (NED, d = 3); atan(|a| / g) for planar (d = 2) worlds."""
+    a = np.asarray(accel_m_s2, dtype=np.float64)
+    if a.shape[-1] == 3:
+        horizontal = np.sqrt(a[..., 0] * a[..., 0] + a[..., 1] * a[..., 1])
+        out: FloatArray = np.degrees(np.arctan2(horizontal, GRAVITY_M_S2 - a[..., 2]))
+        return out
+    out = np.degrees(np.arctan2(norm_last(a), GRAVITY_M_S2))
+    return out
 
 
 def fov_margin_deg_batch(truth_bearings: FloatArray, fov_rad: float | FloatArray) -> FloatArray:
@@ -224,7 +275,8 @@ class BatchRecorder:
 
     _ARRAYS = ("home_m", "radius_m", "start", "last", "path_m", "rest_since", "arrival_time_s",
                "t_0p1", "max_speed", "max_accel", "min_margin", "fov_violations",
-               "setpoints_sent", "declared_time_s", "error_at_declaration_m", "final_error")
+               "setpoints_sent", "declared_time_s", "error_at_declaration_m", "final_error",
+               "max_excess", "max_tilt", "safety_ticks")
 
     def __init__(self, home_m: FloatArray, arrival_radius_m: FloatArray) -> None:
         n, d = home_m.shape
@@ -244,6 +296,9 @@ class BatchRecorder:
         self.declared_time_s = np.full(n, np.nan)
         self.error_at_declaration_m = np.full(n, np.nan)
         self.final_error = np.full(n, np.nan)
+        self.max_excess = np.zeros(n)
+        self.max_tilt = np.zeros(n)
+        self.safety_ticks = np.zeros(n, dtype=np.int64)
 
     @property
     def arrived(self) -> np.ndarray:
@@ -268,6 +323,8 @@ class BatchRecorder:
         self.setpoints_sent += sent
         accel_norm = norm_last(accel_cmd_m_s2)
         self.max_accel = np.where(sent, np.maximum(self.max_accel, accel_norm), self.max_accel)
+        self.max_tilt = np.where(sent, np.maximum(self.max_tilt, tilt_deg(accel_cmd_m_s2)),
+                                 self.max_tilt)
         self.t_0p1 = np.where(np.isnan(self.t_0p1) & (dist <= 0.1), t_s, self.t_0p1)
         waiting = np.isnan(self.arrival_time_s)
         at_rest = dist <= self.radius_m
@@ -277,10 +334,17 @@ class BatchRecorder:
         done = waiting & at_rest & (t_s - self.rest_since >= ARRIVAL_HOLD_S)
         self.arrival_time_s = np.where(done, self.rest_since, self.arrival_time_s)
 
-    def frame(self, fov_margin_deg: FloatArray, violation: np.ndarray) -> None:
-        """One camera frame: truth FOV margin (N,) and whether a landmark left the cone (N,)."""
+    def frame(self, fov_margin_deg: FloatArray, violation: np.ndarray,
+              excess_deg: FloatArray) -> None:
+        """One camera frame: truth FOV margin (N,), whether a landmark left the cone (N,), and
+        the worst landmark's angle beyond the cone (N,, deg)."""
         self.min_margin = np.minimum(self.min_margin, fov_margin_deg)
         self.fov_violations += violation
+        self.max_excess = np.maximum(self.max_excess, excess_deg)
+
+    def safety(self, active: np.ndarray) -> None:
+        """One control tick: where the safety filter changed the command (N,)."""
+        self.safety_ticks += active
 
     def declare(self, t_s: float, position_m: FloatArray, rows: np.ndarray) -> None:
         """The companion of each episode in ``rows`` (bool (N,)) declared arrival at ``t_s``."""
@@ -318,6 +382,9 @@ class BatchRecorder:
                 "max_accel_cmd_mps2": _round(float(self.max_accel[n])),
                 "setpoints_sent": int(self.setpoints_sent[n]),
                 "bearing_msgs_rejected": 0,
+                "max_fov_excess_deg": _round(float(self.max_excess[n])),
+                "max_tilt_deg": _round(float(self.max_tilt[n]), 2),
+                "safety_ticks": int(self.safety_ticks[n]),
             })
         return out
 

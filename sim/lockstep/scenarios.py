@@ -62,6 +62,59 @@ def random_starts(
     raise RuntimeError(f"{world.source}: only {len(out)} of {n} admissible starts found")
 
 
+def edge_starts(
+    world: World,
+    n: int,
+    seed: int,
+    min_dist_m: float,
+    max_dist_m: float,
+    edge_deg: tuple[float, float],
+    max_tries: int = 400_000,
+) -> list[FloatArray]:
+    """``n`` starts near the camera cone's edge: drawn as :func:`random_starts` draws them
+    (uniform in direction and distance from home, above the ground, 1 m from every
+    landmark), kept when the worst landmark lies between ``edge_deg[0]`` and ``edge_deg[1]``
+    degrees inside the edge of the cone the gimbal rule centres there (the harsh bench).
+
+    Raises
+    ------
+    RuntimeError
+        Fewer than ``n`` such starts found in ``max_tries`` draws.
+    """
+    lo, hi = edge_deg
+    half = 0.5 * world.camera.fov_deg
+    rng = np.random.default_rng(seed)
+    out: list[FloatArray] = []
+    for _ in range(max_tries):
+        direction = rng.normal(size=world.dim)
+        direction /= np.linalg.norm(direction)
+        start = world.home_m + rng.uniform(min_dist_m, max_dist_m) * direction
+        if not admissible(world, start, lo):
+            continue
+        worst, _ = cone_offset(start, world.landmarks_m, world.landmark_ids)
+        if half - math.degrees(worst) <= hi:
+            out.append(start)
+            if len(out) == n:
+                return out
+    raise RuntimeError(f"{world.source}: only {len(out)} of {n} starts {lo:g}-{hi:g} deg inside "
+                       "the cone's edge found")
+
+
+def start_velocity(world: World, position_m: FloatArray, speed_m_s: float, direction: str,
+                   rng: np.random.Generator) -> FloatArray:
+    """A start velocity of ``speed_m_s``: along :func:`widening_direction` (``widening``, toward
+    the FOV constraint's obstacle set) or uniform on the sphere (``random``, drawn from ``rng``)."""
+    if direction == "widening":
+        unit = widening_direction(world, position_m)
+    elif direction == "random":
+        unit = rng.normal(size=world.dim)
+        unit /= np.linalg.norm(unit)
+    else:
+        raise ValueError(f"unknown start direction {direction!r} (widening or random)")
+    out: FloatArray = speed_m_s * unit
+    return out
+
+
 def widening_direction(world: World, position_m: FloatArray, step_m: float = 1e-4) -> FloatArray:
     """The unit direction that widens the landmarks' cone fastest at ``position_m``: the
     gradient (central differences) of the worst landmark's angle from the mean bearing, so

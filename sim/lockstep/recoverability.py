@@ -1,0 +1,206 @@
+"""Whether a start can be saved: some acceleration history within ``max_accel`` that keeps
+every landmark inside the camera cone (issue 13's harsh bench).
+
+Computed on the truth, once per start (position and velocity), independent of the
+controller and of the noise: the world's vehicle (its acceleration lag, drag and ground,
+without the autopilot's errors, wind or gusts) flies commands of norm at most the
+mission's ``control.max_accel``, and the camera is the gimbal rule's as the lockstep
+engines fly it: aimed at the mean bearing of all landmarks (the truth here), re-aimed at
+every control tick and held between ticks. A history is a *witness* when the worst
+landmark's angle from the axis stays at or below fov / 2 at every step of ``DT_S`` (half a
+control tick) over the horizon, and it ends at rest (so holding still afterwards keeps the
+cone for ever).
+
+Every history begins as the companion's must: no bearing-only controller can act before
+its tracker has confirmed the landmarks (``confirm_frames`` camera frames, plus the
+camera's latency, rounded up to a control tick: 0.1 s at 30 Hz, 20 ms, 50 Hz), and until
+then the autopilot flies the zero-velocity stop it was left with (its velocity loop,
+gain 2/s, at the vehicle's own limit) and the gimbal stays where it was aimed at the start,
+exactly as the lockstep engines do. So the label
+answers "could a controller that sees what ours sees, when ours sees it, have kept the
+cone", and a start is not called recoverable on the strength of a manoeuvre that had to
+begin before the first bearing arrived. (The margin of the best history from t = 0, with
+no acquisition, is reported too: ``margin_from_start_deg``.) Two searches, in order:
+
+1. brake, then hold: the command -A w / |w| (A = ``max_accel``) until the velocity is
+   small, then a velocity loop to rest (-``HOLD_GAIN_PER_S`` w, clamped): straight braking,
+   the recovery an autopilot's own brake is;
+2. if that fails, a small optimisation: piecewise-constant commands on ``SEGMENTS``
+   intervals of ``SEGMENT_S`` (inside the ball of radius A), then the same brake and hold,
+   chosen by the cross-entropy method (``POPULATION`` candidates, ``ITERATIONS`` rounds, the
+   best ``ELITES`` refit a Gaussian) to maximise the worst margin over the horizon; all
+   candidates fly at once as one batch of numpy arrays.
+
+A start is *recoverable* when either finds a witness. The search can miss a witness that
+exists (a longer manoeuvre, one outside the family), so "not recoverable" means "no witness
+found": a violation counted against a controller is always on a start that could have
+been saved, and a start labelled unrecoverable may still be savable. The start is inside
+the cone by construction (the bench's admissible starts), so a start at rest is always
+recoverable by holding still.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.core.batchops import dot_last, min_last, norm_last, sum_rows
+from companion.core.measurement import bearings_from
+from companion.core.tracker import TrackerParams
+from companion.core.types import FloatArray
+from sim.lockstep.batch_vehicle import BatchVehicle, clamp_norm_batch, step_batch
+from sim.lockstep.engine import _perfect
+from sim.lockstep.vehicle import VELOCITY_LOOP_GAIN_PER_S
+from sim.lockstep.world import World, vehicle_model
+
+DT_S = 0.01
+HOLD_GAIN_PER_S = 2.0
+SEGMENTS = 6
+SEGMENT_S = 0.25
+POPULATION = 96
+ITERATIONS = 8
+ELITES = 12
+SETTLE_S = 2.0
+"""Time after the braking should have stopped the vehicle for the lag and the hold to settle."""
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """The verdict on one start.
+
+    Attributes
+    ----------
+    recoverable : bool
+        A witness was found.
+    method : str
+        ``brake`` or ``search`` (the witness's family), or ``none``.
+    margin_deg : float
+        The best witness's worst margin (fov / 2 minus the worst landmark's angle from the
+        axis over the horizon), degrees; negative when none was found (the best tried).
+    margin_from_start_deg : float
+        The same for brake-then-hold from t = 0, without the acquisition phase.
+    """
+
+    recoverable: bool
+    method: str
+    margin_deg: float
+    margin_from_start_deg: float = math.nan
+
+
+def acquisition_s(world: World) -> float:
+    """How long the companion is blind at the start: ``confirm_frames`` frames and the
+    camera's latency, rounded up to the next control tick, s (module docstring)."""
+    m = world.mission
+    frames = TrackerParams(m.landmark_ids).confirm_frames
+    blind = (frames - 1) / world.camera.rate_hz + world.camera.latency_ms / 1000.0
+    rate = m.control.rate_hz
+    return math.ceil(blind * rate - 1e-9) / rate
+
+
+def _fly(world: World, start_m: FloatArray, v0_m_s: FloatArray, plans: FloatArray,
+         max_accel: float, horizon_s: float, acquire_s: float = 0.0) -> FloatArray:
+    """Fly P candidate histories at once: the autopilot's stop for ``acquire_s``, then
+    ``plans`` (P, S, d) commands for S * SEGMENT_S s (norm <= max_accel; S may be 0), then
+    brake and hold. The worst margin (rad) of each over the horizon, (P,)."""
+    p, segments, d = plans.shape
+    vp, estimate = vehicle_model(_perfect(world), np.random.default_rng(0), velocity_noise_m_s=0.0)
+    vehicle = BatchVehicle.build([vp] * p, [estimate] * p, [np.zeros(d)] * p, [0.0] * p, DT_S)
+    limit = np.full(p, min(max_accel, vp.max_accel_m_s2))
+    pos = np.repeat(start_m[None, :], p, axis=0).astype(np.float64)
+    vel = np.repeat(v0_m_s[None, :], p, axis=0).astype(np.float64)
+    acc = np.zeros((p, d))
+    air = np.zeros((p, d))
+    lms = np.broadcast_to(world.landmarks_m, (p, *world.landmarks_m.shape))
+    half = 0.5 * math.radians(world.camera.fov_deg)
+    worst = np.full(p, np.inf)
+    braking = np.ones(p, dtype=bool)
+    steps = math.ceil(horizon_s / DT_S)
+    aim_every = max(1, round(1.0 / (world.mission.control.rate_hz * DT_S)))
+    axis = np.zeros((p, d))
+    for n in range(steps + 1):
+        u = bearings_from(pos, lms)
+        if n == 0 or (n % aim_every == 0 and n * DT_S >= acquire_s - 1e-9):
+            s = sum_rows(u)
+            axis = s / np.maximum(norm_last(s), 1e-12)[:, None]
+        cos = np.minimum(1.0, np.maximum(-1.0, min_last(dot_last(u, axis[:, None, :]))))
+        worst = np.minimum(worst, half - np.arccos(cos))
+        if n == steps:
+            break
+        t = n * DT_S
+        seg = int((t - acquire_s) / SEGMENT_S + 1e-9) if t >= acquire_s - 1e-9 else -1
+        if seg < 0:
+            cmd = clamp_norm_batch(-VELOCITY_LOOP_GAIN_PER_S * vel, vehicle.max_accel_m_s2)
+        elif seg < segments:
+            cmd = plans[:, seg]
+        else:
+            speed = norm_last(vel)
+            braking &= speed > 0.05 * max_accel
+            brake = -(limit / np.maximum(speed, 1e-12))[:, None] * vel
+            hold = clamp_norm_batch(-HOLD_GAIN_PER_S * vel, limit)
+            cmd = np.where(braking[:, None], brake, hold)
+        pos, vel, acc = step_batch(pos, vel, acc, cmd, DT_S, vehicle, air)
+    return worst
+
+
+def _ball(z: FloatArray, radius: float) -> FloatArray:
+    """Unconstrained samples (..., d) mapped into the ball: z tanh(|z|) / |z| * radius."""
+    n = np.maximum(norm_last(z), 1e-12)[..., None]
+    out: FloatArray = z * (np.tanh(n) / n) * radius
+    return out
+
+
+def recovery(world: World, start_m: FloatArray, v0_m_s: FloatArray, max_accel: float,
+             seed: int = 0) -> Recovery:
+    """The verdict on a start (module docstring); ``seed`` seeds the search."""
+    start = np.asarray(start_m, dtype=np.float64)
+    v0 = np.asarray(v0_m_s, dtype=np.float64)
+    d = start.shape[0]
+    speed = float(np.linalg.norm(v0))
+    acquire = acquisition_s(world)
+    from_start = math.degrees(float(_fly(world, start, v0, np.zeros((1, 0, d)), max_accel,
+                                         speed / max_accel + SETTLE_S)[0]))
+    brake = float(_fly(world, start, v0, np.zeros((1, 0, d)), max_accel,
+                       acquire + speed / max_accel + SETTLE_S, acquire)[0])
+    if brake >= 0.0:
+        return Recovery(True, "brake", math.degrees(brake), from_start)
+    rng = np.random.default_rng(seed)
+    plan_s = SEGMENTS * SEGMENT_S
+    horizon = acquire + plan_s + (speed + max_accel * plan_s) / max_accel + SETTLE_S
+    mean = np.zeros((SEGMENTS, d))
+    if speed > 0.0:
+        # Centre the first round on braking (a command just inside the ball along -v0).
+        mean[:] = -v0 / speed * math.atanh(0.95)
+    sigma = np.ones((SEGMENTS, d))
+    best = brake
+    for _ in range(ITERATIONS):
+        z = mean + sigma * rng.normal(size=(POPULATION, SEGMENTS, d))
+        worst = _fly(world, start, v0, _ball(z, max_accel), max_accel, horizon, acquire)
+        order = np.argsort(-worst)
+        best = max(best, float(worst[order[0]]))
+        if best >= 0.0:
+            return Recovery(True, "search", math.degrees(best), from_start)
+        elite = z[order[:ELITES]]
+        mean = elite.mean(axis=0)
+        sigma = elite.std(axis=0) + 0.05
+    return Recovery(False, "none", math.degrees(best), from_start)
+
+
+def _one(job: tuple[World, FloatArray, FloatArray, float, int]) -> Recovery:
+    world, start, v0, max_accel, seed = job
+    return recovery(world, start, v0, max_accel, seed)
+
+
+def recovery_many(jobs: Sequence[tuple[World, FloatArray, FloatArray, float, int]],
+                  processes: int | None = None) -> list[Recovery]:
+    """:func:`recovery` of every (world, start, start velocity, max_accel, seed), in order, on
+    ``processes`` worker processes (default: all cores)."""
+    n = processes or os.cpu_count() or 1
+    if n <= 1 or len(jobs) <= 1:
+        return [_one(job) for job in jobs]
+    with mp.get_context("fork").Pool(min(n, len(jobs))) as pool:
+        return pool.map(_one, jobs, chunksize=4)
