@@ -424,6 +424,42 @@ def _pair_terms(u: FloatArray, rates: FloatArray, mask: np.ndarray, rho: FloatAr
     return h, hd, d_term / sin_, b_term / sin_[..., None], valid, defined
 
 
+def constraint_terms(u: FloatArray, rates: FloatArray, mask: np.ndarray, rho: FloatArray,
+                     velocity_m_s: FloatArray, fov_rad: FloatArray | float, p: SafetyParams
+                     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, np.ndarray,
+                                np.ndarray]:
+    """The constraints and their derivatives (module docstring), over leading shape L.
+
+    Parameters
+    ----------
+    u, rates
+        (L, k, d) bearings and their rates (1/s); rows not in ``mask`` are ignored.
+    mask
+        (L, k) the landmarks tracked now.
+    rho
+        (L, k) 1 / range, 1/m (NaN counts as 0: no authority, no looming).
+    velocity_m_s
+        (L, d) the vehicle's velocity, NED m/s.
+    fov_rad
+        The camera's full FOV angle, (L,) or scalar, rad.
+    p
+        ``margin_rad`` and ``constraint`` are read.
+
+    Returns
+    -------
+    tuple
+        h (L, c), h' (L, c) (1/s), D (L, c) and B (L, c, d) with h'' = D + B . a
+        (1/s^2; a in m/s^2), where each constraint applies (L, c), where the gimbal's axis
+        is defined (L,); c = k (``cone``) or the pairs of
+        :func:`companion.core.field.pair_indices` (``pairwise``). h is in the units of
+        the module docstring: (cos angle - cos limit) / sin limit.
+    """
+    fov = np.asarray(fov_rad, dtype=np.float64)
+    limit = 0.5 * fov - p.margin_rad if p.constraint == "cone" else fov - p.margin_rad
+    terms = _cone_terms if p.constraint == "cone" else _pair_terms
+    return terms(u, rates, mask, np.nan_to_num(rho), velocity_m_s, np.cos(limit), np.sin(limit))
+
+
 def project(a_nom: FloatArray, g: FloatArray, b: FloatArray, max_accel: FloatArray
             ) -> tuple[FloatArray, np.ndarray]:
     """argmin |a - a_nom|^2 subject to g . a >= b and |a| <= A, in closed form, batched.
@@ -503,11 +539,8 @@ def safety_filter_batch(
         return SafetyBatch(np.asarray(accel_nom, dtype=np.float64), none, none, none,
                            np.zeros(lead), np.full(lead, np.inf), np.full(lead, np.inf),
                            np.full(lead, -1))
-    limit = 0.5 * fov - p.margin_rad if p.constraint == "cone" else fov - p.margin_rad
-    cos_limit, sin_limit = np.cos(limit), np.sin(limit)
-    terms = _cone_terms if p.constraint == "cone" else _pair_terms
-    h, hd, d_term, b_term, valid, defined = terms(u, rates, mask, np.nan_to_num(rho),
-                                                  velocity_m_s, cos_limit, sin_limit)
+    h, hd, d_term, b_term, valid, defined = constraint_terms(u, rates, mask, rho, velocity_m_s,
+                                                             fov, p)
     bn = norm_last(b_term)
     beta = np.maximum(p.brake_share * a_max[..., None] * bn, _TINY)
     m = np.maximum(-hd, 0.0)
