@@ -3,7 +3,8 @@
 Frames -> tracker -> field -> control -> supervisor -> setpoints::
 
     Zenoh bearings --> tracker (tracker.engine) --> HomingLaw (field + damped double
-    integrator) --> ArrivalMonitor --> Supervisor --> MAVLink accel / stop
+    integrator) --> SafetyFilter (mission ``safety``, off by default) --> ArrivalMonitor
+    --> Supervisor --> MAVLink accel / stop
                                                   --> gimbal pitch-yaw, STATUSTEXT
                                                   --> status on Zenoh, JSONL log
 
@@ -13,7 +14,12 @@ setpoint it causes leaves within a millisecond or two of its arrival; with no
 frame, a step runs at ``control.rate_hz`` with the tracker predicting. Every
 step polls the MAVLink link first (heartbeat at 1 Hz from this loop, so a
 stuck loop also stops the heartbeat). The homing law reads bearings and the
-reported velocity only, never a position.
+reported velocity only, never a position; so does the safety filter
+(companion.core.safety), which reads the tracker's bearings and rates and the reported
+velocity and, while homing, replaces the law's acceleration by the nearest one that keeps
+every landmark in the camera cone. The status (``extra.safety``) and the flight log's
+ticks (``safety``) show what it did: the barrier value, the worst landmark's margin, the
+correction's size.
 
 Clocks are injected: ``mono`` (monotonic seconds) for the loop, link and
 supervisor; ``wall`` (UNIX seconds) for the bearing stamps the tracker
@@ -25,6 +31,7 @@ ticks, ms).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import logging
 import math
@@ -37,10 +44,11 @@ from typing import Protocol
 
 import numpy as np
 
-from companion.config import Mission, homing_params
+from companion.config import Mission, homing_params, safety_params
 from companion.core.arrival import ArrivalMonitor
 from companion.core.control import VelocityReference, axis_to_pitch_yaw
 from companion.core.homing import HomingLaw, HomingStep
+from companion.core.safety import SafetyFilter, SafetyStep
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
 from companion.core.tracking import tracker_from_config
 from companion.core.types import BearingFrame, FloatArray, VelocityReport
@@ -158,6 +166,12 @@ class Companion:
         self.tracker = tracker_from_config(mission.landmark_ids, mission.tracker)
         self.law = HomingLaw(homing_params(mission))
         self.monitor = ArrivalMonitor(self.law.params.arrival, mission.arrival.smoothing)
+        sp = safety_params(mission)
+        self.safety = (SafetyFilter(sp, mission.landmark_ids, mission.home_bearings.shape[1],
+                                    self.law.params.fov_rad, self.law.params.gains.max_accel_m_s2)
+                       if sp.enabled else None)
+        self.last_safety: SafetyStep | None = None
+        self.safety_ticks = 0
         self.supervisor = Supervisor(mission.mavlink.autopilot, mission.arrival.then, mono())
         self.stop_requested = threading.Event()
         self.period_s = 1.0 / mission.control.rate_hz
@@ -198,7 +212,17 @@ class Companion:
         homing = self.supervisor.state is State.HOMING
         # Velocity mode: the law damps on its own reference (companion.core.control).
         law_velocity = self.vref.start(velocity) if homing and self._velocity_mode else velocity
-        hs = self.law.step(self.tracker.estimate(unix), law_velocity)
+        tracked = self.tracker.estimate(unix)
+        hs = self.law.step(tracked, law_velocity)
+        if self.safety is not None:
+            # Every tick (its range estimates follow the motion while nothing is sent), on the
+            # reported velocity: the vehicle's motion, not the law's velocity reference.
+            ss = self.safety.step_tracked(tracked, velocity,
+                                          hs.accel_ned_m_s2 if homing else None)
+            self.last_safety = ss
+            if ss.accel_ned_m_s2 is not None:
+                hs = dataclasses.replace(hs, accel_ned_m_s2=ss.accel_ned_m_s2)
+            self.safety_ticks += int(ss.active)
         arrived = self.monitor.update(unix, hs, velocity) if homing else False
         if not homing:
             self.monitor.reset()
@@ -322,7 +346,20 @@ class Companion:
                    "mavlink_rejected": self.link.frames_rejected,
                    "mavlink_bytes_discarded": self.link.bytes_discarded,
                    "gated_out": self.tracker.gated_out, "declared": self.declared,
-                   "send_errors": self.send_errors}))
+                   "send_errors": self.send_errors, **self._safety_status()}))
+
+    def _safety_status(self) -> dict[str, object]:
+        """The safety filter's last step for the status and the log (empty when it is off):
+        whether it changed the command, by how much, the barrier and the worst margin."""
+        ss = self.last_safety
+        if self.safety is None or ss is None:
+            return {}
+        return {"safety": {
+            "active": ss.active, "infeasible": ss.infeasible,
+            "correction_m_s2": round(ss.correction_m_s2, 4),
+            "barrier_deg": None if ss.barrier_deg is None else round(ss.barrier_deg, 3),
+            "margin_deg": None if ss.margin_deg is None else round(ss.margin_deg, 3),
+            "worst": ss.worst, "ticks_active": self.safety_ticks}}
 
     def _log_tick(self, unix: float, hs: HomingStep, d: Decision, velocity: FloatArray,
                   new_frame: bool, took_ms: float) -> None:
@@ -336,7 +373,8 @@ class Companion:
             "delta_range": fv.delta_range if fv else None, "s": fv.s if fv else None,
             "g_t": fv.g_t if fv else None, "f": fv.f if fv else None,
             "angle_to_home_deg": math.degrees(fv.angle_to_home_rad) if fv else None,
-            "fov_margin_deg": hs.fov_margin_deg, "frame": new_frame, "loop_ms": took_ms})
+            "fov_margin_deg": hs.fov_margin_deg, "frame": new_frame, "loop_ms": took_ms,
+            **self._safety_status()})
 
     def confirm_handover(self, intent: Intent) -> bool:
         """After the hand-over request: keep the link alive until the autopilot's heartbeat

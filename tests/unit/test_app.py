@@ -5,6 +5,7 @@ Time is the fakes' clock: every step is driven by the test, no socket and no sle
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -211,3 +212,81 @@ def test_an_unconfirmed_handover_gives_up_after_3_s_and_tells_the_pilot() -> Non
     assert 3.0 <= clock.t - t0 <= 3.1
     assert len(link.requests) == 2  # at 1 s and 2 s
     assert any("not confirmed" in t for t in link.texts)
+
+
+@dataclass
+class MovingLink(FakeLink):
+    """A FakeLink whose autopilot reports a constant velocity and records the accelerations."""
+
+    velocity_ned_m_s: FloatArray = field(default_factory=lambda: np.zeros(3))
+    accels: list[FloatArray] = field(default_factory=list)
+
+    def velocity(self) -> VelocityReport | None:
+        return VelocityReport(self.now_s, self.velocity_ned_m_s)
+
+    def send_accel(self, accel_ned_m_s2: FloatArray) -> None:
+        super().send_accel(accel_ned_m_s2)
+        self.accels.append(np.array(accel_ned_m_s2))
+
+
+START = [-0.286, 8.356, -6.501]
+START_V = [0.039, -0.911, 1.191]
+STEPS = 750
+
+
+def _fly_moving(enabled: bool) -> tuple[Companion, MovingLink, FakeBus, float, tuple[str, ...]]:
+    """The companion on a truth double integrator (50 Hz, the accelerations it sends, a stop
+    as the autopilot's velocity loop), from a start of tests/closed_loop/test_fov_guard.py
+    (four_10m, 3 deg inside the camera cone, 1.5 m/s toward the FOV obstacle set), with the
+    field's guard deleted; returns the worst landmark's angle beyond the cone around the
+    mean bearing over 15 s (degrees) beside the app, its link and bus."""
+    import dataclasses  # noqa: PLC0415
+
+    import msgspec  # noqa: PLC0415
+
+    from companion.config import SafetyConfig  # noqa: PLC0415
+
+    world = load_world(CONFIGS / "worlds" / "four_10m.yaml")
+    # The field's FOV guard deleted (the robust-noguard ablation: the pull branch always),
+    # so that only the filter stands between the law and the cone's edge.
+    f = world.mission.file
+    mission = dataclasses.replace(world.mission, file=msgspec.structs.replace(
+        f, safety=SafetyConfig(enabled=enabled),
+        field=msgspec.structs.replace(f.field, guard_margin=math.inf)))
+    x = np.array(START)
+    w = np.array(START_V)
+    link = MovingLink(velocity_ned_m_s=w)
+    clock = Clock()
+    bus = FakeBus()
+    app = Companion(mission, link, bus, mono=clock, wall=clock)
+    ids = world.landmark_ids
+    half = 0.5 * world.camera.fov_deg
+    worst = -np.inf
+    for _ in range(STEPS):
+        clock.t += 0.02
+        u = bearings_from(x, world.landmarks_m)
+        axis = u.sum(axis=0) / np.linalg.norm(u.sum(axis=0))
+        worst = max(worst, float(np.degrees(np.arccos(np.clip(u @ axis, -1, 1))).max()) - half)
+        link.velocity_ned_m_s = w
+        app.ingest(BearingFrame(clock.t, tuple(Detection(i, b) for i, b in zip(ids, u,
+                                                                                strict=True))))
+        n = len(link.accels)
+        app.step(new_frame=True)
+        # A stop is the autopilot's zero-velocity loop (gain 2/s, at most 3 m/s^2).
+        a = link.accels[-1] if len(link.accels) > n else -2.0 * w / max(1.0, float(
+            np.linalg.norm(2.0 * w)) / 3.0)
+        x = x + 0.02 * w + 0.5 * 0.02**2 * a
+        w = w + 0.02 * a
+    return app, link, bus, worst, ids
+
+
+def test_safety_filter_acts_between_law_and_setpoint_and_the_status_shows_it() -> None:
+    _, _, bare_bus, bare_worst, _ = _fly_moving(False)
+    app, _, bus, worst, ids = _fly_moving(True)
+    assert all("safety" not in s.extra for s in bare_bus.status)
+    shown = [s.extra["safety"] for s in bus.status if "safety" in s.extra]
+    assert shown and all(s["worst"] in ids for s in shown if s["worst"])
+    assert app.safety_ticks > 0 and any(s["active"] for s in shown)
+    # Without the filter the law lets a landmark leave the cone; with it every one stays.
+    assert bare_worst > 0.0
+    assert worst <= 0.0
