@@ -1,0 +1,94 @@
+"""Closed-loop episodes where the FOV safety filter (companion.core.safety) is what keeps the
+landmarks in the camera (issue 13).
+
+1. The field without its FOV guard (the ``robust-noguard`` ablation) flown with the filter,
+   from the six harsh starts of tests/closed_loop/test_fov_guard.py: that test shows the
+   ablation loses landmarks from each (6 to 1784 frames); here the filter alone, a separate
+   stage after the law, keeps every landmark in view on all six and the vehicle arrives.
+   Disabling the filter (or breaking it) fails this.
+2. A start from the harsh bench's search (random world 106, 3.5 m from the nearest landmark
+   and 1.5 m/s toward the obstacle set; recoverable: a brake-then-hold witness clears the
+   edge by 0.17 deg): the guarded robust field (the mission default) loses a landmark for
+   2 frames, the same field with the filter none.
+
+Noise is off, so each episode is a fixed property of the laws and the models (the tracker
+still filters the bearings and estimates their rates: the filter reads the tracker's rates,
+and its range estimates come from their parallax). How they were found: the six starts are
+test_fov_guard's; the seventh is one of 45 edge starts (2-5 deg inside, 1-2.5 m/s, 16
+random worlds, seeds 100-115) flown with and without the filter, the only recoverable one
+where the unfiltered field broke the cone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import pytest
+
+from sim.bench.batch import run_many
+from sim.lockstep.engine import EpisodeSpec
+from sim.lockstep.laws import TunedField
+from sim.lockstep.scenarios import random_world
+from sim.lockstep.world import World, load_world
+from tests.closed_loop.test_fov_guard import EPISODES, MAX_TIME_S, WORLDS_DIR
+
+FILTERED_NOGUARD = TunedField("robust-noguard", safety=True)
+FILTERED = TunedField("robust", safety=True)
+UNFILTERED = TunedField("robust", safety=False)
+RANDOM_WORLD_SEED = 106
+HARSH_START = ([-3.125, 1.944, -10.0], [-0.035, -1.013, 1.177])
+
+
+def _spec(world: World, start: list[float], v0: list[float], law: TunedField) -> EpisodeSpec:
+    return EpisodeSpec(world=world, seed=0, start_m=np.array(start),
+                       start_velocity_m_s=np.array(v0), noise_deg=0.0, dropout=0.0,
+                       velocity_noise_m_s=0.0, law=law, max_time_s=MAX_TIME_S,
+                       tracker_engine="stacked")
+
+
+@pytest.fixture(scope="module")
+def flown() -> list[dict[str, Any]]:
+    worlds = {name: load_world(WORLDS_DIR / f"{name}.yaml") for name, *_ in EPISODES}
+    specs = [_spec(worlds[name], start, v0, FILTERED_NOGUARD) for name, start, v0, _ in EPISODES]
+    harsh = random_world(RANDOM_WORLD_SEED)
+    specs += [_spec(harsh, *HARSH_START, law) for law in (FILTERED, UNFILTERED)]
+    return run_many(specs, processes=2)
+
+
+def test_filter_alone_keeps_the_cone_where_the_guardless_field_loses_it(
+        flown: list[dict[str, Any]]) -> None:
+    for (name, start, _, note), m in zip(EPISODES, flown, strict=False):
+        print(f"{name} {start} ({note}): filtered, no guard: {m['fov_violations']} frames out, "
+              f"filter active {m['safety_ticks']} ticks, arrived {m['arrived']} in "
+              f"{m['time_to_arrival_s']} s")
+    for (name, start, _, _), m in zip(EPISODES, flown, strict=False):
+        assert m["safety_ticks"] > 0, (name, start)
+        assert m["fov_violations"] == 0, (name, start)
+        assert m["arrived"], (name, start)
+
+
+def test_filter_keeps_the_cone_on_a_recoverable_harsh_start_the_field_breaks(
+        flown: list[dict[str, Any]]) -> None:
+    filtered, bare = flown[len(EPISODES):]
+    print(f"random world {RANDOM_WORLD_SEED} {HARSH_START}: filtered {filtered['fov_violations']}"
+          f" frames out (arrived {filtered['arrived']}), unfiltered {bare['fov_violations']}")
+    assert bare["fov_violations"] > 0  # the episode is one where the filter matters
+    assert filtered["fov_violations"] == 0
+    assert filtered["arrived"]
+
+
+def test_scalar_and_batched_engines_fly_the_filter_alike() -> None:
+    # With noise, so the filter's range estimates and the tracker's rates are exercised on
+    # noisy draws; the two engines share the noise streams (sim.lockstep.streams).
+    harsh = random_world(RANDOM_WORLD_SEED)
+    world = load_world(WORLDS_DIR / "four_10m.yaml")
+    name, start, v0, _ = EPISODES[1]
+    assert name == "four_10m"
+    specs = [dataclasses.replace(_spec(harsh, *HARSH_START, FILTERED), noise_deg=0.5),
+             dataclasses.replace(_spec(world, start, v0, FILTERED_NOGUARD), noise_deg=0.5)]
+    scalar = run_many(specs, processes=1, engine="scalar")
+    batched = run_many(specs, processes=1, engine="batched")
+    assert all(m["safety_ticks"] > 0 for m in scalar)
+    assert scalar == batched
