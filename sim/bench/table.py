@@ -31,7 +31,8 @@ autopilot's errors on or off), over every world and start of the bench:
   landmark lay outside the cone); where the bench computes recoverability
   (:mod:`sim.lockstep.recoverability`), ``recoverable_episodes`` and
   ``fov_violation_share_recoverable`` (share of the recoverable episodes with a violation;
-  None elsewhere).
+  None elsewhere), ``max_fov_excess_deg_recoverable`` (the worst depth over them) and
+  ``fov_violation_share_unrecoverable`` (the share over the others).
 """
 
 from __future__ import annotations
@@ -67,6 +68,8 @@ ROW_COLUMNS = (
     "max_fov_excess_deg",
     "recoverable_episodes",
     "fov_violation_share_recoverable",
+    "max_fov_excess_deg_recoverable",
+    "fov_violation_share_unrecoverable",
 )
 """Keys of every row of the table and of ``--json`` ``rows``."""
 
@@ -197,6 +200,9 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
                     and m["error_at_declaration_m"] is not None]
         violating = [m for m in ms if m["fov_violations"] > 0]
         rec = [metrics[n] for n in idx if cases[n].recoverable]
+        unrec = [metrics[n] for n in idx if cases[n].recoverable is False]
+        rec_excess = [float(m["max_fov_excess_deg"]) for m in rec
+                      if m.get("max_fov_excess_deg") is not None]
         known = any(cases[n].recoverable is not None for n in idx)
         excess = [float(m["max_fov_excess_deg"]) for m in ms if m.get("max_fov_excess_deg")
                   is not None]
@@ -232,6 +238,11 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
             "fov_violation_share_recoverable": (
                 round(sum(1 for m in rec if m["fov_violations"] > 0) / len(rec), 4)
                 if known and rec else None),
+            "max_fov_excess_deg_recoverable": (_round(max(rec_excess), 2)
+                                               if known and rec_excess else None),
+            "fov_violation_share_unrecoverable": (
+                round(sum(1 for m in unrec if m["fov_violations"] > 0) / len(unrec), 4)
+                if known and unrec else None),
         })
     return rows
 
@@ -261,6 +272,8 @@ _HEADERS = (
 _HARSH_HEADERS = (
     ("recoverable_episodes", "n_rec", 6, "d"),
     ("fov_violation_share_recoverable", "viol_rec", 8, ".1%"),
+    ("max_fov_excess_deg_recoverable", "depth_rec", 9, ".2f"),
+    ("fov_violation_share_unrecoverable", "viol_unrec", 10, ".1%"),
     ("median_frames_out", "frames", 7, ".0f"),
     ("max_fov_excess_deg", "depth", 6, ".2f"),
 )

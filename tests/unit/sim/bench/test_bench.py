@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from companion.errors import ConfigError
@@ -230,3 +231,48 @@ def test_merged_parts_give_the_rows_of_the_whole_run(tmp_path: Path,
     again = parser.parse_args(["bench", "--merge", first["_path"], first["_path"]])
     assert again.func(again) == 2
     assert "is also in" in capsys.readouterr().err
+
+
+def test_summarise_splits_violations_by_recoverability() -> None:
+    def harsh(recoverable: bool | None) -> EpisodeCase:
+        return EpisodeCase("w", 0, "robust", 0.0, 0.0, 1, 3.0, 5.0, recoverable=recoverable)
+
+    def m(viol: int, excess: float) -> dict[str, Any]:
+        return {**metrics(True, 10.0, viol, 12.0, 0.1, 9.0), "max_fov_excess_deg": excess}
+
+    cases = [harsh(True), harsh(True), harsh(True), harsh(False), harsh(False)]
+    ms = [m(0, 0.0), m(4, 0.7), m(0, 0.0), m(10, 3.5), m(0, 0.0)]
+    (row,) = summarise(cases, ms, ["robust"])
+    assert row["recoverable_episodes"] == 3
+    assert row["fov_violation_share_recoverable"] == pytest.approx(1 / 3, abs=1e-4)
+    assert row["max_fov_excess_deg_recoverable"] == 0.7
+    assert row["fov_violation_share_unrecoverable"] == 0.5
+    assert row["max_fov_excess_deg"] == 3.5 and row["median_frames_out"] == 7.0
+    assert row["fov_violation_share"] == 0.4
+    assert "viol_rec" in format_table([row]).splitlines()[0]
+    # Without labels (the standard bench) the split is absent, and so are its columns.
+    (plain,) = summarise([harsh(None)] * 2, ms[:2], ["robust"])
+    assert plain["recoverable_episodes"] is None and plain["fov_violation_share_recoverable"] is None
+    assert "viol_rec" not in format_table([plain]).splitlines()[0]
+
+
+def test_harsh_bench_starts_near_the_edge_moving_both_ways(tmp_path: Path) -> None:
+    from sim.lockstep.world import cone_offset  # noqa: PLC0415
+
+    (tmp_path / "b.yaml").write_text(
+        f"worlds: [{CONFIGS / 'worlds' / 'four_10m.yaml'}]\nrandom_worlds: 1\n"
+        "random_world_seed: 100\nstarts: 2\nmin_dist_m: 3.0\nmax_dist_m: 10.0\n"
+        "edge_deg: [1.0, 3.0]\nstart_speed_m_s: [1.0, 2.0]\n"
+        "start_directions: [widening, random]\ncontrollers: [robust]\n")
+    bench = load_bench(tmp_path / "b.yaml")
+    assert [len(s) for s in bench.starts] == [4, 4]
+    for world, starts, vels in zip(bench.worlds, bench.starts, bench.velocities, strict=True):
+        half = world.camera.fov_deg / 2
+        for n, (start, v) in enumerate(zip(starts, vels, strict=True)):
+            worst, _ = cone_offset(start, world.landmarks_m, world.landmark_ids)
+            assert 1.0 <= half - np.degrees(worst) <= 3.0
+            assert v is not None and 1.0 <= float(np.linalg.norm(v)) <= 2.0
+            if n % 2 == 1:  # the same position, once per direction
+                np.testing.assert_array_equal(start, starts[n - 1])
+                assert not np.allclose(v / np.linalg.norm(v),
+                                       vels[n - 1] / np.linalg.norm(vels[n - 1]))
