@@ -195,6 +195,19 @@ def _print_mission(mission: Any) -> None:
     print(f"  chosen pair at home (eq. chosenpair; every delta is 0 there, ties to the first "
           f"valid pair): {mission.landmark_ids[i]}-{mission.landmark_ids[j]}")
     print(f"  |f| at home: {float(np.linalg.norm(fv.f)):.3g}")
+    sf = mission.safety
+    if sf.enabled:
+        fov_deg = math.degrees(mission.fov_rad)
+        room = fov_deg / 2 - sf.margin_deg if sf.constraint == "cone" else fov_deg - sf.margin_deg
+        print(f"  safety filter (docs/safety.md): on, constraint {sf.constraint}, every landmark "
+              f"{sf.margin_deg:g} deg inside: {room:.1f} deg "
+              f"({'off the gimbal axis' if sf.constraint == 'cone' else 'pairwise'}; at home "
+              f"the widest landmark is {mission.home_cone_deg():.1f} deg off the mean bearing); "
+              f"it reads the tracker's bearing rates and the reported velocity; ranges "
+              f"{sf.min_range_m:g}-{sf.max_range_m:g} m, from {sf.initial_range_m:g} m by "
+              f"parallax; reaction {sf.reaction_time_s:g} s, braking share {sf.brake_share:g}")
+    else:
+        print("  safety filter: off (safety.enabled: false; docs/safety.md)")
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:

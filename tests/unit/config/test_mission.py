@@ -104,3 +104,29 @@ def test_mission_file_errors_name_the_file(tmp_path: Path) -> None:
     bad.write_text("- 1\n- 2\n")
     with pytest.raises(ConfigError, match="mapping"):
         load_mission(bad)
+
+
+def test_safety_filter_is_off_by_default_and_its_keys_convert_to_radians() -> None:
+    from companion.config import safety_params  # noqa: PLC0415
+
+    assert build_mission(with_(), "m.yaml").safety.enabled is False
+    m = build_mission(with_(safety={"enabled": True, "margin_deg": 3.0, "smoothing_deg": 1.0,
+                                    "constraint": "pairwise"}), "m.yaml")
+    p = safety_params(m)
+    assert p.enabled and p.constraint == "pairwise"
+    assert p.margin_rad == pytest.approx(math.radians(3.0))
+    assert p.smoothing_rad == pytest.approx(math.radians(1.0))
+
+
+@pytest.mark.parametrize(("safety", "key", "reason"), [
+    ({"enabled": True, "margin_deg": 30.0}, "safety.margin_deg", "leaves no room at home"),
+    ({"enabled": True, "constraint": "hull"}, "safety", "hull"),
+    ({"enabled": True, "brake_share": 1.5}, "safety", "brake_share"),
+    ({"enabled": True, "min_range_m": 50.0, "max_range_m": 20.0}, "safety.max_range_m",
+     "must be above"),
+    ({"enabled": True, "initial_range_m": 0.5}, "safety.initial_range_m", "between"),
+    ({"enabled": True, "margn_deg": 2.0}, "safety", "margn_deg"),
+])
+def test_safety_filter_errors_name_the_key(safety: dict[str, Any], key: str, reason: str) -> None:
+    msg = error_of(with_(safety=safety))
+    assert key in msg and reason in msg
