@@ -105,9 +105,9 @@ class TunedField:
     """A law factory for parameter sweeps: a :data:`FIELD_PRESETS` setting with the
     mission's ``accel_gain``, ``damping``, ``max_accel``, ``field.guard_margin`` and
     ``field.tangential_gain`` overridden where given, ``gain_scale`` times the (mission's or
-    given) ``accel_gain``, and the safety filter on (``safety`` True, with the mission's
-    settings or ``safety_params``), off (False) or as the preset says (None,
-    :data:`PRESET_SAFETY`).
+    given) ``accel_gain`` and ``damping_scale`` times the damping, and the safety filter on
+    (``safety`` True, with the mission's settings or ``safety_params``), off (False) or as
+    the preset says (None, :data:`PRESET_SAFETY`).
 
     A frozen dataclass rather than a closure, so that specs carrying it pickle to
     :func:`sim.bench.batch.run_many`'s worker processes.
@@ -122,6 +122,7 @@ class TunedField:
     tangential_gain: float | None = None
     max_accel_m_s2: float | None = None
     gain_scale: float | None = None
+    damping_scale: float | None = None
 
     def __call__(self, params: HomingParams) -> Law:
         return HomingLaw(self.params(params))
@@ -143,6 +144,9 @@ class TunedField:
                                    ("max_accel_m_s2", self.max_accel_m_s2)) if v is not None}
         if self.gain_scale is not None:
             gains["accel_gain"] = gains.get("accel_gain", params.gains.accel_gain) * self.gain_scale
+        if self.damping_scale is not None:
+            gains["damping_per_s"] = (gains.get("damping_per_s", params.gains.damping_per_s)
+                                      * self.damping_scale)
         options: dict[str, Any] = dict(FIELD_PRESETS[self.preset])
         if self.guard_margin is not None:
             options["guard_margin"] = self.guard_margin

@@ -81,3 +81,23 @@ def test_noguard_ablation_is_robust_with_the_repel_branch_deleted() -> None:
     g_near = guarded.step(near, np.zeros(3))
     assert g_near.field is not None and g_near.field.delta_min >= -0.01
     np.testing.assert_array_equal(g_near.accel_ned_m_s2, bare.step(near, np.zeros(3)).accel_ned_m_s2)
+
+
+def test_scales_multiply_the_missions_gains_and_the_safety_choice_follows_the_preset() -> None:
+    from dataclasses import replace  # noqa: PLC0415
+
+    from companion.core.safety import SafetyParams  # noqa: PLC0415
+
+    base = _params()
+    base = replace(base, gains=replace(base.gains, accel_gain=2.0, damping_per_s=1.5))
+    p = TunedField("robust", gain_scale=3.0, damping_scale=2.0).params(base)
+    assert (p.gains.accel_gain, p.gains.damping_per_s) == (6.0, 3.0)
+    mission = SafetyParams(enabled=False, reaction_s=0.4)
+    assert TunedField("robust").safety_for(mission) is None
+    on = TunedField("robust+safety").safety_for(mission)
+    assert on is not None and on.enabled and on.reaction_s == 0.4
+    assert TunedField("robust+safety", safety=False).safety_for(mission) is None
+    assert TunedField("mission").safety_for(mission) is None
+    assert TunedField("mission").safety_for(replace(mission, enabled=True)) is not None
+    assert pickle.loads(pickle.dumps(TunedField("robust", safety=True, damping_scale=2.0))) == \
+        TunedField("robust", safety=True, damping_scale=2.0)

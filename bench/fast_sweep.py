@@ -1,0 +1,95 @@
+"""Benchmark: faster gains with the FOV safety filter on the standard bench's starts (issue 13,
+section 3: T50 at most 3x the floor, 100 % arrival, zero cone violations).
+
+Run: ``.venv/bin/python bench/fast_sweep.py [--starts N] [--settings G:D[:sf],...]
+[--bench configs/bench/standard.yaml] [--out bench/results/fast_sweep.txt]``.
+Nothing is asserted.
+
+Every setting flies the same episodes: the bench file's worlds, its first ``--starts``
+seeded starts per world, its noise levels and dropouts, with the seeds the bench gives
+them (common random numbers across settings), the robust field
+(:class:`sim.lockstep.laws.TunedField`, preset ``robust``) with ``accel_gain`` G and
+``damping`` D (per second): ``m`` the world's mission's, ``xK`` K times the mission's, a
+number that value (the paper's worlds fly the paper's mission, gain 1 and damping 1, the
+others the default mission's 3 and 1.2/s, so scales keep each world's own balance); and
+the safety filter on (``sf``) or off. One table row per
+setting and noise level (``sim.bench.table``: arrival, FOV violations, T50 and
+T/floor, peak speed, acceleration and tilt, share of episodes where the filter acted).
+Unicycle worlds are flown without the filter (the engines apply it to acceleration-
+commanded vehicles only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import time
+from pathlib import Path
+
+from sim.bench.batch import run_many
+from sim.bench.command import load_bench, machine
+from sim.bench.table import format_table, summarise
+from sim.lockstep.laws import TunedField
+
+DEFAULT_SETTINGS = "m:m,m:m:sf,x2:m:sf,x2:x1.4:sf,x3:x1.7:sf,x4:x2:sf"
+
+
+def _value(text: str) -> tuple[float | None, float | None]:
+    """``m``: the mission's (None, None); ``xK``: K times the mission's (None, K); a number:
+    that value (value, None)."""
+    if text == "m":
+        return None, None
+    if text.startswith("x"):
+        return None, float(text[1:])
+    return float(text), None
+
+
+def _parse(text: str) -> list[tuple[str, TunedField]]:
+    out = []
+    for item in text.split(","):
+        parts = item.strip().split(":")
+        gain, gain_scale = _value(parts[0])
+        damping, damping_scale = _value(parts[1])
+        filtered = len(parts) > 2 and parts[2] == "sf"
+        name = f"g{parts[0]} d{parts[1]}{' +sf' if filtered else ''}"
+        out.append((name, TunedField("robust", accel_gain=gain, damping_per_s=damping,
+                                     gain_scale=gain_scale, damping_scale=damping_scale,
+                                     safety=filtered)))
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--bench", default="configs/bench/standard.yaml")
+    ap.add_argument("--starts", type=int, default=10)
+    ap.add_argument("--settings", default=DEFAULT_SETTINGS)
+    ap.add_argument("--processes", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", default="bench/results/fast_sweep.txt")
+    args = ap.parse_args()
+    bench = load_bench(args.bench, args.starts)
+    base = [(spec, case) for spec, case in bench.cases() if case.controller == "robust"]
+    settings = _parse(args.settings)
+    specs = []
+    cases = []
+    for name, law in settings:
+        for spec, case in base:
+            specs.append(dataclasses.replace(spec, law=law))
+            cases.append(dataclasses.replace(case, controller=name))
+    t0 = time.perf_counter()
+    metrics = run_many(specs, processes=args.processes)
+    wall = time.perf_counter() - t0
+    rows = summarise(cases, metrics, [name for name, _ in settings])
+    m = machine()
+    head = (f"# bench/fast_sweep.py --bench {args.bench} --starts {args.starts} --settings "
+            f"{args.settings}: {len(specs)} episodes ({len(base)} a setting), wall {wall:.0f} s, "
+            f"{m['processor']}, {m['cpu_count']} cores, load average "
+            f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    text = head + "\n" + format_table(rows)
+    print(text)
+    Path(args.out).write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
