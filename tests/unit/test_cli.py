@@ -42,6 +42,19 @@ def test_cli_check_prints_derived_values(capsys: pytest.CaptureFixture[str]) -> 
     out = capsys.readouterr().out
     assert "eps bound" in out and "eps in use" in out and "chosen pair at home" in out
     assert "NE-SW: 80.6" in out
+    assert "safety filter: off" in out
+
+
+def test_cli_check_prints_the_safety_filters_room(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    text = (CONFIGS / "missions" / "default.yaml").read_text()
+    mission = tmp_path / "m.yaml"
+    mission.write_text(text + "\nsafety: {enabled: true, margin_deg: 3}\n")
+    assert main(["check", str(mission)]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if "safety filter" in x)
+    # The default mission's camera is 90 deg: 45 - 3 = 42 deg off the gimbal axis.
+    assert "on, constraint cone" in line and "42.0 deg" in line
 
 
 @pytest.mark.parametrize("world", sorted((CONFIGS / "worlds").glob("*.yaml")), ids=lambda p: p.stem)
