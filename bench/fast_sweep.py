@@ -16,7 +16,8 @@ the safety filter on (``sf``) or off. One table row per
 setting and noise level (``sim.bench.table``: arrival, FOV violations, T50 and
 T/floor, peak speed, acceleration and tilt, share of episodes where the filter acted).
 Unicycle worlds are flown without the filter (the engines apply it to acceleration-
-commanded vehicles only).
+commanded vehicles only). With a bench that computes recoverability
+(``--bench configs/bench/harsh.yaml``) the rows split the violations by it.
 """
 
 from __future__ import annotations
@@ -68,7 +69,10 @@ def main() -> int:
     ap.add_argument("--out", default="bench/results/fast_sweep.txt")
     args = ap.parse_args()
     bench = load_bench(args.bench, args.starts)
-    base = [(spec, case) for spec, case in bench.cases() if case.controller == "robust"]
+    # A bench with recoverability (the harsh one) labels its starts, so that the rows split
+    # the violations by it (sim.bench.table).
+    labels = bench.recoverability(args.processes) if bench.file.recoverability else None
+    base = [(spec, case) for spec, case in bench.cases(labels) if case.controller == "robust"]
     settings = _parse(args.settings)
     specs = []
     cases = []

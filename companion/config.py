@@ -131,7 +131,8 @@ class SafetyConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The FOV safety filter (extension, issue 13: companion.core.safety, docs/safety.md): a
     control barrier function between the law's acceleration and the setpoint that keeps every
     landmark ``margin_deg`` inside the camera cone (``cone``) or every pair ``margin_deg``
-    below the FOV (``pairwise``, the paper's model)."""
+    below the FOV (``pairwise``, the paper's model). Off by default: on the harsh bench it
+    did not improve on the guarded field's record on recoverable starts (docs/safety.md)."""
 
     enabled: bool = False
     margin_deg: NonNegative = 2.0
