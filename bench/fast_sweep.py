@@ -12,7 +12,8 @@ them (common random numbers across settings), the robust field
 ``damping`` D (per second): ``m`` the world's mission's, ``xK`` K times the mission's, a
 number that value (the paper's worlds fly the paper's mission, gain 1 and damping 1, the
 others the default mission's 3 and 1.2/s, so scales keep each world's own balance); and
-the safety filter on (``sf``) or off. One table row per
+the safety filter on (``sf``) or off; ``noguard`` flies the field without its FOV guard
+(the ``robust-noguard`` ablation), e.g. ``m:m:noguard:sf``. One table row per
 setting and noise level (``sim.bench.table``: arrival, FOV violations, T50 and
 T/floor, peak speed, acceleration and tilt, share of episodes where the filter acted).
 Unicycle worlds are flown without the filter (the engines apply it to acceleration-
@@ -52,9 +53,11 @@ def _parse(text: str) -> list[tuple[str, TunedField]]:
         parts = item.strip().split(":")
         gain, gain_scale = _value(parts[0])
         damping, damping_scale = _value(parts[1])
-        filtered = len(parts) > 2 and parts[2] == "sf"
-        name = f"g{parts[0]} d{parts[1]}{' +sf' if filtered else ''}"
-        out.append((name, TunedField("robust", accel_gain=gain, damping_per_s=damping,
+        filtered = "sf" in parts[2:]
+        preset = "robust-noguard" if "noguard" in parts[2:] else "robust"
+        name = (f"g{parts[0]} d{parts[1]}{' noguard' if preset != 'robust' else ''}"
+                f"{' +sf' if filtered else ''}")
+        out.append((name, TunedField(preset, accel_gain=gain, damping_per_s=damping,
                                      gain_scale=gain_scale, damping_scale=damping_scale,
                                      safety=filtered)))
     return out

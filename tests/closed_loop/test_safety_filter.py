@@ -6,17 +6,18 @@ landmarks in the camera (issue 13).
    ablation loses landmarks from each (6 to 1784 frames); here the filter alone, a separate
    stage after the law, keeps every landmark in view on all six and the vehicle arrives.
    Disabling the filter (or breaking it) fails this.
-2. A start from the harsh bench's search (random world 106, 3.5 m from the nearest landmark
-   and 1.5 m/s toward the obstacle set; recoverable: a brake-then-hold witness clears the
-   edge by 0.17 deg): the guarded robust field (the mission default) loses a landmark for
-   2 frames, the same field with the filter none.
+2. A start from the search for harsh starts (random world 106, 8.8 m from the nearest
+   landmark, 1.55 m/s along the direction that widens the cone fastest; a brake-then-hold
+   witness clears the edge by 0.17 deg, so it can be saved, though the harsh bench's 0.5 deg
+   label calls it unrecoverable): the guarded robust field (the mission default) loses a
+   landmark for 2 frames, the same field with the filter none.
 
 Noise is off, so each episode is a fixed property of the laws and the models (the tracker
 still filters the bearings and estimates their rates: the filter reads the tracker's rates,
 and its range estimates come from their parallax). How they were found: the six starts are
 test_fov_guard's; the seventh is one of 45 edge starts (2-5 deg inside, 1-2.5 m/s, 16
-random worlds, seeds 100-115) flown with and without the filter, the only recoverable one
-where the unfiltered field broke the cone.
+random worlds, seeds 100-115) flown with and without the filter, the only one with a
+witness (margin >= 0) where the unfiltered field broke the cone and the filtered did not.
 """
 
 from __future__ import annotations
