@@ -285,3 +285,69 @@ def test_gimbal_axis_batch_many_episodes_and_a_sum_below_1e_9() -> None:
         if e != 5:
             s = b[e][mask[e]].sum(axis=0)
             np.testing.assert_allclose(axis[e], s / np.linalg.norm(s), atol=1e-12)
+
+
+# --- Survivors of the mutmut 3 run of 2026-12-16 (tests/mutation/equivalent.md lists the rest).
+
+
+def test_double_integrator_at_exactly_max_speed_still_accelerates() -> None:
+    """"Above max_speed only braking": at exactly 5 m/s (|(3, 4, 0)| = 5 in floats) the
+    command is the plain law, a = 3 f - 1.2 v, forward component included."""
+    loose = DoubleIntegratorGains(accel_gain=3.0, damping_per_s=1.2, max_accel_m_s2=50.0,
+                                  max_speed_m_s=5.0)
+    a = double_integrator_accel(np.array([1.0, 1.0, 0.0]), np.array([3.0, 4.0, 0.0]), loose)
+    # 3 (1, 1, 0) - 1.2 (3, 4, 0) = (-0.6, -1.8, 0); braking only would give (-1.08, -1.44, 0)
+    np.testing.assert_allclose(a, [-0.6, -1.8, 0.0], atol=1e-12)
+
+
+def test_double_integrator_above_max_speed_in_double_for_a_float32_velocity() -> None:
+    """The speed and the braking projection are computed in double from a float32 velocity:
+    the same command, bit for bit, as for that velocity converted to float64."""
+    v32 = np.array([[4.9, 1.3, -0.7], [-3.1, 4.1, 0.9], [3.2, -3.9, 0.3]], dtype=np.float32)
+    f = np.array([[-0.4, 0.1, 0.2], [0.3, -0.5, 0.1], [0.2, 0.2, 0.2]])
+    got = double_integrator_accel_batch(f, v32, 3.0, 1.2, 50.0, 5.0)
+    want = double_integrator_accel_batch(f, v32.astype(np.float64), 3.0, 1.2, 50.0, 5.0)
+    assert np.all(np.linalg.norm(v32.astype(np.float64), axis=1) > 5.0)  # all braking-only
+    np.testing.assert_array_equal(got, want)
+
+
+def test_gimbal_axis_batch_computes_in_double_for_float32_bearings() -> None:
+    b32 = np.array([[[0.6, 0.0, 0.8], [0.0, 0.6, 0.8]], [[0.3, 0.9, 0.1], [0.7, 0.1, 0.7]]],
+                   dtype=np.float32)
+    for mask in (None, np.array([[True, True], [True, False]])):
+        axis, ok = gimbal_axis_batch(b32, mask)
+        want, want_ok = gimbal_axis_batch(b32.astype(np.float64), mask)
+        assert axis.dtype == np.float64 and ok.tolist() == want_ok.tolist() == [True, True]
+        np.testing.assert_array_equal(axis, want)
+    s = b32[0].astype(np.float64).sum(axis=0)  # the mean bearing, by hand
+    np.testing.assert_allclose(gimbal_axis_batch(b32)[0][0], s / np.linalg.norm(s), atol=1e-15)
+
+
+def test_unicycle_command_passes_its_turn_gain_and_computes_psi_in_double() -> None:
+    f32 = np.array([0.6, 0.8], dtype=np.float32)  # 0.6 and 0.8 are not floats of 24 bits
+    cmd = unicycle_command(f32, heading_rad=0.5, cos_v_vstar=0.91, delta=0.2, psi_prev_rad=None,
+                           dt_s=0.1, k_v=2.0, k_w=3.0)
+    psi = math.atan2(float(f32[1]), float(f32[0]))  # the heading of f° in double
+    assert cmd.psi_rad == pytest.approx(psi, abs=1e-15)
+    assert cmd.turn_rate_rad_s == pytest.approx(-3.0 * (0.5 - psi), abs=1e-14)  # no dpsi at start
+    assert cmd.speed_m_s == pytest.approx(2.0 * (0.3 + 0.2))
+
+
+def test_unicycle_command_batch_defaults_are_k_v_1_and_k_w_2() -> None:
+    speed, omega, psi = unicycle_command_batch(np.array([[0.0, 1.0]]), np.array([0.0]),
+                                               np.array([0.75]), np.array([-0.1]),
+                                               np.array([math.pi / 2 - 0.01]), 0.1)
+    assert psi.tolist() == pytest.approx([math.pi / 2])
+    assert speed.tolist() == pytest.approx([1.0 * (0.5 + 0.1)])
+    assert omega.tolist() == pytest.approx([-2.0 * (0.0 - math.pi / 2) + 0.01 / 0.1])
+
+
+def test_unicycle_from_field_of_norm_below_one_and_its_turn_gain() -> None:
+    """A field of norm 0.5 (the field's norm is about 1.4 at most, often below 1) has a
+    heading; k_w = 3 reaches the law."""
+    speed, omega, psi = unicycle_from_field(np.array([[0.3, 0.4]]), np.array([[1.0, 0.0]]),
+                                            np.array([[1.0, 0.0]]), np.array([0.0]),
+                                            np.array([0.2]), np.array([math.nan]), 0.1, 1.0, 3.0)
+    assert psi.tolist() == pytest.approx([math.atan2(4.0, 3.0)], abs=1e-15)
+    assert omega.tolist() == pytest.approx([-3.0 * (0.2 - math.atan2(4.0, 3.0))], abs=1e-14)
+    assert speed.tolist() == [0.0]  # v = v*, delta 0
