@@ -52,6 +52,8 @@ class FakeAutopilot:
     texts: list[tuple[int, str]] = field(default_factory=list)
     modes: list[str] = field(default_factory=list)
     takeoffs: list[float] = field(default_factory=list)
+    messages: tuple[int, ...] = ()  # the ids message_frame can send
+    asked: list[int] = field(default_factory=list)
 
     def request_mode(self, name: str) -> None:
         self.modes.append(name)
@@ -66,10 +68,16 @@ class FakeAutopilot:
     def takeoff(self, altitude_m: float) -> None:
         self.takeoffs.append(altitude_m)
 
+    def message_frame(self, codec: object, msg_id: int) -> bytes | None:
+        self.asked.append(msg_id)
+        return f"frame {msg_id}".encode() if msg_id in self.messages else None
+
 
 @dataclass
 class FakeEndpoint:
     streams: StreamTable = field(default_factory=StreamTable)
+    outbox: list[bytes] = field(default_factory=list)
+    codec: object = None
 
 
 def cmd(command: int, *params: float) -> ev.CommandLong:
@@ -205,3 +213,62 @@ def test_gimbal_pitch_yaw_in_degrees_with_the_yaw_lock_flag() -> None:
 
 def test_other_commands_are_unsupported() -> None:
     assert run(FakeAutopilot(), mav.MAV_CMD_DO_SET_SERVO, 1.0) == mav.MAV_RESULT_UNSUPPORTED
+
+
+# --- Survivors of the mutmut 3 run of 2026-12-16 (tests/mutation/equivalent.md lists the rest).
+
+
+def test_takeoff_to_half_a_metre_is_taken() -> None:
+    # ArduCopter Mode::do_user_takeoff refuses only a target at or below the current altitude
+    ap = FakeAutopilot(armed=True)
+    assert run(ap, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0.5) == ACCEPTED
+    assert ap.takeoffs == [0.5]
+
+
+@pytest.mark.parametrize(("params", "mode"), [
+    ((CUSTOM, 4.0, 3.0, math.nan), "AUTO_LOITER"),  # param4 is not read
+    ((CUSTOM, 4.0, 3.0, 300.0), "AUTO_LOITER"),
+    ((CUSTOM, 4.0, math.nan), None),  # AUTO with a bad sub mode: sub 0, no such AUTO mode
+    ((CUSTOM, 4.0, 259.0), None),     # out of the byte: read as 0, not as its low byte 3
+    ((CUSTOM, 4.0, 1.0), "AUTO_READY"),
+])
+def test_px4_set_mode_sub_mode_from_param3_only(params: tuple[float, ...], mode: str | None) -> None:
+    ap = FakeAutopilot(flavour="px4", mode="POSCTL")
+
+    assert run(ap, SET_MODE, *params) == (ACCEPTED if mode else FAILED)
+
+    assert ap.modes == ([mode] if mode else [])
+
+
+def test_message_interval_of_a_slow_stream_and_of_a_high_id() -> None:
+    ap, ep = FakeAutopilot(), FakeEndpoint()
+    interval = mav.MAV_CMD_SET_MESSAGE_INTERVAL
+    sys_state = mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE  # 245
+
+    # 60 s (6e7 us, beyond 2^24) is the slowest interval, not a refusal; param1 only is the id.
+    assert handle_command(ap, ep, cmd(interval, LPN, 6e7)) == ACCEPTED  # type: ignore[arg-type]
+    assert ep.streams.intervals_s[LPN] == pytest.approx(60.0)
+    assert handle_command(ap, ep, cmd(interval, sys_state, 1e5)) == ACCEPTED  # type: ignore[arg-type]
+    assert ep.streams.intervals_s[sys_state] == pytest.approx(0.1)
+
+
+def test_gimbal_yaw_lock_among_other_flags_and_other_params_unread() -> None:
+    ap = FakeAutopilot()
+    pitchyaw = mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
+    lock = float(mav.GIMBAL_MANAGER_FLAGS_YAW_LOCK)  # 16
+    earth = float(mav.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME)  # 64
+
+    assert run(ap, pitchyaw, -30.0, 45.0, 0, 0, lock + earth) == ACCEPTED
+    assert run(ap, pitchyaw, -30.0, 45.0, 0, 0, lock, math.nan) == ACCEPTED  # param6 not read
+    assert run(ap, pitchyaw, -30.0, 45.0, 0, 0, lock, 2.0**40) == ACCEPTED
+
+    assert [locked for _, _, locked in ap.gimbal.calls] == [True, True, True]
+
+
+def test_request_message_of_id_0_and_a_nan_param2() -> None:
+    """HEARTBEAT is message 0, a valid id; param2 (a message-specific index) is not the id."""
+    ap, ep = FakeAutopilot(messages=(mav.MAVLINK_MSG_ID_HEARTBEAT,)), FakeEndpoint()
+
+    got = handle_command(ap, ep, cmd(mav.MAV_CMD_REQUEST_MESSAGE, 0.0, math.nan))  # type: ignore[arg-type]
+
+    assert got == ACCEPTED and ap.asked == [0] and ep.outbox == [b"frame 0"]
