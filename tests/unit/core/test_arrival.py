@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from companion.core.arrival import ArrivalMonitor, ArrivalThresholds
+from companion.core.arrival import ArrivalMonitor, ArrivalThresholds, _angle
 from companion.core.field import FieldValue
 from companion.core.homing import HomingLaw, HomingParams, HomingStep
 from companion.core.types import TrackedBearings
@@ -179,3 +179,53 @@ def test_law_arrival_condition_needs_every_landmark_and_a_slow_vehicle() -> None
     assert not law.step(at_home, np.array([0.0, 0.21, 0.0])).arrival_condition
     two = TrackedBearings(0.0, ("A", "B"), home[:2])
     assert not law.step(two, np.zeros(3)).arrival_condition
+
+
+# --- Survivors of the mutmut 3 run of 2026-12-16 (tests/mutation/equivalent.md lists the rest).
+
+
+def test_angle_helper_is_pi_for_a_zero_vector_and_survives_rounding() -> None:
+    """The angle between the window's means: pi when either is zero (no direction), and the
+    cosine clipped to [-1, 1]: for these vectors w.w / (|w| |w|) rounds to 1 + 2^-52 and
+    w.(-w) / (|w| |w|) to -1 - 2^-52 (found by a search), which acos refuses."""
+    e = np.array([0.0, 0.0, 1.0])
+    assert _angle(np.zeros(3), e) == math.pi and _angle(e, np.zeros(3)) == math.pi
+    w = np.array([-0.7322673547034516, -0.5442589828573099, -0.31630015636915454])
+    assert _angle(w, w) == 0.0
+    u = np.array([0.4116305363741328, 1.0425133694426776, -0.12853466294403426])
+    assert _angle(u, -u) == math.pi
+    # vectors of norms 1 and 2 sqrt(2), 45 deg apart
+    assert _angle(np.array([1.0, 0.0, 0.0]), np.array([2.0, 2.0, 0.0])) == pytest.approx(math.pi / 4)
+
+
+@pytest.mark.parametrize(("swing_deg", "declared"), [(0.9, True), (1.1, False)])
+def test_arrival_with_three_samples_in_the_window_compares_its_halves(swing_deg: float,
+                                                                       declared: bool) -> None:
+    """A 2 Hz loop: the window of 1 s holds 3 samples; half = 1, so the first sample is compared
+    with the mean of the other two: +1.1 deg then -1.1 deg twice is 2.2 deg apart (> 2 deg: it
+    crossed home), while the window's mean v is 0.37 deg from v* (converged)."""
+    monitor = ArrivalMonitor(TH)
+    got = [monitor.update(0.0, step(field(swing_deg)), STILL),
+           monitor.update(0.5, step(field(-swing_deg)), STILL),
+           monitor.update(1.0, step(field(-swing_deg)), STILL)]
+    assert got == [False, False, declared]
+
+
+def test_arrival_with_hold_0_tests_the_latest_sample_alone() -> None:
+    """hold_s: 0 is allowed (the config's NonNegative): the window is the latest sample, so a
+    sample at home right after one 5 deg away declares at once."""
+    monitor = ArrivalMonitor(ArrivalThresholds(max_angle_rad=TH.max_angle_rad,
+                                               max_delta=TH.max_delta,
+                                               max_speed_m_s=TH.max_speed_m_s, hold_s=0.0))
+    assert monitor.update(0.0, step(field(5.0)), STILL) is False
+    assert monitor.update(0.02, step(field(0.0)), STILL) is True
+    assert monitor.update(0.04, step(field(0.0)), STILL) is True
+
+
+def test_arrival_halves_of_a_noisy_second_half_whose_mean_is_shorter() -> None:
+    """First half at v*, second half alternating 2 deg either side: the second half's mean is
+    along v* (norm cos 2 deg), so the halves agree (0 deg apart) and arrival is declared."""
+    a = [(step(field(0.0)), STILL)] * 25
+    b = [(step(field(2.0)), STILL), (step(field(-2.0)), STILL)] * 13
+    got = feed(ArrivalMonitor(TH), a + b)
+    assert got[-1] is True
