@@ -250,3 +250,25 @@ def test_tilt_for_forward_and_rightward_acceleration() -> None:
     assert (roll, pitch) == pytest.approx((0.0, -math.pi / 4), abs=1e-12)
     roll, pitch = tilt_from_accel(np.array([0.0, 0.0, -G]), 0.0)  # climbing at 1 g: level
     assert (roll, pitch) == pytest.approx((0.0, 0.0))
+
+
+@pytest.mark.parametrize(("mask", "kind"), [
+    (IGN_ACC | IGN_YAW | IGN_YAW_RATE, "position"),  # pos + vel: position with feed-forward
+    (IGN_YAW | IGN_YAW_RATE, "position"),            # pos + vel + acc: the same
+    (IGN_POS | IGN_YAW | IGN_YAW_RATE, "velocity"),  # vel + acc feed-forward
+    (IGN_VEL | IGN_YAW | IGN_YAW_RATE, "hold"),      # pos + acc: not a combination it takes
+    (IGN_POS | IGN_VEL | IGN_ACC | IGN_YAW | IGN_YAW_RATE, "hold"),  # nothing used
+])
+def test_which_triplet_combinations_are_taken(mask: int, kind: str) -> None:
+    t = interpret_setpoint(sp(mask=mask, pos=(1.0, 2.0, -3.0), vel=(0.5, 0.0, 0.0),
+                              acc=(0.0, 0.1, 0.0)), state(), NOW)
+    if kind == "hold":
+        assert_hold(t)
+        return
+    assert t.kind == kind and t.received_s == NOW
+    if kind == "position":
+        assert t.position_m is not None and t.position_m.tolist() == [1.0, 2.0, -3.0]
+        assert t.velocity_m_s.tolist() == [0.5, 0.0, 0.0]
+    else:
+        assert t.position_m is None and t.velocity_m_s.tolist() == [0.5, 0.0, 0.0]
+        assert t.accel_m_s2.tolist() == [0.0, 0.1, 0.0]
