@@ -238,6 +238,7 @@ def test_heading_tracks_the_velocity_above_1_m_s_and_holds_otherwise() -> None:
 
     assert update_heading(track, east, 0.1) == pytest.approx(math.pi / 2)
     assert update_heading(track, state(vel=(0.0, 0.9, 5.0), heading=0.3), 0.1) == 0.3
+    assert update_heading(track, state(vel=(0.0, 1.0, 0.0), heading=0.3), 0.1) == 0.3  # not above
     assert update_heading(hold, east, 0.1) == math.pi / 2 - 0.01
 
 
@@ -272,3 +273,14 @@ def test_which_triplet_combinations_are_taken(mask: int, kind: str) -> None:
     else:
         assert t.position_m is None and t.velocity_m_s.tolist() == [0.5, 0.0, 0.0]
         assert t.accel_m_s2.tolist() == [0.0, 0.1, 0.0]
+
+
+def test_tilt_combined_and_off_the_axes() -> None:
+    # facing east, a northward push is to the left: roll left 45 deg
+    assert tilt_from_accel(np.array([G, 0.0, 0.0]), math.pi / 2) == \
+        pytest.approx((-math.pi / 4, 0.0), abs=1e-12)
+    # forward and climbing at 1 g each: thrust along (1, 0, 2) g, pitch atan(1/2) nose down
+    assert tilt_from_accel(np.array([G, 0.0, -G]), 0.0) == pytest.approx((0.0, -math.atan(0.5)))
+    # forward and right at 1 g each: pitch 45 deg; roll from the pitched thrust, atan(1/sqrt 2)
+    assert tilt_from_accel(np.array([G, G, 0.0]), 0.0) == \
+        pytest.approx((math.atan(1 / math.sqrt(2.0)), -math.pi / 4))
