@@ -109,16 +109,23 @@ def test_px4_demo_survives_camera_off_link_cut_and_a_pilot_take_over(
     # Link cut at 18 s for 2 s: PX4 leaves OFFBOARD 1 s after the last setpoint, for Return.
     rtl = [ts for ts, mode, _ in m["watcher"].modes if mode == "AUTO_RTL"]
     assert rtl and 18.8 <= rtl[0] <= 19.6
-    # The companion waits (the pilot left its mode), and never selects OFFBOARD itself; the
-    # pilot does, once the link is back, and homing resumes.
-    waits = [e for e in events if e["event"] == "state" and e["to"] == "WAIT_MODE"
-             and sim_t(m, e["t"]) > 18.0]
-    # (Through WAIT_LINK when the cut plus the 1 Hz heartbeat gap reach timeouts.autopilot_s.)
-    assert waits and waits[0]["reason"] in ("pilot left the mode", "autopilot seen")
+    # PX4 comes back to OFFBOARD by itself once the setpoints resume (its offboard-loss
+    # fallback clears; sim.pilot). The Return lasts about a second, inside the cut, so the
+    # companion sees it only if one of PX4's 1 Hz heartbeats lands in it: then it waits
+    # (WAIT_MODE, or through WAIT_LINK when the cut reaches timeouts.autopilot_s) and resumes
+    # when OFFBOARD is back; else it never left HOMING / HOLD (a CI run saw this). Either way
+    # it is flying the law again by 23 s and never selected OFFBOARD itself.
     assert not [e for e in events if e["event"] == "mode_request" and e["mode"] == "OFFBOARD"]
-    resumed = [e for e in events if e["event"] == "state" and e["from"] == "WAIT_MODE"
-               and e["to"] in ("HOMING", "HOLD") and 20.0 < sim_t(m, e["t"]) < 23.0]
-    assert resumed
+    states = [(sim_t(m, e["t"]), e) for e in events if e["event"] == "state"]
+    at_23 = [e for ts, e in states if ts <= 23.0][-1]
+    assert at_23["to"] in ("HOMING", "HOLD"), at_23
+    waits = [e for ts, e in states if 18.0 < ts < 23.0 and e["to"] in ("WAIT_MODE", "WAIT_LINK")]
+    if waits:
+        assert waits[0]["reason"] in ("pilot left the mode", "autopilot lost"), \
+            waits[0]
+        resumed = [e for ts, e in states if 20.0 < ts < 23.0 and e["from"] == "WAIT_MODE"
+                   and e["to"] in ("HOMING", "HOLD")]
+        assert resumed
     # The pilot takes over in POSCTL at 26 s: no acceleration until OFFBOARD is back at 29 s
     # (stop setpoints only: PX4 ignores them outside OFFBOARD, and they keep OFFBOARD available).
     posctl = [e for e in events if e["event"] == "state" and e["to"] == "WAIT_MODE"
