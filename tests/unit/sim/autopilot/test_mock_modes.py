@@ -33,9 +33,9 @@ def test_land_and_rtl_targets() -> None:
     ap.enter_mode("AUTO_RTL")
     assert ap.target.position_m is not None and ap.target.position_m[2] == -40.0
     ap.enter_mode("AUTO_LAND")
-    assert ap.target.kind == "land"
+    assert str(ap.target.kind) == "land"  # str: mypy narrowed kind above
     ap.enter_mode("LOITER")
-    assert ap.target.kind == "hold" and ap.target.position_m is None
+    assert str(ap.target.kind) == "hold" and ap.target.position_m is None
     assert ap.target.received_s == ap.t_s > 0.0
 
 
