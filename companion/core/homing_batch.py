@@ -275,9 +275,11 @@ class BatchArrivalMonitor:
         self.hold_s = hold_s
         self.smoothing = smoothing
         self._ring = max_ticks + 1
-        self._v = np.zeros((n, 2 * self._ring, d))
-        self._vel = np.zeros((n, 2 * self._ring, d))
-        self._d = np.zeros((n, 2 * self._ring, pairs))
+        # Time first: a window is one contiguous block whose mean over axis 0 numpy
+        # takes row after row (the scalar monitor's order), over every episode at once.
+        self._v = np.zeros((2 * self._ring, n, d))
+        self._vel = np.zeros((2 * self._ring, n, d))
+        self._d = np.zeros((2 * self._ring, n, pairs))
         self._since = np.full(n, -1, dtype=np.int64)
         self._since_s = np.full(n, np.nan)
         self._times: list[float] = []
@@ -285,9 +287,9 @@ class BatchArrivalMonitor:
 
     def take(self, rows: np.ndarray) -> None:
         """Keep the episodes ``rows``."""
-        self._v = self._v[rows]
-        self._vel = self._vel[rows]
-        self._d = self._d[rows]
+        self._v = self._v[:, rows]
+        self._vel = self._vel[:, rows]
+        self._d = self._d[:, rows]
         self._since = self._since[rows]
         self._since_s = self._since_s[rows]
 
@@ -317,9 +319,9 @@ class BatchArrivalMonitor:
         slot = now % self._ring
         fb = step.field
         for at in (slot, slot + self._ring):
-            self._v[:, at] = fb.v
-            self._vel[:, at] = velocity_m_s
-            self._d[:, at] = fb.deltas
+            self._v[at] = fb.v
+            self._vel[at] = velocity_m_s
+            self._d[at] = fb.deltas
         j = self._j
         if j < 0 or now - j + 1 > self._ring:
             if j >= 0:
@@ -333,17 +335,19 @@ class BatchArrivalMonitor:
         length = now - j + 1
         mid = lo + length // 2
         hi = lo + length
-        v = self._v[rows]
-        d = self._d[rows]
+        v = self._v
+        d = self._d
         pairs = fb.valid[rows]
         angle_max = max_angle_rad[rows]
         delta_max = max_delta[rows]
-        converged = ((_angle(np.mean(v[:, lo:hi], axis=1), fb.v_star[rows]) < angle_max)
-                     & (_worst(np.mean(d[:, lo:hi], axis=1), pairs) < delta_max))
-        still = norm_last(np.mean(self._vel[rows, lo:hi], axis=1)) < max_speed_m_s[rows]
+        converged = ((_angle(np.mean(v[lo:hi], axis=0)[rows], fb.v_star[rows]) < angle_max)
+                     & (_worst(np.mean(d[lo:hi], axis=0)[rows], pairs) < delta_max))
+        still = norm_last(np.mean(self._vel[lo:hi], axis=0)[rows]) < max_speed_m_s[rows]
         if length // 2 >= 1:
-            first_v, second_v = np.mean(v[:, lo:mid], axis=1), np.mean(v[:, mid:hi], axis=1)
-            moved = _worst(np.mean(d[:, lo:mid], axis=1) - np.mean(d[:, mid:hi], axis=1), pairs)
+            first_v = np.mean(v[lo:mid], axis=0)[rows]
+            second_v = np.mean(v[mid:hi], axis=0)[rows]
+            moved = _worst(np.mean(d[lo:mid], axis=0)[rows] - np.mean(d[mid:hi], axis=0)[rows],
+                           pairs)
             still &= ((_angle(first_v, second_v) < STILL_FACTOR * angle_max)
                       & (moved < STILL_FACTOR * delta_max))
         result = np.zeros(valid.shape, dtype=bool)
