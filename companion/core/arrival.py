@@ -44,6 +44,25 @@ class ArrivalThresholds:
 STILL_FACTOR = 2.0
 """The bearing stillness test's thresholds, in units of the convergence thresholds."""
 
+FIXED_POINT_SCALE = 2.0**32
+"""The window's samples are summed in fixed point, in units of 2**-32 (2.3e-10 of a unit
+bearing component, a radian or a m/s, far below any threshold): integer sums are exact
+in any order, so the batched engine (:class:`companion.core.homing_batch.BatchArrivalMonitor`)
+takes a window's sum as the difference of two running sums, in O(1) per tick, and gets
+the same means as this monitor bit for bit."""
+
+
+def to_fixed(x: FloatArray) -> np.ndarray:
+    """``x`` (finite) in fixed point: int64 units of 1 / :data:`FIXED_POINT_SCALE`."""
+    out: np.ndarray = np.rint(np.asarray(x, dtype=np.float64) * FIXED_POINT_SCALE).astype(np.int64)
+    return out
+
+
+def fixed_mean(total: np.ndarray, count: int) -> FloatArray:
+    """The mean of ``count`` fixed-point samples whose exact sum is ``total``."""
+    out: FloatArray = total.astype(np.float64) / FIXED_POINT_SCALE / count
+    return out
+
 
 class ArrivalMonitor:
     """The bearing-only arrival test of CONTRACT section 3, held for ``hold_s``.
@@ -78,9 +97,10 @@ class ArrivalMonitor:
         self.thresholds = thresholds
         self.smoothing = smoothing
         self._t: deque[float] = deque()
-        self._v: deque[FloatArray] = deque()
-        self._d: deque[FloatArray] = deque()
-        self._vel: deque[FloatArray] = deque()
+        # The window's samples in fixed point (to_fixed).
+        self._v: deque[np.ndarray] = deque()
+        self._d: deque[np.ndarray] = deque()
+        self._vel: deque[np.ndarray] = deque()
         self._v_star: FloatArray | None = None
 
     def update(self, t_s: float, step: LawStep, velocity_m_s: FloatArray) -> bool:
@@ -102,9 +122,9 @@ class ArrivalMonitor:
         if self._v_star is not None and self._d and self._d[-1].shape != fv.deltas.shape:
             self.reset()
         self._t.append(t_s)
-        self._v.append(fv.v)
-        self._d.append(fv.deltas)
-        self._vel.append(np.asarray(velocity_m_s, dtype=np.float64))
+        self._v.append(to_fixed(fv.v))
+        self._d.append(to_fixed(fv.deltas))
+        self._vel.append(to_fixed(velocity_m_s))
         self._v_star = fv.v_star
         while len(self._t) > 1 and t_s - self._t[1] >= th.hold_s:
             self._t.popleft()
@@ -118,22 +138,26 @@ class ArrivalMonitor:
     def _converged(self) -> bool:
         th = self.thresholds
         assert self._v_star is not None
-        angle = _angle(np.mean(self._v, axis=0), self._v_star)
-        return angle < th.max_angle_rad and float(np.abs(np.mean(self._d, axis=0)).max()) < \
-            th.max_delta
+        n = len(self._t)
+        angle = _angle(fixed_mean(np.sum(self._v, axis=0), n), self._v_star)
+        mean_d = fixed_mean(np.sum(self._d, axis=0), n)
+        return angle < th.max_angle_rad and float(np.abs(mean_d).max()) < th.max_delta
 
     def _still(self) -> bool:
         th = self.thresholds
-        mean_vel = np.mean(self._vel, axis=0)
+        n = len(self._t)
+        mean_vel = fixed_mean(np.sum(self._vel, axis=0), n)
         if math.sqrt(float(mean_vel @ mean_vel)) >= th.max_speed_m_s:
             return False
-        half = len(self._t) // 2
+        half = n // 2
         if half < 1:
             return True
         v = np.asarray(self._v)
         d = np.asarray(self._d)
-        first_v, second_v = v[:half].mean(axis=0), v[half:].mean(axis=0)
-        moved = float(np.abs(d[:half].mean(axis=0) - d[half:].mean(axis=0)).max())
+        first_v = fixed_mean(v[:half].sum(axis=0), half)
+        second_v = fixed_mean(v[half:].sum(axis=0), n - half)
+        moved = float(np.abs(fixed_mean(d[:half].sum(axis=0), half)
+                             - fixed_mean(d[half:].sum(axis=0), n - half)).max())
         return _angle(first_v, second_v) < STILL_FACTOR * th.max_angle_rad and \
             moved < STILL_FACTOR * th.max_delta
 

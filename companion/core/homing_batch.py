@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.core.arrival import STILL_FACTOR
+from companion.core.arrival import STILL_FACTOR, fixed_mean, to_fixed
 from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
 from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
 from companion.core.field import FieldBatch, RangeProxy, Terminal, navigation_field_batch
@@ -248,11 +248,13 @@ class BatchArrivalMonitor:
     scalar monitor pops samples while the second is at least ``hold_s`` old, so a
     full window is the ticks from J to now, J the last tick at least ``hold_s``
     before now (common to the batch), and an episode is ready when its run began
-    at J or before. The samples (v, the delta_ij, the reported velocity) sit in a
-    ring written twice (at i mod R and i mod R + R), so that every window, and each
-    of its halves, is one contiguous slice, averaged in time order as the scalar
-    monitor averages its deque; then the same tests: converged (the window's mean v
-    and delta_ij), still by the bearings (the two halves agree within
+    at J or before. The samples (v, the delta_ij, the reported velocity) are kept as
+    running sums in the scalar monitor's fixed point
+    (:data:`companion.core.arrival.FIXED_POINT_SCALE`), one per tick in a ring, so that
+    a window's sum, and each of its halves', is the difference of two running sums:
+    exact integers, the same as the scalar monitor's sums over its deque, at a cost
+    that does not grow with the window. Then the same tests: converged (the window's
+    mean v and delta_ij), still by the bearings (the two halves agree within
     :data:`companion.core.arrival.STILL_FACTOR` times the thresholds) and still by
     the autopilot (the mean reported velocity).
 
@@ -274,12 +276,13 @@ class BatchArrivalMonitor:
             raise ValueError(f"smoothing must be 'window' or 'none', got {smoothing!r}")
         self.hold_s = hold_s
         self.smoothing = smoothing
-        self._ring = max_ticks + 1
-        # Time first: a window is one contiguous block whose mean over axis 0 numpy
-        # takes row after row (the scalar monitor's order), over every episode at once.
-        self._v = np.zeros((2 * self._ring, n, d))
-        self._vel = np.zeros((2 * self._ring, n, d))
-        self._d = np.zeros((2 * self._ring, n, pairs))
+        # Running sums up to tick i at i mod R; a window of up to max_ticks + 1 ticks
+        # needs the sum before its first tick too. Time first: a tick's write is one row.
+        # Integer sums wrap on overflow; their differences stay exact.
+        self._ring = max_ticks + 2
+        self._v = np.zeros((self._ring, n, d), dtype=np.int64)
+        self._vel = np.zeros((self._ring, n, d), dtype=np.int64)
+        self._d = np.zeros((self._ring, n, pairs), dtype=np.int64)
         self._since = np.full(n, -1, dtype=np.int64)
         self._since_s = np.full(n, np.nan)
         self._times: list[float] = []
@@ -316,14 +319,14 @@ class BatchArrivalMonitor:
         if self.smoothing == "none":
             out: np.ndarray = valid & (t_s - self._since_s >= self.hold_s)
             return out
-        slot = now % self._ring
+        ring = self._ring
+        slot, before = now % ring, (now - 1) % ring  # tick -1's sum (slot R - 1) is 0
         fb = step.field
-        for at in (slot, slot + self._ring):
-            self._v[at] = fb.v
-            self._vel[at] = velocity_m_s
-            self._d[at] = fb.deltas
+        live = valid[:, None]
+        for buf, x in ((self._v, fb.v), (self._vel, velocity_m_s), (self._d, fb.deltas)):
+            np.add(buf[before], to_fixed(np.where(live, x, 0.0)), out=buf[slot])
         j = self._j
-        if j < 0 or now - j + 1 > self._ring:
+        if j < 0 or now - j + 1 >= ring:
             if j >= 0:
                 raise ValueError("the hold window is longer than max_ticks")
             return np.zeros(valid.shape, dtype=bool)
@@ -331,23 +334,24 @@ class BatchArrivalMonitor:
         if not ready.any():
             return ready
         rows = np.flatnonzero(ready)
-        lo = j % self._ring
         length = now - j + 1
-        mid = lo + length // 2
-        hi = lo + length
-        v = self._v
-        d = self._d
+        half = length // 2
+        lo, mid = (j - 1) % ring, (j + half - 1) % ring
+
+        def window(buf: np.ndarray, start: int, end: int, count: int) -> FloatArray:
+            return fixed_mean(buf[end, rows] - buf[start, rows], count)
+
         pairs = fb.valid[rows]
         angle_max = max_angle_rad[rows]
         delta_max = max_delta[rows]
-        converged = ((_angle(np.mean(v[lo:hi], axis=0)[rows], fb.v_star[rows]) < angle_max)
-                     & (_worst(np.mean(d[lo:hi], axis=0)[rows], pairs) < delta_max))
-        still = norm_last(np.mean(self._vel[lo:hi], axis=0)[rows]) < max_speed_m_s[rows]
-        if length // 2 >= 1:
-            first_v = np.mean(v[lo:mid], axis=0)[rows]
-            second_v = np.mean(v[mid:hi], axis=0)[rows]
-            moved = _worst(np.mean(d[lo:mid], axis=0)[rows] - np.mean(d[mid:hi], axis=0)[rows],
-                           pairs)
+        converged = ((_angle(window(self._v, lo, slot, length), fb.v_star[rows]) < angle_max)
+                     & (_worst(window(self._d, lo, slot, length), pairs) < delta_max))
+        still = norm_last(window(self._vel, lo, slot, length)) < max_speed_m_s[rows]
+        if half >= 1:
+            first_v = window(self._v, lo, mid, half)
+            second_v = window(self._v, mid, slot, length - half)
+            moved = _worst(window(self._d, lo, mid, half)
+                           - window(self._d, mid, slot, length - half), pairs)
             still &= ((_angle(first_v, second_v) < STILL_FACTOR * angle_max)
                       & (moved < STILL_FACTOR * delta_max))
         result = np.zeros(valid.shape, dtype=bool)
