@@ -16,7 +16,9 @@ from companion.core import batchops as bo
 
 # (outputs, axis length): few outputs; many outputs on a short axis (the explicit path);
 # many outputs on the longest short axis; a long axis.
-SHAPES = [(3, 4), (40, 3), (64, 8), (40, 9), (2, 5, 6), (1, 1)]
+# Three axes with many outputs, the middle axis unlike the last (an index of axis 1 for -1
+# shows).
+SHAPES = [(3, 4), (40, 3), (64, 8), (40, 9), (2, 5, 6), (1, 1), (8, 6, 3), (20, 4, 5)]
 
 
 def data(shape: tuple[int, ...], seed: int = 0) -> np.ndarray:
@@ -109,6 +111,7 @@ def test_min_and_max_with_infinities() -> None:
 def test_running_sum_last_of_an_empty_axis_is_zero() -> None:
     same(bo.running_sum_last(np.zeros((40, 0))), np.zeros(40))
     same(bo.running_sum_last(np.zeros((3, 0))), np.zeros(3))
+    same(bo.running_sum_last(np.zeros((4, 10, 0))), np.zeros((4, 10)))
 
 
 def test_running_sum_last_adds_in_order_on_a_long_axis() -> None:
@@ -118,7 +121,7 @@ def test_running_sum_last_adds_in_order_on_a_long_axis() -> None:
     assert bo.running_sum_last(x)[0] == 1.0  # 1e16 + 1 = 1e16; - 1e16 = 0; + 1 = 1 ...
 
 
-@pytest.mark.parametrize("shape", [*SHAPES, (40, 0), (3, 0)])
+@pytest.mark.parametrize("shape", [*SHAPES, (40, 0), (3, 0), (4, 10, 0)])
 def test_boolean_reductions_equal_numpy(shape: tuple[int, ...]) -> None:
     x = data(shape, seed=5) > 0.3
 
