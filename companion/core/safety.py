@@ -318,9 +318,12 @@ def range_update_batch(
     noise = rate_sigma * rate_sigma + rho * rho * p.velocity_error_m_s**2
     noise = np.maximum(noise, _TINY)
     lag = np.where(np.isfinite(rate_lag_s), np.maximum(rate_lag_s, MIN_LAG_S), np.inf)
-    info = across2 / noise * np.minimum(1.0, dt / lag)
+    # The tick's rate is dt / lag of an independent measurement (noise inflated by lag / dt),
+    # in the mean's update as in the variance's: the gain var+ H^T R^-1 with that R.
+    share = np.minimum(1.0, dt / lag)
+    info = across2 / noise * share
     new_var = 1.0 / (1.0 / np.maximum(var, _TINY) + info)
-    new_rho = rho + new_var * (hy - across2 * rho) / noise
+    new_rho = rho + new_var * share * (hy - across2 * rho) / noise
     ok = mask & np.isfinite(rate_sigma)
     rho = np.where(ok, new_rho, rho)
     var = np.where(ok, new_var, var)
