@@ -183,6 +183,11 @@ def test_range_update_starts_clips_and_keeps_untracked_rows() -> None:
     np.testing.assert_allclose((r2[0], v2[0]), _predict(0.3, 0.01, 1.0, 0.1, P.velocity_error_m_s),
                                rtol=1e-12)
     assert (r2[1], v2[1]) == (0.3, 0.01)
+    # An untracked row is not updated either, though its rate (sigma finite) has parallax.
+    r3, v3 = range_update_batch(np.array([0.3]), np.array([0.01]), 0.1, U[None],
+                                _rate(0.2)[None], np.array([0.01]), np.array([False]), W, WF[None],
+                                np.array([0.1]), P)
+    assert (r3[0], v3[0]) == (0.3, 0.01)
 
 
 def test_range_update_with_exact_rates_and_no_noise_is_still_defined() -> None:
@@ -301,3 +306,8 @@ def test_compensation_without_a_rate_and_untracked_rows() -> None:
     np.testing.assert_array_equal(got_u[0], u[0])
     np.testing.assert_array_equal(got_rates[0], rates[0])
     assert not np.allclose(got_u[1], u[1])
+    # Even a row that is not a unit vector (the state's placeholder): not normalised.
+    got_u, _ = compensate_batch(np.array([[0.0, 2.0, 0.0]]), np.zeros((1, 3)), np.full(1, 0.01),
+                                np.array([False]), np.array([0.2]), np.array([0.01]), W,
+                                np.zeros((1, 3)), np.zeros((1, 3)), 0.1)
+    np.testing.assert_array_equal(got_u[0], [0.0, 2.0, 0.0])

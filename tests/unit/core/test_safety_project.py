@@ -30,6 +30,14 @@ def test_feasible_nominal_is_kept() -> None:
     assert not inf
 
 
+def test_command_on_the_boundary_at_the_limit_is_feasible() -> None:
+    # a_nom = (0, 3) meets g . a >= 3 (g = (0, 1)) with equality at |a| = A = 3: the one
+    # point of the ball on the plane, and it is feasible: kept, not flagged.
+    a, inf = _one([0.0, 3.0], [0.0, 1.0], 3.0, 3.0)
+    np.testing.assert_array_equal(a, [0.0, 3.0])
+    assert not inf
+
+
 def test_projection_onto_the_plane_inside_the_ball() -> None:
     # g = (0, 2), b = 2: the plane y = 1; a_nom (1, 0) -> (1, 1), |(1, 1)| < 3.
     a, inf = _one([1.0, 0.0], [0.0, 2.0], 2.0, 3.0)

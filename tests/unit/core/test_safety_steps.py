@@ -15,7 +15,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from companion.core.safety import SafetyFilter, SafetyParams, safety_filter_batch
+from companion.core.safety import (
+    SafetyFilter,
+    SafetyParams,
+    constraint_terms,
+    safety_filter_batch,
+)
 from companion.core.types import FloatArray, TrackedBearings
 
 FOV = math.radians(100.0)
@@ -99,9 +104,10 @@ def test_landmarks_outside_the_mission_are_ignored_and_order_is_the_missions() -
     plain = SafetyFilter(p, IDS, 3, FOV, 3.0).step_tracked(_tracked(0.0, u), np.zeros(3),
                                                           np.array([0.0, 0.0, 1.0]))
     # The tracker's rows in another order, with a landmark Z the mission does not have.
+    # (Z among them, not last: the rows after it still count.)
     order = [2, 0, 3, 1]
-    mixed_u = np.vstack([u[order], [[0.0, 1.0, 0.0]]])
-    ids = (*(IDS[n] for n in order), "Z")
+    mixed_u = np.vstack([u[order[:2]], [[0.0, 1.0, 0.0]], u[order[2:]]])
+    ids = (IDS[2], IDS[0], "Z", IDS[3], IDS[1])
     mixed = SafetyFilter(p, IDS, 3, FOV, 3.0).step_tracked(_tracked(0.0, mixed_u, ids),
                                                           np.zeros(3), np.array([0.0, 0.0, 1.0]))
     assert mixed.worst == plain.worst
@@ -236,3 +242,125 @@ def test_disabled_filter_passes_the_command_and_keeps_estimating() -> None:
     np.testing.assert_array_equal(step.accel_ned_m_s2, push)
     assert not step.active and step.barrier_deg is None and step.margin_deg is None
     np.testing.assert_array_equal(off.rho, 0.1)
+
+
+def _hdot(x: FloatArray, w: FloatArray, constraint: str, margin: float) -> FloatArray:
+    """h' = d/ds h(x + s w), by a central difference of the geometry."""
+    ds = 1e-5
+    return np.asarray((_h(_bearings(x + ds * w), constraint, margin)
+                       - _h(_bearings(x - ds * w), constraint, margin)) / (2 * ds), dtype=np.float64)
+
+
+def test_tracker_rates_reach_the_barrier() -> None:
+    # The vehicle reports no velocity, but the tracker reports the rates of a climb at 1 m/s
+    # (e.g. just after one), with a tiny sigma: the filter takes the rates, so h' is the
+    # climb's (every bearing narrowing: m = 0, so hb = h + tau h', whatever the ranges).
+    climb = np.array([0.0, 0.0, -1.0])
+    d = LANDMARKS - X_EDGE
+    r = np.linalg.norm(d, axis=1)
+    u = d / r[:, None]
+    rates = -(climb - u * (u @ climb)[:, None]) / r[:, None]
+    p = SafetyParams()
+    h = _h(u, "cone", p.margin_rad)
+    hd = _hdot(X_EDGE, climb, "cone", p.margin_rad)
+    assert (hd > 0.01).all()
+    tracked = TrackedBearings(stamp_s=0.0, landmark_ids=IDS, bearings_ned=u, rates_ned=rates,
+                              rate_sigma=np.full(4, 1e-6), rate_lag_s=np.full(4, 0.2))
+    step = SafetyFilter(p, IDS, 3, FOV, 3.0).step_tracked(tracked, np.zeros(3), np.zeros(3))
+    assert step.barrier_deg is not None
+    np.testing.assert_allclose(step.barrier_deg,
+                               math.degrees(_softmin(h + p.reaction_s * hd, 1 / p.smoothing_rad)),
+                               rtol=1e-6)
+    # Rates without their sigma are not used (as no rates): the barrier of a still vehicle.
+    half = TrackedBearings(stamp_s=0.0, landmark_ids=IDS, bearings_ned=u, rates_ned=rates)
+    step = SafetyFilter(p, IDS, 3, FOV, 3.0).step_tracked(half, np.zeros(3), np.zeros(3))
+    assert step.barrier_deg is not None
+    np.testing.assert_allclose(step.barrier_deg, math.degrees(_softmin(h, 1 / p.smoothing_rad)),
+                               rtol=1e-9)
+
+
+def test_first_landmark_can_be_the_worst_and_infeasible_is_reported() -> None:
+    # The mission lists B first; B is the widest bearing off the mean here, so the worst is
+    # row 0 of the state and is named. Deep in the margin band at rest with a push outward,
+    # the recovery gain asks for more than the limit: reported infeasible, the limit used.
+    x = np.array([1.5, 0.0, -6.5])
+    u = _bearings(x)
+    p = SafetyParams()
+    h = _h(u, "cone", p.margin_rad)
+    assert int(np.argmin(h)) == 1 and h.min() < -0.05
+    ids = ("B", "A", "C", "D")
+    sf = SafetyFilter(p, ids, 3, FOV, 3.0)
+    push = -2.0 * (u.sum(axis=0) / np.linalg.norm(u.sum(axis=0)))
+    step = sf.step_tracked(_tracked(0.0, u), np.zeros(3), push)
+    assert step.worst == "B"
+    assert step.infeasible is True and step.active is True
+    assert step.accel_ned_m_s2 is not None
+    np.testing.assert_allclose(np.linalg.norm(step.accel_ned_m_s2), 3.0, rtol=1e-12)
+
+
+def test_single_landmark_cone_applies() -> None:
+    # One landmark: the gimbal looks straight at it (v = u), h = (1 - cos alpha) / sin alpha
+    # = tan(alpha / 2) for ever; the filter applies (and lets any command through at rest).
+    p = SafetyParams()
+    alpha = FOV / 2 - p.margin_rad
+    u = np.array([[0.0, 0.6, 0.8]])
+    out = safety_filter_batch(np.array([1.0, 0.0, 0.0]), u, np.zeros((1, 3)),
+                              np.array([True]), np.array([0.2]), np.zeros(3), np.asarray(True),
+                              np.asarray(FOV), np.asarray(3.0), p)
+    assert bool(out.applies) and not bool(out.active) and int(out.worst) == 0
+    np.testing.assert_allclose(out.margin_rad, math.tan(alpha / 2), rtol=1e-12)
+    np.testing.assert_array_equal(out.accel_ned_m_s2, [1.0, 0.0, 0.0])
+
+
+def test_pairwise_counts_only_tracked_pairs() -> None:
+    # Two of four landmarks tracked: one pair; a pair with an untracked member is no
+    # constraint (its zero bearing would read as 90 deg apart). Nothing tracked: nothing applies.
+    p = SafetyParams(constraint="pairwise")
+    u = _bearings(X_EDGE)
+    mask = np.array([[False, True, False, True], [False, False, False, False]])
+    out = safety_filter_batch(np.zeros((2, 3)), np.stack([u, u]), np.zeros((2, 4, 3)), mask,
+                              np.full((2, 4), 0.1), np.zeros((2, 3)), np.ones(2, dtype=bool),
+                              np.full(2, FOV), np.full(2, 3.0), p)
+    lim = FOV - p.margin_rad
+    want = (float(u[1] @ u[3]) - math.cos(lim)) / math.sin(lim)
+    np.testing.assert_allclose(out.margin_rad[0], want, rtol=1e-12)
+    np.testing.assert_allclose(out.barrier[0], want, rtol=1e-12)  # one constraint, at rest
+    assert int(out.worst[0]) == 4  # B-D in pair order (A-B, A-C, A-D, B-C, B-D, C-D)
+    np.testing.assert_array_equal(out.applies, [True, False])
+    assert int(out.worst[1]) == -1 and out.barrier[1] == np.inf
+
+
+def test_flags_are_booleans_and_commands_doubles() -> None:
+    # Where nothing applies the flags are boolean masks (the batched engine indexes with
+    # them) and the command a float64 copy of an integer one; an integer ``apply`` counts as
+    # a mask too; a disabled filter hands back the integer command as doubles.
+    out = safety_filter_batch(np.array([[1, 0, 0]]), np.zeros((1, 1, 3)), np.zeros((1, 1, 3)),
+                              np.ones((1, 1), dtype=bool), np.full((1, 1), 0.1), np.zeros((1, 3)),
+                              np.ones(1, dtype=bool), np.full(1, FOV), np.full(1, 3.0),
+                              SafetyParams(constraint="pairwise"))
+    assert out.accel_ned_m_s2.dtype == np.float64
+    for flags in (out.applies, out.active, out.infeasible):
+        assert flags.dtype == np.bool_
+    u = _bearings(X_EDGE)
+    out = safety_filter_batch(np.zeros((2, 3)), np.stack([u, u]), np.zeros((2, 4, 3)),
+                              np.ones((2, 4), dtype=bool), np.full((2, 4), 0.1), np.zeros((2, 3)),
+                              np.array([1, 0]), np.full(2, FOV), np.full(2, 3.0), SafetyParams())
+    assert out.applies.dtype == np.bool_ and out.active.dtype == np.bool_
+    np.testing.assert_array_equal(out.applies, [True, False])
+    off = SafetyFilter(replace(SafetyParams(), enabled=False), IDS, 3, FOV, 3.0)
+    step = off.step_tracked(_tracked(0.0, u), np.zeros(3), np.array([0, 0, 2]))
+    assert step.accel_ned_m_s2 is not None and step.accel_ned_m_s2.dtype == np.float64
+
+
+def test_constraint_terms_say_where_the_axis_is_defined_per_row() -> None:
+    # Batched (L = 2): the pairwise form has no axis and is defined on every row, shape (L,);
+    # the cone's is undefined where the bearings cancel.
+    u = np.stack([_bearings(X_EDGE), np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0],
+                                               [0.0, -1.0, 0.0]])])
+    args = (np.zeros((2, 4, 3)), np.ones((2, 4), dtype=bool), np.full((2, 4), 0.1), np.zeros((2, 3)),
+            np.full(2, FOV))
+    *_, valid, defined = constraint_terms(u, *args, SafetyParams(constraint="pairwise"))
+    assert defined.shape == (2,) and defined.all() and valid.shape == (2, 6)
+    *_, valid, defined = constraint_terms(u, *args, SafetyParams())
+    np.testing.assert_array_equal(defined, [True, False])
+    np.testing.assert_array_equal(valid.all(axis=1), [True, False])
