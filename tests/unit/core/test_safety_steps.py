@@ -364,3 +364,11 @@ def test_constraint_terms_say_where_the_axis_is_defined_per_row() -> None:
     *_, valid, defined = constraint_terms(u, *args, SafetyParams())
     np.testing.assert_array_equal(defined, [True, False])
     np.testing.assert_array_equal(valid.all(axis=1), [True, False])
+
+
+def test_integer_limits_are_kept_as_doubles() -> None:
+    # A mission's integer FOV or limit (``max_accel: 3``) becomes the filter's float state,
+    # which the batched engine keeps and indexes: doubles, not integers.
+    sf = SafetyFilter(SafetyParams(), IDS, 3, 2, 3, shape=(2,))
+    assert sf.fov_rad.dtype == np.float64 and sf.max_accel.dtype == np.float64
+    np.testing.assert_array_equal(sf.max_accel, [3.0, 3.0])
