@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from companion.core.aim import Aim, enclosing_axis_batch
 from companion.core.arrival import ArrivalThresholds
 from companion.core.control import DoubleIntegratorGains, double_integrator_accel, gimbal_axis
 from companion.core.field import COINCIDENT_COS, FieldValue, RangeProxy, Terminal, navigation_field
@@ -69,6 +70,9 @@ class HomingParams:
     gains: DoubleIntegratorGains = field(default_factory=DoubleIntegratorGains)
     arrival: ArrivalThresholds = field(default_factory=ArrivalThresholds)
     integral: IntegralParams = field(default_factory=IntegralParams)
+    aim: Aim = "mean"
+    """The gimbal rule (mission ``gimbal.aim``, :mod:`companion.core.aim`): the mean of the
+    bearings (as shipped) or the centre of their smallest enclosing cone."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -231,10 +235,27 @@ class HomingLaw:
         if (len(self._remembered) < len(self.params.landmark_ids)
                 and (self._first_tracked_s is None or t_s - self._first_tracked_s < ACQUIRE_S)):
             return None
+        if self.params.aim == "enclosing":
+            return self._enclosing()
         if len(self._remembered) == len(ids):
             return gimbal_axis(u)
         lost = [b for lid, b in self._remembered.items() if lid not in ids]
         return gimbal_axis(np.vstack([u, *lost]) if len(u) else np.vstack(lost))
+
+    def _enclosing(self) -> FloatArray | None:
+        """The centre of the smallest cone holding every remembered bearing (the tracked
+        ones are remembered as they are), on the batched law's layout: mission order and a
+        mask (:func:`companion.core.aim.enclosing_axis_batch`), so both engines aim alike."""
+        k = len(self.params.landmark_ids)
+        d = self.params.home_bearings.shape[1]
+        rows = np.zeros((k, d))
+        mask = np.zeros(k, dtype=bool)
+        for lid, b in self._remembered.items():
+            n = self._index[lid]
+            rows[n] = b
+            mask[n] = True
+        axis, _, ok = enclosing_axis_batch(rows, mask)
+        return axis if bool(ok) else None
 
     def _subset(self, tracked: TrackedBearings) -> _Subset:
         """The usable rows of ``tracked`` and their u*, cached per tuple of tracked ids."""

@@ -14,10 +14,11 @@ the scalar classes compose, per episode:
 - the integral action on the field near home (per-episode integral with its zone,
   cap and reset, :class:`companion.core.homing.IntegralParams`);
 - the acceleration law on the field (or on a peer's homing direction);
-- the gimbal aim: the mean of the tracked bearings and the remembered bearings
-  of the landmarks lost, summed in the order the scalar law sums them (tracked
+- the gimbal aim (``aim``, :mod:`companion.core.aim`): the mean of the tracked bearings
+  and the remembered bearings of the landmarks lost, summed in the order the scalar law sums them (tracked
   in mission order, then the lost ones in the order they were first tracked),
-  left alone while acquiring (:data:`companion.core.homing.ACQUIRE_S`);
+  left alone while acquiring (:data:`companion.core.homing.ACQUIRE_S`); or the centre of
+  the smallest cone holding all of them (``enclosing``);
 - the bearing-only arrival condition and, in the monitor, its hold window.
 
 The episodes share the control clock (the engine groups them so). Bearing-only
@@ -34,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.core.aim import Aim, enclosing_axis_batch
 from companion.core.arrival import STILL_FACTOR, fixed_mean, to_fixed
 from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
 from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
@@ -69,6 +71,7 @@ class BatchHomingParams:
     integral_zone: FloatArray
     terminal: Terminal
     range_proxy: RangeProxy
+    aim: Aim = "mean"
 
     def take(self, rows: np.ndarray) -> BatchHomingParams:
         """The constants of the episodes ``rows``."""
@@ -81,7 +84,7 @@ class BatchHomingParams:
             max_delta=self.max_delta[rows], arrival_max_speed_m_s=self.arrival_max_speed_m_s[rows],
             integral_time_s=self.integral_time_s[rows], integral_cap=self.integral_cap[rows],
             integral_zone=self.integral_zone[rows],
-            terminal=self.terminal, range_proxy=self.range_proxy,
+            terminal=self.terminal, range_proxy=self.range_proxy, aim=self.aim,
         )
 
 
@@ -226,6 +229,10 @@ class BatchHomingLaw:
         k = tracked.shape[-1]
         acquiring = (count_last(self._have) < k) & (
             np.isnan(self._first_tracked_s) | (t_s - self._first_tracked_s < ACQUIRE_S))
+        if self.params.aim == "enclosing":
+            # HomingLaw._enclosing: every remembered bearing (the tracked ones are), masked.
+            axis, _, ok = enclosing_axis_batch(self._remembered, self._have)
+            return axis, ok & ~acquiring
         lost = self._have & ~tracked
         if lost.any():
             # vstack([u, *lost]) in the scalar law: tracked rows, then lost rows by rank.

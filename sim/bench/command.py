@@ -25,6 +25,8 @@ Bench file (unknown keys are errors; paths relative to the bench file)::
                              # start position is flown once per direction
     recoverability: false    # label each start recoverable or not (sim.lockstep.recoverability)
     recoverable_margin_deg: 0.5  # ... recoverable: a witness history clears the cone's edge by this
+    recoverability_aim: mean # ... with the witness's camera aimed at the mean bearing or the centre
+                             # of the smallest enclosing cone (enclosing: companion.core.aim)
 
 Every controller of a (world, start, condition) gets the same noise seed
 (common random numbers, so controllers are compared on the same draws). Peer
@@ -103,6 +105,7 @@ class BenchFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
         default_factory=lambda: ["widening"])
     recoverability: bool = False
     recoverable_margin_deg: NonNegative = 0.5
+    recoverability_aim: Literal["mean", "enclosing"] = "mean"
 
 
 @dataclass(frozen=True)
@@ -149,7 +152,8 @@ class Bench:
             for s_idx, (start, v0) in enumerate(zip(starts, vels, strict=True),
                                                 start=self.first_start):
                 v = np.zeros(world.dim) if v0 is None else v0
-                jobs.append((world, start, v, world.mission.control.max_accel, s_idx))
+                jobs.append((world, start, v, world.mission.control.max_accel, s_idx,
+                             self.file.recoverability_aim))
                 keys.append((w_idx, s_idx))
         verdicts = recovery_many(jobs, processes)
         return {key: r.margin_deg for key, r in zip(keys, verdicts, strict=True)}

@@ -200,7 +200,7 @@ def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
     m = w.mission
     return (w.dim, len(w.landmark_ids), m.control.rate_hz, w.camera.rate_hz, w.camera.latency_ms,
             w.vehicle.model, spec.bearing_filter, law.params.terminal, law.params.range_proxy,
-            law.name, m.arrival.smoothing, m.arrival.hold_s, law.safety)
+            law.name, m.arrival.smoothing, m.arrival.hold_s, law.safety, law.params.aim)
 
 
 @dataclass
@@ -320,7 +320,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         integral_cap=np.array([p.integral.max_accel_m_s2 * p.integral.time_s / p.gains.accel_gain
                                for p in params]),
         integral_zone=np.array([p.integral.zone for p in params]),
-        terminal=params[0].terminal, range_proxy=params[0].range_proxy,
+        terminal=params[0].terminal, range_proxy=params[0].range_proxy, aim=params[0].aim,
     )
     homing = BatchHomingLaw(law_params, laws[0].direction if laws[0] is not None else None)
     safety_settings = laws[0].safety if laws[0] is not None else None

@@ -54,6 +54,12 @@ FIELD_PRESETS: dict[str, dict[str, Any]] = {
     # The robust field with the FOV safety filter (issue 13, companion.core.safety) on, with
     # the mission's safety settings: the filtered law of the harsh bench.
     "robust+safety": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01},
+    # The robust field with the gimbal aimed at the centre of the smallest cone enclosing the
+    # bearings (companion.core.aim) instead of their mean, without and with the filter.
+    "robust+enclosing": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
+                         "aim": "enclosing"},
+    "robust+enclosing+safety": {"terminal": "linear", "range_proxy": "mean",
+                                "guard_margin": 0.01, "aim": "enclosing"},
 }
 """Named settings of the general form (CONTRACT section 7) over a mission's gains. The paper's
 law and its one-option variants have no integral action (the paper's a = f - lambda_0 v);
@@ -62,7 +68,8 @@ the raw reported velocity, nothing to cancel its bias); ``robust-classic`` is th
 and law as shipped until 2026-12-15 (the paper's g_t, no integral), which stalled against
 ArduCopter SITL."""
 
-PRESET_SAFETY: dict[str, bool | None] = {"mission": None, "robust+safety": True}
+PRESET_SAFETY: dict[str, bool | None] = {"mission": None, "robust+safety": True,
+                                         "robust+enclosing+safety": True}
 """Whether a preset flies with the safety filter: True (on, the mission's settings), None (as
 the mission's ``safety.enabled`` says), False for every preset not listed (the laws as they
 are: the filter is a separate stage, compared with and without)."""

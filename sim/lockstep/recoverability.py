@@ -5,8 +5,9 @@ Computed on the truth, once per start (position and velocity), independent of th
 controller and of the noise: the world's vehicle (its acceleration lag, drag and ground,
 without the autopilot's errors, wind or gusts) flies commands of norm at most the
 mission's ``control.max_accel``, and the camera is the gimbal rule's as the lockstep
-engines fly it: aimed at the mean bearing of all landmarks (the truth here), re-aimed at
-every control tick and held between ticks. A history is a *witness* when the worst
+engines fly it: aimed at the mean bearing of all landmarks (the truth here; or, with
+``aim="enclosing"``, the centre of their smallest enclosing cone, :mod:`companion.core.aim`),
+re-aimed at every control tick and held between ticks. A history is a *witness* when the worst
 landmark's angle from the axis stays at or below fov / 2 at every step of ``DT_S`` (half a
 control tick) over the horizon, and it ends at rest (so holding still afterwards keeps the
 cone for ever).
@@ -49,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.core.aim import Aim, enclosing_axis_batch
 from companion.core.batchops import dot_last, min_last, norm_last, sum_rows
 from companion.core.measurement import bearings_from
 from companion.core.tracker import TrackerParams
@@ -103,7 +105,8 @@ def acquisition_s(world: World) -> float:
 
 
 def _fly(world: World, start_m: FloatArray, v0_m_s: FloatArray, plans: FloatArray,
-         max_accel: float, horizon_s: float, acquire_s: float = 0.0) -> FloatArray:
+         max_accel: float, horizon_s: float, acquire_s: float = 0.0, aim: Aim = "mean"
+         ) -> FloatArray:
     """Fly P candidate histories at once: the autopilot's stop for ``acquire_s``, then
     ``plans`` (P, S, d) commands for S * SEGMENT_S s (norm <= max_accel; S may be 0), then
     brake and hold. The worst margin (rad) of each over the horizon, (P,)."""
@@ -125,8 +128,11 @@ def _fly(world: World, start_m: FloatArray, v0_m_s: FloatArray, plans: FloatArra
     for n in range(steps + 1):
         u = bearings_from(pos, lms)
         if n == 0 or (n % aim_every == 0 and n * DT_S >= acquire_s - 1e-9):
-            s = sum_rows(u)
-            axis = s / np.maximum(norm_last(s), 1e-12)[:, None]
+            if aim == "enclosing":
+                axis = enclosing_axis_batch(u)[0]
+            else:
+                s = sum_rows(u)
+                axis = s / np.maximum(norm_last(s), 1e-12)[:, None]
         cos = np.minimum(1.0, np.maximum(-1.0, min_last(dot_last(u, axis[:, None, :]))))
         worst = np.minimum(worst, half - np.arccos(cos))
         if n == steps:
@@ -155,17 +161,20 @@ def _ball(z: FloatArray, radius: float) -> FloatArray:
 
 
 def recovery(world: World, start_m: FloatArray, v0_m_s: FloatArray, max_accel: float,
-             seed: int = 0) -> Recovery:
-    """The verdict on a start (module docstring); ``seed`` seeds the search."""
+             seed: int = 0, aim: Aim = "mean") -> Recovery:
+    """The verdict on a start (module docstring); ``seed`` seeds the search; ``aim`` the
+    gimbal rule the witness's camera follows (on the truth): ``mean`` (the shipped rule) or
+    ``enclosing`` (:mod:`companion.core.aim`: never less room than the mean, so a start
+    recoverable with ``mean`` is recoverable with ``enclosing``)."""
     start = np.asarray(start_m, dtype=np.float64)
     v0 = np.asarray(v0_m_s, dtype=np.float64)
     d = start.shape[0]
     speed = float(np.linalg.norm(v0))
     acquire = acquisition_s(world)
     from_start = math.degrees(float(_fly(world, start, v0, np.zeros((1, 0, d)), max_accel,
-                                         speed / max_accel + SETTLE_S)[0]))
+                                         speed / max_accel + SETTLE_S, aim=aim)[0]))
     brake = float(_fly(world, start, v0, np.zeros((1, 0, d)), max_accel,
-                       acquire + speed / max_accel + SETTLE_S, acquire)[0])
+                       acquire + speed / max_accel + SETTLE_S, acquire, aim=aim)[0])
     if brake >= 0.0:
         return Recovery(True, "brake", math.degrees(brake), from_start)
     rng = np.random.default_rng(seed)
@@ -179,7 +188,7 @@ def recovery(world: World, start_m: FloatArray, v0_m_s: FloatArray, max_accel: f
     best = brake
     for _ in range(ITERATIONS):
         z = mean + sigma * rng.normal(size=(POPULATION, SEGMENTS, d))
-        worst = _fly(world, start, v0, _ball(z, max_accel), max_accel, horizon, acquire)
+        worst = _fly(world, start, v0, _ball(z, max_accel), max_accel, horizon, acquire, aim)
         order = np.argsort(-worst)
         best = max(best, float(worst[order[0]]))
         if best >= 0.0:
@@ -190,15 +199,17 @@ def recovery(world: World, start_m: FloatArray, v0_m_s: FloatArray, max_accel: f
     return Recovery(False, "none", math.degrees(best), from_start)
 
 
-def _one(job: tuple[World, FloatArray, FloatArray, float, int]) -> Recovery:
-    world, start, v0, max_accel, seed = job
-    return recovery(world, start, v0, max_accel, seed)
+Job = tuple[World, FloatArray, FloatArray, float, int, Aim]
+"""(world, start, start velocity, max_accel, seed, aim): one :func:`recovery` call."""
 
 
-def recovery_many(jobs: Sequence[tuple[World, FloatArray, FloatArray, float, int]],
-                  processes: int | None = None) -> list[Recovery]:
-    """:func:`recovery` of every (world, start, start velocity, max_accel, seed), in order, on
-    ``processes`` worker processes (default: all cores)."""
+def _one(job: Job) -> Recovery:
+    return recovery(*job)
+
+
+def recovery_many(jobs: Sequence[Job], processes: int | None = None) -> list[Recovery]:
+    """:func:`recovery` of every (world, start, start velocity, max_accel, seed, aim), in
+    order, on ``processes`` worker processes (default: all cores)."""
     n = processes or os.cpu_count() or 1
     if n <= 1 or len(jobs) <= 1:
         return [_one(job) for job in jobs]

@@ -13,7 +13,7 @@ direction, the arrival window's resets and both smoothings, and episodes dropped
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -121,7 +121,7 @@ def batch_params(params: list[HomingParams]) -> BatchHomingParams:
         integral_cap=col(lambda p: p.integral.max_accel_m_s2 * p.integral.time_s
                          / p.gains.accel_gain),
         integral_zone=col(lambda p: p.integral.zone),
-        terminal=params[0].terminal, range_proxy=params[0].range_proxy)
+        terminal=params[0].terminal, range_proxy=params[0].range_proxy, aim=params[0].aim)
 
 
 def scalar_step(law: HomingLaw, t: float, u: np.ndarray, tracked: np.ndarray,
@@ -178,6 +178,30 @@ def test_batch_law_flies_the_scalar_law_episode_by_episode(n: int, k: int, d: in
     fields, aims = fly(make_scene(n, k, d, ticks=60, seed=n + k + d))
 
     assert fields > 0 and aims > 0
+
+
+@pytest.mark.parametrize(("n", "k", "d"), [(6, 3, 3), (40, 5, 3), (6, 4, 2)])
+def test_batch_law_aims_at_the_enclosing_cone_as_the_scalar_law(n: int, k: int, d: int) -> None:
+    """gimbal.aim: enclosing in both laws: the same axis, bitwise, with landmarks confirmed
+    late, lost and remembered; and it is not the mean's (the option does something)."""
+    scene = make_scene(n, k, d, ticks=60, seed=n + k + d + 1)
+    enc_scene = Scene([replace(p, aim="enclosing") for p in scene.params], scene.u,
+                       scene.tracked, scene.velocity, scene.times)
+
+    fields, aims = fly(enc_scene)
+
+    assert fields > 0 and aims > 0
+    plain = [HomingLaw(p) for p in scene.params]
+    enclosing = [HomingLaw(p) for p in enc_scene.params]
+    apart = 0
+    for t_idx, t in enumerate(scene.times):
+        for e in range(n):
+            args = (float(t), scene.u[t_idx, e], scene.tracked[t_idx, e], scene.velocity[t_idx, e])
+            a, b = scalar_step(plain[e], *args), scalar_step(enclosing[e], *args)
+            assert (a.gimbal_axis_ned is None) is (b.gimbal_axis_ned is None)
+            if a.gimbal_axis_ned is not None and b.gimbal_axis_ned is not None:
+                apart += float(a.gimbal_axis_ned @ b.gimbal_axis_ned) < math.cos(1e-3)
+    assert apart > 0
 
 
 def test_batch_law_near_home_exercises_the_integral_and_its_cap() -> None:
@@ -245,7 +269,7 @@ def test_batch_params_take_keeps_each_constant_of_the_rows() -> None:
                  "max_delta", "arrival_max_speed_m_s", "integral_time_s", "integral_cap",
                  "integral_zone"):
         np.testing.assert_array_equal(getattr(kept, name), getattr(bp, name)[rows], err_msg=name)
-    assert (kept.terminal, kept.range_proxy) == (bp.terminal, bp.range_proxy)
+    assert (kept.terminal, kept.range_proxy, kept.aim) == (bp.terminal, bp.range_proxy, bp.aim)
 
 
 # --- the arrival monitor ---------------------------------------------------------------------
