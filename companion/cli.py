@@ -195,6 +195,14 @@ def _print_mission(mission: Any) -> None:
     print(f"  chosen pair at home (eq. chosenpair; every delta is 0 there, ties to the first "
           f"valid pair): {mission.landmark_ids[i]}-{mission.landmark_ids[j]}")
     print(f"  |f| at home: {float(np.linalg.norm(fv.f)):.3g}")
+    g = mission.gimbal
+    if g.aim == "enclosing":
+        print(f"  gimbal aim: the centre of the bearings' smallest enclosing cone (at home the "
+              f"widest landmark is {mission.home_enclosing_deg():.1f} deg off it, "
+              f"{mission.home_cone_deg():.1f} deg off the mean bearing; docs/safety.md)")
+    else:
+        print(f"  gimbal aim: the mean bearing (at home the widest landmark is "
+              f"{mission.home_cone_deg():.1f} deg off it)")
     sf = mission.safety
     if sf.enabled:
         fov_deg = math.degrees(mission.fov_rad)

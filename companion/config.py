@@ -19,6 +19,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 import numpy as np
 
+from companion.core.aim import enclosing_axis_batch
 from companion.core.arrival import ArrivalThresholds
 from companion.core.control import DoubleIntegratorGains
 from companion.core.field import eps_upper_bound
@@ -120,6 +121,10 @@ class TrackerConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 class GimbalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     enabled: bool = True
     rate_hz: Annotated[float, msgspec.Meta(gt=0, le=10)] = 10.0
+    # Where the camera aims (extension, issue 13: companion.core.aim, docs/safety.md): the
+    # mean bearing (as CONTRACT section 4 says) or the centre of the bearings' smallest
+    # enclosing cone (never less room for the farthest landmark than the mean).
+    aim: Literal["mean", "enclosing"] = "mean"
 
 
 class TimeoutsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -238,6 +243,12 @@ class Mission:
         axis = s / float(np.linalg.norm(s))
         cos = np.clip(self.home_bearings @ axis, -1.0, 1.0)
         return math.degrees(float(np.arccos(cos.min())))
+
+    def home_enclosing_deg(self) -> float:
+        """The half-angle of the home bearings' smallest enclosing cone (the gimbal's aim at
+        home with ``gimbal.aim: enclosing``), degrees: never above :meth:`home_cone_deg`."""
+        _, radius, _ = enclosing_axis_batch(self.home_bearings)
+        return math.degrees(float(radius))
 
     def desired_pair_angles_deg(self) -> dict[tuple[str, str], float]:
         """Angle between u_i* and u_j* for every pair i < j, degrees."""
@@ -406,6 +417,7 @@ def homing_params(mission: Mission) -> HomingParams:
         ),
         integral=IntegralParams(time_s=c.integral_time_s, max_accel_m_s2=c.integral_max_accel,
                                 zone=c.integral_zone),
+        aim=mission.gimbal.aim,
     )
 
 

@@ -57,6 +57,19 @@ def test_cli_check_prints_the_safety_filters_room(tmp_path: Path,
     assert "on, constraint cone" in line and "42.0 deg" in line
 
 
+def test_cli_check_prints_the_gimbal_aim(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = (CONFIGS / "missions" / "default.yaml").read_text()
+    assert "  rate_hz: 10\n" in text
+    mission = tmp_path / "m.yaml"
+    mission.write_text(text.replace("  rate_hz: 10\n", "  rate_hz: 10\n  aim: enclosing\n", 1))
+    assert main(["check", str(mission)]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "gimbal aim" in x)
+    assert "smallest enclosing cone" in line
+    assert main(["check", str(CONFIGS / "missions" / "default.yaml")]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "gimbal aim" in x)
+    assert "the mean bearing" in line
+
+
 @pytest.mark.parametrize("world", sorted((CONFIGS / "worlds").glob("*.yaml")), ids=lambda p: p.stem)
 def test_cli_simulate_arrives_on_every_shipped_world(world: Path, tmp_path: Path) -> None:
     out = tmp_path / "m.json"

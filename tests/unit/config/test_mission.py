@@ -130,3 +130,20 @@ def test_safety_filter_is_off_by_default_and_its_keys_convert_to_radians() -> No
 def test_safety_filter_errors_name_the_key(safety: dict[str, Any], key: str, reason: str) -> None:
     msg = error_of(with_(safety=safety))
     assert key in msg and reason in msg
+
+
+def test_gimbal_aim_is_the_mean_by_default_and_reaches_the_law() -> None:
+    from companion.config import homing_params  # noqa: PLC0415
+
+    m = build_mission(with_(), "m.yaml")
+    assert m.gimbal.aim == "mean" and homing_params(m).aim == "mean"
+    e = build_mission(with_(gimbal__aim="enclosing"), "m.yaml")
+    assert e.gimbal.aim == "enclosing" and homing_params(e).aim == "enclosing"
+    # The enclosing cone's half-angle at home is never above the mean's worst angle, and
+    # on this home (two landmarks on one side) it is below it.
+    assert e.home_enclosing_deg() < e.home_cone_deg() - 1.0
+
+
+def test_gimbal_aim_error_names_the_key() -> None:
+    msg = error_of(with_(gimbal__aim="median"))
+    assert "gimbal" in msg and "median" in msg
