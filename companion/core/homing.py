@@ -72,7 +72,8 @@ class HomingParams:
     integral: IntegralParams = field(default_factory=IntegralParams)
     aim: Aim = "mean"
     """The gimbal rule (mission ``gimbal.aim``, :mod:`companion.core.aim`): the mean of the
-    bearings (as shipped) or the centre of their smallest enclosing cone."""
+    bearings (as shipped) or the centre of their smallest enclosing cone (while every
+    landmark is tracked; the mean rule while one is lost, :meth:`HomingLaw._enclosing`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -235,17 +236,19 @@ class HomingLaw:
         if (len(self._remembered) < len(self.params.landmark_ids)
                 and (self._first_tracked_s is None or t_s - self._first_tracked_s < ACQUIRE_S)):
             return None
-        if self.params.aim == "enclosing":
-            return self._enclosing()
         if len(self._remembered) == len(ids):
-            return gimbal_axis(u)
+            return self._enclosing() if self.params.aim == "enclosing" else gimbal_axis(u)
         lost = [b for lid, b in self._remembered.items() if lid not in ids]
         return gimbal_axis(np.vstack([u, *lost]) if len(u) else np.vstack(lost))
 
     def _enclosing(self) -> FloatArray | None:
-        """The centre of the smallest cone holding every remembered bearing (the tracked
-        ones are remembered as they are), on the batched law's layout: mission order and a
-        mask (:func:`companion.core.aim.enclosing_axis_batch`), so both engines aim alike."""
+        """``aim: enclosing`` while every landmark ever tracked is tracked: the centre of the
+        smallest cone holding them, on the batched law's layout (mission order and a mask,
+        :func:`companion.core.aim.enclosing_axis_batch`), so both engines aim alike. While a
+        landmark is lost the mean rule with its memory (class docstring) aims instead:
+        measured on the harsh bench, the enclosing centre holds a lost landmark's stale
+        bearing on the cone's rim, and three vehicles that the mean rule brought back to
+        the lost landmark lost it for good (docs/safety.md)."""
         k = len(self.params.landmark_ids)
         d = self.params.home_bearings.shape[1]
         rows = np.zeros((k, d))

@@ -17,8 +17,8 @@ the scalar classes compose, per episode:
 - the gimbal aim (``aim``, :mod:`companion.core.aim`): the mean of the tracked bearings
   and the remembered bearings of the landmarks lost, summed in the order the scalar law sums them (tracked
   in mission order, then the lost ones in the order they were first tracked),
-  left alone while acquiring (:data:`companion.core.homing.ACQUIRE_S`); or the centre of
-  the smallest cone holding all of them (``enclosing``);
+  left alone while acquiring (:data:`companion.core.homing.ACQUIRE_S`); or (``enclosing``)
+  the centre of the smallest cone holding the tracked bearings while none is lost;
 - the bearing-only arrival condition and, in the monitor, its hold window.
 
 The episodes share the control clock (the engine groups them so). Bearing-only
@@ -229,11 +229,24 @@ class BatchHomingLaw:
         k = tracked.shape[-1]
         acquiring = (count_last(self._have) < k) & (
             np.isnan(self._first_tracked_s) | (t_s - self._first_tracked_s < ACQUIRE_S))
-        if self.params.aim == "enclosing":
-            # HomingLaw._enclosing: every remembered bearing (the tracked ones are), masked.
-            axis, _, ok = enclosing_axis_batch(self._remembered, self._have)
-            return axis, ok & ~acquiring
         lost = self._have & ~tracked
+        if self.params.aim == "enclosing" and not lost.any():
+            # HomingLaw._enclosing: no landmark lost, so the tracked rows are the remembered.
+            axis, _, ok = enclosing_axis_batch(u, tracked)
+            return axis, ok & ~acquiring
+        if self.params.aim == "enclosing":
+            enc, _, enc_ok = enclosing_axis_batch(u, tracked)
+            mean, mean_ok = self._mean_aim(u, tracked, lost)
+            some_lost = any_last(lost)
+            axis = np.where(some_lost[..., None], mean, enc)
+            return axis, np.where(some_lost, mean_ok, enc_ok) & ~acquiring
+        axis, ok = self._mean_aim(u, tracked, lost)
+        return axis, ok & ~acquiring
+
+    def _mean_aim(self, u: FloatArray, tracked: np.ndarray, lost: np.ndarray
+                  ) -> tuple[FloatArray, np.ndarray]:
+        """The mean rule's axis (HomingLaw._aim): tracked rows, then the lost ones by rank."""
+        k = tracked.shape[-1]
         if lost.any():
             # vstack([u, *lost]) in the scalar law: tracked rows, then lost rows by rank.
             order = np.argsort(np.where(lost, self._rank, k), axis=-1, kind="stable")
@@ -245,7 +258,7 @@ class BatchHomingLaw:
         else:
             axis, ok = gimbal_axis_batch(u, tracked)
             ok &= any_last(tracked)
-        return axis, ok & ~acquiring
+        return axis, ok
 
 
 class BatchArrivalMonitor:
