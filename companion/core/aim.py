@@ -106,7 +106,10 @@ def enclosing_axis_batch(bearings: FloatArray, mask: np.ndarray | None = None
     c3 = u[..., np.maximum(idx[:, 2], 0), :]
     pair = a + b
     if d == 3:
-        pole = np.cross(b - a, c3 - a)
+        e, f = b - a, c3 - a
+        pole = np.stack([e[..., 1] * f[..., 2] - e[..., 2] * f[..., 1],
+                         e[..., 2] * f[..., 0] - e[..., 0] * f[..., 2],
+                         e[..., 0] * f[..., 1] - e[..., 1] * f[..., 0]], axis=-1)
         pole = pole * np.where(dot_last(pole, a) < 0.0, -1.0, 1.0)[..., None]
     else:
         pole = np.zeros_like(a)

@@ -17,6 +17,10 @@
 # tests/closed_loop/test_lockstep_closed_loop.py at 80 starts. Not for narrow-FOV planar worlds:
 # on the paper_fig3 2-D worlds with PX4's errors the faster approach broke the cone in 11 of 20
 # starts (0 of 20 at the default gains); the FOV safety filter (issue 13) is the way there.
+# Re-measured with the filter (bench/px4_fig3_safety.py, docs/safety.md, 2026-12-16): on that
+# world the starts leaving the cone fall from 12 / 13 to 3 / 1 of 20 (0 / 0.5 deg noise) and
+# arrival rises from 18 / 19 to 20 / 20; on px4_sih nothing changes (40 / 40 arrived and
+# declared). Not zero, so `safety: {enabled: true}` is proposed, not set, here.
 # landmarks / home.bearings / fov_deg match configs/worlds/default.yaml; a world that
 # names this file replaces them with its own truth.
 landmarks: [A, B, C]
