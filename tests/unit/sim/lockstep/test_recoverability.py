@@ -51,3 +51,28 @@ def test_the_witness_margin_is_the_truth_flights() -> None:
     pushed = _fly(world, start, 2.0 * out, np.tile(3.0 * out, (1, 6, 1)), 3.0, 3.0)
     # Moving outward costs margin; pushing outward for 1.5 s before braking costs more.
     assert pushed[0] < braked[0] < still[0]
+
+
+def test_the_enclosing_aim_gives_a_witness_at_least_the_means_room() -> None:
+    """recovery(aim="enclosing"): the witness's camera on the centre of the smallest cone.
+    At rest on default.yaml's harsh start (three landmarks, two on one side) the room is the
+    geometry's, written out here: fov/2 minus the enclosing cone's half-angle, which is above
+    the mean's room."""
+    world = load_world(WORLDS / "default.yaml")
+    start = edge_starts(world, 1, 0, 3.0, 10.0, (1.0, 2.0))[0]
+    mean = recovery(world, start, np.zeros(3), 3.0)
+    enclosing = recovery(world, start, np.zeros(3), 3.0, aim="enclosing")
+    u = world.landmarks_m - start
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    half = 0.5 * world.camera.fov_deg
+    # The smallest cone of three bearings: the widest pair's midpoint cone, or the circle
+    # through all three, whichever holds them all and is smaller.
+    best = 180.0
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        c = (u[i] + u[j]) / np.linalg.norm(u[i] + u[j])
+        best = min(best, float(np.degrees(np.arccos(np.clip(u @ c, -1, 1)).max())))
+    n = np.cross(u[1] - u[0], u[2] - u[0])
+    n = n / np.linalg.norm(n) * np.sign(n @ u[0])
+    best = min(best, float(np.degrees(np.arccos(np.clip(u @ n, -1, 1)).max())))
+    assert abs(enclosing.margin_deg - (half - best)) < 0.05
+    assert mean.recoverable and enclosing.margin_deg > mean.margin_deg + 1.0
