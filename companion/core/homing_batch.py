@@ -14,10 +14,11 @@ the scalar classes compose, per episode:
 - the integral action on the field near home (per-episode integral with its zone,
   cap and reset, :class:`companion.core.homing.IntegralParams`);
 - the acceleration law on the field (or on a peer's homing direction);
-- the gimbal aim: the mean of the tracked bearings and the remembered bearings
-  of the landmarks lost, summed in the order the scalar law sums them (tracked
+- the gimbal aim (``aim``, :mod:`companion.core.aim`): the mean of the tracked bearings
+  and the remembered bearings of the landmarks lost, summed in the order the scalar law sums them (tracked
   in mission order, then the lost ones in the order they were first tracked),
-  left alone while acquiring (:data:`companion.core.homing.ACQUIRE_S`);
+  left alone while acquiring (:data:`companion.core.homing.ACQUIRE_S`); or (``enclosing``)
+  the centre of the smallest cone holding the tracked bearings while none is lost;
 - the bearing-only arrival condition and, in the monitor, its hold window.
 
 The episodes share the control clock (the engine groups them so). Bearing-only
@@ -34,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.core.aim import Aim, enclosing_axis_batch
 from companion.core.arrival import STILL_FACTOR, fixed_mean, to_fixed
 from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
 from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
@@ -69,6 +71,7 @@ class BatchHomingParams:
     integral_zone: FloatArray
     terminal: Terminal
     range_proxy: RangeProxy
+    aim: Aim = "mean"
 
     def take(self, rows: np.ndarray) -> BatchHomingParams:
         """The constants of the episodes ``rows``."""
@@ -81,7 +84,7 @@ class BatchHomingParams:
             max_delta=self.max_delta[rows], arrival_max_speed_m_s=self.arrival_max_speed_m_s[rows],
             integral_time_s=self.integral_time_s[rows], integral_cap=self.integral_cap[rows],
             integral_zone=self.integral_zone[rows],
-            terminal=self.terminal, range_proxy=self.range_proxy,
+            terminal=self.terminal, range_proxy=self.range_proxy, aim=self.aim,
         )
 
 
@@ -227,6 +230,23 @@ class BatchHomingLaw:
         acquiring = (count_last(self._have) < k) & (
             np.isnan(self._first_tracked_s) | (t_s - self._first_tracked_s < ACQUIRE_S))
         lost = self._have & ~tracked
+        if self.params.aim == "enclosing" and not lost.any():
+            # HomingLaw._enclosing: no landmark lost, so the tracked rows are the remembered.
+            axis, _, ok = enclosing_axis_batch(u, tracked)
+            return axis, ok & ~acquiring
+        if self.params.aim == "enclosing":
+            enc, _, enc_ok = enclosing_axis_batch(u, tracked)
+            mean, mean_ok = self._mean_aim(u, tracked, lost)
+            some_lost = any_last(lost)
+            axis = np.where(some_lost[..., None], mean, enc)
+            return axis, np.where(some_lost, mean_ok, enc_ok) & ~acquiring
+        axis, ok = self._mean_aim(u, tracked, lost)
+        return axis, ok & ~acquiring
+
+    def _mean_aim(self, u: FloatArray, tracked: np.ndarray, lost: np.ndarray
+                  ) -> tuple[FloatArray, np.ndarray]:
+        """The mean rule's axis (HomingLaw._aim): tracked rows, then the lost ones by rank."""
+        k = tracked.shape[-1]
         if lost.any():
             # vstack([u, *lost]) in the scalar law: tracked rows, then lost rows by rank.
             order = np.argsort(np.where(lost, self._rank, k), axis=-1, kind="stable")
@@ -238,7 +258,7 @@ class BatchHomingLaw:
         else:
             axis, ok = gimbal_axis_batch(u, tracked)
             ok &= any_last(tracked)
-        return axis, ok & ~acquiring
+        return axis, ok
 
 
 class BatchArrivalMonitor:
