@@ -247,8 +247,9 @@ class MockAutopilot:
         now = self.t_s
         if self.flavour == "px4":
             # PX4 takes setpoints in any mode (they make OFFBOARD available) but acts on them
-            # only in OFFBOARD; a gap longer than COM_OF_LOSS_T restarts the stream.
-            if self.last_setpoint_s is None or now - self.last_setpoint_s > \
+            # only in OFFBOARD; a gap of COM_OF_LOSS_T or more (the signal was lost) restarts
+            # the stream.
+            if self.last_setpoint_s is None or now - self.last_setpoint_s >= \
                     self.params.offboard_loss_s:
                 self.stream_started_s = now
             self.last_setpoint_s = now
@@ -265,10 +266,14 @@ class MockAutopilot:
         self.target = interpret_setpoint(sp, self.state, now)
 
     def offboard_available(self) -> bool:
-        """PX4: a setpoint within COM_OF_LOSS_T (and streamed for ``offboard_prestream_s``)."""
+        """PX4: a setpoint within COM_OF_LOSS_T (and streamed for ``offboard_prestream_s``).
+
+        Recent while younger than COM_OF_LOSS_T: ``offboardCheck.cpp``, ``data_is_recent =
+        hrt_absolute_time() < offboard_control_mode.timestamp + COM_OF_LOSS_T``.
+        """
         if self.stream_started_s is None or self.last_setpoint_s is None:
             return False
-        fresh = self.t_s - self.last_setpoint_s <= self.params.offboard_loss_s
+        fresh = self.t_s - self.last_setpoint_s < self.params.offboard_loss_s
         return fresh and self.t_s - self.stream_started_s >= self.params.offboard_prestream_s
 
     def request_mode(self, name: str) -> None:
