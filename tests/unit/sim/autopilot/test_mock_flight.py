@@ -136,3 +136,14 @@ def test_a_yaw_rate_setpoint_turns_the_nose() -> None:
 
     turned = math.remainder(h.ap.state.heading_rad - start, math.tau)
     assert turned == pytest.approx(0.3, abs=0.01)
+
+
+def test_a_vehicle_disarmed_just_above_the_ground_falls_and_is_landed() -> None:
+    h = Harness()
+    h.ap.state = replace(h.ap.state, position_m=np.array([12.0, 6.0, -1.0]))
+    assert h.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196) == mav.MAV_RESULT_ACCEPTED
+
+    h.run(2.0)
+
+    assert h.ap.state.position_m[2] == 0.0
+    assert h.ap.landed and h.ap.landed_state == mav.MAV_LANDED_STATE_ON_GROUND
