@@ -476,12 +476,17 @@ class MockAutopilot:
         return int(mav.MAV_LANDED_STATE_TAKEOFF if climbing else mav.MAV_LANDED_STATE_IN_AIR)
 
     def _global_position(self, codec: MavlinkCodec, t_ms: int) -> bytes:
-        """GLOBAL_POSITION_INT about the world's origin (flat earth: metres to degrees)."""
+        """GLOBAL_POSITION_INT about the world's origin (flat earth: metres to degrees).
+
+        ``relative_alt`` is the height above home, offset-free: the report offset shifts the
+        position and home alike (HOME_POSITION is reported shifted too).
+        """
         pos = self.state.position_m + self._offset
         lat, lon, alt = self._geodetic(pos)
         vel = self.velocity_estimate.estimate(self.state.velocity_m_s)
-        return codec.global_position_int(t_ms, lat, lon, alt, float(self.home_m[2] - pos[2]),
-                                         vel, self.state.heading_rad)
+        height_m = float(self.home_m[2] - self.state.position_m[2])
+        return codec.global_position_int(t_ms, lat, lon, alt, height_m, vel,
+                                         self.state.heading_rad)
 
     def _geodetic(self, position_m: np.ndarray) -> tuple[float, float, float]:
         """Latitude, longitude (deg) and altitude (m AMSL) of a local NED position (flat earth)."""
