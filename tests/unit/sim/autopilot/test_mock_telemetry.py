@@ -64,3 +64,43 @@ def test_relative_altitude_is_not_shifted_by_the_report_offset() -> None:
 def _last_home(h: Harness) -> Any:
     h.send(h.gcs.command_long(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, (mav.MAVLINK_MSG_ID_HOME_POSITION,)))
     return _last(h, DT, "HOME_POSITION")
+
+
+def _pitch_yaw(q: list[float]) -> tuple[float, float]:
+    """ZYX Euler pitch and yaw of a quaternion (w, x, y, z) (MAVLink's attitude convention)."""
+    w, x, y, z = q
+    return (math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x)))),
+            math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+def test_gimbal_status_reports_the_earth_frame_attitude_and_says_so() -> None:
+    # common.xml GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME: the quaternion's yaw is from north
+    # (the mock's gimbal holds an earth-frame yaw, YAW_LOCK).
+    h = Harness()
+    h.ap.state = replace(h.ap.state, heading_rad=1.2)
+    g = h.ap.gimbal
+    g.pitch_rad, g.yaw_rad, g.target_pitch_rad, g.target_yaw_rad = -0.4, 0.7, -0.4, 0.7
+
+    msg = _last(h, 0.5, "GIMBAL_DEVICE_ATTITUDE_STATUS")
+
+    assert msg.flags & mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
+    assert msg.flags & mav.GIMBAL_DEVICE_FLAGS_YAW_LOCK
+    assert not msg.flags & mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
+    pitch, yaw = _pitch_yaw(list(msg.q))
+    assert (pitch, yaw) == pytest.approx((-0.4, 0.7), abs=1e-6)
+
+
+def test_attitude_reports_the_heading_and_the_tilt_of_the_push() -> None:
+    # A multicopter tilts toward its horizontal acceleration: nose down to push forward.
+    h = Harness()
+    h.ap.state = replace(h.ap.state, heading_rad=math.radians(90.0))  # nose east
+    for _ in range(10):
+        h.accel([0.0, 2.0, 0.0])  # east: forward
+        h.run(0.1)
+
+    msg = _last(h, 0.25, "ATTITUDE")
+
+    assert msg.yaw == pytest.approx(math.radians(90.0), abs=1e-6)
+    assert msg.pitch == pytest.approx(-math.atan2(2.0, 9.80665), abs=0.01)
+    assert msg.roll == pytest.approx(0.0, abs=1e-6)
+    assert (h.ap.t_s - 0.25) * 1000.0 <= msg.time_boot_ms <= h.ap.t_s * 1000.0  # 4 Hz stream
