@@ -58,7 +58,10 @@ def test_relative_altitude_is_not_shifted_by_the_report_offset() -> None:
 
     assert msg.relative_alt == 0  # airborne start: it is where home is
     # The offset shifts the reported position and home alike.
-    assert msg.alt == home.altitude
+    assert (msg.lat, msg.lon, msg.alt) == (home.latitude, home.longitude, home.altitude)
+    lpn = _last(h, 0.3, "LOCAL_POSITION_NED")
+    assert (home.x, home.y, home.z) == pytest.approx((lpn.x, lpn.y, lpn.z), abs=1e-3)
+    assert (home.x, home.y, home.z) == pytest.approx((112.0, -44.0, -15.0))  # start + offset
 
 
 def _last_home(h: Harness) -> Any:
@@ -104,3 +107,21 @@ def test_attitude_reports_the_heading_and_the_tilt_of_the_push() -> None:
     assert msg.pitch == pytest.approx(-math.atan2(2.0, 9.80665), abs=0.01)
     assert msg.roll == pytest.approx(0.0, abs=1e-6)
     assert (h.ap.t_s - 0.25) * 1000.0 <= msg.time_boot_ms <= h.ap.t_s * 1000.0  # 4 Hz stream
+
+
+def test_home_position_is_stamped_in_microseconds_since_boot() -> None:
+    h = Harness()
+    h.ap.t_s = 100.0
+
+    home = _last_home(h)
+
+    assert home.time_usec == 100_000_000
+
+
+def test_sys_status_battery_reads_empty_after_ten_hours_not_below() -> None:
+    h = Harness()
+    h.ap.t_s = 36000.0
+
+    status = _last(h, 1.1, "SYS_STATUS")
+
+    assert status.battery_remaining == 0
