@@ -125,3 +125,20 @@ def test_sys_status_battery_reads_empty_after_ten_hours_not_below() -> None:
     status = _last(h, 1.1, "SYS_STATUS")
 
     assert status.battery_remaining == 0
+
+
+def _sys_status_at(t_s: float) -> Any:
+    h = Harness()
+    h.ap.t_s = t_s
+    return _last(h, 1.1, "SYS_STATUS")
+
+
+def test_sys_status_battery_starts_full_and_drains() -> None:
+    # ArduCopter SITL's simulated battery starts full at SIM_BATT_VOLTAGE, 12.6 V (a 3S pack);
+    # it drains as the vehicle flies and its voltage falls with it.
+    full, minute, ten_minutes = (_sys_status_at(t) for t in (0.0, 60.0, 600.0))
+
+    assert (full.battery_remaining, full.voltage_battery) == (100, 12600)
+    assert 90 <= minute.battery_remaining <= 100
+    assert ten_minutes.battery_remaining < minute.battery_remaining
+    assert ten_minutes.voltage_battery < minute.voltage_battery <= 12600
