@@ -247,8 +247,9 @@ class MockAutopilot:
         now = self.t_s
         if self.flavour == "px4":
             # PX4 takes setpoints in any mode (they make OFFBOARD available) but acts on them
-            # only in OFFBOARD; a gap longer than COM_OF_LOSS_T restarts the stream.
-            if self.last_setpoint_s is None or now - self.last_setpoint_s > \
+            # only in OFFBOARD; a gap of COM_OF_LOSS_T or more (the signal was lost) restarts
+            # the stream.
+            if self.last_setpoint_s is None or now - self.last_setpoint_s >= \
                     self.params.offboard_loss_s:
                 self.stream_started_s = now
             self.last_setpoint_s = now
@@ -265,10 +266,14 @@ class MockAutopilot:
         self.target = interpret_setpoint(sp, self.state, now)
 
     def offboard_available(self) -> bool:
-        """PX4: a setpoint within COM_OF_LOSS_T (and streamed for ``offboard_prestream_s``)."""
+        """PX4: a setpoint within COM_OF_LOSS_T (and streamed for ``offboard_prestream_s``).
+
+        Recent while younger than COM_OF_LOSS_T: ``offboardCheck.cpp``, ``data_is_recent =
+        hrt_absolute_time() < offboard_control_mode.timestamp + COM_OF_LOSS_T``.
+        """
         if self.stream_started_s is None or self.last_setpoint_s is None:
             return False
-        fresh = self.t_s - self.last_setpoint_s <= self.params.offboard_loss_s
+        fresh = self.t_s - self.last_setpoint_s < self.params.offboard_loss_s
         return fresh and self.t_s - self.stream_started_s >= self.params.offboard_prestream_s
 
     def request_mode(self, name: str) -> None:
@@ -471,12 +476,17 @@ class MockAutopilot:
         return int(mav.MAV_LANDED_STATE_TAKEOFF if climbing else mav.MAV_LANDED_STATE_IN_AIR)
 
     def _global_position(self, codec: MavlinkCodec, t_ms: int) -> bytes:
-        """GLOBAL_POSITION_INT about the world's origin (flat earth: metres to degrees)."""
+        """GLOBAL_POSITION_INT about the world's origin (flat earth: metres to degrees).
+
+        ``relative_alt`` is the height above home, offset-free: the report offset shifts the
+        position and home alike (HOME_POSITION is reported shifted too).
+        """
         pos = self.state.position_m + self._offset
         lat, lon, alt = self._geodetic(pos)
         vel = self.velocity_estimate.estimate(self.state.velocity_m_s)
-        return codec.global_position_int(t_ms, lat, lon, alt, float(self.home_m[2] - pos[2]),
-                                         vel, self.state.heading_rad)
+        height_m = float(self.home_m[2] - self.state.position_m[2])
+        return codec.global_position_int(t_ms, lat, lon, alt, height_m, vel,
+                                         self.state.heading_rad)
 
     def _geodetic(self, position_m: np.ndarray) -> tuple[float, float, float]:
         """Latitude, longitude (deg) and altitude (m AMSL) of a local NED position (flat earth)."""
