@@ -18,9 +18,13 @@ import numpy as np
 import pytest
 
 from companion.core import homing_batch
+from companion.core.aim import Aim
 from companion.core.arrival import _angle as scalar_angle
+from companion.core.homing import HomingLaw
 from companion.core.homing_batch import BatchArrivalMonitor, BatchHomingLaw
+from companion.core.types import TrackedBearings
 from tests.unit.core.test_homing_batch import (
+    Scene,
     _Field,
     _Step,
     _v,
@@ -152,3 +156,38 @@ def test_batch_law_with_an_integral_time_under_a_second() -> None:
     fields, _ = fly(scene)
     assert fields > 0
 
+
+
+def _aim_scene(n: int, lose_in_episode_1: bool, aim: Aim) -> Scene:
+    """Bearings fixed in time: A and B close, C far to the side. Episode 0 never tracks C
+    (the cone of A and B alone, and their mean, is +z; with C it would not be); episode 1
+    tracks all three, and loses C after 0.5 s when asked (the mean rule with its memory)."""
+    scene = make_scene(n, 3, 3, ticks=60, seed=7)
+    rows = np.array([[0.2, 0.0, 1.0], [-0.2, 0.0, 1.0], [1.0, 0.0, 0.3]])
+    u = rows / np.linalg.norm(rows, axis=-1, keepdims=True)
+    scene.u = np.broadcast_to(u, scene.u.shape).copy()
+    scene.tracked = np.ones(scene.tracked.shape, dtype=bool)
+    scene.tracked[:, 0, 2] = False
+    if lose_in_episode_1:
+        scene.tracked[10:, 1, 2] = False
+    scene.params = [replace(p, aim=aim) for p in scene.params]
+    return scene
+
+
+@pytest.mark.parametrize("aim", ["enclosing", "mean"])
+@pytest.mark.parametrize(("n", "lose_in_episode_1", "drop_at"),
+                         [(1, False, None), (2, True, None), (2, False, 30)])
+def test_the_aim_leaves_out_a_landmark_never_tracked(aim: Aim, n: int, lose_in_episode_1: bool,
+                                                     drop_at: int | None) -> None:
+    # Past the acquisition wait (1 s) episode 0 aims with two of three landmarks: both laws
+    # must aim at +z, not at an axis that also counts C; after a drop (take) the batch
+    # keeps its aim rule.
+    scene = _aim_scene(n, lose_in_episode_1, aim)
+    fields, aims = fly(scene, drop_at=drop_at)
+    assert fields > 0 and aims > 0
+    law = HomingLaw(scene.params[0])
+    for t in scene.times:
+        step = law.step(TrackedBearings(float(t), ("L0", "L1"), scene.u[0, 0, :2]),
+                        np.zeros(3))
+    assert step.gimbal_axis_ned is not None
+    np.testing.assert_allclose(step.gimbal_axis_ned, [0.0, 0.0, 1.0], atol=1e-12)
