@@ -22,6 +22,7 @@ start_speed_m_s: [0.0, 5.0]
 start_directions: [widening, random]
 recoverability: true
 recoverable_margin_deg: 0.5
+recoverability_camera: tracked  # label each episode on the camera as built too (both columns)
 noise_deg: [0.0, 0.5, 2.0]
 dropout: [0.0]
 controllers: [robust, robust+safety, robust+enclosing, robust+enclosing+safety]

@@ -27,6 +27,11 @@ Bench file (unknown keys are errors; paths relative to the bench file)::
     recoverable_margin_deg: 0.5  # ... recoverable: a witness history clears the cone's edge by this
     recoverability_aim: mean # ... with the witness's camera aimed at the mean bearing or the centre
                              # of the smallest enclosing cone (enclosing: companion.core.aim)
+    recoverability_camera: truth  # truth: the witness's camera aimed on the truth bearings;
+                             # tracked: a start recoverable on the truth is recoverable in a
+                             # condition only if its witness, flown through the companion's own
+                             # camera, tracker and gimbal rule (that condition's noise, dropout
+                             # and seed), keeps every landmark in view (per episode)
 
 Every controller of a (world, start, condition) gets the same noise seed
 (common random numbers, so controllers are compared on the same draws). Peer
@@ -58,7 +63,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import msgspec
 import numpy as np
@@ -72,6 +77,9 @@ from sim.bench.table import EpisodeCase, format_table, summarise
 from sim.lockstep.engine import EpisodeSpec
 from sim.lockstep.scenarios import edge_starts, random_starts, random_world, start_velocity
 from sim.lockstep.world import World, load_world
+
+if TYPE_CHECKING:
+    from sim.lockstep.recoverability import Recovery
 
 NonNegative = Annotated[float, msgspec.Meta(ge=0)]
 Positive = Annotated[float, msgspec.Meta(gt=0)]
@@ -106,6 +114,7 @@ class BenchFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     recoverability: bool = False
     recoverable_margin_deg: NonNegative = 0.5
     recoverability_aim: Literal["mean", "enclosing"] = "mean"
+    recoverability_camera: Literal["truth", "tracked"] = "truth"
 
 
 @dataclass(frozen=True)
@@ -140,29 +149,77 @@ class Bench:
     def _velocities(self) -> tuple[tuple[np.ndarray | None, ...], ...]:
         return self.velocities or tuple((None,) * len(s) for s in self.starts)
 
-    def recoverability(self, processes: int | None = None) -> dict[tuple[int, int], float]:
-        """The best witness margin of each start (world index, start index), degrees
+    def recoveries(self, processes: int | None = None) -> dict[tuple[int, int], Recovery]:
+        """The verdict on each start (world index, start index)
         (:func:`sim.lockstep.recoverability.recovery`, on ``processes`` workers)."""
         from sim.lockstep.recoverability import recovery_many  # noqa: PLC0415
 
         jobs = []
         keys = []
+        for w_idx, s_idx, world, start, v in self._start_list():
+            jobs.append((world, start, v, world.mission.control.max_accel, s_idx,
+                         self.file.recoverability_aim))
+            keys.append((w_idx, s_idx))
+        verdicts = recovery_many(jobs, processes)
+        return dict(zip(keys, verdicts, strict=True))
+
+    def recoverability(self, processes: int | None = None) -> dict[tuple[int, int], float]:
+        """The best witness margin of each start (world index, start index), degrees
+        (:meth:`recoveries`)."""
+        return {key: r.margin_deg for key, r in self.recoveries(processes).items()}
+
+    def tracked_labels(self, verdicts: dict[tuple[int, int], Recovery],
+                       processes: int | None = None) -> dict[tuple[int, int, int, int], bool]:
+        """Per (world, start, noise, dropout) index: whether the start's witness, flown
+        through the companion's camera, tracker and gimbal rule with that condition's noise,
+        dropout and seed (:func:`sim.lockstep.recoverability.replay_frames_out`), keeps every
+        landmark in view; False where the truth label already says unrecoverable."""
+        from sim.lockstep.recoverability import replay_many  # noqa: PLC0415
+
+        f = self.file
+        out: dict[tuple[int, int, int, int], bool] = {}
+        jobs = []
+        keys = []
+        for w_idx, s_idx, world, start, v in self._start_list():
+            verdict = verdicts[(w_idx, s_idx)]
+            for n_idx, noise in enumerate(f.noise_deg):
+                for d_idx, dropout in enumerate(f.dropout):
+                    key = (w_idx, s_idx, n_idx, d_idx)
+                    if verdict.margin_deg < f.recoverable_margin_deg:
+                        out[key] = False
+                        continue
+                    jobs.append((world, start, v, verdict, world.mission.control.max_accel,
+                                 f.recoverability_aim, noise, dropout,
+                                 self.seed(w_idx, s_idx, n_idx, d_idx), f.tracker_engine))
+                    keys.append(key)
+        for key, frames_out in zip(keys, replay_many(jobs, processes), strict=True):
+            out[key] = frames_out == 0
+        return out
+
+    def _start_list(self) -> list[tuple[int, int, World, np.ndarray, np.ndarray]]:
+        """(world index, start index, world, start, start velocity) of every start flown."""
+        out = []
         for w_idx, (world, starts, vels) in enumerate(zip(self.worlds, self.starts,
                                                           self._velocities(), strict=True)):
             for s_idx, (start, v0) in enumerate(zip(starts, vels, strict=True),
                                                 start=self.first_start):
-                v = np.zeros(world.dim) if v0 is None else v0
-                jobs.append((world, start, v, world.mission.control.max_accel, s_idx,
-                             self.file.recoverability_aim))
-                keys.append((w_idx, s_idx))
-        verdicts = recovery_many(jobs, processes)
-        return {key: r.margin_deg for key, r in zip(keys, verdicts, strict=True)}
+                out.append((w_idx, s_idx, world, start,
+                            np.zeros(world.dim) if v0 is None else v0))
+        return out
 
-    def cases(self, recoverable: dict[tuple[int, int], float] | None = None
+    def seed(self, w_idx: int, s_idx: int, n_idx: int, d_idx: int) -> int:
+        """The noise seed of a (world, start, noise, dropout): every controller's."""
+        return int(np.random.SeedSequence(
+            [self.file.seed, w_idx, s_idx, n_idx, d_idx]).generate_state(1)[0])
+
+    def cases(self, recoverable: dict[tuple[int, int], float] | None = None,
+              tracked: dict[tuple[int, int, int, int], bool] | None = None,
               ) -> list[tuple[EpisodeSpec, EpisodeCase]]:
         """Every episode with what it varies, in order world, start, condition, controller;
         ``recoverable`` (:meth:`recoverability`'s margins) labels the cases: recoverable
-        where the margin is at least ``recoverable_margin_deg``."""
+        where the margin is at least ``recoverable_margin_deg``; ``tracked``
+        (:meth:`tracked_labels`) replaces that label per condition (the truth one is kept
+        in ``recoverable_truth``)."""
         f = self.file
         out = []
         for w_idx, (world, starts, vels) in enumerate(zip(self.worlds, self.starts,
@@ -171,11 +228,12 @@ class Bench:
             for s_idx, (start, v0) in enumerate(zip(starts, vels, strict=True),
                                                 start=self.first_start):
                 margin = None if recoverable is None else recoverable[(w_idx, s_idx)]
-                saved = None if margin is None else margin >= f.recoverable_margin_deg
+                truth = None if margin is None else margin >= f.recoverable_margin_deg
                 for n_idx, noise in enumerate(f.noise_deg):
                     for d_idx, dropout in enumerate(f.dropout):
-                        seed = int(np.random.SeedSequence(
-                            [f.seed, w_idx, s_idx, n_idx, d_idx]).generate_state(1)[0])
+                        seed = self.seed(w_idx, s_idx, n_idx, d_idx)
+                        saved = truth if tracked is None else tracked[(w_idx, s_idx, n_idx,
+                                                                       d_idx)]
                         for errors, name in itertools.product(f.vehicle_errors,
                                                               f.controllers):
                             if not applies_to(name, world.vehicle.model):
@@ -194,6 +252,7 @@ class Bench:
                                 vehicle_errors=errors, recoverable=saved,
                                 recovery_margin_deg=(None if margin is None
                                                      else round(margin, 3)),
+                                recoverable_truth=truth if tracked is not None else None,
                             )
                             out.append((spec, case))
         return out
@@ -334,10 +393,15 @@ def run_bench(bench: Bench, processes: int | None = None, progress: bool = True,
     """
     t0 = time.perf_counter()
     cpu0 = _cpu_s()
-    recoverable = (bench.recoverability(processes or os.cpu_count() or 1)
-                   if bench.file.recoverability else None)
+    recoverable = None
+    tracked = None
+    if bench.file.recoverability:
+        verdicts = bench.recoveries(processes or os.cpu_count() or 1)
+        recoverable = {key: r.margin_deg for key, r in verdicts.items()}
+        if bench.file.recoverability_camera == "tracked":
+            tracked = bench.tracked_labels(verdicts, processes or os.cpu_count() or 1)
     recoverability_s = time.perf_counter() - t0
-    pairs = bench.cases(recoverable)
+    pairs = bench.cases(recoverable, tracked)
     specs = [spec for spec, _ in pairs]
     cases = [case for _, case in pairs]
     n = processes or os.cpu_count() or 1

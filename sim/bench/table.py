@@ -32,7 +32,10 @@ autopilot's errors on or off), over every world and start of the bench:
   (:mod:`sim.lockstep.recoverability`), ``recoverable_episodes`` and
   ``fov_violation_share_recoverable`` (share of the recoverable episodes with a violation;
   None elsewhere), ``max_fov_excess_deg_recoverable`` (the worst depth over them) and
-  ``fov_violation_share_unrecoverable`` (the share over the others).
+  ``fov_violation_share_unrecoverable`` (the share over the others); with the bench's
+  ``recoverability_camera: tracked`` these follow the per-episode label on the camera as
+  built, and ``recoverable_truth_episodes`` with ``fov_violation_share_recoverable_truth``
+  give the same on the truth label.
 """
 
 from __future__ import annotations
@@ -130,6 +133,10 @@ class EpisodeCase:
         bench does not compute it.
     recovery_margin_deg : float | None
         The best witness's margin, degrees (negative: none found).
+    recoverable_truth : bool | None
+        With the bench's ``recoverability_camera: tracked``, the label on the truth camera
+        (``recoverable`` is then the witness replayed through the companion's camera, tracker
+        and aim, on this episode's noise draw); None otherwise.
     """
 
     world: str
@@ -143,6 +150,7 @@ class EpisodeCase:
     vehicle_errors: bool = True
     recoverable: bool | None = None
     recovery_margin_deg: float | None = None
+    recoverable_truth: bool | None = None
 
     @property
     def key(self) -> tuple[str, int, str, float, float, bool]:
@@ -204,6 +212,8 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
         rec_excess = [float(m["max_fov_excess_deg"]) for m in rec
                       if m.get("max_fov_excess_deg") is not None]
         known = any(cases[n].recoverable is not None for n in idx)
+        truth_known = any(cases[n].recoverable_truth is not None for n in idx)
+        rec_truth = [metrics[n] for n in idx if cases[n].recoverable_truth]
         excess = [float(m["max_fov_excess_deg"]) for m in ms if m.get("max_fov_excess_deg")
                   is not None]
         rows.append({
@@ -243,6 +253,10 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
             "fov_violation_share_unrecoverable": (
                 round(sum(1 for m in unrec if m["fov_violations"] > 0) / len(unrec), 4)
                 if known and unrec else None),
+            "recoverable_truth_episodes": len(rec_truth) if truth_known else None,
+            "fov_violation_share_recoverable_truth": (
+                round(sum(1 for m in rec_truth if m["fov_violations"] > 0) / len(rec_truth), 4)
+                if truth_known and rec_truth else None),
         })
     return rows
 
@@ -278,6 +292,11 @@ _HARSH_HEADERS = (
     ("max_fov_excess_deg", "depth", 6, ".2f"),
 )
 
+_TRACKED_HEADERS = (
+    ("recoverable_truth_episodes", "n_rec_truth", 11, "d"),
+    ("fov_violation_share_recoverable_truth", "viol_rec_truth", 14, ".1%"),
+)
+
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
     """The rows as a fixed-width text table (``-`` for a missing value); the harsh bench's
@@ -285,6 +304,8 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
     headers: tuple[tuple[str, str, int, str], ...] = _HEADERS
     if any(row.get("recoverable_episodes") is not None for row in rows):
         headers = (*_HEADERS, *_HARSH_HEADERS)
+    if any(row.get("recoverable_truth_episodes") is not None for row in rows):
+        headers = (*headers, *_TRACKED_HEADERS)
     lines = [" ".join(f"{title:>{width}}" for _, title, width, _ in headers)]
     for row in rows:
         cells = []

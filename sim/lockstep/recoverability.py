@@ -32,12 +32,32 @@ no acquisition, is reported too: ``margin_from_start_deg``.) Two searches, in or
    best ``ELITES`` refit a Gaussian) to maximise the worst margin over the horizon; all
    candidates fly at once as one batch of numpy arrays.
 
+The camera is re-aimed at a control tick *after* it has seen that instant (a frame captured
+at a tick was taken with the axis of the tick before, as in the engines), and before the
+first re-aim it points at the truth mean bearing of the start, whatever the rule (the
+engines' gimbal before any bearing).
+
 A start is *recoverable* when either finds a witness. The search can miss a witness that
 exists (a longer manoeuvre, one outside the family), so "not recoverable" means "no witness
 found": a violation counted against a controller is always on a start that could have
 been saved, and a start labelled unrecoverable may still be savable. The start is inside
 the cone by construction (the bench's admissible starts), so a start at rest is always
 recoverable by holding still.
+
+**The camera as built** (:func:`replay_frames_out`, bench key ``recoverability_camera:
+tracked``). The witness's camera above is aimed on the truth; the companion's is aimed on
+its tracker's estimates, which lag and wander when the bearings turn fast (close to the
+landmarks at speed: several rad/s) and can lose a landmark or confirm it late, and before
+every landmark has been tracked once the gimbal is not re-aimed at all
+(:class:`companion.core.homing.HomingLaw`). So a witness on the truth can fail for the
+camera a real companion has, whatever the acceleration. The replay flies the witness's
+history (:attr:`Recovery.plan`, then the brake and hold, started when the law first has a
+field) in the lockstep engine with the episode's camera noise, dropout and seed, the
+mission's tracker and the gimbal rule on the tracked bearings (:class:`WitnessReplay`); a
+start recoverable on the truth is recoverable *for that episode* when no landmark leaves
+the camera in any frame. Still one witness, so still "no witness found" when it fails: a
+violation counted against a controller on such a label is on an episode where the same
+camera, tracker and aim could have kept every landmark, with the same draws.
 """
 
 from __future__ import annotations
@@ -46,17 +66,20 @@ import math
 import multiprocessing as mp
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 
 from companion.core.aim import Aim, enclosing_axis_batch
 from companion.core.batchops import dot_last, min_last, norm_last, sum_rows
+from companion.core.homing import HomingLaw, HomingParams, HomingStep
 from companion.core.measurement import bearings_from
 from companion.core.tracker import TrackerParams
-from companion.core.types import FloatArray
+from companion.core.types import FloatArray, TrackedBearings
 from sim.lockstep.batch_vehicle import BatchVehicle, clamp_norm_batch, step_batch
-from sim.lockstep.engine import _perfect
+from sim.lockstep.engine import EpisodeSpec, _perfect, run_episode
+from sim.lockstep.laws import Law
 from sim.lockstep.vehicle import VELOCITY_LOOP_GAIN_PER_S
 from sim.lockstep.world import World, vehicle_model
 
@@ -92,6 +115,11 @@ class Recovery:
     method: str
     margin_deg: float
     margin_from_start_deg: float = math.nan
+    plan: tuple[tuple[float, ...], ...] = ()
+    """The witness's commands after the acquisition, one per ``SEGMENT_S`` segment, m/s^2
+    (empty for ``brake``: braking and the hold follow at once)."""
+    horizon_s: float = 0.0
+    """How long the witness was flown, s (from t = 0)."""
 
 
 def acquisition_s(world: World) -> float:
@@ -127,16 +155,23 @@ def _fly(world: World, start_m: FloatArray, v0_m_s: FloatArray, plans: FloatArra
     axis = np.zeros((p, d))
     for n in range(steps + 1):
         u = bearings_from(pos, lms)
-        if n == 0 or (n % aim_every == 0 and n * DT_S >= acquire_s - 1e-9):
+        if n == 0:
+            # The engines' camera at the start, before any bearing: the truth mean (the
+            # gimbal held where it was), whatever the rule.
+            s = sum_rows(u)
+            axis = s / np.maximum(norm_last(s), 1e-12)[:, None]
+        cos = np.minimum(1.0, np.maximum(-1.0, min_last(dot_last(u, axis[:, None, :]))))
+        worst = np.minimum(worst, half - np.arccos(cos))
+        if n == steps:
+            break
+        if n % aim_every == 0 and n * DT_S >= acquire_s - 1e-9:
+            # Re-aimed at a control tick, after the camera has seen that instant: as in the
+            # engines, a frame captured at a tick was taken with the axis of the tick before.
             if aim == "enclosing":
                 axis = enclosing_axis_batch(u)[0]
             else:
                 s = sum_rows(u)
                 axis = s / np.maximum(norm_last(s), 1e-12)[:, None]
-        cos = np.minimum(1.0, np.maximum(-1.0, min_last(dot_last(u, axis[:, None, :]))))
-        worst = np.minimum(worst, half - np.arccos(cos))
-        if n == steps:
-            break
         t = n * DT_S
         seg = int((t - acquire_s) / SEGMENT_S + 1e-9) if t >= acquire_s - 1e-9 else -1
         if seg < 0:
@@ -175,8 +210,9 @@ def recovery(world: World, start_m: FloatArray, v0_m_s: FloatArray, max_accel: f
                                          speed / max_accel + SETTLE_S, aim=aim)[0]))
     brake = float(_fly(world, start, v0, np.zeros((1, 0, d)), max_accel,
                        acquire + speed / max_accel + SETTLE_S, acquire, aim=aim)[0])
+    brake_horizon = acquire + speed / max_accel + SETTLE_S
     if brake >= 0.0:
-        return Recovery(True, "brake", math.degrees(brake), from_start)
+        return Recovery(True, "brake", math.degrees(brake), from_start, (), brake_horizon)
     rng = np.random.default_rng(seed)
     plan_s = SEGMENTS * SEGMENT_S
     horizon = acquire + plan_s + (speed + max_accel * plan_s) / max_accel + SETTLE_S
@@ -188,11 +224,13 @@ def recovery(world: World, start_m: FloatArray, v0_m_s: FloatArray, max_accel: f
     best = brake
     for _ in range(ITERATIONS):
         z = mean + sigma * rng.normal(size=(POPULATION, SEGMENTS, d))
-        worst = _fly(world, start, v0, _ball(z, max_accel), max_accel, horizon, acquire, aim)
+        plans = _ball(z, max_accel)
+        worst = _fly(world, start, v0, plans, max_accel, horizon, acquire, aim)
         order = np.argsort(-worst)
         best = max(best, float(worst[order[0]]))
         if best >= 0.0:
-            return Recovery(True, "search", math.degrees(best), from_start)
+            plan = tuple(tuple(float(x) for x in row) for row in plans[order[0]])
+            return Recovery(True, "search", math.degrees(best), from_start, plan, horizon)
         elite = z[order[:ELITES]]
         mean = elite.mean(axis=0)
         sigma = elite.std(axis=0) + 0.05
@@ -215,3 +253,86 @@ def recovery_many(jobs: Sequence[Job], processes: int | None = None) -> list[Rec
         return [_one(job) for job in jobs]
     with mp.get_context("fork").Pool(min(n, len(jobs))) as pool:
         return pool.map(_one, jobs, chunksize=4)
+
+
+class _WitnessLaw:
+    """Flies a witness's history through the companion's own camera pipeline: the
+    mission's law (its tracker-fed gimbal aim, and when it first has a field) with its
+    acceleration replaced by the witness's commands (:class:`WitnessReplay`)."""
+
+    def __init__(self, params: HomingParams, plan: FloatArray, max_accel: float) -> None:
+        self._law = HomingLaw(params)
+        self._plan = plan
+        self._limit = max_accel
+        self._t0: float | None = None
+        self._braking = True
+
+    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray) -> HomingStep:
+        hs = self._law.step(tracked, velocity_m_s)
+        if self._t0 is None:
+            if hs.accel_ned_m_s2 is None:
+                return hs  # blind: the autopilot's stop, as the witness flies it
+            self._t0 = tracked.stamp_s
+        seg = int((tracked.stamp_s - self._t0) / SEGMENT_S + 1e-9)
+        w = np.asarray(velocity_m_s, dtype=np.float64)
+        if seg < self._plan.shape[0]:
+            cmd = self._plan[seg]
+        else:
+            speed = float(np.linalg.norm(w))
+            self._braking &= speed > 0.05 * self._limit
+            if self._braking:
+                cmd = -self._limit / max(speed, 1e-12) * w
+            else:
+                cmd = clamp_norm_batch((-HOLD_GAIN_PER_S * w)[None, :],
+                                       np.array([self._limit]))[0]
+        return replace(hs, accel_ned_m_s2=np.asarray(cmd, dtype=np.float64))
+
+
+@dataclass(frozen=True)
+class WitnessReplay:
+    """A law factory (:data:`sim.lockstep.laws.LawFactory`) that replays a witness
+    (:attr:`Recovery.plan`, then brake and hold) with the camera aimed by the mission's
+    gimbal rule on the *tracked* bearings (``aim``), not the truth."""
+
+    plan: tuple[tuple[float, ...], ...]
+    max_accel: float
+    aim: Aim = "mean"
+
+    def __call__(self, params: HomingParams) -> Law:
+        d = params.home_bearings.shape[1]
+        plan = np.asarray(self.plan, dtype=np.float64).reshape(-1, d)
+        return _WitnessLaw(replace(params, aim=self.aim), plan, self.max_accel)
+
+
+def replay_frames_out(world: World, start_m: FloatArray, v0_m_s: FloatArray, rec: Recovery,
+                      max_accel: float, aim: Aim, noise_deg: float, dropout: float, seed: int,
+                      tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
+                      ) -> int:
+    """Frames in which a landmark left the camera while the witness ``rec`` flew through the
+    companion's camera pipeline (the lockstep engine's camera with ``noise_deg``,
+    ``dropout`` and ``seed``, the tracker, the gimbal rule ``aim`` on the tracked bearings;
+    the vehicle without the autopilot's errors, as the witness's): 0 when the witness also
+    holds for a camera aimed as the companion aims it."""
+    spec = EpisodeSpec(world=world, seed=seed, start_m=start_m, start_velocity_m_s=v0_m_s,
+                       noise_deg=noise_deg, dropout=dropout, velocity_noise_m_s=0.0,
+                       law=WitnessReplay(rec.plan, max_accel, aim), max_time_s=rec.horizon_s,
+                       tracker_engine=tracker_engine, perfect_vehicle=True, setpoint="accel")
+    return int(run_episode(spec).metrics["fov_violations"])
+
+
+Replay = tuple[World, FloatArray, FloatArray, Recovery, float, Aim, float, float, int,
+               Literal["mission", "filterpy", "stacked"]]
+"""The arguments of one :func:`replay_frames_out` call."""
+
+
+def _replay(job: Replay) -> int:
+    return replay_frames_out(*job)
+
+
+def replay_many(jobs: Sequence[Replay], processes: int | None = None) -> list[int]:
+    """:func:`replay_frames_out` of every job, in order, on ``processes`` workers."""
+    n = processes or os.cpu_count() or 1
+    if n <= 1 or len(jobs) <= 1:
+        return [_replay(job) for job in jobs]
+    with mp.get_context("fork").Pool(min(n, len(jobs))) as pool:
+        return pool.map(_replay, jobs, chunksize=4)

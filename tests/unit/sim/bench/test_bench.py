@@ -276,3 +276,44 @@ def test_harsh_bench_starts_near_the_edge_moving_both_ways(tmp_path: Path) -> No
                 np.testing.assert_array_equal(start, starts[n - 1])
                 assert not np.allclose(v / np.linalg.norm(v),
                                        vels[n - 1] / np.linalg.norm(vels[n - 1]))
+
+
+def test_tracked_labels_replay_the_witness_per_condition(tmp_path: Path) -> None:
+    """recoverability_camera: tracked: per (start, noise), a start recoverable on the truth is
+    recoverable only if its witness, replayed through the companion's camera with that
+    condition's noise and seed, keeps every landmark in view; an unrecoverable start stays so;
+    the truth label is kept beside it and the table shows both."""
+    from sim.lockstep.recoverability import replay_frames_out  # noqa: PLC0415
+
+    (tmp_path / "b.yaml").write_text(
+        f"worlds: [{CONFIGS / 'worlds' / 'four_10m.yaml'}]\nstarts: 4\nmin_dist_m: 3.0\n"
+        "max_dist_m: 10.0\nedge_deg: [1.0, 3.0]\nstart_speed_m_s: [0.5, 2.5]\n"
+        "recoverability: true\nrecoverability_camera: tracked\nnoise_deg: [0.0, 3.0]\n"
+        "controllers: [robust]\n")
+    bench = load_bench(tmp_path / "b.yaml")
+    verdicts = bench.recoveries(processes=1)
+    labels = bench.tracked_labels(verdicts, processes=1)
+    assert set(labels) == {(0, s, n, 0) for s in range(4) for n in range(2)}
+    # Not vacuous: some episodes keep the label, and some starts recoverable on the truth
+    # lose it at 3 deg (the tracked aim wanders by more than their room).
+    assert any(labels.values())
+    assert any(not labels[(0, s, 1, 0)] and labels[(0, s, 0, 0)] for s in range(4))
+    world = bench.worlds[0]
+    for (_, s, n, _), label in labels.items():
+        verdict = verdicts[(0, s)]
+        if verdict.margin_deg < bench.file.recoverable_margin_deg:
+            assert label is False
+            continue
+        v0 = bench.velocities[0][s]
+        assert v0 is not None
+        frames = replay_frames_out(world, bench.starts[0][s], v0, verdict,
+                                   world.mission.control.max_accel, "mean",
+                                   bench.file.noise_deg[n], 0.0, bench.seed(0, s, n, 0),
+                                   "mission")
+        assert label == (frames == 0)
+    cases = [case for _, case in bench.cases(bench.recoverability(processes=1), labels)]
+    for case in cases:
+        n = bench.file.noise_deg.index(case.noise_deg)
+        assert case.recoverable == labels[(0, case.start_index, n, 0)]
+        truth = verdicts[(0, case.start_index)].margin_deg >= bench.file.recoverable_margin_deg
+        assert case.recoverable_truth == truth
