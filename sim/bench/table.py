@@ -73,6 +73,8 @@ ROW_COLUMNS = (
     "fov_violation_share_recoverable",
     "max_fov_excess_deg_recoverable",
     "fov_violation_share_unrecoverable",
+    "recoverable_truth_episodes",
+    "fov_violation_share_recoverable_truth",
 )
 """Keys of every row of the table and of ``--json`` ``rows``."""
 

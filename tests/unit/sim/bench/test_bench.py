@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import argparse
 import gzip
 import json
@@ -254,6 +256,16 @@ def test_summarise_splits_violations_by_recoverability() -> None:
     (plain,) = summarise([harsh(None)] * 2, ms[:2], ["robust"])
     assert plain["recoverable_episodes"] is None and plain["fov_violation_share_recoverable"] is None
     assert "viol_rec" not in format_table([plain]).splitlines()[0]
+    assert plain["recoverable_truth_episodes"] is None
+    assert "viol_rec_truth" not in format_table([row]).splitlines()[0]
+    # With the tracked label the truth label's split is a column pair of its own.
+    tracked = [dataclasses.replace(c, recoverable_truth=t)
+               for c, t in zip(cases, [True, True, True, True, False], strict=True)]
+    (both,) = summarise(tracked, ms, ["robust"])
+    assert both["recoverable_episodes"] == 3
+    assert both["recoverable_truth_episodes"] == 4
+    assert both["fov_violation_share_recoverable_truth"] == 0.5
+    assert "viol_rec_truth" in format_table([both]).splitlines()[0]
 
 
 def test_harsh_bench_starts_near_the_edge_moving_both_ways(tmp_path: Path) -> None:
