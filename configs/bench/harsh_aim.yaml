@@ -1,9 +1,10 @@
 # The harsh bench (configs/bench/harsh.yaml: the same worlds, starts, noise and seeds) flown with
 # the gimbal's two aims (issue 13, companion/core/aim.py, mission key gimbal.aim): the mean
 # bearing (as shipped) and the centre of the bearings' smallest enclosing cone, each without
-# and with the safety filter. The recoverability label is harsh.yaml's (the witness's camera
-# aimed at the mean bearing); configs/bench/harsh_aim_enclosing.yaml labels the same starts
-# with the witness's camera aimed at the enclosing centre (more of them recoverable).
+# and with the safety filter. The recoverability labels are harsh.yaml's (the witness's camera
+# aimed at the mean bearing; on the truth, and per episode on the camera as built);
+# configs/bench/harsh_tracked_enclosing.yaml labels the same starts with the witness's camera
+# aimed at the enclosing centre (more of them recoverable).
 # Run: homing bench configs/bench/harsh_aim.yaml  (docs/safety.md: the measured table)
 worlds:
   - ../worlds/default.yaml

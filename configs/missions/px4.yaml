@@ -17,10 +17,12 @@
 # tests/closed_loop/test_lockstep_closed_loop.py at 80 starts. Not for narrow-FOV planar worlds:
 # on the paper_fig3 2-D worlds with PX4's errors the faster approach broke the cone in 11 of 20
 # starts (0 of 20 at the default gains); the FOV safety filter (issue 13) is the way there.
-# Re-measured with the filter (bench/px4_fig3_safety.py, docs/safety.md, 2026-12-16): on that
-# world the starts leaving the cone fall from 12 / 13 to 3 / 1 of 20 (0 / 0.5 deg noise) and
-# arrival rises from 18 / 19 to 20 / 20; on px4_sih nothing changes (40 / 40 arrived and
-# declared). Not zero, so `safety: {enabled: true}` is proposed, not set, here.
+# So the filter is on here (safety.enabled: true). Measured with it (bench/px4_fig3_safety.py,
+# docs/safety.md, bench/results/px4_fig3_safety_2026-12-16c.txt): on that world the starts
+# leaving the cone fall from 12 / 13 to 1 / 1 of 20 (0 / 0.5 deg noise), arrival 18 / 19 ->
+# 20 / 19 of 20, declared 15 / 17 -> 19 / 15; on px4_sih in lockstep nothing changes (40 / 40
+# arrived and declared, noise off and 0.5 deg with 5 % dropouts). At 2 deg nothing arrives on
+# that world either way.
 # landmarks / home.bearings / fov_deg match configs/worlds/default.yaml; a world that
 # names this file replaces them with its own truth.
 landmarks: [A, B, C]
@@ -76,6 +78,11 @@ tracker:
 gimbal:
   enabled: true
   rate_hz: 10
+safety:
+  # The FOV safety filter (companion/core/safety.py, docs/safety.md): keeps every landmark
+  # margin_deg inside the camera cone against this mission's faster approach (see the header).
+  enabled: true
+  margin_deg: 2.0
 timeouts:
   bearings_s: 0.5
   autopilot_s: 3.0
