@@ -74,8 +74,16 @@ def main() -> int:
     bench = load_bench(args.bench, args.starts)
     # A bench with recoverability (the harsh one) labels its starts, so that the rows split
     # the violations by it (sim.bench.table).
-    labels = bench.recoverability(args.processes) if bench.file.recoverability else None
-    base = [(spec, case) for spec, case in bench.cases(labels) if case.controller == "robust"]
+    # With recoverability_camera: tracked, also per episode on the camera as built.
+    labels = None
+    tracked = None
+    if bench.file.recoverability:
+        verdicts = bench.recoveries(args.processes)
+        labels = {key: r.margin_deg for key, r in verdicts.items()}
+        if bench.file.recoverability_camera == "tracked":
+            tracked = bench.tracked_labels(verdicts, args.processes)
+    base = [(spec, case) for spec, case in bench.cases(labels, tracked)
+            if case.controller == "robust"]
     settings = _parse(args.settings)
     specs = []
     cases = []
