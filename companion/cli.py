@@ -204,16 +204,21 @@ def _print_mission(mission: Any) -> None:
         print(f"  gimbal aim: the mean bearing (at home the widest landmark is "
               f"{mission.home_cone_deg():.1f} deg off it)")
     sf = mission.safety
-    if sf.enabled:
+    if mission.safety_on:
         fov_deg = math.degrees(mission.fov_rad)
         room = fov_deg / 2 - sf.margin_deg if sf.constraint == "cone" else fov_deg - sf.margin_deg
-        print(f"  safety filter (docs/safety.md): on, constraint {sf.constraint}, every landmark "
+        how = "auto" if sf.enabled == "auto" else "true"
+        print(f"  safety filter (docs/safety.md): on (safety.enabled: {how}), constraint "
+              f"{sf.constraint}, every landmark "
               f"{sf.margin_deg:g} deg inside: {room:.1f} deg "
               f"({'off the gimbal axis' if sf.constraint == 'cone' else 'pairwise'}; at home "
               f"the widest landmark is {mission.home_cone_deg():.1f} deg off the mean bearing); "
               f"it reads the tracker's bearing rates and the reported velocity; ranges "
               f"{sf.min_range_m:g}-{sf.max_range_m:g} m, from {sf.initial_range_m:g} m by "
               f"parallax; reaction {sf.reaction_time_s:g} s, braking share {sf.brake_share:g}")
+    elif mission.safety_off_reason is not None:
+        print(f"  safety filter: off (safety.enabled: auto, but {mission.safety_off_reason}; "
+              "docs/safety.md)")
     else:
         print("  safety filter: off (safety.enabled: false; docs/safety.md)")
 

@@ -136,10 +136,14 @@ class SafetyConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The FOV safety filter (extension, issue 13: companion.core.safety, docs/safety.md): a
     control barrier function between the law's acceleration and the setpoint that keeps every
     landmark ``margin_deg`` inside the camera cone (``cone``) or every pair ``margin_deg``
-    below the FOV (``pairwise``, the paper's model). Off by default: on the harsh bench it
-    did not improve on the guarded field's record on recoverable starts (docs/safety.md)."""
+    below the FOV (``pairwise``, the paper's model). ``enabled``: ``true`` (on; a margin that
+    leaves no room at home is an error), ``false`` (off) or ``auto`` (the default: on where the
+    margin leaves room at home, else off, and ``homing check`` says why). On by default since
+    it met issue 13's targets: on the harsh bench no guarded law, filtered or not, breaks the
+    cone on an episode recoverable on the camera as built, and on the standard bench it keeps
+    100 % arrival and the same times (docs/safety.md)."""
 
-    enabled: bool = False
+    enabled: bool | Literal["auto"] = "auto"
     margin_deg: NonNegative = 2.0
     constraint: Literal["cone", "pairwise"] = "cone"
     reaction_time_s: Positive = 0.3
@@ -190,6 +194,11 @@ class Mission:
         min over p != q of u_p*.u_q* - cos(phi_FOV) (section IV-C); eps must be below it.
     eps : float
         The bump / ramp width in use (``eps: auto`` is half the bound).
+    safety_on : bool
+        Whether the safety filter flies (``safety.enabled`` resolved: ``auto`` is on where the
+        margin leaves room at home).
+    safety_off_reason : str | None
+        Why ``safety.enabled: auto`` resolved to off (None otherwise).
     """
 
     file: MissionFile
@@ -199,6 +208,8 @@ class Mission:
     fov_rad: float
     eps_bound: float
     eps: float
+    safety_on: bool = False
+    safety_off_reason: str | None = None
 
     @property
     def field(self) -> FieldConfig:
@@ -338,7 +349,9 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
              f"(it must exceed 1 / damping = {1.0 / c.damping if c.damping else math.inf:.3g} s); "
              "use a longer time or 0 (off)")
     sf = mf.safety
-    if sf.enabled:
+    safety_on = sf.enabled is not False
+    safety_off_reason = None
+    if safety_on:
         if sf.min_range_m >= sf.max_range_m:
             fail(source, "safety.max_range_m", f"must be above safety.min_range_m "
                  f"({sf.min_range_m:g})")
@@ -358,9 +371,13 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
             what = "the widest desired pairwise angle is"
             where = "and the filter keeps every pair below fov - margin"
         if room <= 0.0 or home >= room:
-            fail(source, "safety.margin_deg", f"{sf.margin_deg:g} deg leaves no room at home: {what} "
-                 f"{home:.1f} deg {where} = {room:.1f} deg; lower the margin or set "
-                 "safety.enabled: false")
+            why = (f"{sf.margin_deg:g} deg leaves no room at home: {what} {home:.1f} deg "
+                   f"{where} = {room:.1f} deg")
+            if sf.enabled is True:
+                fail(source, "safety.margin_deg", f"{why}; lower the margin or set "
+                     "safety.enabled: false")
+            safety_on = False
+            safety_off_reason = why
     return Mission(
         file=mf,
         source=source,
@@ -369,6 +386,8 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
         fov_rad=fov_rad,
         eps_bound=bound,
         eps=eps,
+        safety_on=safety_on,
+        safety_off_reason=safety_off_reason,
     )
 
 
@@ -425,7 +444,8 @@ def safety_params(mission: Mission) -> SafetyParams:
     """The safety filter's settings from a validated mission (degrees to radians)."""
     sf = mission.safety
     return SafetyParams(
-        enabled=sf.enabled, margin_rad=math.radians(sf.margin_deg), constraint=sf.constraint,
+        enabled=mission.safety_on, margin_rad=math.radians(sf.margin_deg),
+        constraint=sf.constraint,
         reaction_s=sf.reaction_time_s, gain_per_s=sf.gain_per_s,
         recovery_gain_per_s=sf.recovery_gain_per_s, brake_share=sf.brake_share,
         smoothing_rad=math.radians(sf.smoothing_deg), min_range_m=sf.min_range_m,

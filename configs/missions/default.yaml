@@ -55,3 +55,10 @@ gimbal:
 timeouts:
   bearings_s: 0.5
   autopilot_s: 3.0
+safety:
+  # The FOV safety filter between the law and the setpoint (companion/core/safety.py,
+  # docs/safety.md): keeps every landmark margin_deg inside the camera cone. auto (the
+  # default): on where the margin leaves room at home, else off (`homing check` says which);
+  # true: on, and a margin with no room is an error; false: off.
+  enabled: auto
+  margin_deg: 2.0

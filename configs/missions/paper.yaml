@@ -16,3 +16,5 @@ field:
 control:
   damping: 1.0
   integral_time_s: 0      # the paper's law has no integral action
+safety:
+  enabled: false          # the paper's law alone: no FOV safety filter (an extension, docs/safety.md)

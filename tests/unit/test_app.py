@@ -252,7 +252,7 @@ def _fly_moving(enabled: bool) -> tuple[Companion, MovingLink, FakeBus, float, t
     f = world.mission.file
     mission = dataclasses.replace(world.mission, file=msgspec.structs.replace(
         f, safety=SafetyConfig(enabled=enabled),
-        field=msgspec.structs.replace(f.field, guard_margin=math.inf)))
+        field=msgspec.structs.replace(f.field, guard_margin=math.inf)), safety_on=enabled)
     x = np.array(START)
     w = np.array(START_V)
     link = MovingLink(velocity_ned_m_s=w)

@@ -42,7 +42,20 @@ def test_cli_check_prints_derived_values(capsys: pytest.CaptureFixture[str]) -> 
     out = capsys.readouterr().out
     assert "eps bound" in out and "eps in use" in out and "chosen pair at home" in out
     assert "NE-SW: 80.6" in out
-    assert "safety filter: off" in out
+    assert "safety filter (docs/safety.md): on (safety.enabled: auto)" in out
+
+
+def test_cli_check_says_why_auto_left_the_safety_filter_off(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = (CONFIGS / "missions" / "default.yaml").read_text()
+    mission = tmp_path / "m.yaml"
+    mission.write_text(text.replace("  margin_deg: 2.0\n", "  margin_deg: 20.0\n"))
+    assert main(["check", str(mission)]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "safety filter" in x)
+    assert "off (safety.enabled: auto, but 20 deg leaves no room at home" in line
+    assert main(["check", str(CONFIGS / "missions" / "paper.yaml")]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "safety filter" in x)
+    assert "off (safety.enabled: false" in line
 
 
 def test_cli_check_prints_the_safety_filters_room(tmp_path: Path,
@@ -54,7 +67,7 @@ def test_cli_check_prints_the_safety_filters_room(tmp_path: Path,
     out = capsys.readouterr().out
     line = next(x for x in out.splitlines() if "safety filter" in x)
     # The default mission's camera is 90 deg: 45 - 3 = 42 deg off the gimbal axis.
-    assert "on, constraint cone" in line and "42.0 deg" in line
+    assert "on (safety.enabled: true), constraint cone" in line and "42.0 deg" in line
 
 
 def test_cli_check_prints_the_gimbal_aim(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -106,16 +106,37 @@ def test_mission_file_errors_name_the_file(tmp_path: Path) -> None:
         load_mission(bad)
 
 
-def test_safety_filter_is_off_by_default_and_its_keys_convert_to_radians() -> None:
+def test_safety_filter_is_auto_by_default_and_its_keys_convert_to_radians() -> None:
     from companion.config import safety_params  # noqa: PLC0415
 
-    assert build_mission(with_(), "m.yaml").safety.enabled is False
+    # auto: on where the margin leaves room at home. The test mission's widest home bearing
+    # is 43.7 deg off their mean in a 90 deg camera: inside 45 - 0.5 deg, not 45 - 2 (the
+    # default margin), so auto is off there and says why.
+    default = build_mission(with_(), "m.yaml")
+    assert default.safety.enabled == "auto" and not default.safety_on
+    assert default.safety_off_reason is not None and "43.7 deg" in default.safety_off_reason
+    roomy = build_mission(with_(safety={"margin_deg": 0.5}), "m.yaml")
+    assert roomy.safety_on and roomy.safety_off_reason is None and safety_params(roomy).enabled
+    off = build_mission(with_(safety={"enabled": False}), "m.yaml")
+    assert not off.safety_on and not safety_params(off).enabled
     m = build_mission(with_(safety={"enabled": True, "margin_deg": 3.0, "smoothing_deg": 1.0,
                                     "constraint": "pairwise"}), "m.yaml")
     p = safety_params(m)
     assert p.enabled and p.constraint == "pairwise"
     assert p.margin_rad == pytest.approx(math.radians(3.0))
     assert p.smoothing_rad == pytest.approx(math.radians(1.0))
+
+
+def test_safety_auto_turns_off_where_the_margin_leaves_no_room_and_says_why() -> None:
+    """A margin wider than the room at home: asked for (true), an error; by default (auto),
+    the filter is off and the mission says why (homing check prints it); a mission is never
+    refused for a key it did not set."""
+    from companion.config import safety_params  # noqa: PLC0415
+
+    m = build_mission(with_(safety={"margin_deg": 30.0}), "m.yaml")
+    assert not m.safety_on and not safety_params(m).enabled
+    assert m.safety_off_reason is not None and "leaves no room at home" in m.safety_off_reason
+    assert "safety.margin_deg" in error_of(with_(safety={"enabled": True, "margin_deg": 30.0}))
 
 
 @pytest.mark.parametrize(("safety", "key", "reason"), [
