@@ -166,6 +166,9 @@ def cmd_check(args: argparse.Namespace) -> int:
         print(f"{args.file}: mission OK ({len(mission.landmark_ids)} landmarks, "
               f"{mission.home_bearings.shape[1]}-D)")
     _print_mission(mission)
+    if "start" in raw and world.vehicle.model == "unicycle" and mission.safety_on:
+        print("  (the safety filter is not flown on this world: its unicycle vehicle is driven "
+              "from the field by eq. (unicycle), not by an acceleration)")
     return 0
 
 

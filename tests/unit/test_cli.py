@@ -105,3 +105,11 @@ def test_homing_fly_starts_without_importing_the_simulator(tmp_path: Path) -> No
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                          cwd=tmp_path, check=True)
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_cli_check_says_a_unicycle_world_flies_without_the_safety_filter(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["check", str(CONFIGS / "worlds" / "paper_fig3_unicycle.yaml")]) == 0
+    assert "safety filter is not flown on this world" in capsys.readouterr().out
+    assert main(["check", str(CONFIGS / "worlds" / "four_10m.yaml")]) == 0
+    assert "not flown on this world" not in capsys.readouterr().out
