@@ -372,9 +372,11 @@ class StackedBearingTracker(TrackerParams):
         usable = self._usable(control_time_s)
         rows = np.flatnonzero(usable)
         ids = tuple(self.landmark_ids[i] for i in rows)
-        if not ids:
+        if not ids:  # empty rows, as BearingTracker's: this engine does estimate rates
             return TrackedBearings(stamp_s=control_time_s, landmark_ids=(),
-                                   bearings_ned=np.zeros((0, self._dim)))
+                                   bearings_ned=np.zeros((0, self._dim)),
+                                   rates_ned=np.zeros((0, self._dim)), rate_sigma=np.zeros(0),
+                                   rate_lag_s=np.zeros(0))
         u = stacked_estimate(self._tracks, control_time_s, usable)[rows]
         rates, sigma, lag = stacked_rates(self._tracks, control_time_s, usable, self.rate_psd)
         return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=u,

@@ -81,6 +81,11 @@ def assert_same(frames: list[BearingFrame], k: int, **kwargs: float) -> tuple[in
             assert ta.landmark_ids == tb.landmark_ids
             assert ta.bearings_ned.shape == tb.bearings_ned.shape
             np.testing.assert_allclose(tb.bearings_ned, ta.bearings_ned, rtol=0, atol=1e-9)
+            # The rate outputs too (the safety filter reads them; inf lags compare equal).
+            for got, want in ((tb.rates_ned, ta.rates_ned), (tb.rate_sigma, ta.rate_sigma),
+                              (tb.rate_lag_s, ta.rate_lag_s)):
+                assert got is not None and want is not None and got.shape == want.shape
+                assert np.allclose(got, want, rtol=1e-7, atol=1e-9), (got, want)
             estimated += bool(tb.landmark_ids)
     return used, estimated
 
