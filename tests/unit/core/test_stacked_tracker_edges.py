@@ -194,6 +194,8 @@ def test_a_batch_of_episodes_is_each_episode_run_alone(d: int, n: int) -> None:
             want = ref.estimate(t_ctl)
             rows = [ids.index(lid) for lid in want.landmark_ids]
             assert list(np.flatnonzero(usable[e])) == rows
+            assert want.rates_ned is not None and want.rate_sigma is not None
+            assert want.rate_lag_s is not None
             np.testing.assert_allclose(u[e, rows], want.bearings_ned, rtol=0, atol=1e-9)
             np.testing.assert_allclose(rates[e, rows], want.rates_ned, rtol=1e-7, atol=1e-9)
             np.testing.assert_allclose(sig[e, rows], want.rate_sigma, rtol=1e-7)

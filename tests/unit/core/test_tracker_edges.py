@@ -14,7 +14,7 @@ import pytest
 
 from companion.core.stacked_tracker import StackedBearingTracker
 from companion.core.tracker import BearingTracker
-from companion.core.types import BearingFrame, Detection
+from companion.core.types import BearingFrame, Detection, TrackedBearings
 
 SIGMA = math.radians(0.5)
 
@@ -44,15 +44,21 @@ def hand_r(u: np.ndarray) -> np.ndarray:
     return SIGMA**2 * (np.eye(d) - np.outer(u, u)) + 0.01 * SIGMA**2 * np.outer(u, u)
 
 
+def rate_outputs(tb: TrackedBearings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rates_ned, rate_sigma, rate_lag_s), which both engines always fill."""
+    assert tb.rates_ned is not None and tb.rate_sigma is not None and tb.rate_lag_s is not None
+    return tb.rates_ned, tb.rate_sigma, tb.rate_lag_s
+
+
 def tangent_mean(m: np.ndarray, u: np.ndarray) -> float:
     """Mean of t^T m t over an orthonormal basis of the plane orthogonal to unit u (Gram-Schmidt)."""
-    d = u.shape[0]
+    d = int(u.shape[0])
     basis: list[np.ndarray] = []
     for e in np.eye(d):
         t = e - u * float(u @ e) - sum((float(b @ e) * b for b in basis), np.zeros(d))
         if np.linalg.norm(t) > 1e-6 and len(basis) < d - 1:
             basis.append(t / np.linalg.norm(t))
-    return sum(float(t @ m @ t) for t in basis) / (d - 1)
+    return float(sum(float(t @ m @ t) for t in basis)) / (d - 1)
 
 
 def test_a_new_track_knows_no_rate(engine: Tracker) -> None:
@@ -61,12 +67,12 @@ def test_a_new_track_knows_no_rate(engine: Tracker) -> None:
     tracker = engine(["A"], confirm_frames=1, rate_psd=psd, init_rate_std=rate_std)
     tracker.update(frame(1.0, A=unit(1.0, 2.0, 2.0)))
 
-    got = tracker.estimate(1.25)
+    rates, sigma, lag = rate_outputs(tracker.estimate(1.25))
 
-    np.testing.assert_array_equal(got.rates_ned, [[0.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(rates, [[0.0, 0.0, 0.0]])
     # C = rate_std^2 I has tangent mean rate_std^2; plus rate_psd dt.
-    np.testing.assert_allclose(got.rate_sigma, [math.sqrt(rate_std**2 + psd * 0.25)], rtol=1e-12)
-    np.testing.assert_array_equal(got.rate_lag_s, [math.inf])
+    np.testing.assert_allclose(sigma, np.array([math.sqrt(rate_std**2 + psd * 0.25)]), rtol=1e-12)
+    np.testing.assert_array_equal(lag, [math.inf])
 
 
 def test_a_new_planar_track_knows_no_rate(engine: Tracker) -> None:
@@ -74,11 +80,11 @@ def test_a_new_planar_track_knows_no_rate(engine: Tracker) -> None:
     tracker = engine(["A"], confirm_frames=1, rate_psd=psd, init_rate_std=rate_std)
     tracker.update(frame(0.0, A=unit(0.6, -0.8)))
 
-    got = tracker.estimate(0.25)
+    rates, sigma, lag = rate_outputs(tracker.estimate(0.25))
 
-    np.testing.assert_array_equal(got.rates_ned, [[0.0, 0.0]])
-    np.testing.assert_allclose(got.rate_sigma, [math.sqrt(rate_std**2 + psd * 0.25)], rtol=1e-12)
-    np.testing.assert_array_equal(got.rate_lag_s, [math.inf])
+    np.testing.assert_array_equal(rates, [[0.0, 0.0]])
+    np.testing.assert_allclose(sigma, np.array([math.sqrt(rate_std**2 + psd * 0.25)]), rtol=1e-12)
+    np.testing.assert_array_equal(lag, [math.inf])
 
 
 @pytest.mark.parametrize("d", [2, 3])
@@ -116,11 +122,12 @@ def test_rates_after_a_hand_computed_kalman_step(engine: Tracker, d: int) -> Non
     sigma = math.sqrt(tangent_mean(P[d:, d:], u_hat) + psd * lead)
     lag = tangent_mean(P[:d, :d], u_hat) / tangent_mean(P[:d, d:], u_hat)
 
+    got_rates, got_sigma, got_lag = rate_outputs(got)
     assert got.landmark_ids == ("A",)
     assert float(np.linalg.norm(rate)) > 0.1  # the step moved the bearing: a rate to check
-    np.testing.assert_allclose(got.rates_ned[0], rate, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(got.rate_sigma[0], sigma, rtol=1e-9)
-    np.testing.assert_allclose(got.rate_lag_s[0], lag, rtol=1e-9)
+    np.testing.assert_allclose(got_rates[0], rate, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got_sigma[0], sigma, rtol=1e-9)
+    np.testing.assert_allclose(got_lag[0], lag, rtol=1e-9)
     assert 0.0 < lag < 1.0
 
 
@@ -136,13 +143,14 @@ def test_rate_of_a_bearing_turning_at_a_steady_rate(engine: Tracker) -> None:
     t_ctl = 3.0 + 0.1
 
     got = tracker.estimate(t_ctl)
+    rates, sigma, lag = rate_outputs(got)
 
     assert got.landmark_ids == ("A", "B")
     want = omega * np.array([-math.sin(omega * t_ctl), math.cos(omega * t_ctl), 0.0])
-    np.testing.assert_allclose(got.rates_ned[0], want, atol=0.01 * omega)
-    np.testing.assert_allclose(got.rates_ned[1], [0.0, 0.0, 0.0], atol=1e-9)
-    assert np.all(got.rate_sigma > 0.0) and np.all(got.rate_sigma < 0.1)
-    assert np.all(np.isfinite(got.rate_lag_s)) and np.all(got.rate_lag_s > 0.0)
+    np.testing.assert_allclose(rates[0], want, atol=0.01 * omega)
+    np.testing.assert_allclose(rates[1], np.zeros(3), atol=1e-9)
+    assert np.all(sigma > 0.0) and np.all(sigma < 0.1)
+    assert np.all(np.isfinite(lag)) and np.all(lag > 0.0)
 
 
 def test_no_usable_track_gives_empty_rate_rows_of_the_last_dimension(engine: Tracker) -> None:
