@@ -30,6 +30,10 @@ ROOT = Path(__file__).resolve().parents[2]
 EQUIVALENT = Path(__file__).resolve().parent / "equivalent.md"
 FAILED = {1, 3}  # a test failed (3: pytest's internal error, as mutmut counts it)
 TIMEOUT = {-24, 24, 36, 152, 255}  # ran past its time limit (SIGXCPU): counted as detected
+# SIGKILL: the test run was killed from outside, in practice an endless loop whose memory grew
+# until the kernel killed it (stacked_tracker update__mutmut_39 appends a pass per turn); mutmut
+# calls it "segfault". The tests did not pass: detected, and shown with the timeouts.
+TIMEOUT |= {-9, 137}
 KILLED = FAILED | TIMEOUT
 SURVIVED = 0
 MOCK_RULES = ("sim.autopilot.mock", "sim.autopilot.guidance", "sim.autopilot.commands")
