@@ -42,7 +42,8 @@ RANDOM_WORLD_SEED = 106
 HARSH_START = ([-3.125, 1.944, -10.0], [-0.035, -1.013, 1.177])
 
 
-def _spec(world: World, start: list[float], v0: list[float], law: TunedField) -> EpisodeSpec:
+def _spec(world: World, start: list[float], v0: list[float], law: TunedField | str
+          ) -> EpisodeSpec:
     return EpisodeSpec(world=world, seed=0, start_m=np.array(start),
                        start_velocity_m_s=np.array(v0), noise_deg=0.0, dropout=0.0,
                        velocity_noise_m_s=0.0, law=law, max_time_s=MAX_TIME_S,
@@ -55,6 +56,11 @@ def flown() -> list[dict[str, Any]]:
     specs = [_spec(worlds[name], start, v0, FILTERED_NOGUARD) for name, start, v0, _ in EPISODES]
     harsh = random_world(RANDOM_WORLD_SEED)
     specs += [_spec(harsh, *HARSH_START, law) for law in (FILTERED, UNFILTERED)]
+    # What a user flies: the mission as it stands (law "mission"), whose safety.enabled is
+    # the default auto (on: the margin leaves room at home), and the same mission with the
+    # filter turned off (safety_on False, as `safety: {enabled: false}` gives).
+    off = dataclasses.replace(harsh, mission=dataclasses.replace(harsh.mission, safety_on=False))
+    specs += [_spec(harsh, *HARSH_START, "mission"), _spec(off, *HARSH_START, "mission")]
     return run_many(specs, processes=2)
 
 
@@ -72,7 +78,7 @@ def test_filter_alone_keeps_the_cone_where_the_guardless_field_loses_it(
 
 def test_filter_keeps_the_cone_on_a_recoverable_harsh_start_the_field_breaks(
         flown: list[dict[str, Any]]) -> None:
-    filtered, bare = flown[len(EPISODES):]
+    filtered, bare = flown[len(EPISODES):len(EPISODES) + 2]
     print(f"random world {RANDOM_WORLD_SEED} {HARSH_START}: filtered {filtered['fov_violations']}"
           f" frames out (arrived {filtered['arrived']}), unfiltered {bare['fov_violations']}")
     assert bare["fov_violations"] > 0  # the episode is one where the filter matters
@@ -93,3 +99,14 @@ def test_scalar_and_batched_engines_fly_the_filter_alike() -> None:
     batched = run_many(specs, processes=1, engine="batched")
     assert all(m["safety_ticks"] > 0 for m in scalar)
     assert scalar == batched
+
+
+def test_the_default_mission_flies_the_filter(flown: list[dict[str, Any]]) -> None:
+    """safety.enabled: auto (the default) flies the filter where the margin leaves room: the
+    mission as it stands keeps the cone on the harsh start above, as the robust field with
+    the filter does (the same metrics), and the same mission with the filter off breaks it,
+    as the robust field alone does."""
+    filtered, bare, mission, mission_off = flown[len(EPISODES):]
+    assert random_world(RANDOM_WORLD_SEED).mission.safety.enabled == "auto"
+    assert mission == filtered and mission["safety_ticks"] > 0
+    assert mission_off == bare and mission_off["fov_violations"] > 0
