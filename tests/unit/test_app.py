@@ -290,3 +290,16 @@ def test_safety_filter_acts_between_law_and_setpoint_and_the_status_shows_it() -
     # Without the filter the law lets a landmark leave the cone; with it every one stays.
     assert bare_worst > 0.0
     assert worst <= 0.0
+
+
+def test_the_companion_flies_the_filter_as_its_mission_says() -> None:
+    """`homing fly` with the shipped default mission (safety.enabled: auto, room at home) runs
+    the safety filter between the law and the setpoint; with the paper's mission (false) it
+    does not."""
+    from companion.config import load_mission  # noqa: PLC0415
+
+    clock = Clock()
+    for name, on in (("default.yaml", True), ("px4.yaml", True), ("paper.yaml", False)):
+        mission = load_mission(CONFIGS / "missions" / name)
+        app = Companion(mission, FakeLink(), FakeBus(), mono=clock, wall=clock)
+        assert (app.safety is not None) is on, name
