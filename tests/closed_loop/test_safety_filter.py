@@ -23,6 +23,7 @@ witness (margin >= 0) where the unfiltered field broke the cone and the filtered
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -110,3 +111,22 @@ def test_the_default_mission_flies_the_filter(flown: list[dict[str, Any]]) -> No
     assert random_world(RANDOM_WORLD_SEED).mission.safety.enabled == "auto"
     assert mission == filtered and mission["safety_ticks"] > 0
     assert mission_off == bare and mission_off["fov_violations"] > 0
+
+
+def test_a_narrow_camera_and_a_stiff_law_need_the_filter(tmp_path: Path) -> None:
+    """configs/worlds/sitl_arducopter.yaml (the SITL flights' geometry) with a 76 deg camera
+    and twice the mission's accel_gain: without the filter the vehicle overshoots the landmarks'
+    cone near home, loses them and never arrives; with it (the default, safety.enabled: auto)
+    no landmark leaves the camera and it arrives. ArduCopter SITL did the same both ways
+    (docs/safety.md, "Against the real autopilots")."""
+    text = (WORLDS_DIR / "sitl_arducopter.yaml").read_text()
+    assert "fov_deg: 100" in text
+    (tmp_path / "w.yaml").write_text(text.replace("fov_deg: 100", "fov_deg: 76"))
+    world = load_world(tmp_path / "w.yaml")
+    assert world.mission.safety_on
+    laws = [TunedField("robust", gain_scale=2.0, safety=s) for s in (True, False)]
+    filtered, bare = run_many([EpisodeSpec(world=world, law=law, seed=0, noise_deg=0.0,
+                                           max_time_s=30.0) for law in laws], processes=2)
+    assert bare["fov_violations"] > 0 and not bare["arrived"]
+    assert filtered["fov_violations"] == 0 and filtered["arrived"]
+    assert filtered["safety_ticks"] > 0
