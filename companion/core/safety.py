@@ -66,7 +66,8 @@ across the bearing times 1 / range. Per landmark a scalar Kalman filter on rho_j
   tracker's rate sigma; sigma_w: ``velocity_error_m_s``, the reported velocity's bias and
   noise, which enter the model through P_j w); information |P_j w_f|^2 / noise per tick;
 - rho clipped to [1 / max_range_m, 1 / min_range_m]; a new track starts at
-  1 / ``initial_range_m`` with a variance as wide as that interval.
+  rho0 = 1 / ``initial_range_m`` with variance rho0^2 (a 1-sigma of rho0 itself: as
+  uncertain as the guess).
 
 When the vehicle is still there is no parallax (P_j w = 0): the update adds no
 information, and rho keeps its last value, which is still right, because a still vehicle
