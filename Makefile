@@ -1,38 +1,74 @@
-# Two commands: `make demo` and `make test`. Both create .venv when it is missing.
+# Two commands: `make demo` and `make test`. Both build .venv from uv.lock, the lock file
+# (every package, transitive ones too, at an exact version with its hashes), when it is
+# missing or older than the lock; `make lock` refreshes the lock (docs/development.md).
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed
+# uv itself is the one tool outside the lock: a venv of its own, pinned with hashes.
+UVENV := .uv-tool
+UV := $(UVENV)/bin/uv
+export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
+export UV_PYTHON := $(PY)
+export UV_PYTHON_DOWNLOADS := never
 
-.PHONY: demo test lint typecheck pytest clean mutate
+.PHONY: demo test install install-demo lint typecheck pytest clean mutate lock versions
 
-$(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
-	touch $(STAMP)
+$(UV): .ci/uv-requirements.txt
+	test -x $(UVENV)/bin/python || $(PY) -m venv $(UVENV)
+	$(UVENV)/bin/python -m pip install --quiet --no-deps --require-hashes -r .ci/uv-requirements.txt
+	touch $(UV)
 
-demo: $(STAMP)
+# The test environment: the runtime, every extra and the test tools, exactly as locked.
+$(VENV)/.test: $(UV) uv.lock pyproject.toml
+	$(UV) sync --frozen --extra test
+	rm -f $(VENV)/.demo
+	touch $@
+
+# The demo's: the runtime and the simulator's plots (no test toolchain).
+$(VENV)/.demo: $(UV) uv.lock pyproject.toml
+	$(UV) sync --frozen --extra sim
+	rm -f $(VENV)/.test
+	touch $@
+
+install: $(VENV)/.test
+# A test environment already holds the demo's: reuse it rather than strip it.
+install-demo: $(if $(wildcard $(VENV)/.test),$(VENV)/.test,$(VENV)/.demo)
+
+demo: install-demo
 	$(BIN)/homing demo
 
-lint: $(STAMP)
+versions: install
+	@$(BIN)/python bench/versions.py
+
+lint: install
 	$(BIN)/ruff check companion sim tests bench
 
-typecheck: $(STAMP)
+typecheck: install
 	$(BIN)/mypy --strict companion sim
 	$(BIN)/mypy --strict -p bench.sitl
 
-pytest: $(STAMP)
+pytest: install
 	$(BIN)/python -m pytest -q --durations=15
 
 test: lint typecheck pytest
 
+# Refresh the lock to the newest versions the ranges in pyproject.toml allow (and uv's own
+# pin), then run `make test` and commit uv.lock and .ci/uv-requirements.txt together.
+lock: $(UV)
+	$(UV) lock --upgrade
+	echo 'uv' > $(UVENV)/uv.in
+	$(UV) pip compile --quiet --universal --generate-hashes --upgrade --no-header $(UVENV)/uv.in \
+	    -o $(UVENV)/uv.txt
+	{ echo '# The one tool that is not in uv.lock: uv itself, pinned with its hashes (make lock refreshes it).'; \
+	  cat $(UVENV)/uv.txt; } > .ci/uv-requirements.txt
+	@echo 'lock refreshed: now run make test, then commit uv.lock and .ci/uv-requirements.txt'
+
 # Mutation testing (docs/testing.md), not part of `make test`: long, so niced, one child.
 # MUTANTS narrows it, e.g. make mutate MUTANTS='companion.core.field.*'.
 MUTANTS ?=
-mutate: $(STAMP)
+mutate: install
 	HOMING_MUTATION=1 nice -n 19 $(BIN)/mutmut run --max-children 1 $(MUTANTS)
 	$(BIN)/python tests/mutation/score.py
 
 clean:
-	rm -rf $(VENV)
+	rm -rf $(VENV) $(UVENV)

@@ -15,6 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from companion.core.field import FieldValue
+from companion.core.measurement import angle_between
 from companion.core.types import FloatArray
 
 
@@ -139,7 +140,7 @@ class ArrivalMonitor:
         th = self.thresholds
         assert self._v_star is not None
         n = len(self._t)
-        angle = _angle(fixed_mean(np.sum(self._v, axis=0), n), self._v_star)
+        angle = angle_between(fixed_mean(np.sum(self._v, axis=0), n), self._v_star)
         mean_d = fixed_mean(np.sum(self._d, axis=0), n)
         return angle < th.max_angle_rad and float(np.abs(mean_d).max()) < th.max_delta
 
@@ -158,7 +159,7 @@ class ArrivalMonitor:
         second_v = fixed_mean(v[half:].sum(axis=0), n - half)
         moved = float(np.abs(fixed_mean(d[:half].sum(axis=0), half)
                              - fixed_mean(d[half:].sum(axis=0), n - half)).max())
-        return _angle(first_v, second_v) < STILL_FACTOR * th.max_angle_rad and \
+        return angle_between(first_v, second_v) < STILL_FACTOR * th.max_angle_rad and \
             moved < STILL_FACTOR * th.max_delta
 
     def reset(self) -> None:
@@ -166,12 +167,3 @@ class ArrivalMonitor:
         self._v.clear()
         self._d.clear()
         self._vel.clear()
-
-
-def _angle(a: FloatArray, b: FloatArray) -> float:
-    """Angle between two vectors (rad); pi if either is zero."""
-    na = math.sqrt(float(a @ a))
-    nb = math.sqrt(float(b @ b))
-    if na <= 1e-12 or nb <= 1e-12:
-        return math.pi
-    return math.acos(min(1.0, max(-1.0, float(a @ b) / (na * nb))))

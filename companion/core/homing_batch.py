@@ -380,12 +380,16 @@ class BatchArrivalMonitor:
 
 
 def _angle(a: FloatArray, b: FloatArray) -> FloatArray:
-    """companion.core.homing._angle per row: pi where either vector is (about) zero."""
+    """companion.core.measurement.angle_between per row: atan2(|a x b|, a . b), exactly 0 and pi
+    for parallel and opposite rows; pi where either vector is (about) zero."""
     na = norm_last(a)
     nb = norm_last(b)
     ok = (na > 1e-12) & (nb > 1e-12)
-    cos = dot_last(a, b) / np.where(ok, na * nb, 1.0)
-    out: FloatArray = np.where(ok, np.arccos(np.minimum(1.0, np.maximum(-1.0, cos))), np.pi)
+    if a.shape[-1] == 3:
+        cross = norm_last(np.cross(a, b))
+    else:
+        cross = np.abs(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])
+    out: FloatArray = np.where(ok, np.arctan2(cross, dot_last(a, b)), np.pi)
     return out
 
 

@@ -72,7 +72,31 @@ def mean_bearing(bearings: FloatArray) -> FloatArray:
     """v: the normalised sum of bearings (the gimbal's aim point); zeros if undefined."""
     s = np.asarray(bearings, dtype=np.float64).sum(axis=0)
     n = float(np.linalg.norm(s))
-    return s / n if n > 1e-12 else np.zeros_like(s)
+    out: FloatArray = s / n if n > 1e-12 else np.zeros_like(s)
+    return out
+
+
+def angle_between(a: FloatArray, b: FloatArray) -> float:
+    """Angle (rad, in [0, pi]) between two 2-D or 3-D vectors; pi if either is zero (norm <= 1e-12).
+
+    ``atan2(|a x b|, a . b)``, in plain floats: exact to rounding over the whole range (an
+    ``acos`` of the normalised dot product loses half its digits near 0 and pi, and its
+    rounding depends on the BLAS kernel that computes the dot), exactly 0 for parallel and
+    exactly pi for opposite vectors (each product of the cross term then cancels exactly).
+    """
+    ax, ay, *az = (float(x) for x in a)
+    bx, by, *bz = (float(x) for x in b)
+    if az:
+        a3, b3 = az[0], bz[0]
+        cx, cy, cz = ay * b3 - a3 * by, a3 * bx - ax * b3, ax * by - ay * bx
+        cross = math.sqrt(cx * cx + cy * cy + cz * cz)
+        dot = ax * bx + ay * by + a3 * b3
+        na2, nb2 = ax * ax + ay * ay + a3 * a3, bx * bx + by * by + b3 * b3
+    else:
+        cross = abs(ax * by - ay * bx)
+        dot = ax * bx + ay * by
+        na2, nb2 = ax * ax + ay * ay, bx * bx + by * by
+    return math.pi if na2 <= 1e-24 or nb2 <= 1e-24 else math.atan2(cross, dot)
 
 
 def tangent_basis(u: FloatArray) -> FloatArray:

@@ -15,9 +15,10 @@ import math
 import numpy as np
 import pytest
 
-from companion.core.arrival import ArrivalMonitor, ArrivalThresholds, _angle
+from companion.core.arrival import ArrivalMonitor, ArrivalThresholds
 from companion.core.field import FieldValue
 from companion.core.homing import HomingLaw, HomingParams, HomingStep
+from companion.core.measurement import angle_between as _angle
 from companion.core.types import TrackedBearings
 
 TH = ArrivalThresholds(max_angle_rad=math.radians(1.0), max_delta=0.005, max_speed_m_s=0.2,
@@ -184,18 +185,25 @@ def test_law_arrival_condition_needs_every_landmark_and_a_slow_vehicle() -> None
 # --- Survivors of the mutmut 3 run of 2026-12-16 (tests/mutation/equivalent.md lists the rest).
 
 
-def test_angle_helper_is_pi_for_a_zero_vector_and_survives_rounding() -> None:
-    """The angle between the window's means: pi when either is zero (no direction), and the
-    cosine clipped to [-1, 1]: for these vectors w.w / (|w| |w|) rounds to 1 + 2^-52 and
-    w.(-w) / (|w| |w|) to -1 - 2^-52 (found by a search), which acos refuses."""
+def test_angle_helper_is_pi_for_a_zero_vector_and_exact_at_0_and_pi() -> None:
+    """The angle between the window's means: pi when either is zero (no direction); exactly 0
+    and pi for parallel and opposite vectors, 2-D and 3-D, of any scale (the atan2 form: an acos
+    of w.(-w) / (|w| |w|) rounds to pi - 2e-8 on some BLAS kernels, and acos refuses 1 + 2^-52)."""
     e = np.array([0.0, 0.0, 1.0])
     assert _angle(np.zeros(3), e) == math.pi and _angle(e, np.zeros(3)) == math.pi
+    assert _angle(np.zeros(2), e[:2] + 1.0) == math.pi
     w = np.array([-0.7322673547034516, -0.5442589828573099, -0.31630015636915454])
     assert _angle(w, w) == 0.0
     u = np.array([0.4116305363741328, 1.0425133694426776, -0.12853466294403426])
     assert _angle(u, -u) == math.pi
-    # vectors of norms 1 and 2 sqrt(2), 45 deg apart
+    rng = np.random.default_rng(3)
+    for d in (2, 3):
+        for x in rng.normal(size=(500, d)) * rng.uniform(1e-3, 1e3, (500, 1)):
+            # scaled by powers of 2 (exact), so the rows are exactly parallel or opposite
+            assert _angle(x, 4.0 * x) == 0.0 and _angle(x, -0.5 * x) == math.pi
+    # vectors of norms 1 and 2 sqrt(2), 45 deg apart; a small angle keeps its digits
     assert _angle(np.array([1.0, 0.0, 0.0]), np.array([2.0, 2.0, 0.0])) == pytest.approx(math.pi / 4)
+    assert _angle(np.array([1.0, 0.0]), np.array([1.0, 1e-9])) == pytest.approx(1e-9, rel=1e-12)
 
 
 @pytest.mark.parametrize(("swing_deg", "declared"), [(0.9, True), (1.1, False)])

@@ -19,9 +19,9 @@ import pytest
 
 from companion.core import homing_batch
 from companion.core.aim import Aim
-from companion.core.arrival import _angle as scalar_angle
 from companion.core.homing import HomingLaw
 from companion.core.homing_batch import BatchArrivalMonitor, BatchHomingLaw
+from companion.core.measurement import angle_between as scalar_angle
 from companion.core.types import TrackedBearings
 from tests.unit.core.test_homing_batch import (
     Scene,
@@ -46,13 +46,15 @@ def test_angle_matches_the_scalar_monitors_on_any_vectors() -> None:
 
 
 def test_angle_of_parallel_and_opposite_vectors_is_never_nan() -> None:
-    # a.b / (|a| |b|) rounds past +-1 for some of these: the clip must hold it to [-1, 1].
+    # The atan2 form is exact: the cross term of parallel or opposite rows cancels to 0, whatever
+    # the BLAS kernel does to the dot (an acos of the normalised dot is off by 2e-8 near pi).
     rng = np.random.default_rng(1)
-    a = rng.normal(size=(2000, 3)) * rng.uniform(0.1, 10.0, (2000, 1))
-    for b, want in ((a * 1.0, 0.0), (-a, math.pi)):
-        got = homing_batch._angle(a, b)
-        assert not np.isnan(got).any()
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-6)
+    for d in (2, 3):
+        a = rng.normal(size=(2000, d)) * rng.uniform(0.1, 10.0, (2000, 1))
+        for b, want in ((a * 1.0, 0.0), (-a, math.pi)):
+            got = homing_batch._angle(a, b)
+            assert not np.isnan(got).any()
+            assert (got == want).all()
 
 
 def test_angle_with_a_zero_vector_is_pi() -> None:
