@@ -219,6 +219,25 @@ class Watcher:
                 f"landmarks {seen:<12}  FOV margin {margin} deg")
 
 
+COMPANION_START_LIMIT_S = 120.0
+
+
+def _wait_for_companion(status_sub: Any, fly: subprocess.Popen[bytes], quiet: bool) -> float:
+    """Block until the companion publishes its first status (or exits, or 120 s pass)."""
+    t0 = time.monotonic()
+    next_note = t0 + 5.0
+    while status_sub.latest() is None and fly.poll() is None:
+        now = time.monotonic()
+        if now - t0 > COMPANION_START_LIMIT_S:
+            break
+        if not quiet and now >= next_note:
+            next_note = now + 5.0
+            print(f"homing demo: waiting for the companion to start ({now - t0:.0f} s)",
+                  file=sys.stderr, flush=True)
+        time.sleep(0.05)
+    return time.monotonic() - t0
+
+
 def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | None,
              json_out: Path | None, world_overrides: dict[str, Any] | None = None,
              quiet: bool = False, on_tick: Hook | None = None,
@@ -252,16 +271,23 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
     tty = sys.stderr.isatty()
     with files.sim_log.open("w") as sim_err, files.fly_log.open("w") as fly_err:
         pilot = DemoPilot(pilot_port, world.file.mavlink.flavour)
-        sim = _spawn(["sim", str(files.world), "--truth-out", f"udp:127.0.0.1:{truth_port}",
-                      "--gcs", f"udpout:127.0.0.1:{pilot_port}",
-                      *(chain.sim_args if chain is not None else [])], sim_err)
-        if chain is not None:
-            chain.start()
+        # The companion first, and the simulator's clock only once the companion's loop runs
+        # (its first status): the world's faults and the pilot's script are in simulated
+        # time, and a loaded or slow computer can take many seconds to start a Python process.
         fly = _spawn(["fly", str(files.mission), "--log", str(files.log)], fly_err)
         bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{zen_fly}"], listen=[],
                                    status_key=world.mission.zenoh.status_key),
                        subscribe_bearings=False)
         status_sub = bus.subscribe(world.mission.zenoh.status_key, decode_status)
+        waited_s = _wait_for_companion(status_sub, fly, quiet)
+        if not quiet:
+            print(f"homing demo: companion up after {waited_s:.1f} s; starting the simulator",
+                  file=sys.stderr, flush=True)
+        sim = _spawn(["sim", str(files.world), "--truth-out", f"udp:127.0.0.1:{truth_port}",
+                      "--gcs", f"udpout:127.0.0.1:{pilot_port}",
+                      *(chain.sim_args if chain is not None else [])], sim_err)
+        if chain is not None:
+            chain.start()
         seq = 0
         next_print = 0.0
         done_at: float | None = None

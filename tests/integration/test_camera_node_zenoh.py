@@ -43,7 +43,8 @@ def test_camera_node_frames_decoded_by_bus_subscriber(frame_kind: str) -> None:
     try:
         seq = 0
         start = time.monotonic()
-        while (elapsed := time.monotonic() - start) < 1.5:
+        # Until 45 frames (1.5 s at 30 Hz) are out, however long a loaded machine takes.
+        while node.published < 45 and (elapsed := time.monotonic() - start) < 60.0:
             node(SimTruth(t_s=elapsed, stamp_s=time.time(), position_m=position,
                           velocity_m_s=np.zeros(3), camera_axis_ned=axis))
             got = bus.latest_bearings()
@@ -56,7 +57,7 @@ def test_camera_node_frames_decoded_by_bus_subscriber(frame_kind: str) -> None:
         bus.close()
         node.close()
 
-    assert node.published >= 35  # 30 Hz for 1.5 s, minus the connection set-up
+    assert node.published >= 45
     assert bus.bearings is not None and bus.bearings.rejected == 0
     assert got is not None
     truth = dict(zip(world.landmark_ids, node.camera.truth(position), strict=True))

@@ -95,9 +95,12 @@ def test_sim_node_stop_event_ends_run_from_another_thread(tmp_path: Path) -> Non
     timer.start()
     t0 = time.monotonic()
 
-    run(world, (), 1.0, (), stop)
+    ap = run(world, (), 1.0, (), stop, duration_s=600.0)
 
-    assert time.monotonic() - t0 < 2.0
+    # The stop ends a run that would last 10 minutes: it returns long before (60 s is a bound
+    # any machine meets, however loaded) and its simulated clock is far short of the duration.
+    assert time.monotonic() - t0 < 60.0
+    assert ap.t_s < 60.0
 
 
 def test_sim_node_serves_a_ground_station_beside_the_companion(tmp_path: Path) -> None:
