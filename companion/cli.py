@@ -1,4 +1,4 @@
-"""``homing``: the one console script and its sub-commands (CONTRACT section 2).
+"""``homing``: the one console script and its sub-commands (docs/interfaces.md, "The command").
 
 A bad file or flag gets one line on stderr naming the key and the reason,
 and exit status 2 (argparse does the same for flags).
