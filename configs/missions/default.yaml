@@ -1,4 +1,4 @@
-# The companion's default mission: the robust field (CONTRACT section 3 defaults).
+# The companion's default mission: the robust field (the documented defaults, docs/configuration.md).
 # landmarks / home.bearings / fov_deg match configs/worlds/default.yaml; a world that
 # names this file replaces them with its own truth.
 landmarks: [A, B, C]

@@ -1,4 +1,4 @@
-# The default world (CONTRACT section 4 example): three landmarks on the ground,
+# The default world (the example of docs/usage.md): three landmarks on the ground,
 # home 15 m up (every landmark within fov/2 - 10 deg of the mean home bearing), start
 # 13.7 m away. The contract example (home 10 m up) puts landmark A 47 deg off the mean
 # bearing, outside a 90 deg cone centred by the gimbal rule, so `homing check` refuses it.
@@ -23,7 +23,7 @@ vehicle:
   wind: [0, 0, 0]
   gust: 0.0
   velocity_noise: 0.02
-  # The autopilot's errors, as measured on ArduCopter SITL (CONTRACT section 6): the velocity
+  # The autopilot's errors, as measured on ArduCopter SITL (docs/sitl.md): the velocity
   # estimate's bias (magnitude, seeded direction) and its slow walk; achieved acceleration
   # 1.05 x the command plus a constant offset (magnitude, seeded direction).
   velocity_bias_m_s: 0.03

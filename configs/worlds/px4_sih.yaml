@@ -1,6 +1,6 @@
 # PX4 SITL with its SIH quad (PX4 main of 2026-03), as the mock sees it: the default world's
 # geometry on the PX4 flavour, with the estimation and actuation errors measured there
-# (bench/sitl_flight.py, docs/sitl.md; CONTRACT section 6): hovering still, the reported
+# (bench/sitl_flight.py, docs/sitl.md): hovering still, the reported
 # velocity minus the truth had a mean of 0.06-0.13 m/s and a spread of 0.13 (N), 0.32-0.37
 # (E) and 0.15-0.18 (D) m/s, correlated over seconds (an EKF's error, not white noise); the
 # vehicle itself wandered 0.1-0.25 m/s in Hold; acceleration-only setpoints were not
