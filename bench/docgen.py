@@ -88,10 +88,7 @@ def type_name(t: Any) -> str:
 def _default(f: Any) -> str:
     if f.required:
         return "**required**"
-    if f.default is not msgspec.NODEFAULT:
-        value = f.default
-    else:
-        value = f.default_factory()
+    value = f.default if f.default is not msgspec.NODEFAULT else f.default_factory()
     if isinstance(value, msgspec.Struct):
         return "(section)"
     return f"`{msgspec.json.encode(value).decode()}`"
