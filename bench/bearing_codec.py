@@ -1,4 +1,4 @@
-"""Benchmark: decode time of a 16-detection bearings payload (CONTRACT section 5).
+"""Benchmark: decode time of a 16-detection bearings payload (docs/interfaces.md).
 
 Run: ``.venv/bin/python bench/bearing_codec.py``. Prints microseconds per
 decode for ``ned`` and ``camera`` frames and per encode; asserts nothing.

@@ -6,7 +6,7 @@ Prints two tables and the machine, and saves ``bench/results/latency.json`` and
 
 Every case starts a real ``homing fly`` process (``python -m companion.cli fly
 MISSION --quiet``) and plays both of its peers from this process, everything on
-127.0.0.1 (CONTRACT section 9):
+127.0.0.1 (docs/interfaces.md, network rule):
 
 - the autopilot, on a plain UDP socket bound to 127.0.0.1 speaking MAVLink 2
   through pymavlink's generated dialect object (never ``mavutil``, whose
@@ -16,7 +16,7 @@ MISSION --quiet``) and plays both of its peers from this process, everything on
   SET_POSITION_TARGET_LOCAL_NED is timed on arrival (``time.perf_counter``
   after ``recvmsg``, and the kernel's SO_TIMESTAMPNS receive stamp);
 - the camera, a Zenoh peer (multicast scouting off) connected to the
-  companion's ``tcp/127.0.0.1:Z`` listener, publishing CONTRACT section 5 frames
+  companion's ``tcp/127.0.0.1:Z`` listener, publishing bearing messages (docs/interfaces.md)
   on ``homing/bearings`` at the camera rate: the bearings of every landmark
   from a point 1.5 m beside and 1 m above home (so the companion keeps homing
   and never declares arrival), each perturbed by 0.2 deg of noise, stamped

@@ -88,7 +88,7 @@ class Autopilot:
     def __init__(self, companion_port: int) -> None:
         self.addr = ("127.0.0.1", companion_port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))  # loopback before the first send (CONTRACT 9)
+        self.sock.bind(("127.0.0.1", 0))  # loopback before the first send (docs/interfaces.md, network rule)
         self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
         self.tx = mav.MAVLink(None, 1, 1)
         self.rx = mav.MAVLink(None, 1, 1)

@@ -1,4 +1,4 @@
-"""Reproduce the paper-vs-robust figures of CONTRACT section 7 with the project's lockstep sim.
+"""Reproduce the paper-vs-robust figures of docs/results.md with the project's lockstep sim.
 
     .venv/bin/python bench/paper_vs_robust.py            # both tables (a few minutes on 2 cores)
 

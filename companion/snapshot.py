@@ -1,7 +1,7 @@
 """``homing snapshot --out MISSION.yaml``: record the home bearings at the home spot.
 
 With the vehicle hovering (or standing) still at the spot it should come back
-to, listen on the mission's ``zenoh.bearings_key`` (CONTRACT section 5) for
+to, listen on the mission's ``zenoh.bearings_key`` (docs/interfaces.md) for
 ``--seconds``, average each landmark's bearings
 (:func:`companion.core.snapshot.summarise_snapshot`: normalised mean, RMS
 spread) and write ``landmarks`` and ``home.bearings`` (NED unit vectors) into

@@ -15,7 +15,7 @@ sim (:class:`sim.pilot.DemoPilot`: on PX4 it selects OFFBOARD once the
 companion streams, as a pilot does). It prints a live progress line,
 stops both processes at arrival, at ``max_time_s`` or on Ctrl-C (the
 companion first, with SIGINT, so it brakes with zero-velocity setpoints),
-and leaves no process behind. Then the CONTRACT section 8 metrics, the plot
+and leaves no process behind. Then the docs/interfaces.md metrics, the plot
 (as ``homing simulate`` draws it) and the companion's JSONL log.
 """
 

@@ -1,8 +1,8 @@
 """The demo's pilot: a ground-station link that selects the companion's mode when a pilot would.
 
 On PX4 a vehicle cannot sit in OFFBOARD without a setpoint stream, so it waits in Hold and
-the pilot selects OFFBOARD once the companion streams (as done against PX4 SITL, CONTRACT
-section 6; QGroundControl sends MAV_CMD_DO_SET_MODE). :class:`DemoPilot` does that for
+the pilot selects OFFBOARD once the companion streams (as done against PX4 SITL, docs/sitl.md;
+QGroundControl sends MAV_CMD_DO_SET_MODE). :class:`DemoPilot` does that for
 ``homing demo``: over its own MAVLink endpoint of the simulator (``homing sim --gcs``), on
 PX4 only, it asks for OFFBOARD at most once a second while the companion says WAIT_MODE and
 the autopilot is in Hold (:data:`ENGAGE_FROM`): the start (after the hand-over the companion

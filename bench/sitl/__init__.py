@@ -1,6 +1,6 @@
 """``bench/sitl_flight.py``: fly ``homing fly`` against a real autopilot's SITL and measure it.
 
-One run (docs/sitl.md), every socket on 127.0.0.1 (CONTRACT section 9), one module a job:
+One run (docs/sitl.md), every socket on 127.0.0.1 (docs/interfaces.md, network rule), one module a job:
 
 - :mod:`~bench.sitl.launch`: the SITLs (``--launch`` starts one with its launcher in a fresh
   run directory and kills it at the end; ``--connect`` flies one that runs already), renice;

@@ -4,7 +4,7 @@ At ``--rate-hz`` from the truth (extrapolated with the true velocity to the capt
 through :class:`sim.camera.bearing_camera.Camera` (cone, ``--noise-deg``, ``--dropout``, seeded
 by ``--seed``; its parameters from the world's ``camera`` section by
 :func:`sim.camera.node.camera_params`), stamped with the capture time and published
-``--latency-ms`` later exactly as CONTRACT section 5 (the codec's ``encode_bearings``, frame
+``--latency-ms`` later exactly as docs/interfaces.md says (the codec's ``encode_bearings``, frame
 ``ned``). SITL has no gimbal, so the camera is an ideal one aimed at the mean TRUE bearing
 (the companion's gimbal commands are refused with MAV_RESULT_FAILED and change nothing).
 

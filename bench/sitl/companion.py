@@ -2,7 +2,7 @@
 
 ``python -m companion.cli fly MISSION --log flight.jsonl`` from this interpreter, in its own
 session, stderr to ``fly.stderr.txt``; stopped with SIGINT (it brakes with zero-velocity
-setpoints and exits). Its status comes back on Zenoh (CONTRACT section 5) and is kept with
+setpoints and exits). Its status comes back on Zenoh (docs/interfaces.md) and is kept with
 its receive time: the measures' time 0 is the first status in HOMING.
 """
 

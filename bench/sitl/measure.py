@@ -1,4 +1,4 @@
-"""What a run measured: the CONTRACT section 8 metrics and the SITL measures, from the truth.
+"""What a run measured: the metrics of docs/interfaces.md and the SITL measures, from the truth.
 
 Time 0 is when the companion first reports HOMING. The metrics are computed as ``homing demo``
 computes them (:class:`sim.lockstep.metrics.EpisodeRecorder`); beside them: the time to rest
@@ -160,7 +160,7 @@ def flight_log_tail(path: Path, t_end: float, window_s: float) -> dict[str, Any]
 
 
 def measure(run: RunRecord) -> tuple[dict[str, Any], EpisodeRecorder | None]:
-    """The summary dict (CONTRACT section 8 metrics plus the SITL measures)."""
+    """The summary dict (the docs/interfaces.md metrics plus the SITL measures)."""
     args, world, link, pilot = run.args, run.world, run.link, run.pilot
     statuses = run.statuses.snapshot()
     t0 = next((t for t, s in statuses if s.state == "HOMING"), None)

@@ -43,7 +43,7 @@ from sim.lockstep.metrics import ARRIVAL_SPEED_M_S
 log = logging.getLogger("sitl_flight")
 
 PX4_OFFBOARD_STREAM_S = 1.5
-"""PX4 SITL accepted OFFBOARD and held it after a 1.5 s setpoint stream (/work/shared/sitl/px4.md)."""
+"""PX4 SITL accepted OFFBOARD and held it after a 1.5 s setpoint stream (docs/sitl.md)."""
 
 
 class Pilot:

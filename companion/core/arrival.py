@@ -1,4 +1,4 @@
-"""The bearing-only arrival test (CONTRACT section 3), held for ``hold_s``.
+"""The bearing-only arrival test (docs/configuration.md), held for ``hold_s``.
 
 :class:`ArrivalMonitor` turns the homing law's steps (:class:`companion.core.homing.HomingStep`)
 into the verdict the supervisor acts on; :class:`ArrivalThresholds` are the mission's
@@ -66,7 +66,7 @@ def fixed_mean(total: np.ndarray, count: int) -> FloatArray:
 
 
 class ArrivalMonitor:
-    """The bearing-only arrival test of CONTRACT section 3, held for ``hold_s``.
+    """The bearing-only arrival test of docs/configuration.md, held for ``hold_s``.
 
     Each control step contributes (v, the delta_ij, the reported velocity) while every
     mission landmark is tracked. With ``smoothing="window"`` (the default) arrival is

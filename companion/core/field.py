@@ -15,7 +15,7 @@ u_i* the desired (home) ones, in the same order.
   g_n = max(0, v.v*) b_eps(delta) + b_eps(-delta)                    (eq. flowadj)
 - f = g_t f_t° + g_n f_n°
 
-The general form (CONTRACT section 7), of which the paper is the default case:
+The general form (docs/interfaces.md), of which the paper is the default case:
 over the pairs with distinct desired bearings, delta_min = min delta_ij and
 delta_range = delta_min (``range_proxy="min"``) or the mean of those delta_ij
 (``"mean"``); h = b_eps (``terminal="paper"``) or the saturated ramp
@@ -454,7 +454,7 @@ def navigation_field(
     tangential_gain : float
         c_t > 0 in g_t = min(1, c_t sqrt(1 - v.v*)); 1 is the paper. Near home g_t is
         about c_t theta / sqrt(2) (theta the angle between v and v*), so c_t scales the
-        stiffness of the tangential pull (an extension of CONTRACT section 7).
+        stiffness of the tangential pull (an extension of docs/interfaces.md).
 
     Returns
     -------

@@ -1,6 +1,6 @@
 """The FOV safety filter (issue 13): a control barrier function on the commanded acceleration.
 
-The homing law (the navigation field of CONTRACT section 7 and the damped double
+The homing law (the navigation field of docs/interfaces.md and the damped double
 integrator) knows the camera only through the field's FOV guard, which bounds pairwise
 angles, not the gimbal's cone, and knows nothing of momentum. This module is a separate
 stage between the law's acceleration a_nom and the setpoint: it returns the acceleration

@@ -1,7 +1,7 @@
 """Home-bearing snapshot statistics: frames taken at home -> averaged u_i*, pure.
 
 The vehicle hovers at the home spot while the camera pipeline publishes
-frames; each landmark's desired bearing u_i* (CONTRACT section 3,
+frames; each landmark's desired bearing u_i* (docs/configuration.md,
 ``home.bearings``) is the normalised mean of its unit bearings over the
 window::
 

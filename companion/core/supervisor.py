@@ -18,7 +18,7 @@ Every tick the app builds :class:`Inputs` and calls :meth:`Supervisor.step`;
 the first rule in :data:`RULES` whose source states include the current
 state and whose predicate holds fires (one transition per tick). The
 :class:`Decision` says what to send: acceleration (``ACCEL``), the
-zero-velocity stop of CONTRACT section 6 (``STOP``: an autopilot holds the
+zero-velocity stop of docs/interfaces.md (``STOP``: an autopilot holds the
 last acceleration until its timeout, so braking by acceleration alone
 overshoots), or nothing (``SILENT``); a hand-over intent (hold, land) once; a
 STATUSTEXT for the pilot on every change ("homing: HOLD, bearings lost").

@@ -1,6 +1,6 @@
 """Frozen, slotted value types shared by the core, the codecs and the I/O shell.
 
-Frames and units follow CONTRACT.md: NED (x north, y east, z down), SI units,
+Frames and units follow docs/interfaces.md: NED (x north, y east, z down), SI units,
 radians inside code. Arrays are numpy float64; they are never mutated after
 construction (treat them as read-only).
 """
@@ -55,7 +55,7 @@ class BearingFrame:
 class VelocityReport:
     """Vehicle velocity as reported by the autopilot (LOCAL_POSITION_NED vx, vy, vz).
 
-    The homing law only ever sees velocity, never position (CONTRACT section 6).
+    The homing law only ever sees velocity, never position (docs/interfaces.md).
     """
 
     stamp_s: float

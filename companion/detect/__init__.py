@@ -15,5 +15,5 @@ Layout (the same split as the companion: pure parts, sans-IO codecs, a thin shel
 - :mod:`companion.detect.camera_file` -- the camera file (``homing detect CAMERA.yaml``).
 - :mod:`companion.detect.sources`, :mod:`companion.detect.mavlink_attitude`,
   :mod:`companion.detect.node` -- the I/O shell: frame sources, the MAVLink attitude
-  endpoint, the loop that publishes CONTRACT section 5 frames and the status.
+  endpoint, the loop that publishes docs/interfaces.md frames and the status.
 """

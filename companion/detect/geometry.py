@@ -1,6 +1,6 @@
 """Pure camera geometry: pixels -> unit rays in the optical frame -> NED.
 
-Frames. The optical frame is OpenCV's: x right, y down, z forward (CONTRACT section 5,
+Frames. The optical frame is OpenCV's: x right, y down, z forward (docs/interfaces.md,
 ``frame: camera``). The gimbal frame is MAVLink's FRD: x forward along the optical
 axis, y right, z down; GIMBAL_DEVICE_ATTITUDE_STATUS's quaternion ``q_ned_gimbal``
 rotates gimbal vectors into NED. Hence ``R_ned_camera = R(q_ned_gimbal) M`` with

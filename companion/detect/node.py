@@ -1,4 +1,4 @@
-"""``homing detect CAMERA.yaml``: frames in, CONTRACT section 5 bearings out, on Zenoh.
+"""``homing detect CAMERA.yaml``: frames in, docs/interfaces.md bearings out, on Zenoh.
 
 Per frame: read (:mod:`companion.detect.sources`), detect and measure
 (:class:`~companion.detect.pipeline.BearingPipeline`), take the camera attitude at the

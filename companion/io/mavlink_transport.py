@@ -10,7 +10,7 @@ URL grammar (as ``mavutil.mavlink_connection`` reads it):
 | ``tcpin:HOST:PORT`` | TCP server, one client at a time (a new one replaces it) |
 | ``/dev/ttyX,BAUD`` or ``/dev/ttyX`` (``COMn`` too) | serial port via ``pymavlink.mavutil`` |
 
-Loopback rule (CONTRACT section 9): for a loopback HOST every socket, even one
+Loopback rule (docs/interfaces.md): for a loopback HOST every socket, even one
 that only sends, is bound to 127.0.0.1 before use; pymavlink's own
 ``udpout`` would let the OS bind the wildcard address on its first send, so
 UDP and TCP are plain sockets here. Every call is non-blocking; ``recv``

@@ -6,11 +6,11 @@ One session per process, built from the mission's ``zenoh`` section
     mode: peer | client
     connect: [tcp/127.0.0.1:7447]     # explicit endpoints, Zenoh locator grammar proto/host:port
     listen: []
-    bearings_key: homing/bearings     # CONTRACT section 5 payloads
+    bearings_key: homing/bearings     # docs/interfaces.md payloads
     status_key: homing/status
 
 Multicast scouting is always off (``scouting/multicast/enabled: false``,
-CONTRACT section 9): peers meet only on the endpoints named. A peer whose
+docs/interfaces.md): peers meet only on the endpoints named. A peer whose
 ``connect`` endpoint is not up yet retries every 0.1-1 s, so the companion and
 the simulator may start in either order.
 
@@ -297,7 +297,7 @@ class ZenohBus:
             pub.put(payload)
 
     def publish_status(self, status: StatusMessage) -> None:
-        """Publish the companion's status (CONTRACT section 5) on ``status_key``."""
+        """Publish the companion's status (docs/interfaces.md) on ``status_key``."""
         self.put(self.config.status_key, encode_status(status))
 
     def close(self) -> None:

@@ -1,4 +1,4 @@
-"""Bearings and status on Zenoh (CONTRACT section 5): bytes <-> core types, sans-IO.
+"""Bearings and status on Zenoh (docs/interfaces.md): bytes <-> core types, sans-IO.
 
 Wire format of the bearings key (``zenoh.bearings_key``, UTF-8 JSON)::
 
@@ -132,7 +132,7 @@ def decode_bearings(payload: bytes) -> BearingFrame:
     Parameters
     ----------
     payload
-        The Zenoh sample's bytes (UTF-8 JSON, CONTRACT section 5).
+        The Zenoh sample's bytes (UTF-8 JSON, docs/interfaces.md).
 
     Returns
     -------
@@ -192,7 +192,7 @@ def encode_bearings(
     frame_kind: FrameKind = "ned",
     q_ned_camera: FloatArray | None = None,
 ) -> bytes:
-    """Encode a :class:`BearingFrame` (bearings in NED) as a CONTRACT section 5 payload.
+    """Encode a :class:`BearingFrame` (bearings in NED) as a docs/interfaces.md payload.
 
     Parameters
     ----------
@@ -269,7 +269,7 @@ _STATUS_KEYS = frozenset(_WireStatus.__struct_fields__)
 
 @dataclass(frozen=True, slots=True)
 class StatusMessage:
-    """The companion's status (CONTRACT section 5), published at >= 2 Hz.
+    """The companion's status (docs/interfaces.md), published at >= 2 Hz.
 
     Attributes
     ----------

@@ -5,7 +5,7 @@ Every event is a frozen, slotted dataclass; arrays are NED float64, SI units,
 radians. Only the messages this project reads are mapped; anything else is
 counted and skipped by the codec. ``LocalVelocity`` carries LOCAL_POSITION_NED
 vx, vy, vz only: the position fields are dropped at decode time, so nothing on
-the companion side can read a position (CONTRACT section 6).
+the companion side can read a position (docs/interfaces.md).
 
 Mode tables:
 

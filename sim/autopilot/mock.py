@@ -340,7 +340,7 @@ class MockAutopilot:
                 self.params.boot_mode_reset_s is not None and self._first_contact_s is not None \
                 and now - self._first_contact_s >= self.params.boot_mode_reset_s:
             # ArduCopter SITL: the mode is reset to STABILIZE about 2.5 s after the first
-            # connection; a GUIDED request sent before is lost (measured, CONTRACT 6).
+            # connection; a GUIDED request sent before is lost (measured, docs/interfaces.md).
             self._boot_reset_done = True
             if self.landed and not self.armed:
                 self.enter_mode(GROUND_MODES["ardupilot"])

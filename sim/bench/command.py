@@ -345,7 +345,7 @@ def build_bench(raw: dict[str, Any], source: str, base_dir: Path,
 
 def load_bench(path: str | Path, starts_override: int | None = None,
                first_start: int = 0) -> Bench:
-    """Load and validate a bench file (CONTRACT section 2, ``homing bench``)."""
+    """Load and validate a bench file (docs/interfaces.md, ``homing bench``)."""
     p = Path(path)
     return build_bench(read_yaml(p), str(p), p.resolve().parent, starts_override, first_start)
 

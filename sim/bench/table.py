@@ -3,7 +3,7 @@
 One row per controller and condition (camera noise, dropout, the
 autopilot's errors on or off), over every world and start of the bench:
 
-- ``arrival_rate``: share of episodes with ``arrived`` (CONTRACT section 8,
+- ``arrival_rate``: share of episodes with ``arrived`` (docs/interfaces.md,
   truth within ``arrival_radius_m`` at < 0.2 m/s for 1 s);
 - ``fov_violation_share``: share of episodes with ``fov_violations`` > 0;
 - ``median_time_s``, ``p90_time_s``: of ``time_to_arrival_s`` over the
@@ -180,7 +180,7 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
     Parameters
     ----------
     cases, metrics
-        The episodes' cases and their metrics (CONTRACT section 8), same order.
+        The episodes' cases and their metrics (docs/interfaces.md), same order.
     controllers
         Controller names in the order the rows should follow.
     """

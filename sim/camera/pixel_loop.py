@@ -9,7 +9,7 @@ calibration, and the rays are rotated into NED with the gimbal's true attitude (
 engine's ideal gimbal: roll-free, along the axis the companion commands). The frame
 reaches the tracker ``camera.latency_ms`` later, standing for render + detect time.
 
-Besides the CONTRACT section 8 metrics it counts, per frame, markers that left the image
+Besides the docs/interfaces.md metrics it counts, per frame, markers that left the image
 (a landmark whose centre projects outside the picture or behind the camera: the pixel
 counterpart of ``fov_violations``), detections against markers in the picture, and the
 angle between each published bearing and the truth.

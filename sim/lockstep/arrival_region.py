@@ -1,6 +1,6 @@
 """Where the bearing-only arrival test can pass, in metres, for one world (truth needed).
 
-Bearings have no scale: the test of CONTRACT section 3 (angle(v, v*) below
+Bearings have no scale: the test of docs/configuration.md (angle(v, v*) below
 ``max_angle``, every |delta_ij| below ``max_delta``) bounds a region around home
 whose size grows with the range to the landmarks. This module measures it on the
 truth, noise-free and at rest, along many directions from home: along each

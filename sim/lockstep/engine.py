@@ -148,7 +148,7 @@ def _perfect(world: World) -> World:
 
 @dataclass
 class EpisodeResult:
-    """Metrics (CONTRACT section 8) and, if kept, the trace for a plot."""
+    """Metrics (docs/interfaces.md) and, if kept, the trace for a plot."""
 
     metrics: dict[str, Any]
     trace: Trace

@@ -1,4 +1,4 @@
-"""Homing laws for lockstep experiments: the field presets of CONTRACT section 7 over a
+"""Homing laws for lockstep experiments: the field presets of docs/interfaces.md over a
 mission's gains, and :class:`TunedField` for sweeps.
 
 A law is anything with ``step(tracked, velocity) -> HomingStep`` (:class:`Law`); a
@@ -48,7 +48,7 @@ FIELD_PRESETS: dict[str, dict[str, Any]] = {
     "paper+linear": {"terminal": "linear", "range_proxy": "min", "guard_margin": 0.0,
                      "tangential_gain": 1.0, "integral": _NO_INTEGRAL},
     # An ablation, not a law to fly: the robust field without its FOV guard. With m = inf
-    # the pull branch of CONTRACT section 7 (delta_min >= -m) always holds, which is the
+    # the pull branch of docs/interfaces.md (delta_min >= -m) always holds, which is the
     # field with its repel branch deleted (tests/closed_loop/test_fov_guard.py).
     "robust-noguard": {"terminal": "linear", "range_proxy": "mean", "guard_margin": math.inf},
     # The robust field with the FOV safety filter (issue 13, companion.core.safety) on, with
@@ -61,7 +61,7 @@ FIELD_PRESETS: dict[str, dict[str, Any]] = {
     "robust+enclosing+safety": {"terminal": "linear", "range_proxy": "mean",
                                 "guard_margin": 0.01, "aim": "enclosing"},
 }
-"""Named settings of the general form (CONTRACT section 7) over a mission's gains. The paper's
+"""Named settings of the general form (docs/interfaces.md) over a mission's gains. The paper's
 law and its one-option variants have no integral action (the paper's a = f - lambda_0 v);
 ``robust`` keeps the mission's (on by default); ``robust-no-integral`` drops it (damping on
 the raw reported velocity, nothing to cancel its bias); ``robust-classic`` is the robust field

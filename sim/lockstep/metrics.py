@@ -1,4 +1,4 @@
-"""Episode metrics (CONTRACT section 8), from the truth the simulator knows.
+"""Episode metrics (docs/interfaces.md), from the truth the simulator knows.
 
 The recorder is fed at every control tick (truth position, velocity, the
 commanded acceleration) and at every camera frame (FOV margin and whether a
@@ -180,7 +180,7 @@ class EpisodeRecorder:
             self.error_at_declaration_m = float(np.linalg.norm(position_m - self.home_m))
 
     def finish(self) -> dict[str, Any]:
-        """The CONTRACT section 8 metrics (floats rounded for readability)."""
+        """The docs/interfaces.md metrics (floats rounded for readability)."""
         straight = (
             float(np.linalg.norm(self._start - self.home_m)) if self._start is not None else 0.0
         )
@@ -360,7 +360,7 @@ class BatchRecorder:
             setattr(self, name, getattr(self, name)[rows])
 
     def finish_rows(self, rows: np.ndarray) -> list[dict[str, Any]]:
-        """The CONTRACT section 8 metrics of the episodes ``rows`` (as :meth:`EpisodeRecorder.finish`)."""
+        """The metrics (docs/interfaces.md) of the episodes ``rows``, as :meth:`EpisodeRecorder.finish`."""
         out = []
         for n in np.flatnonzero(rows) if rows.dtype == bool else rows:
             start = self.start[n]

@@ -16,7 +16,7 @@ autopilot (real time), so both loops fly the same vehicle. The velocity the
 autopilot *estimates* (and reports in LOCAL_POSITION_NED, and flies its own
 velocity loops on) is the truth plus a bias and noise: :class:`VelocityEstimate`
 (a constant bias, a slow random walk with a time constant, white noise), as
-measured on ArduCopter and PX4 SITL (CONTRACT section 6). The planar unicycle
+measured on ArduCopter and PX4 SITL (docs/interfaces.md). The planar unicycle
 of eq. (unicycle) is :func:`step_unicycle`.
 """
 
@@ -127,7 +127,7 @@ class VelocityBiasParams:
     """The velocity estimate's bias: ``constant_m_s`` plus an Ornstein-Uhlenbeck walk of
     stationary 1-sigma ``walk_m_s`` per axis and correlation time ``tau_s``.
 
-    Measured hovering still (CONTRACT section 6): ArduCopter SITL 0.022 m/s with the
+    Measured hovering still (docs/interfaces.md): ArduCopter SITL 0.022 m/s with the
     position drifting 1 mm in 30 s; PX4 SITL (SIH) a 20 s mean of up to 0.16 m/s, 5 s
     means swinging up to 0.5 m/s.
     """

@@ -1,4 +1,4 @@
-"""World file (CONTRACT section 4) -> typed, frozen :class:`World`.
+"""World file (docs/configuration.md) -> typed, frozen :class:`World`.
 
 A world is the simulator's truth: landmark positions, home, start, camera,
 vehicle, endpoints. The companion never reads it. The world names a mission
@@ -144,7 +144,7 @@ class Fault(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class WorldFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """The world file exactly as written (CONTRACT section 4)."""
+    """The world file exactly as written (docs/configuration.md)."""
 
     landmarks: dict[str, list[float]]
     home: list[float]

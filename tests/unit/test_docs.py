@@ -5,12 +5,15 @@ links that resolve."""
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import re
 from pathlib import Path
 
 import pytest
 
 from companion.cli import build_parser
+from sim.autopilot.node import parse_args
 
 REPO = Path(__file__).resolve().parents[2]
 README = REPO / "README.md"
@@ -53,17 +56,11 @@ def test_no_file_outside_the_repository_is_cited(path: Path) -> None:
 
 
 def test_no_help_text_cites_a_file_outside_the_repository() -> None:
-    from sim.autopilot.node import parse_args
-
     texts = [build_parser().format_help()]
     texts += [p.format_help() for p in _subcommands().values()]
-    with pytest.raises(SystemExit):
-        import contextlib
-        import io
-
-        buf = io.StringIO()
-        with contextlib.redirect_stdout(buf):
-            parse_args(["--help"])
+    buf = io.StringIO()
+    with pytest.raises(SystemExit), contextlib.redirect_stdout(buf):
+        parse_args(["--help"])
     texts.append(buf.getvalue())
     assert "homing sim" in texts[-1]
     for text in texts:
