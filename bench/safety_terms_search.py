@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,6 +28,10 @@ import companion.core.safety as safety
 from companion.core.safety import SafetyParams
 from sim.bench.batch import run_many
 from sim.lockstep.laws import TunedField
+
+# The episodes are the closed-loop test's own: put the repository on the path so that
+# `.venv/bin/python bench/safety_terms_search.py` finds the tests package (as documented).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tests.closed_loop.test_safety_terms import Dive, _dive, _recovery
 
 
