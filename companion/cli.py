@@ -158,7 +158,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         if region.outer_m > radius:
             print(f"  warning: the arrival test can pass {region.outer_m:.3f} m from home, outside "
                   f"arrival_radius_m {radius:g}: lower arrival.max_angle_deg / max_delta "
-                  "(README, Arrival thresholds)")
+                  "(docs/results.md, Arrival thresholds)")
     else:
         from companion.config import load_mission  # noqa: PLC0415
 

@@ -51,7 +51,7 @@ class FieldConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     guard_margin: NonNegative = 0.01
     # Extension: c_t in g_t = min(1, c_t sqrt(1 - v.v*)); 1 is the paper's g_t. Near home
     # g_t ~ c_t theta / sqrt(2): 3 makes the tangential pull as stiff as the normal one is
-    # with the ramp (measured: T50 9.6 s against 24.7 s, README "Arriving on real autopilots").
+    # with the ramp (measured: T50 9.6 s against 24.7 s, docs/results.md "Arriving on real autopilots").
     tangential_gain: Positive = 3.0
 
 
