@@ -24,7 +24,9 @@ from bench.sitl.errors import SetupError
 
 log = logging.getLogger("sitl_flight")
 
-SITL_DIR = Path("/work/sitl")
+SITL_DIR = Path(os.environ.get("SITL") or Path.home() / "sitl")
+"""Where the SITL builds, their launchers and the run directories are (docs/sitl.md section 1):
+the ``SITL`` environment variable, default ``~/sitl``."""
 
 FLAVOURS = {
     "ardupilot": {"gcs": "tcp:127.0.0.1:5760", "companion": "tcp:127.0.0.1:5762",
