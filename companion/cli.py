@@ -1,4 +1,4 @@
-"""``homing``: the one console script and its sub-commands (CONTRACT section 2).
+"""``homing``: the one console script and its sub-commands (docs/interfaces.md, "The command").
 
 A bad file or flag gets one line on stderr naming the key and the reason,
 and exit status 2 (argparse does the same for flags).
@@ -158,7 +158,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         if region.outer_m > radius:
             print(f"  warning: the arrival test can pass {region.outer_m:.3f} m from home, outside "
                   f"arrival_radius_m {radius:g}: lower arrival.max_angle_deg / max_delta "
-                  "(README, Arrival thresholds)")
+                  "(docs/results.md, Arrival thresholds)")
     else:
         from companion.config import load_mission  # noqa: PLC0415
 
@@ -279,6 +279,12 @@ def _add_detect(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     add_parser(sub)
 
 
+def _add_service(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from companion.service import add_parser  # noqa: PLC0415
+
+    add_parser(sub)
+
+
 def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from sim.bench.command import add_parser  # noqa: PLC0415
 
@@ -294,6 +300,7 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
     _add_simulate,
     _add_bench,
     _add_detect,
+    _add_service,
 ]
 
 
