@@ -279,6 +279,12 @@ def _add_detect(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     add_parser(sub)
 
 
+def _add_certs(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from companion.certs import add_parser  # noqa: PLC0415
+
+    add_parser(sub)
+
+
 def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from sim.bench.command import add_parser  # noqa: PLC0415
 
@@ -294,6 +300,7 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
     _add_simulate,
     _add_bench,
     _add_detect,
+    _add_certs,
 ]
 
 

@@ -100,12 +100,49 @@ class MavlinkConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     setpoint: Literal["accel", "velocity"] = "accel"
 
 
+class ZenohTls(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Zenoh TLS (extension, issue 22; docs/security.md): PEM files, paths as given (relative
+    to the working directory, like ``mavlink.signing_key_file``). Every endpoint must then be
+    a ``tls/`` one. ``mutual``: peers must show a certificate signed by ``ca`` (Zenoh's
+    ``enable_mtls``); ``verify_name``: a connecting node checks the listener's certificate
+    names (its subject alternative names) against the endpoint's host."""
+
+    ca: str
+    cert: str | None = None
+    key: str | None = None
+    mutual: bool = True
+    verify_name: bool = True
+
+
+class ZenohAuth(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Zenoh user-password authentication (extension, issue 22): ``user``/``password`` is who
+    this node is; ``dictionary_file`` (lines ``user:password``) lists the peers it admits."""
+
+    user: str | None = None
+    password: str | None = None
+    dictionary_file: str | None = None
+
+
+class ZenohAccessControl(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Who may publish to this node (extension, issue 22): peers named by their certificate's
+    common name or their user name. Everything but a put or delete from a peer is allowed;
+    puts on ``bearings_key`` only from ``bearings_from``, on ``status_key`` only from
+    ``status_from``, on any other key from nobody."""
+
+    bearings_from: list[str] = msgspec.field(default_factory=lambda: ["camera"])
+    status_from: list[str] = msgspec.field(default_factory=lambda: ["companion"])
+
+
 class ZenohConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     mode: Literal["peer", "client"] = "peer"
     connect: list[str] = msgspec.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
     listen: list[str] = msgspec.field(default_factory=list)
     bearings_key: str = "homing/bearings"
     status_key: str = "homing/status"
+    # Extension (issue 22, docs/security.md): off by default (the loopback simulator).
+    tls: ZenohTls | None = None
+    auth: ZenohAuth | None = None
+    access_control: ZenohAccessControl | None = None
 
 
 class TrackerConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

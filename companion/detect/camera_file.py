@@ -38,6 +38,8 @@ are errors, every error is one line naming the file, the key and the reason::
       connect: [tcp/127.0.0.1:7447]
       listen: []
       bearings_key: homing/bearings
+      tls: {ca: ca.pem, cert: camera.pem, key: camera.key}   # optional (docs/security.md)
+      auth: {user: camera, password: ...}                     # optional
       status_key: homing/detect/status
       status_hz: 2
 """
@@ -51,7 +53,7 @@ from typing import Annotated, Any, Literal
 
 import msgspec
 
-from companion.config import ZenohConfig
+from companion.config import ZenohAuth, ZenohConfig, ZenohTls
 from companion.detect.attitude import AttitudeConfig
 from companion.detect.calibration import load_calibration, make_calibration
 from companion.detect.geometry import Calibration, Model, quat_from_euler
@@ -104,6 +106,10 @@ class DetectZenoh(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     bearings_key: str = "homing/bearings"
     status_key: str = "homing/detect/status"
     status_hz: Annotated[float, msgspec.Meta(gt=0, le=50)] = 2.0
+    # Extension (issue 22, docs/security.md): the mission's tls and auth keys, this node's own
+    # certificate / user (the companion's access_control names it, e.g. camera).
+    tls: ZenohTls | None = None
+    auth: ZenohAuth | None = None
 
 
 class CameraFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -135,7 +141,8 @@ class CameraSetup:
         """The Zenoh session settings in the companion's type (status key is detect's)."""
         z = self.file.zenoh
         return ZenohConfig(mode=z.mode, connect=list(z.connect), listen=list(z.listen),
-                           bearings_key=z.bearings_key, status_key=z.status_key)
+                           bearings_key=z.bearings_key, status_key=z.status_key,
+                           tls=z.tls, auth=z.auth)
 
 
 def _calibration(spec: CalibrationSpec, base: Path, source: str) -> Calibration:

@@ -8,6 +8,9 @@ One session per process, built from the mission's ``zenoh`` section
     listen: []
     bearings_key: homing/bearings     # CONTRACT section 5 payloads
     status_key: homing/status
+    tls: {ca, cert, key, mutual}      # optional: mutual TLS on tls/ endpoints
+    auth: {user, password, dictionary_file}   # optional: user-password
+    access_control: {bearings_from: [camera], status_from: [companion]}   # optional
 
 Multicast scouting is always off (``scouting/multicast/enabled: false``,
 CONTRACT section 9): peers meet only on the endpoints named. A peer whose
@@ -42,6 +45,7 @@ import zenoh
 from companion.config import ZenohConfig
 from companion.core.types import BearingFrame
 from companion.errors import ConfigError, RemoteProtocolError
+from companion.io.zenoh_security import PeerLog, enable_zenoh_log, security_items
 from companion.protocol.bearing_codec import StatusMessage, decode_bearings, encode_status
 
 log = logging.getLogger(__name__)
@@ -56,12 +60,13 @@ JOIN_TIMEOUT_S = 2.0
 
 
 def session_config(config: ZenohConfig) -> zenoh.Config:
-    """A Zenoh config for ``config``: mode, explicit endpoints, multicast scouting off.
+    """A Zenoh config for ``config``: mode, explicit endpoints, multicast scouting off, and
+    the ``tls``, ``auth`` and ``access_control`` sections (:mod:`companion.io.zenoh_security`).
 
     Raises
     ------
     ConfigError
-        An endpoint Zenoh does not accept.
+        An endpoint Zenoh does not accept, or a security section that does not hold together.
     """
     zc = zenoh.Config()
     items: list[tuple[str, Any]] = [
@@ -71,6 +76,7 @@ def session_config(config: ZenohConfig) -> zenoh.Config:
         ("listen/endpoints", list(config.listen)),
         ("connect/retry", {"period_init_ms": 100, "period_max_ms": 1000,
                            "period_increase_factor": 2}),
+        *security_items(config),
     ]
     for key, value in items:
         try:
@@ -238,8 +244,10 @@ class ZenohBus:
         self.config = config
         self._clock = clock
         self._log_interval_s = log_interval_s
+        zc = session_config(config)
+        enable_zenoh_log()
         try:
-            self._session = zenoh.open(session_config(config))
+            self._session = zenoh.open(zc)
         except zenoh.ZError as exc:
             raise ConnectionError(
                 f"zenoh session ({config.mode}, connect {config.connect}, listen "
@@ -249,6 +257,8 @@ class ZenohBus:
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._subscribers: list[LatestSubscriber[Any]] = []
         self._closed = False
+        self.peers = PeerLog(self._session)
+        """Zenoh links opened and closed, with the peers' authenticated names."""
         self.bearings: LatestSubscriber[BearingFrame] | None = None
         atexit.register(self.close)
         if subscribe_bearings:
@@ -285,6 +295,7 @@ class ZenohBus:
 
     def put(self, key: str, payload: bytes) -> None:
         """Publish ``payload`` on ``key`` (express, congestion drop: never blocks long)."""
+        self.peers.poll()
         with self._lock:
             if self._closed:
                 return
@@ -312,6 +323,7 @@ class ZenohBus:
             sub.close()
         for pub in pubs:
             pub.undeclare()  # type: ignore[no-untyped-call]
+        self.peers.close()
         self._session.close()  # type: ignore[no-untyped-call]
         atexit.unregister(self.close)
 

@@ -148,8 +148,9 @@ class ImageCameraNode:
         if publish is None:
             from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
 
-            self._bus = ZenohBus(ZenohConfig(mode="peer", connect=list(world.file.zenoh.connect),
-                                             listen=list(world.file.zenoh.listen)),
+            wz = world.file.zenoh
+            self._bus = ZenohBus(ZenohConfig(mode="peer", connect=list(wz.connect),
+                                             listen=list(wz.listen), tls=wz.tls, auth=wz.auth),
                                  subscribe_bearings=False)
             bus, key = self._bus, self.key
 

@@ -11,7 +11,8 @@ due time, so the delivery delay is quantised to the physics step (5 ms at 200
 Hz) and the caller never blocks.
 
 The Zenoh session listens / connects on the world's ``zenoh`` endpoints
-(default listen ``tcp/127.0.0.1:7447``), multicast scouting off.
+(default listen ``tcp/127.0.0.1:7447``), multicast scouting off, with the world's
+``zenoh.tls`` / ``zenoh.auth`` when given (docs/security.md).
 
 World faults handled here (``faults`` in the world file, times in simulated s):
 ``camera_off`` (no frame captured during the window) and ``occlude``
@@ -123,6 +124,8 @@ class CameraNode:
                 listen=list(world.file.zenoh.listen),
                 bearings_key=self.bearings_key,
                 status_key=world.mission.zenoh.status_key,
+                tls=world.file.zenoh.tls,
+                auth=world.file.zenoh.auth,
             )
             self._bus = ZenohBus(cfg, subscribe_bearings=False)
             bus = self._bus

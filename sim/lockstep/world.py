@@ -21,7 +21,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 import numpy as np
 
-from companion.config import Mission, build_mission
+from companion.config import Mission, ZenohAuth, ZenohTls, build_mission
 from companion.core.control import gimbal_axis
 from companion.core.measurement import bearings_from
 from companion.core.types import FloatArray
@@ -126,6 +126,9 @@ class AutopilotConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 class WorldZenoh(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     listen: list[str] = msgspec.field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
     connect: list[str] = msgspec.field(default_factory=list)
+    # The simulated camera's own Zenoh security (issue 22, docs/security.md): off by default.
+    tls: ZenohTls | None = None
+    auth: ZenohAuth | None = None
 
 
 class Fault(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

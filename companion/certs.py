@@ -1,0 +1,190 @@
+"""``homing certs DIR`` and ``homing keygen FILE``: the key material of a secured vehicle.
+
+``homing certs DIR [--names companion camera ...] [--host H ...] [--days N]`` makes, with
+the ``openssl`` command (run as a subprocess; nothing to install in Python):
+
+- ``DIR/ca.pem`` and ``DIR/ca.key``: a private certificate authority (EC P-256, self-signed,
+  ``basicConstraints CA:TRUE``). Keep ``ca.key`` off the vehicle once the nodes are signed.
+- ``DIR/NAME.pem`` and ``DIR/NAME.key`` for every ``--names`` entry: a certificate signed by
+  that CA whose subject common name is NAME (what the access-control rules match, e.g.
+  ``zenoh.access_control.bearings_from: [camera]``), with the subject alternative names
+  ``--host`` (default ``localhost`` and ``127.0.0.1``; add the vehicle's address or host name:
+  a TLS client checks the name it connects to against them) and both the server and the
+  client extended key usage (a node may listen and connect, mutual TLS).
+
+Private keys are written with mode 0600. Existing files are never overwritten unless
+``--force``.
+
+``homing keygen FILE`` writes a MAVLink 2 signing key: 32 random bytes from the operating
+system (``secrets.token_bytes``), mode 0600, the format ``mavlink.signing_key_file`` reads.
+The same file goes to the autopilot (``SETUP_SIGNING`` from a ground station) and the
+companion.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import os
+import secrets
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+from companion.errors import ConfigError
+
+DEFAULT_NAMES = ("companion", "camera")
+"""The nodes ``homing certs`` signs by default: the companion (``homing fly``) and the camera
+pipeline (``homing detect`` or the simulator's camera)."""
+
+DEFAULT_HOSTS = ("localhost", "127.0.0.1")
+"""Subject alternative names every certificate carries (loopback tests and the simulator)."""
+
+SIGNING_KEY_BYTES = 32
+"""MAVLink 2 signing keys are 32 bytes (SHA-256 secret)."""
+
+
+def _openssl() -> str:
+    exe = shutil.which("openssl")
+    if exe is None:
+        raise ConfigError("openssl: not found on PATH; install it (apt install openssl) and retry")
+    return exe
+
+
+def _run(exe: str, args: Sequence[str]) -> None:
+    proc = subprocess.run([exe, *args], capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
+        raise ConfigError(f"openssl {args[0]}: failed (exit {proc.returncode}): {last}")
+
+
+def _san(hosts: Sequence[str]) -> str:
+    """``subjectAltName`` value for ``hosts``: IP:... for addresses, DNS:... for names."""
+    parts = []
+    for host in hosts:
+        try:
+            parts.append(f"IP:{ipaddress.ip_address(host)}")
+        except ValueError:
+            parts.append(f"DNS:{host}")
+    return ",".join(parts)
+
+
+def _check_name(name: str, what: str) -> None:
+    if not name or not all(c.isalnum() or c in "-_." for c in name) or name.startswith("."):
+        raise ConfigError(f"{what}: {name!r}: use letters, digits, '-', '_' or '.'")
+
+
+def _key(exe: str, path: Path) -> None:
+    old = os.umask(0o077)  # the key is never readable by others, not even for a moment
+    try:
+        _run(exe, ["genpkey", "-algorithm", "EC", "-pkeyopt", "ec_paramgen_curve:P-256",
+                   "-out", str(path)])
+    finally:
+        os.umask(old)
+    path.chmod(0o600)
+
+
+def make_certs(directory: Path, names: Sequence[str] = DEFAULT_NAMES,
+               hosts: Sequence[str] = DEFAULT_HOSTS, days: int = 825,
+               force: bool = False) -> list[Path]:
+    """Make a CA and one signed certificate per name in ``directory`` (module docstring).
+
+    Returns the files written. Raises :class:`ConfigError` (one line) when openssl is
+    missing or fails, a name is not a plain word, or a file exists and ``force`` is off.
+    """
+    if days < 1:
+        raise ConfigError(f"--days: {days}: must be at least 1")
+    if not names:
+        raise ConfigError("--names: give at least one node name")
+    for name in names:
+        _check_name(name, "--names")
+        if name == "ca":
+            raise ConfigError("--names: 'ca' is the authority's own file name; pick another")
+    for host in hosts:
+        _check_name(host.replace(":", ""), "--host")
+    exe = _openssl()
+    directory.mkdir(parents=True, exist_ok=True)
+    targets = [directory / "ca.pem", directory / "ca.key"]
+    targets += [directory / f"{n}{ext}" for n in names for ext in (".pem", ".key")]
+    if not force:
+        taken = [str(p) for p in targets if p.exists()]
+        if taken:
+            raise ConfigError(f"{taken[0]}: exists; pass --force to replace the certificates")
+    ca_pem, ca_key = directory / "ca.pem", directory / "ca.key"
+    _key(exe, ca_key)
+    _run(exe, ["req", "-x509", "-new", "-key", str(ca_key), "-sha256", "-days", str(days),
+               "-subj", "/CN=homing CA", "-out", str(ca_pem),
+               "-addext", "basicConstraints=critical,CA:TRUE",
+               "-addext", "keyUsage=critical,keyCertSign,cRLSign"])
+    ext = ("basicConstraints=critical,CA:FALSE\n"
+           "keyUsage=critical,digitalSignature,keyEncipherment\n"
+           "extendedKeyUsage=serverAuth,clientAuth\n"
+           f"subjectAltName={_san(hosts)}\n")
+    with tempfile.TemporaryDirectory() as tmp:
+        ext_file = Path(tmp) / "node.ext"
+        ext_file.write_text(ext)
+        for name in names:
+            key, pem, csr = directory / f"{name}.key", directory / f"{name}.pem", Path(tmp) / "n.csr"
+            _key(exe, key)
+            _run(exe, ["req", "-new", "-key", str(key), "-subj", f"/CN={name}", "-out", str(csr)])
+            _run(exe, ["x509", "-req", "-in", str(csr), "-CA", str(ca_pem), "-CAkey", str(ca_key),
+                       "-CAcreateserial", "-CAserial", str(Path(tmp) / "ca.srl"), "-sha256",
+                       "-days", str(days), "-extfile", str(ext_file), "-out", str(pem)])
+    return targets
+
+
+def write_signing_key(path: Path, force: bool = False) -> None:
+    """Write 32 random bytes to ``path`` with mode 0600 (created so, never world-readable).
+
+    Raises :class:`ConfigError` if the file exists and ``force`` is off, or it cannot be written.
+    """
+    flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if force else os.O_EXCL)
+    try:
+        fd = os.open(path, flags, 0o600)
+    except FileExistsError:
+        raise ConfigError(f"{path}: exists; pass --force to replace the key") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    with os.fdopen(fd, "wb") as f:
+        os.fchmod(f.fileno(), 0o600)  # --force on an existing file keeps its old mode otherwise
+        f.write(secrets.token_bytes(SIGNING_KEY_BYTES))
+
+
+def cmd_certs(args: argparse.Namespace) -> int:
+    """``homing certs DIR``: print the files written, exit 0."""
+    hosts = list(DEFAULT_HOSTS) + [h for h in args.host if h not in DEFAULT_HOSTS]
+    for path in make_certs(args.dir, args.names, hosts, args.days, args.force):
+        print(path)
+    return 0
+
+
+def cmd_keygen(args: argparse.Namespace) -> int:
+    """``homing keygen FILE``: write the key, print its path, exit 0."""
+    write_signing_key(args.file, args.force)
+    print(args.file)
+    return 0
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """The ``homing certs`` and ``homing keygen`` sub-commands."""
+    p = sub.add_parser("certs", help="make a CA and per-node TLS certificates for Zenoh",
+                       description="Make a private certificate authority and one certificate "
+                       "per node (common name = node name) for Zenoh mutual TLS, with openssl. "
+                       "See docs/security.md.")
+    p.add_argument("dir", type=Path, help="output directory (created if missing)")
+    p.add_argument("--names", nargs="+", default=list(DEFAULT_NAMES), metavar="NAME",
+                   help="node names to sign (default: companion camera)")
+    p.add_argument("--host", action="append", default=[], metavar="HOST",
+                   help="extra subject alternative name (the vehicle's IP or host name); "
+                        "localhost and 127.0.0.1 are always included; repeatable")
+    p.add_argument("--days", type=int, default=825, help="validity in days (default 825)")
+    p.add_argument("--force", action="store_true", help="replace existing files")
+    p.set_defaults(func=cmd_certs)
+    k = sub.add_parser("keygen", help="write a 32-byte MAVLink 2 signing key (mode 0600)",
+                       description="Write a random 32-byte MAVLink 2 signing key for "
+                       "mavlink.signing_key_file and the autopilot. See docs/security.md.")
+    k.add_argument("file", type=Path, help="key file to create")
+    k.add_argument("--force", action="store_true", help="replace an existing file")
+    k.set_defaults(func=cmd_keygen)
