@@ -179,7 +179,7 @@ class PeerLog:
         """Authenticated names of the links opened, in order (the last 100)."""
         self._lock = threading.Lock()
         self._listener = session.info.declare_link_events_listener(
-            zenoh.handlers.RingChannel(EVENT_RING))
+            zenoh.handlers.RingChannel(EVENT_RING), history=True)  # links open already too
         self._handler = self._listener.handler
 
     def poll(self) -> None:

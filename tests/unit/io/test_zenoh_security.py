@@ -119,9 +119,9 @@ def test_half_tls_is_refused(pem: dict[str, str], tls: dict[str, str], match: st
 
 def test_access_control_without_names_to_match_is_refused(pem: dict[str, str]) -> None:
     # Over plain tcp/ no peer carries a certificate or user name: no camera could be allowed.
-    with pytest.raises(ConfigError, match="zenoh.access_control: names peers"):
+    with pytest.raises(ConfigError, match=r"zenoh\.access_control: names peers"):
         session_config(ZenohConfig(access_control=ZenohAccessControl()))
-    with pytest.raises(ConfigError, match="zenoh.access_control: names peers"):
+    with pytest.raises(ConfigError, match=r"zenoh\.access_control: names peers"):
         session_config(tls_cfg(pem, tls=ZenohTls(ca=pem["ca.pem"], cert=pem["node.pem"],
                                                    key=pem["node.key"], mutual=False),
                                access_control=ZenohAccessControl()))
