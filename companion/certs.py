@@ -17,18 +17,22 @@ Private keys are written with mode 0600. Existing files are never overwritten un
 
 ``homing keygen FILE`` writes a MAVLink 2 signing key: 32 random bytes from the operating
 system (``secrets.token_bytes``), mode 0600, the format ``mavlink.signing_key_file`` reads.
-The same file goes to the autopilot (``SETUP_SIGNING`` from a ground station) and the
-companion.
+``--passphrase`` instead reads a passphrase (one line on stdin, or a prompt on a terminal)
+and writes its SHA-256, the key MAVProxy's ``signing setup PASSPHRASE`` gives the autopilot.
+The same key goes to the autopilot and the companion.
 """
 
 from __future__ import annotations
 
 import argparse
+import getpass
+import hashlib
 import ipaddress
 import os
 import secrets
 import shutil
 import subprocess
+import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -135,11 +139,17 @@ def make_certs(directory: Path, names: Sequence[str] = DEFAULT_NAMES,
     return targets
 
 
-def write_signing_key(path: Path, force: bool = False) -> None:
-    """Write 32 random bytes to ``path`` with mode 0600 (created so, never world-readable).
+def write_signing_key(path: Path, force: bool = False, passphrase: str | None = None) -> None:
+    """Write a 32-byte key to ``path`` with mode 0600 (created so, never world-readable):
+    random bytes, or the SHA-256 of ``passphrase`` (UTF-8) when given.
 
-    Raises :class:`ConfigError` if the file exists and ``force`` is off, or it cannot be written.
+    Raises :class:`ConfigError` if the file exists and ``force`` is off, the passphrase is
+    empty, or the file cannot be written.
     """
+    if passphrase is not None and not passphrase:
+        raise ConfigError("--passphrase: empty passphrase")
+    key = (secrets.token_bytes(SIGNING_KEY_BYTES) if passphrase is None
+           else hashlib.sha256(passphrase.encode()).digest())
     flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if force else os.O_EXCL)
     try:
         fd = os.open(path, flags, 0o600)
@@ -149,7 +159,7 @@ def write_signing_key(path: Path, force: bool = False) -> None:
         raise ConfigError(f"{path}: cannot write: {exc.strerror or exc}") from None
     with os.fdopen(fd, "wb") as f:
         os.fchmod(f.fileno(), 0o600)  # --force on an existing file keeps its old mode otherwise
-        f.write(secrets.token_bytes(SIGNING_KEY_BYTES))
+        f.write(key)
 
 
 def cmd_certs(args: argparse.Namespace) -> int:
@@ -162,7 +172,11 @@ def cmd_certs(args: argparse.Namespace) -> int:
 
 def cmd_keygen(args: argparse.Namespace) -> int:
     """``homing keygen FILE``: write the key, print its path, exit 0."""
-    write_signing_key(args.file, args.force)
+    phrase = None
+    if args.passphrase:
+        phrase = (getpass.getpass("passphrase: ") if sys.stdin.isatty()
+                  else sys.stdin.readline().rstrip("\r\n"))
+    write_signing_key(args.file, args.force, phrase)
     print(args.file)
     return 0
 
@@ -186,5 +200,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                        description="Write a random 32-byte MAVLink 2 signing key for "
                        "mavlink.signing_key_file and the autopilot. See docs/security.md.")
     k.add_argument("file", type=Path, help="key file to create")
+    k.add_argument("--passphrase", action="store_true",
+                   help="the SHA-256 of a passphrase read from stdin (MAVProxy's 'signing "
+                        "setup PASSPHRASE' key) instead of random bytes")
     k.add_argument("--force", action="store_true", help="replace an existing file")
     k.set_defaults(func=cmd_keygen)

@@ -104,3 +104,18 @@ def test_keygen_writes_32_random_bytes_owner_only(tmp_path: Path,
     assert main(["keygen", str(a), "--force"]) == 0
     assert a.read_bytes() != old and stat.S_IMODE(a.stat().st_mode) == 0o600
     capsys.readouterr()
+
+
+def test_keygen_from_a_passphrase_is_mavproxys_key(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    import io  # noqa: PLC0415
+
+    monkeypatch.setattr("sys.stdin", io.StringIO("correct horse\n"))
+    assert main(["keygen", str(tmp_path / "k"), "--passphrase"]) == 0
+    # MAVProxy's signing module: key = sha256(passphrase); the digest of "correct horse"
+    # from `printf 'correct horse' | openssl dgst -sha256`:
+    expected = bytes.fromhex(
+        "4104d36f8da2c254349f85836793ebe029e0c957063a34c91c2e9203187b5631")
+    assert (tmp_path / "k").read_bytes() == expected
+    with pytest.raises(ConfigError, match="empty passphrase"):
+        certs.write_signing_key(tmp_path / "e", passphrase="")
