@@ -282,3 +282,34 @@ def test_access_control_on_a_status_reader_takes_status_from_the_companion_only(
     time.sleep(0.2)
     with lock:
         assert "FORGED" not in states
+
+
+@pytest.mark.parametrize("signed_by_our_ca", [True, False])
+def test_the_camera_file_tls_reaches_the_detect_session(pki: Pki, stack: ExitStack,
+                                                        signed_by_our_ca: bool) -> None:
+    """``homing detect`` opens its bus from the camera file (``CameraSetup.zenoh``): its
+    ``zenoh.tls`` is what the companion checks."""
+    from companion.detect.camera_file import build_camera  # noqa: PLC0415
+    from tests.unit.detect.test_camera_file import CONFIGS, INLINE  # noqa: PLC0415
+
+    port = free_port(socket.SOCK_STREAM)
+    bus, rec = companion_bus(stack, port, "tls", tls=pki.tls("companion"),
+                             access_control=ZenohAccessControl(bearings_from=["camera"]))
+    certs_dir = pki.good if signed_by_our_ca else pki.other
+    tls = {"ca": str(pki.good / "ca.pem"), "cert": str(certs_dir / "camera.pem"),
+           "key": str(certs_dir / "camera.key")}
+    setup = build_camera({**INLINE, "zenoh": {"connect": [f"tls/127.0.0.1:{port}"],
+                                              "bearings_key": BEARINGS, "tls": tls}},
+                         "cam.yaml", CONFIGS)
+    detect = Publisher(setup.zenoh, CAMERA_STAMPS)
+    stack.callback(detect.close)
+
+    if signed_by_our_ca:
+        assert wait_until(lambda: rec.seen(is_camera))
+        bus.peers.poll()  # the companion polls on every status put
+        assert bus.peers.names == ["camera"]
+    else:
+        assert wait_until(lambda: detect.sent >= 100)
+        time.sleep(0.5)
+        bus.peers.poll()
+        assert not rec.stamps and bus.peers.opened == 0

@@ -142,13 +142,11 @@ def test_mission_and_camera_files_carry_the_keys() -> None:
     with pytest.raises(msgspec.ValidationError, match="unknown field"):
         msgspec.convert({"tls": {"ca": "c", "certificate": "p"}}, ZenohConfig)
 
-    from companion.detect.camera_file import CameraFile, CameraSetup  # noqa: PLC0415
+    from companion.detect.camera_file import build_camera  # noqa: PLC0415
+    from tests.unit.detect.test_camera_file import CONFIGS, INLINE  # noqa: PLC0415
 
-    cam = msgspec.convert({"source": "0", "calibration": {"file": "c.yaml"},
-                           "markers": {"dictionary": "apriltag_36h11", "ids": {0: "A"}},
-                           "zenoh": {"tls": {"ca": "c", "cert": "p", "key": "k"},
-                                     "auth": {"user": "camera", "password": "pw"}}},
-                          CameraFile, strict=False)
-    setup = CameraSetup(cam, "cam.yaml", None, {}, None)  # type: ignore[arg-type]
+    setup = build_camera({**INLINE, "zenoh": {"tls": {"ca": "c", "cert": "p", "key": "k"},
+                                              "auth": {"user": "camera", "password": "pw"}}},
+                         "cam.yaml", CONFIGS)
     assert setup.zenoh.tls == ZenohTls(ca="c", cert="p", key="k")
     assert setup.zenoh.auth == ZenohAuth(user="camera", password="pw")
