@@ -17,7 +17,7 @@ def test_cli_help_lists_every_subcommand(capsys: pytest.CaptureFixture[str]) -> 
         main(["--help"])
     assert info.value.code == 0
     out = capsys.readouterr().out
-    for name in ("fly", "sim", "demo", "simulate", "snapshot", "check", "bench"):
+    for name in ("fly", "sim", "demo", "simulate", "snapshot", "check", "bench", "certs", "keygen"):
         assert name in out
 
 
