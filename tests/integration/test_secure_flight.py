@@ -12,6 +12,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -76,10 +77,11 @@ def run_flight(tmp: Path, camera_pki: Path, pki: Path) -> tuple[int | None, list
                                cwd=REPO, stdout=subprocess.DEVNULL, stderr=sim_err)
         fly = subprocess.Popen([*cmd, "fly", str(mission), "--log", str(log)],
                                cwd=REPO, stdout=subprocess.DEVNULL, stderr=fly_err)
+        end = time.monotonic() + FLIGHT_TIMEOUT_S
         try:
-            code: int | None = fly.wait(timeout=FLIGHT_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            code = None
+            while fly.poll() is None and sim.poll() is None and time.monotonic() < end:
+                time.sleep(0.1)  # a simulator that died (e.g. its TLS listener) ends the wait
+            code = fly.poll()
         finally:
             for proc in (fly, sim):
                 if proc.poll() is None:
@@ -102,6 +104,6 @@ def test_tls_camera_and_signed_mavlink_fly_to_arrival(tmp_path: Path) -> None:
     make_certs(pki, ["companion", "camera"])
     code, records, err = run_flight(tmp_path, pki, pki)
 
-    assert code == 0, err
+    assert code == 0, err + (tmp_path / "sim.err").read_text()
     assert ("HOMING", "ARRIVED", "arrived") in transitions(records), err
     assert "authenticated as camera" in err  # the companion logged the peer it admitted
