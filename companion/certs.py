@@ -12,8 +12,10 @@ the ``openssl`` command (run as a subprocess; nothing to install in Python):
   a TLS client checks the name it connects to against them) and both the server and the
   client extended key usage (a node may listen and connect, mutual TLS).
 
-Private keys are written with mode 0600. Existing files are never overwritten unless
-``--force``.
+A CA already in DIR (``ca.pem`` and ``ca.key``) is reused, so a node added later
+(``homing certs DIR --names ground``) is signed by the same authority; ``--new-ca`` replaces it
+(every node must then be signed again). Private keys are written with mode 0600. A node's
+existing files are never overwritten unless ``--force``.
 
 ``homing keygen FILE`` writes a MAVLink 2 signing key: 32 random bytes from the operating
 system (``secrets.token_bytes``), mode 0600, the format ``mavlink.signing_key_file`` reads.
@@ -92,11 +94,13 @@ def _key(exe: str, path: Path) -> None:
 
 def make_certs(directory: Path, names: Sequence[str] = DEFAULT_NAMES,
                hosts: Sequence[str] = DEFAULT_HOSTS, days: int = 825,
-               force: bool = False) -> list[Path]:
-    """Make a CA and one signed certificate per name in ``directory`` (module docstring).
+               force: bool = False, new_ca: bool = False) -> list[Path]:
+    """One signed certificate per name in ``directory``, by the CA there (made first if
+    there is none, or if ``new_ca``) (module docstring).
 
     Returns the files written. Raises :class:`ConfigError` (one line) when openssl is
-    missing or fails, a name is not a plain word, or a file exists and ``force`` is off.
+    missing or fails, a name is not a plain word, half a CA is there, or a node's file
+    exists and ``force`` is off.
     """
     if days < 1:
         raise ConfigError(f"--days: {days}: must be at least 1")
@@ -110,18 +114,22 @@ def make_certs(directory: Path, names: Sequence[str] = DEFAULT_NAMES,
         _check_name(host.replace(":", ""), "--host")
     exe = _openssl()
     directory.mkdir(parents=True, exist_ok=True)
-    targets = [directory / "ca.pem", directory / "ca.key"]
-    targets += [directory / f"{n}{ext}" for n in names for ext in (".pem", ".key")]
+    ca_pem, ca_key = directory / "ca.pem", directory / "ca.key"
+    make_ca = new_ca or not (ca_pem.exists() or ca_key.exists())
+    if not make_ca and not (ca_pem.exists() and ca_key.exists()):
+        half = ca_key if ca_pem.exists() else ca_pem
+        raise ConfigError(f"{half}: missing beside its pair; restore it or pass --new-ca")
+    nodes = [directory / f"{n}{ext}" for n in names for ext in (".pem", ".key")]
     if not force:
-        taken = [str(p) for p in targets if p.exists()]
+        taken = [str(p) for p in nodes if p.exists()]
         if taken:
             raise ConfigError(f"{taken[0]}: exists; pass --force to replace the certificates")
-    ca_pem, ca_key = directory / "ca.pem", directory / "ca.key"
-    _key(exe, ca_key)
-    _run(exe, ["req", "-x509", "-new", "-key", str(ca_key), "-sha256", "-days", str(days),
-               "-subj", "/CN=homing CA", "-out", str(ca_pem),
-               "-addext", "basicConstraints=critical,CA:TRUE",
-               "-addext", "keyUsage=critical,keyCertSign,cRLSign"])
+    if make_ca:
+        _key(exe, ca_key)
+        _run(exe, ["req", "-x509", "-new", "-key", str(ca_key), "-sha256", "-days", str(days),
+                   "-subj", "/CN=homing CA", "-out", str(ca_pem),
+                   "-addext", "basicConstraints=critical,CA:TRUE",
+                   "-addext", "keyUsage=critical,keyCertSign,cRLSign"])
     ext = ("basicConstraints=critical,CA:FALSE\n"
            "keyUsage=critical,digitalSignature,keyEncipherment\n"
            "extendedKeyUsage=serverAuth,clientAuth\n"
@@ -133,10 +141,11 @@ def make_certs(directory: Path, names: Sequence[str] = DEFAULT_NAMES,
             key, pem, csr = directory / f"{name}.key", directory / f"{name}.pem", Path(tmp) / "n.csr"
             _key(exe, key)
             _run(exe, ["req", "-new", "-key", str(key), "-subj", f"/CN={name}", "-out", str(csr)])
+            serial = f"0x{secrets.randbits(63) | 1 << 62:x}"  # unique across runs of one CA
             _run(exe, ["x509", "-req", "-in", str(csr), "-CA", str(ca_pem), "-CAkey", str(ca_key),
-                       "-CAcreateserial", "-CAserial", str(Path(tmp) / "ca.srl"), "-sha256",
-                       "-days", str(days), "-extfile", str(ext_file), "-out", str(pem)])
-    return targets
+                       "-set_serial", serial, "-sha256", "-days", str(days),
+                       "-extfile", str(ext_file), "-out", str(pem)])
+    return ([ca_pem, ca_key] if make_ca else []) + nodes
 
 
 def write_signing_key(path: Path, force: bool = False, passphrase: str | None = None) -> None:
@@ -165,7 +174,7 @@ def write_signing_key(path: Path, force: bool = False, passphrase: str | None = 
 def cmd_certs(args: argparse.Namespace) -> int:
     """``homing certs DIR``: print the files written, exit 0."""
     hosts = list(DEFAULT_HOSTS) + [h for h in args.host if h not in DEFAULT_HOSTS]
-    for path in make_certs(args.dir, args.names, hosts, args.days, args.force):
+    for path in make_certs(args.dir, args.names, hosts, args.days, args.force, args.new_ca):
         print(path)
     return 0
 
@@ -194,7 +203,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                    help="extra subject alternative name (the vehicle's IP or host name); "
                         "localhost and 127.0.0.1 are always included; repeatable")
     p.add_argument("--days", type=int, default=825, help="validity in days (default 825)")
-    p.add_argument("--force", action="store_true", help="replace existing files")
+    p.add_argument("--force", action="store_true", help="replace the nodes' existing files")
+    p.add_argument("--new-ca", action="store_true",
+                   help="make a new CA even if DIR has one (re-sign every node)")
     p.set_defaults(func=cmd_certs)
     k = sub.add_parser("keygen", help="write a 32-byte MAVLink 2 signing key (mode 0600)",
                        description="Write a random 32-byte MAVLink 2 signing key for "

@@ -73,6 +73,27 @@ def test_existing_files_are_kept_without_force(tmp_path: Path) -> None:
     assert (tmp_path / "camera.pem").read_bytes() != before
 
 
+def test_a_node_added_later_is_signed_by_the_same_ca(tmp_path: Path) -> None:
+    certs.make_certs(tmp_path, ["camera"])
+    ca = (tmp_path / "ca.pem").read_bytes()
+
+    written = certs.make_certs(tmp_path, ["ground"])
+    assert (tmp_path / "ca.pem").read_bytes() == ca and tmp_path / "ca.pem" not in written
+    for name in ("camera", "ground"):
+        ok = openssl("verify", "-CAfile", str(tmp_path / "ca.pem"), str(tmp_path / f"{name}.pem"))
+        assert ok.returncode == 0, ok.stderr
+    serials = {openssl("x509", "-in", str(tmp_path / f"{n}.pem"), "-noout", "-serial").stdout
+               for n in ("camera", "ground")}
+    assert len(serials) == 2
+    certs.make_certs(tmp_path, ["ground"], force=True, new_ca=True)
+    assert (tmp_path / "ca.pem").read_bytes() != ca
+    stale = openssl("verify", "-CAfile", str(tmp_path / "ca.pem"), str(tmp_path / "camera.pem"))
+    assert stale.returncode != 0  # signed by the old CA
+    (tmp_path / "ca.key").unlink()
+    with pytest.raises(ConfigError, match=r"ca\.key: missing beside its pair"):
+        certs.make_certs(tmp_path, ["other"])
+
+
 def test_missing_openssl_is_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                      capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setattr(certs.shutil, "which", lambda name: None)
