@@ -175,7 +175,7 @@ def prove_refused(bus: ZenohBus, rec: Recorder, intruders: list[Publisher],
     assert rec.seen(is_camera) and not rec.seen(is_intruder)
     got = bus.wait_bearings(0, 0.0)
     assert got is not None and is_camera(got.value.stamp_s)
-    return None
+    assert camera.sent > 0
 
 
 def test_mutual_tls_delivers_the_signed_camera_only(pki: Pki, stack: ExitStack) -> None:

@@ -72,7 +72,6 @@ def test_access_control_only_lets_the_named_peers_put(pem: dict[str, str]) -> No
                   access_control=ZenohAccessControl(bearings_from=["cam1", "cam2"],
                                                     status_from=[]))
     acl = get(session_config(cfg), "access_control")
-    rules = {r["id"]: r for r in acl["rules"]}
     subjects = {s["id"]: s for s in acl["subjects"]}
     policies = {p["id"]: p for p in acl["policies"]}
 
@@ -80,7 +79,7 @@ def test_access_control_only_lets_the_named_peers_put(pem: dict[str, str]) -> No
     # A put into this node: only on the bearings key, only from the cameras.
     ins = [r for r in acl["rules"] if "put" in r["messages"] and "ingress" in r["flows"]]
     assert [r["key_exprs"] for r in ins] == [["v/bearings"]]
-    granted = {n for p in policies.values() if rules[ins[0]["id"]]["id"] in p["rules"]
+    granted = {n for p in policies.values() if ins[0]["id"] in p["rules"]
                for s in p["subjects"] for n in (subjects[s]["cert_common_names"] or [])
                + (subjects[s]["usernames"] or [])}
     assert granted == {"cam1", "cam2"}
