@@ -11,7 +11,7 @@ export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
 export UV_PYTHON := $(PY)
 export UV_PYTHON_DOWNLOADS := never
 
-.PHONY: demo test install install-demo lint typecheck pytest clean mutate lock versions
+.PHONY: demo test test-busy install install-demo lint typecheck pytest clean mutate lock versions
 
 $(UV): .ci/uv-requirements.txt
 	test -x $(UVENV)/bin/python || $(PY) -m venv $(UVENV)
@@ -51,6 +51,10 @@ pytest: install
 	$(BIN)/python -m pytest -q --durations=15
 
 test: lint typecheck pytest
+
+# make test with every core kept busy by a loop beside it (a slow, loaded machine).
+test-busy:
+	bash .ci/busy-test
 
 # Refresh the lock to the newest versions the ranges in pyproject.toml allow (and uv's own
 # pin), then run `make test` and commit uv.lock and .ci/uv-requirements.txt together.

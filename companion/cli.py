@@ -285,6 +285,12 @@ def _add_service(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     add_parser(sub)
 
 
+def _add_certs(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from companion.certs import add_parser  # noqa: PLC0415
+
+    add_parser(sub)
+
+
 def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from sim.bench.command import add_parser  # noqa: PLC0415
 
@@ -301,6 +307,7 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
     _add_bench,
     _add_detect,
     _add_service,
+    _add_certs,
 ]
 
 
