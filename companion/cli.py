@@ -20,10 +20,16 @@ EXIT_BAD_INPUT = 2
 
 
 def _add_check(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    p = sub.add_parser("check", help="validate a mission or world file and print derived values",
-                       description="Validate a mission, world or bench file; print the eps "
-                       "bound, the chosen eps, the desired pairwise angles and the chosen pair.")
-    p.add_argument("file", type=Path, help="mission or world YAML file")
+    p = sub.add_parser("check", help="validate a mission, world, bench or camera file",
+                       description="Validate a mission, world, bench or camera file (its kind is "
+                       "read from its keys): every key, range and endpoint (MAVLink URL, Zenoh "
+                       "locators). For a mission or world, print the eps bound, the chosen eps, "
+                       "the desired pairwise angles and the chosen pair; for a bench, its worlds "
+                       "and episodes. A camera file needs OpenCV (homing[detect]). The landmark "
+                       "ids a camera will report cannot be known here: `homing fly` warns about "
+                       "ids it does not expect, or misses, in flight.")
+    p.add_argument("file", type=Path, help="YAML file (a shipped one by its name, e.g. "
+                   "configs/missions/default.yaml, works from any folder)")
     p.set_defaults(func=cmd_check)
 
 
@@ -48,13 +54,33 @@ def _add_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("fly", help="the companion process: Zenoh bearings in, MAVLink setpoints out",
                        description="Run the companion as on the drone: subscribe to the bearings, "
                        "fly the field with acceleration setpoints while the pilot has the vehicle "
-                       "in GUIDED (OFFBOARD), until arrival, abort or a signal. Exit 0 when done, "
-                       "1 on abort.")
+                       "in GUIDED (OFFBOARD), until arrival, abort or a signal. While waiting it "
+                       "says on stderr what for (heartbeat, bearings, the pilot's mode); in "
+                       "flight a status line every 2 s. Exit status: 0 done, 1 abort, 2 bad "
+                       "input, 130 after Ctrl-C (SIGINT) and 143 after SIGTERM, both once the "
+                       "braking stop has been sent.")
     p.add_argument("mission", type=Path, help="mission YAML file")
     p.add_argument("--log", type=Path, metavar="FILE.jsonl",
                    help="write every control tick and event as JSON lines")
-    p.add_argument("--quiet", action="store_true", help="only warnings on stderr")
+    p.add_argument("--mavlink", metavar="URL", default=None,
+                   help="the autopilot's endpoint instead of mavlink.url (udpin:HOST:PORT, "
+                   "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, /dev/ttyX,BAUD)")
+    p.add_argument("--connect", metavar="LOCATOR", action="append", default=None,
+                   help="Zenoh endpoint to connect to instead of zenoh.connect (repeatable; "
+                   "e.g. tcp/192.168.1.10:7447)")
+    p.add_argument("--listen", metavar="LOCATOR", action="append", default=None,
+                   help="Zenoh endpoint to listen on instead of zenoh.listen (repeatable)")
+    add_set_flag(p, "mission")
+    p.add_argument("--quiet", action="store_true",
+                   help="only warnings on stderr (no waiting messages, no status line)")
     p.set_defaults(func=cmd_fly)
+
+
+def add_set_flag(p: argparse.ArgumentParser, kind: str) -> None:
+    """``--set KEY=VALUE`` (repeatable) on a command that reads a ``kind`` file."""
+    p.add_argument("--set", dest="sets", metavar="KEY=VALUE", action="append", default=[],
+                   help=f"set one {kind} key, a dotted path, to a YAML value (repeatable; "
+                   "e.g. control.accel_gain=4); checked as the file's own values")
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
@@ -62,12 +88,35 @@ def cmd_fly(args: argparse.Namespace) -> int:
     import logging  # noqa: PLC0415
 
     from companion.app import fly  # noqa: PLC0415
-    from companion.config import load_mission  # noqa: PLC0415
+    from companion.config import build_mission  # noqa: PLC0415
+    from companion.overrides import Override, parse_set, validated  # noqa: PLC0415
 
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="homing fly: %(message)s")
-    mission = load_mission(args.mission)
+    path = _config_path(args.mission)
+    raw = _read_kind(path, "fly", "mission")
+    sets = [parse_set(text) for text in args.sets]
+    if args.mavlink is not None:
+        sets.append(Override("mavlink.url", args.mavlink, f"--mavlink {args.mavlink}"))
+    for flag, key, values in (("--connect", "zenoh.connect", args.connect),
+                              ("--listen", "zenoh.listen", args.listen)):
+        if values is not None:
+            sets.append(Override(key, list(values), " ".join(f"{flag} {v}" for v in values)))
+    mission = validated(lambda r: build_mission(r, str(path)), raw, str(path), sets)
     return fly(mission, args.log)
+
+
+def _config_path(path: Path) -> Path:
+    """``path``, or the shipped file it names (companion.resources.resolve_config)."""
+    from companion.resources import resolve_config  # noqa: PLC0415
+
+    return resolve_config(path)
+
+
+def _read_kind(path: Path, command: str, kind: Any) -> dict[str, Any]:
+    from companion.filekind import read_expecting  # noqa: PLC0415
+
+    return read_expecting(path, command, kind)
 
 
 def _add_sim(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -93,7 +142,7 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                        "max_time_s or on Ctrl-C, then print the metrics and write the plot and "
                        "the flight log. Exit 0 only if the vehicle arrived.")
     p.add_argument("world", type=Path, nargs="?", default=None,
-                   help="world YAML file (default: configs/worlds/default.yaml)")
+                   help="world YAML file (default: the shipped worlds/default.yaml)")
     p.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR",
                    help="folder for the generated world and mission, logs and plot (out/demo)")
     p.add_argument("--plot", type=Path, default=None, metavar="PNG",
@@ -105,20 +154,31 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--camera", choices=["bearing", "render"], default="bearing",
                    help="bearing: the bearing-level camera simulator (default); render: rendered "
                         "images through `homing detect` (docs/detect.md)")
+    add_set_flag(p, "world")
     p.set_defaults(func=cmd_demo)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """``homing demo [WORLD]``: the networked demo."""
+    from companion.extras import require  # noqa: PLC0415
+    from companion.overrides import nested, parse_set, validated  # noqa: PLC0415
+    from companion.resources import shipped  # noqa: PLC0415
     from sim.demo import run_demo  # noqa: PLC0415
-    from sim.lockstep.world import REPO_CONFIGS  # noqa: PLC0415
+    from sim.lockstep.world import build_world  # noqa: PLC0415
 
-    world = args.world or REPO_CONFIGS / "worlds" / "default.yaml"
+    require("matplotlib", "homing demo (its plot)")
+    if args.camera == "render":
+        require("cv2", "homing demo --camera render")
+    world = _config_path(args.world) if args.world else shipped("worlds", "default.yaml")
+    raw = _read_kind(world, "demo", "world")
+    sets = [parse_set(text) for text in args.sets]
+    validated(lambda r: build_world(r, str(world), world.resolve().parent), raw, str(world), sets)
     plot = args.plot or args.out / "demo.png"
     log = args.log or args.out / "flight.jsonl"
     print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
-    m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera)
+    m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera,
+                 world_overrides=nested(sets) or None)
     _print_summary(str(world), m)
     print(f"plot: {plot}\nflight log: {log}\nfiles: {args.out}")
     if m["companion_failure"]:
@@ -133,8 +193,19 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_check(args: argparse.Namespace) -> int:
     """``homing check FILE``: validate and print derived values."""
     from companion.filedecode import read_yaml  # noqa: PLC0415
+    from companion.filekind import expect_kind  # noqa: PLC0415
 
+    args.file = _config_path(args.file)
     raw = read_yaml(args.file)
+    kind = expect_kind(raw, args.file, "check", ("mission", "world", "bench", "camera"))
+    if kind == "bench":
+        from sim.bench.check import check_bench  # noqa: PLC0415
+
+        return check_bench(args.file)
+    if kind == "camera":
+        from companion.detect.command import check_camera  # noqa: PLC0415
+
+        return check_camera(args.file)
     if "start" in raw:
         from sim.lockstep.world import cone_offset, load_world  # noqa: PLC0415
 
@@ -231,6 +302,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from sim.lockstep.engine import EpisodeSpec, run_episode  # noqa: PLC0415
     from sim.lockstep.world import load_world  # noqa: PLC0415
 
+    if args.plot is not None:
+        from companion.extras import require  # noqa: PLC0415
+
+        require("matplotlib", "homing simulate --plot")
+    args.world = _config_path(args.world)
+    _read_kind(args.world, "simulate", "world")
     world = load_world(args.world)
     seed = world.file.seed if args.seed is None else args.seed
     spec = EpisodeSpec(world=world, seed=seed, law=args.controller, bearing_filter=args.filter,
@@ -311,6 +388,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         description="Bearing-only visual homing (Karimian & Tron) for multicopters: companion "
         "process, simulator and tools.",
     )
+    from companion.resources import version  # noqa: PLC0415
+
+    parser.add_argument("--version", action="version", version=f"homing {version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in SUBCOMMANDS:
         if command in ON_THE_DRONE and add is _add_bench:
@@ -332,6 +412,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"homing {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except ImportError as exc:
+        from companion.extras import MissingExtra, extra_for  # noqa: PLC0415
+
+        missing = exc if isinstance(exc, MissingExtra) else extra_for(exc)
+        if missing is None:
+            raise
+        print(f"homing {args.command}: {missing}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"homing {args.command}: interrupted", file=sys.stderr)
         return 130
@@ -342,6 +430,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except ConnectionError as exc:  # after BrokenPipeError, one of its kind
+        # A Zenoh session that cannot open (an address in use, a host that is not ours).
+        print(f"homing {args.command}: {exc}", file=sys.stderr)
+        return 1
     return code
 
 

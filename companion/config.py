@@ -26,6 +26,7 @@ from companion.core.field import eps_upper_bound
 from companion.core.homing import HomingParams, IntegralParams
 from companion.core.safety import SafetyParams
 from companion.core.types import FloatArray
+from companion.endpoints import check_mavlink, check_zenoh
 from companion.filedecode import decode_mapping, fail, read_yaml
 
 Positive = Annotated[float, msgspec.Meta(gt=0)]
@@ -297,6 +298,9 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
         home that already breaks the FOV.
     """
     mf = decode_mapping(raw, MissionFile, source)
+    check_mavlink(source, "mavlink.url", mf.mavlink.url)
+    check_zenoh(source, "zenoh.connect", mf.zenoh.connect, listen=False)
+    check_zenoh(source, "zenoh.listen", mf.zenoh.listen, listen=True)
     ids = tuple(mf.landmarks)
     if len(ids) < 2:
         fail(source, "landmarks", f"at least 2 landmarks are needed, got {len(ids)}")

@@ -210,16 +210,18 @@ class DetectNode:
 
 
 def open_source(setup: CameraSetup, url: str, subscribe: Callable[..., Any],
-                realtime: bool) -> FrameSource:
-    """The frame source a URL names."""
+                realtime: bool, open_timeout_s: float | None = None) -> FrameSource:
+    """The frame source a URL names (``open_timeout_s``: VideoSource's)."""
     if url.startswith("zenoh:"):
         return ZenohImageSource(url, subscribe)
-    return VideoSource(url, realtime=realtime, latency_s=setup.file.source_latency_ms / 1000.0)
+    return VideoSource(url, realtime=realtime, latency_s=setup.file.source_latency_ms / 1000.0,
+                       open_timeout_s=open_timeout_s)
 
 
 def run_detect(setup: CameraSetup, *, source_url: str | None = None, realtime: bool | None = None,
                stop: threading.Event | None = None, max_frames: int | None = None,
-               duration_s: float | None = None) -> dict[str, Any]:
+               duration_s: float | None = None,
+               source_timeout_s: float | None = None) -> dict[str, Any]:
     """Run the node until ``stop``, the end of a video file, ``max_frames`` or ``duration_s``.
 
     Returns the final status mapping.
@@ -230,6 +232,8 @@ def run_detect(setup: CameraSetup, *, source_url: str | None = None, realtime: b
         A bad Zenoh or MAVLink endpoint.
     ConnectionError
         The Zenoh session could not open.
+    SourceNeverOpened
+        The camera did not open once within ``source_timeout_s``.
     """
     from companion.detect.mavlink_attitude import MavlinkAttitudeLink  # noqa: PLC0415
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
@@ -244,7 +248,8 @@ def run_detect(setup: CameraSetup, *, source_url: str | None = None, realtime: b
         link = MavlinkAttitudeLink(a.mavlink_url, estimator, lock, a.request_hz) \
             if needs_link and a.mavlink_url is not None else None
         source = open_source(setup, url, bus.subscribe,
-                             setup.file.realtime if realtime is None else realtime)
+                             setup.file.realtime if realtime is None else realtime,
+                             source_timeout_s)
         node = DetectNode(setup, source, bus.put, estimator, lock)
         log.info("reading %s; bearings on %s, status on %s; attitude from %s", url,
                  setup.file.zenoh.bearings_key, setup.file.zenoh.status_key, a.source)

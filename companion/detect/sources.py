@@ -16,7 +16,10 @@ A source's :meth:`read` returns a :class:`Frame`, None (nothing yet, or a file a
 end: then :attr:`ended` is set), or raises :class:`SourceError` with a short reason
 (``open``: the camera does not open; ``read``: a live camera stopped delivering). A
 camera that does not open is retried every ``reopen_s``; the caller logs, counts and
-carries on.
+carries on. A source that has never opened for ``open_timeout_s`` raises
+:class:`SourceNeverOpened` instead (``homing detect --source-timeout``): a camera that
+is not there must end the command with an error, not retry unseen for ever; one that has
+opened once and dropped out is reopened for as long as it takes.
 """
 
 from __future__ import annotations
@@ -55,6 +58,10 @@ class SourceError(Exception):
     def __init__(self, reason: str, message: str) -> None:
         super().__init__(message)
         self.reason = reason
+
+
+class SourceNeverOpened(Exception):  # noqa: N818 (a condition, like StopIteration)
+    """The source did not open once within its ``open_timeout_s``."""
 
 
 class FrameSource(Protocol):
@@ -112,8 +119,11 @@ class VideoSource:
                  monotonic: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep,
                  opener: Callable[..., Any] | None = None,
-                 reopen_s: float = REOPEN_S) -> None:
+                 reopen_s: float = REOPEN_S, open_timeout_s: float | None = None) -> None:
         self.url = url
+        self.open_timeout_s = open_timeout_s
+        self.opened_once = False
+        self._first_try_s: float | None = None
         self.kind = classify(url)
         self.realtime = realtime
         self.latency_s = latency_s
@@ -130,7 +140,23 @@ class VideoSource:
         self._seq = 0
 
     def _open(self) -> None:
+        try:
+            self._try_open()
+        except SourceError as exc:
+            now = self._mono()
+            if self._first_try_s is None:
+                self._first_try_s = now
+            limit = self.open_timeout_s
+            if not self.opened_once and limit is not None and now - self._first_try_s >= limit:
+                reason = str(exc).split("; retrying")[0]
+                raise SourceNeverOpened(f"{reason}; gave up after {limit:g} s "
+                                        "(--source-timeout)") from None
+            raise
+
+    def _try_open(self) -> None:
         now = self._mono()
+        if self._first_try_s is None:
+            self._first_try_s = now
         if now < self._next_open_s:
             self._sleep(min(0.1, self._next_open_s - now))
             return
@@ -151,6 +177,7 @@ class VideoSource:
             raise SourceError("open", f"{self.url}: camera or video does not open{hint}; "
                               f"retrying every {self._reopen_s:g} s")
         self._cap = cap
+        self.opened_once = True
         self._start_unix_s = self._clock()
         self._start_mono_s = self._mono()
 

@@ -41,6 +41,7 @@ import zenoh
 
 from companion.config import ZenohConfig
 from companion.core.types import BearingFrame
+from companion.endpoints import zenoh_error_text
 from companion.errors import ConfigError, RemoteProtocolError
 from companion.protocol.bearing_codec import StatusMessage, decode_bearings, encode_status
 
@@ -76,7 +77,8 @@ def session_config(config: ZenohConfig) -> zenoh.Config:
         try:
             zc.insert_json5(key, json.dumps(value))
         except zenoh.ZError as exc:
-            raise ConfigError(f"zenoh.{key.split('/')[0]}: {value!r} rejected: {exc}") from None
+            raise ConfigError(f"zenoh.{key.split('/')[0]}: {value!r} rejected: "
+                              f"{zenoh_error_text(exc)}") from None
     return zc
 
 
@@ -243,7 +245,7 @@ class ZenohBus:
         except zenoh.ZError as exc:
             raise ConnectionError(
                 f"zenoh session ({config.mode}, connect {config.connect}, listen "
-                f"{config.listen}) failed to open: {exc}"
+                f"{config.listen}) failed to open: {zenoh_error_text(exc)}"
             ) from None
         self._lock = threading.Lock()
         self._publishers: dict[str, zenoh.Publisher] = {}
@@ -256,7 +258,8 @@ class ZenohBus:
                 self.bearings = self.subscribe(config.bearings_key, decode_bearings)
             except zenoh.ZError as exc:
                 self.close()
-                raise ConfigError(f"zenoh.bearings_key: {config.bearings_key!r}: {exc}") from None
+                raise ConfigError(f"zenoh.bearings_key: {config.bearings_key!r}: "
+                                  f"{zenoh_error_text(exc)}") from None
 
     def subscribe(self, key: str, decode: Callable[[bytes], T]) -> LatestSubscriber[T]:
         """A newest-wins subscriber on ``key`` decoded by ``decode``; closed with the bus."""

@@ -346,8 +346,13 @@ def build_bench(raw: dict[str, Any], source: str, base_dir: Path,
 def load_bench(path: str | Path, starts_override: int | None = None,
                first_start: int = 0) -> Bench:
     """Load and validate a bench file (CONTRACT section 2, ``homing bench``)."""
-    p = Path(path)
-    return build_bench(read_yaml(p), str(p), p.resolve().parent, starts_override, first_start)
+    from companion.filekind import expect_kind  # noqa: PLC0415
+    from companion.resources import resolve_config  # noqa: PLC0415
+
+    p = resolve_config(Path(path))
+    raw = read_yaml(p)
+    expect_kind(raw, p, "bench", "bench")
+    return build_bench(raw, str(p), p.resolve().parent, starts_override, first_start)
 
 
 class ProgressLine:
@@ -494,7 +499,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--json", type=Path, metavar="OUT", help="write the rows as JSON ('-': stdout)")
     p.add_argument("--per-episode", action="store_true",
                    help="with --json, also write every episode's case and metrics")
-    p.add_argument("--processes", type=int, default=None, metavar="N",
+    p.add_argument("--processes", type=_positive_int, default=None, metavar="N",
                    help="worker processes (default: all cores)")
     p.add_argument("--starts", type=_positive_int, default=None, metavar="N",
                    help="use N starts per world instead of the file's (a smaller run)")

@@ -25,11 +25,14 @@ from companion.config import Mission, build_mission
 from companion.core.control import gimbal_axis
 from companion.core.measurement import bearings_from
 from companion.core.types import FloatArray
+from companion.endpoints import check_mavlink, check_zenoh
 from companion.filedecode import decode_mapping, fail, read_yaml
+from companion.resources import shipped
 from sim.lockstep.vehicle import VehicleParams, VelocityBiasParams, VelocityEstimate, seeded_vector
 
-REPO_CONFIGS = Path(__file__).resolve().parents[2] / "configs"
-DEFAULT_MISSION = REPO_CONFIGS / "missions" / "default.yaml"
+DEFAULT_MISSION = shipped("missions", "default.yaml")
+"""The shipped mission (companion.resources, not a path relative to this file) that a world
+without a ``mission`` key flies."""
 
 Positive = Annotated[float, msgspec.Meta(gt=0)]
 NonNegative = Annotated[float, msgspec.Meta(ge=0)]
@@ -276,6 +279,9 @@ def build_world(raw: dict[str, Any], source: str, base_dir: Path) -> World:
         from the truth is invalid (e.g. the home breaks the camera's FOV).
     """
     wf = decode_mapping(raw, WorldFile, source)
+    check_mavlink(source, "mavlink.url", wf.mavlink.url)
+    check_zenoh(source, "zenoh.listen", wf.zenoh.listen, listen=True)
+    check_zenoh(source, "zenoh.connect", wf.zenoh.connect, listen=False)
     home = _vector(wf.home, None, source, "home")
     dim = home.shape[0]
     start = _vector(wf.start, dim, source, "start")
