@@ -11,7 +11,7 @@ export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
 export UV_PYTHON := $(PY)
 export UV_PYTHON_DOWNLOADS := never
 
-.PHONY: demo test install install-demo lint typecheck pytest clean mutate lock versions
+.PHONY: demo test install install-demo lint typecheck pytest clean mutate lock versions wheel-check
 
 $(UV): .ci/uv-requirements.txt
 	test -x $(UVENV)/bin/python || $(PY) -m venv $(UVENV)
@@ -51,6 +51,11 @@ pytest: install
 	$(BIN)/python -m pytest -q --durations=15
 
 test: lint typecheck pytest
+
+# The wheel outside the checkout (.ci/wheel-check): built, installed with the locked `sim`
+# extra into a fresh venv in a temp dir, then --version, check and demo from a temp folder.
+wheel-check: $(UV)
+	.ci/wheel-check $(UV) $(PY)
 
 # Refresh the lock to the newest versions the ranges in pyproject.toml allow (and uv's own
 # pin), then run `make test` and commit uv.lock and .ci/uv-requirements.txt together.

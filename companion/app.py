@@ -53,6 +53,7 @@ from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs,
 from companion.core.tracking import tracker_from_config
 from companion.core.types import BearingFrame, FloatArray, VelocityReport
 from companion.flightlog import FlightLog
+from companion.flywatch import LandmarkWatch, Narrator, Situation
 from companion.protocol.bearing_codec import StatusMessage
 from companion.protocol.mavlink_events import Intent, intent_mode
 
@@ -191,10 +192,17 @@ class Companion:
         self._velocity_mode = mission.mavlink.setpoint == "velocity"
         self.vref = VelocityReference()
         self._last_act_s = mono()
+        self.landmark_watch = LandmarkWatch(mission.landmark_ids,
+                                            mission.timeouts.landmark_missing_s)
+        self.narrator = Narrator(mono())
+        self.stop_signal: int | None = None
+        """The signal that asked for the stop (SIGINT, SIGTERM), for the exit status."""
 
     def ingest(self, frame: BearingFrame) -> None:
         """Fold a camera frame into the tracker (its stamp is the capture time)."""
         self.last_frame_s = self.mono()
+        self.landmark_watch.observe((det.landmark_id for det in frame.detections),
+                                    self.last_frame_s)
         self.tracker.update(frame)
 
     def step(self, new_frame: bool = False) -> Decision:
@@ -257,6 +265,7 @@ class Companion:
             self.log.event("mode_request", t=unix, intent=handover,
                            mode=intent_mode(m.mavlink.autopilot, handover))
         self._gimbal(now, hs, d)
+        self._watch(now, unix, d, hs, speed, inputs)
         self._status(now, unix, hs, d)
         took_ms = (self.mono() - t0) * 1000.0
         if took_ms > self.period_s * 1000.0:
@@ -324,6 +333,34 @@ class Companion:
         pitch, yaw = axis_to_pitch_yaw(hs.gimbal_axis_ned)
         self._guarded("gimbal command", lambda: self.link.send_gimbal(pitch, yaw), now)
 
+    def _watch(self, now: float, unix: float, d: Decision, hs: HomingStep, speed: float,
+               inputs: Inputs) -> None:
+        """Landmark-id warnings (companion.flywatch.LandmarkWatch) and the lines a person
+        watching stderr reads: what it waits for, and the status in flight."""
+        for event in self.landmark_watch.check(now):
+            (log.info if event.kind == "back" else log.warning)("%s", event.text())
+            self.log.event("landmark", t=unix, kind=event.kind, id=event.landmark_id)
+            self._guarded("STATUSTEXT",
+                          functools.partial(self.link.send_statustext, event.statustext()), now)
+        if not log.isEnabledFor(logging.INFO):
+            return  # --quiet
+        m = self.mission
+        z = m.zenoh
+        status = self.link.status
+        fv = hs.field
+        line = self.narrator.line(Situation(
+            now_s=now, state=d.state.value, mavlink_url=m.mavlink.url, heartbeat=inputs.link_ok,
+            mode=status.mode if status is not None else None, armed=inputs.armed,
+            control_mode=self._control_mode, bearings_key=z.bearings_key,
+            zenoh_endpoints=_endpoints(z.mode, z.connect, z.listen),
+            bearings_age_s=now - self.last_frame_s, visible=tuple(hs.visible_ids),
+            landmarks=len(m.landmark_ids),
+            angle_to_home_deg=math.degrees(fv.angle_to_home_rad) if fv else None,
+            speed_m_s=speed, accel_m_s2=float(np.linalg.norm(self.last_accel)),
+            setpoints=self.link.setpoints_sent))
+        if line is not None:
+            log.info("%s", line)
+
     def jitter_ms(self) -> float:
         """p99 lateness of the periodic ticks over the last 500, ms."""
         return float(np.percentile(self._lateness_ms, 99)) if self._lateness_ms else 0.0
@@ -346,7 +383,8 @@ class Companion:
                    "mavlink_rejected": self.link.frames_rejected,
                    "mavlink_bytes_discarded": self.link.bytes_discarded,
                    "gated_out": self.tracker.gated_out, "declared": self.declared,
-                   "send_errors": self.send_errors, **self._safety_status()}))
+                   "send_errors": self.send_errors,
+                   "landmarks": self.landmark_watch.status(), **self._safety_status()}))
 
     def _safety_status(self) -> dict[str, object]:
         """The safety filter's last step for the status and the log (empty when it is off):
@@ -436,6 +474,13 @@ class Companion:
             self.log.event("stop", t=self.wall(), state=self.supervisor.state.value)
 
 
+def _endpoints(mode: str, connect: list[str], listen: list[str]) -> str:
+    """``zenoh peer connecting to tcp/...; listening on tcp/...`` for the waiting message."""
+    parts = [f"connecting to {', '.join(connect)}"] if connect else []
+    parts += [f"listening on {', '.join(listen)}"] if listen else []
+    return f"zenoh {mode} " + ("; ".join(parts) or "with no endpoint")
+
+
 def fly(mission: Mission, log_path: Path | None = None) -> int:
     """Open the real link and bus, install signal handlers, run, close everything."""
     import signal  # noqa: PLC0415
@@ -448,13 +493,22 @@ def fly(mission: Mission, log_path: Path | None = None) -> int:
     try:
         with ZenohBus(mission.zenoh) as bus:
             app = Companion(mission, link, bus, flight_log=flight_log)
+            z = mission.zenoh
+            log.info("%s: %d landmarks (%s); autopilot (%s) on %s; bearings on %s, %s",
+                     mission.source, len(mission.landmark_ids), " ".join(mission.landmark_ids),
+                     mission.mavlink.autopilot, mission.mavlink.url, z.bearings_key,
+                     _endpoints(z.mode, z.connect, z.listen))
 
             def on_signal(signum: int, frame: object) -> None:
+                app.stop_signal = signum
                 app.stop_requested.set()
 
             previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
             try:
-                return app.run()
+                code = app.run()
+                # After the braking stop: the shell's convention, 128 + the signal number
+                # (130 for Ctrl-C, 143 for SIGTERM), so a service manager sees why it ended.
+                return code if app.stop_signal is None else 128 + app.stop_signal
             finally:
                 for sig, handler in previous.items():
                     signal.signal(sig, handler)

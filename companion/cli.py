@@ -166,9 +166,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from sim.demo import run_demo  # noqa: PLC0415
     from sim.lockstep.world import build_world  # noqa: PLC0415
 
-    require("matplotlib", "homing demo (its plot)")
+    require("matplotlib")
     if args.camera == "render":
-        require("cv2", "homing demo --camera render")
+        require("cv2", "--camera render")
     world = _config_path(args.world) if args.world else shipped("worlds", "default.yaml")
     raw = _read_kind(world, "demo", "world")
     sets = [parse_set(text) for text in args.sets]
@@ -305,7 +305,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.plot is not None:
         from companion.extras import require  # noqa: PLC0415
 
-        require("matplotlib", "homing simulate --plot")
+        require("matplotlib", "--plot")
     args.world = _config_path(args.world)
     _read_kind(args.world, "simulate", "world")
     world = load_world(args.world)

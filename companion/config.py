@@ -131,6 +131,9 @@ class GimbalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 class TimeoutsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     bearings_s: Positive = 0.5
     autopilot_s: Positive = 3.0
+    # Extension (issue 20): a mission landmark unseen this long while others are seen is
+    # reported (warning, STATUSTEXT, status `landmarks.missing`, log event), once per id.
+    landmark_missing_s: Positive = 3.0
 
 
 class SafetyConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

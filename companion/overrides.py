@@ -92,8 +92,9 @@ def _about(message: str, source: str, key: str) -> str | None:
     rest = message[len(head):]
     where, sep, reason = rest.partition(": ")
     if sep and (where == key or where.startswith((f"{key}.", f"{key}["))):
-        inner = where[len(key):]
-        return f"{inner.lstrip('.')}: {reason}" if inner else reason
+        inner = where[len(key):].lstrip(".")
+        # A list flag (--connect A --connect B) names its value in the reason: no index.
+        return f"{inner}: {reason}" if inner and not inner.startswith("[") else reason
     return None
 
 

@@ -141,12 +141,15 @@ def _stop(proc: subprocess.Popen[bytes], sig: int, wait_s: float) -> int | None:
     return proc.returncode
 
 
-def companion_failure(exit_status: int | None, stderr_path: Path) -> str | None:
+def companion_failure(exit_status: int | None, stderr_path: Path,
+                      stopped_by: int | None = None) -> str | None:
     """Why the companion run counts as failed, or None: a non-zero exit status, or a Python
     traceback on its stderr (an exception that a thread or a handler printed and survived is
-    still a bug a user must see)."""
+    still a bug a user must see). ``stopped_by``: the signal the caller ended it with; its
+    exit status 128 + signal (``homing fly``'s answer to it) is then no failure."""
     reasons = []
-    if exit_status not in (0, None):
+    expected = {0, None} if stopped_by is None else {0, None, 128 + stopped_by}
+    if exit_status not in expected:
         reasons.append(f"exit status {exit_status}")
     try:
         text = stderr_path.read_text(encoding="utf-8", errors="replace")
@@ -293,6 +296,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
             print("\nhoming demo: interrupted, stopping the companion and the simulator",
                   file=sys.stderr)
         finally:
+            fly_stopped = fly.poll() is None
             fly_exit = _stop(fly, signal.SIGINT, 6.0)
             if chain is not None:
                 chain.stop()
@@ -311,7 +315,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
         json_out.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     extra = watcher.status.extra if watcher.status is not None else {}
     return {**metrics, "companion_exit": fly_exit,
-            "companion_failure": companion_failure(fly_exit, files.fly_log),
+            "companion_failure": companion_failure(
+                fly_exit, files.fly_log, signal.SIGINT if fly_stopped else None),
             "sim_start_unix": watcher.sim_start_unix,
             "mavlink_rejected": extra.get("mavlink_rejected"),
             "mavlink_bytes_discarded": extra.get("mavlink_bytes_discarded"), "watcher": watcher}

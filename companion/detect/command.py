@@ -58,7 +58,7 @@ def cmd_detect(args: argparse.Namespace) -> int:
     the source never opened (``--source-timeout``)."""
     from companion.extras import require  # noqa: PLC0415
 
-    require("cv2", "homing detect")
+    require("cv2")
     from companion.detect.camera_file import build_camera  # noqa: PLC0415 (OpenCV)
     from companion.detect.node import run_detect  # noqa: PLC0415
     from companion.detect.sources import SourceNeverOpened  # noqa: PLC0415

@@ -2,8 +2,8 @@
 
 The pure supervisor's STOPPING rules and the sim node's own signals are tested elsewhere; this
 is the process: its signal handlers, the loop that turns the request into zero-velocity
-setpoints (CONTRACT section 6: never end on an acceleration), and the exit status 0 that
-README promises for a signal. The companion is stopped mid-flight, 2 s into HOMING, far from
+setpoints (CONTRACT section 6: never end on an acceleration), and the exit status after the
+stop: 128 + the signal (130 for SIGINT, 143 for SIGTERM, the shell's convention; issue 20). The companion is stopped mid-flight, 2 s into HOMING, far from
 home; the truth the sim streams shows the vehicle braking under the stop setpoints.
 (Measured 19 s for both signals on a loaded machine.)
 """
@@ -66,7 +66,7 @@ def _end(proc: subprocess.Popen[bytes]) -> None:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_fly_stops_with_zero_velocity_setpoints_and_exits_0_on_signal(tmp_path: Path,
+def test_fly_stops_with_zero_velocity_setpoints_and_exits_128_plus_signal(tmp_path: Path,
                                                                       sig: int) -> None:
     world = load_world(CONFIGS / "worlds" / "default.yaml", overrides={"start": START})
     files = DemoFiles(tmp_path, tmp_path / "world.yaml", tmp_path / "mission.yaml",
@@ -111,7 +111,7 @@ def test_fly_stops_with_zero_velocity_setpoints_and_exits_0_on_signal(tmp_path: 
     changes = [(r["from"], r["to"], r["reason"]) for r in records
                if r["kind"] == "event" and r["event"] == "state"]
     stopping = [r for r in records if r["kind"] == "tick" and r["state"] == "STOPPING"]
-    assert status == 0, (tmp_path / "fly.err").read_text()
+    assert status == 128 + sig, (tmp_path / "fly.err").read_text()
     assert "Traceback" not in (tmp_path / "fly.err").read_text()
     # Signalled in HOMING; on a loaded machine a camera frame late by more than the tracker's
     # hold can put it in HOLD (also flying, also stop setpoints) in the tick the signal lands.
