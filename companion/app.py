@@ -339,7 +339,7 @@ class Companion:
         watching stderr reads: what it waits for, and the status in flight."""
         for event in self.landmark_watch.check(now):
             (log.info if event.kind == "back" else log.warning)("%s", event.text())
-            self.log.event("landmark", t=unix, kind=event.kind, id=event.landmark_id)
+            self.log.event("landmark", t=unix, state=event.kind, id=event.landmark_id)
             self._guarded("STATUSTEXT",
                           functools.partial(self.link.send_statustext, event.statustext()), now)
         if not log.isEnabledFor(logging.INFO):

@@ -3,8 +3,9 @@
 The pure supervisor's STOPPING rules and the sim node's own signals are tested elsewhere; this
 is the process: its signal handlers, the loop that turns the request into zero-velocity
 setpoints (CONTRACT section 6: never end on an acceleration), and the exit status after the
-stop: 128 + the signal (130 for SIGINT, 143 for SIGTERM, the shell's convention; issue 20). The companion is stopped mid-flight, 2 s into HOMING, far from
-home; the truth the sim streams shows the vehicle braking under the stop setpoints.
+stop: 128 + the signal (130 for SIGINT, 143 for SIGTERM, the shell's convention; issue 20).
+The companion is stopped mid-flight, 2 s into HOMING, far from home; the truth the sim
+streams shows the vehicle braking under the stop setpoints.
 (Measured 19 s for both signals on a loaded machine.)
 """
 
