@@ -50,12 +50,13 @@ from typing import Any
 
 import numpy as np
 
+from companion.argtypes import positive_float
 from companion.errors import ConfigError
 from companion.io.mavlink_link import load_signing_key
 from companion.io.mavlink_transport import Transport, is_loopback, open_transport
 from sim.autopilot.mock import MockAutopilot
 from sim.lockstep.truth import SimTruth
-from sim.lockstep.world import World, load_world
+from sim.lockstep.world import World, build_world
 
 Plugin = Callable[[SimTruth], None]
 MAX_LAG_S = 0.5
@@ -198,15 +199,20 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--gcs", action="append", default=[], metavar="URL",
                    help="extra MAVLink endpoint for a ground station, e.g. "
                         "udpout:127.0.0.1:14551 (repeatable)")
-    p.add_argument("--speedup", type=float, default=1.0, help="simulated s per wall s (1)")
-    p.add_argument("--physics-hz", type=float, default=200.0, help="physics rate (200)")
+    p.add_argument("--speedup", type=positive_float, default=1.0,
+                   help="simulated s per wall s (1)")
+    p.add_argument("--physics-hz", type=positive_float, default=200.0, help="physics rate (200)")
     p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
                    help="MAVLink 2 signing key file (32 bytes)")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S",
                    help="stop after S simulated seconds (default: max_time_s + 60)")
     p.add_argument("--truth-out", default=None, metavar="udp:127.0.0.1:PORT",
                    help="send truth as JSON datagrams to this loopback port")
-    p.add_argument("--truth-hz", type=float, default=50.0, help="truth stream rate (50)")
+    p.add_argument("--truth-hz", type=positive_float, default=50.0,
+                   help="truth stream rate (50)")
+    p.add_argument("--set", dest="sets", metavar="KEY=VALUE", action="append", default=[],
+                   help="set one world key, a dotted path, to a YAML value (repeatable; e.g. "
+                   "camera.noise_deg=1); checked as the file's own values")
     p.add_argument("--no-camera", action="store_true",
                    help="do not run the Zenoh camera simulator (MAVLink only)")
     p.add_argument("--camera", choices=["bearing", "render"], default="bearing",
@@ -219,6 +225,18 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def _load(path: Path, sets: list[str]) -> World:
+    """The world file (a shipped one by its name), checked to be one, with ``--set``."""
+    from companion.filekind import read_expecting  # noqa: PLC0415
+    from companion.overrides import parse_set, validated  # noqa: PLC0415
+    from companion.resources import resolve_config  # noqa: PLC0415
+
+    path = resolve_config(path)
+    raw = read_expecting(path, "sim", "world")
+    return validated(lambda r: build_world(r, str(path), path.resolve().parent), raw, str(path),
+                     [parse_set(text) for text in sets])
+
+
 def main(argv: list[str]) -> int:
     """Entry point of ``homing sim``; returns the exit status."""
     args = parse_args(argv)
@@ -228,7 +246,7 @@ def main(argv: list[str]) -> int:
         stop.set()
 
     try:
-        world = load_world(args.world)
+        world = _load(args.world, args.sets)
         key = load_signing_key(args.signing_key) if args.signing_key else None
         duration = args.duration if args.duration is not None else world.file.max_time_s + 60.0
         previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}

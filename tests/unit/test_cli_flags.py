@@ -92,6 +92,7 @@ def test_homing_fly_flags_are_validated_before_anything_opens(
     (["fly", str(WORLD)], "this is a world file; `homing fly` takes a mission file"),
     (["bench", str(WORLD)], "this is a world file; `homing bench` takes a bench file"),
     (["detect", str(MISSION)], "this is a mission file; `homing detect` takes a camera file"),
+    (["sim", str(MISSION)], "this is a mission file; `homing sim` takes a world file"),
 ])
 def test_a_file_of_the_wrong_kind_is_named_as_such(
         argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
@@ -105,6 +106,11 @@ def test_demo_set_is_checked_against_the_world_before_the_processes_start(
     assert main(["demo", str(WORLD), "--out", str(tmp_path), "--set", "camera.fov_deg=200"]) == 2
     assert _one_line(capsys).startswith("homing demo: --set camera.fov_deg=200: ")
     assert not (tmp_path / "world.yaml").exists()  # nothing ran
+
+
+def test_sim_set_is_checked_as_the_worlds_value(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", str(WORLD), "--set", "camera.noise_deg=x"]) == 2
+    assert _one_line(capsys) == "homing sim: --set camera.noise_deg=x: expected a number, got 'str'"
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "bench").glob("quick.yaml"))
@@ -140,6 +146,8 @@ def test_homing_check_on_a_bad_bench_names_its_file_and_key(
     ["detect", str(CONFIGS / "cameras" / "usb_gimbal.yaml"), "--max-frames", "0"],
     ["detect", str(CONFIGS / "cameras" / "usb_gimbal.yaml"), "--duration", "0"],
     ["detect", str(CONFIGS / "cameras" / "usb_gimbal.yaml"), "--source-timeout", "-1"],
+    ["sim", str(WORLD), "--speedup", "0"],
+    ["sim", str(WORLD), "--physics-hz", "-50"],
 ])
 def test_non_positive_counts_are_rejected(argv: list[str],
                                           capsys: pytest.CaptureFixture[str]) -> None:
