@@ -154,20 +154,30 @@ class Narrator:
             return None
         self._next_line_s = s.now_s + STATUS_LINE_S
         angle = "-" if s.angle_to_home_deg is None else f"{s.angle_to_home_deg:.1f} deg"
-        return (f"{s.state}: {len(s.visible)}/{s.landmarks} landmarks"
+        line = (f"{s.state}: {len(s.visible)}/{s.landmarks} landmarks"
                 f"{' (' + ' '.join(s.visible) + ')' if s.visible else ''}, to home {angle}, "
                 f"speed {s.speed_m_s:.2f} m/s, accel {s.accel_m_s2:.2f} m/s^2, "
                 f"{s.setpoints} setpoints")
+        bearings = self._bearings(s)
+        return f"{line}; waiting for {bearings}" if bearings else line
+
+    @staticmethod
+    def _bearings(s: Situation) -> str | None:
+        """``bearings on KEY from ENDPOINTS (none yet)`` when they are stale, else None."""
+        if math.isfinite(s.bearings_age_s) and s.bearings_age_s <= 1.0:
+            return None
+        when = ("none yet" if not math.isfinite(s.bearings_age_s)
+                else f"last {s.bearings_age_s:.0f} s ago")
+        return f"bearings on {s.bearings_key} from {s.zenoh_endpoints} ({when})"
 
     def _waiting(self, s: Situation) -> str:
         waited = s.now_s - self._start_s
         parts = []
         if not s.heartbeat:
             parts.append(f"the autopilot's heartbeat on {s.mavlink_url}")
-        if not math.isfinite(s.bearings_age_s) or s.bearings_age_s > 1.0:
-            never = not math.isfinite(s.bearings_age_s)
-            parts.append(f"bearings on {s.bearings_key} from {s.zenoh_endpoints}"
-                         + (" (none yet)" if never else f" (last {s.bearings_age_s:.0f} s ago)"))
+        bearings = self._bearings(s)
+        if bearings:
+            parts.append(bearings)
         if s.heartbeat and (s.mode != s.control_mode or not s.armed):
             now = f"{s.mode or 'unknown mode'}, {'armed' if s.armed else 'disarmed'}"
             parts.append(f"the pilot to arm and select {s.control_mode} (now {now})")

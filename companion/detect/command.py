@@ -28,7 +28,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p = sub.add_parser("detect", help="camera frames -> fiducial bearings on Zenoh",
                        description="Read frames (a camera, a video file, a stream, a GStreamer "
                        "pipeline or the simulator's Zenoh image key), detect the markers of the "
-                       "camera file, and publish their calibrated bearings (CONTRACT section 5) "
+                       "camera file, and publish their calibrated bearings "
                        "with the camera attitude at capture time. See docs/detect.md.")
     p.add_argument("camera", type=Path, help="camera YAML file")
     p.add_argument("--source", default=None, metavar="URL",

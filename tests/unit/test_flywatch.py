@@ -97,6 +97,14 @@ def test_the_flight_status_line_comes_every_2_s() -> None:
     assert said == [0.0, 2.0, 4.0, 6.0]
 
 
+def test_the_flight_line_says_when_it_holds_for_bearings() -> None:
+    line = Narrator(0.0).line(_situation(state="HOLD", heartbeat=True, mode="GUIDED", armed=True,
+                                         bearings_age_s=4.2))
+    assert line is not None and line.startswith("HOLD: 0/3 landmarks")
+    assert line.endswith("waiting for bearings on homing/bearings from zenoh peer connecting to "
+                         "tcp/127.0.0.1:7447 (last 4 s ago)")
+
+
 def test_the_companion_warns_tells_the_pilot_logs_and_reports_unknown_and_missing_ids(
         tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     world = load_world(CONFIGS / "worlds" / "default.yaml")  # landmarks A, B, C
