@@ -342,8 +342,8 @@ class Companion:
             self.log.event("landmark", t=unix, state=event.kind, id=event.landmark_id)
             self._guarded("STATUSTEXT",
                           functools.partial(self.link.send_statustext, event.statustext()), now)
-        if not log.isEnabledFor(logging.INFO):
-            return  # --quiet
+        if not log.isEnabledFor(logging.INFO) or not self.narrator.due(now, d.state.value):
+            return  # --quiet, or nothing to say yet
         m = self.mission
         z = m.zenoh
         status = self.link.status

@@ -56,7 +56,9 @@ def _add_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                        "fly the field with acceleration setpoints while the pilot has the vehicle "
                        "in GUIDED (OFFBOARD), until arrival, abort or a signal. While waiting it "
                        "says on stderr what for (heartbeat, bearings, the pilot's mode); in "
-                       "flight a status line every 2 s. Exit status: 0 done, 1 abort, 2 bad "
+                       "flight a status line every 2 s; it warns (stderr, STATUSTEXT, status, "
+                       "log) about landmark ids the camera reports that the mission lacks and "
+                       "mission ids it stops seeing. Exit status: 0 done, 1 abort, 2 bad "
                        "input, 130 after Ctrl-C (SIGINT) and 143 after SIGTERM, both once the "
                        "braking stop has been sent.")
     p.add_argument("mission", type=Path, help="mission YAML file")

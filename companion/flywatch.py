@@ -140,6 +140,12 @@ class Narrator:
         self._next_wait_s = start_s + WAIT_REPORT_S
         self._next_line_s = -math.inf
 
+    def due(self, now_s: float, state: str) -> bool:
+        """Whether :meth:`line` may say something now (the app builds the
+        :class:`Situation` only then: not on every control tick)."""
+        waiting = state in ("WAIT_LINK", "WAIT_MODE")
+        return now_s >= (self._next_wait_s if waiting else self._next_line_s)
+
     def line(self, s: Situation) -> str | None:
         """The line to print now, or None."""
         waiting = s.state in ("WAIT_LINK", "WAIT_MODE")

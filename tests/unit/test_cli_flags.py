@@ -183,3 +183,10 @@ def test_an_import_error_deep_in_a_command_is_mapped_to_its_extra(
     monkeypatch.setattr(cli, "cmd_check", needs_dask)
     assert main(["check", str(MISSION)]) == 2
     assert "pip install 'homing[cluster]'" in _one_line(capsys)
+
+
+def test_fly_help_states_the_exit_statuses(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["fly", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "130 after Ctrl-C (SIGINT) and 143 after SIGTERM" in out

@@ -97,6 +97,22 @@ def test_the_flight_status_line_comes_every_2_s() -> None:
     assert said == [0.0, 2.0, 4.0, 6.0]
 
 
+def test_asking_only_when_due_gives_the_same_lines() -> None:
+    # The app builds a Situation only when due() says so (not on every 50 Hz tick).
+    every, when_due = Narrator(0.0), Narrator(0.0)
+    said_every, said_due = [], []
+    for n in range(1500):
+        t = n / 50
+        state = "WAIT_LINK" if t < 12 else "WAIT_MODE" if t < 17 else "HOMING"
+        s = _situation(now_s=t, state=state, heartbeat=t >= 12)
+        if every.line(s) is not None:
+            said_every.append(t)
+        if when_due.due(t, state) and when_due.line(s) is not None:
+            said_due.append(t)
+    assert said_due == said_every
+    assert said_every[:3] == [5.0, 10.0, 15.0] and said_every[3] == 17.0
+
+
 def test_the_flight_line_says_when_it_holds_for_bearings() -> None:
     line = Narrator(0.0).line(_situation(state="HOLD", heartbeat=True, mode="GUIDED", armed=True,
                                          bearings_age_s=4.2))
