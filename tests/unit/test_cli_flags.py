@@ -5,6 +5,7 @@ rejected, and a missing extra named in one line."""
 
 from __future__ import annotations
 
+import socket
 import sys
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ from companion.config import build_mission
 from companion.errors import ConfigError
 from companion.filedecode import read_yaml
 from companion.overrides import Override, apply, parse_set, validated
-from tests.conftest import CONFIGS
+from tests.conftest import CONFIGS, free_port
 
 MISSION = CONFIGS / "missions" / "default.yaml"
 WORLD = CONFIGS / "worlds" / "default.yaml"
@@ -190,3 +191,17 @@ def test_fly_help_states_the_exit_statuses(capsys: pytest.CaptureFixture[str]) -
         main(["fly", "--help"])
     out = " ".join(capsys.readouterr().out.split())
     assert "130 after Ctrl-C (SIGINT) and 143 after SIGTERM" in out
+
+
+def test_a_zenoh_session_that_cannot_open_is_one_line_without_rust_paths(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        code = main(["fly", str(MISSION), "--mavlink", f"udpin:127.0.0.1:{free_port()}",
+                     "--listen", f"tcp/127.0.0.1:{port}", "--connect", "tcp/127.0.0.1:1"])
+    assert code == 1
+    line = _one_line(capsys)
+    assert line.startswith("homing fly: zenoh session") and "Address already in use" in line
+    assert ".rs" not in line and "Traceback" not in line
