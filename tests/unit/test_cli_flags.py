@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
 import companion.cli as cli
 from companion.cli import main
@@ -205,3 +206,18 @@ def test_a_zenoh_session_that_cannot_open_is_one_line_without_rust_paths(
     line = _one_line(capsys)
     assert line.startswith("homing fly: zenoh session") and "Address already in use" in line
     assert ".rs" not in line and "Traceback" not in line
+
+
+@pytest.mark.parametrize(("key", "value", "named"), [
+    ("attitude", {"source": "gimbal", "mavlink_url": "udp:foo"}, "attitude.mavlink_url"),
+    ("zenoh", {"connect": ["tcp/127.0.0.1:7447"], "listen": ["tcp/127.0.0.1:70000"]},
+     "zenoh.listen[0]"),
+])
+def test_a_camera_files_endpoints_are_checked(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                              key: str, value: object, named: str) -> None:
+    raw = read_yaml(CONFIGS / "cameras" / "sim_default.yaml")  # inline calibration
+    raw[key] = value
+    path = tmp_path / "cam.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    assert main(["check", str(path)]) == 2
+    assert _one_line(capsys).startswith(f"homing check: {path}: {named}: ")
