@@ -115,7 +115,10 @@ def test_sim_set_is_checked_as_the_worlds_value(capsys: pytest.CaptureFixture[st
     assert _one_line(capsys) == "homing sim: --set camera.noise_deg=x: expected a number, got 'str'"
 
 
-@pytest.mark.parametrize("path", sorted((CONFIGS / "bench").glob("quick.yaml"))
+# Every shipped bench but the harsh ones (15 random worlds each: a second to load; the same
+# loader as the others) and every shipped camera file.
+@pytest.mark.parametrize("path", [p for p in sorted((CONFIGS / "bench").glob("*.yaml"))
+                                  if not p.name.startswith("harsh")]
                          + sorted((CONFIGS / "cameras").glob("*.yaml")),
                          ids=lambda p: p.name)
 def test_homing_check_validates_shipped_bench_and_camera_files(
