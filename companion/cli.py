@@ -47,6 +47,7 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
                    "defaults, or one option changed from the paper")
     p.add_argument("--filter", default="tracker", choices=["tracker", "hold"],
                    help="bearing filter: the companion's tracker, or hold-last (ablation)")
+    add_set_flag(p, "world")
     p.set_defaults(func=cmd_simulate)
 
 
@@ -302,15 +303,18 @@ def _print_mission(mission: Any) -> None:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``homing simulate WORLD``: one lockstep episode; metrics, optional plot."""
     from sim.lockstep.engine import EpisodeSpec, run_episode  # noqa: PLC0415
-    from sim.lockstep.world import load_world  # noqa: PLC0415
 
     if args.plot is not None:
         from companion.extras import require  # noqa: PLC0415
 
         require("matplotlib", "--plot")
-    args.world = _config_path(args.world)
-    _read_kind(args.world, "simulate", "world")
-    world = load_world(args.world)
+    from companion.overrides import parse_set, validated  # noqa: PLC0415
+    from sim.lockstep.world import build_world  # noqa: PLC0415
+
+    path = args.world = _config_path(args.world)
+    raw = _read_kind(path, "simulate", "world")
+    world = validated(lambda r: build_world(r, str(path), path.resolve().parent), raw,
+                      str(path), [parse_set(text) for text in args.sets])
     seed = world.file.seed if args.seed is None else args.seed
     spec = EpisodeSpec(world=world, seed=seed, law=args.controller, bearing_filter=args.filter,
                        keep_trace=args.plot is not None)

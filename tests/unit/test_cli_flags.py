@@ -110,6 +110,13 @@ def test_demo_set_is_checked_against_the_world_before_the_processes_start(
     assert not (tmp_path / "world.yaml").exists()  # nothing ran
 
 
+def test_simulate_set_changes_the_world_flown(capsys: pytest.CaptureFixture[str]) -> None:
+    # A start 1 m out: the episode is short. The summary's straight line is start -> home.
+    assert main(["simulate", str(WORLD), "--set", "start=[1.0, 0.0, -15.0]", "--json", "-"]) == 0
+    out = capsys.readouterr().out
+    assert '"straight_line_m": 1.0' in out
+
+
 def test_sim_set_is_checked_as_the_worlds_value(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["sim", str(WORLD), "--set", "camera.noise_deg=x"]) == 2
     assert _one_line(capsys) == "homing sim: --set camera.noise_deg=x: expected a number, got 'str'"
