@@ -29,6 +29,8 @@ class MissingExtra(ImportError):  # noqa: N818 (named for what is missing, like 
 def extra_for(exc: ImportError) -> MissingExtra | None:
     """The :class:`MissingExtra` an import error means, or None if the module is not an
     optional dependency's (then it is a broken install or a bug, and must not be hidden)."""
+    if not isinstance(exc, ModuleNotFoundError):
+        return None
     name = (exc.name or "").split(".")[0]
     extra = EXTRAS.get(name)
     return None if extra is None else MissingExtra(name, extra)
@@ -37,10 +39,12 @@ def extra_for(exc: ImportError) -> MissingExtra | None:
 def require(module: str, what: str | None = None) -> None:
     """Import ``module`` now (before a command starts its work) or raise
     :class:`MissingExtra` naming the extra that installs it."""
+    top = module.split(".", maxsplit=1)[0]
     try:
         importlib.import_module(module)
-    except ImportError as exc:
-        top = module.split(".", maxsplit=1)[0]
-        if (exc.name or top).split(".")[0] != top:
-            raise  # the module is there but broken (one of its own imports): show it
+    except ModuleNotFoundError as exc:
+        if (exc.name or "").split(".")[0] != top:
+            raise  # the module is there but one of its own imports is not: show it
         raise MissingExtra(top, EXTRAS[top], what) from exc
+    # Any other ImportError (a shared library missing under cv2) propagates as it is: the
+    # package is installed, and "pip install" would not help.

@@ -231,3 +231,13 @@ def test_a_camera_files_endpoints_are_checked(tmp_path: Path, capsys: pytest.Cap
     path.write_text(yaml.safe_dump(raw))
     assert main(["check", str(path)]) == 2
     assert _one_line(capsys).startswith(f"homing check: {path}: {named}: ")
+
+
+def test_a_broken_optional_package_is_not_called_missing(monkeypatch: pytest.MonkeyPatch) -> None:
+    # cv2 installed but its shared library absent: the real error must show, not "pip install".
+    def broken(args: object) -> int:
+        raise ImportError("libGL.so.1: cannot open shared object file")
+
+    monkeypatch.setattr(cli, "cmd_check", broken)
+    with pytest.raises(ImportError, match="libGL"):
+        main(["check", str(MISSION)])
