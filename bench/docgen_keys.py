@@ -90,18 +90,23 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "mission.zenoh.listen": ("", "Zenoh locators to listen on"),
     "mission.zenoh.bearings_key": ("", "key expression of the bearing messages"),
     "mission.zenoh.status_key": ("", "key expression the companion publishes its status on"),
-    "mission.zenoh.tls": ("", "Zenoh TLS (docs/security.md); every endpoint must then be `tls/HOST:PORT`; off when absent"),
-    "mission.zenoh.tls.ca": ("", "PEM file of the certificate authority that signs every node's certificate"),
-    "mission.zenoh.tls.cert": ("", "PEM file of this node's certificate (its common name is the node's name)"),
+    "mission.zenoh.tls": ("", "Zenoh TLS (docs/security.md); every endpoint must then be "
+                  "`tls/HOST:PORT`; off when absent"),
+    "mission.zenoh.tls.ca": ("", "PEM file of the certificate authority that signs every node's "
+                     "certificate"),
+    "mission.zenoh.tls.cert": ("", "PEM file of this node's certificate (its common name is "
+                               "the node's name)"),
     "mission.zenoh.tls.key": ("", "PEM file of this node's private key (mode 0600)"),
     "mission.zenoh.tls.mutual": ("", "peers must show a certificate signed by `ca` (mutual TLS)"),
-    "mission.zenoh.tls.verify_name": ("", "a connecting node checks the listener's certificate names against the endpoint's host"),
+    "mission.zenoh.tls.verify_name": ("", "a connecting node checks the listener's certificate names "
+                              "against the endpoint's host"),
     "mission.zenoh.auth": ("", "Zenoh user-password authentication; off when absent"),
     "mission.zenoh.auth.user": ("", "this node's user name"),
     "mission.zenoh.auth.password": ("", "this node's password"),
     "mission.zenoh.auth.dictionary_file": ("", "file of `user:password` lines: the peers this node admits"),
     "mission.zenoh.access_control": ("", "who may publish to this node; off when absent (docs/security.md)"),
-    "mission.zenoh.access_control.bearings_from": ("", "names (certificate common name or user) allowed to publish bearings"),
+    "mission.zenoh.access_control.bearings_from": ("", "names (certificate common name or user) "
+                                           "allowed to publish bearings"),
     "mission.zenoh.access_control.status_from": ("", "names allowed to publish on the status key"),
     "mission.tracker": ("", "the per-landmark bearing filter"),
     "mission.tracker.noise_deg": ("deg", "expected bearing noise, 1 sigma"),
@@ -117,6 +122,8 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "mission.timeouts.bearings_s": ("s", "no fresh bearings this long: stop (zero velocity) "
                                     "and hold"),
     "mission.timeouts.autopilot_s": ("s", "no autopilot heartbeat this long: stop commanding"),
+    "mission.timeouts.landmark_missing_s": ("s", "a mission landmark unseen this long while others "
+                                          "are seen: a warning, a STATUSTEXT and a log event"),
     "mission.safety": ("", "the FOV safety filter between the law and the setpoint "
                        "([safety.md](safety.md))"),
     "mission.safety.enabled": ("", "`true`, `false`, or `auto`: on where `margin_deg` leaves "
@@ -206,12 +213,15 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "world.zenoh": ("", "the camera simulator's Zenoh session"),
     "world.zenoh.listen": ("", "Zenoh locators it listens on"),
     "world.zenoh.connect": ("", "Zenoh locators it connects to"),
-    "world.zenoh.tls": ("", "Zenoh TLS (docs/security.md); every endpoint must then be `tls/HOST:PORT`; off when absent"),
-    "world.zenoh.tls.ca": ("", "PEM file of the certificate authority that signs every node's certificate"),
+    "world.zenoh.tls": ("", "Zenoh TLS (docs/security.md); every endpoint must then be "
+                  "`tls/HOST:PORT`; off when absent"),
+    "world.zenoh.tls.ca": ("", "PEM file of the certificate authority that signs every node's "
+                     "certificate"),
     "world.zenoh.tls.cert": ("", "PEM file of this node's certificate (its common name is the node's name)"),
     "world.zenoh.tls.key": ("", "PEM file of this node's private key (mode 0600)"),
     "world.zenoh.tls.mutual": ("", "peers must show a certificate signed by `ca` (mutual TLS)"),
-    "world.zenoh.tls.verify_name": ("", "a connecting node checks the listener's certificate names against the endpoint's host"),
+    "world.zenoh.tls.verify_name": ("", "a connecting node checks the listener's certificate names "
+                              "against the endpoint's host"),
     "world.zenoh.auth": ("", "Zenoh user-password authentication; off when absent"),
     "world.zenoh.auth.user": ("", "this node's user name"),
     "world.zenoh.auth.password": ("", "this node's password"),
@@ -278,12 +288,15 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "camera.zenoh.bearings_key": ("", "key of the bearing messages (the mission's)"),
     "camera.zenoh.status_key": ("", "key of `homing detect`'s status"),
     "camera.zenoh.status_hz": ("Hz", "status rate"),
-    "camera.zenoh.tls": ("", "Zenoh TLS (docs/security.md); every endpoint must then be `tls/HOST:PORT`; off when absent"),
-    "camera.zenoh.tls.ca": ("", "PEM file of the certificate authority that signs every node's certificate"),
+    "camera.zenoh.tls": ("", "Zenoh TLS (docs/security.md); every endpoint must then be "
+                  "`tls/HOST:PORT`; off when absent"),
+    "camera.zenoh.tls.ca": ("", "PEM file of the certificate authority that signs every node's "
+                     "certificate"),
     "camera.zenoh.tls.cert": ("", "PEM file of this node's certificate (its common name is the node's name)"),
     "camera.zenoh.tls.key": ("", "PEM file of this node's private key (mode 0600)"),
     "camera.zenoh.tls.mutual": ("", "peers must show a certificate signed by `ca` (mutual TLS)"),
-    "camera.zenoh.tls.verify_name": ("", "a connecting node checks the listener's certificate names against the endpoint's host"),
+    "camera.zenoh.tls.verify_name": ("", "a connecting node checks the listener's certificate names "
+                              "against the endpoint's host"),
     "camera.zenoh.auth": ("", "Zenoh user-password authentication; off when absent"),
     "camera.zenoh.auth.user": ("", "this node's user name"),
     "camera.zenoh.auth.password": ("", "this node's password"),

@@ -26,6 +26,7 @@ from companion.core.field import eps_upper_bound
 from companion.core.homing import HomingParams, IntegralParams
 from companion.core.safety import SafetyParams
 from companion.core.types import FloatArray
+from companion.endpoints import check_mavlink, check_zenoh
 from companion.filedecode import decode_mapping, fail, read_yaml
 
 Positive = Annotated[float, msgspec.Meta(gt=0)]
@@ -167,6 +168,9 @@ class GimbalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 class TimeoutsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     bearings_s: Positive = 0.5
     autopilot_s: Positive = 3.0
+    # Extension (issue 20): a mission landmark unseen this long while others are seen is
+    # reported (warning, STATUSTEXT, status `landmarks.missing`, log event), once per id.
+    landmark_missing_s: Positive = 3.0
 
 
 class SafetyConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -334,6 +338,9 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
         home that already breaks the FOV.
     """
     mf = decode_mapping(raw, MissionFile, source)
+    check_mavlink(source, "mavlink.url", mf.mavlink.url)
+    check_zenoh(source, "zenoh.connect", mf.zenoh.connect, listen=False)
+    check_zenoh(source, "zenoh.listen", mf.zenoh.listen, listen=True)
     ids = tuple(mf.landmarks)
     if len(ids) < 2:
         fail(source, "landmarks", f"at least 2 landmarks are needed, got {len(ids)}")

@@ -14,7 +14,7 @@ from types import ModuleType
 import msgspec
 import pytest
 
-from companion.config import MissionFile
+from companion.config import MissionFile, TimeoutsConfig
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -57,9 +57,9 @@ def test_every_struct_field_appears_with_its_default() -> None:
                 assert f"`{msgspec.json.encode(f.default).decode()}`" in row
 
 
-class _Timeouts(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    bearings_s: float = 0.5
-    autopilot_s: float = 3.0
+class _Timeouts(TimeoutsConfig, frozen=True, forbid_unknown_fields=True):
+    """The timeouts section with one key more (every real key kept, whatever they are)."""
+
     new_key_s: float = 1.0
 
 
