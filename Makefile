@@ -41,6 +41,7 @@ versions: install
 	@$(BIN)/python bench/versions.py
 
 lint: install
+	$(UV) lock --check
 	$(BIN)/ruff check companion sim tests bench
 
 typecheck: install
