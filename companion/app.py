@@ -6,7 +6,7 @@ Frames -> tracker -> field -> control -> supervisor -> setpoints::
     integrator) --> SafetyFilter (mission ``safety``, off by default) --> ArrivalMonitor
     --> Supervisor --> MAVLink accel / stop
                                                   --> gimbal pitch-yaw, STATUSTEXT
-                                                  --> status on Zenoh, JSONL log
+                                                  --> status on Zenoh, flight log
 
 The loop waits for a new camera frame with a timeout of one control period:
 a frame is folded into the tracker and a control step runs at once, so the
@@ -51,8 +51,8 @@ from companion.core.homing import HomingLaw, HomingStep
 from companion.core.safety import SafetyFilter, SafetyStep
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
 from companion.core.tracking import tracker_from_config
-from companion.core.types import BearingFrame, FloatArray, VelocityReport
-from companion.flightlog import FlightLog
+from companion.core.types import BearingFrame, FloatArray, TrackedBearings, VelocityReport
+from companion.logs.sink import LogSink, NullSink, open_log
 from companion.protocol.bearing_codec import StatusMessage
 from companion.protocol.mavlink_events import Intent, intent_mode
 
@@ -148,21 +148,21 @@ class Companion:
     sleep
         Waits (only while confirming the hand-over; the loop itself waits on the bearings).
     flight_log
-        JSONL log (``--log``), or a disabled one.
+        The flight log (``--log``: companion.logs), or none.
     """
 
     def __init__(self, mission: Mission, link: LinkLike, bus: BearingsIn, *,
                  mono: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep,
                  wall: Callable[[], float] = time.time,
-                 flight_log: FlightLog | None = None) -> None:
+                 flight_log: LogSink | None = None) -> None:
         self.mission = mission
         self.link = link
         self.bus = bus
         self.mono = mono
         self.sleep = sleep
         self.wall = wall
-        self.log = flight_log or FlightLog(None)
+        self.log: LogSink = flight_log or NullSink()
         self.tracker = tracker_from_config(mission.landmark_ids, mission.tracker)
         self.law = HomingLaw(homing_params(mission))
         self.monitor = ArrivalMonitor(self.law.params.arrival, mission.arrival.smoothing)
@@ -191,11 +191,15 @@ class Companion:
         self._velocity_mode = mission.mavlink.setpoint == "velocity"
         self.vref = VelocityReference()
         self._last_act_s = mono()
+        self._log_frame: BearingFrame | None = None  # the flight log's, per tick
+        self._log_gimbal: tuple[float, float] | None = None
+        self._log_law: tuple[TrackedBearings | None, FloatArray | None] = (None, None)
 
     def ingest(self, frame: BearingFrame) -> None:
         """Fold a camera frame into the tracker (its stamp is the capture time)."""
         self.last_frame_s = self.mono()
         self.tracker.update(frame)
+        self._log_frame = frame
 
     def step(self, new_frame: bool = False) -> Decision:
         """One control step: poll the link, run the law and the supervisor, send."""
@@ -214,6 +218,7 @@ class Companion:
         law_velocity = self.vref.start(velocity) if homing and self._velocity_mode else velocity
         tracked = self.tracker.estimate(unix)
         hs = self.law.step(tracked, law_velocity)
+        self._log_law = (tracked, hs.accel_ned_m_s2)  # the flight log's tracked and nominal
         if self.safety is not None:
             # Every tick (its range estimates follow the motion while nothing is sent), on the
             # reported velocity: the vehicle's motion, not the law's velocity reference.
@@ -322,6 +327,7 @@ class Companion:
             return
         self._next_gimbal_s = now + 1.0 / g.rate_hz
         pitch, yaw = axis_to_pitch_yaw(hs.gimbal_axis_ned)
+        self._log_gimbal = (pitch, yaw)
         self._guarded("gimbal command", lambda: self.link.send_gimbal(pitch, yaw), now)
 
     def jitter_ms(self) -> float:
@@ -364,6 +370,10 @@ class Companion:
     def _log_tick(self, unix: float, hs: HomingStep, d: Decision, velocity: FloatArray,
                   new_frame: bool, took_ms: float) -> None:
         fv = hs.field
+        frame, self._log_frame = (self._log_frame, None) if new_frame else (None, None)
+        gimbal, self._log_gimbal = self._log_gimbal, None
+        tracked, nominal = self._log_law
+        window = self.monitor._t  # the arrival test's held window (its sample times)
         self.log.tick({
             "t": unix, "state": d.state.value, "action": d.action.value,
             "visible": list(hs.visible_ids), "velocity": velocity,
@@ -374,7 +384,25 @@ class Companion:
             "g_t": fv.g_t if fv else None, "f": fv.f if fv else None,
             "angle_to_home_deg": math.degrees(fv.angle_to_home_rad) if fv else None,
             "fov_margin_deg": hs.fov_margin_deg, "frame": new_frame, "loop_ms": took_ms,
-            **self._safety_status()})
+            **self._safety_status(),
+            "measured": {x.landmark_id: x.bearing_ned for x in frame.detections} if frame else None,
+            "measured_sigma": ({x.landmark_id: x.sigma_rad for x in frame.detections}
+                               if frame else None),
+            "tracked": {"ids": list(tracked.landmark_ids), "bearings": tracked.bearings_ned,
+                        "rate_sigma": tracked.rate_sigma} if tracked is not None else None,
+            "axis": hs.gimbal_axis_ned, "accel_nominal": nominal, "accel_filtered": hs.accel_ned_m_s2,
+            "velocity_setpoint": self.vref.velocity_m_s if self._velocity_mode else None,
+            **({"gimbal": list(gimbal)} if gimbal is not None else {}),
+            "arrival": {"condition": hs.arrival_condition,
+                        "max_abs_delta": float(np.abs(fv.deltas).max()) if fv else None,
+                        "window_s": unix - window[0] if window else 0.0}})
+
+    def _log_header(self) -> dict[str, object]:
+        m = self.mission
+        return {"landmark_ids": list(m.landmark_ids), "home_bearings": m.home_bearings,
+                "fov_deg": math.degrees(m.fov_rad), "rate_hz": m.control.rate_hz,
+                "mission": str(m.source), "autopilot": m.mavlink.autopilot,
+                "setpoint": m.mavlink.setpoint}
 
     def confirm_handover(self, intent: Intent) -> bool:
         """After the hand-over request: keep the link alive until the autopilot's heartbeat
@@ -411,6 +439,7 @@ class Companion:
 
     def run(self) -> int:
         """The loop, until DONE (exit 0), ABORT (exit 1); a signal ends it through STOPPING."""
+        self.log.header(self._log_header())
         self.log.event("start", t=self.wall(), mission=self.mission.source)
         next_tick = self.mono()
         d: Decision | None = None
@@ -436,15 +465,18 @@ class Companion:
             self.log.event("stop", t=self.wall(), state=self.supervisor.state.value)
 
 
-def fly(mission: Mission, log_path: Path | None = None) -> int:
-    """Open the real link and bus, install signal handlers, run, close everything."""
+def fly(mission: Mission, log_path: Path | list[Path] | None = None,
+        tlog_path: Path | None = None) -> int:
+    """Open the real link and bus, install signal handlers, run, close everything.
+    ``log_path``: the flight log(s) (companion.logs); ``tlog_path``: the MAVLink tlog."""
     import signal  # noqa: PLC0415
 
     from companion.io.mavlink_link import MavlinkLink  # noqa: PLC0415
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
+    from companion.logs.tlog import open_tlog_transport  # noqa: PLC0415
 
-    flight_log = FlightLog(log_path)
-    link = MavlinkLink(mission.mavlink)
+    flight_log = open_log(log_path)
+    link = MavlinkLink(mission.mavlink, transport=open_tlog_transport(mission.mavlink.url, tlog_path))
     try:
         with ZenohBus(mission.zenoh) as bus:
             app = Companion(mission, link, bus, flight_log=flight_log)

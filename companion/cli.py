@@ -51,8 +51,12 @@ def _add_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                        "in GUIDED (OFFBOARD), until arrival, abort or a signal. Exit 0 when done, "
                        "1 on abort.")
     p.add_argument("mission", type=Path, help="mission YAML file")
-    p.add_argument("--log", type=Path, metavar="FILE.jsonl",
-                   help="write every control tick and event as JSON lines")
+    p.add_argument("--log", type=Path, metavar="FILE", action="append",
+                   help="write every control tick and event: FILE.mcap (MCAP, for Foxglove and "
+                   "the mcap tools) or FILE.jsonl (JSON lines); may be given twice")
+    p.add_argument("--tlog", type=Path, metavar="FILE.tlog",
+                   help="record every MAVLink frame sent and received on the autopilot link "
+                   "(MAVProxy's telemetry-log format)")
     p.add_argument("--quiet", action="store_true", help="only warnings on stderr")
     p.set_defaults(func=cmd_fly)
 
@@ -66,8 +70,12 @@ def cmd_fly(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="homing fly: %(message)s")
+    from companion.logs.sink import log_format  # noqa: PLC0415
+
+    for path in args.log or []:
+        log_format(path)  # a bad suffix is bad input (exit 2) before anything flies
     mission = load_mission(args.mission)
-    return fly(mission, args.log)
+    return fly(mission, args.log, tlog_path=args.tlog)
 
 
 def _add_sim(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -98,8 +106,9 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="folder for the generated world and mission, logs and plot (out/demo)")
     p.add_argument("--plot", type=Path, default=None, metavar="PNG",
                    help="episode plot (default DIR/demo.png)")
-    p.add_argument("--log", type=Path, default=None, metavar="FILE.jsonl",
-                   help="the companion's flight log (default DIR/flight.jsonl)")
+    p.add_argument("--log", type=Path, default=None, metavar="FILE", action="append",
+                   help="the companion's flight log, FILE.mcap or FILE.jsonl; may be given twice "
+                   "(default DIR/flight.jsonl and DIR/flight.mcap)")
     p.add_argument("--json", type=Path, default=None, metavar="METRICS",
                    help="write the metrics as JSON")
     p.add_argument("--camera", choices=["bearing", "render"], default="bearing",
@@ -115,12 +124,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     world = args.world or REPO_CONFIGS / "worlds" / "default.yaml"
     plot = args.plot or args.out / "demo.png"
-    log = args.log or args.out / "flight.jsonl"
+    log = args.log or [args.out / "flight.jsonl", args.out / "flight.mcap"]
     print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera)
     _print_summary(str(world), m)
-    print(f"plot: {plot}\nflight log: {log}\nfiles: {args.out}")
+    print(f"plot: {plot}\nflight log: {', '.join(map(str, log))}\nfiles: {args.out}")
     if m["companion_failure"]:
         # Even if the vehicle arrived: a companion that crashed did not finish the job
         # (hand-over, stop) and a user must see it.

@@ -5,7 +5,7 @@ replaced) and the companion's mission (home bearings from the world's truth,
 endpoints to match) into the output folder, then starts::
 
     homing sim  WORLD' --truth-out udp:127.0.0.1:T     (mock autopilot + Zenoh camera)
-    homing fly  MISSION' --log LOG                      (the companion, as on the drone)
+    homing fly  MISSION' --log LOG [--log LOG2]         (the companion, as on the drone)
 
 MAVLink goes over loopback UDP, bearings and status over loopback Zenoh
 (multicast scouting off). The demo itself watches (the sim's truth stream:
@@ -16,7 +16,7 @@ companion streams, as a pilot does). It prints a live progress line,
 stops both processes at arrival, at ``max_time_s`` or on Ctrl-C (the
 companion first, with SIGINT, so it brakes with zero-velocity setpoints),
 and leaves no process behind. Then the CONTRACT section 8 metrics, the plot
-(as ``homing simulate`` draws it) and the companion's JSONL log.
+(as ``homing simulate`` draws it) and the companion's flight logs (JSONL, MCAP).
 """
 
 from __future__ import annotations
@@ -92,6 +92,8 @@ class DemoFiles:
     log: Path
     plot: Path | None
     json: Path | None
+    more_logs: list[Path] = field(default_factory=list)
+    """Further flight logs (``homing fly --log`` again: an MCAP beside the JSONL)."""
     sim_log: Path = field(init=False)
     fly_log: Path = field(init=False)
 
@@ -219,7 +221,8 @@ class Watcher:
                 f"landmarks {seen:<12}  FOV margin {margin} deg")
 
 
-def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | None,
+def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
+             log: Path | list[Path] | None,
              json_out: Path | None, world_overrides: dict[str, Any] | None = None,
              quiet: bool = False, on_tick: Hook | None = None,
              camera: str = "bearing") -> dict[str, Any]:
@@ -236,8 +239,9 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
 
     world = load_world(world_path)
     out_dir.mkdir(parents=True, exist_ok=True)
+    logs = [log] if isinstance(log, Path) else list(log or [out_dir / "flight.jsonl"])
     files = DemoFiles(out_dir, out_dir / "world.yaml", out_dir / "mission.yaml",
-                      log or out_dir / "flight.jsonl", plot, json_out)
+                      logs[0], plot, json_out, more_logs=logs[1:])
     mav, zen, zen_fly, truth_port, pilot_port = (
         free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM),
         free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM))
@@ -257,7 +261,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
                       *(chain.sim_args if chain is not None else [])], sim_err)
         if chain is not None:
             chain.start()
-        fly = _spawn(["fly", str(files.mission), "--log", str(files.log)], fly_err)
+        fly = _spawn(["fly", str(files.mission), "--log", str(files.log),
+                      *(a for p in files.more_logs for a in ("--log", str(p)))], fly_err)
         bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{zen_fly}"], listen=[],
                                    status_key=world.mission.zenoh.status_key),
                        subscribe_bearings=False)

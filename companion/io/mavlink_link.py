@@ -112,6 +112,8 @@ class MavlinkLink:
         self.transport = transport if transport is not None else open_transport(config.url)
         self.status: AutopilotStatus | None = None
         self.setpoints_sent = 0
+        self.frames_sent = 0
+        """Every frame handed to the transport (the received ones: ``codec.stats.frames``)."""
         self.statustexts: list[ev.StatusText] = []
         self._velocity: FloatArray | None = None
         self._velocity_at_s = -math.inf
@@ -226,6 +228,7 @@ class MavlinkLink:
 
     def _send(self, frame: bytes) -> None:
         self.transport.send(frame, self._now_s)
+        self.frames_sent += 1
 
     def autopilot_alive(self, now_s: float, timeout_s: float = AUTOPILOT_LOST_S) -> bool:
         """An autopilot heartbeat came within ``timeout_s``."""
