@@ -129,7 +129,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera)
     _print_summary(str(world), m)
-    print(f"plot: {plot}\nflight log: {', '.join(map(str, log))}\nfiles: {args.out}")
+    print(f"plot: {plot}\nflight log: {', '.join(map(str, log))}\ntruth: {args.out / 'truth.mcap'}\n"
+          f"files: {args.out}")
     if m["companion_failure"]:
         # Even if the vehicle arrived: a companion that crashed did not finish the job
         # (hand-over, stop) and a user must see it.
@@ -288,6 +289,12 @@ def _add_detect(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     add_parser(sub)
 
 
+def _add_log(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from companion.logs.command import add_parser  # noqa: PLC0415
+
+    add_parser(sub)
+
+
 def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from sim.bench.command import add_parser  # noqa: PLC0415
 
@@ -303,6 +310,7 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
     _add_simulate,
     _add_bench,
     _add_detect,
+    _add_log,
 ]
 
 

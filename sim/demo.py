@@ -41,6 +41,7 @@ import yaml
 
 from companion.config import ZenohConfig
 from companion.core.measurement import in_cone
+from companion.logs.truth import TruthLog
 from companion.protocol.bearing_codec import StatusMessage, decode_status
 from sim.lockstep.metrics import EpisodeRecorder, fov_margin_deg
 from sim.lockstep.world import World, load_world
@@ -96,10 +97,13 @@ class DemoFiles:
     """Further flight logs (``homing fly --log`` again: an MCAP beside the JSONL)."""
     sim_log: Path = field(init=False)
     fly_log: Path = field(init=False)
+    truth: Path = field(init=False)
+    """The simulator's truth as MCAP (companion.logs.truth), beside the flight log."""
 
     def __post_init__(self) -> None:
         self.sim_log = self.out_dir / "sim.stderr.txt"
         self.fly_log = self.out_dir / "fly.stderr.txt"
+        self.truth = self.out_dir / "truth.mcap"
 
 
 def write_inputs(world: World, files: DemoFiles, mav_port: int, zenoh_port: int,
@@ -253,6 +257,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
     truth_sock.bind(("127.0.0.1", truth_port))
     truth_sock.setblocking(False)
     watcher = Watcher(world)
+    truth_log = TruthLog(files.truth, list(world.landmark_ids), world.landmarks_m, world.home_m,
+                         world.camera.fov_deg)
     tty = sys.stderr.isatty()
     with files.sim_log.open("w") as sim_err, files.fly_log.open("w") as fly_err:
         pilot = DemoPilot(pilot_port, world.file.mavlink.flavour)
@@ -275,7 +281,10 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
                 select.select([truth_sock], [], [], 0.02)
                 with contextlib.suppress(BlockingIOError):
                     while True:  # drain what has arrived, then look at the status
-                        watcher.on_truth(json.loads(truth_sock.recv(65536)))
+                        msg = json.loads(truth_sock.recv(65536))
+                        watcher.on_truth(msg)
+                        truth_log.sample(float(msg["stamp"]), msg["position"], msg["velocity"],
+                                         msg["camera_axis"])
                 got = status_sub.latest()
                 if got is not None and got.seq != seq:
                     seq = got.seq
@@ -304,6 +313,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
             _stop(sim, signal.SIGTERM, 5.0)
             bus.close()
             truth_sock.close()
+            truth_log.close()
             pilot.close()
     if not quiet and tty:
         print(file=sys.stderr)

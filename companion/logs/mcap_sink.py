@@ -85,8 +85,10 @@ class McapSink:
     """The MCAP flight log at ``path`` (or on an open binary stream, for tests)."""
 
     def __init__(self, path: Path, stream: IO[bytes] | None = None,
-                 periods_s: dict[str, float] | None = None) -> None:
+                 periods_s: dict[str, float] | None = None,
+                 topics: dict[str, str] | None = None) -> None:
         self.path = path
+        self.topics = TOPICS if topics is None else topics
         if stream is None:
             path.parent.mkdir(parents=True, exist_ok=True)
             stream = path.open("wb")
@@ -152,7 +154,7 @@ class McapSink:
     def _start(self) -> None:
         self._writer.start(profile=PROFILE, library="homing (mcap python)")
         schema_ids: dict[str, int] = {}
-        for topic, name in TOPICS.items():
+        for topic, name in self.topics.items():
             if name not in schema_ids:
                 schema_ids[name] = self._writer.register_schema(name, "jsonschema",
                                                                 schema_bytes(name))
