@@ -314,7 +314,7 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
 ]
 
 
-ON_THE_DRONE = ("fly", "snapshot")
+ON_THE_DRONE = ("fly", "snapshot", "log")
 """Sub-commands that run on the companion computer: their parser is built without
 ``homing bench``'s, whose options live in sim/ (importing the simulator and the batched
 engine costs the companion's start-up time and memory for nothing)."""

@@ -1,0 +1,143 @@
+"""The MCAP flight log as readers nobody here wrote see it: the ``mcap`` package's reader
+lists every channel with its schema, every message decodes as JSON and validates against its
+channel's JSON schema (``jsonschema``), and the channels Foxglove draws carry Foxglove's
+well-known schema names."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from tests.unit.logs.helpers import SECONDS, fly_into
+
+FOXGLOVE = {
+    "/homing/scene": "foxglove.SceneUpdate",
+    "/homing/scene/home": "foxglove.SceneUpdate",
+    "/homing/events": "foxglove.Log",
+    "/tf": "foxglove.FrameTransform",
+}
+"""Written out here, not taken from the code: the names Foxglove's panels look for."""
+
+PROJECT = {
+    "/homing/state", "/homing/transitions", "/homing/bearings/measured",
+    "/homing/bearings/tracked", "/homing/bearings/home", "/homing/field", "/homing/accel",
+    "/homing/safety", "/homing/velocity", "/homing/gimbal", "/homing/arrival",
+}
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """One short flight logged as MCAP and JSONL at once (shared by this module's tests)."""
+    d = tmp_path_factory.mktemp("flight")
+    fly_into([d / "f.mcap", d / "f.jsonl"])
+    return d / "f.mcap", d / "f.jsonl"
+
+
+def _messages(path: Path) -> tuple[dict[str, str], dict[str, list[tuple[int, dict]]]]:
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        schemas = {ch.topic: summary.schemas[ch.schema_id] for ch in summary.channels.values()}
+        assert all(s.encoding == "jsonschema" for s in schemas.values())
+        assert all(ch.message_encoding == "json" for ch in summary.channels.values())
+        validators = {t: jsonschema.Draft202012Validator(json.loads(s.data))
+                      for t, s in schemas.items()}
+        out: dict[str, list[tuple[int, dict]]] = {t: [] for t in schemas}
+        for _schema, channel, message in reader.iter_messages():
+            data = json.loads(message.data)
+            validators[channel.topic].validate(data)
+            out[channel.topic].append((message.log_time, data))
+    return {t: s.name for t, s in schemas.items()}, out
+
+
+def test_every_channel_has_a_schema_foxglove_names_where_they_fit(flown: tuple[Path, Path]) -> None:
+    path = flown[0]
+    names, messages = _messages(path)
+    assert {t: names[t] for t in FOXGLOVE} == FOXGLOVE
+    assert set(names) >= PROJECT
+    assert all(names[t].startswith("homing.") for t in PROJECT)
+    for topic in PROJECT | set(FOXGLOVE):
+        if topic != "/homing/transitions" and topic != "/homing/gimbal":
+            assert messages[topic], topic
+    # Every JSON schema is itself valid JSON Schema.
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+        assert summary is not None
+        for s in summary.schemas.values():
+            jsonschema.Draft202012Validator.check_schema(json.loads(s.data))
+
+
+def test_channel_rates_at_the_defaults(flown: tuple[Path, Path]) -> None:
+    """50 Hz ticks for 3 s: the field and the accelerations at 10 Hz, the state at 5 Hz, the
+    scene at 2 Hz (the rates the size per hour was measured at)."""
+    path = flown[0]
+    _, messages = _messages(path)
+    ticks = round(SECONDS * 50)
+    assert len(messages["/homing/accel"]) == ticks // 5
+    assert len(messages["/homing/field"]) == ticks // 5
+    assert len(messages["/homing/state"]) == ticks // 10
+    assert len(messages["/homing/scene"]) == ticks // 25
+    times = [t for t, _ in messages["/homing/accel"]]
+    assert times == sorted(times)
+    assert all(abs((b - a) / 1e9 - 0.1) < 0.021 for a, b in itertools.pairwise(times))
+
+
+def _rotate(q: dict, v: np.ndarray) -> np.ndarray:
+    """v rotated by the unit quaternion q (x, y, z, w), by the textbook formula."""
+    u = np.array([q["x"], q["y"], q["z"]])
+    w = q["w"]
+    return 2 * (u @ v) * u + (w * w - u @ u) * v + 2 * w * np.cross(u, v)
+
+
+def test_the_cone_and_the_rays_are_where_the_bearings_say(flown: tuple[Path, Path]) -> None:
+    path = flown[0]
+    _, messages = _messages(path)
+    tracked = messages["/homing/bearings/tracked"][-1][1]
+    scene = next(m for t, m in reversed(messages["/homing/scene"]))
+    by_id = {e["id"]: e for e in scene["entities"]}
+    cone = by_id["cone"]["cylinders"][0]
+    assert by_id["cone"]["frame_id"] == "vehicle_ned"
+    # The cone: apex at the vehicle, axis along the camera axis (the tracked bearings' mean
+    # direction here, the gimbal aim), full FOV 90 deg of the default mission.
+    axis = _rotate(cone["pose"]["orientation"], np.array([0.0, 0.0, 1.0]))
+    centre = np.array([cone["pose"]["position"][k] for k in "xyz"])
+    length = cone["size"]["z"]
+    assert np.allclose(centre, axis * length / 2, atol=2e-3)
+    assert cone["bottom_scale"] == 0.0 and cone["top_scale"] == 1.0
+    assert math.isclose(cone["size"]["x"] / 2 / length, math.tan(math.radians(45.0)), rel_tol=1e-3)
+    b = np.array([[v[k] for k in "xyz"] for v in tracked["bearings"]])
+    mean = b.sum(axis=0) / np.linalg.norm(b.sum(axis=0))
+    assert float(axis @ mean) > math.cos(math.radians(5.0))
+    # The rays: from the vehicle to 5 m along each bearing, in the tracked channel's order.
+    pts = by_id["tracked"]["lines"][0]["points"]
+    tips = np.array([[p[k] for k in "xyz"] for p in pts[1::2]])
+    assert np.allclose([[p[k] for k in "xyz"] for p in pts[0::2]], 0.0)
+    assert np.allclose(tips / 5.0, b, atol=2e-3)
+    # The transform puts NED under Foxglove's z-up world: down is -z, north is +y.
+    tf = messages["/tf"][0][1]
+    assert (tf["parent_frame_id"], tf["child_frame_id"]) == ("world", "vehicle_ned")
+    assert np.allclose(_rotate(tf["rotation"], np.array([0.0, 0.0, 1.0])), [0, 0, -1], atol=1e-9)
+    assert np.allclose(_rotate(tf["rotation"], np.array([1.0, 0.0, 0.0])), [0, 1, 0], atol=1e-9)
+
+
+def test_the_events_are_foxglove_log_messages_and_transitions(flown: tuple[Path, Path]) -> None:
+    path, jsonl = flown
+    _, messages = _messages(path)
+    records = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    events = [r for r in records if r["kind"] == "event"]
+    states = [r for r in events if r["event"] == "state"]
+    assert states  # the fake flight leaves WAIT_LINK
+    logs = messages["/homing/events"]
+    assert [m["name"] for _, m in logs] == [r["event"] for r in events]
+    assert all(m["level"] in (1, 2, 3, 4, 5) for _, m in logs)
+    trans = messages["/homing/transitions"]
+    assert [(m["from"], m["to"]) for _, m in trans] == [(r["from"], r["to"]) for r in states]
+    assert [t for t, _ in trans] == [round(r["t"] * 1e9) for r in states]
