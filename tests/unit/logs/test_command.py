@@ -53,7 +53,8 @@ def _write(tmp: Path) -> tuple[Path, Path]:
                      HOME, 90.0)
     for k in range(1000):
         t = k * 0.01
-        truth.sample(T0 + t, [*HOME, _distance(t), 0.0, 0.0], [0.5, 0.0, 0.0], [0.0, 0.0, 1.0])
+        truth.sample(T0 + t, HOME + np.array([_distance(t), 0.0, 0.0]), [0.5, 0.0, 0.0],
+                     [0.0, 0.0, 1.0])
     truth.close()
     return log, truth_path
 
