@@ -26,8 +26,9 @@ def _state(t: float) -> str:
 
 
 def _distance(t: float) -> float:
-    """The true distance to home: 5 m down to 0.25 m at 8 s, linearly, then still."""
-    return 5.0 - (5.0 - 0.25) * min(t, 8.0) / 8.0
+    """The true distance to home: 5 m down to 0.25 m at 8 s, linearly, then drifting away at
+    0.2 m/s (so that the error at the declaration differs from the final one)."""
+    return 5.0 - (5.0 - 0.25) * t / 8.0 if t <= 8.0 else 0.25 + 0.2 * (t - 8.0)
 
 
 def _write(tmp: Path) -> tuple[Path, Path]:
@@ -73,6 +74,7 @@ def _check(s: dict) -> None:
     assert [x["duration_s"] for x in s["states"]] == pytest.approx([1.0, 7.0, 1.0, 0.94], abs=0.061)
     assert s["arrived"] and s["arrival_after_s"] == pytest.approx(8.0, abs=1e-6)
     assert s["declaration_error_m"] == pytest.approx(0.25, abs=0.06)  # truth at 10 Hz, 0.6 m/s
+    assert s["final_distance_m"] == pytest.approx(0.25 + 0.2 * 1.9, abs=0.021)  # last 10 Hz sample
     assert s["faults"] == {"overrun": 2}
     assert s["min_fov_margin_deg"] == pytest.approx(30.0 - 9.98, abs=0.11)
 
