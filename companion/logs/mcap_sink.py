@@ -201,15 +201,16 @@ class McapSink:
             msg = build(self, r)
             if msg is not None:
                 self._taken(topic, t)
-                self._put(topic, t, msg if topic.startswith("/homing/scene") else
-                          {"timestamp": ts, **msg})
+                # Foxglove's schemas carry their timestamp; the homing.* messages have the
+                # record's log time only (the same instant; 0.9 MB an hour less).
+                self._put(topic, t, {"timestamp": ts, **msg} if topic == "/tf" else msg)
         self._maybe_flush(t)
 
     def _event(self, event: str, details: dict[str, Any]) -> None:
         t = float(details.get("t", 0.0))
         d = {k: plain(v) for k, v in details.items() if k not in EVENT_DETAILS_SKIP}
         if event == "state":
-            self._put("/homing/transitions", t, {"timestamp": stamp(t), "from": d.get("from", ""),
+            self._put("/homing/transitions", t, {"from": d.get("from", ""),
                                                  "to": d.get("to", ""),
                                                  "reason": str(d.get("reason") or "")})
             text = f"{d.get('from')} -> {d.get('to')} ({d.get('reason')})"
@@ -246,7 +247,7 @@ def _measured(s: McapSink, r: dict[str, Any]) -> dict[str, Any] | None:
         return None
     ids = list(m)
     sig = r.get("measured_sigma") or {}
-    return {"ids": ids, "bearings": [vec(m[i], 4) for i in ids], "sigma": [_num(sig.get(i)) for i in ids]}
+    return {"ids": ids, "bearings": [vec(m[i], 4) for i in ids], "sigma": [_num(sig.get(i), 4) for i in ids]}
 
 
 def _tracked(s: McapSink, r: dict[str, Any]) -> dict[str, Any] | None:
@@ -255,24 +256,24 @@ def _tracked(s: McapSink, r: dict[str, Any]) -> dict[str, Any] | None:
         return None
     sig = tr.get("rate_sigma")
     return {"ids": list(tr["ids"]), "bearings": [vec(b, 4) for b in tr["bearings"]],
-            "sigma": [_num(x, 5) for x in sig] if sig is not None else []}
+            "sigma": [_num(x, 4) for x in sig] if sig is not None else []}
 
 
 def _field(s: McapSink, r: dict[str, Any]) -> dict[str, Any]:
     v, vs = r.get("v"), r.get("v_star")
     dot = (sum(float(a) * float(b) for a, b in zip(v, vs, strict=True))
            if v is not None and vs is not None else None)
-    return {"v_dot_v_star": _num(dot, 7), "delta_min": _num(r.get("delta_min")),
-            "delta_range": _num(r.get("delta_range")), "g_t": _num(r.get("g_t")),
-            "s": _num(r.get("s")), "f": vec(r.get("f"), 4),
+    return {"v_dot_v_star": _num(dot, 7), "delta_min": _num(r.get("delta_min"), 5),
+            "delta_range": _num(r.get("delta_range"), 5), "g_t": _num(r.get("g_t"), 4),
+            "s": _num(r.get("s"), 4), "f": vec(r.get("f"), 4),
             "angle_to_home_deg": _num(r.get("angle_to_home_deg"), 4),
             "fov_margin_deg": _num(r.get("fov_margin_deg"), 3)}
 
 
 def _accel(s: McapSink, r: dict[str, Any]) -> dict[str, Any]:
-    return {"nominal": vec(r.get("accel_nominal"), 4), "filtered": vec(r.get("accel_filtered"), 4),
-            "setpoint": vec(r.get("accel_cmd"), 4),
-            "velocity_setpoint": vec(r.get("velocity_setpoint"), 4)}
+    return {"nominal": vec(r.get("accel_nominal"), 3), "filtered": vec(r.get("accel_filtered"), 3),
+            "setpoint": vec(r.get("accel_cmd"), 3),
+            "velocity_setpoint": vec(r.get("velocity_setpoint"), 3)}
 
 
 def _safety(s: McapSink, r: dict[str, Any]) -> dict[str, Any] | None:
@@ -289,7 +290,7 @@ def _velocity(s: McapSink, r: dict[str, Any]) -> dict[str, Any] | None:
     v = r.get("velocity")
     if v is None:
         return None
-    return {"velocity": vec(v, 4), "speed": _num(math.sqrt(sum(float(x) ** 2 for x in v)), 4)}
+    return {"velocity": vec(v, 3), "speed": _num(math.sqrt(sum(float(x) ** 2 for x in v)), 3)}
 
 
 def _gimbal(s: McapSink, r: dict[str, Any]) -> dict[str, Any] | None:
@@ -328,7 +329,7 @@ def _scene_home(s: McapSink, r: dict[str, Any]) -> dict[str, Any] | None:
 
 def _tf(s: McapSink, r: dict[str, Any]) -> dict[str, Any]:
     tf = scene.frame_transform(float(r["t"]))
-    del tf["timestamp"]
+    del tf["timestamp"]  # added back by _tick
     return tf
 
 

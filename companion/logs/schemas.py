@@ -4,7 +4,8 @@ Where one of Foxglove's well-known schemas fits, the channel carries it under Fo
 name (``foxglove.SceneUpdate``, ``foxglove.Log``, ``foxglove.FrameTransform``,
 ``foxglove.PoseInFrame``) with the field names of Foxglove's schema (the subset written
 here), so that Foxglove's 3-D and Log panels show it; the companion's own quantities have
-``homing.*`` schemas. Vectors are ``{x, y, z}`` (NED unless the field says otherwise; a
+``homing.*`` schemas, whose messages carry no timestamp field: their time is the MCAP
+record's log time (UNIX ns). Vectors are ``{x, y, z}`` (NED unless the field says otherwise; a
 planar mission has ``z`` 0); times are ``{sec, nsec}`` since the UNIX epoch.
 """
 
@@ -37,8 +38,8 @@ def _array(items: dict[str, Any]) -> dict[str, Any]:
 
 
 def _object(title: str, description: str, properties: dict[str, Any]) -> dict[str, Any]:
-    return {"title": title, "description": description, "type": "object",
-            "properties": {"timestamp": TIME, **properties}}
+    return {"title": title, "description": description + " (at the message's log time)",
+            "type": "object", "properties": properties}
 
 
 LINE = {"type": "object", "title": "foxglove.LinePrimitive", "properties": {

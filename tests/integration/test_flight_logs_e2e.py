@@ -102,7 +102,7 @@ def test_a_sigkilled_companion_leaves_readable_mcap_and_tlog(tmp_path: Path,
     times = []
     with mcap_path.open("rb") as f:
         try:
-            for _s, ch, m in NonSeekingReader(f).iter_messages(log_time_order=False):
+            for _s, _ch, m in NonSeekingReader(f).iter_messages(log_time_order=False):
                 json.loads(m.data)
                 times.append(m.log_time / 1e9)
         except McapError:
