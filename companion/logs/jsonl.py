@@ -37,7 +37,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from companion.logs.sink import WriteGuard
+from companion.logs.guard import WriteGuard
 
 
 def plain(value: Any) -> Any:

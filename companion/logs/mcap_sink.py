@@ -39,10 +39,10 @@ from typing import IO, Any
 from mcap.writer import CompressionType, IndexType, Writer
 
 from companion.logs import scene
+from companion.logs.guard import WriteGuard
 from companion.logs.jsonl import plain
 from companion.logs.scene import stamp, vec
 from companion.logs.schemas import schema_bytes
-from companion.logs.sink import WriteGuard
 
 PROFILE = ""
 CHUNK_SPAN_S = 2.0

@@ -10,11 +10,15 @@ every panel. Headless (Agg backend).
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 from typing import Any
 
 from companion.errors import ConfigError
 from companion.logs.reader import Flight, Series
+
+_PYPLOT = threading.Lock()
+"""pyplot keeps global state: one figure at a time from this module."""
 
 STATES = ["WAIT_LINK", "WAIT_MODE", "HOMING", "HOLD", "ARRIVED", "STOPPING", "DONE", "ABORT"]
 
@@ -43,8 +47,6 @@ def _xy(s: Series | None, t0: float, pick: Any = float) -> tuple[list[float], li
 def plot_flight(fl: Flight, out: Path, title: str) -> None:
     """Write the figure for ``fl`` to ``out`` (PNG)."""
     plt = _pyplot()
-    from sim.lockstep.plot import _PYPLOT  # noqa: PLC0415  (one figure at a time)
-
     with _PYPLOT:
         _plot(plt, fl, out, title)
 

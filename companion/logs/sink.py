@@ -111,17 +111,3 @@ def open_log(paths: Path | Sequence[Path] | None) -> LogSink:
     if not sinks:
         return NullSink()
     return sinks[0] if len(sinks) == 1 else FanOut(sinks)
-
-
-class WriteGuard:
-    """The one-warning rule: the first OSError disables the sink and warns once."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.failed: str | None = None
-
-    def fail(self, exc: BaseException) -> None:
-        if self.failed is None:
-            self.failed = f"{type(exc).__name__}: {exc}"
-            log.warning("flight log %s: write failed (%s); the log ends here, the flight goes on",
-                        self.path, self.failed)

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import IO
 
 from companion.io.mavlink_transport import Transport
-from companion.logs.sink import WriteGuard
+from companion.logs.guard import WriteGuard
 from companion.protocol.mavlink_codec import MavlinkCodec
 
 _STAMP = struct.Struct(">Q")
