@@ -399,7 +399,8 @@ class Companion:
 
     def _log_header(self) -> dict[str, object]:
         m = self.mission
-        return {"landmark_ids": list(m.landmark_ids), "home_bearings": m.home_bearings,
+        return {"t": self.wall(), "landmark_ids": list(m.landmark_ids),
+                "home_bearings": m.home_bearings,
                 "fov_deg": math.degrees(m.fov_rad), "rate_hz": m.control.rate_hz,
                 "mission": str(m.source), "autopilot": m.mavlink.autopilot,
                 "setpoint": m.mavlink.setpoint}

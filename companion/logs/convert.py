@@ -29,8 +29,8 @@ def jsonl_to_mcap(src: Path, dst: Path) -> int:
     try:
         for r in iter_jsonl(src):
             kind = r.pop("kind", None)
-            if kind == "header":
-                sink.header(r)
+            if kind == "header" or (kind == "event" and r.get("event") == "header"):
+                sink.header({k: v for k, v in r.items() if k not in ("event", "t")})
             elif kind == "tick":
                 sink.tick(r)
             elif kind == "event":

@@ -1,8 +1,8 @@
 """``--log FILE.jsonl``: one JSON object per line, every control tick and every event.
 
-The first line is the header (``"kind": "header"``: ``landmark_ids``, ``home_bearings``
-(NED unit rows, the mission's), ``fov_deg``, ``rate_hz``, ``mission``). Tick lines
-(``"kind": "tick"``)::
+The first line is the header, an event (``"kind": "event", "event": "header"``) with ``t``,
+``landmark_ids``, ``home_bearings`` (NED unit rows, the mission's), ``fov_deg``, ``rate_hz``,
+``mission``, ``autopilot``, ``setpoint``. Tick lines (``"kind": "tick"``)::
 
     {"kind": "tick", "t": 1765540000.12, "state": "HOMING", "action": "accel",
      "visible": ["A", "B", "C"], "velocity": [vn, ve, vd], "accel_cmd": [an, ae, ad],
@@ -21,7 +21,7 @@ whether a new camera frame triggered the tick (``measured`` holds its detections
 sent (null when nothing was); ``gimbal`` (pitch, yaw in rad) is present on ticks that sent
 a gimbal command; ``arrival`` holds the instantaneous arrival test and how long the held
 window spans (s). Field terms are null when there is no field (fewer than two landmarks).
-Event lines (``"kind": "event"``) carry ``event`` (``state``, ``mode_request``,
+Event lines (``"kind": "event"``) carry ``event`` (``header``, ``state``, ``mode_request``,
 ``overrun``, ``handover``, ``send_error``, ``start``, ``stop``) and its details, e.g.
 ``{"kind": "event", "event": "state", "from": "HOMING", "to": "HOLD", "reason":
 "bearings lost"}``. The file is line-buffered: a crash loses at most a line.
@@ -79,7 +79,9 @@ class JsonlSink:
             self._abandon()
 
     def header(self, info: dict[str, Any]) -> None:
-        self.write("header", info)
+        # An event line, so that a script that reads every non-tick line as an event (the
+        # format before the header existed) reads this one too.
+        self.write("event", {"event": "header", **info})
 
     def tick(self, record: dict[str, Any]) -> None:
         self.write("tick", record)

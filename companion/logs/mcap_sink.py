@@ -111,7 +111,7 @@ class McapSink:
     # -- the sink interface -------------------------------------------------------------
 
     def header(self, info: dict[str, Any]) -> None:
-        self._info = plain(info)
+        self._info = {k: v for k, v in plain(info).items() if k != "t"}
         self._run(lambda: self._writer.add_metadata("homing", {
             k: json.dumps(v) if not isinstance(v, str) else v for k, v in self._info.items()}))
 

@@ -117,8 +117,8 @@ def _read_jsonl(path: Path, fl: Flight) -> None:
     for r in iter_jsonl(path):
         kind = r.get("kind")
         t = float(r.get("t") or 0.0)
-        if kind == "header":
-            fl.header.update({k: v for k, v in r.items() if k != "kind"})
+        if kind == "header" or (kind == "event" and r.get("event") == "header"):
+            fl.header.update({k: v for k, v in r.items() if k not in ("kind", "event", "t")})
         elif kind == "event":
             name = str(r.get("event"))
             if name == "state":

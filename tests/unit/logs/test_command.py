@@ -33,7 +33,7 @@ def _distance(t: float) -> float:
 
 def _write(tmp: Path) -> tuple[Path, Path]:
     log = tmp / "flight.jsonl"
-    lines = [{"kind": "header", "landmark_ids": ["A", "B"], "fov_deg": 90.0,
+    lines = [{"kind": "event", "event": "header", "t": T0, "landmark_ids": ["A", "B"], "fov_deg": 90.0,
               "home_bearings": [[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]]},
              {"kind": "event", "event": "start", "t": T0}]
     for k in range(500):

@@ -132,7 +132,13 @@ def test_the_events_are_foxglove_log_messages_and_transitions(flown: tuple[Path,
     path, jsonl = flown
     _, messages = _messages(path)
     records = [json.loads(line) for line in jsonl.read_text().splitlines()]
-    events = [r for r in records if r["kind"] == "event"]
+    # The JSONL keeps its two kinds of line, every event with a name and a time (scripts
+    # written for the format before the header line read it unchanged).
+    assert {r["kind"] for r in records} == {"tick", "event"}
+    assert all("event" in r and "t" in r for r in records if r["kind"] == "event")
+    assert records[0]["event"] == "header" and records[0]["landmark_ids"] == ["A", "B", "C"]
+    # The header is the MCAP file's metadata, not an event.
+    events = [r for r in records if r["kind"] == "event" and r["event"] != "header"]
     states = [r for r in events if r["event"] == "state"]
     assert states  # the fake flight leaves WAIT_LINK
     logs = messages["/homing/events"]
