@@ -125,6 +125,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     world = args.world or REPO_CONFIGS / "worlds" / "default.yaml"
     plot = args.plot or args.out / "demo.png"
     log = args.log or [args.out / "flight.jsonl", args.out / "flight.mcap"]
+    from companion.logs.sink import log_format  # noqa: PLC0415
+
+    for path in log:
+        log_format(path)
     print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera)
