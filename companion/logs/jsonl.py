@@ -71,10 +71,10 @@ class JsonlSink:
     def write(self, kind: str, record: dict[str, Any]) -> None:
         if self._file is None:
             return
-        line = {"kind": kind, **{k: plain(v) for k, v in record.items()}}
         try:
+            line = {"kind": kind, **{k: plain(v) for k, v in record.items()}}
             self._file.write(json.dumps(line, separators=(",", ":")) + "\n")
-        except OSError as exc:
+        except Exception as exc:  # a full disk, or a record it cannot encode: never the flight
             self._guard.fail(exc)
             self._abandon()
 

@@ -19,6 +19,7 @@ from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, make_reader
 
 from companion.core.supervisor import State
+from companion.logs.jsonl import JsonlSink
 from companion.logs.mcap_sink import CHUNK_SPAN_S, McapSink
 from companion.logs.reader import read_flight
 from tests.conftest import REPO
@@ -154,4 +155,15 @@ def test_the_companion_flies_on_with_its_log_on_a_full_disk(
     path.symlink_to("/dev/full")
     app = fly_into([path], seconds=2.0)
     assert app.supervisor.state is State.HOMING and app.send_errors == 0
+    assert len([r for r in caplog.records if "write failed" in r.getMessage()]) == 1
+
+
+def test_a_record_the_jsonl_cannot_encode_ends_that_log_not_the_caller(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    sink = JsonlSink(tmp_path / "f.jsonl")
+    sink.tick({"t": T0, "state": "HOMING"})
+    sink.tick({"t": T0 + 0.02, "state": object()})  # not JSON
+    sink.tick({"t": T0 + 0.04, "state": "HOMING"})
+    sink.close()
+    assert len((tmp_path / "f.jsonl").read_text().splitlines()) == 1
     assert len([r for r in caplog.records if "write failed" in r.getMessage()]) == 1
