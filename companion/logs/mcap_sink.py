@@ -1,7 +1,8 @@
 """``--log FILE.mcap``: the flight as an MCAP file (JSON messages with JSON schemas).
 
 Channels (schema in brackets; :mod:`companion.logs.schemas`), at the default rates of
-:data:`PERIODS_S` (0: every control tick, 50 Hz with the default mission)::
+:data:`PERIODS_S` (5 Hz for the control quantities, 2 Hz for the scene; the JSONL log keeps
+every tick, 50 Hz with the default mission)::
 
     /homing/state               [homing.State]       state, action, landmarks used, loop time
     /homing/transitions         [homing.Transition]  every change of state, with its reason
@@ -13,7 +14,7 @@ Channels (schema in brackets; :mod:`companion.logs.schemas`), at the default rat
     /homing/accel               [homing.Accel]       nominal, filtered, sent
     /homing/safety              [homing.Safety]      margin, barrier, whether it acted
     /homing/velocity            [homing.Velocity]    the reported velocity
-    /homing/gimbal              [homing.Gimbal]      every gimbal command
+    /homing/gimbal              [homing.Gimbal]      the gimbal commands sent (at most 5 Hz)
     /homing/arrival             [homing.Arrival]     the arrival test's quantities
     /homing/scene               [foxglove.SceneUpdate] the camera cone, the tracked rays
     /homing/scene/home          [foxglove.SceneUpdate] the home rays
@@ -45,7 +46,7 @@ from companion.logs.scene import stamp, vec
 from companion.logs.schemas import schema_bytes
 
 PROFILE = ""
-CHUNK_SPAN_S = 2.0
+CHUNK_SPAN_S = 3.0
 """A chunk is closed after this much log time (s): the most a SIGKILL loses."""
 CHUNK_BYTES = 512 * 1024
 
@@ -68,14 +69,14 @@ TOPICS: dict[str, str] = {
 }
 
 PERIODS_S: dict[str, float] = {
-    "/homing/field": 0.1, "/homing/accel": 0.1,
     "/homing/state": 0.2, "/homing/bearings/measured": 0.2, "/homing/bearings/tracked": 0.2,
-    "/homing/safety": 0.2, "/homing/velocity": 0.2, "/homing/arrival": 0.2,
+    "/homing/field": 0.2, "/homing/accel": 0.2, "/homing/safety": 0.2, "/homing/velocity": 0.2,
+    "/homing/arrival": 0.2, "/homing/gimbal": 0.2,
     "/homing/scene": 0.5, "/tf": 1.0, "/homing/bearings/home": 10.0, "/homing/scene/home": 10.0,
 }
 """Minimum spacing of each periodic channel's messages, s of log time (0: every tick).
-Event-like channels (transitions, events, gimbal commands) carry every one; the JSONL log
-(``--log FILE.jsonl``) keeps every tick."""
+Event-like channels (transitions, events) carry every one; the gimbal channel the commands
+sent, at most 5 Hz; the JSONL log (``--log FILE.jsonl``) keeps every tick."""
 
 LEVELS = {"overrun": 3, "send_error": 4, "handover": 2, "state": 2}
 EVENT_DETAILS_SKIP = ("t",)
@@ -96,11 +97,10 @@ class McapSink:
         self._guard = WriteGuard(path)
         self._periods = {**PERIODS_S, **(periods_s or {})}
         self._next: dict[str, float] = {}
-        # No message indexes: 16 bytes per message, uncompressed (a third of the file at
-        # these rates); readers find messages through the chunk indexes (the summary) or by
-        # reading the chunks in order.
+        # Every index, message indexes included (16 uncompressed bytes a message): the
+        # indexed reader of @mcap/core, which Foxglove uses, refuses a chunk index without them.
         self._writer = Writer(stream, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD,
-                              index_types=IndexType.ALL & ~IndexType.MESSAGE)
+                              index_types=IndexType.ALL)
         self._channels: dict[str, int] = {}
         self._seq = 0
         self._chunk_start: float | None = None

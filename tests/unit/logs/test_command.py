@@ -70,13 +70,13 @@ def _summary(args: list[str], tmp: Path, capsys: pytest.CaptureFixture[str]) -> 
 def _check(s: dict) -> None:
     assert [(x["state"], x["from_s"]) for x in s["states"]] == [
         ("WAIT_LINK", 0.0), ("HOMING", 1.0), ("ARRIVED", 8.0), ("DONE", 9.0)]
-    # The last state lasts to the last message: the last tick (JSONL), the last 10 Hz sample (MCAP).
-    assert [x["duration_s"] for x in s["states"]] == pytest.approx([1.0, 7.0, 1.0, 0.94], abs=0.061)
+    # The last state lasts to the last message: the last tick (JSONL), the last 5 Hz sample (MCAP).
+    assert [x["duration_s"] for x in s["states"]] == pytest.approx([1.0, 7.0, 1.0, 0.89], abs=0.11)
     assert s["arrived"] and s["arrival_after_s"] == pytest.approx(8.0, abs=1e-6)
     assert s["declaration_error_m"] == pytest.approx(0.25, abs=0.06)  # truth at 10 Hz, 0.6 m/s
     assert s["final_distance_m"] == pytest.approx(0.25 + 0.2 * 1.9, abs=0.021)  # last 10 Hz sample
     assert s["faults"] == {"overrun": 2}
-    assert s["min_fov_margin_deg"] == pytest.approx(30.0 - 9.98, abs=0.11)
+    assert s["min_fov_margin_deg"] == pytest.approx(30.0 - 9.98, abs=0.21)  # MCAP: 5 Hz
 
 
 def test_summary_of_a_jsonl_log_with_its_truth(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

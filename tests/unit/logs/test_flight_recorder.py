@@ -80,8 +80,8 @@ def test_a_sigkilled_writer_leaves_everything_but_the_last_chunk(tmp_path: Path)
     assert stop is not None  # no summary, no footer: the file was never finished
     last_written = T0 + 0.02 * (TICKS - 1)
     assert times and times[-1] / 1e9 >= last_written - CHUNK_SPAN_S - 0.021
-    # What was read is every message up to there, in order (10 Hz on the 0.1 s grid).
-    assert len(times) == round((times[-1] / 1e9 - T0) / 0.1) + 1
+    # What was read is every message up to there, in order (5 Hz on the 0.2 s grid).
+    assert len(times) == round((times[-1] / 1e9 - T0) / 0.2) + 1
     fl = read_flight([path])
     assert fl.truncated is not None and fl.header["landmark_ids"] == ["A", "B"]
 
@@ -93,12 +93,12 @@ def test_a_file_cut_inside_a_chunk_reads_up_to_the_chunk_before(tmp_path: Path) 
         sink.tick({"t": T0 + 0.02 * k, "state": "HOMING", "accel_cmd": [0.0, 0.0, 0.0]})
     sink.close()
     whole, stop = _read_until_the_end(path)
-    assert stop is None and len(whole) == TICKS // 5
+    assert stop is None and len(whole) == TICKS // 10
     with path.open("rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None
     chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
-    assert len(chunks) >= 4  # 10 s in chunks of CHUNK_SPAN_S
+    assert len(chunks) >= 10 / CHUNK_SPAN_S  # 10 s in chunks of CHUNK_SPAN_S
     assert all((c.message_end_time - c.message_start_time) / 1e9 <= CHUNK_SPAN_S for c in chunks)
     last = chunks[-2]
     cut = tmp_path / "cut.mcap"

@@ -76,18 +76,18 @@ def test_every_channel_has_a_schema_foxglove_names_where_they_fit(flown: tuple[P
 
 
 def test_channel_rates_at_the_defaults(flown: tuple[Path, Path]) -> None:
-    """50 Hz ticks for 3 s: the field and the accelerations at 10 Hz, the state at 5 Hz, the
-    scene at 2 Hz (the rates the size per hour was measured at)."""
+    """50 Hz ticks for 3 s: the control quantities at 5 Hz, the scene at 2 Hz (the rates the
+    size per hour was measured at)."""
     path = flown[0]
     _, messages = _messages(path)
     ticks = round(SECONDS * 50)
-    assert len(messages["/homing/accel"]) == ticks // 5
-    assert len(messages["/homing/field"]) == ticks // 5
+    assert len(messages["/homing/accel"]) == ticks // 10
+    assert len(messages["/homing/field"]) == ticks // 10
     assert len(messages["/homing/state"]) == ticks // 10
     assert len(messages["/homing/scene"]) == ticks // 25
     times = [t for t, _ in messages["/homing/accel"]]
     assert times == sorted(times)
-    assert all(abs((b - a) / 1e9 - 0.1) < 0.021 for a, b in itertools.pairwise(times))
+    assert all(abs((b - a) / 1e9 - 0.2) < 0.021 for a, b in itertools.pairwise(times))
 
 
 def _rotate(q: dict, v: np.ndarray) -> np.ndarray:
