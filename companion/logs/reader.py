@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -147,8 +148,9 @@ def _read_mcap(path: Path, fl: Flight) -> None:
         try:
             for _schema, channel, message in reader.iter_messages(log_time_order=False):
                 _on_message(fl, channel.topic, message.log_time / 1e9, json.loads(message.data))
-        except (McapError, EOFError, ValueError, OSError) as exc:
-            fl.truncated = f"{path}: read up to the last complete chunk ({type(exc).__name__})"
+        except (McapError, EOFError, ValueError, OSError, struct.error) as exc:
+            fl.truncated = (f"{path}: the file ends without its summary; read up to the last "
+                            f"complete chunk ({exc or type(exc).__name__})")
     if not fl.header:
         _read_header(path, fl)
 
@@ -169,7 +171,7 @@ def _read_header(path: Path, fl: Flight) -> None:
                         except json.JSONDecodeError:
                             fl.header[k] = v
                     return
-        except (McapError, EOFError, ValueError, OSError):
+        except (McapError, EOFError, ValueError, OSError, struct.error):
             return
 
 

@@ -109,6 +109,26 @@ def test_a_file_cut_inside_a_chunk_reads_up_to_the_chunk_before(tmp_path: Path) 
     assert read_flight([cut]).truncated is not None
 
 
+def test_homing_log_reads_a_file_cut_anywhere(tmp_path: Path) -> None:
+    """Cut at 40 places through the file (inside chunks, message indexes, the summary):
+    ``homing log``'s reader never fails, and reads a prefix of the flight."""
+    path = tmp_path / "whole.mcap"
+    sink = McapSink(path)
+    for k in range(TICKS):
+        sink.tick({"t": T0 + 0.02 * k, "state": "HOMING", "accel_cmd": [0.0, 0.0, 0.0],
+                   "fov_margin_deg": 30.0 - 0.01 * k})
+    sink.close()
+    data = path.read_bytes()
+    whole = read_flight([path]).series["fov_margin_deg"].v
+    assert read_flight([path]).truncated is None
+    cut = tmp_path / "cut.mcap"
+    for n in range(40):
+        cut.write_bytes(data[: len(data) * n // 40 + 17])
+        got = read_flight([cut]).series.get("fov_margin_deg")
+        values = got.v if got is not None else []
+        assert values == whole[: len(values)]
+
+
 class FillsUp(io.RawIOBase):
     """A disk with ``room`` bytes left: then every write fails with ENOSPC."""
 
