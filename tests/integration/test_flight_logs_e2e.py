@@ -8,6 +8,7 @@ import json
 import os
 import signal
 import socket
+import struct
 import time
 from pathlib import Path
 from typing import Any
@@ -105,7 +106,7 @@ def test_a_sigkilled_companion_leaves_readable_mcap_and_tlog(tmp_path: Path,
             for _s, _ch, m in NonSeekingReader(f).iter_messages(log_time_order=False):
                 json.loads(m.data)
                 times.append(m.log_time / 1e9)
-        except McapError:
+        except (McapError, struct.error):  # the end of what the kill left
             pass
     assert times and max(times) >= last_tick - CHUNK_SPAN_S - 0.2
     # tlog: pymavlink replays it; the companion's setpoints are those its ticks sent.
