@@ -63,8 +63,12 @@ def _add_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                        "input, 130 after Ctrl-C (SIGINT) and 143 after SIGTERM, both once the "
                        "braking stop has been sent.")
     p.add_argument("mission", type=Path, help="mission YAML file")
-    p.add_argument("--log", type=Path, metavar="FILE.jsonl",
-                   help="write every control tick and event as JSON lines")
+    p.add_argument("--log", type=Path, metavar="FILE", action="append",
+                   help="write every control tick and event: FILE.mcap (MCAP, for Foxglove and "
+                   "the mcap tools) or FILE.jsonl (JSON lines); may be given twice")
+    p.add_argument("--tlog", type=Path, metavar="FILE.tlog",
+                   help="record every MAVLink frame sent and received on the autopilot link "
+                   "(MAVProxy's telemetry-log format)")
     p.add_argument("--mavlink", metavar="URL", default=None,
                    help="the autopilot's endpoint instead of mavlink.url (udpin:HOST:PORT, "
                    "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, /dev/ttyX,BAUD)")
@@ -96,6 +100,10 @@ def cmd_fly(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="homing fly: %(message)s")
+    from companion.logs.sink import log_format  # noqa: PLC0415
+
+    for log_path in args.log or []:
+        log_format(log_path)  # a bad suffix is bad input (exit 2) before anything flies
     path = _config_path(args.mission)
     raw = _read_kind(path, "fly", "mission")
     sets = [parse_set(text) for text in args.sets]
@@ -106,7 +114,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         if values is not None:
             sets.append(Override(key, list(values), " ".join(f"{flag} {v}" for v in values)))
     mission = validated(lambda r: build_mission(r, str(path)), raw, str(path), sets)
-    return fly(mission, args.log)
+    return fly(mission, args.log, tlog_path=args.tlog)
 
 
 def _config_path(path: Path) -> Path:
@@ -150,8 +158,9 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="folder for the generated world and mission, logs and plot (out/demo)")
     p.add_argument("--plot", type=Path, default=None, metavar="PNG",
                    help="episode plot (default DIR/demo.png)")
-    p.add_argument("--log", type=Path, default=None, metavar="FILE.jsonl",
-                   help="the companion's flight log (default DIR/flight.jsonl)")
+    p.add_argument("--log", type=Path, default=None, metavar="FILE", action="append",
+                   help="the companion's flight log, FILE.mcap or FILE.jsonl; may be given twice "
+                   "(default DIR/flight.jsonl and DIR/flight.mcap)")
     p.add_argument("--json", type=Path, default=None, metavar="METRICS",
                    help="write the metrics as JSON")
     p.add_argument("--camera", choices=["bearing", "render"], default="bearing",
@@ -177,13 +186,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     sets = [parse_set(text) for text in args.sets]
     validated(lambda r: build_world(r, str(world), world.resolve().parent), raw, str(world), sets)
     plot = args.plot or args.out / "demo.png"
-    log = args.log or args.out / "flight.jsonl"
+    log = args.log or [args.out / "flight.jsonl", args.out / "flight.mcap"]
+    from companion.logs.sink import log_format  # noqa: PLC0415
+
+    for path in log:
+        log_format(path)
     print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera,
                  world_overrides=nested(sets) or None)
     _print_summary(str(world), m)
-    print(f"plot: {plot}\nflight log: {log}\nfiles: {args.out}")
+    print(f"plot: {plot}\nflight log: {', '.join(map(str, log))}\ntruth: {args.out / 'truth.mcap'}\n"
+          f"files: {args.out}")
     if m["companion_failure"]:
         # Even if the vehicle arrived: a companion that crashed did not finish the job
         # (hand-over, stop) and a user must see it.
@@ -374,6 +388,12 @@ def _add_certs(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     add_parser(sub)
 
 
+def _add_log(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from companion.logs.command import add_parser  # noqa: PLC0415
+
+    add_parser(sub)
+
+
 def _add_bench(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from sim.bench.command import add_parser  # noqa: PLC0415
 
@@ -391,10 +411,11 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]]
     _add_detect,
     _add_service,
     _add_certs,
+    _add_log,
 ]
 
 
-ON_THE_DRONE = ("fly", "snapshot")
+ON_THE_DRONE = ("fly", "snapshot", "log")
 """Sub-commands that run on the companion computer: their parser is built without
 ``homing bench``'s, whose options live in sim/ (importing the simulator and the batched
 engine costs the companion's start-up time and memory for nothing)."""

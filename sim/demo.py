@@ -5,7 +5,7 @@ replaced) and the companion's mission (home bearings from the world's truth,
 endpoints to match) into the output folder, then starts::
 
     homing sim  WORLD' --truth-out udp:127.0.0.1:T     (mock autopilot + Zenoh camera)
-    homing fly  MISSION' --log LOG                      (the companion, as on the drone)
+    homing fly  MISSION' --log LOG [--log LOG2]         (the companion, as on the drone)
 
 MAVLink goes over loopback UDP, bearings and status over loopback Zenoh
 (multicast scouting off). The demo itself watches (the sim's truth stream:
@@ -16,7 +16,7 @@ companion streams, as a pilot does). It prints a live progress line,
 stops both processes at arrival, at ``max_time_s`` or on Ctrl-C (the
 companion first, with SIGINT, so it brakes with zero-velocity setpoints),
 and leaves no process behind. Then the docs/interfaces.md metrics, the plot
-(as ``homing simulate`` draws it) and the companion's JSONL log.
+(as ``homing simulate`` draws it) and the companion's flight logs (JSONL, MCAP).
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ import yaml
 
 from companion.config import ZenohConfig
 from companion.core.measurement import in_cone
+from companion.logs.truth import TruthLog
 from companion.protocol.bearing_codec import StatusMessage, decode_status
 from sim.lockstep.metrics import EpisodeRecorder, fov_margin_deg
 from sim.lockstep.world import World, load_world
@@ -92,12 +93,17 @@ class DemoFiles:
     log: Path
     plot: Path | None
     json: Path | None
+    more_logs: list[Path] = field(default_factory=list)
+    """Further flight logs (``homing fly --log`` again: an MCAP beside the JSONL)."""
     sim_log: Path = field(init=False)
     fly_log: Path = field(init=False)
+    truth: Path = field(init=False)
+    """The simulator's truth as MCAP (companion.logs.truth), beside the flight log."""
 
     def __post_init__(self) -> None:
         self.sim_log = self.out_dir / "sim.stderr.txt"
         self.fly_log = self.out_dir / "fly.stderr.txt"
+        self.truth = self.out_dir / "truth.mcap"
 
 
 def write_inputs(world: World, files: DemoFiles, mav_port: int, zenoh_port: int,
@@ -241,7 +247,8 @@ def _wait_for_companion(status_sub: Any, fly: subprocess.Popen[bytes], quiet: bo
     return time.monotonic() - t0
 
 
-def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | None,
+def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
+             log: Path | list[Path] | None,
              json_out: Path | None, world_overrides: dict[str, Any] | None = None,
              quiet: bool = False, on_tick: Hook | None = None,
              camera: str = "bearing") -> dict[str, Any]:
@@ -258,8 +265,9 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
 
     world = load_world(world_path)
     out_dir.mkdir(parents=True, exist_ok=True)
+    logs = [log] if isinstance(log, Path) else list(log or [out_dir / "flight.jsonl"])
     files = DemoFiles(out_dir, out_dir / "world.yaml", out_dir / "mission.yaml",
-                      log or out_dir / "flight.jsonl", plot, json_out)
+                      logs[0], plot, json_out, more_logs=logs[1:])
     mav, zen, zen_fly, truth_port, pilot_port = (
         free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM),
         free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM))
@@ -271,13 +279,16 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
     truth_sock.bind(("127.0.0.1", truth_port))
     truth_sock.setblocking(False)
     watcher = Watcher(world)
+    truth_log = TruthLog(files.truth, list(world.landmark_ids), world.landmarks_m, world.home_m,
+                         world.camera.fov_deg)
     tty = sys.stderr.isatty()
     with files.sim_log.open("w") as sim_err, files.fly_log.open("w") as fly_err:
         pilot = DemoPilot(pilot_port, world.file.mavlink.flavour)
         # The companion first, and the simulator's clock only once the companion's loop runs
         # (its first status): the world's faults and the pilot's script are in simulated
         # time, and a loaded or slow computer can take many seconds to start a Python process.
-        fly = _spawn(["fly", str(files.mission), "--log", str(files.log)], fly_err)
+        fly = _spawn(["fly", str(files.mission), "--log", str(files.log),
+                      *(a for p in files.more_logs for a in ("--log", str(p)))], fly_err)
         bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{zen_fly}"], listen=[],
                                    status_key=world.mission.zenoh.status_key),
                        subscribe_bearings=False)
@@ -299,7 +310,10 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
                 select.select([truth_sock], [], [], 0.02)
                 with contextlib.suppress(BlockingIOError):
                     while True:  # drain what has arrived, then look at the status
-                        watcher.on_truth(json.loads(truth_sock.recv(65536)))
+                        msg = json.loads(truth_sock.recv(65536))
+                        watcher.on_truth(msg)
+                        truth_log.sample(float(msg["stamp"]), msg["position"], msg["velocity"],
+                                         msg["camera_axis"])
                 got = status_sub.latest()
                 if got is not None and got.seq != seq:
                     seq = got.seq
@@ -329,6 +343,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None, log: Path | 
             _stop(sim, signal.SIGTERM, 5.0)
             bus.close()
             truth_sock.close()
+            truth_log.close()
             pilot.close()
     if not quiet and tty:
         print(file=sys.stderr)
