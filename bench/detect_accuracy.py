@@ -76,15 +76,17 @@ def look_rotation(forward: np.ndarray) -> np.ndarray:
     return axis_rotation(forward)
 
 
-def random_view(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float, float]:
+def random_view(rng: np.random.Generator, ranges_m: tuple[float, float] = (5.0, 40.0),
+                off_deg: tuple[float, float] = (0.0, 40.0)
+                ) -> tuple[np.ndarray, np.ndarray, float, float]:
     """(position, R_ned_cam, range m, off-axis deg) with the marker at the origin."""
-    rng_m = rng.uniform(5.0, 40.0)
+    rng_m = rng.uniform(*ranges_m)
     elev = math.radians(rng.uniform(25.0, 80.0))
     az = rng.uniform(-math.pi, math.pi)
     to_marker = -np.array([math.cos(elev) * math.cos(az), math.cos(elev) * math.sin(az),
                            -math.sin(elev)])
     pos = -rng_m * to_marker
-    off = rng.uniform(0.0, 40.0)
+    off = rng.uniform(*off_deg)
     # Turn the axis away from the marker by `off` degrees in a random direction.
     helper = np.array([0.0, 0.0, 1.0]) if abs(to_marker[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     e1 = np.cross(to_marker, helper)
@@ -149,6 +151,114 @@ def table(rows: list[dict[str, float]], key: str, bins: list[tuple[int, int]], u
         else:
             out.append(f"| {name} | {len(sel)} | 0 | - | - | - | - |")
     return out
+
+
+LENS_BANDS = {"4-10 m, 15-30 deg off axis": ((4.0, 10.0), (15.0, 30.0)),
+              "10-40 m, 0-30 deg off axis": ((10.0, 40.0), (0.0, 30.0))}
+"""The lens study's two bands: close up (a 1.2 m marker 72-180 px across) and far (18-72 px)."""
+LENS_MARKER_M = 1.2
+LENS_REFINES = ("contour", "subpix", "apriltag", "none", "contour raw", "subpix raw",
+                "apriltag raw", "none raw")
+"""``X``: refinement X in undistorted coordinates (the detector given the calibration);
+``X raw``: X in the raw image (what ``homing detect`` did before)."""
+
+
+def lenses() -> dict[str, Calibration]:
+    """The lens study's cameras, 640x480: an ideal one, k1 = -0.28, and the shipped webcam's.
+
+    f = 600 px for the first two: k1 = -0.28 alone folds back beyond a distorted radius
+    of 0.73 (normalised), so the image's half-diagonal (400 px) must be under 0.73 f.
+    """
+    from companion.detect.calibration import load_calibration  # noqa: PLC0415
+
+    k = np.array([[600.0, 0.0, 319.5], [0.0, 600.0, 239.5], [0.0, 0.0, 1.0]])
+    usb = load_calibration(REPO / "configs" / "cameras" / "calibrations" / "usb_gimbal_calib.yaml")
+    return {"ideal (f 600 px)": Calibration("pinhole", 640, 480, k, np.zeros(5), "ideal"),
+            "k1 -0.28 (f 600 px)": Calibration("pinhole", 640, 480, k,
+                                               np.array([-0.28, 0.0, 0.0, 0.0, 0.0]), "k1"),
+            "usb_gimbal_calib.yaml (k1 -0.41 k2 0.20 k3 -0.05, f 612 px)": usb}
+
+
+LENS_SUPERSAMPLE = 3
+"""The lens study renders at 3x and averages 3x3 blocks (sim.camera.render, ``supersample``)."""
+
+
+def detector_for(refine: str) -> MarkerDetector:
+    """``X`` or ``X raw`` (:data:`LENS_REFINES`) -> the detector."""
+    method, _, raw = refine.partition(" ")
+    return MarkerDetector(refine=method, undistort=raw != "raw")  # type: ignore[arg-type]
+
+
+def lens_accuracy(frames: int, calib: Calibration, band: str, refines: tuple[str, ...],
+                  seed: int = 7) -> dict[str, list[dict[str, float]]]:
+    """Bearing errors on a distorted (or ideal) rendered lens, no blur, per refinement.
+
+    Every refinement sees the same frames; a pose whose marker is not wholly in the
+    image (2 px in) is drawn again (up to 50 times), so every frame counts.
+    """
+    rng = np.random.default_rng(seed)
+    d = np.zeros(5)
+    d[: min(5, calib.dist_coeffs.shape[0])] = calib.dist_coeffs[:5]
+    cam = PinholeCamera(calib.width_px, calib.height_px, calib.camera_matrix, d)
+    plate = MarkerPlate.facing_up(0, np.zeros(3), LENS_MARKER_M)
+    renderer = MarkerRenderer(cam, [plate], "apriltag_36h11", np.random.default_rng(seed + 1),
+                              supersample=LENS_SUPERSAMPLE)
+    pipes = {r: BearingPipeline(calib, {0: "A"}, detector_for(r)) for r in refines}
+    ranges_m, off_deg = LENS_BANDS[band]
+    w, h = calib.width_px, calib.height_px
+    out: dict[str, list[dict[str, float]]] = {r: [] for r in refines}
+    for _ in range(frames):
+        for _try in range(50):
+            pos, rot, rng_m, off = random_view(rng, ranges_m, off_deg)
+            corners, depth = project_points(plate.corners_ned(), pos, rot, cam)
+            if (np.all(depth > 0) and np.all(corners >= 2) and np.all(corners[:, 0] <= w - 3)
+                    and np.all(corners[:, 1] <= h - 3)):
+                break
+        else:
+            continue
+        img = renderer.render(CameraPose(pos, rot))
+        truth = -pos / np.linalg.norm(pos)
+        side = float(np.max(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1)))
+        for refine, pipe in pipes.items():
+            found = pipe.process(img)
+            row: dict[str, float] = {"range_m": rng_m, "off_deg": off, "detected": 0.0,
+                                     "side_px": side}
+            if found.rays:
+                b = rot @ found.rays[0].ray_cam
+                row.update(detected=1.0,
+                           err_deg=math.degrees(math.acos(min(1.0, float(b @ truth)))),
+                           sigma_deg=math.degrees(found.rays[0].sigma_rad))
+            out[refine].append(row)
+    return out
+
+
+def lens_study(frames: int, refines: tuple[str, ...] = LENS_REFINES) -> tuple[list[str], Any]:
+    """The distortion table: per lens, band and refinement (docs/detect_distortion.md)."""
+    lines = [f"## lenses: {frames} frames per lens and band (the same frames for every "
+             f"refinement), no blur, rendered at {LENS_SUPERSAMPLE}x, a {LENS_MARKER_M} m "
+             "AprilTag 36h11 flat on textured ground", "",
+             "| lens | band | refine | detected | err p50 deg | p99 deg | max deg | "
+             "sigma p50 deg | within 2 sigma | max err / sigma |",
+             "| --- " * 10 + "|"]
+    out: dict[str, Any] = {}
+    for lens, calib in lenses().items():
+        for band in LENS_BANDS:
+            per = lens_accuracy(frames, calib, band, refines)
+            for refine, rows in per.items():
+                out[f"{lens} | {band} | {refine}"] = rows
+                det = [r for r in rows if r["detected"]]
+                if not det:
+                    lines.append(f"| {lens} | {band} | {refine} | 0 | - | - | - | - | - | - |")
+                    continue
+                err = np.array([r["err_deg"] for r in det])
+                sig = np.array([r["sigma_deg"] for r in det])
+                lines.append(
+                    f"| {lens} | {band} | {refine} | {len(det) / len(rows):.3f} | "
+                    f"{np.percentile(err, 50):.3f} | {np.percentile(err, 99):.3f} | "
+                    f"{err.max():.3f} | {np.percentile(sig, 50):.3f} | "
+                    f"{np.mean(err <= 2 * sig):.2f} | {np.max(err / sig):.1f} |")
+                print(lines[-1], flush=True)
+    return [*lines, ""], out
 
 
 def cpu_per_frame(n: int = 150) -> dict[str, float]:
@@ -284,11 +394,24 @@ def main() -> None:
     p.add_argument("--skip-process", action="store_true")
     p.add_argument("--seconds", type=float, default=20.0, help="process run length (20)")
     p.add_argument("--out", default="detect_accuracy")
+    p.add_argument("--lenses", type=int, default=0, metavar="N",
+                   help="only the lens study (distorted lenses), N frames per case")
+    p.add_argument("--refines", default=",".join(LENS_REFINES),
+                   help="refinements of the lens study, comma-separated")
     args = p.parse_args()
     lines = [f"# bench/detect_accuracy.py {' '.join(sys.argv[1:])}",
              f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
              f"load average at start {os.getloadavg()[0]:.1f}; OpenCV {cv2.__version__}", ""]
     result: dict[str, Any] = {"args": vars(args)}
+    if args.lenses:
+        study, result["lenses"] = lens_study(args.lenses, tuple(args.refines.split(",")))
+        lines += study
+        text = "\n".join(lines) + "\n"
+        (REPO / "bench" / "results" / f"{args.out}.txt").write_text(text)
+        (REPO / "bench" / "results" / f"{args.out}.json").write_text(
+            json.dumps(result, indent=1, default=float))
+        print(text)
+        return
     for blur in (False, True):
         rows = accuracy(args.frames, blur, "contour")
         result[f"accuracy_blur_{blur}"] = rows

@@ -9,10 +9,23 @@ frames it gave the smallest bearing error, p50 0.017 deg and p99 0.087 deg again
 0.023 / 0.21 for ``subpix``, and a ``sigma_deg`` that matches the errors, docs/detect.md),
 ``subpix`` (``cornerSubPix`` at each corner), ``apriltag`` (the AprilTag quad fit) or
 ``none``.
+
+Lens distortion. A lens bends the marker's straight edges, so a refinement that fits
+lines (``contour``) or a quad (``apriltag``) to the raw image puts the corners off the
+edges' true ends: with k1 = -0.28 close up, bearing errors 6x those of an ideal lens and
+15x the published ``sigma_deg`` (docs/detect_distortion.md). Given the calibration
+(:meth:`MarkerDetector.detect`), each marker found in the raw image is refined again in
+undistorted coordinates: its neighbourhood is resampled into an ideal pinhole image of
+the same focal length (``initUndistortRectifyMap`` for that patch only), detected and
+refined there, and the refined corners are distorted back into raw pixels (so every
+caller sees raw-image corners as before). The patch is sampled at twice the focal length
+(:data:`PATCH_SCALE`), which also helps an undistorted lens: the contour refinement fits
+its lines to contour points traced at half-pixel steps.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -20,6 +33,7 @@ import cv2
 import numpy as np
 
 from companion.core.types import FloatArray
+from companion.detect.geometry import Calibration, undistort_normalized
 from companion.errors import ConfigError
 
 Refine = Literal["subpix", "apriltag", "contour", "none"]
@@ -75,9 +89,13 @@ class MarkerDetector:
         A key of :data:`DICTIONARIES`.
     refine
         Corner refinement method.
+    undistort
+        Refine in undistorted coordinates when :meth:`detect` is given a calibration with
+        distortion (see the module docstring); False: in the raw image, as OpenCV does.
     """
 
-    def __init__(self, dictionary_name: str = "apriltag_36h11", refine: Refine = "contour") -> None:
+    def __init__(self, dictionary_name: str = "apriltag_36h11", refine: Refine = "contour",
+                 undistort: bool = True) -> None:
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = _REFINE[refine]
         # For refine: subpix. OpenCV (>= 4.9) caps the window at relativeCornerRefinmentWinSize
@@ -90,12 +108,107 @@ class MarkerDetector:
         params.cornerRefinementMaxIterations = 50
         params.cornerRefinementMinAccuracy = 0.01
         self.dictionary_name = dictionary_name
+        self.refine = refine
+        self.undistort = undistort
         self._detector = cv2.aruco.ArucoDetector(dictionary(dictionary_name), params)
 
-    def detect(self, grey: np.ndarray) -> list[RawMarker]:
-        """Markers in a single-channel uint8 image (an id seen twice is kept twice)."""
+    def detect(self, grey: np.ndarray, calib: Calibration | None = None) -> list[RawMarker]:
+        """Markers in a single-channel uint8 image (an id seen twice is kept twice).
+
+        ``calib``: the image's intrinsics; given (and ``undistort``), corners are refined
+        again in an undistorted patch around each marker (module docstring). Corners are
+        raw-image pixels either way.
+        """
         corners, ids, _ = self._detector.detectMarkers(grey)
         if ids is None:
             return []
-        return [RawMarker(int(i), np.asarray(c, dtype=np.float64).reshape(4, 2))
-                for i, c in zip(ids.ravel(), corners, strict=True)]
+        found = [RawMarker(int(i), np.asarray(c, dtype=np.float64).reshape(4, 2))
+                 for i, c in zip(ids.ravel(), corners, strict=True)]
+        if calib is None or not self.undistort:
+            return found
+        scale = 1 if self.refine == "subpix" else PATCH_SCALE
+        return [refine_undistorted(self._detector, grey, m, calib, scale) for m in found]
+
+
+PATCH_MARGIN = 0.3
+"""Margin of the undistorted patch around a marker, in marker edges (its quiet zone and more)."""
+PATCH_SCALE = 2
+"""Patch pixels per ideal pixel for ``contour``, ``apriltag`` and ``none``: the contour of the
+thresholded patch is then traced at half-pixel steps (measured: close-up p50 0.007 ->
+0.0024 deg, 10-40 m 0.012 -> 0.0032, docs/detect_distortion.md). ``subpix`` uses 1 (its
+window is in pixels; at 2 it measured 2x worse)."""
+PATCH_INTERP = cv2.INTER_CUBIC
+MAX_PATCH_PX = 2048
+"""A marker whose undistorted patch would be larger is kept as found in the raw image."""
+
+
+def _ideal_px(norm: FloatArray, k: FloatArray) -> FloatArray:
+    """Normalised points (n, 2) -> pixels of the ideal pinhole camera K."""
+    out: FloatArray = norm @ k[:2, :2].T + k[:2, 2]
+    return out
+
+
+def _distorted_px(norm: FloatArray, calib: Calibration) -> FloatArray:
+    """Normalised ideal points (n, 2) -> raw-image pixels through the calibration's lens."""
+    pts = np.column_stack([norm, np.ones(len(norm))]).reshape(-1, 1, 3)
+    k = np.asarray(calib.camera_matrix, dtype=np.float64)
+    d = np.asarray(calib.dist_coeffs, dtype=np.float64)
+    if calib.model == "fisheye":
+        px, _ = cv2.fisheye.projectPoints(pts, np.zeros((3, 1)), np.zeros((3, 1)), k, d)
+    else:
+        px, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), k, d)
+    out: FloatArray = np.asarray(px, dtype=np.float64).reshape(-1, 2)
+    return out
+
+
+def refine_undistorted(detector: cv2.aruco.ArucoDetector, grey: np.ndarray, marker: RawMarker,
+                       calib: Calibration, scale: int = PATCH_SCALE) -> RawMarker:
+    """``marker`` detected and refined again in an undistorted patch around it.
+
+    The patch is the ideal pinhole image of the marker's neighbourhood (the calibration's
+    K, times ``scale``, shifted to the patch; bicubic resampling of the raw image); the
+    marker of the same id nearest to the raw estimate is taken, and its corners mapped
+    back to raw pixels. If the patch would be too large or the marker is not found in it
+    (or its corners moved more than a fifth of an edge), the raw detection is returned
+    unchanged.
+    """
+    k = np.asarray(calib.camera_matrix, dtype=np.float64)
+    ideal = _ideal_px(undistort_normalized(marker.corners_px, calib), k)
+    edge = float(np.max(np.linalg.norm(ideal - np.roll(ideal, 1, axis=0), axis=1)))
+    if not np.all(np.isfinite(ideal)) or not edge > 0.0:
+        return marker
+    margin = PATCH_MARGIN * edge + 4.0
+    x0, y0 = (math.floor(float(v)) for v in ideal.min(axis=0) - margin)
+    x1, y1 = (math.ceil(float(v)) for v in ideal.max(axis=0) + margin)
+    sc = scale
+    w, h = sc * (x1 - x0), sc * (y1 - y0)
+    if max(w, h) > MAX_PATCH_PX:
+        return marker
+    # Patch pixel (i, j) = ideal pixel (x0 + (i - c) / sc, ...), c = (sc - 1) / 2.
+    k_patch = np.array([[sc * k[0, 0], sc * k[0, 1], sc * (k[0, 2] - x0) + 0.5 * (sc - 1)],
+                        [0.0, sc * k[1, 1], sc * (k[1, 2] - y0) + 0.5 * (sc - 1)],
+                        [0.0, 0.0, 1.0]])
+    d = np.asarray(calib.dist_coeffs, dtype=np.float64)
+    if calib.model == "fisheye":
+        mx, my = cv2.fisheye.initUndistortRectifyMap(k, d, np.eye(3), k_patch, (w, h),
+                                                     cv2.CV_32FC1)
+    else:
+        mx, my = cv2.initUndistortRectifyMap(k, d, None, k_patch, (w, h), cv2.CV_32FC1)
+    patch = cv2.remap(grey, mx, my, PATCH_INTERP, borderMode=cv2.BORDER_REPLICATE)
+    corners, ids, _ = detector.detectMarkers(patch)
+    if ids is None:
+        return marker
+    k_inv = np.linalg.inv(k_patch)
+    best: FloatArray | None = None
+    best_d = 0.2 * edge
+    for i, c in zip(ids.ravel(), corners, strict=True):
+        if int(i) != marker.marker_id:
+            continue
+        cand = np.asarray(c, dtype=np.float64).reshape(4, 2) @ k_inv[:2, :2].T + k_inv[:2, 2]
+        dist = float(np.max(np.linalg.norm(_ideal_px(cand, k) - ideal, axis=1)))
+        if dist <= best_d:
+            best, best_d = cand, dist
+    if best is None:
+        return marker
+    norm = best
+    return RawMarker(marker.marker_id, _distorted_px(norm, calib))

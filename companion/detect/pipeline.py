@@ -109,7 +109,7 @@ class BearingPipeline:
             raise FrameError("size", f"frame is {w}x{h} but the calibration "
                            f"({self.calib.source}) is for {self.calib.width_px}x"
                            f"{self.calib.height_px}")
-        return self.measure(self.detector.detect(grey))
+        return self.measure(self.detector.detect(grey, self.calib))
 
     def measure(self, markers: list[RawMarker]) -> FrameBearings:
         """Map and measure already detected markers."""

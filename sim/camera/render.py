@@ -24,6 +24,9 @@ forward model), then u = fx x + s y + cx, v = fy y + cy, pixel centres at intege
 distorted image is rendered as an ideal pinhole image with the same focal length on a
 canvas that covers the undistorted footprint, then resampled once through a map
 computed at construction by inverting :func:`distort_normalized` (Newton's method).
+With ``supersample`` s, all of this is done at s times the resolution and each s x s
+block averaged into one pixel, so the resampling does not alias where the lens shrinks
+the image.
 
 Markers are drawn by ``warpPerspective`` of a texture whose pixel density matches the
 projected size (a power-of-two mip level), into the marker's bounding box only.
@@ -234,14 +237,22 @@ class MarkerRenderer:
         One exposure sample per this many pixels of image motion.
     max_blur_samples
         Cap on the samples per frame.
+    supersample
+        Render at this many times the resolution and average each s x s block into one
+        pixel (``INTER_AREA``), as a sensor pixel integrates its area. For distorted
+        lenses: a barrel lens shrinks the image toward its edges, and a single bilinear
+        resampling of the ideal canvas then aliases the edges there (1 = off).
     """
 
     def __init__(self, camera: PinholeCamera, plates: Sequence[MarkerPlate],
                  dictionary_name: str, rng: np.random.Generator, *, noise_grey: float = 2.0,
                  background: Literal["texture", "flat"] = "texture", blur_step_px: float = 0.5,
-                 max_blur_samples: int = 16) -> None:
+                 max_blur_samples: int = 16, supersample: int = 1) -> None:
         from companion.detect.markers import dictionary, marker_cells  # noqa: PLC0415
 
+        if supersample < 1:
+            raise ValueError("supersample must be a whole number >= 1")
+        self.supersample = int(supersample)
         self.camera = camera
         self.plates = tuple(plates)
         self.background = background
@@ -274,6 +285,12 @@ class MarkerRenderer:
 
     def _setup_canvas(self) -> None:
         cam = self.camera
+        s = self.supersample
+        if s > 1:  # sub-pixel (i, j) of pixel (u, v) is at s u + i: centres s u + (s - 1) / 2
+            k0 = cam.camera_matrix
+            k_hi = np.array([[s * k0[0, 0], s * k0[0, 1], s * k0[0, 2] + 0.5 * (s - 1)],
+                             [0.0, s * k0[1, 1], s * k0[1, 2] + 0.5 * (s - 1)], [0.0, 0.0, 1.0]])
+            cam = PinholeCamera(s * cam.width_px, s * cam.height_px, k_hi, cam.dist_coeffs)
         k = cam.camera_matrix
         self._k_inv = np.linalg.inv(k)
         if not cam.distorted:
@@ -452,6 +469,9 @@ class MarkerRenderer:
             region += val
         if self._maps is not None:
             canvas = cv2.remap(canvas, self._maps[0], self._maps[1], cv2.INTER_LINEAR)
+        if self.supersample > 1:
+            canvas = cv2.resize(canvas, (self.camera.width_px, self.camera.height_px),
+                                interpolation=cv2.INTER_AREA)
         if self._lut is not None:
             idx = self._rng.integers(0, 256, canvas.shape, dtype=np.uint8)
             canvas += cv2.LUT(idx, self._lut)
