@@ -21,7 +21,8 @@ are errors, every error is one line naming the file, the key and the reason::
       dictionary: apriltag_36h11
       size_m: 0.5                     # printed black-square edge (for the record: a bearing
                                       # needs no size)
-      refine: contour                 # contour | subpix | apriltag | none
+      refine: contour                 # contour | subpix | apriltag | none (each done in an
+                                      # undistorted patch around the marker)
       ids: {0: A, 1: B, 2: C}         # marker id -> landmark id (the mission's landmarks)
       min_corner_sigma_px: 0.1
     attitude:

@@ -51,10 +51,10 @@ def test_optical_conventions_east_is_right_north_is_up_when_looking_north() -> N
 
 
 def black_square_centroid(cam: PinholeCamera, plate: MarkerPlate, pos: np.ndarray,
-                          r: np.ndarray, undistort: PinholeCamera | None = None
-                          ) -> tuple[np.ndarray, np.ndarray]:
+                          r: np.ndarray, undistort: PinholeCamera | None = None,
+                          supersample: int = 1) -> tuple[np.ndarray, np.ndarray]:
     renderer = MarkerRenderer(cam, [plate], "apriltag_36h11", np.random.default_rng(0),
-                              noise_grey=0.0, background="flat")
+                              noise_grey=0.0, background="flat", supersample=supersample)
     for key, tex in renderer._textures.items():  # a solid black square: its centroid is known
         level = key[1]
         solid = tex.copy()
@@ -74,11 +74,15 @@ def black_square_centroid(cam: PinholeCamera, plate: MarkerPlate, pos: np.ndarra
     return np.array([(w * xs).sum() / w.sum(), (w * ys).sum() / w.sum()]), centre[0]
 
 
-@pytest.mark.parametrize("dist", [np.zeros(5), DIST])
-def test_a_face_on_square_is_drawn_where_the_projection_puts_it(dist: np.ndarray) -> None:
+@pytest.mark.parametrize(("dist", "supersample"), [(np.zeros(5), 1), (DIST, 1),
+                                                   (np.zeros(5), 2), (np.zeros(5), 3)])
+def test_a_face_on_square_is_drawn_where_the_projection_puts_it(dist: np.ndarray,
+                                                                 supersample: int) -> None:
     """Undistorted, a face-on square's dark centroid is its projected centre. A distorted
     frame is first undistorted by OpenCV (cv2.undistort, its own map): independent of the
-    renderer's Newton inversion."""
+    renderer's Newton inversion. Supersampled (rendered at s x, s x s blocks averaged),
+    the same: sub-pixel centres at s u + (s - 1) / 2 (half a sub-pixel off would move the
+    centroid 0.35 px at s = 2)."""
     cam = PinholeCamera.from_fov(640, 480, 90.0, dist)
     ideal = PinholeCamera.from_fov(640, 480, 90.0)
     rng = np.random.default_rng(4)
@@ -87,9 +91,16 @@ def test_a_face_on_square_is_drawn_where_the_projection_puts_it(dist: np.ndarray
         centre = np.array([rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), 10.0])
         plate = MarkerPlate.facing_up(0, centre, rng.uniform(1.0, 3.0))
         got, want = black_square_centroid(cam, plate, np.array([0.0, 0.0, -1e-3]), DOWN,
-                                          undistort=ideal if np.any(dist) else None)
+                                          undistort=ideal if np.any(dist) else None,
+                                          supersample=supersample)
         worst = max(worst, float(np.linalg.norm(got - want)))
     assert worst < 0.15
+
+
+def test_supersample_must_be_a_whole_number_of_at_least_one() -> None:
+    with pytest.raises(ValueError, match="supersample"):
+        MarkerRenderer(PinholeCamera.from_fov(64, 48, 90.0), [], "apriltag_36h11",
+                       np.random.default_rng(0), supersample=0)
 
 
 def test_a_near_marker_covers_a_far_one() -> None:

@@ -1,0 +1,106 @@
+"""Corner refinement under lens distortion: the corners are refined in undistorted coordinates.
+
+Frames are rendered through an independent forward lens model (sim.camera.render, k1 =
+-0.28, the distortion an outside check used), close up and off axis where the lens bends
+a marker's edges most. Refining in the raw image (OpenCV's own ``contour``: straight
+lines fitted to curved edges) misses the bearing there by 0.03-0.08 deg (measured,
+docs/detect_distortion.md); refined in an undistorted patch it is within 0.01 deg.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import pytest
+
+from companion.detect.geometry import Calibration
+from companion.detect.markers import MarkerDetector
+from companion.detect.pipeline import BearingPipeline
+from sim.camera.image_node import axis_rotation
+from sim.camera.render import CameraPose, MarkerPlate, MarkerRenderer, PinholeCamera
+
+K = np.array([[600.0, 0.0, 319.5], [0.0, 600.0, 239.5], [0.0, 0.0, 1.0]])
+K1 = np.array([-0.28, 0.0, 0.0, 0.0, 0.0])
+PLATE = MarkerPlate.facing_up(0, np.zeros(3), 1.2)
+
+
+def view(range_m: float, elev_deg: float, az_deg: float, off_deg: float,
+         side_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Camera position and R_ned_cam: the marker (at the origin) ``off_deg`` off the axis."""
+    el, az = math.radians(elev_deg), math.radians(az_deg)
+    to_marker = -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az),
+                           -math.sin(el)])
+    e1 = np.cross(to_marker, [0.0, 0.0, 1.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(to_marker, e1)
+    phi = math.radians(side_deg)
+    side = math.cos(phi) * e1 + math.sin(phi) * e2
+    o = math.radians(off_deg)
+    return -range_m * to_marker, axis_rotation(math.cos(o) * to_marker + math.sin(o) * side)
+
+
+# Close up (5-7.3 m: the marker about 100-130 px across), 18-26 deg off axis, wholly in the
+# image. Measured with the seed below: raw-image contour 0.024-0.072 deg (5-16 sigma),
+# refined in undistorted coordinates 0.0004-0.0018 deg.
+VIEWS = [view(7.3, 63.0, 4.0, 26.0, 198.0), view(6.9, 52.0, -174.0, 20.0, 359.0),
+         view(6.1, 64.0, -160.0, 18.0, 305.0), view(5.4, 70.0, 87.0, 23.0, 238.0)]
+# The first one 18 deg off axis: without the barrel it would leave the image.
+IDEAL_VIEWS = [view(7.3, 63.0, 4.0, 18.0, 198.0), *VIEWS[1:]]
+
+
+@functools.cache
+def renderer(k1: float) -> MarkerRenderer:
+    cam = PinholeCamera(640, 480, K, np.array([k1, 0.0, 0.0, 0.0, 0.0]))
+    return MarkerRenderer(cam, [PLATE], "apriltag_36h11", np.random.default_rng(3),
+                          supersample=1)
+
+
+def errors(k1: float, undistort: bool,
+           views: list[tuple[np.ndarray, np.ndarray]] = VIEWS) -> list[tuple[float, float]]:
+    """(error, sigma) in degrees of the pipeline's bearing on each of VIEWS."""
+    calib = Calibration("pinhole", 640, 480, K, np.array([k1, 0.0, 0.0, 0.0, 0.0]), "test")
+    pipe = BearingPipeline(calib, {0: "A"}, MarkerDetector(undistort=undistort))
+    out = []
+    for pos, rot in views:
+        found = pipe.process(renderer(k1).render(CameraPose(pos, rot)))
+        assert len(found.rays) == 1
+        b = rot @ found.rays[0].ray_cam
+        truth = -pos / np.linalg.norm(pos)
+        out.append((math.degrees(math.acos(min(1.0, float(b @ truth)))),
+                    math.degrees(found.rays[0].sigma_rad)))
+    return out
+
+
+def test_contour_in_the_raw_image_misses_on_a_distorted_lens() -> None:
+    """The failure reproduced: lines fitted to curved edges (the old behaviour)."""
+    got = errors(-0.28, undistort=False)
+    assert min(e for e, _ in got) > 0.015
+    assert all(e > 2.0 * s for e, s in got)  # far outside the published sigma
+
+
+def test_contour_in_undistorted_coordinates_is_right_on_a_distorted_lens() -> None:
+    got = errors(-0.28, undistort=True)
+    assert max(e for e, _ in got) < 0.01
+    assert all(e <= 2.0 * s for e, s in got)
+
+
+def test_refining_in_a_patch_keeps_an_ideal_lens_right() -> None:
+    """No distortion: the patch is a 2x resampled crop; a quarter-pixel slip in its
+    coordinates (0.024 deg at f = 600 px) would show here."""
+    got = errors(0.0, undistort=True, views=IDEAL_VIEWS)
+    assert max(e for e, _ in got) < 0.005  # measured 0.0010-0.0023 (raw image: up to 0.009)
+
+
+@pytest.mark.parametrize("refine", ["subpix", "apriltag", "none"])
+def test_every_refinement_returns_raw_pixel_corners(refine: str) -> None:
+    """Whatever the method, the corners handed on are in the raw (distorted) image:
+    refined in the patch and mapped back, they stay within 2 px of the raw detection (the
+    lens moves this marker's corners 15-20 px: ideal-image corners would be far off)."""
+    calib = Calibration("pinhole", 640, 480, K, K1, "test")
+    img = renderer(-0.28).render(CameraPose(*VIEWS[0]))
+    raw = MarkerDetector(refine=refine).detect(img)  # type: ignore[arg-type]
+    patch = MarkerDetector(refine=refine).detect(img, calib)  # type: ignore[arg-type]
+    assert [m.marker_id for m in raw] == [m.marker_id for m in patch] == [0]
+    assert np.abs(raw[0].corners_px - patch[0].corners_px).max() < 2.0
