@@ -104,7 +104,7 @@ def accuracy(frames: int, blur: bool, refine: str, seed: int = 1) -> list[dict[s
     plate = MarkerPlate.facing_up(0, np.zeros(3), 3.0)
     renderer = MarkerRenderer(cam, [plate], "apriltag_36h11", np.random.default_rng(seed + 1))
     calib = Calibration("pinhole", 640, 480, cam.camera_matrix, np.zeros(0), "renderer")
-    pipe = BearingPipeline(calib, {0: "A"}, MarkerDetector(refine=refine))  # type: ignore[arg-type]
+    pipe = BearingPipeline(calib, {0: "A"}, detector_for(refine))
     rows = []
     for _ in range(frames):
         pos, rot, rng_m, off = random_view(rng)
@@ -425,7 +425,7 @@ def main() -> None:
         print("\n".join(lines[-14:]), flush=True)
     lines += ["## corner refinement (no blur, same frames, all ranges)", "",
               "| refine | detected | err p50 deg | err p99 deg |", "| --- | --- | --- | --- |"]
-    for refine in ("contour", "subpix", "apriltag", "none"):
+    for refine in ("contour", "subpix", "apriltag", "none", "contour raw"):
         rows = [r for r in accuracy(min(args.frames, 1000), False, refine) if r["whole"]]
         det = [r for r in rows if r["detected"]]
         err = np.array([r["err_deg"] for r in det])

@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -104,3 +105,37 @@ def test_every_refinement_returns_raw_pixel_corners(refine: str) -> None:
     patch = MarkerDetector(refine=refine).detect(img, calib)  # type: ignore[arg-type]
     assert [m.marker_id for m in raw] == [m.marker_id for m in patch] == [0]
     assert np.abs(raw[0].corners_px - patch[0].corners_px).max() < 2.0
+
+
+def test_a_fisheye_lens_is_refined_in_undistorted_coordinates_too() -> None:
+    """The equidistant model (the shipped ROS camera_info's): an ideal image at twice the
+    focal length resampled through OpenCV's fisheye model (the plumbing is checked here,
+    the lens formula is OpenCV's on both sides). Measured: raw-image contour 0.06-0.08
+    deg, refined in the undistorted patch 0.002-0.005 deg (sigma 0.006)."""
+    kf = np.array([[455.0, 0.0, 319.5], [0.0, 455.0, 239.5], [0.0, 0.0, 1.0]])
+    df = np.array([0.021, -0.006, 0.0013, -0.0004])
+    ki = np.array([[910.0, 0.0, 1100.0], [0.0, 910.0, 900.0], [0.0, 0.0, 1.0]])
+    ideal = MarkerRenderer(PinholeCamera(2200, 1800, ki, np.zeros(5)), [PLATE], "apriltag_36h11",
+                           np.random.default_rng(0), noise_grey=0.0)
+    us, vs = np.meshgrid(np.arange(640.0), np.arange(480.0))
+    pts = np.column_stack([us.ravel(), vs.ravel()]).reshape(-1, 1, 2)
+    norm = cv2.fisheye.undistortPoints(pts, kf, df).reshape(-1, 2)
+    mx = (ki[0, 0] * norm[:, 0] + ki[0, 2]).reshape(480, 640).astype(np.float32)
+    my = (ki[1, 1] * norm[:, 1] + ki[1, 2]).reshape(480, 640).astype(np.float32)
+    calib = Calibration("fisheye", 640, 480, kf, df, "test")
+    noise = np.random.default_rng(1)
+    for pos, rot in (view(4.5, 65.0, -100.0, 28.0, 200.0), view(6.0, 55.0, 10.0, 33.0, 300.0)):
+        img = cv2.remap(ideal.render(CameraPose(pos, rot)), mx, my, cv2.INTER_LINEAR)
+        img = np.clip(img + noise.normal(0.0, 2.0, img.shape), 0, 255).astype(np.uint8)
+        truth = -pos / np.linalg.norm(pos)
+        got = []
+        for undistort in (False, True):
+            found = BearingPipeline(calib, {0: "A"}, MarkerDetector(undistort=undistort)).process(
+                img)
+            assert len(found.rays) == 1
+            b = rot @ found.rays[0].ray_cam
+            got.append((math.degrees(math.acos(min(1.0, float(b @ truth)))),
+                        math.degrees(found.rays[0].sigma_rad)))
+        (raw_err, _), (err, sigma) = got
+        assert raw_err > 0.03
+        assert err < 0.01 and err <= 2.0 * sigma
