@@ -1,7 +1,8 @@
 """Benchmark: `homing detect` on rendered frames (issue 14): accuracy, detection, latency, CPU, loop.
 
 Run: ``.venv/bin/python bench/detect_accuracy.py [--frames N] [--starts N] [--skip-loop]
-[--skip-process] [--out NAME]``. Prints the tables and writes
+[--skip-process] [--out NAME]``, or ``--lenses N [--refines LIST]`` for the lens study
+alone (section 5). Prints the tables and writes
 ``bench/results/NAME.txt`` and ``.json`` (default ``detect_accuracy``). Nothing is
 asserted: these are measurements.
 
@@ -29,6 +30,13 @@ asserted: these are measurements.
    start and ``--starts`` random starts, in lockstep (:mod:`sim.camera.pixel_loop`)
    and with the bearing-level camera on the same start and seed: arrival, FOV
    violations, frames with a marker outside the image, T50 of each.
+5. Lenses (``--lenses N``, docs/detect_distortion.md): 640x480, an ideal lens, k1 = -0.28
+   and the shipped webcam calibration (configs/cameras/calibrations/usb_gimbal_calib.yaml),
+   rendered at 3x and averaged (no aliasing where the lens shrinks the image); a 1.2 m
+   marker at 4-10 m 15-30 deg off axis and at 10-40 m 0-30 deg; every refinement in
+   undistorted coordinates (the detector given the calibration, as ``homing detect`` runs)
+   and in the raw image (``X raw``, OpenCV's own, the behaviour before). N frames per lens
+   and band, the same frames for every refinement.
 """
 
 from __future__ import annotations
