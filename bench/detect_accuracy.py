@@ -2,7 +2,7 @@
 
 Run: ``.venv/bin/python bench/detect_accuracy.py [--frames N] [--starts N] [--skip-loop]
 [--skip-process] [--out NAME]``, or ``--lenses N [--refines LIST]`` for the lens study
-alone (section 5). Prints the tables and writes
+alone (section 5; ``--lens-cpu``: its CPU per frame alone). Prints the tables and writes
 ``bench/results/NAME.txt`` and ``.json`` (default ``detect_accuracy``). Nothing is
 asserted: these are measurements.
 
@@ -269,6 +269,36 @@ def lens_study(frames: int, refines: tuple[str, ...] = LENS_REFINES) -> tuple[li
     return [*lines, ""], out
 
 
+def lens_cpu(n: int = 60) -> list[str]:
+    """CPU per frame (process time, one thread) of the pipeline, patch vs raw refinement.
+
+    Each lens of :func:`lenses`, the camera 9 m up looking down at three 1.2 m markers
+    (about 80 px across; the markers in view are counted).
+    """
+    cv2.setNumThreads(1)
+    lines = ["## lenses: detect pipeline CPU per 640x480 frame, one thread (process time)", "",
+             "| lens | refine | markers found | ms per frame |", "| --- | --- | --- | --- |"]
+    for lens, calib in lenses().items():
+        d = np.zeros(5)
+        d[: min(5, calib.dist_coeffs.shape[0])] = calib.dist_coeffs[:5]
+        cam = PinholeCamera(calib.width_px, calib.height_px, calib.camera_matrix, d)
+        plates = [MarkerPlate.facing_up(i, np.array([x, y, 0.0]), LENS_MARKER_M)
+                  for i, (x, y) in enumerate([(-2.0, -2.0), (2.5, 1.0), (0.0, 3.0)])]
+        renderer = MarkerRenderer(cam, plates, "apriltag_36h11", np.random.default_rng(0))
+        pose = CameraPose(np.array([0.0, 0.0, -9.0]), np.eye(3))
+        imgs = [renderer.render(pose) for _ in range(n)]
+        for refine in ("contour", "contour raw"):
+            pipe = BearingPipeline(calib, {0: "A", 1: "B", 2: "C"}, detector_for(refine))
+            found = len(pipe.process(imgs[0]).rays)
+            c0 = time.process_time()
+            for img in imgs:
+                pipe.process(img)
+            ms = 1000.0 * (time.process_time() - c0) / n
+            lines.append(f"| {lens} | {refine} | {found} | {ms:.2f} |")
+    cv2.setNumThreads(-1)
+    return [*lines, ""]
+
+
 def cpu_per_frame(n: int = 150) -> dict[str, float]:
     cv2.setNumThreads(1)
     world = load_world(WORLDS / "default.yaml")
@@ -406,14 +436,21 @@ def main() -> None:
                    help="only the lens study (distorted lenses), N frames per case")
     p.add_argument("--refines", default=",".join(LENS_REFINES),
                    help="refinements of the lens study, comma-separated")
+    p.add_argument("--lens-cpu", action="store_true",
+                   help="only the lens study's CPU per frame (patch against raw refinement)")
     args = p.parse_args()
     lines = [f"# bench/detect_accuracy.py {' '.join(sys.argv[1:])}",
              f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
              f"load average at start {os.getloadavg()[0]:.1f}; OpenCV {cv2.__version__}", ""]
     result: dict[str, Any] = {"args": vars(args)}
+    if args.lens_cpu:
+        text = "\n".join([*lines, *lens_cpu()]) + "\n"
+        (REPO / "bench" / "results" / f"{args.out}.txt").write_text(text)
+        print(text)
+        return
     if args.lenses:
         study, result["lenses"] = lens_study(args.lenses, tuple(args.refines.split(",")))
-        lines += study
+        lines += [*study, *lens_cpu()]
         text = "\n".join(lines) + "\n"
         (REPO / "bench" / "results" / f"{args.out}.txt").write_text(text)
         (REPO / "bench" / "results" / f"{args.out}.json").write_text(
