@@ -5,22 +5,23 @@ integer ids and the four corners of every marker found out, corners in pixels in
 the ArUco order (top-left, top-right, bottom-right, bottom-left of the marker as
 printed, clockwise). Corner refinement (``refine``) is OpenCV's: ``contour`` (lines fitted
 to the marker's edges, corners at their intersections; the default here: on rendered
-frames it gave the smallest bearing error, p50 0.017 deg and p99 0.087 deg against
-0.023 / 0.21 for ``subpix``, and a ``sigma_deg`` that matches the errors, docs/detect.md),
+frames, refined in the patch described below, it gave the smallest bearing error on
+every lens measured, p50 0.008 / p99 0.050 deg against 0.023 / 0.19 for ``subpix`` on a
+90 deg camera, and a ``sigma_deg`` that covers the errors, docs/detect_distortion.md),
 ``subpix`` (``cornerSubPix`` at each corner), ``apriltag`` (the AprilTag quad fit) or
 ``none``.
 
 Lens distortion. A lens bends the marker's straight edges, so a refinement that fits
 lines (``contour``) or a quad (``apriltag``) to the raw image puts the corners off the
 edges' true ends: with k1 = -0.28 close up, bearing errors 6x those of an ideal lens and
-15x the published ``sigma_deg`` (docs/detect_distortion.md). Given the calibration
+up to 19x the published ``sigma_deg`` (docs/detect_distortion.md). Given the calibration
 (:meth:`MarkerDetector.detect`), each marker found in the raw image is refined again in
-undistorted coordinates: its neighbourhood is resampled into an ideal pinhole image of
-the same focal length (``initUndistortRectifyMap`` for that patch only), detected and
-refined there, and the refined corners are distorted back into raw pixels (so every
-caller sees raw-image corners as before). The patch is sampled at twice the focal length
-(:data:`PATCH_SCALE`), which also helps an undistorted lens: the contour refinement fits
-its lines to contour points traced at half-pixel steps.
+undistorted coordinates: its neighbourhood is resampled (bicubic) into an ideal pinhole
+image of twice the calibration's focal length (:data:`PATCH_SCALE`;
+``initUndistortRectifyMap`` for that patch only), detected and refined there, and the
+refined corners are distorted back into raw pixels (so every caller sees raw-image
+corners as before). The 2x sampling also helps an undistorted lens: the contour
+refinement fits its lines to contour points traced at half-pixel steps.
 """
 
 from __future__ import annotations

@@ -43,8 +43,8 @@ def view(range_m: float, elev_deg: float, az_deg: float, off_deg: float,
 
 
 # Close up (5-7.3 m: the marker about 100-130 px across), 18-26 deg off axis, wholly in the
-# image. Measured with the seed below: raw-image contour 0.024-0.072 deg (5-16 sigma),
-# refined in undistorted coordinates 0.0004-0.0018 deg.
+# image. Measured with the seed below: raw-image contour 0.017-0.075 deg (4-17 sigma),
+# refined in undistorted coordinates 0.0015-0.0030 deg (sigma 0.0043-0.0045).
 VIEWS = [view(7.3, 63.0, 4.0, 26.0, 198.0), view(6.9, 52.0, -174.0, 20.0, 359.0),
          view(6.1, 64.0, -160.0, 18.0, 305.0), view(5.4, 70.0, 87.0, 23.0, 238.0)]
 # The first one 18 deg off axis: without the barrel it would leave the image.
