@@ -146,6 +146,7 @@ from companion.core.batchops import (
     sum_rows,
 )
 from companion.core.field import pair_indices
+from companion.core.safety_one import Row, Vec, safety_step_one
 from companion.core.types import FloatArray, TrackedBearings
 
 Constraint = Literal["cone", "pairwise"]
@@ -392,10 +393,14 @@ def _cone_terms(u: FloatArray, rates: FloatArray, mask: np.ndarray, rho: FloatAr
     d_term = (dot_last(v_, u0) + dot_last(q, s0[..., None, :]) + 2.0 * dot_last(ud, vd_)
               - 2.0 * dot_last(u, vd_) * (vs / n_safe)[..., None] - cu * dot_last(vd, vd)[..., None])
     # B_i = -(rho_i P_i v + sum_j rho_j P_j q_i) = -(rho_i (v - u_i (u_i . v)) + R q_i - M q_i),
-    # R = sum_j rho_j, M = sum_j rho_j u_j u_j^T.
+    # R = sum_j rho_j, M = sum_j rho_j u_j u_j^T (d x d, summed row after row: O(k), not
+    # the O(k^2) of sum_j rho_j (u_j . q_i) u_j; companion.core.safety_one sums alike).
     big_r = running_sum_last(r)
-    uq = dot_last(u[..., None, :, :], q[..., :, None, :])  # (..., i, j): u_j . q_i
-    mq = sum_rows((r[..., None, :] * uq)[..., None] * u[..., None, :, :])  # sum over j
+    ru = r[..., None] * u
+    d = u.shape[-1]
+    outer = (ru[..., :, :, None] * u[..., :, None, :]).reshape(*u.shape[:-1], d * d)
+    big_m = sum_rows(outer).reshape(*u.shape[:-2], d, d)  # M[a, b] = sum_j (rho_j u_ja) u_jb
+    mq = dot_last(big_m[..., None, :, :], q[..., :, None, :])  # (M q_i)_a = sum_b M[a, b] q_ib
     b_term = -(r[..., None] * (v_ - u * cu[..., None]) + big_r[..., None, None] * q - mq)
     h = (cu - cos_limit[..., None]) / sin_
     hd = (dot_last(ud, v_) + dot_last(u, vd_)) / sin_
@@ -651,6 +656,7 @@ class SafetyFilter:
             self._names = [f"{landmark_ids[a]}-{landmark_ids[b]}" for a, b in zip(i, j, strict=True)]
         else:
             self._names = list(landmark_ids)
+        self._limits: tuple[float, float, float] | None = None
 
     def take(self, rows: np.ndarray) -> None:
         """Keep the vehicles ``rows`` (shape (N,) only)."""
@@ -688,6 +694,8 @@ class SafetyFilter:
         Landmarks not in the mission are ignored; without rates (the hold-last ablation)
         the rates count as 0 with an infinite sigma (the range estimates learn nothing).
         """
+        if self.fov_rad.shape == () and self.params.constraint == "cone":
+            return self._step_one(tracked, velocity_m_s, accel_nom)
         k = len(self.landmark_ids)
         d = self.dim
         u = np.zeros((k, d))
@@ -722,3 +730,64 @@ class SafetyFilter:
             barrier_deg=math.degrees(float(sb.barrier)),
             margin_deg=math.degrees(float(sb.margin_rad)),
             worst=self._names[worst] if worst >= 0 else None)
+
+    def _step_one(self, tracked: TrackedBearings, velocity_m_s: FloatArray,
+                  accel_nom: FloatArray | None) -> SafetyStep:
+        """:meth:`step_tracked` on floats (:func:`companion.core.safety_one.safety_step_one`):
+        the same step as the batched path, without numpy's per-call overhead."""
+        p = self.params
+        d = self.dim
+        limits = self._limits
+        fov = float(self.fov_rad)
+        if limits is None or limits[0] != fov:
+            limit = np.asarray(0.5 * self.fov_rad - p.margin_rad)
+            limits = self._limits = (fov, float(np.cos(limit)), float(np.sin(limit)))
+        found: dict[int, Row] = {}
+        has_rates = tracked.rates_ned is not None and tracked.rate_sigma is not None
+        ul = tracked.bearings_ned.tolist()
+        rl = tracked.rates_ned.tolist() if has_rates and tracked.rates_ned is not None else None
+        sl = tracked.rate_sigma.tolist() if has_rates and tracked.rate_sigma is not None else None
+        ll = tracked.rate_lag_s.tolist() if tracked.rate_lag_s is not None else None
+        for r, lid in enumerate(tracked.landmark_ids):
+            n = self._index.get(lid)
+            if n is None:
+                continue
+            a = ul[r]
+            b = rl[r] if rl is not None else (0.0, 0.0, 0.0)
+            found[n] = Row(n, (a[0], a[1], a[2] if d == 3 else 0.0),
+                           (b[0], b[1], b[2] if d == 3 else 0.0),
+                           sl[r] if sl is not None else math.inf,
+                           ll[r] if ll is not None else math.inf)
+        rows = [found[n] for n in sorted(found)]
+        last = float(self.last_t_s)
+        dt = 0.0 if math.isnan(last) else tracked.stamp_s - last
+        self.last_t_s = np.asarray(float(tracked.stamp_s))
+        rho, var = self.rho.tolist(), self.var.tolist()
+        err = [_vec3(e) for e in self.lag_err.tolist()]
+        lagged = [_vec3(e) for e in self.lagged.tolist()]
+        nominal = (0.0, 0.0, 0.0) if accel_nom is None else _vec3(np.asarray(
+            accel_nom, dtype=np.float64).tolist())
+        res = safety_step_one(
+            rho, var, err, lagged, dt, rows,
+            _vec3(np.asarray(velocity_m_s, dtype=np.float64).tolist()), nominal,
+            accel_nom is not None and p.enabled, limits[1], limits[2], float(self.max_accel),
+            p.reaction_s, p.gain_per_s, p.recovery_gain_per_s, p.brake_share, p.smoothing_rad,
+            p.min_range_m, p.max_range_m, p.initial_range_m, p.velocity_error_m_s)
+        self.rho = np.array(rho)
+        self.var = np.array(var)
+        self.lag_err = np.array(err)[:, :d] if err else np.zeros((0, d))
+        self.lagged = np.array(lagged)[:, :d] if lagged else np.zeros((0, d))
+        if accel_nom is None:
+            return SafetyStep(None)
+        if not res.applies:
+            return SafetyStep(np.asarray(accel_nom, dtype=np.float64))
+        return SafetyStep(
+            accel_ned_m_s2=np.array(res.accel[:d]), active=res.active,
+            infeasible=res.infeasible, correction_m_s2=res.correction,
+            barrier_deg=math.degrees(res.barrier), margin_deg=math.degrees(res.margin),
+            worst=self._names[res.worst] if res.worst >= 0 else None)
+
+
+def _vec3(x: list[float]) -> Vec:
+    """A 3-vector of floats (a 2-D one padded with 0, see companion.core.safety_one)."""
+    return (x[0], x[1], x[2]) if len(x) == 3 else (x[0], x[1], 0.0)
