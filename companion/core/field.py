@@ -39,6 +39,7 @@ runs for one.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal
@@ -56,12 +57,14 @@ from companion.core.batchops import (
     running_sum_last,
     sum_rows,
 )
+from companion.core.field_one import COINCIDENT_COS as _COINCIDENT_COS
+from companion.core.field_one import HomeOne, field_one, home_one
 from companion.core.types import FloatArray
 
 Terminal = Literal["paper", "linear"]
 RangeProxy = Literal["min", "mean"]
 
-COINCIDENT_COS = 1.0 - 1e-12
+COINCIDENT_COS = _COINCIDENT_COS
 """Two desired bearings with a cosine above this count as equal in eq. (chosenpair)."""
 
 _TINY = 1e-12
@@ -291,6 +294,26 @@ class FieldBatch:
         return out
 
 
+def _check_options(terminal: str, range_proxy: str, eps: float | FloatArray,
+                   guard_margin: float | FloatArray, tangential_gain: float | FloatArray
+                   ) -> Callable[[FloatArray, float | FloatArray], FloatArray]:
+    """The terminal h; ValueError for an unknown option or a constant out of range."""
+    h = _TERMINALS.get(terminal)
+    if h is None:
+        raise ValueError(f"terminal must be 'paper' or 'linear', got {terminal!r}")
+    if range_proxy not in ("min", "mean"):
+        raise ValueError(f"range_proxy must be 'min' or 'mean', got {range_proxy!r}")
+    if not (eps > 0.0 if isinstance(eps, float | int) else np.all(np.greater(eps, 0.0))):
+        raise ValueError(f"eps must be positive, got {eps}")
+    if not (guard_margin >= 0.0 if isinstance(guard_margin, float | int)
+            else np.all(np.greater_equal(guard_margin, 0.0))):
+        raise ValueError(f"guard_margin must be >= 0, got {guard_margin}")
+    if not (tangential_gain > 0.0 if isinstance(tangential_gain, float | int)
+            else np.all(np.greater(tangential_gain, 0.0))):
+        raise ValueError(f"tangential_gain must be positive, got {tangential_gain}")
+    return h
+
+
 def navigation_field_batch(
     u: FloatArray,
     u_star: FloatArray,
@@ -325,19 +348,7 @@ def navigation_field_batch(
             or u.shape[-2] < 1):
         raise ValueError(f"u and u_star must both have shape (..., k, d), d in 2, 3; got "
                          f"{u.shape}, {u_star.shape}")
-    h = _TERMINALS.get(terminal)
-    if h is None:
-        raise ValueError(f"terminal must be 'paper' or 'linear', got {terminal!r}")
-    if range_proxy not in ("min", "mean"):
-        raise ValueError(f"range_proxy must be 'min' or 'mean', got {range_proxy!r}")
-    if not (eps > 0.0 if isinstance(eps, float | int) else np.all(np.greater(eps, 0.0))):
-        raise ValueError(f"eps must be positive, got {eps}")
-    if not (guard_margin >= 0.0 if isinstance(guard_margin, float | int)
-            else np.all(np.greater_equal(guard_margin, 0.0))):
-        raise ValueError(f"guard_margin must be >= 0, got {guard_margin}")
-    if not (tangential_gain > 0.0 if isinstance(tangential_gain, float | int)
-            else np.all(np.greater(tangential_gain, 0.0))):
-        raise ValueError(f"tangential_gain must be positive, got {tangential_gain}")
+    h = _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain)
     k = u.shape[-2]
     i, j = _pairs(k)
     if mask is None:
@@ -472,6 +483,9 @@ def navigation_field(
     if u.ndim != 2 or u.shape != u_star.shape:
         raise ValueError(f"u and u_star must both have shape (k, d), d in 2, 3; got {u.shape}, "
                          f"{u_star.shape}")
+    if u.shape[1] in (2, 3) and u.shape[0] >= 1:
+        return _navigation_field_floats(u, u_star, eps, terminal, range_proxy, guard_margin,
+                                        tangential_gain)
     b = navigation_field_batch(u, u_star, eps, terminal, range_proxy, guard_margin,
                                tangential_gain=tangential_gain)
     has = bool(b.has_pair)
@@ -492,4 +506,42 @@ def navigation_field(
         delta_abs_max=float(b.delta_abs_max),
         max_pair_angle_rad=float(b.max_pair_angle_rad),
         deltas=b.deltas if b.valid.all() else b.deltas[b.valid],
+    )
+
+
+_HOME_ONE: dict[tuple[tuple[int, ...], bytes], tuple[HomeOne, FloatArray]] = {}
+
+
+def _navigation_field_floats(u: FloatArray, u_star: FloatArray, eps: float, terminal: Terminal,
+                             range_proxy: RangeProxy, guard_margin: float,
+                             tangential_gain: float) -> FieldValue:
+    """:func:`navigation_field` by :func:`companion.core.field_one.field_one`: the batched
+    field's operations on floats (the same rounding), without numpy's per-call overhead."""
+    _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain)
+    k, d = u.shape
+    pairs = _pairs(k)
+    key = (u_star.shape, u_star.tobytes())
+    got = _HOME_ONE.get(key)
+    if got is None:
+        home = home_one(u_star, pairs)
+        v_star = np.array(home.v_star[:d])
+        v_star.setflags(write=False)
+        got = (home, v_star)
+        if len(_HOME_ONE) >= _HOME_CACHE_SIZE:
+            _HOME_ONE.clear()
+        _HOME_ONE[key] = got
+    home, v_star = got
+    one = field_one(u, home, pairs, eps, terminal == "linear", range_proxy == "mean",
+                    guard_margin, tangential_gain)
+    if one is None:
+        raise ValueError("bearings must be finite")
+    i, j = pairs
+    p = one.pair_index
+    return FieldValue(
+        f=np.array(one.f[:d]), f_t=np.array(one.f_t[:d]), f_n=np.array(one.f_n[:d]),
+        v=np.array(one.v[:d]), v_star=v_star, delta_min=one.delta_min,
+        pair=(int(i[p]), int(j[p])) if one.has_pair else (-1, -1),
+        delta_range=one.delta_range, g_t=one.g_t, g_n=abs(one.s), s=one.s,
+        delta_abs_max=one.delta_abs_max, max_pair_angle_rad=one.max_pair_angle_rad,
+        deltas=np.array(one.deltas),
     )
