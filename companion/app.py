@@ -213,7 +213,8 @@ class Companion:
         # Velocity mode: the law damps on its own reference (companion.core.control).
         law_velocity = self.vref.start(velocity) if homing and self._velocity_mode else velocity
         tracked = self.tracker.estimate(unix)
-        hs = self.law.step(tracked, law_velocity)
+        # The gimbal axis only when the gimbal is commanded (_gimbal asks the law for it).
+        hs = self.law.step(tracked, law_velocity, aim=False)
         if self.safety is not None:
             # Every tick (its range estimates follow the motion while nothing is sent), on the
             # reported velocity: the vehicle's motion, not the law's velocity reference.
@@ -316,12 +317,15 @@ class Companion:
 
     def _gimbal(self, now: float, hs: HomingStep, d: Decision) -> None:
         g = self.mission.gimbal
-        if not g.enabled or hs.gimbal_axis_ned is None or d.finished or now < self._next_gimbal_s:
+        if not g.enabled or d.finished or now < self._next_gimbal_s:
             return
         if self.supervisor.state in (State.WAIT_LINK, State.DONE, State.ABORT):
             return
+        axis = self.law.aim_axis()
+        if axis is None:
+            return
         self._next_gimbal_s = now + 1.0 / g.rate_hz
-        pitch, yaw = axis_to_pitch_yaw(hs.gimbal_axis_ned)
+        pitch, yaw = axis_to_pitch_yaw(axis)
         self._guarded("gimbal command", lambda: self.link.send_gimbal(pitch, yaw), now)
 
     def jitter_ms(self) -> float:

@@ -152,6 +152,7 @@ class HomingLaw:
         self._first_tracked_s: float | None = None
         self._integral = np.zeros(params.home_bearings.shape[1])
         self._integral_t_s: float | None = None
+        self._last_aim: tuple[tuple[str, ...], FloatArray, float] | None = None
 
     def reset_integral(self) -> None:
         """Forget the integral action (the vehicle is not homing: stopped, held, handed over)."""
@@ -169,7 +170,8 @@ class HomingLaw:
                 home_rows.append(h)
         return rows, home_rows
 
-    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray) -> HomingStep:
+    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray, *,
+             aim: bool = True) -> HomingStep:
         """Evaluate the field and the control law on the tracked bearings.
 
         Parameters
@@ -178,6 +180,11 @@ class HomingLaw:
             Unit bearings (NED) with ids, e.g. from the tracker at the control time.
         velocity_m_s
             Vehicle velocity reported by the autopilot, NED m/s.
+        aim
+            Compute the gimbal axis (``gimbal_axis_ned``). False leaves it None but still
+            remembers the bearings the aim needs: a loop that commands the gimbal slower
+            than it steps asks :meth:`aim_axis` when the gimbal is due (the enclosing aim
+            costs more than the rest of the step at k = 16).
         """
         p = self.params
         sub = self._subset(tracked)
@@ -188,7 +195,9 @@ class HomingLaw:
         else:
             u = tracked.bearings_ned[sub.rows]
         ids = sub.ids
-        axis = self._aim(ids, u, tracked.stamp_s)
+        self._remember(ids, u, tracked.stamp_s)
+        self._last_aim = (ids, u, tracked.stamp_s)
+        axis = self._axis(ids, u, tracked.stamp_s) if aim else None
         if len(sub.rows) < 2 or not sub.distinct:
             self.reset_integral()
             return HomingStep(None, None, axis, ids, False, False, None)
@@ -226,13 +235,23 @@ class HomingLaw:
         return out
 
 
-    def _aim(self, ids: tuple[str, ...], u: FloatArray, t_s: float) -> FloatArray | None:
-        """Gimbal axis: mean of the tracked bearings and the remembered ones of the others;
-        None (leave the gimbal) while acquiring, see the class docstring."""
+    def aim_axis(self) -> FloatArray | None:
+        """The gimbal axis of the last :meth:`step` (what ``gimbal_axis_ned`` is with
+        ``aim=True``); None before the first step."""
+        if self._last_aim is None:
+            return None
+        return self._axis(*self._last_aim)
+
+    def _remember(self, ids: tuple[str, ...], u: FloatArray, t_s: float) -> None:
+        """The gimbal's memory: the last bearing of every landmark, the first tracking time."""
         for lid, b in zip(ids, u, strict=True):
             self._remembered[lid] = b
         if ids and self._first_tracked_s is None:
             self._first_tracked_s = t_s
+
+    def _axis(self, ids: tuple[str, ...], u: FloatArray, t_s: float) -> FloatArray | None:
+        """Gimbal axis: mean of the tracked bearings and the remembered ones of the others;
+        None (leave the gimbal) while acquiring, see the class docstring."""
         if (len(self._remembered) < len(self.params.landmark_ids)
                 and (self._first_tracked_s is None or t_s - self._first_tracked_s < ACQUIRE_S)):
             return None
