@@ -42,7 +42,7 @@ from functools import lru_cache
 import numpy as np
 
 from companion.core.batchops import count_last, dot_last, norm_last
-from companion.core.tracker import RADIAL_FLOOR, TrackerParams
+from companion.core.tracker import RADIAL_FLOOR, TrackerParams, predict_floats
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
 
 
@@ -377,11 +377,18 @@ class StackedBearingTracker(TrackerParams):
                                    bearings_ned=np.zeros((0, self._dim)),
                                    rates_ned=np.zeros((0, self._dim)), rate_sigma=np.zeros(0),
                                    rate_lag_s=np.zeros(0))
-        u = stacked_estimate(self._tracks, control_time_s, usable)[rows]
-        rates, sigma, lag = stacked_rates(self._tracks, control_time_s, usable, self.rate_psd)
-        return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=u,
-                               rates_ned=rates[rows], rate_sigma=sigma[rows],
-                               rate_lag_s=lag[rows])
+        # One tracker's few rows: stacked_estimate and stacked_rates on floats, row by row
+        # (tracker.predict_floats: the same operations, without numpy's per-call overhead).
+        tr = self._tracks
+        ul, wl, stamps = tr.u.tolist(), tr.w.tolist(), tr.stamp.tolist()
+        al, bl, cl = tr.a.tolist(), tr.b.tolist(), tr.c.tolist()
+        out = [predict_floats(ul[i], wl[i], (al[i], 0), (bl[i], 0), (cl[i], 0),
+                              control_time_s - stamps[i], self.rate_psd) for i in rows.tolist()]
+        return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids,
+                               bearings_ned=np.array([o[0] for o in out]),
+                               rates_ned=np.array([o[1] for o in out]),
+                               rate_sigma=np.array([o[2] for o in out]),
+                               rate_lag_s=np.array([o[3] for o in out]))
 
     def reset(self) -> None:
         """Forget every track (e.g. after a long camera outage)."""

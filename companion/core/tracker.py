@@ -300,26 +300,23 @@ class BearingTracker(TrackerParams):
         Rows follow the mission's landmark order.
         """
         ids = self.usable_ids(control_time_s)
-        rows = []
-        rates = []
+        rows: list[list[float]] = []
+        rates: list[list[float]] = []
         sigmas: list[float] = []
         lags: list[float] = []
         for lid in ids:
             tr = self._tracks[lid]
             d = tr.dim_z
-            dt = control_time_s - tr.stamp_s
-            u = tr.x[:d] + dt * tr.x[d:]
-            n = math.sqrt(float(u @ u))
-            unit = u / n
+            x = tr.x.tolist()
+            p = tr.P.tolist()
+            top, bottom = p[:d], p[d:]
+            unit, rate, sigma, lag = predict_floats(x[:d], x[d:], (top, 0), (top, d),
+                                                    (bottom, d), control_time_s - tr.stamp_s,
+                                                    self.rate_psd)
             rows.append(unit)
-            # As stacked_tracker.stacked_rates: d/dt (u / |u|) = P(u_hat) u_dot / |u|; the
-            # rate sigma and the lag A / B from the tangent means of the covariance blocks.
-            w = tr.x[d:]
-            rates.append((w - unit * float(unit @ w)) / n)
-            c = _tangential(tr.P[d:, d:], unit)
-            sigmas.append(math.sqrt(max(c + self.rate_psd * dt, 0.0)))
-            b = _tangential(tr.P[:d, d:], unit)
-            lags.append(_tangential(tr.P[:d, :d], unit) / b if b > 1e-15 else math.inf)
+            rates.append(rate)
+            sigmas.append(sigma)
+            lags.append(lag)
         bearings = np.array(rows) if rows else np.zeros((0, self._dim))
         return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids, bearings_ned=bearings,
                                rates_ned=np.array(rates) if rates else np.zeros((0, self._dim)),
@@ -331,9 +328,56 @@ class BearingTracker(TrackerParams):
         self._last_frame_s = -math.inf
 
 
-def _tangential(m: FloatArray, unit: FloatArray) -> float:
-    """The mean of a d x d block over the plane orthogonal to ``unit``: (tr m - u^T m u) / (d - 1)."""
-    return float((np.trace(m) - unit @ m @ unit) / (m.shape[0] - 1))
+Block = tuple[list[list[float]], int]
+"""A d x d block of a covariance as (its d rows, the column it starts at)."""
+
+
+def predict_floats(u: list[float], w: list[float], a: Block, b: Block, c: Block, dt: float,
+                   rate_psd: float) -> tuple[list[float], list[float], float, float]:
+    """One track's output ``dt`` after its state [u, w], P = [[A, B], [B^T, C]], on floats
+    (no numpy call per landmark; both engines' ``estimate``): the unit bearing
+    u_hat = u_p / |u_p|, u_p = u + dt w; its rate P(u_hat) w / |u_p|; the rate sigma
+    sqrt(tan(C) + rate_psd dt) and the lag tan(A) / tan(B) (inf while tan(B) <= 1e-15),
+    tan(m) = (tr m - u_hat^T m u_hat) / (d - 1) the mean of a block over the plane
+    orthogonal to u_hat. The operations of
+    :func:`companion.core.stacked_tracker.stacked_estimate` and ``stacked_rates`` in their
+    order (bitwise the same values)."""
+    d = len(u)
+    if d == 2:
+        x0, x1 = u
+        w0, w1 = w
+        x2 = w2 = 0.0
+    else:
+        x0, x1, x2 = u
+        w0, w1, w2 = w
+    u0, u1, u2 = x0 + dt * w0, x1 + dt * w1, x2 + dt * w2
+    n = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    e0, e1, e2 = u0 / n, u1 / n, u2 / n
+    along = e0 * w0 + e1 * w1 + e2 * w2
+    unit = [e0, e1] if d == 2 else [e0, e1, e2]
+    rate = [(w0 - e0 * along) / n, (w1 - e1 * along) / n]
+    if d == 3:
+        rate.append((w2 - e2 * along) / n)
+    sigma = math.sqrt(max(_tangential_floats(c, e0, e1, e2, d) + rate_psd * dt, 0.0))
+    b_t = _tangential_floats(b, e0, e1, e2, d)
+    lag = _tangential_floats(a, e0, e1, e2, d) / b_t if b_t > 1e-15 else math.inf
+    return unit, rate, sigma, lag
+
+
+def _tangential_floats(block: Block, e0: float, e1: float, e2: float, d: int) -> float:
+    """(tr m - e^T m e) / (d - 1) of a d x d block m, e the unit bearing."""
+    rows, c = block
+    ra, rb = rows[0], rows[1]
+    if d == 2:
+        m00, m01, m10, m11 = ra[c], ra[c + 1], rb[c], rb[c + 1]
+        return (m00 + m11) - (e0 * (m00 * e0 + m01 * e1) + e1 * (m10 * e0 + m11 * e1))
+    rc = rows[2]
+    m00, m01, m02 = ra[c], ra[c + 1], ra[c + 2]
+    m10, m11, m12 = rb[c], rb[c + 1], rb[c + 2]
+    m20, m21, m22 = rc[c], rc[c + 1], rc[c + 2]
+    quad = (e0 * (m00 * e0 + m01 * e1 + m02 * e2) + e1 * (m10 * e0 + m11 * e1 + m12 * e2)
+            + e2 * (m20 * e0 + m21 * e1 + m22 * e2))
+    return ((m00 + m11 + m22) - quad) / 2.0
 
 
 def home_bearings_for(
