@@ -52,9 +52,33 @@ def double_integrator_accel(
         NED m/s^2, norm <= ``max_accel_m_s2``. Above ``max_speed_m_s`` only the
         braking component (along -v) is kept, so the command never speeds up.
     """
-    return double_integrator_accel_batch(field_f, velocity_m_s, gains.accel_gain,
-                                         gains.damping_per_s, gains.max_accel_m_s2,
-                                         gains.max_speed_m_s)
+    f = np.asarray(field_f, dtype=np.float64)
+    vel = np.asarray(velocity_m_s, dtype=np.float64)
+    if f.ndim != 1 or vel.shape != f.shape:
+        return double_integrator_accel_batch(f, vel, gains.accel_gain, gains.damping_per_s,
+                                             gains.max_accel_m_s2, gains.max_speed_m_s)
+    # One vehicle: the batched function's operations on floats, in its order (the same
+    # rounding), without numpy's per-call overhead (tests/unit/core/test_control_one.py).
+    gain, damping = gains.accel_gain, gains.damping_per_s
+    v = vel.tolist()
+    a = [gain * x - damping * w for x, w in zip(f.tolist(), v, strict=True)]
+    speed = math.sqrt(_dot(v, v))
+    if speed > gains.max_speed_m_s:
+        scale = min(_dot(a, v) / speed, 0.0) / speed
+        a = [scale * w for w in v]
+    norm = math.sqrt(_dot(a, a))
+    if norm > gains.max_accel_m_s2:
+        scale = gains.max_accel_m_s2 / norm
+        a = [x * scale for x in a]
+    return np.array(a)
+
+
+def _dot(a: list[float], b: list[float]) -> float:
+    """a . b coordinate after coordinate (as numpy sums an axis shorter than 8)."""
+    out = a[0] * b[0]
+    for x, y in zip(a[1:], b[1:], strict=True):
+        out = out + x * y
+    return out
 
 
 def double_integrator_accel_batch(
