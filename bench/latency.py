@@ -68,6 +68,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from latency_micro import Timing, micro
 from latency_peers import (  # bench/ is on sys.path when this runs as a script
     ABORT,
     Autopilot,
@@ -308,6 +309,54 @@ def profile_companion(k: int, seconds: float, warmup_s: float, top: int = 30) ->
     return 0
 
 
+TARGETS = (
+    # (figure, unit, limit, where it comes from): issue 22's budget on this machine.
+    ("field_k4", "us", 20.0), ("field_k16", "us", 30.0), ("safety_k4", "us", 60.0),
+    ("step_k4", "us", 150.0), ("cpu_k4", "%", 3.0), ("cpu_k16", "%", 5.0),
+    ("p99_k4", "ms", 1.0), ("p99_k16", "ms", 1.5),
+)
+
+
+def micro_figures(ks: list[int], engine: str, say: Any) -> dict[str, float]:
+    """The in-process per-call figures (bench/latency_micro.py) at each k; printed."""
+    figures: dict[str, float] = {}
+    say("in-process CPU time per call (bench/latency_micro.py: thread CPU time, min over 30 "
+        "blocks of 100 calls of the block mean, median block in brackets), tracker.engine "
+        f"{engine}:")
+    for k in ks:
+        got: dict[str, Timing] = micro(k, engine)
+        say(f"  k {k:>2}: navigation_field {got['field'].min_us:6.1f} us "
+            f"({got['field'].median_us:.1f}); safety filter step {got['safety'].min_us:6.1f} us "
+            f"({got['safety'].median_us:.1f}); Companion.step {got['step'].min_us:6.1f} us "
+            f"({got['step'].median_us:.1f}); Companion.ingest (tracker update) per frame "
+            f"{got['ingest'].min_us:6.1f} us ({got['ingest'].median_us:.1f})")
+        for name in ("field", "safety", "step", "ingest"):
+            figures[f"{name}_k{k}"] = got[name].min_us
+    return figures
+
+
+def summary(figures: dict[str, float]) -> str:
+    """One line: every target with its measured figure, PASS / FAIL (or - if not measured)."""
+    parts = []
+    for name, unit, limit in TARGETS:
+        x = figures.get(name, math.nan)
+        verdict = "-" if not math.isfinite(x) else ("PASS" if x <= limit else "FAIL")
+        parts.append(f"{name} {fmt(x, 1 if unit != 'ms' else 2)}/{limit:g} {unit} {verdict}")
+    return "budget (issue 22): " + "; ".join(parts)
+
+
+def process_figures(lat_cases: list[Case], cpu_cases: list[Case]) -> dict[str, float]:
+    """p99 (latency cases) and CPU (50 Hz control, 30 Hz camera) by k."""
+    out: dict[str, float] = {}
+    for c in lat_cases:
+        if c.reached_homing and c.camera_hz == CAMERA_HZ[0]:
+            out[f"p99_k{c.k}"] = c.p99_ms
+    for c in cpu_cases:
+        if c.reached_homing and c.camera_hz == CAMERA_HZ[0]:
+            out[f"cpu_k{c.k}"] = c.cpu_pct
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=1, help="repeat the whole suite (noisy machines)")
@@ -318,6 +367,8 @@ def main() -> int:
                     help="the companion's tracker.engine (default filterpy, the mission default)")
     ap.add_argument("--out", default="latency", help="results name: bench/results/OUT.txt and "
                     "OUT.json (default latency)")
+    ap.add_argument("--micro", action="store_true", help="only the in-process per-call figures "
+                    "(navigation_field, the safety filter step, Companion.step) and the summary")
     ap.add_argument("--profile", type=int, metavar="K", help="instead: cProfile the companion in the "
                     "CPU case (50 Hz control, 30 Hz camera) with K landmarks; print the top functions")
     args = ap.parse_args()
@@ -341,6 +392,11 @@ def main() -> int:
         f"Python {info['python']}; load average at start {info['loadavg_1_5_15']}")
     say(f"command: {command}")
     say(f"tracker.engine: {args.engine}")
+    figures = micro_figures(sorted(set(args.ks) | {4, 16}), args.engine, say)
+    if args.micro:
+        say(summary(figures))
+        return 0
+    best: dict[str, float] = {}
     with tempfile.TemporaryDirectory(prefix="homing-latency-") as tmp:
         for r in range(args.runs):
             lat_cases: list[Case] = []
@@ -378,14 +434,19 @@ def main() -> int:
                     f"{name} {v:.1f}" for name, v in c.cpu_by_thread_pct.items()))
             runs.append({"latency": [asdict(c) for c in lat_cases], "cpu": [asdict(c) for c in cpu_cases],
                          "loadavg_after": list(os.getloadavg())})
+            for name, x in process_figures(lat_cases, cpu_cases).items():
+                if math.isfinite(x):
+                    best[name] = min(best.get(name, math.inf), x)
     say()
     say("targets (issue 6): p99 bearing -> setpoint <= 2 ms at k = 16; CPU <= 5 % of one core "
         "at 50 Hz control, 30 Hz camera. The machine is shared: timings are noisy.")
     say(f"total {time.time() - started:.0f} s")
+    say(summary({**figures, **best}) + (f" (process figures: best of {args.runs} runs)"
+                                        if args.runs > 1 else ""))
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{args.out}.json").write_text(json.dumps(finite(
         {"command": command, "engine": args.engine, "machine": info, "started_unix": started,
-         "seconds": args.seconds,
+         "seconds": args.seconds, "micro_us": figures, "budget": summary({**figures, **best}),
          "warmup_s": args.warmup, "runs": runs}), indent=1, allow_nan=False) + "\n")
     (RESULTS / f"{args.out}.txt").write_text("\n".join(lines) + "\n")
     return 0

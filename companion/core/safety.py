@@ -646,6 +646,7 @@ class SafetyFilter:
         self.fov_rad = np.broadcast_to(np.asarray(fov_rad, dtype=np.float64), shape).copy()
         self.max_accel = np.broadcast_to(np.asarray(max_accel_m_s2, dtype=np.float64),
                                          shape).copy()
+        self._one: tuple[float, list[float], list[float], list[Vec], list[Vec]] | None = None
         self.rho = np.full((*shape, k), np.nan)
         self.var = np.full((*shape, k), np.nan)
         self.last_t_s = np.full(shape, np.nan)
@@ -656,7 +657,7 @@ class SafetyFilter:
             self._names = [f"{landmark_ids[a]}-{landmark_ids[b]}" for a, b in zip(i, j, strict=True)]
         else:
             self._names = list(landmark_ids)
-        self._limits: tuple[float, float, float] | None = None
+        self._limits: tuple[float, float, float, float] | None = None
 
     def take(self, rows: np.ndarray) -> None:
         """Keep the vehicles ``rows`` (shape (N,) only)."""
@@ -734,49 +735,48 @@ class SafetyFilter:
     def _step_one(self, tracked: TrackedBearings, velocity_m_s: FloatArray,
                   accel_nom: FloatArray | None) -> SafetyStep:
         """:meth:`step_tracked` on floats (:func:`companion.core.safety_one.safety_step_one`):
-        the same step as the batched path, without numpy's per-call overhead."""
+        the same step as the batched path, without numpy's per-call overhead. The state stays
+        in lists between ticks (:attr:`rho` and the others become arrays when read)."""
         p = self.params
         d = self.dim
         limits = self._limits
         fov = float(self.fov_rad)
         if limits is None or limits[0] != fov:
             limit = np.asarray(0.5 * self.fov_rad - p.margin_rad)
-            limits = self._limits = (fov, float(np.cos(limit)), float(np.sin(limit)))
-        found: dict[int, Row] = {}
-        has_rates = tracked.rates_ned is not None and tracked.rate_sigma is not None
+            limits = self._limits = (fov, float(np.cos(limit)), float(np.sin(limit)),
+                                     float(self.max_accel))
+        index = self._index
         ul = tracked.bearings_ned.tolist()
-        rl = tracked.rates_ned.tolist() if has_rates and tracked.rates_ned is not None else None
-        sl = tracked.rate_sigma.tolist() if has_rates and tracked.rate_sigma is not None else None
+        has_rates = tracked.rates_ned is not None and tracked.rate_sigma is not None
+        rl = tracked.rates_ned.tolist() if tracked.rates_ned is not None and has_rates else None
+        sl = tracked.rate_sigma.tolist() if tracked.rate_sigma is not None and has_rates else None
         ll = tracked.rate_lag_s.tolist() if tracked.rate_lag_s is not None else None
+        found: dict[int, Row] = {}
+        zero = (0.0, 0.0, 0.0)
         for r, lid in enumerate(tracked.landmark_ids):
-            n = self._index.get(lid)
+            n = index.get(lid)
             if n is None:
                 continue
-            a = ul[r]
-            b = rl[r] if rl is not None else (0.0, 0.0, 0.0)
-            found[n] = Row(n, (a[0], a[1], a[2] if d == 3 else 0.0),
-                           (b[0], b[1], b[2] if d == 3 else 0.0),
-                           sl[r] if sl is not None else math.inf,
-                           ll[r] if ll is not None else math.inf)
+            found[n] = (n, _vec3(ul[r]), _vec3(rl[r]) if rl is not None else zero,
+                        sl[r] if sl is not None else math.inf,
+                        ll[r] if ll is not None else math.inf)
         rows = [found[n] for n in sorted(found)]
-        last = float(self.last_t_s)
-        dt = 0.0 if math.isnan(last) else tracked.stamp_s - last
-        self.last_t_s = np.asarray(float(tracked.stamp_s))
-        rho, var = self.rho.tolist(), self.var.tolist()
-        err = [_vec3(e) for e in self.lag_err.tolist()]
-        lagged = [_vec3(e) for e in self.lagged.tolist()]
-        nominal = (0.0, 0.0, 0.0) if accel_nom is None else _vec3(np.asarray(
-            accel_nom, dtype=np.float64).tolist())
+        state = self._one
+        if state is None:
+            state = (float(self._last_t_s), self._rho.tolist(), self._var.tolist(),
+                     [_vec3(e) for e in self._lag_err.tolist()],
+                     [_vec3(e) for e in self._lagged.tolist()])
+        last, rho, var, err, lagged = state
+        stamp = float(tracked.stamp_s)
+        dt = 0.0 if math.isnan(last) else stamp - last
+        nominal = zero if accel_nom is None else _vec3(np.asarray(accel_nom,
+                                                                  dtype=np.float64).tolist())
         res = safety_step_one(
-            rho, var, err, lagged, dt, rows,
-            _vec3(np.asarray(velocity_m_s, dtype=np.float64).tolist()), nominal,
-            accel_nom is not None and p.enabled, limits[1], limits[2], float(self.max_accel),
+            rho, var, err, lagged, dt, rows, _vec3(np.asarray(velocity_m_s).tolist()), nominal,
+            accel_nom is not None and p.enabled, limits[1], limits[2], limits[3],
             p.reaction_s, p.gain_per_s, p.recovery_gain_per_s, p.brake_share, p.smoothing_rad,
             p.min_range_m, p.max_range_m, p.initial_range_m, p.velocity_error_m_s)
-        self.rho = np.array(rho)
-        self.var = np.array(var)
-        self.lag_err = np.array(err)[:, :d] if err else np.zeros((0, d))
-        self.lagged = np.array(lagged)[:, :d] if lagged else np.zeros((0, d))
+        self._one = (stamp, rho, var, err, lagged)
         if accel_nom is None:
             return SafetyStep(None)
         if not res.applies:
@@ -786,6 +786,73 @@ class SafetyFilter:
             infeasible=res.infeasible, correction_m_s2=res.correction,
             barrier_deg=math.degrees(res.barrier), margin_deg=math.degrees(res.margin),
             worst=self._names[res.worst] if res.worst >= 0 else None)
+
+    def _sync(self) -> None:
+        """The float path's state (if it ran last) as the arrays."""
+        state = self._one
+        if state is not None:
+            self._one = None
+            last, rho, var, err, lagged = state
+            d = self.dim
+            self._last_t_s = np.asarray(last)
+            self._rho, self._var = np.array(rho), np.array(var)
+            self._lag_err = np.array(err)[:, :d] if err else np.zeros((0, d))
+            self._lagged = np.array(lagged)[:, :d] if lagged else np.zeros((0, d))
+
+    @property
+    def rho(self) -> FloatArray:
+        """1 / range estimates, (L, k), 1/m (NaN: not started)."""
+        self._sync()
+        return self._rho
+
+    @rho.setter
+    def rho(self, value: FloatArray) -> None:
+        self._sync()
+        self._rho = value
+
+    @property
+    def var(self) -> FloatArray:
+        """Their variances, (L, k)."""
+        self._sync()
+        return self._var
+
+    @var.setter
+    def var(self, value: FloatArray) -> None:
+        self._sync()
+        self._var = value
+
+    @property
+    def lag_err(self) -> FloatArray:
+        """The tracker-lag observers' e, (L, k, d), m."""
+        self._sync()
+        return self._lag_err
+
+    @lag_err.setter
+    def lag_err(self, value: FloatArray) -> None:
+        self._sync()
+        self._lag_err = value
+
+    @property
+    def lagged(self) -> FloatArray:
+        """The observers' lagged velocities w_f, (L, k, d), m/s."""
+        self._sync()
+        return self._lagged
+
+    @lagged.setter
+    def lagged(self, value: FloatArray) -> None:
+        self._sync()
+        self._lagged = value
+
+    @property
+    def last_t_s(self) -> FloatArray:
+        """The last step's time, (L), s (NaN before the first)."""
+        self._sync()
+        return self._last_t_s
+
+    @last_t_s.setter
+    def last_t_s(self, value: FloatArray) -> None:
+        self._sync()
+        self._last_t_s = value
 
 
 def _vec3(x: list[float]) -> Vec:

@@ -51,16 +51,9 @@ class OneResult:
     worst: int
 
 
-@dataclass(slots=True)
-class Row:
-    """One tracked landmark's inputs: mission index, bearing, rate (1/s), rate sigma (1/s) and
-    rate lag (s) (inf sigma: no rate; inf lag: no rate yet)."""
-
-    n: int
-    u: Vec
-    rate: Vec
-    sigma: float
-    lag: float
+Row = tuple[int, Vec, Vec, float, float]
+"""One tracked landmark's inputs: mission index, bearing, rate (1/s), rate sigma (1/s) and rate
+lag (s) (inf sigma: no rate; inf lag: no rate yet)."""
 
 
 def safety_step_one(
@@ -79,7 +72,7 @@ def safety_step_one(
     """
     dt = min(max(dt_s, 0.0), MAX_STEP_S)
     w0, w1, w2 = velocity
-    tracked = {row.n for row in rows}
+    tracked = {row[0] for row in rows}
     for n in range(len(rho)):
         if n not in tracked:
             err[n] = _ZERO
@@ -94,10 +87,8 @@ def safety_step_one(
     us: list[Vec] = []
     uds: list[Vec] = []
     rs: list[float] = []
-    for row in rows:
-        n = row.n
+    for n, (u0, u1, u2), (r0, r1, r2), sigma, lag_s in rows:
         # lag_update_batch
-        lag_s = row.lag
         if math.isfinite(lag_s):
             lag = min(max(lag_s, MIN_LAG_S), MAX_LAG_S)
             k1 = 2.0 / lag
@@ -113,9 +104,6 @@ def safety_step_one(
             e0 = e1 = e2 = f0 = f1 = f2 = 0.0
             err[n] = lagged[n] = _ZERO
         # range_update_batch
-        u0, u1, u2 = row.u
-        r0, r1, r2 = row.rate
-        sigma = row.sigma
         r = rho[n]
         vr = var[n]
         start = math.isnan(r)
@@ -162,13 +150,12 @@ def safety_step_one(
         ue = u0 * e0 + u1 * e1 + u2 * e2
         s0, s1, s2 = u0 - r * (e0 - u0 * ue), u1 - r * (e1 - u1 * ue), u2 - r * (e2 - u2 * ue)
         norm = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-        if norm > _TINY:
-            u0, u1, u2 = s0 / norm, s1 / norm, s2 / norm
-        un = u0 * n0 + u1 * n1 + u2 * n2
-        us.append((u0, u1, u2))
-        uds.append((n0 - u0 * un, n1 - u1 * un, n2 - u2 * un))
+        c0, c1, c2 = (s0 / norm, s1 / norm, s2 / norm) if norm > _TINY else (u0, u1, u2)
+        un = c0 * n0 + c1 * n1 + c2 * n2
+        us.append((c0, c1, c2))
+        uds.append((n0 - c0 * un, n1 - c1 * un, n2 - c2 * un))
         rs.append(r)
-    return _filter_one(us, uds, rs, [row.n for row in rows], len(rho), velocity, accel_nom, apply,
+    return _filter_one(us, uds, rs, [row[0] for row in rows], len(rho), velocity, accel_nom, apply,
                        cos_limit, sin_limit, max_accel, reaction_s, gain_per_s,
                        recovery_gain_per_s, brake_share, smoothing_rad)
 

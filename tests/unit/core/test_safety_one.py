@@ -46,6 +46,9 @@ def test_float_path_equals_the_batched_filter_bit_for_bit(d: int, seed: int) -> 
                               reaction_s=rng.uniform(0.1, 0.5),
                               velocity_error_m_s=rng.uniform(0.0, 0.3))
         one, batch, ids = _pair(rng, d, k, params)
+        # Stepped alike but its state never read until the end: the float path keeps the
+        # state in lists between ticks.
+        quiet = SafetyFilter(params, ids, d, float(one.fov_rad), float(one.max_accel))
         centre = rng.normal(size=d)
         centre /= np.linalg.norm(centre)
         t = 10.0
@@ -66,6 +69,10 @@ def test_float_path_equals_the_batched_filter_bit_for_bit(d: int, seed: int) -> 
             tracked = TrackedBearings(t, tuple(ids[i] for i in rows), u[rows], rates[rows],
                                       sigma[rows], lag[rows])
             got = one.step_tracked(tracked, w, a if has else None)
+            hushed = quiet.step_tracked(tracked, w, a if has else None)
+            assert (hushed.barrier_deg, hushed.worst) == (got.barrier_deg, got.worst)
+            np.testing.assert_array_equal(np.asarray(hushed.accel_ned_m_s2, dtype=float),
+                                          np.asarray(got.accel_ned_m_s2, dtype=float))
             want = batch.step(t, u[None], np.where(mask[:, None], rates, 0.0)[None],
                               np.where(mask, sigma, np.inf)[None],
                               np.where(mask, lag, np.inf)[None], mask[None], w[None], a[None],
@@ -73,6 +80,9 @@ def test_float_path_equals_the_batched_filter_bit_for_bit(d: int, seed: int) -> 
             for name in ("rho", "var", "lag_err", "lagged", "last_t_s"):
                 np.testing.assert_array_equal(getattr(one, name), getattr(batch, name)[0],
                                               err_msg=name)
+        for name in ("rho", "var", "lag_err", "lagged", "last_t_s"):
+            np.testing.assert_array_equal(getattr(quiet, name), getattr(batch, name)[0],
+                                          err_msg=name)
             if not has:
                 assert got.accel_ned_m_s2 is None
             elif not bool(want.applies[0]):
