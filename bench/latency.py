@@ -47,6 +47,18 @@ ticks) and ``overruns`` from the companion's status on ``homing/status``.
 
 Targets (issue 6): p99 bearing -> setpoint <= 2 ms at k = 16; companion CPU <= 5 %
 of one core at 50 Hz control and 30 Hz camera.
+
+Per-call figures (issue 22's budget): before the processes, ``navigation_field``, the safety
+filter's step, ``Companion.step`` and ``Companion.ingest`` are timed in this process on the
+same mission and geometry (bench/latency_micro.py: thread CPU time, the minimum over 30
+blocks of 100 calls of the block mean, so that another process's time slices on a shared
+machine are not charged). ``--micro`` runs only those. The last line is the budget, one
+PASS / FAIL per figure: navigation_field <= 20 us at k = 4 and <= 30 us at k = 16, the safety
+filter step <= 60 us at k = 4, Companion.step <= 150 us at k = 4, CPU at 50 Hz control and
+30 Hz camera <= 3 % of a core at k = 4 and <= 5 % at k = 16, p99 bearing -> setpoint <= 1 ms
+at k = 4 and <= 1.5 ms at k = 16 (30 Hz camera; ``-`` where a figure was not measured: a k
+not in ``--ks``, or ``--micro``). With ``--runs N`` the process figures are the best of the
+N runs.
 """
 
 from __future__ import annotations
