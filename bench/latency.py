@@ -248,9 +248,20 @@ def finite(obj: Any) -> Any:
     return obj
 
 
+def cpu_model() -> str:
+    """The CPU's model name (what ``lscpu`` prints), from /proc/cpuinfo; '' if unknown."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return ""
+
+
 def machine() -> dict[str, Any]:
     return {"cpu_count": os.cpu_count(), "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
+            "processor": cpu_model() or platform.processor() or platform.machine(),
             "python": platform.python_version(), "loadavg_1_5_15": list(os.getloadavg())}
 
 
