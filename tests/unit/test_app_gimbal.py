@@ -1,17 +1,22 @@
 """The companion commands the gimbal at ``gimbal.rate_hz`` with the law's aim, which it now
 computes only on the ticks the gimbal is due (``HomingLaw.step(aim=False)`` + ``aim_axis``).
 
-Reference: every landmark tracked from the start and none lost, so the mean rule's axis is
-the mean of the tracker's bearings at that tick (companion.core.control.gimbal_axis).
+Reference: every landmark tracked from the start and none lost, so the axis is the mission's
+rule on the tracker's bearings at that tick: their mean (companion.core.control.gimbal_axis)
+or the centre of their smallest enclosing cone (companion.core.aim.enclosing_axis), both
+rules checked.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
+import pytest
 
 from companion.app import Companion
+from companion.core.aim import enclosing_axis
 from companion.core.control import axis_to_pitch_yaw, gimbal_axis
 from companion.core.measurement import bearings_from
 from companion.core.types import BearingFrame, Detection
@@ -29,10 +34,16 @@ class GimbalLink(FakeLink):
         self.commands.append((pitch_rad, yaw_rad))
 
 
-def test_gimbal_commands_at_its_rate_with_the_mean_of_the_tracked_bearings() -> None:
+@pytest.mark.parametrize("aim", ["mean", "enclosing"])
+def test_gimbal_commands_at_its_rate_with_the_missions_aim(aim: str) -> None:
     world = load_world(CONFIGS / "worlds" / "default.yaml")
-    mission = world.mission
-    assert mission.gimbal.enabled and mission.gimbal.aim == "mean"
+    base = world.mission
+    file = msgspec.structs.replace(base.file, gimbal=msgspec.structs.replace(
+        base.file.gimbal, aim=aim))
+    mission = type(base)(**{**{f: getattr(base, f) for f in base.__dataclass_fields__},
+                            "file": file})
+    assert mission.gimbal.enabled and mission.gimbal.aim == aim
+    rule = gimbal_axis if aim == "mean" else enclosing_axis
     link = GimbalLink()
     clock = Clock()
     app = Companion(mission, link, FakeBus(), mono=clock, wall=clock)
@@ -48,7 +59,7 @@ def test_gimbal_commands_at_its_rate_with_the_mean_of_the_tracked_bearings() -> 
         if len(link.commands) > before:
             tracked = app.tracker.estimate(clock.t)
             assert len(tracked.landmark_ids) == len(world.landmark_ids)
-            axis = gimbal_axis(tracked.bearings_ned)
+            axis = rule(tracked.bearings_ned)
             assert axis is not None
             np.testing.assert_allclose(link.commands[-1], axis_to_pitch_yaw(axis), atol=1e-12)
             checked += 1
