@@ -199,6 +199,7 @@ class Companion:
         """The signal that asked for the stop (SIGINT, SIGTERM), for the exit status."""
         self._log_frame: BearingFrame | None = None  # the flight log's, per tick
         self._log_gimbal: tuple[float, float] | None = None
+        self._log_axis: FloatArray | None = None  # the last gimbal command's axis (at its rate)
         self._log_law: tuple[TrackedBearings | None, FloatArray | None] = (None, None)
 
     def ingest(self, frame: BearingFrame) -> None:
@@ -225,7 +226,8 @@ class Companion:
         # Velocity mode: the law damps on its own reference (companion.core.control).
         law_velocity = self.vref.start(velocity) if homing and self._velocity_mode else velocity
         tracked = self.tracker.estimate(unix)
-        hs = self.law.step(tracked, law_velocity)
+        # The gimbal axis only when the gimbal is commanded (_gimbal asks the law for it).
+        hs = self.law.step(tracked, law_velocity, aim=False)
         self._log_law = (tracked, hs.accel_ned_m_s2)  # the flight log's tracked and nominal
         if self.safety is not None:
             # Every tick (its range estimates follow the motion while nothing is sent), on the
@@ -330,13 +332,17 @@ class Companion:
 
     def _gimbal(self, now: float, hs: HomingStep, d: Decision) -> None:
         g = self.mission.gimbal
-        if not g.enabled or hs.gimbal_axis_ned is None or d.finished or now < self._next_gimbal_s:
+        if not g.enabled or d.finished or now < self._next_gimbal_s:
             return
         if self.supervisor.state in (State.WAIT_LINK, State.DONE, State.ABORT):
             return
+        axis = self.law.aim_axis()
+        if axis is None:
+            return
         self._next_gimbal_s = now + 1.0 / g.rate_hz
-        pitch, yaw = axis_to_pitch_yaw(hs.gimbal_axis_ned)
+        pitch, yaw = axis_to_pitch_yaw(axis)
         self._log_gimbal = (pitch, yaw)
+        self._log_axis = axis
         self._guarded("gimbal command", lambda: self.link.send_gimbal(pitch, yaw), now)
 
     def _watch(self, now: float, unix: float, d: Decision, hs: HomingStep, speed: float,
@@ -428,7 +434,7 @@ class Companion:
                                if frame else None),
             "tracked": {"ids": list(tracked.landmark_ids), "bearings": tracked.bearings_ned,
                         "rate_sigma": tracked.rate_sigma} if tracked is not None else None,
-            "axis": hs.gimbal_axis_ned, "accel_nominal": nominal, "accel_filtered": hs.accel_ned_m_s2,
+            "axis": self._log_axis, "accel_nominal": nominal, "accel_filtered": hs.accel_ned_m_s2,
             "velocity_setpoint": self.vref.velocity_m_s if self._velocity_mode else None,
             **({"gimbal": list(gimbal)} if gimbal is not None else {}),
             "arrival": {"condition": hs.arrival_condition,

@@ -146,6 +146,7 @@ from companion.core.batchops import (
     sum_rows,
 )
 from companion.core.field import pair_indices
+from companion.core.safety_one import Row, Vec, safety_step_one
 from companion.core.types import FloatArray, TrackedBearings
 
 Constraint = Literal["cone", "pairwise"]
@@ -392,10 +393,14 @@ def _cone_terms(u: FloatArray, rates: FloatArray, mask: np.ndarray, rho: FloatAr
     d_term = (dot_last(v_, u0) + dot_last(q, s0[..., None, :]) + 2.0 * dot_last(ud, vd_)
               - 2.0 * dot_last(u, vd_) * (vs / n_safe)[..., None] - cu * dot_last(vd, vd)[..., None])
     # B_i = -(rho_i P_i v + sum_j rho_j P_j q_i) = -(rho_i (v - u_i (u_i . v)) + R q_i - M q_i),
-    # R = sum_j rho_j, M = sum_j rho_j u_j u_j^T.
+    # R = sum_j rho_j, M = sum_j rho_j u_j u_j^T (d x d, summed row after row: O(k), not
+    # the O(k^2) of sum_j rho_j (u_j . q_i) u_j; companion.core.safety_one sums alike).
     big_r = running_sum_last(r)
-    uq = dot_last(u[..., None, :, :], q[..., :, None, :])  # (..., i, j): u_j . q_i
-    mq = sum_rows((r[..., None, :] * uq)[..., None] * u[..., None, :, :])  # sum over j
+    ru = r[..., None] * u
+    d = u.shape[-1]
+    outer = (ru[..., :, :, None] * u[..., :, None, :]).reshape(*u.shape[:-1], d * d)
+    big_m = sum_rows(outer).reshape(*u.shape[:-2], d, d)  # M[a, b] = sum_j (rho_j u_ja) u_jb
+    mq = dot_last(big_m[..., None, :, :], q[..., :, None, :])  # (M q_i)_a = sum_b M[a, b] q_ib
     b_term = -(r[..., None] * (v_ - u * cu[..., None]) + big_r[..., None, None] * q - mq)
     h = (cu - cos_limit[..., None]) / sin_
     hd = (dot_last(ud, v_) + dot_last(u, vd_)) / sin_
@@ -641,6 +646,7 @@ class SafetyFilter:
         self.fov_rad = np.broadcast_to(np.asarray(fov_rad, dtype=np.float64), shape).copy()
         self.max_accel = np.broadcast_to(np.asarray(max_accel_m_s2, dtype=np.float64),
                                          shape).copy()
+        self._one: tuple[float, list[float], list[float], list[Vec], list[Vec]] | None = None
         self.rho = np.full((*shape, k), np.nan)
         self.var = np.full((*shape, k), np.nan)
         self.last_t_s = np.full(shape, np.nan)
@@ -651,6 +657,7 @@ class SafetyFilter:
             self._names = [f"{landmark_ids[a]}-{landmark_ids[b]}" for a, b in zip(i, j, strict=True)]
         else:
             self._names = list(landmark_ids)
+        self._limits: tuple[float, float, float, float] | None = None
 
     def take(self, rows: np.ndarray) -> None:
         """Keep the vehicles ``rows`` (shape (N,) only)."""
@@ -688,6 +695,8 @@ class SafetyFilter:
         Landmarks not in the mission are ignored; without rates (the hold-last ablation)
         the rates count as 0 with an infinite sigma (the range estimates learn nothing).
         """
+        if self.fov_rad.shape == () and self.params.constraint == "cone":
+            return self._step_one(tracked, velocity_m_s, accel_nom)
         k = len(self.landmark_ids)
         d = self.dim
         u = np.zeros((k, d))
@@ -722,3 +731,130 @@ class SafetyFilter:
             barrier_deg=math.degrees(float(sb.barrier)),
             margin_deg=math.degrees(float(sb.margin_rad)),
             worst=self._names[worst] if worst >= 0 else None)
+
+    def _step_one(self, tracked: TrackedBearings, velocity_m_s: FloatArray,
+                  accel_nom: FloatArray | None) -> SafetyStep:
+        """:meth:`step_tracked` on floats (:func:`companion.core.safety_one.safety_step_one`):
+        the same step as the batched path, without numpy's per-call overhead. The state stays
+        in lists between ticks (:attr:`rho` and the others become arrays when read)."""
+        p = self.params
+        d = self.dim
+        limits = self._limits
+        fov = float(self.fov_rad)
+        if limits is None or limits[0] != fov:
+            limit = np.asarray(0.5 * self.fov_rad - p.margin_rad)
+            limits = self._limits = (fov, float(np.cos(limit)), float(np.sin(limit)),
+                                     float(self.max_accel))
+        index = self._index
+        ul = tracked.bearings_ned.tolist()
+        has_rates = tracked.rates_ned is not None and tracked.rate_sigma is not None
+        rl = tracked.rates_ned.tolist() if tracked.rates_ned is not None and has_rates else None
+        sl = tracked.rate_sigma.tolist() if tracked.rate_sigma is not None and has_rates else None
+        ll = tracked.rate_lag_s.tolist() if tracked.rate_lag_s is not None else None
+        found: dict[int, Row] = {}
+        zero = (0.0, 0.0, 0.0)
+        for r, lid in enumerate(tracked.landmark_ids):
+            n = index.get(lid)
+            if n is None:
+                continue
+            found[n] = (n, _vec3(ul[r]), _vec3(rl[r]) if rl is not None else zero,
+                        sl[r] if sl is not None else math.inf,
+                        ll[r] if ll is not None else math.inf)
+        rows = [found[n] for n in sorted(found)]
+        state = self._one
+        if state is None:
+            state = (float(self._last_t_s), self._rho.tolist(), self._var.tolist(),
+                     [_vec3(e) for e in self._lag_err.tolist()],
+                     [_vec3(e) for e in self._lagged.tolist()])
+        last, rho, var, err, lagged = state
+        stamp = float(tracked.stamp_s)
+        dt = 0.0 if math.isnan(last) else stamp - last
+        nominal = zero if accel_nom is None else _vec3(np.asarray(accel_nom,
+                                                                  dtype=np.float64).tolist())
+        res = safety_step_one(
+            rho, var, err, lagged, dt, rows, _vec3(np.asarray(velocity_m_s).tolist()), nominal,
+            accel_nom is not None and p.enabled, limits[1], limits[2], limits[3],
+            p.reaction_s, p.gain_per_s, p.recovery_gain_per_s, p.brake_share, p.smoothing_rad,
+            p.min_range_m, p.max_range_m, p.initial_range_m, p.velocity_error_m_s)
+        self._one = (stamp, rho, var, err, lagged)
+        if accel_nom is None:
+            return SafetyStep(None)
+        if not res.applies:
+            return SafetyStep(np.asarray(accel_nom, dtype=np.float64))
+        return SafetyStep(
+            accel_ned_m_s2=np.array(res.accel[:d]), active=res.active,
+            infeasible=res.infeasible, correction_m_s2=res.correction,
+            barrier_deg=math.degrees(res.barrier), margin_deg=math.degrees(res.margin),
+            worst=self._names[res.worst] if res.worst >= 0 else None)
+
+    def _sync(self) -> None:
+        """The float path's state (if it ran last) as the arrays."""
+        state = self._one
+        if state is not None:
+            self._one = None
+            last, rho, var, err, lagged = state
+            d = self.dim
+            self._last_t_s = np.asarray(last)
+            self._rho, self._var = np.array(rho), np.array(var)
+            self._lag_err = np.array(err)[:, :d] if err else np.zeros((0, d))
+            self._lagged = np.array(lagged)[:, :d] if lagged else np.zeros((0, d))
+
+    @property
+    def rho(self) -> FloatArray:
+        """1 / range estimates, (L, k), 1/m (NaN: not started)."""
+        self._sync()
+        return self._rho
+
+    @rho.setter
+    def rho(self, value: FloatArray) -> None:
+        self._sync()
+        self._rho = value
+
+    @property
+    def var(self) -> FloatArray:
+        """Their variances, (L, k)."""
+        self._sync()
+        return self._var
+
+    @var.setter
+    def var(self, value: FloatArray) -> None:
+        self._sync()
+        self._var = value
+
+    @property
+    def lag_err(self) -> FloatArray:
+        """The tracker-lag observers' e, (L, k, d), m."""
+        self._sync()
+        return self._lag_err
+
+    @lag_err.setter
+    def lag_err(self, value: FloatArray) -> None:
+        self._sync()
+        self._lag_err = value
+
+    @property
+    def lagged(self) -> FloatArray:
+        """The observers' lagged velocities w_f, (L, k, d), m/s."""
+        self._sync()
+        return self._lagged
+
+    @lagged.setter
+    def lagged(self, value: FloatArray) -> None:
+        self._sync()
+        self._lagged = value
+
+    @property
+    def last_t_s(self) -> FloatArray:
+        """The last step's time, (L), s (NaN before the first)."""
+        self._sync()
+        return self._last_t_s
+
+    @last_t_s.setter
+    def last_t_s(self, value: FloatArray) -> None:
+        self._sync()
+        self._last_t_s = value
+
+
+def _vec3(x: list[float]) -> Vec:
+    """A 3-vector of floats (a 2-D one padded with 0, see companion.core.safety_one)."""
+    return (x[0], x[1], x[2]) if len(x) == 3 else (x[0], x[1], 0.0)
