@@ -42,8 +42,16 @@ class ArrivalThresholds:
     hold_s: float = 1.0
 
 
-STILL_FACTOR = 2.0
-"""The bearing stillness test's thresholds, in units of the convergence thresholds."""
+STILL_FACTOR = 0.5
+"""The bearing stillness test's thresholds, in units of the convergence thresholds: the two
+half-windows' means may differ by half of ``max_angle`` (and of ``max_delta``). A steady drift
+moves a half-window's mean by half of what it moves the bearings over the whole window, so
+this bounds the bearings' motion over ``hold_s`` by about the convergence tolerance itself: a
+vehicle that would leave the converged region within one hold window is not still. At 17 m
+from the landmarks (configs/worlds/px4_sih.yaml), 0.5 deg of v per second is 0.15 m/s.
+Measured (40 starts of px4_sih in lockstep, 0.5 deg camera noise; issue 21): with the factor
+2 used until then 13 of 40 declarations were made at a truth speed above 0.2 m/s; with 0.5,
+5 of 30; on configs/worlds/default.yaml and sitl_arducopter.yaml every start still declares."""
 
 FIXED_POINT_SCALE = 2.0**32
 """The window's samples are summed in fixed point, in units of 2**-32 (2.3e-10 of a unit
@@ -75,9 +83,11 @@ class ArrivalMonitor:
     - converged: the angle between the window's mean v and v* is below ``max_angle``
       and the largest |mean delta_ij| is below ``max_delta``;
     - still, by the bearings: the first and second halves of the window agree (the
-      angle between their mean v below 2 ``max_angle``, their mean delta_ij within
-      2 ``max_delta``: a half-window mean is twice as noisy as the whole window's), so
-      the vehicle did not cross the region in ``hold_s``;
+      angle between their mean v below ``max_angle`` / 2, their mean delta_ij within
+      ``max_delta`` / 2: :data:`STILL_FACTOR`), so the bearings moved less than the
+      convergence tolerance over ``hold_s``; this is the witness that sees a drift the
+      reported velocity hides (a biased estimate, or an autopilot that holds its biased
+      estimate at zero while the vehicle moves);
     - still, by the autopilot: the norm of the window's mean reported velocity is
       below ``max_speed``.
 
@@ -86,7 +96,8 @@ class ArrivalMonitor:
     (measured: at home, 0.3 deg noise, six landmarks, the tracked max |delta| has median
     0.0055). The reported velocity is averaged too: a real EKF's velocity is noisy
     (PX4 SITL hovering: spread 0.1-0.3 m/s), so an instantaneous speed test resets the
-    window for ever, while the bearing halves see any motion that matters. A bias
+    window for ever, while the bearing halves see the motion the estimate's error hides
+    (PX4 SITL: declared while it reported 0.15 m/s and drifted 0.2 m/s). A bias
     of the reported velocity (ArduCopter SITL: 0.022 m/s) stays in the mean: set
     ``max_speed`` above what the autopilot reads hovering.
     ``smoothing="none"`` tests each instant, as written in the contract. Time is passed in.

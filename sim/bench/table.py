@@ -16,6 +16,8 @@ autopilot's errors on or off), over every world and start of the bench:
 - ``declared_rate``: share of episodes whose companion declared arrival (its own
   bearing-only verdict); ``max_declaration_error_m``: the farthest from home a
   declaration was (the truth at that instant; None if none declared);
+  ``max_declaration_speed_m_s``: the fastest the vehicle moved (truth) when one was made
+  (metric ``speed_at_declaration_m_s``; None if none declared or none recorded it);
 - ``floor_ratio``: median over the arrived episodes of
   ``time_to_arrival_s / floor_time_s(straight_line_m)``, the time a straight
   flight limited by the mission's ``control.max_accel`` and
@@ -56,6 +58,7 @@ ROW_COLUMNS = (
     "arrival_rate",
     "declared_rate",
     "max_declaration_error_m",
+    "max_declaration_speed_m_s",
     "fov_violation_share",
     "median_time_s",
     "p90_time_s",
@@ -208,6 +211,8 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
         finals = [float(m["final_error_m"]) for m in ms if m["final_error_m"] is not None]
         declared = [float(m["error_at_declaration_m"]) for m in ms if m["declared_arrived"]
                     and m["error_at_declaration_m"] is not None]
+        declared_speed = [float(m["speed_at_declaration_m_s"]) for m in ms
+                          if m["declared_arrived"] and m.get("speed_at_declaration_m_s") is not None]
         violating = [m for m in ms if m["fov_violations"] > 0]
         rec = [metrics[n] for n in idx if cases[n].recoverable]
         unrec = [metrics[n] for n in idx if cases[n].recoverable is False]
@@ -227,6 +232,8 @@ def summarise(cases: Sequence[EpisodeCase], metrics: Sequence[dict[str, Any]],
             "arrival_rate": round(len(arrived) / len(idx), 4),
             "declared_rate": round(sum(1 for m in ms if m["declared_arrived"]) / len(idx), 4),
             "max_declaration_error_m": _round(max(declared) if declared else None, 4),
+            "max_declaration_speed_m_s": _round(max(declared_speed) if declared_speed else None,
+                                                4),
             "fov_violation_share": round(sum(1 for m in ms if m["fov_violations"] > 0) / len(idx), 4),
             "median_time_s": _round(_median(times), 2),
             "p90_time_s": _round(_p90(times), 2),
@@ -272,6 +279,7 @@ _HEADERS = (
     ("arrival_rate", "arrive", 7, ".1%"),
     ("declared_rate", "declare", 7, ".1%"),
     ("max_declaration_error_m", "maxdecl", 7, ".3f"),
+    ("max_declaration_speed_m_s", "vdecl", 6, ".3f"),
     ("fov_violation_share", "FOVviol", 8, ".1%"),
     ("median_time_s", "T50[s]", 7, ".1f"),
     ("p90_time_s", "T90[s]", 7, ".1f"),

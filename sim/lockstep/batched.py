@@ -450,7 +450,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         if newly.any():
             declared = declared | newly
             st.set("declared", declared)
-            rec.declare(t, st.pos, newly)
+            rec.declare(t, st.pos, st.vel, newly)
         st.set("axis", np.where(hs.aim_defined[:, None], hs.aim_ned, st.axis))
         # 3. The setpoint, or a zero-velocity stop (no field, or arrival declared).
         cmd = hs.accel_ned_m_s2

@@ -243,7 +243,7 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         hs = law.step(tracked, law_velocity)
         if not declared and monitor.update(t, hs, vel_report):
             declared = True
-            rec.declare(t, state.position_m)
+            rec.declare(t, state.position_m, state.velocity_m_s)
         if hs.gimbal_axis_ned is not None:
             axis = hs.gimbal_axis_ned
         stopping = declared or hs.accel_ned_m_s2 is None

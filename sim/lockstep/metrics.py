@@ -21,6 +21,9 @@ Definitions:
   between the thrust a - g and the vertical, atan(|a_horizontal| / (g - a_down)) (planar
   worlds: atan(|a| / g)); what a faster setting costs the camera (extension, issue 13).
 - safety_ticks: control ticks in which the safety filter changed the command (extension).
+- speed_at_declaration_m_s: the truth speed when the companion declared arrival (None if it
+  did not, or if the caller knew no velocity); a declaration is a promise that the vehicle
+  is still (extension, issue 21).
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ METRIC_KEYS = (
     "time_to_arrival_s",
     "declared_arrived",
     "error_at_declaration_m",
+    "speed_at_declaration_m_s",
     "time_to_0p1m_s",
     "final_error_m",
     "path_length_m",
@@ -105,6 +109,7 @@ class EpisodeRecorder:
         self.bearing_msgs_rejected = 0
         self.declared_time_s: float | None = None
         self.error_at_declaration_m: float | None = None
+        self.speed_at_declaration_m_s: float | None = None
         self._final_error = math.nan
         self._max_excess = 0.0
         self._max_tilt = 0.0
@@ -173,11 +178,15 @@ class EpisodeRecorder:
         """One control tick: whether the safety filter changed the command."""
         self.safety_ticks += int(active)
 
-    def declare(self, t_s: float, position_m: FloatArray) -> None:
-        """The companion declared arrival (bearing-only) at ``t_s``."""
+    def declare(self, t_s: float, position_m: FloatArray,
+                velocity_m_s: FloatArray | None = None) -> None:
+        """The companion declared arrival (bearing-only) at ``t_s``; truth position (NED m)
+        and, where the caller knows it, truth velocity (NED m/s) then."""
         if self.declared_time_s is None:
             self.declared_time_s = t_s
             self.error_at_declaration_m = float(np.linalg.norm(position_m - self.home_m))
+            if velocity_m_s is not None:
+                self.speed_at_declaration_m_s = _norm(np.asarray(velocity_m_s, dtype=np.float64))
 
     def finish(self) -> dict[str, Any]:
         """The CONTRACT section 8 metrics (floats rounded for readability)."""
@@ -189,6 +198,7 @@ class EpisodeRecorder:
             "time_to_arrival_s": _round(self.arrival_time_s),
             "declared_arrived": self.declared_time_s is not None,
             "error_at_declaration_m": _round(self.error_at_declaration_m, 4),
+            "speed_at_declaration_m_s": _round(self.speed_at_declaration_m_s, 4),
             "time_to_0p1m_s": _round(self._t_0p1),
             "final_error_m": _round(self._final_error, 4),
             "path_length_m": _round(self._path_m),
@@ -275,7 +285,8 @@ class BatchRecorder:
 
     _ARRAYS = ("home_m", "radius_m", "start", "last", "path_m", "rest_since", "arrival_time_s",
                "t_0p1", "max_speed", "max_accel", "min_margin", "fov_violations",
-               "setpoints_sent", "declared_time_s", "error_at_declaration_m", "final_error",
+               "setpoints_sent", "declared_time_s", "error_at_declaration_m", "speed_at_declaration_m_s",
+               "final_error",
                "max_excess", "max_tilt", "safety_ticks")
 
     def __init__(self, home_m: FloatArray, arrival_radius_m: FloatArray) -> None:
@@ -295,6 +306,7 @@ class BatchRecorder:
         self.setpoints_sent = np.zeros(n, dtype=np.int64)
         self.declared_time_s = np.full(n, np.nan)
         self.error_at_declaration_m = np.full(n, np.nan)
+        self.speed_at_declaration_m_s = np.full(n, np.nan)
         self.final_error = np.full(n, np.nan)
         self.max_excess = np.zeros(n)
         self.max_tilt = np.zeros(n)
@@ -346,13 +358,16 @@ class BatchRecorder:
         """One control tick: where the safety filter changed the command (N,)."""
         self.safety_ticks += active
 
-    def declare(self, t_s: float, position_m: FloatArray, rows: np.ndarray) -> None:
-        """The companion of each episode in ``rows`` (bool (N,)) declared arrival at ``t_s``."""
+    def declare(self, t_s: float, position_m: FloatArray, velocity_m_s: FloatArray,
+                rows: np.ndarray) -> None:
+        """The companion of each episode in ``rows`` (bool (N,)) declared arrival at ``t_s``;
+        truth positions (N, d, NED m) and velocities (N, d, NED m/s)."""
         rows = rows & np.isnan(self.declared_time_s)
         if rows.any():
             self.declared_time_s[rows] = t_s
             for n in np.flatnonzero(rows):  # as EpisodeRecorder.declare, once per episode
                 self.error_at_declaration_m[n] = np.linalg.norm(position_m[n] - self.home_m[n])
+                self.speed_at_declaration_m_s[n] = _norm(velocity_m_s[n])
 
     def take(self, rows: np.ndarray) -> None:
         """Keep the episodes ``rows`` (an index array or a mask), in that order."""
@@ -372,6 +387,7 @@ class BatchRecorder:
                 "time_to_arrival_s": _round(_none(self.arrival_time_s[n])),
                 "declared_arrived": bool(not np.isnan(self.declared_time_s[n])),
                 "error_at_declaration_m": _round(_none(self.error_at_declaration_m[n]), 4),
+                "speed_at_declaration_m_s": _round(_none(self.speed_at_declaration_m_s[n]), 4),
                 "time_to_0p1m_s": _round(_none(self.t_0p1[n])),
                 "final_error_m": _round(float(self.final_error[n]), 4),
                 "path_length_m": _round(float(self.path_m[n])),

@@ -88,11 +88,12 @@ def test_arrival_needs_the_mean_reported_velocity_under_max_speed(vel: tuple[flo
 
 
 @pytest.mark.parametrize(("first", "second", "declared"), [
-    # The 51 samples split 25 | 26, so the second half's mean carries one sample of the first.
-    ((0.9, (0.0,) * 3), (-0.9, (0.0,) * 3), True),   # halves 1.73 deg apart: under 2 max_angle
-    ((1.1, (0.0,) * 3), (-1.1, (0.0,) * 3), False),  # 2.12 deg apart: it moved through home
-    ((0.0, (0.0048, 0.0, 0.0)), (0.0, (-0.0048, 0.0, 0.0)), True),   # 0.0092 < 2 max_delta
-    ((0.0, (0.0055, 0.0, 0.0)), (0.0, (-0.0055, 0.0, 0.0)), False),  # 0.0106
+    # The 51 samples split 25 | 26, so the second half's mean carries one sample of the first:
+    # halves x and -(24/26) x, 1.923 x apart, against max_angle / 2 = 0.5 deg (max_delta / 2).
+    ((0.24, (0.0,) * 3), (-0.24, (0.0,) * 3), True),   # 0.46 deg apart
+    ((0.28, (0.0,) * 3), (-0.28, (0.0,) * 3), False),  # 0.54 deg apart: it moved through home
+    ((0.0, (0.0012, 0.0, 0.0)), (0.0, (-0.0012, 0.0, 0.0)), True),   # 0.00231 < 0.0025
+    ((0.0, (0.0014, 0.0, 0.0)), (0.0, (-0.0014, 0.0, 0.0)), False),  # 0.00269
 ])
 def test_arrival_needs_both_half_windows_to_agree(first: tuple[float, tuple[float, ...]],
                                                   second: tuple[float, tuple[float, ...]],
@@ -206,12 +207,12 @@ def test_angle_helper_is_pi_for_a_zero_vector_and_exact_at_0_and_pi() -> None:
     assert _angle(np.array([1.0, 0.0]), np.array([1.0, 1e-9])) == pytest.approx(1e-9, rel=1e-12)
 
 
-@pytest.mark.parametrize(("swing_deg", "declared"), [(0.9, True), (1.1, False)])
+@pytest.mark.parametrize(("swing_deg", "declared"), [(0.2, True), (0.3, False)])
 def test_arrival_with_three_samples_in_the_window_compares_its_halves(swing_deg: float,
                                                                        declared: bool) -> None:
     """A 2 Hz loop: the window of 1 s holds 3 samples; half = 1, so the first sample is compared
-    with the mean of the other two: +1.1 deg then -1.1 deg twice is 2.2 deg apart (> 2 deg: it
-    crossed home), while the window's mean v is 0.37 deg from v* (converged)."""
+    with the mean of the other two: +0.3 deg then -0.3 deg twice is 0.6 deg apart (> max_angle
+    / 2: it crossed home), while the window's mean v is 0.1 deg from v* (converged)."""
     monitor = ArrivalMonitor(TH)
     got = [monitor.update(0.0, step(field(swing_deg)), STILL),
            monitor.update(0.5, step(field(-swing_deg)), STILL),
@@ -228,6 +229,19 @@ def test_arrival_with_hold_0_tests_the_latest_sample_alone() -> None:
     assert monitor.update(0.0, step(field(5.0)), STILL) is False
     assert monitor.update(0.02, step(field(0.0)), STILL) is True
     assert monitor.update(0.04, step(field(0.0)), STILL) is True
+
+
+@pytest.mark.parametrize(("sweep_deg", "declared"), [(0.45, True), (0.55, False)])
+def test_arrival_refuses_a_steady_drift_through_home(sweep_deg: float, declared: bool) -> None:
+    """The PX4 failure (issue 21): v sweeps steadily through v*, from -s to +s over the window,
+    while the reported velocity reads zero (an autopilot holding its biased estimate at zero).
+    The window's mean is at home, every instant within s of it; the halves' means are s / 2 and
+    -s / 2 (to 1/51): s apart. A drift of the convergence tolerance over the window (s = 0.5 deg
+    against max_angle 1 deg) is the limit; the factor 2 of old let 4 deg through."""
+    n = 51
+    samples = [(step(field(sweep_deg * (2.0 * i / (n - 1) - 1.0))), STILL) for i in range(n)]
+    got = feed(ArrivalMonitor(TH), samples)
+    assert got[-1] is declared
 
 
 def test_arrival_halves_of_a_noisy_second_half_whose_mean_is_shorter() -> None:

@@ -103,12 +103,13 @@ def test_ring_at_its_exact_bound_works_and_one_tick_shorter_refuses() -> None:
     assert len(seen) == 4  # ticks 0-3 answered (no window yet), tick 4 refused
 
 
-@pytest.mark.parametrize(("a_deg", "still"), [(1.02, False), (0.97, True)])
+@pytest.mark.parametrize(("a_deg", "still"), [(0.255, False), (0.243, True)])
 def test_half_windows_split_where_the_scalar_monitor_splits(a_deg: float, still: bool) -> None:
     # 51 samples (hold 1 s at 50 Hz): the scalar monitor's halves are samples 0-24 and 25-50.
     # The first 25 at +a, the last 26 at -a: the halves' means are 2a apart, against the
-    # stillness threshold of 2 deg (2 x 1 deg). A split one sample early or two late puts
-    # samples of the other side into a half and brings the means closer than 2 deg.
+    # stillness threshold of 0.5 deg (STILL_FACTOR 0.5 x 1 deg). A split one sample early or
+    # two late puts samples of the other side into a half and brings the means closer than
+    # 0.5 deg.
     mon = BatchArrivalMonitor(1.0, "window", 1, 3, 3, max_ticks=53)
     verdicts = _feed(mon, 51, 0.02, lambda tick: [a_deg if tick < 25 else -a_deg])
     assert not any(bool(v[0]) for v in verdicts[:50])

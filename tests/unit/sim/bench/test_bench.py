@@ -84,19 +84,21 @@ def test_floor_time_on_hand_computed_cases() -> None:
 
 
 def metrics(arrived: bool, t: float | None, viol: int, path: float, final: float,
-            t01: float | None, declared_at: float | None = None) -> dict[str, Any]:
+            t01: float | None, declared_at: float | None = None,
+            declared_speed: float | None = None) -> dict[str, Any]:
     return {"arrived": arrived, "time_to_arrival_s": t, "fov_violations": viol,
             "path_length_m": path, "straight_line_m": 10.0, "final_error_m": final,
             "time_to_0p1m_s": t01, "declared_arrived": declared_at is not None,
-            "error_at_declaration_m": declared_at}
+            "error_at_declaration_m": declared_at, "speed_at_declaration_m_s": declared_speed}
 
 
 def test_summarise_rows_on_hand_made_episodes() -> None:
     case = EpisodeCase("w", 0, "robust", 0.5, 0.0, 1, 3.0, 5.0)
     other = EpisodeCase("w", 0, "paper", 0.5, 0.0, 1, 3.0, 5.0)
-    ms = [metrics(True, 10.0, 0, 12.0, 0.1, 9.0, 0.12),
-          metrics(True, 20.0, 3, 14.0, 0.2, None, 0.21),
-          metrics(False, None, 1, 30.0, 4.0, None), metrics(False, None, 0, 5.0, 2.0, None, 1.9),
+    ms = [metrics(True, 10.0, 0, 12.0, 0.1, 9.0, 0.12, 0.05),
+          metrics(True, 20.0, 3, 14.0, 0.2, None, 0.21, 0.31),
+          metrics(False, None, 1, 30.0, 4.0, None, None, 0.9),  # not declared: not counted
+          metrics(False, None, 0, 5.0, 2.0, None, 1.9),
           metrics(True, 7.0, 0, 11.0, 0.05, 6.0)]
     rows = summarise([case] * 4 + [other], ms, ["paper", "robust"])
     assert [r["controller"] for r in rows] == ["paper", "robust"]
@@ -104,8 +106,10 @@ def test_summarise_rows_on_hand_made_episodes() -> None:
     assert set(r) == set(ROW_COLUMNS)
     assert r["episodes"] == 4 and r["arrival_rate"] == 0.5
     assert r["declared_rate"] == 0.75 and r["max_declaration_error_m"] == 1.9
+    assert r["max_declaration_speed_m_s"] == 0.31  # the fastest of the declared episodes
     assert r["vehicle_errors"] is True
     assert rows[0]["declared_rate"] == 0.0 and rows[0]["max_declaration_error_m"] is None
+    assert rows[0]["max_declaration_speed_m_s"] is None
     assert r["fov_violation_share"] == 0.5
     assert r["median_time_s"] == 15.0 and r["p90_time_s"] == 19.0
     assert r["median_time_0p1m_s"] == 9.0
@@ -117,6 +121,7 @@ def test_summarise_rows_on_hand_made_episodes() -> None:
     table = format_table(rows)
     assert "robust" in table.splitlines()[2] and "50.0%" in table.splitlines()[2]
     assert "75.0%" in table.splitlines()[2] and " on " in table.splitlines()[2]
+    assert "vdecl" in table.splitlines()[0] and " 0.310 " in table.splitlines()[2]
 
 
 def test_vehicle_errors_off_and_on_are_rows_of_their_own() -> None:
