@@ -239,6 +239,10 @@ class Companion:
         before = self.supervisor.state
         d = self.supervisor.step(inputs)
         if d.state is not State.HOMING:
+            # Not homing (WAIT_MODE: the pilot has it, HOLD, handed over): the law still runs,
+            # so its integral is forgotten every such tick, and the tick that re-enters HOMING
+            # (its step ran before the supervisor's decision, just after a reset) starts it
+            # from zero (tests/unit/test_app_integral.py).
             self.vref.reset()
             self.law.reset_integral()
         self._act(d, hs, now)

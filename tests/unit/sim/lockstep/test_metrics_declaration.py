@@ -13,7 +13,7 @@ HOME = np.array([0.0, 0.0, -10.0])
 def test_episode_recorder_keeps_the_truth_speed_of_the_first_declaration() -> None:
     rec = EpisodeRecorder(HOME, 0.3, keep_trace=False)
     rec.sample(0.0, HOME, np.zeros(3), None)
-    rec.declare(1.0, HOME + [0.3, 0.4, 0.0], np.array([0.12, 0.0, -0.16]))  # |v| = 0.2
+    rec.declare(1.0, HOME + np.array([0.3, 0.4, 0.0]), np.array([0.12, 0.0, -0.16]))  # |v| = 0.2
     rec.declare(2.0, HOME, np.zeros(3))  # a later verdict changes nothing
     m = rec.finish()
     assert set(m) == set(METRIC_KEYS)
