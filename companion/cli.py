@@ -224,6 +224,21 @@ def _print_mission(mission: Any) -> None:
               "docs/safety.md)")
     else:
         print("  safety filter: off (safety.enabled: false; docs/safety.md)")
+    _print_values(mission)
+
+
+def _print_values(mission: Any) -> None:
+    """Every value in force and where it came from (the file, the autopilot's defaults, the
+    general default)."""
+    import msgspec  # noqa: PLC0415
+
+    values = msgspec.to_builtins(mission.file)
+    print(f"  values in force (from: the file, {mission.mavlink.autopilot} defaults, or the "
+          f"general default):")
+    for key, origin in mission.origins:
+        section, _, leaf = key.partition(".")
+        value = values[section] if not leaf else values[section][leaf]
+        print(f"    {key}: {value}  [{origin}]")
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:

@@ -19,6 +19,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 import numpy as np
 
+from companion.autopilot_defaults import apply_autopilot_defaults, value_origins
 from companion.core.aim import enclosing_axis_batch
 from companion.core.arrival import ArrivalThresholds
 from companion.core.control import DoubleIntegratorGains
@@ -122,9 +123,9 @@ class GimbalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     enabled: bool = True
     rate_hz: Annotated[float, msgspec.Meta(gt=0, le=10)] = 10.0
     # Where the camera aims (extension, issue 13: companion.core.aim, docs/safety.md): the
-    # mean bearing (as CONTRACT section 4 says) or the centre of the bearings' smallest
-    # enclosing cone (never less room for the farthest landmark than the mean).
-    aim: Literal["mean", "enclosing"] = "mean"
+    # centre of the bearings' smallest enclosing cone (the default since issue 21: never less
+    # room for the farthest landmark than the mean) or the mean bearing (``mean``).
+    aim: Literal["mean", "enclosing"] = "enclosing"
 
 
 class TimeoutsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -199,6 +200,9 @@ class Mission:
         margin leaves room at home).
     safety_off_reason : str | None
         Why ``safety.enabled: auto`` resolved to off (None otherwise).
+    origins : tuple[tuple[str, str], ...]
+        Every value in force (dotted key) and where it came from: ``file``, ``<autopilot>
+        defaults`` (companion.autopilot_defaults) or ``default`` (the general default).
     """
 
     file: MissionFile
@@ -210,6 +214,7 @@ class Mission:
     eps: float
     safety_on: bool = False
     safety_off_reason: str | None = None
+    origins: tuple[tuple[str, str], ...] = ()
 
     @property
     def field(self) -> FieldConfig:
@@ -296,7 +301,10 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
         bearings coincident, fov_deg >= 180, eps at or above its bound, or a
         home that already breaks the FOV.
     """
-    mf = decode_mapping(raw, MissionFile, source)
+    # The autopilot's defaults go in before decoding, so that a value the file sets wins.
+    filled_raw, filled = apply_autopilot_defaults(raw)
+    mf = decode_mapping(filled_raw, MissionFile, source)
+    origins = tuple(value_origins(raw, msgspec.to_builtins(mf), filled).items())
     ids = tuple(mf.landmarks)
     if len(ids) < 2:
         fail(source, "landmarks", f"at least 2 landmarks are needed, got {len(ids)}")
@@ -388,6 +396,7 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
         eps=eps,
         safety_on=safety_on,
         safety_off_reason=safety_off_reason,
+        origins=origins,
     )
 
 

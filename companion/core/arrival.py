@@ -43,15 +43,22 @@ class ArrivalThresholds:
 
 
 STILL_FACTOR = 0.5
-"""The bearing stillness test's thresholds, in units of the convergence thresholds: the two
-half-windows' means may differ by half of ``max_angle`` (and of ``max_delta``). A steady drift
-moves a half-window's mean by half of what it moves the bearings over the whole window, so
-this bounds the bearings' motion over ``hold_s`` by about the convergence tolerance itself: a
-vehicle that would leave the converged region within one hold window is not still. At 17 m
-from the landmarks (configs/worlds/px4_sih.yaml), 0.5 deg of v per second is 0.15 m/s.
-Measured (40 starts of px4_sih in lockstep, 0.5 deg camera noise; issue 21): with the factor
-2 used until then 13 of 40 declarations were made at a truth speed above 0.2 m/s; with 0.5,
-5 of 30; on configs/worlds/default.yaml and sitl_arducopter.yaml every start still declares."""
+"""The bearing stillness test's angle threshold, in units of ``max_angle``: the two
+half-windows' mean v may be ``max_angle`` / 2 apart. A steady drift moves a half-window's mean
+by half of what it moves the bearings over the whole window, so this bounds the bearings'
+motion over ``hold_s`` by about the convergence tolerance itself: a vehicle that would leave
+the converged region within one hold window is not still. At 17 m from the landmarks
+(configs/worlds/px4_sih.yaml) 0.5 deg of v per second is 0.15 m/s across the bearings."""
+
+STILL_DELTA_FACTOR = 0.5
+"""The same for the delta_ij, in units of ``max_delta``: they see the motion along the bearings
+(a vertical drift at home hardly turns v but changes every pairwise angle; 0.2 m/s for 0.5 s at
+17 m moves a delta_ij by about 0.005). Measured (40 random starts of px4_sih in lockstep, noise
+0 / 0.5 deg, issue 21): with both factors 2, as until then, 19 / 13 of 40 declarations were
+made at a truth speed above 0.2 m/s (fastest 0.42 m/s); with the angle factor 0.5 and the
+delta factor 2, 12 / 14; with both 0.5, 3 / 5 (fastest 0.26 m/s), 38 / 30 of 40 declared. On
+configs/worlds/default.yaml and sitl_arducopter.yaml every start declares with either."""
+
 
 FIXED_POINT_SCALE = 2.0**32
 """The window's samples are summed in fixed point, in units of 2**-32 (2.3e-10 of a unit
@@ -84,7 +91,8 @@ class ArrivalMonitor:
       and the largest |mean delta_ij| is below ``max_delta``;
     - still, by the bearings: the first and second halves of the window agree (the
       angle between their mean v below ``max_angle`` / 2, their mean delta_ij within
-      ``max_delta`` / 2: :data:`STILL_FACTOR`), so the bearings moved less than the
+      ``max_delta`` / 2: :data:`STILL_FACTOR`, :data:`STILL_DELTA_FACTOR`), so the bearings
+      moved less than the
       convergence tolerance over ``hold_s``; this is the witness that sees a drift the
       reported velocity hides (a biased estimate, or an autopilot that holds its biased
       estimate at zero while the vehicle moves);
@@ -171,7 +179,7 @@ class ArrivalMonitor:
         moved = float(np.abs(fixed_mean(d[:half].sum(axis=0), half)
                              - fixed_mean(d[half:].sum(axis=0), n - half)).max())
         return angle_between(first_v, second_v) < STILL_FACTOR * th.max_angle_rad and \
-            moved < STILL_FACTOR * th.max_delta
+            moved < STILL_DELTA_FACTOR * th.max_delta
 
     def reset(self) -> None:
         self._t.clear()

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.core.aim import Aim, enclosing_axis_batch
-from companion.core.arrival import STILL_FACTOR, fixed_mean, to_fixed
+from companion.core.arrival import STILL_DELTA_FACTOR, STILL_FACTOR, fixed_mean, to_fixed
 from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
 from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
 from companion.core.field import FieldBatch, RangeProxy, Terminal, navigation_field_batch
@@ -275,7 +275,8 @@ class BatchArrivalMonitor:
     exact integers, the same as the scalar monitor's sums over its deque, at a cost
     that does not grow with the window. Then the same tests: converged (the window's
     mean v and delta_ij), still by the bearings (the two halves agree within
-    :data:`companion.core.arrival.STILL_FACTOR` times the thresholds) and still by
+    :data:`companion.core.arrival.STILL_FACTOR` and ``STILL_DELTA_FACTOR`` times the
+    thresholds) and still by
     the autopilot (the mean reported velocity).
 
     Parameters
@@ -373,7 +374,7 @@ class BatchArrivalMonitor:
             moved = _worst(window(self._d, lo, mid, half)
                            - window(self._d, mid, slot, length - half), pairs)
             still &= ((_angle(first_v, second_v) < STILL_FACTOR * angle_max)
-                      & (moved < STILL_FACTOR * delta_max))
+                      & (moved < STILL_DELTA_FACTOR * delta_max))
         result = np.zeros(valid.shape, dtype=bool)
         result[rows] = converged & still
         return result

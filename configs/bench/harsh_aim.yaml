@@ -26,7 +26,8 @@ recoverable_margin_deg: 0.5
 recoverability_camera: tracked  # label each episode on the camera as built too (both columns)
 noise_deg: [0.0, 0.5, 2.0]
 dropout: [0.0]
-controllers: [robust, robust+safety, robust+enclosing, robust+enclosing+safety]
+# robust+mean(+safety): the mean aim named (the mission default is enclosing since issue 21).
+controllers: [robust+mean, robust+mean+safety, robust+enclosing, robust+enclosing+safety]
 seed: 0
 bearing_filter: tracker
 tracker_engine: stacked

@@ -18,7 +18,8 @@ max_dist_m: 15.0
 margin_deg: 5.0
 noise_deg: [0.0, 0.5, 2.0]
 dropout: [0.0, 0.1]
-controllers: [robust, robust+safety, robust+enclosing+safety]
+# robust+mean(+safety): the mean aim named (the mission default is enclosing since issue 21).
+controllers: [robust+mean, robust+mean+safety, robust+enclosing+safety]
 seed: 0
 bearing_filter: tracker
 # The mission's tracker filter, run by the stacked engine: the same filter as the filterpy

@@ -60,6 +60,12 @@ FIELD_PRESETS: dict[str, dict[str, Any]] = {
                          "aim": "enclosing"},
     "robust+enclosing+safety": {"terminal": "linear", "range_proxy": "mean",
                                 "guard_margin": 0.01, "aim": "enclosing"},
+    # The same with the gimbal aimed at the mean bearing (the mission default until issue 21
+    # made it ``enclosing``): the comparison of the two aims.
+    "robust+mean": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
+                    "aim": "mean"},
+    "robust+mean+safety": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
+                           "aim": "mean"},
 }
 """Named settings of the general form (CONTRACT section 7) over a mission's gains. The paper's
 law and its one-option variants have no integral action (the paper's a = f - lambda_0 v);
@@ -69,7 +75,8 @@ and law as shipped until 2026-12-15 (the paper's g_t, no integral), which stalle
 ArduCopter SITL."""
 
 PRESET_SAFETY: dict[str, bool | None] = {"mission": None, "robust+safety": True,
-                                         "robust+enclosing+safety": True}
+                                         "robust+enclosing+safety": True,
+                                         "robust+mean+safety": True}
 """Whether a preset flies with the safety filter: True (on, the mission's settings), None (as
 the mission's ``safety.enabled`` says), False for every preset not listed (the laws as they
 are: the filter is a separate stage, compared with and without)."""

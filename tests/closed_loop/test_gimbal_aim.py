@@ -27,7 +27,7 @@ from tests.closed_loop.test_fov_guard import WORLDS_DIR
 START = [-3.4975, -0.6933, -10.8063]
 VELOCITY = [0.0359, 0.0775, 1.0081]
 SEED = 3350934046  # the harsh bench's noise seed of this start and condition
-LAWS = ("robust", "robust+enclosing", "robust+enclosing+safety")
+LAWS = ("robust+mean", "robust+enclosing", "robust+enclosing+safety")
 
 
 def _spec(law: str) -> EpisodeSpec:
@@ -47,7 +47,7 @@ def test_enclosing_aim_keeps_the_start_the_mean_aim_loses(flown: dict[str, dict[
     for law, m in flown.items():
         print(f"default.yaml harsh start 4, 2 deg: {law}: {m['fov_violations']} frames out "
               f"(deepest {m['max_fov_excess_deg']} deg), arrived {m['arrived']}")
-    assert flown["robust"]["fov_violations"] > 0  # the mean aim loses a landmark here
+    assert flown["robust+mean"]["fov_violations"] > 0  # the mean aim loses a landmark here
     for law in LAWS[1:]:
         assert flown[law]["fov_violations"] == 0, law
         assert flown[law]["arrived"], law

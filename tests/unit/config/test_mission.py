@@ -153,11 +153,12 @@ def test_safety_filter_errors_name_the_key(safety: dict[str, Any], key: str, rea
     assert key in msg and reason in msg
 
 
-def test_gimbal_aim_is_the_mean_by_default_and_reaches_the_law() -> None:
+def test_gimbal_aim_is_the_enclosing_cone_by_default_and_reaches_the_law() -> None:
     from companion.config import homing_params  # noqa: PLC0415
 
-    m = build_mission(with_(), "m.yaml")
+    m = build_mission(with_(gimbal__aim="mean"), "m.yaml")
     assert m.gimbal.aim == "mean" and homing_params(m).aim == "mean"
+    assert build_mission(with_(), "m.yaml").gimbal.aim == "enclosing"  # the default (issue 21)
     e = build_mission(with_(gimbal__aim="enclosing"), "m.yaml")
     assert e.gimbal.aim == "enclosing" and homing_params(e).aim == "enclosing"
     # The enclosing cone's half-angle at home is never above the mean's worst angle, and
