@@ -19,8 +19,11 @@ these were configs/missions/px4.yaml's keys until issue 21):
   setpoints the vehicle's wander about home is about b / a (b the estimate's error, a = K /
   damping the position loop's bandwidth near home); at twice the stiffness the lockstep declared
   80 of 80 noisy starts (29 of 40 at the general gains), T50 14.5 s (was 38.9 s).
-- ``safety.enabled: true``: the faster approach broke the cone on the narrow-FOV planar worlds
-  (11 of 20 starts) without the FOV safety filter; with it 1 of 20.
+- The FOV safety filter: the faster approach broke the cone on the narrow-FOV planar worlds
+  (11 of 20 starts) without it, 1 of 20 with it. px4.yaml set ``safety.enabled: true``; the
+  general default ``auto`` turns it on wherever the margin leaves room at home (on every
+  shipped world) and, unlike ``true``, does not refuse a mission whose home leaves none, so it
+  is not in the table.
 - ``arrival.max_angle_deg: 0.5``: bearings have no scale, so the angle threshold is a lateral
   distance proportional to the range; 1 deg let the companion declare 0.34 m from home at
   20 m up (the shipped default mission sets 0.5 too).
@@ -41,7 +44,6 @@ AUTOPILOT_DEFAULTS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
         "control": {"accel_gain": 6.0},
         "arrival": {"max_angle_deg": 0.5},
         "mavlink": {"url": "udpin:127.0.0.1:14540", "setpoint": "velocity"},
-        "safety": {"enabled": True},
     },
 }
 """Per autopilot: section -> key -> the default in force for that autopilot (module docstring)."""

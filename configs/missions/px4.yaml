@@ -1,9 +1,10 @@
 # The companion's mission for PX4 (OFFBOARD): only what a user must set. `mavlink.autopilot: px4`
 # brings PX4's defaults (companion/autopilot_defaults.py, where they were measured): velocity
 # setpoints, twice the default mission's stiffness near home (field.tangential_gain 6,
-# control.accel_gain 6), the FOV safety filter on, arrival.max_angle_deg 0.5, and PX4's onboard
-# (API) link udpin:127.0.0.1:14540. A key set here wins over them; `homing check` prints every
-# value in force and where it came from.
+# control.accel_gain 6), arrival.max_angle_deg 0.5, and PX4's onboard (API) link
+# udpin:127.0.0.1:14540; the FOV safety filter is on (safety.enabled: auto, room at home).
+# A key set here wins over them; `homing check` prints every value in force and where it
+# came from.
 # landmarks / home.bearings / fov_deg match configs/worlds/default.yaml; a world that
 # names this file replaces them with its own truth.
 landmarks: [A, B, C]

@@ -23,11 +23,9 @@ GOOD: dict[str, Any] = {
 
 # What configs/missions/px4.yaml set before issue 21 moved it into PX4's defaults.
 PX4 = {"mavlink.setpoint": "velocity", "mavlink.url": "udpin:127.0.0.1:14540",
-       "control.accel_gain": 6.0, "field.tangential_gain": 6.0, "safety.enabled": True,
-       "arrival.max_angle_deg": 0.5}
+       "control.accel_gain": 6.0, "field.tangential_gain": 6.0, "arrival.max_angle_deg": 0.5}
 GENERAL = {"mavlink.setpoint": "accel", "mavlink.url": "udpin:127.0.0.1:14550",
-           "control.accel_gain": 3.0, "field.tangential_gain": 3.0, "safety.enabled": "auto",
-           "arrival.max_angle_deg": 1.0}
+           "control.accel_gain": 3.0, "field.tangential_gain": 3.0, "arrival.max_angle_deg": 1.0}
 
 
 def _value(mission: Any, dotted: str) -> Any:
@@ -41,7 +39,8 @@ def test_px4_alone_gets_px4s_defaults_and_says_so() -> None:
     for key, value in PX4.items():
         assert _value(m, key) == value, key
         assert origins[key] == "px4 defaults", key
-    assert m.safety_on
+    # px4.yaml set safety.enabled: true; auto turns the filter on here (room at home) too
+    assert m.safety.enabled == "auto" and m.safety_on
     assert origins["mavlink.autopilot"] == "file" and origins["control.damping"] == "default"
 
 
@@ -74,6 +73,7 @@ def test_px4_yaml_holds_only_what_a_user_must_set_and_flies_px4s_defaults() -> N
     assert from_file == {"landmarks", "home.bearings", "fov_deg", "mavlink.autopilot"}
     for key, value in PX4.items():
         assert _value(m, key) == value, key
+    assert m.safety_on
 
 
 @pytest.mark.parametrize(("raw", "key"), [
