@@ -51,13 +51,16 @@ the converged region within one hold window is not still. At 17 m from the landm
 (configs/worlds/px4_sih.yaml) 0.5 deg of v per second is 0.15 m/s across the bearings."""
 
 STILL_DELTA_FACTOR = 0.5
-"""The same for the delta_ij, in units of ``max_delta``: they see the motion along the bearings
-(a vertical drift at home hardly turns v but changes every pairwise angle; 0.2 m/s for 0.5 s at
-17 m moves a delta_ij by about 0.005). Measured (40 random starts of px4_sih in lockstep, noise
-0 / 0.5 deg, issue 21): with both factors 2, as until then, 19 / 13 of 40 declarations were
-made at a truth speed above 0.2 m/s (fastest 0.42 m/s); with the angle factor 0.5 and the
-delta factor 2, 12 / 14; with both 0.5, 3 / 5 (fastest 0.26 m/s), 38 / 30 of 40 declared. On
-configs/worlds/default.yaml and sitl_arducopter.yaml every start declares with either."""
+"""The same for the delta_ij, in units of ``max_delta``, on the halves' means averaged over the
+pairs: the deltas see the motion along the bearings (a climb at home hardly turns v but moves
+every delta_ij one way; 0.2 m/s for 0.5 s at 17 m moves them by about 0.005), while their noise
+averages down over the pairs (the largest pair's, as v's test is taken, left 2 of 6 noisy
+starts on configs/worlds/six.yaml, 15 pairs, undeclared). Measured (random starts of px4_sih in
+lockstep, noise 0 / 0.5 deg, issue 21): with both factors 2 (the largest pair), as until then,
+19 / 13 of 40 declarations were made at a truth speed above 0.2 m/s (fastest 0.42 m/s); with
+the angle factor 0.5 and the delta factor 2, 12 / 14 of 40; with both 0.5, over the pairs, 2 /
+5 of 20 (fastest 0.30 m/s), every start declared; six.yaml and default.yaml: 20 / 20 declared,
+none above 0.2 m/s."""
 
 
 FIXED_POINT_SCALE = 2.0**32
@@ -90,9 +93,9 @@ class ArrivalMonitor:
     - converged: the angle between the window's mean v and v* is below ``max_angle``
       and the largest |mean delta_ij| is below ``max_delta``;
     - still, by the bearings: the first and second halves of the window agree (the
-      angle between their mean v below ``max_angle`` / 2, their mean delta_ij within
-      ``max_delta`` / 2: :data:`STILL_FACTOR`, :data:`STILL_DELTA_FACTOR`), so the bearings
-      moved less than the
+      angle between their mean v below ``max_angle`` / 2, their mean delta_ij, averaged
+      over the pairs, within ``max_delta`` / 2: :data:`STILL_FACTOR`,
+      :data:`STILL_DELTA_FACTOR`), so the bearings moved less than the
       convergence tolerance over ``hold_s``; this is the witness that sees a drift the
       reported velocity hides (a biased estimate, or an autopilot that holds its biased
       estimate at zero while the vehicle moves);
@@ -176,8 +179,12 @@ class ArrivalMonitor:
         d = np.asarray(self._d)
         first_v = fixed_mean(v[:half].sum(axis=0), half)
         second_v = fixed_mean(v[half:].sum(axis=0), n - half)
-        moved = float(np.abs(fixed_mean(d[:half].sum(axis=0), half)
-                             - fixed_mean(d[half:].sum(axis=0), n - half)).max())
+        # The deltas' drift: the halves' means over every pair (exact fixed-point totals), so
+        # that a drift along the bearings, which moves the deltas together, stands out of the
+        # noise, which averages down over the pairs.
+        pairs = d.shape[1]
+        moved = abs(float(fixed_mean(np.asarray(d[:half].sum()), half)) / pairs
+                    - float(fixed_mean(np.asarray(d[half:].sum()), n - half)) / pairs)
         return angle_between(first_v, second_v) < STILL_FACTOR * th.max_angle_rad and \
             moved < STILL_DELTA_FACTOR * th.max_delta
 

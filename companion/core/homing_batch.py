@@ -371,8 +371,13 @@ class BatchArrivalMonitor:
         if half >= 1:
             first_v = window(self._v, lo, mid, half)
             second_v = window(self._v, mid, slot, length - half)
-            moved = _worst(window(self._d, lo, mid, half)
-                           - window(self._d, mid, slot, length - half), pairs)
+            # The deltas' drift over the valid pairs, as the scalar monitor: exact integer
+            # totals per half, then the same float operations.
+            count = np.maximum(pairs.sum(axis=-1), 1)
+            d_lo, d_mid, d_now = self._d[lo, rows], self._d[mid, rows], self._d[slot, rows]
+            first_d = fixed_mean(np.where(pairs, d_mid - d_lo, 0).sum(axis=-1), half)
+            second_d = fixed_mean(np.where(pairs, d_now - d_mid, 0).sum(axis=-1), length - half)
+            moved = np.abs(first_d / count - second_d / count)
             still &= ((_angle(first_v, second_v) < STILL_FACTOR * angle_max)
                       & (moved < STILL_DELTA_FACTOR * delta_max))
         result = np.zeros(valid.shape, dtype=bool)

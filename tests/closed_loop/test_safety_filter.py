@@ -26,6 +26,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -51,11 +52,22 @@ def _spec(world: World, start: list[float], v0: list[float], law: TunedField | s
                        tracker_engine="stacked")
 
 
+def _mean_aim(world: World) -> World:
+    """``world`` with its mission's gimbal aimed at the mean bearing: the harsh start below was
+    found with that aim (the mission default until issue 21); with the enclosing aim, the
+    default now, the unfiltered field keeps this start in view too (measured: 0 frames out),
+    so the start no longer shows what the filter adds."""
+    mf = world.mission.file
+    mission = dataclasses.replace(world.mission, file=msgspec.structs.replace(
+        mf, gimbal=msgspec.structs.replace(mf.gimbal, aim="mean")))
+    return dataclasses.replace(world, mission=mission)
+
+
 @pytest.fixture(scope="module")
 def flown() -> list[dict[str, Any]]:
     worlds = {name: load_world(WORLDS_DIR / f"{name}.yaml") for name, *_ in EPISODES}
     specs = [_spec(worlds[name], start, v0, FILTERED_NOGUARD) for name, start, v0, _ in EPISODES]
-    harsh = random_world(RANDOM_WORLD_SEED)
+    harsh = _mean_aim(random_world(RANDOM_WORLD_SEED))
     specs += [_spec(harsh, *HARSH_START, law) for law in (FILTERED, UNFILTERED)]
     # What a user flies: the mission as it stands (law "mission"), whose safety.enabled is
     # the default auto (on: the margin leaves room at home), and the same mission with the

@@ -92,8 +92,12 @@ def test_arrival_needs_the_mean_reported_velocity_under_max_speed(vel: tuple[flo
     # halves x and -(24/26) x, 1.923 x apart, against max_angle / 2 = 0.5 deg (max_delta / 2).
     ((0.24, (0.0,) * 3), (-0.24, (0.0,) * 3), True),   # 0.46 deg apart
     ((0.28, (0.0,) * 3), (-0.28, (0.0,) * 3), False),  # 0.54 deg apart: it moved through home
-    ((0.0, (0.0012, 0.0, 0.0)), (0.0, (-0.0012, 0.0, 0.0)), True),   # 0.00231 < 0.0025
-    ((0.0, (0.0014, 0.0, 0.0)), (0.0, (-0.0014, 0.0, 0.0)), False),  # 0.00269
+    # The deltas: the halves' means over the pairs, 1.923 x apart against 0.0025; a drift that
+    # moves every pair one way (a climb) counts in full, one pair's alone a third.
+    ((0.0, (0.0012,) * 3), (0.0, (-0.0012,) * 3), True),   # 0.00231 < 0.0025
+    ((0.0, (0.0014,) * 3), (0.0, (-0.0014,) * 3), False),  # 0.00269
+    ((0.0, (0.0036, 0.0, 0.0)), (0.0, (-0.0036, 0.0, 0.0)), True),   # 0.00692 / 3 = 0.00231
+    ((0.0, (0.0042, 0.0, 0.0)), (0.0, (-0.0042, 0.0, 0.0)), False),  # 0.00808 / 3 = 0.00269
 ])
 def test_arrival_needs_both_half_windows_to_agree(first: tuple[float, tuple[float, ...]],
                                                   second: tuple[float, tuple[float, ...]],
