@@ -90,17 +90,8 @@ def test_cli_simulate_arrives_on_every_shipped_world(world: Path, tmp_path: Path
     assert main(["simulate", str(world), "--json", str(out), "--plot", str(plot)]) == 0
     m = json.loads(out.read_text())
     assert m["arrived"] and m["fov_violations"] == 0
-    if world.stem == "px4_sih":
-        # PX4 SITL's estimate error walks 0.2 m/s per axis over 2 s and its velocity loop
-        # flies the vehicle by it: the truth wanders 0.2-0.4 m/s about home, and the arrival
-        # test waits for the bearings to be still (on this seed it does not in 120 s; counted
-        # over starts in tests/closed_loop/test_biased_autopilot.py). A declaration, if made,
-        # must be true.
-        assert not m["declared_arrived"] or (m["error_at_declaration_m"] <= 0.3
-                                             and m["speed_at_declaration_m_s"] < 0.2)
-    else:
-        assert m["declared_arrived"] and m["error_at_declaration_m"] <= 0.3
-        assert m["speed_at_declaration_m_s"] < 0.2
+    assert m["declared_arrived"] and m["error_at_declaration_m"] <= 0.3
+    assert m["speed_at_declaration_m_s"] < 0.2  # and still (px4_sih's seed: 0.17 m/s)
     assert plot.stat().st_size > 10_000
 
 
