@@ -6,8 +6,9 @@ flies its velocity loop on its own estimate, so an estimate error b makes the ve
 mean reported velocity cannot see that drift; the bearings can. configs/worlds/px4_sih.yaml
 carries PX4 SITL's measured estimate error (a walk of 0.2 m/s per axis over 2 s); on it, start
 5 of ``random_starts(world, 12, seed=5)`` declared at a truth speed of 0.26 m/s with the
-half-window stillness threshold of 2 max_angle used until then (measured 2026-12-24 with this
-test's episode). With the threshold of max_angle / 2 it declares still.
+half-window stillness thresholds of 2 max_angle and 2 max_delta used until then (measured
+2026-12-24 with this test's episode). With max_angle / 2 and max_delta / 2 (the deltas' drift
+averaged over the pairs) it declares 0.107 m from home at 0.118 m/s.
 """
 
 from __future__ import annotations
