@@ -171,7 +171,28 @@ def render() -> str:
             lines.append(f"| `{shown}` | {_cell(type_name(f.type))} | {_cell(_default(f))} | "
                          f"{_cell(unit) or '-'} | {_cell(text)} |")
         lines.append("")
+        if prefix == "mission":
+            lines += _autopilot_defaults()
     return "\n".join(lines)
+
+
+def _autopilot_defaults() -> list[str]:
+    """The mission defaults that differ per ``mavlink.autopilot`` (companion.autopilot_defaults)."""
+    from companion.autopilot_defaults import AUTOPILOT_DEFAULTS  # noqa: PLC0415
+
+    lines = ["Defaults per autopilot: where `mavlink.autopilot` names one of these, its defaults",
+             "replace the general ones above (a value the file sets still wins; `homing check`",
+             "prints every value in force and whether it came from the file, the autopilot's",
+             "defaults or the general default).", "",
+             "| autopilot | key | default |", "| --- | --- | --- |"]
+    for autopilot, sections in AUTOPILOT_DEFAULTS.items():
+        pairs = [(f"{sec}.{key}", value) for sec, keys_ in sections.items()
+                 for key, value in keys_.items()]
+        if not pairs:
+            lines.append(f"| `{autopilot}` | (none: the general defaults) | |")
+        lines += [f"| `{autopilot}` | `{path}` | `{msgspec.json.encode(value).decode()}` |"
+                  for path, value in pairs]
+    return [*lines, ""]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.core.aim import Aim, enclosing_axis_batch
-from companion.core.arrival import STILL_FACTOR, fixed_mean, to_fixed
+from companion.core.arrival import STILL_DELTA_FACTOR, STILL_FACTOR, fixed_mean, to_fixed
 from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
 from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
 from companion.core.field import FieldBatch, RangeProxy, Terminal, navigation_field_batch
@@ -275,7 +275,8 @@ class BatchArrivalMonitor:
     exact integers, the same as the scalar monitor's sums over its deque, at a cost
     that does not grow with the window. Then the same tests: converged (the window's
     mean v and delta_ij), still by the bearings (the two halves agree within
-    :data:`companion.core.arrival.STILL_FACTOR` times the thresholds) and still by
+    :data:`companion.core.arrival.STILL_FACTOR` and ``STILL_DELTA_FACTOR`` times the
+    thresholds) and still by
     the autopilot (the mean reported velocity).
 
     Parameters
@@ -370,10 +371,15 @@ class BatchArrivalMonitor:
         if half >= 1:
             first_v = window(self._v, lo, mid, half)
             second_v = window(self._v, mid, slot, length - half)
-            moved = _worst(window(self._d, lo, mid, half)
-                           - window(self._d, mid, slot, length - half), pairs)
+            # The deltas' drift over the valid pairs, as the scalar monitor: exact integer
+            # totals per half, then the same float operations.
+            count = np.maximum(pairs.sum(axis=-1), 1)
+            d_lo, d_mid, d_now = self._d[lo, rows], self._d[mid, rows], self._d[slot, rows]
+            first_d = fixed_mean(np.where(pairs, d_mid - d_lo, 0).sum(axis=-1), half)
+            second_d = fixed_mean(np.where(pairs, d_now - d_mid, 0).sum(axis=-1), length - half)
+            moved = np.abs(first_d / count - second_d / count)
             still &= ((_angle(first_v, second_v) < STILL_FACTOR * angle_max)
-                      & (moved < STILL_FACTOR * delta_max))
+                      & (moved < STILL_DELTA_FACTOR * delta_max))
         result = np.zeros(valid.shape, dtype=bool)
         result[rows] = converged & still
         return result
