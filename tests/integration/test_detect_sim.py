@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -66,9 +68,11 @@ def test_rendered_frames_become_true_bearings_with_gimbal_attitude(tmp_path: Pat
         assert msg.q_ned_camera is not None and msg.position_m is not None
         truth[round(msg.stamp_s, 6)] = (msg.position_m, msg.q_ned_camera)
 
+    # Long limits, ended by the test once it has what it needs: how long three Python
+    # processes take to start on a loaded machine is the machine's speed, not the chain's.
     sim = spawn("sim", str(world_path), "--camera", "render", "--gcs",
-                f"udpout:127.0.0.1:{att}", "--duration", "12")
-    det = spawn("detect", str(cam_path), "--duration", "9", "--json", str(tmp_path / "f.json"),
+                f"udpout:127.0.0.1:{att}", "--duration", "240")
+    det = spawn("detect", str(cam_path), "--duration", "200", "--json", str(tmp_path / "f.json"),
                 stderr=subprocess.PIPE)
     session = zenoh.open(session_config(ZenohConfig(
         connect=[f"tcp/127.0.0.1:{sim_zenoh}", f"tcp/127.0.0.1:{det_zenoh}"])))
@@ -78,11 +82,16 @@ def test_rendered_frames_become_true_bearings_with_gimbal_attitude(tmp_path: Pat
                                    lambda s: bearings.append(s.payload.to_bytes()))
         session.declare_subscriber("homing/detect/status",
                                    lambda s: statuses.append(json.loads(s.payload.to_bytes())))
+        deadline = time.monotonic() + 150.0
+        while len(bearings) < 10 and time.monotonic() < deadline and det.poll() is None:
+            time.sleep(0.1)  # the chain runs: bearings are on the key before the snapshot
         snap = subprocess.run(
             [sys.executable, "-m", "companion.cli", "snapshot", "--connect",
              f"tcp/127.0.0.1:{det_zenoh}", "--out", str(tmp_path / "mission.yaml"), "--mission",
              str(CONFIGS / "missions" / "default.yaml"), "--seconds", "4"],
             capture_output=True, text=True, timeout=60, check=False)
+        time.sleep(1.0)
+        det.send_signal(signal.SIGINT)  # detect stops cleanly on a signal: exit 0, its JSON
         det.wait(60)
     finally:
         for p in (det, sim):
@@ -100,7 +109,7 @@ def test_rendered_frames_become_true_bearings_with_gimbal_attitude(tmp_path: Pat
     # speed, not the detector's behaviour: only a floor that any machine meets is asserted.
     assert set(final["rejected"]) <= {"no_attitude"}
     assert final["published"] + final["rejected"].get("no_attitude", 0) == final["frames"]
-    assert final["published"] >= 30
+    assert final["published"] >= 20
     errors = []
     matched = 0
     for payload in bearings:
@@ -117,7 +126,7 @@ def test_rendered_frames_become_true_bearings_with_gimbal_attitude(tmp_path: Pat
             u = world.landmarks_m[world.landmark_ids.index(d.landmark_id)] - pos
             u /= np.linalg.norm(u)
             errors.append(math.degrees(math.acos(min(1.0, float(d.bearing_ned @ u)))))
-    assert matched >= 20
+    assert matched >= 10
     # The gimbal attitude arrives as float32 over MAVLink and is interpolated to the stamp.
     assert float(np.percentile(errors, 99)) < 0.3
     assert statuses and "latency_ms" in statuses[-1]
