@@ -308,7 +308,10 @@ def build_bench(raw: dict[str, Any], source: str, base_dir: Path,
     all_velocities = []
     loaded: list[tuple[str, World]] = []
     for n, name in enumerate(bf.worlds):
-        path = (base_dir / name).resolve()
+        try:
+            path = (base_dir / name).resolve()
+        except (ValueError, OSError) as exc:  # a NUL byte, a loop of links
+            fail(source, f"worlds[{n}]", f"not a usable path: {exc}")
         try:
             loaded.append((f"worlds[{n}]", load_world(path)))
         except ConfigError as exc:
