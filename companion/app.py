@@ -49,6 +49,7 @@ from companion.core.arrival import ArrivalMonitor
 from companion.core.control import VelocityReference, axis_to_pitch_yaw
 from companion.core.homing import HomingLaw, HomingStep
 from companion.core.safety import SafetyFilter, SafetyStep
+from companion.core.stamps import StampCheck, Verdict
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
 from companion.core.tracking import tracker_from_config
 from companion.core.types import BearingFrame, FloatArray, VelocityReport
@@ -191,17 +192,52 @@ class Companion:
         self._velocity_mode = mission.mavlink.setpoint == "velocity"
         self.vref = VelocityReference()
         self._last_act_s = mono()
+        # Stale (a backlog after a stall) and future frames, steps of the wall clock.
+        self.stamps = StampCheck(mission.timeouts.bearings_s)
+        self._next_stamp_report_s = -math.inf
 
-    def ingest(self, frame: BearingFrame) -> None:
-        """Fold a camera frame into the tracker (its stamp is the capture time)."""
-        self.last_frame_s = self.mono()
+    def ingest(self, frame: BearingFrame) -> bool:
+        """Fold a camera frame into the tracker (its stamp is the capture time); True if used.
+
+        A frame stamped more than ``timeouts.bearings_s`` before the wall clock (the backlog
+        a stall leaves) or ahead of it is counted and dropped: it neither refreshes the
+        bearings' timeout nor reaches the tracker (companion.core.stamps).
+        """
+        now, unix = self.mono(), self.wall()
+        self._watch_clock(now, unix)
+        verdict = self.stamps.verdict(frame.stamp_s, unix)
+        if verdict != "ok":
+            self._stamp_dropped(verdict, unix - frame.stamp_s, unix, now)
+            return False
+        self.last_frame_s = now
         self.tracker.update(frame)
+        return True
+
+    def _watch_clock(self, now: float, unix: float) -> None:
+        """A step of the wall clock: forget the tracks and the arrival window (their stamps
+        are in the old time base) and re-acquire from the next frames."""
+        step = self.stamps.clock_step(now, unix)
+        if step:
+            self.tracker.reset()
+            self.monitor.reset()
+            log.warning("the wall clock stepped by %+.3f s: tracks forgotten, re-acquiring",
+                        step)
+            self.log.event("clock_step", t=unix, step_s=round(step, 3))
+
+    def _stamp_dropped(self, verdict: Verdict, age_s: float, unix: float, now: float) -> None:
+        if now < self._next_stamp_report_s:
+            return
+        self._next_stamp_report_s = now + SEND_ERROR_REPORT_S
+        log.warning("dropped a %s bearing frame (stamp %.3f s behind the clock; %d stale, "
+                    "%d future so far)", verdict, age_s, self.stamps.stale, self.stamps.future)
+        self.log.event("frame_dropped", t=unix, verdict=verdict, age_s=round(age_s, 3))
 
     def step(self, new_frame: bool = False) -> Decision:
         """One control step: poll the link, run the law and the supervisor, send."""
         t0 = self.mono()
         now = t0
         unix = self.wall()
+        self._watch_clock(now, unix)
         m = self.mission
         link = self.link
         self._guarded("poll", lambda: link.poll(now), now)
@@ -271,7 +307,11 @@ class Companion:
         accel = hs.accel_ned_m_s2
         dt = now - self._last_act_s
         self._last_act_s = now
-        if d.action is Action.ACCEL and accel is not None and self._send_command(accel, dt, now):
+        # Stopped between the decision and the send (SIGSTOP, a stall in the poll): the
+        # decision is on bearings older than their timeout; brake instead.
+        stale = self.mono() - now > self.mission.timeouts.bearings_s
+        if d.action is Action.ACCEL and accel is not None and not stale and \
+                self._send_command(accel, dt, now):
             self.last_accel = accel
         elif d.action in (Action.STOP, Action.ACCEL):
             # A stop, or an acceleration that could not be sent: brake (CONTRACT 6).
@@ -346,7 +386,9 @@ class Companion:
                    "mavlink_rejected": self.link.frames_rejected,
                    "mavlink_bytes_discarded": self.link.bytes_discarded,
                    "gated_out": self.tracker.gated_out, "declared": self.declared,
-                   "send_errors": self.send_errors, **self._safety_status()}))
+                   "send_errors": self.send_errors, "frames_stale": self.stamps.stale,
+                   "frames_future": self.stamps.future, "clock_steps": self.stamps.steps,
+                   **self._safety_status()}))
 
     def _safety_status(self) -> dict[str, object]:
         """The safety filter's last step for the status and the log (empty when it is off):
@@ -417,12 +459,13 @@ class Companion:
         try:
             while True:
                 got = self.bus.wait_bearings(self._seq, max(0.0, next_tick - self.mono()))
+                used = False
                 if got is not None:
                     self._seq = got.seq
-                    self.ingest(got.value)
+                    used = self.ingest(got.value)
                 else:
                     self._lateness_ms.append(max(0.0, (self.mono() - next_tick) * 1000.0))
-                d = self.step(new_frame=got is not None)
+                d = self.step(new_frame=used)
                 next_tick = self.mono() + self.period_s
                 if d.finished:
                     if d.handover:
