@@ -13,7 +13,8 @@ Wire format of the bearings key (``zenoh.bearings_key``, UTF-8 JSON)::
   vectors into NED: b_ned = R(q) b_cam.
 - ``detections``: at most 64, distinct non-empty string ids; ``bearing`` three
   finite numbers of norm within 1 +- 0.05 (normalised on decode);
-  ``sigma_deg`` optional, positive, <= 180.
+  ``sigma_deg`` optional, positive, <= 180 (below 1e-6 taken as 1e-6: a smaller one
+  underflows to a zero variance).
 - the whole payload is at most 64 KiB. Keys not listed are ignored (a newer
   pipeline may add some); a listed key that breaks its rule rejects the message.
 
@@ -45,6 +46,9 @@ MAX_PAYLOAD_BYTES = 64 * 1024
 
 MAX_DETECTIONS = 64
 """Most detections in one frame."""
+
+MIN_SIGMA_DEG = 1e-6
+"""Smallest ``sigma_deg`` used (smaller ones are raised to it), degrees."""
 
 NORM_TOLERANCE = 0.05
 """Bearings and quaternions are accepted with a norm within 1 +- this, then normalised."""
@@ -153,6 +157,8 @@ def decode_bearings(payload: bytes) -> BearingFrame:
         wire = _FRAME_DECODER.decode(data)
     except (msgspec.DecodeError, msgspec.ValidationError) as exc:
         raise RemoteProtocolError(f"bad bearings message: {exc}") from None
+    except RecursionError:  # JSON nested deeper than msgspec follows (an unknown key's value)
+        raise RemoteProtocolError("bad bearings message: nested too deeply") from None
     if not math.isfinite(wire.stamp):
         raise RemoteProtocolError("stamp must be a finite number of seconds")
     dets = wire.detections
@@ -180,7 +186,8 @@ def decode_bearings(payload: bytes) -> BearingFrame:
         Detection(
             landmark_id=det.id,
             bearing_ned=rows[i],
-            sigma_rad=None if det.sigma_deg is None else math.radians(det.sigma_deg),
+            sigma_rad=(None if det.sigma_deg is None
+                       else math.radians(max(det.sigma_deg, MIN_SIGMA_DEG))),
         )
         for i, det in enumerate(dets)
     )
@@ -338,7 +345,8 @@ def decode_status(payload: bytes) -> StatusMessage:
     Raises
     ------
     RemoteProtocolError
-        Not JSON, over 64 KiB, not an object, or a contract key missing or of the wrong type.
+        Not JSON, over 64 KiB, nested too deeply, not an object, or a contract key missing
+        or of the wrong type.
     """
     data = _as_bytes(payload)
     if len(data) > MAX_PAYLOAD_BYTES:
@@ -350,6 +358,8 @@ def decode_status(payload: bytes) -> StatusMessage:
         wire = msgspec.convert(raw, _WireStatus)
     except (msgspec.DecodeError, msgspec.ValidationError) as exc:
         raise RemoteProtocolError(f"bad status message: {exc}") from None
+    except RecursionError:  # msgspec's untyped decoder gives up on deep nesting so
+        raise RemoteProtocolError("bad status message: nested too deeply") from None
     return StatusMessage(
         stamp_s=wire.stamp,
         state=wire.state,
