@@ -25,6 +25,7 @@ from companion.config import Mission, build_mission
 from companion.core.control import gimbal_axis
 from companion.core.measurement import bearings_from
 from companion.core.types import FloatArray
+from companion.errors import ConfigError
 from companion.filedecode import decode_mapping, fail, read_yaml
 from sim.lockstep.vehicle import VehicleParams, VelocityBiasParams, VelocityEstimate, seeded_vector
 
@@ -316,8 +317,11 @@ def build_world(raw: dict[str, Any], source: str, base_dir: Path) -> World:
             fail(source, key, f"landmark {lid} is {math.degrees(worst):.1f} deg from the mean "
                  f"bearing at {key}, outside the camera cone (half angle "
                  f"{math.degrees(half_fov):.1f} deg) that the gimbal rule centres there")
-    mission_path = (base_dir / wf.mission).resolve() if wf.mission else DEFAULT_MISSION
-    mission_raw = read_yaml(mission_path)
+    try:
+        mission_path = (base_dir / wf.mission).resolve() if wf.mission else DEFAULT_MISSION
+        mission_raw = read_yaml(mission_path)
+    except (ConfigError, ValueError, OSError) as exc:  # missing, unreadable, a NUL byte
+        fail(source, "mission", str(exc))
     mission_raw.update(mission_overrides(ids, bearings_from(home, lms), wf.camera.fov_deg))
     try:
         mission = build_mission(mission_raw, str(mission_path))

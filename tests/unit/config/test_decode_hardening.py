@@ -82,3 +82,17 @@ def test_an_infinite_number_is_refused_with_its_key(section: str, key: str,
     with pytest.raises(ConfigError) as exc:
         build_mission(raw, "m.yaml")
     assert f"{section}.{key}: expected a finite number, got inf" in _one_line_error(exc, "m.yaml")
+
+
+WORLD = read_yaml(CONFIGS / "worlds" / "default.yaml")
+
+
+@pytest.mark.parametrize("mission", ["0", "no\x00such.yaml"])
+def test_a_world_naming_a_missing_mission_says_which_world_key(mission: str) -> None:
+    # The error named only the mission path (FileNotFoundError as ConfigError), and a NUL
+    # byte raised ValueError from pathlib.
+    from sim.lockstep.world import build_world  # noqa: PLC0415
+
+    with pytest.raises(ConfigError) as exc:
+        build_world({**WORLD, "mission": mission}, "w.yaml", CONFIGS / "worlds")
+    assert "w.yaml: mission: " in _one_line_error(exc, "w.yaml")
