@@ -3,9 +3,9 @@
 Usage::
 
     python bench/soak.py --minutes 10 [--seed 0] [--world configs/worlds/default.yaml]
-                         [--out out/soak] [--cycle-s 60] [--json out/soak/soak.json]
+                         [--faults F,G] [--out out/soak] [--cycle-s 120] [--json out/soak/soak.json]
 
-Each cycle (about a minute, ``--cycle-s``) is one homing run of the networked demo
+Each cycle (20-80 s of wall time; at most ``--cycle-s`` simulated) is one homing run of the networked demo
 (:func:`sim.demo.run_demo`: ``homing sim`` with its mock autopilot and Zenoh camera,
 ``homing fly``, a ground-station pilot) from the world's start, with one fault from a seeded
 schedule, injected by real mechanisms while the companion homes:
@@ -27,8 +27,11 @@ with no traceback. A homing run ends the ``homing fly`` process by design (ARRIV
 the hand-over), so each cycle starts the companion (and the simulator: the vehicle back at the
 start) anew; "restarts" counts companion runs that ended otherwise (a crash, a non-zero exit,
 a traceback). Every few seconds the companion's RSS, open file descriptors and threads are read
-from /proc; the flight log is checked for lost lines: every line parses, and no two consecutive
-ticks are further apart than 5 control periods without an ``overrun`` event between them.
+from /proc. The flight log is written line by line, synchronously, from the loop (a tick whose
+line could not be written would have raised in the loop): a lost line shows as one that does not
+parse or a log without its final ``stop`` event. Apart from that, ``stalls`` counts consecutive
+ticks further apart than 5 control periods with no ``overrun`` event between them: the loop did
+not run (the process was not scheduled, on a loaded machine), nothing was lost.
 
 Not a test (timings and a loaded machine); figures for the record. Loopback only.
 """
@@ -298,9 +301,13 @@ def run_cycle(n: int, fault: str, world_path: Path, out: Path, cycle_s: float,
             "proc": inj.samples, "log": logc, "wall_s": round(time.monotonic() - t0, 1)}
 
 
+def _lost(logc: dict[str, Any]) -> int:
+    return int(logc["bad_lines"]) + (0 if logc.get("ends_with_stop") else 1)
+
+
 def summary(cycles: list[dict[str, Any]]) -> str:
     rows = [f"{'cycle':>5} {'fault':<16} {'hit':>5} {'declared':>8} {'err m':>7} {'exit':>4} "
-            f"{'RSS MB min-max':>15} {'fds':>7} {'thr':>7} {'ticks':>6} {'gaps':>4} {'bad':>3}"]
+            f"{'RSS MB min-max':>15} {'fds':>7} {'thr':>7} {'ticks':>6} {'stalls':>6} {'lost':>4}"]
     for c in cycles:
         p = c["proc"]
         rss = f"{min(s['rss_mb'] for s in p):.1f}-{max(s['rss_mb'] for s in p):.1f}" if p else "-"
@@ -310,15 +317,16 @@ def summary(cycles: list[dict[str, Any]]) -> str:
         rows.append(f"{c['cycle']:>5} {c['fault']:<16} {c['fault_hit_flight']!s:>5} "
                     f"{c['declared_within_0p3m']!s:>8} "
                     f"{err if err is not None else math.nan:>7.3f} {c['companion_exit']!s:>4} "
-                    f"{rss:>15} {fds:>7} {thr:>7} {c['log']['ticks']:>6} {c['log']['gaps']:>4} "
-                    f"{c['log']['bad_lines']:>3}")
+                    f"{rss:>15} {fds:>7} {thr:>7} {c['log']['ticks']:>6} {c['log']['gaps']:>6} "
+                    f"{_lost(c['log']):>4}")
     survived = sum(c["survived"] and c["fault_hit_flight"] for c in cycles)
     restarts = sum(c["companion_failure"] is not None for c in cycles)
     rows.append(f"faults hit the flight and survived {survived}/{len(cycles)}; homing runs "
                 f"declared within 0.3 m "
                 f"{sum(c['declared_within_0p3m'] for c in cycles)}/{len(cycles)}; companion "
-                f"restarts (failed runs) {restarts}; log lines lost (gaps + bad lines) "
-                f"{sum(c['log']['gaps'] + c['log']['bad_lines'] for c in cycles)}")
+                f"restarts (failed runs) {restarts}; log lines lost "
+                f"{sum(_lost(c['log']) for c in cycles)}; loop stalls > 5 periods "
+                f"{sum(c['log']['gaps'] for c in cycles)}")
     return "\n".join(rows)
 
 
@@ -326,7 +334,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--minutes", type=float, default=10.0)
     p.add_argument("--cycles", type=int, default=None, help="number of cycles (default: minutes)")
-    p.add_argument("--cycle-s", type=float, default=60.0, help="longest run, simulated s")
+    # The simulator's clock runs from its start; on a loaded machine the companion starts
+    # homing 5-50 s later: 120 s leaves room for the run after that.
+    p.add_argument("--cycle-s", type=float, default=120.0, help="longest run, simulated s")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--world", type=Path, default=REPO / "configs" / "worlds" / "default.yaml")
     p.add_argument("--out", type=Path, default=REPO / "out" / "soak")
