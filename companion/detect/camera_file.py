@@ -57,18 +57,21 @@ from companion.detect.calibration import load_calibration, make_calibration
 from companion.detect.geometry import Calibration, Model, quat_from_euler
 from companion.detect.markers import DICTIONARIES, Refine
 from companion.errors import ConfigError
-from companion.filedecode import decode_mapping, fail, read_yaml
+from companion.filedecode import decode_mapping, fail, one_line, read_yaml
 
 Positive = Annotated[float, msgspec.Meta(gt=0)]
 NonNegative = Annotated[float, msgspec.Meta(ge=0)]
+MAX_IMAGE_PX = 100_000
+"""Largest image side accepted, pixels."""
 
 
 class CalibrationSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     file: str | None = None
     format: Literal["auto", "opencv", "ros"] = "auto"
     model: Model | None = None
-    width: Annotated[int, msgspec.Meta(gt=0)] | None = None
-    height: Annotated[int, msgspec.Meta(gt=0)] | None = None
+    # Bounded: a width of 10**400 pixels overflowed the float conversion of the geometry.
+    width: Annotated[int, msgspec.Meta(gt=0, le=MAX_IMAGE_PX)] | None = None
+    height: Annotated[int, msgspec.Meta(gt=0, le=MAX_IMAGE_PX)] | None = None
     camera_matrix: list[list[float]] | None = None
     dist_coeffs: list[float] = msgspec.field(default_factory=list)
 
@@ -218,5 +221,5 @@ def load_camera(path: str | Path) -> CameraSetup:
         return build_camera(read_yaml(p), str(p), p.resolve().parent)
     except ConfigError:
         raise
-    except ValueError as exc:  # a msgspec or numpy complaint not caught above
-        raise ConfigError(f"{p}: {exc}") from None
+    except (ValueError, OverflowError) as exc:  # a msgspec or numpy complaint not caught above
+        raise ConfigError(one_line(f"{p}: {exc}")) from None

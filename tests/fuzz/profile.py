@@ -9,7 +9,6 @@ the files); any other exception, a hang or a crash is a bug.
 from __future__ import annotations
 
 import os
-from datetime import timedelta
 
 from hypothesis import HealthCheck, settings
 
@@ -20,8 +19,9 @@ _COMMON = {
                               HealthCheck.filter_too_much],
     "print_blob": True,
 }
-# The full run: 10,000 examples, and an example slower than 5 s counts as a hang.
-settings.register_profile("fuzz", max_examples=10_000, deadline=timedelta(seconds=5), **_COMMON)
+# The full run: 10,000 examples. No deadline: on a loaded machine a 5 s deadline failed a
+# codec example that then passed (Flaky); a hang shows as a run that does not end.
+settings.register_profile("fuzz", max_examples=10_000, deadline=None, **_COMMON)
 # make test: a few hundred examples, no deadline (a loaded machine is slow, not hung).
 settings.register_profile("fuzz-quick", max_examples=200, deadline=None, **_COMMON)
 

@@ -139,10 +139,15 @@ def test_camera_decoder_returns_a_setup_or_a_config_error(doc: Any) -> None:
 def test_bench_decoder_returns_a_bench_or_a_config_error(doc: Any) -> None:
     # Sizes that are valid but would take minutes to build (a million starts) are not the
     # decoder's fault: they are kept small here so each example stays quick.
+    # (measured: a list of 1,000 worlds, valid, took 45 s to load.)
     if isinstance(doc, dict):
         for key, cap in (("starts", 20), ("random_worlds", 2)):
             if isinstance(doc.get(key), int) and not isinstance(doc.get(key), bool):
                 doc[key] = min(doc[key], cap)
+        for key in ("worlds", "controllers", "noise_deg", "dropout", "vehicle_errors",
+                    "start_directions"):
+            if isinstance(doc.get(key), list):
+                doc[key] = doc[key][:4]
     bench = _decode(lambda d: build_bench(d, SOURCE, CONFIGS / "bench"), doc)
     if bench is not None:
         assert_finite(bench.file)

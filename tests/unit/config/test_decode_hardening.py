@@ -96,3 +96,16 @@ def test_a_world_naming_a_missing_mission_says_which_world_key(mission: str) -> 
     with pytest.raises(ConfigError) as exc:
         build_world({**WORLD, "mission": mission}, "w.yaml", CONFIGS / "worlds")
     assert "w.yaml: mission: " in _one_line_error(exc, "w.yaml")
+
+
+def test_a_huge_inline_calibration_width_is_a_config_error(tmp_path: Path) -> None:
+    # width 10**400 passed msgspec's int (gt=0) and overflowed float() in the geometry.
+    from companion.detect.camera_file import load_camera  # noqa: PLC0415
+
+    text = (CONFIGS / "cameras" / "sim_default.yaml").read_text().replace(
+        "width: 640", "width: 1" + "0" * 400)
+    path = tmp_path / "camera.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as exc:
+        load_camera(path)
+    assert "calibration.width" in _one_line_error(exc, str(path))
