@@ -109,6 +109,8 @@ def proc_figures(pid: int) -> dict[str, float] | None:
     except OSError:
         return None
     fields = dict(line.split(":", 1) for line in status.splitlines() if ":" in line)
+    if "VmRSS" not in fields:  # exited, not yet reaped (a zombie has no memory)
+        return None
     return {"rss_mb": int(fields["VmRSS"].split()[0]) / 1024.0, "fds": fds,
             "threads": int(fields["Threads"].strip())}
 
