@@ -16,8 +16,9 @@ corrupt header claimed, which can swallow the good frame that follows; here a
 bad candidate costs one byte and the scan resumes at the next marker.
 
 Bad input is never fatal: garbage bytes, bad CRCs, unknown message ids,
-unsigned or badly signed frames (when signing is on), non-finite values and
-messages addressed to another system or component are skipped and counted in
+unsigned or badly signed frames (when signing is on), non-finite values, frames from
+system id 0 (the broadcast address) and messages addressed to another system or component
+are skipped and counted in
 :attr:`MavlinkCodec.stats`. With ``strict=True`` each rejection raises
 :class:`~companion.errors.RemoteProtocolError` instead (after consuming the
 offending bytes, so the next call carries on). No other exception escapes:
@@ -279,6 +280,11 @@ class MavlinkCodec(MavlinkEncoders):
                 self._reject("bad_signature", "frame with a replayed or stale timestamp refused")
             else:
                 self._reject("undecodable", f"undecodable frame: {text}")
+            return None
+        if msg.get_srcSystem() == 0:
+            # System id 0 is the broadcast address, never a sender: taken as the autopilot's
+            # id it addressed every setpoint to every system.
+            self._reject("invalid_values", "frame from system id 0 (the broadcast address)")
             return None
         target_system = getattr(msg, "target_system", 0)
         target_component = getattr(msg, "target_component", 0)
