@@ -34,6 +34,7 @@ import pytest
 from sim.bench.batch import run_many
 from sim.lockstep.engine import EpisodeSpec
 from sim.lockstep.world import World, load_world
+from tests.closed_loop.aims import mean_aim
 
 WORLDS_DIR = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 
@@ -62,7 +63,10 @@ def _spec(world: World, start: list[float], v0: list[float], law: str) -> Episod
 
 @pytest.fixture(scope="module")
 def flown() -> list[tuple[dict[str, Any], dict[str, Any]]]:
-    worlds = {name: load_world(WORLDS_DIR / f"{name}.yaml") for name, *_ in EPISODES}
+    # The starts were found with the gimbal aimed at the mean bearing (the default until the
+    # enclosing aim); with the enclosing aim the unguarded field keeps them in view too, so
+    # they would no longer show what the guard adds.
+    worlds = {name: mean_aim(load_world(WORLDS_DIR / f"{name}.yaml")) for name, *_ in EPISODES}
     specs = [_spec(worlds[name], start, v0, law) for name, start, v0, _ in EPISODES
              for law in ("robust", "robust-noguard")]
     ms = run_many(specs, processes=2)

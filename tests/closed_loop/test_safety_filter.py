@@ -26,7 +26,6 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-import msgspec
 import numpy as np
 import pytest
 
@@ -35,6 +34,7 @@ from sim.lockstep.engine import EpisodeSpec
 from sim.lockstep.laws import TunedField
 from sim.lockstep.scenarios import random_world
 from sim.lockstep.world import World, load_world
+from tests.closed_loop.aims import mean_aim
 from tests.closed_loop.test_fov_guard import EPISODES, MAX_TIME_S, WORLDS_DIR
 
 FILTERED_NOGUARD = TunedField("robust-noguard", safety=True)
@@ -52,22 +52,11 @@ def _spec(world: World, start: list[float], v0: list[float], law: TunedField | s
                        tracker_engine="stacked")
 
 
-def _mean_aim(world: World) -> World:
-    """``world`` with its mission's gimbal aimed at the mean bearing: the harsh start below was
-    found with that aim (the mission default until issue 21); with the enclosing aim, the
-    default now, the unfiltered field keeps this start in view too (measured: 0 frames out),
-    so the start no longer shows what the filter adds."""
-    mf = world.mission.file
-    mission = dataclasses.replace(world.mission, file=msgspec.structs.replace(
-        mf, gimbal=msgspec.structs.replace(mf.gimbal, aim="mean")))
-    return dataclasses.replace(world, mission=mission)
-
-
 @pytest.fixture(scope="module")
 def flown() -> list[dict[str, Any]]:
     worlds = {name: load_world(WORLDS_DIR / f"{name}.yaml") for name, *_ in EPISODES}
     specs = [_spec(worlds[name], start, v0, FILTERED_NOGUARD) for name, start, v0, _ in EPISODES]
-    harsh = _mean_aim(random_world(RANDOM_WORLD_SEED))
+    harsh = mean_aim(random_world(RANDOM_WORLD_SEED))
     specs += [_spec(harsh, *HARSH_START, law) for law in (FILTERED, UNFILTERED)]
     # What a user flies: the mission as it stands (law "mission"), whose safety.enabled is
     # the default auto (on: the margin leaves room at home), and the same mission with the

@@ -43,6 +43,7 @@ from sim.bench.batch import run_many
 from sim.lockstep.engine import EpisodeSpec
 from sim.lockstep.laws import TunedField
 from sim.lockstep.world import load_world
+from tests.closed_loop.aims import mean_aim
 from tests.closed_loop.test_fov_guard import WORLDS_DIR
 
 DIVE_START = [0.0, 0.0, -28.0]
@@ -81,7 +82,7 @@ class _DiveLaw:
 
 
 def _dive(seed: int, law: Dive) -> EpisodeSpec:
-    world = load_world(WORLDS_DIR / "four_10m.yaml")
+    world = mean_aim(load_world(WORLDS_DIR / "four_10m.yaml"))  # found with the mean aim
     return EpisodeSpec(world=world, seed=seed, start_m=np.array(DIVE_START),
                        start_velocity_m_s=np.zeros(3), noise_deg=DIVE_NOISE_DEG, dropout=0.0,
                        velocity_noise_m_s=0.0, law=law, max_time_s=DIVE_TIME_S,
@@ -89,7 +90,7 @@ def _dive(seed: int, law: Dive) -> EpisodeSpec:
 
 
 def _recovery(law: TunedField) -> EpisodeSpec:
-    world = load_world(WORLDS_DIR / "near_coincident.yaml")
+    world = mean_aim(load_world(WORLDS_DIR / "near_coincident.yaml"))  # found with the mean aim
     start, v0 = RECOVERY_START
     return EpisodeSpec(world=world, seed=0, start_m=np.array(start),
                        start_velocity_m_s=np.array(v0), noise_deg=0.0, dropout=0.0,
