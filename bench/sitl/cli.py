@@ -6,6 +6,11 @@ ran but one of those failed (the summary says which); 2 for bad options, scenari
 3 when the SITL or the set-up failed (each step has a time-out and says what it waited for);
 130 on Ctrl-C. With ``--json`` the figures (or the error and the phase it happened in) are
 written in every case.
+
+With ``--runs N`` the flights run one after the other, each from a fresh SITL, each with its
+files (and its summary JSON) in ``OUT/run-I``; then the table of :mod:`bench.sitl.runs` and its
+verdict are printed, and ``--json`` holds the table and every summary. Exit status: 0 when every
+run met the targets, 2 for bad options, 130 on Ctrl-C (no further run starts), 1 otherwise.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import signal
 import socket
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +36,7 @@ from bench.sitl.flight import Phase, RunRecord, fly
 from bench.sitl.launch import FLAVOURS, SITL_DIR
 from bench.sitl.measure import measure, verdict
 from bench.sitl.report import print_summary, save_samples, write_json
+from bench.sitl.runs import TARGETS, RunRow, misses, row_from_summary, summary_line, table_lines
 from bench.sitl.scenario import DEFAULT_HOME, DEFAULT_START, build_mission_raw, build_scenario
 from companion.errors import ConfigError
 from sim.demo import free_port
@@ -127,6 +134,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--renice", type=int, default=None, metavar="N",
                    help="nice value for the SITL, the companion and this script (e.g. -5 on a loaded "
                         "machine, where the SITL stalls; negative values need root)")
+    p.add_argument("--runs", type=int, default=None, metavar="N",
+                   help="fly N flights in a row, each from a fresh SITL (--launch), the camera seed "
+                        "--seed, --seed + 1, ...; print a table of them and the verdict against the "
+                        "targets (declared within 0.3 m, under 0.2 m/s, within 60 s); files in "
+                        "OUT/run-I, --json holds them all, --plot gets -I before its suffix")
     p.add_argument("--out", type=Path, default=None, help="output folder (default out/sitl/AUTOPILOT-TIME)")
     p.add_argument("--json", type=Path, default=None, metavar="OUT", help="write the summary as JSON")
     p.add_argument("--plot", type=Path, default=None, metavar="PNG", help="episode plot")
@@ -147,6 +159,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         url = str(getattr(args, key))
         if not url.startswith(("tcp:127.0.0.1:", "udpin:127.0.0.1:", "udpout:127.0.0.1:")):
             p.error(f"--{key.replace('_', '-')} {url}: only loopback (127.0.0.1) endpoints are allowed")
+    if args.runs is not None and (args.runs < 1 or not args.launch):
+        p.error("--runs N needs N >= 1 and --launch (each run flies a fresh SITL)")
     if args.rate_hz <= 0 or args.noise_deg < 0 or args.latency_ms < 0 or not 0 <= args.dropout < 1:
         p.error("--rate-hz must be > 0, --noise-deg and --latency-ms >= 0, --dropout in [0, 1)")
     return args
@@ -157,10 +171,44 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one flight (module docstring); the exit status."""
+    """Run one flight, or ``--runs N`` in a row (module docstring); the exit status."""
     args = parse_args(argv)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out_dir: Path = args.out or REPO / "out" / "sitl" / f"{args.autopilot}-{stamp}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if args.runs is None:
+        return fly_once(args, out_dir, args.json, args.plot)[0]
+    rows: list[RunRow] = []
+    summaries: list[dict[str, Any]] = []
+    seed, code = args.seed, 0
+    for i in range(1, args.runs + 1):
+        args.seed = seed + i - 1
+        print(f"\n##### run {i} of {args.runs} (camera seed {args.seed})", flush=True)
+        plot = args.plot.with_stem(f"{args.plot.stem}-{i}") if args.plot is not None else None
+        code, summary = fly_once(args, out_dir / f"run-{i}", out_dir / f"run-{i}" / "summary.json", plot)
+        if code == 2:
+            return 2
+        rows.append(row_from_summary(i, code, summary))
+        summaries.append(summary)
+        if code == 130:
+            break
+    args.seed = seed
+    lines = [*table_lines(rows), "", summary_line(rows, args.runs)]
+    print(f"\n=== {FLAVOURS[args.autopilot]['name']}: {len(rows)} of {args.runs} runs\n" + "\n".join(lines))
+    print(f"files: {out_dir}")
+    if args.json is not None:
+        write_json(args.json, {"autopilot": args.autopilot, "runs_wanted": args.runs,
+                               "targets": asdict(TARGETS), "table": [asdict(r) for r in rows],
+                               "table_markdown": lines[:-2], "summary": lines[-1], "runs": summaries})
+    if code == 130:
+        return 130
+    return 0 if not any(misses(r) for r in rows) and len(rows) == args.runs else 1
+
+
+def fly_once(args: argparse.Namespace, out_dir: Path, json_path: Path | None,
+             plot_path: Path | None) -> tuple[int, dict[str, Any]]:
+    """One flight with its files in ``out_dir``: (the exit status of the module docstring, the
+    summary dict, also written to ``json_path``)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     try:
         world = build_scenario(args)
@@ -168,10 +216,11 @@ def main(argv: list[str] | None = None) -> int:
         mission = build_mission_raw(args, world, zenoh_port)
     except (ConfigError, ValueError, OSError) as exc:
         print(f"sitl_flight: {exc}", file=sys.stderr)
-        return 2
+        return 2, {}
     logging.basicConfig(level=logging.INFO, format="[%(relativeCreated)7.0f ms] %(message)s",
                         handlers=[logging.StreamHandler(sys.stderr),
-                                  logging.FileHandler(out_dir / "sitl_flight.log", mode="w")])
+                                  logging.FileHandler(out_dir / "sitl_flight.log", mode="w")],
+                        force=True)
     args.mission_final = mission
     files = {"out": str(out_dir), "world": str(out_dir / "world.yaml"),
              "mission": str(out_dir / "mission.yaml"), "flight_log": str(out_dir / "flight.jsonl"),
@@ -201,12 +250,12 @@ def main(argv: list[str] | None = None) -> int:
         summary["success"] = not why
         summary["not_done"] = why
         code = 130 if run.interrupted else 0 if not why else 1
-        if rec is not None and args.plot is not None:
+        if rec is not None and plot_path is not None:
             from sim.lockstep.plot import plot_episode  # noqa: PLC0415
 
-            plot_episode(world, rec.trace, summary["metrics"], args.plot,
+            plot_episode(world, rec.trace, summary["metrics"], plot_path,
                          f"{FLAVOURS[args.autopilot]['name']} (sitl_flight)")
-            files["plot"] = str(args.plot)
+            files["plot"] = str(plot_path)
         save_samples(run, Path(files["samples"]))
     except SetupError as exc:
         log.error("sitl_flight: %s: %s", phase.name, exc)
@@ -233,6 +282,6 @@ def main(argv: list[str] | None = None) -> int:
     if "metrics" in summary:
         print_summary(summary, summary["not_done"])
     print(f"files: {out_dir}")
-    if args.json is not None:
-        write_json(args.json, summary)
-    return code
+    if json_path is not None:
+        write_json(json_path, summary)
+    return code, summary

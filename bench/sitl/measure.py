@@ -231,6 +231,11 @@ def measure(run: RunRecord) -> tuple[dict[str, Any], EpisodeRecorder | None]:
     out["declared"] = declared_t is not None
     out["declared_time_s"] = _r(declared_t - t0 if declared_t is not None else None)
     out["error_at_declaration_m"] = metrics["error_at_declaration_m"]
+    out["speed_at_declaration_m_s"] = (
+        round(float(np.linalg.norm(interp_rows(np.array([declared_t]), tq, vel)[0])), 3)
+        if declared_t is not None and len(tq) > 1 else None)
+    out["declared_after_start_s"] = _r(declared_t - run.fly_started_s
+                                       if declared_t is not None and run.fly_started_s else None)
     out["start_truth_m"] = np.round(ps[0], 3).tolist() if len(ps) else None
     out["final_truth_m"] = np.round(ps[-1], 3).tolist() if len(ps) else None
     tail = max(0.0, (ts[-1] - ts[0]) - 30.0) if len(ts) else 0.0

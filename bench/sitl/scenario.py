@@ -14,13 +14,14 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-import msgspec
 import yaml
 
 from bench.sitl import REPO
 from companion.config import build_mission
+from companion.core.measurement import bearings_from
 from companion.errors import ConfigError
-from sim.lockstep.world import DEFAULT_MISSION, World, build_world
+from companion.filedecode import read_yaml
+from sim.lockstep.world import DEFAULT_MISSION, World, build_world, mission_overrides
 
 # The issue's runs: 4 landmarks on the ground at the corners of a 12 m square, home 12 m
 # above its centre, start 11.5 m from home (4 m higher). NED metres about the takeoff point.
@@ -79,11 +80,19 @@ def build_scenario(args: argparse.Namespace) -> World:
 
 
 def build_mission_raw(args: argparse.Namespace, world: World, zenoh_port: int) -> dict[str, Any]:
-    """The companion's mission: the world's (truth home bearings), endpoints, then --set."""
-    mission = msgspec.to_builtins(world.mission.file)
-    mission["mavlink"]["url"] = args.companion_url
-    mission["mavlink"]["autopilot"] = args.autopilot
-    mission["zenoh"].update({"mode": "peer", "connect": [f"tcp/127.0.0.1:{zenoh_port}"], "listen": []})
+    """The companion's mission: the base mission file as written (not expanded: a key it leaves
+    out stays out, so the companion's own defaults, per autopilot where it has them, apply),
+    the world's landmarks, home bearings from the truth and FOV, the run's endpoints and the
+    autopilot, then --set."""
+    mission = read_yaml(world.mission_path)
+    mission.update(mission_overrides(world.landmark_ids, bearings_from(world.home_m, world.landmarks_m),
+                                     world.camera.fov_deg))
+    link = mission.get("mavlink")
+    mission["mavlink"] = {**(link if isinstance(link, dict) else {}), "url": args.companion_url,
+                          "autopilot": args.autopilot}
+    zen = mission.get("zenoh")
+    mission["zenoh"] = {**(zen if isinstance(zen, dict) else {}), "mode": "peer",
+                        "connect": [f"tcp/127.0.0.1:{zenoh_port}"], "listen": []}
     for path, value in args.set:
         apply_set(mission, path, value)
     build_mission(mission, "mission (with --set)")  # raises ConfigError naming the key

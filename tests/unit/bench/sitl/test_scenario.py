@@ -41,3 +41,17 @@ def test_a_misspelt_mission_key_stops_before_anything_starts(tmp_path: Path) -> 
     with pytest.raises(ConfigError, match="dampng"):
         build_mission_raw(args, build_scenario(args), 7999)
     assert main(["--autopilot", "px4", "--out", str(tmp_path), "--set", "control.dampng=1"]) == 2
+
+
+def test_the_mission_leaves_out_what_the_base_file_leaves_out(tmp_path: Path) -> None:
+    # Only the autopilot, the endpoints and the world's truth are written over the mission
+    # file: a key it does not set is not written either, so the companion's own default for
+    # it (per autopilot, where there is one) is what flies. "Defaults only" means that.
+    args = parse_args(["--autopilot", "px4", "--out", str(tmp_path)])
+    mission = build_mission_raw(args, build_scenario(args), 7999)
+    assert mission["mavlink"]["autopilot"] == "px4"
+    assert mission["mavlink"]["url"] == "udpin:127.0.0.1:14540"
+    assert "setpoint" not in mission["mavlink"]  # configs/missions/default.yaml does not set it
+    assert "type_mask" not in mission["mavlink"]
+    assert "engine" not in mission["tracker"]
+    assert mission["control"]["accel_gain"] == 3.0  # what the file says is kept
