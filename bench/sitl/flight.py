@@ -25,7 +25,7 @@ import numpy as np
 from bench.sitl.camera import CameraFeed, world_camera
 from bench.sitl.companion import CompanionProcess, StatusLog
 from bench.sitl.errors import SetupError
-from bench.sitl.launch import Sitl, renice
+from bench.sitl.launch import Sitl, renice, unique_dir
 from bench.sitl.link import AutopilotLink, Px4TruthLink
 from bench.sitl.pilot import ArduPilotPilot, Pilot, Px4Pilot
 from bench.sitl.truth import TruthStore
@@ -87,7 +87,8 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
     urls = [args.gcs_url, args.companion_url] + ([args.truth_url] if flavour == "px4" else [])
     if args.launch:
         phase("launch the SITL")
-        run_dir = args.runs_dir / f"sitl_flight-{flavour}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+        run_dir = unique_dir(args.runs_dir / f"sitl_flight-{flavour}-{time.strftime('%Y%m%d-%H%M%S')}-"
+                                             f"{os.getpid()}")
         launcher = args.ardupilot_launcher if flavour == "ardupilot" else args.px4_launcher
         sitl = Sitl(flavour, launcher, run_dir, urls)
         stack.callback(sitl.stop)

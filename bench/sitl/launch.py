@@ -38,6 +38,9 @@ FLAVOURS = {
 }
 """Per autopilot: the default links (docs/sitl.md, ports), the launcher and its pid file."""
 
+PIDFILE_WAIT_S = 10.0
+"""How long a launcher that exited 0 has to write the simulator's pid file (s)."""
+
 
 def tcp_listening(port: int) -> bool:
     """Whether a TCP socket listens on ``port`` (read from /proc/net/tcp*, no connection made:
@@ -87,9 +90,16 @@ class Sitl:
                                  timeout=30, check=False)
         except subprocess.TimeoutExpired as exc:
             raise SetupError(f"{launcher} did not return within 30 s") from exc
-        for name in (str(FLAVOURS[flavour]["pidfile"]), "wrapper.pid"):
-            with contextlib.suppress(OSError, ValueError):
-                self.pids.append(int((run_dir / name).read_text().strip()))
+        # The launcher may return before its detached shell has written the pid files (ArduCopter's
+        # does): wait for the simulator's, or a SITL started here would be left running unseen.
+        pidfile = run_dir / str(FLAVOURS[flavour]["pidfile"])
+        deadline = time.monotonic() + PIDFILE_WAIT_S
+        while out.returncode == 0 and _read_pid(pidfile) is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        for path in (pidfile, run_dir / "wrapper.pid"):
+            pid = _read_pid(path)
+            if pid is not None:
+                self.pids.append(pid)
         if out.returncode != 0 or not self.pids:
             self.stop()
             raise SetupError(f"{launcher} failed (exit {out.returncode}): "
@@ -114,6 +124,23 @@ class Sitl:
         if self.pids:
             log.info("stopped the SITL (pids %s)", ", ".join(map(str, self.pids)))
         self.pids = []
+
+
+def _read_pid(path: Path) -> int | None:
+    """The pid in ``path``, or None while it is missing or not yet a whole number."""
+    try:
+        return int(path.read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def unique_dir(base: Path) -> Path:
+    """``base``, or ``base-2``, ``base-3``, ... if it exists (two runs started within a second)."""
+    path, n = base, 1
+    while path.exists():
+        n += 1
+        path = base.with_name(f"{base.name}-{n}")
+    return path
 
 
 def _pid_alive(pid: int) -> bool:

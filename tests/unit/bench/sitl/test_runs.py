@@ -87,6 +87,7 @@ def test_runs_flies_each_run_and_tables_them_all(tmp_path: Path, capsys: pytest.
     assert "##### run 2 of 2" in printed
     assert "0 of 2 runs met them, 0 of 2 declared: FAIL" in printed
     got = json.loads((tmp_path / "r.json").read_text())
-    assert [(r["run"], r["exit_status"], r["declared"]) for r in got["table"]] == [(1, 3, False), (2, 3, False)]
+    rows = [(r["run"], r["exit_status"], r["declared"]) for r in got["table"]]
+    assert rows == [(1, 3, False), (2, 3, False)]
     assert all("launch the SITL: launcher" in r["note"] for r in got["table"])
     assert (out / "run-1" / "summary.json").is_file() and (out / "run-2" / "sitl_flight.log").is_file()
