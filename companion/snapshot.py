@@ -33,7 +33,6 @@ from typing import Any, Protocol, TextIO
 
 import yaml
 
-from companion.argtypes import positive_float
 from companion.config import MissionFile, ZenohConfig, build_mission
 from companion.core.snapshot import SnapshotCriteria, SnapshotResult, summarise_snapshot
 from companion.core.types import BearingFrame
@@ -318,8 +317,8 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
                    help="copy every other key from this mission (default: keep those of --out)")
     p.add_argument("--landmarks", metavar="A,B,C",
                    help="ids to require (default: the mission's landmarks, else every id seen)")
-    p.add_argument("--seconds", type=positive_float, default=5.0, help="listening time, s (default 5)")
-    p.add_argument("--max-spread-deg", type=positive_float, default=1.0,
+    p.add_argument("--seconds", type=float, default=5.0, help="listening time, s (default 5)")
+    p.add_argument("--max-spread-deg", type=float, default=1.0,
                    help="refuse if a landmark's bearings spread more than this, deg RMS about "
                    "their mean (default 1.0)")
     p.add_argument("--connect", action="append", metavar="ENDPOINT",

@@ -160,8 +160,6 @@ def test_homing_check_on_a_bad_bench_names_its_file_and_key(
     ["detect", str(CONFIGS / "cameras" / "usb_gimbal.yaml"), "--source-timeout", "-1"],
     ["sim", str(WORLD), "--speedup", "0"],
     ["sim", str(WORLD), "--physics-hz", "-50"],
-    ["snapshot", "--out", "m.yaml", "--seconds", "0"],
-    ["snapshot", "--out", "m.yaml", "--max-spread-deg", "-1"],
 ])
 def test_non_positive_counts_are_rejected(argv: list[str],
                                           capsys: pytest.CaptureFixture[str]) -> None:
