@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import signal
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -176,7 +177,10 @@ def measure(run: RunRecord) -> tuple[dict[str, Any], EpisodeRecorder | None]:
             states.append({"t_s": round(t - ref, 2), "state": s.state})
     out["companion_states"] = states
     out["pilot"] = [{"t_s": round(t - ref, 2), "what": w} for t, w in pilot.timeline]
-    failure = (companion_failure(run.companion_exit, run.companion.stderr_path)
+    # The bench ends a companion still flying with SIGINT (bench.sitl.companion): its 130 then
+    # is homing fly's answer to that signal, not a failure.
+    failure = (companion_failure(run.companion_exit, run.companion.stderr_path,
+                                 stopped_by=signal.SIGINT)
                if run.companion is not None else "not started")
     stderr_text = ""
     if run.companion is not None:
