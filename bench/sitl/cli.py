@@ -38,6 +38,7 @@ from bench.sitl.measure import measure, verdict
 from bench.sitl.report import print_summary, save_samples, write_json
 from bench.sitl.runs import TARGETS, RunRow, misses, row_from_summary, summary_line, table_lines
 from bench.sitl.scenario import DEFAULT_HOME, DEFAULT_START, build_mission_raw, build_scenario
+from companion.config import build_mission
 from companion.errors import ConfigError
 from sim.demo import free_port
 
@@ -222,6 +223,9 @@ def fly_once(args: argparse.Namespace, out_dir: Path, json_path: Path | None,
                                   logging.FileHandler(out_dir / "sitl_flight.log", mode="w")],
                         force=True)
     args.mission_final = mission
+    # What the companion flies: the file as written with every default (general or the
+    # autopilot's) filled in; the bench reads the Zenoh keys and the hand-over from it.
+    args.mission_in_force = build_mission(dict(mission), str(out_dir / "mission.yaml"))
     files = {"out": str(out_dir), "world": str(out_dir / "world.yaml"),
              "mission": str(out_dir / "mission.yaml"), "flight_log": str(out_dir / "flight.jsonl"),
              "companion_stderr": str(out_dir / "fly.stderr.txt"), "log": str(out_dir / "sitl_flight.log"),

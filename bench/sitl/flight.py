@@ -131,8 +131,9 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
         raise SetupError(f"Zenoh session on tcp/127.0.0.1:{zenoh_port}: {exc}") from exc
     stack.callback(bus.close)
     statuses = run.statuses
-    bus.subscribe(str(args.mission_final["zenoh"]["status_key"]), statuses.decode)
-    key = str(args.mission_final["zenoh"]["bearings_key"])
+    zenoh = args.mission_in_force.zenoh  # the keys in force (the file may leave them out)
+    bus.subscribe(zenoh.status_key, statuses.decode)
+    key = zenoh.bearings_key
     feed = CameraFeed(world_camera(world, args.seed), truth, lambda payload: bus.put(key, payload),
                       world.camera.latency_ms / 1000.0)
     stack.callback(feed.close)

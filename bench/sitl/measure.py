@@ -253,9 +253,9 @@ def measure(run: RunRecord) -> tuple[dict[str, Any], EpisodeRecorder | None]:
                            "mean_true_speed_mps": round(float(np.linalg.norm(vs[last30], axis=1).mean()), 3)}
     control = pilot.control_mode
     handover: dict[str, Any] = {"expected": None, "mode": None, "t_s": None, "after_arrived_s": None}
-    then = str(args.mission_final["arrival"]["then"])
+    then = args.mission_in_force.arrival.then
     if then in ("hold", "land"):
-        handover["expected"] = intent_mode(args.autopilot, then)  # type: ignore[arg-type]
+        handover["expected"] = intent_mode(args.autopilot, then)
     if declared_t is not None:
         after = [(tm, m) for tm, m, _ in modes if tm >= declared_t and m != control]
         if after:
