@@ -563,16 +563,17 @@ def _endpoints(mode: str, connect: list[str], listen: list[str]) -> str:
 
 
 def fly(mission: Mission, log_path: Path | list[Path] | None = None,
-        tlog_path: Path | None = None) -> int:
+        tlog_path: Path | None = None, foxglove: str | None = None) -> int:
     """Open the real link and bus, install signal handlers, run, close everything.
-    ``log_path``: the flight log(s) (companion.logs); ``tlog_path``: the MAVLink tlog."""
+    ``log_path``: the flight log(s) (companion.logs); ``tlog_path``: the MAVLink tlog;
+    ``foxglove``: ``[HOST:]PORT`` of the live view (companion.logs.live)."""
     import signal  # noqa: PLC0415
 
     from companion.io.mavlink_link import MavlinkLink  # noqa: PLC0415
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
     from companion.logs.tlog import open_tlog_transport  # noqa: PLC0415
 
-    flight_log = open_log(log_path)
+    flight_log = open_log(log_path, live=foxglove)
     link = MavlinkLink(mission.mavlink, transport=open_tlog_transport(mission.mavlink.url, tlog_path))
     try:
         with ZenohBus(mission.zenoh) as bus:

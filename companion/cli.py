@@ -69,6 +69,9 @@ def _add_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--tlog", type=Path, metavar="FILE.tlog",
                    help="record every MAVLink frame sent and received on the autopilot link "
                    "(MAVProxy's telemetry-log format)")
+    from companion.logs.live import add_flag  # noqa: PLC0415
+
+    add_flag(p, "the flight")
     p.add_argument("--mavlink", metavar="URL", default=None,
                    help="the autopilot's endpoint instead of mavlink.url (udpin:HOST:PORT, "
                    "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, /dev/ttyX,BAUD)")
@@ -114,7 +117,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         if values is not None:
             sets.append(Override(key, list(values), " ".join(f"{flag} {v}" for v in values)))
     mission = validated(lambda r: build_mission(r, str(path)), raw, str(path), sets)
-    return fly(mission, args.log, tlog_path=args.tlog)
+    return fly(mission, args.log, tlog_path=args.tlog, foxglove=args.foxglove)
 
 
 def _config_path(path: Path) -> Path:
@@ -166,6 +169,9 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--camera", choices=["bearing", "render"], default="bearing",
                    help="bearing: the bearing-level camera simulator (default); render: rendered "
                         "images through `homing detect` (docs/detect.md)")
+    from companion.logs.live import add_flag  # noqa: PLC0415
+
+    add_flag(p, "the companion's flight", "127.0.0.1:PORT and the simulator's truth on PORT+1")
     add_set_flag(p, "world")
     p.set_defaults(func=cmd_demo)
 
@@ -181,6 +187,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     require("matplotlib")
     if args.camera == "render":
         require("cv2", "--camera render")
+    if args.foxglove is not None:
+        from sim.demo import live_endpoints  # noqa: PLC0415
+
+        require("foxglove", "--foxglove")
+        flight, truth = live_endpoints(args.foxglove) or ("", "")  # bad input: exit 2 now
+        print(f"homing demo: live in Foxglove: ws://{flight} (the flight), ws://{truth} "
+              "(the truth)", file=sys.stderr)
     world = _config_path(args.world) if args.world else shipped("worlds", "default.yaml")
     raw = _read_kind(world, "demo", "world")
     sets = [parse_set(text) for text in args.sets]
@@ -194,7 +207,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera,
-                 world_overrides=nested(sets) or None)
+                 world_overrides=nested(sets) or None, foxglove=args.foxglove)
     _print_summary(str(world), m)
     print(f"plot: {plot}\nflight log: {', '.join(map(str, log))}\ntruth: {args.out / 'truth.mcap'}\n"
           f"files: {args.out}")

@@ -3,7 +3,8 @@ message a command prints when it needs one that is not installed (exit 2, like a
 
 The runtime (``pip install homing``) is what the companion flies with; ``homing detect``
 needs OpenCV (``homing[detect]``), the simulator's plots matplotlib (``homing[sim]``) and
-``homing bench --cluster`` Dask (``homing[cluster]``).
+``homing bench --cluster`` Dask (``homing[cluster]``), the live view (``--foxglove``) the
+Foxglove SDK (``homing[live]``).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 import importlib
 
 EXTRAS: dict[str, str] = {"cv2": "detect", "matplotlib": "sim", "distributed": "cluster",
-                          "dask": "cluster"}
+                          "dask": "cluster", "foxglove": "live"}
 """Top-level module -> the extra of ``homing`` that installs it."""
 
 

@@ -251,7 +251,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
              log: Path | list[Path] | None,
              json_out: Path | None, world_overrides: dict[str, Any] | None = None,
              quiet: bool = False, on_tick: Hook | None = None,
-             camera: str = "bearing") -> dict[str, Any]:
+             camera: str = "bearing", foxglove: str | None = None) -> dict[str, Any]:
     """Run the networked demo; return the metrics plus ``companion_exit``,
     ``companion_failure`` (:func:`companion_failure`), ``sim_start_unix``,
     ``mavlink_rejected`` and the ``watcher`` (tests read its truth log).
@@ -259,7 +259,9 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
     ``on_tick(watcher, ports)`` is called every loop iteration (tests inject
     faults and garbage with it); ``world_overrides`` are merged into the world.
     ``camera="render"``: the simulator renders images and ``homing detect`` turns them
-    into bearings (:class:`RenderChain`).
+    into bearings (:class:`RenderChain`). ``foxglove`` (``[HOST:]PORT``): the companion
+    serves the flight live there and the simulator the truth on the next port
+    (:func:`live_endpoints`).
     """
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
 
@@ -287,8 +289,10 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
         # The companion first, and the simulator's clock only once the companion's loop runs
         # (its first status): the world's faults and the pilot's script are in simulated
         # time, and a loaded or slow computer can take many seconds to start a Python process.
+        live = live_endpoints(foxglove)
         fly = _spawn(["fly", str(files.mission), "--log", str(files.log),
-                      *(a for p in files.more_logs for a in ("--log", str(p)))], fly_err)
+                      *(a for p in files.more_logs for a in ("--log", str(p))),
+                      *(("--foxglove", live[0]) if live else ())], fly_err)
         bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{zen_fly}"], listen=[],
                                    status_key=world.mission.zenoh.status_key),
                        subscribe_bearings=False)
@@ -299,6 +303,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
                   file=sys.stderr, flush=True)
         sim = _spawn(["sim", str(files.world), "--truth-out", f"udp:127.0.0.1:{truth_port}",
                       "--gcs", f"udpout:127.0.0.1:{pilot_port}",
+                      *(("--foxglove", live[1]) if live else ()),
                       *(chain.sim_args if chain is not None else [])], sim_err)
         if chain is not None:
             chain.start()
@@ -361,6 +366,21 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
             "sim_start_unix": watcher.sim_start_unix,
             "mavlink_rejected": extra.get("mavlink_rejected"),
             "mavlink_bytes_discarded": extra.get("mavlink_bytes_discarded"), "watcher": watcher}
+
+
+def live_endpoints(foxglove: str | None) -> tuple[str, str] | None:
+    """``homing demo --foxglove [HOST:]PORT``: the companion's live view on HOST:PORT, the
+    simulator's truth on HOST:PORT+1 (ConfigError for port 0 or 65535: no next port)."""
+    if foxglove is None:
+        return None
+    from companion.errors import ConfigError  # noqa: PLC0415
+    from companion.logs.live import parse_endpoint  # noqa: PLC0415
+
+    host, port = parse_endpoint(foxglove)
+    if not 0 < port < 65535:
+        raise ConfigError(f"--foxglove {foxglove}: the demo needs PORT and PORT+1 (1-65534)")
+    h = f"[{host}]" if ":" in host else host
+    return f"{h}:{port}", f"{h}:{port + 1}"
 
 
 class RenderChain:

@@ -29,7 +29,6 @@ Event lines (``"kind": "event"``) carry ``event`` (``header``, ``state``, ``mode
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 from pathlib import Path
@@ -75,8 +74,8 @@ class JsonlSink:
             line = {"kind": kind, **{k: plain(v) for k, v in record.items()}}
             self._file.write(json.dumps(line, separators=(",", ":")) + "\n")
         except Exception as exc:  # a full disk, or a record it cannot encode: never the flight
-            self._guard.fail(exc)
-            self._abandon()
+            f, self._file = self._file, None
+            self._guard.abandon(exc, f)
 
     def header(self, info: dict[str, Any]) -> None:
         # An event line, so that a script that reads every non-tick line as an event (the
@@ -89,16 +88,6 @@ class JsonlSink:
     def event(self, event: str, **details: Any) -> None:
         self.write("event", {"event": event, **details})
 
-    def _abandon(self) -> None:
-        f, self._file = self._file, None
-        if f is not None:
-            with contextlib.suppress(OSError):  # already warned once
-                f.close()
-
     def close(self) -> None:
         f, self._file = self._file, None
-        if f is not None:
-            try:
-                f.close()
-            except OSError as exc:
-                self._guard.fail(exc)
+        self._guard.close(f)

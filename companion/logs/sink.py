@@ -101,13 +101,20 @@ def open_sink(path: Path) -> LogSink:
         raise ConfigError(f"--log {path}: cannot create the log: {exc.strerror or exc}") from exc
 
 
-def open_log(paths: Path | Sequence[Path] | None) -> LogSink:
-    """The sink for ``homing fly --log`` (none, one file, or several)."""
-    if paths is None:
-        return NullSink()
+def open_log(paths: Path | Sequence[Path] | None, live: str | None = None) -> LogSink:
+    """The sink for ``homing fly --log`` (none, one file, or several) and ``--foxglove``
+    (``live``: ``[HOST:]PORT``, the live view of :mod:`companion.logs.live`)."""
     if isinstance(paths, Path):
         paths = [paths]
-    sinks = [open_sink(p) for p in paths]
+    sinks = [open_sink(p) for p in paths or []]
+    if live is not None:
+        try:
+            from companion.logs.live import serve  # noqa: PLC0415
+
+            sinks.append(serve(live, "homing fly"))
+        except BaseException:
+            FanOut(sinks).close()
+            raise
     if not sinks:
         return NullSink()
     return sinks[0] if len(sinks) == 1 else FanOut(sinks)

@@ -15,7 +15,6 @@ one control tick); a write error (a full disk) ends the tlog with one warning, n
 
 from __future__ import annotations
 
-import contextlib
 import struct
 import time
 from collections.abc import Callable
@@ -58,19 +57,12 @@ class TlogWriter:
             self._fail(exc)
 
     def _fail(self, exc: OSError) -> None:
-        self._guard.fail(exc)
         f, self._file = self._file, None
-        if f is not None:
-            with contextlib.suppress(OSError):  # already warned once
-                f.close()
+        self._guard.abandon(exc, f)
 
     def close(self) -> None:
         f, self._file = self._file, None
-        if f is not None:
-            try:
-                f.close()
-            except OSError as exc:
-                self._guard.fail(exc)
+        self._guard.close(f)
 
 
 class TlogTransport:

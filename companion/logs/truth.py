@@ -13,7 +13,9 @@ Channels (frames as in :mod:`companion.logs.scene`)::
     /tf            [foxglove.FrameTransform] world -> vehicle_ned (as the flight log's)
 
 Open it together with the flight's MCAP in Foxglove, or give both to ``homing log``
-(the declaration error comes from here). A truth log is written by the simulator side,
+(the declaration error comes from here). ``homing sim --foxglove [HOST:]PORT`` serves the same
+channels live (:mod:`companion.logs.live`; ``homing demo --foxglove`` on the port after the
+companion's). A truth log is written by the simulator side,
 never by the companion: the homing law never reads a position.
 """
 
@@ -26,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from companion.logs import scene
+from companion.logs.channels import ChannelSink
 from companion.logs.mcap_sink import McapSink
 
 TOPICS = {"/truth/pose": "foxglove.PoseInFrame", "/truth/margin": "homing.Margin",
@@ -34,11 +37,13 @@ PERIODS_S = {"/truth/pose": 0.1, "/truth/margin": 0.1, "/truth/scene": 0.5, "/tf
 
 
 class TruthLog:
-    """Writes the truth samples of one simulated flight to ``path`` (MCAP)."""
+    """Writes the truth samples of one simulated flight to ``target``: an MCAP file, or a
+    sink built with :data:`TOPICS` and :data:`PERIODS_S` (the live view's)."""
 
-    def __init__(self, path: Path, landmark_ids: list[str], landmarks_ned_m: np.ndarray,
-                 home_ned_m: np.ndarray, fov_deg: float) -> None:
-        self.sink = McapSink(path, periods_s=PERIODS_S, topics=TOPICS)
+    def __init__(self, target: Path | ChannelSink, landmark_ids: list[str],
+                 landmarks_ned_m: np.ndarray, home_ned_m: np.ndarray, fov_deg: float) -> None:
+        self.sink = (McapSink(target, periods_s=PERIODS_S, topics=TOPICS)
+                     if isinstance(target, Path) else target)
         self.ids = list(landmark_ids)
         self.landmarks = np.asarray(landmarks_ned_m, dtype=np.float64)
         self.home = np.asarray(home_ned_m, dtype=np.float64)

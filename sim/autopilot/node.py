@@ -4,7 +4,7 @@ Usage::
 
     python -m sim.autopilot.node WORLD.yaml [--gcs URL]... [--speedup N] [--physics-hz HZ]
                            [--signing-key FILE] [--duration S] [--truth-out udp:127.0.0.1:PORT]
-                           [--truth-hz HZ]
+                           [--truth-hz HZ] [--tlog FILE.tlog] [--foxglove [HOST:]PORT]
 
 - The companion's endpoint is the world's ``mavlink.url`` (default
   ``udpout:127.0.0.1:14550``); each ``--gcs URL`` adds one more endpoint
@@ -26,6 +26,11 @@ Usage::
   a plugin unless ``--no-camera``: it follows the true position and the
   gimbal model's camera axis and publishes bearings on the world's zenoh
   endpoints (``--camera-frame ned|camera``).
+- ``--tlog FILE.tlog``: every MAVLink frame the mock sends and receives on the companion's
+  endpoint, in the telemetry-log format ``homing fly --tlog`` writes
+  (:mod:`companion.logs.tlog`); the counts are printed at the end.
+- ``--foxglove [HOST:]PORT``: the truth served live over the Foxglove WebSocket protocol
+  (:mod:`sim.autopilot.recording`), loopback unless a HOST is named.
 - ``--signing-key FILE`` (32 bytes): MAVLink 2 signing on every endpoint.
 - ``--duration S``: stop after S seconds of simulated time (default: the
   world's ``max_time_s`` plus a minute; a signal stops it earlier).
@@ -52,9 +57,13 @@ import numpy as np
 
 from companion.argtypes import positive_float
 from companion.errors import ConfigError
+from companion.extras import MissingExtra
 from companion.io.mavlink_link import load_signing_key
 from companion.io.mavlink_transport import Transport, is_loopback, open_transport
+from companion.logs.live import add_flag
+from companion.logs.tlog import open_tlog_transport
 from sim.autopilot.mock import MockAutopilot
+from sim.autopilot.recording import LiveTruth, report_tlog
 from sim.lockstep.truth import SimTruth
 from sim.lockstep.world import World, build_world
 
@@ -109,6 +118,7 @@ def run(
     truth_out: str | None = None,
     truth_hz: float = 50.0,
     on_start: Callable[[MockAutopilot], None] | None = None,
+    tlog: Path | None = None,
 ) -> MockAutopilot:
     """Run the mock autopilot until ``stop`` is set or ``duration_s`` of simulated time pass.
 
@@ -128,6 +138,8 @@ def run(
         See the module docstring.
     on_start
         Called once with the autopilot before the first step (tests, wiring).
+    tlog
+        Record the companion's endpoint (the first) to this tlog (``--tlog``).
 
     Returns
     -------
@@ -141,7 +153,8 @@ def run(
     truth_stream: TruthStream | None = None
     try:
         for url in (world.file.mavlink.url, *gcs_urls):
-            transports.append(open_transport(url))
+            recorded = open_tlog_transport(url, tlog) if not transports else None
+            transports.append(recorded or open_transport(url))
         ap = MockAutopilot(world, links=len(transports), start_unix_s=time.time(),
                            signing_key=signing_key,
                            rng=np.random.default_rng(world.file.seed))
@@ -155,6 +168,8 @@ def run(
               duration_s=duration_s)
         return ap
     finally:
+        if tlog is not None and transports:
+            report_tlog(tlog, transports[0])
         for tr in transports:
             tr.close()
         if truth_stream is not None:
@@ -210,6 +225,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                    help="send truth as JSON datagrams to this loopback port")
     p.add_argument("--truth-hz", type=positive_float, default=50.0,
                    help="truth stream rate (50)")
+    p.add_argument("--tlog", type=Path, metavar="FILE.tlog", default=None,
+                   help="record every MAVLink frame sent and received on the companion's "
+                   "endpoint (the telemetry-log format of homing fly --tlog)")
+    add_flag(p, "the truth (vehicle pose, landmarks, true cone margin)")
     p.add_argument("--set", dest="sets", metavar="KEY=VALUE", action="append", default=[],
                    help="set one world key, a dotted path, to a YAML value (repeatable; e.g. "
                    "camera.noise_deg=1); checked as the file's own values")
@@ -254,6 +273,10 @@ def main(argv: list[str]) -> int:
             print(f"homing sim: {world.file.mavlink.flavour} on {world.file.mavlink.url}"
                   + "".join(f", gcs {u}" for u in args.gcs), file=sys.stderr, flush=True)
             plugins: list[Plugin] = []
+            live = LiveTruth.serve(world, args.foxglove) if args.foxglove else None
+            if live is not None:
+                print(f"homing sim: truth live on {live.url}", file=sys.stderr, flush=True)
+                plugins.append(live)
             camera: Any = None
             on_start = None
             if not args.no_camera and args.camera == "render":
@@ -271,13 +294,18 @@ def main(argv: list[str]) -> int:
             try:
                 ap = run(world, args.gcs, args.speedup, plugins, stop, physics_hz=args.physics_hz,
                          signing_key=key, duration_s=duration, truth_out=args.truth_out,
-                         truth_hz=args.truth_hz, on_start=on_start)
+                         truth_hz=args.truth_hz, on_start=on_start, tlog=args.tlog)
             finally:
                 if camera is not None:
                     camera.close()
+                if live is not None:
+                    live.close()
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
+    except MissingExtra as exc:
+        print(f"homing sim: {exc}", file=sys.stderr)
+        return 2
     except (ConfigError, ConnectionError) as exc:
         # ConnectionError: the camera's Zenoh session could not open (e.g. port in use).
         print(f"homing sim: {exc}", file=sys.stderr)
