@@ -60,7 +60,7 @@ from companion.errors import ConfigError
 from companion.extras import MissingExtra
 from companion.io.mavlink_link import load_signing_key
 from companion.io.mavlink_transport import Transport, is_loopback, open_transport
-from companion.logs.live import add_flag
+from companion.logs.live import add_flag, parse_endpoint
 from companion.logs.tlog import open_tlog_transport
 from sim.autopilot.mock import MockAutopilot
 from sim.autopilot.recording import LiveTruth, report_tlog
@@ -267,6 +267,8 @@ def main(argv: list[str]) -> int:
     try:
         world = _load(args.world, args.sets)
         key = load_signing_key(args.signing_key) if args.signing_key else None
+        if args.foxglove is not None:
+            parse_endpoint(args.foxglove)  # bad input before anything starts
         duration = args.duration if args.duration is not None else world.file.max_time_s + 60.0
         previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         try:

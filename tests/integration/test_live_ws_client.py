@@ -5,6 +5,7 @@ on every one of them (counts, not rates). Every process is ended by the test."""
 
 from __future__ import annotations
 
+import os
 import signal
 import socket
 import subprocess
@@ -37,12 +38,14 @@ def _two_free_ports() -> int:
 
 
 def _stop(proc: subprocess.Popen[bytes]) -> None:
+    """SIGINT: the demo stops the companion and the simulator itself; if it does not end,
+    its whole process group (it was started in a session of its own) is killed."""
     if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)  # the demo stops the companion and the sim itself
+        proc.send_signal(signal.SIGINT)
         try:
             proc.wait(40)
         except subprocess.TimeoutExpired:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(5)
 
 
@@ -53,7 +56,7 @@ def test_ws_protocol_client_reads_every_channel_of_a_live_demo(tmp_path: Path) -
     demo = subprocess.Popen([sys.executable, "-m", "companion.cli", "demo", "--out", str(tmp_path),
                              "--set", "start=[2.0,1.5,-20.0]", "--foxglove", f"127.0.0.1:{port}"],
                             cwd=REPO, stdout=subprocess.DEVNULL, stderr=err,
-                            stdin=subprocess.DEVNULL)
+                            stdin=subprocess.DEVNULL, start_new_session=True)
     subscribers: list[subprocess.Popen[str]] = []
     try:
         assert wait_listening(port, 60, lambda: demo.poll() is None), \

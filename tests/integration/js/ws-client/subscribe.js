@@ -49,3 +49,4 @@ client.on("message", ({ subscriptionId, data }) => {
 client.on("error", (err) => { out.errors.push(String(err && err.message ? err.message : err)); });
 client.on("close", () => finish("closed"));
 setTimeout(() => finish("timeout"), Number(seconds) * 1000);
+process.on("SIGTERM", () => finish("terminated"));
