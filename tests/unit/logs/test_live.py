@@ -92,7 +92,7 @@ def test_a_busy_port_is_one_config_error() -> None:
 
 
 def test_every_channel_carries_the_mcap_logs_messages() -> None:
-    rec = _flight()
+    rec = _flight(2.5)  # past 2 s: the live view's own home rate would send a second home
     buf = io.BytesIO()
     mcap = McapSink(Path("x.mcap"), stream=buf)
     buf.close = lambda: None  # type: ignore[method-assign]  # read it after the sink closes
