@@ -170,3 +170,24 @@ def test_a_stuck_viewer_loses_messages_not_ticks() -> None:
     finally:
         stuck.close()
         sink.close()
+
+
+def test_a_host_that_is_not_loopback_is_warned_about(monkeypatch: pytest.MonkeyPatch,
+                                                     caplog: pytest.LogCaptureFixture) -> None:
+    from companion.logs import live  # noqa: PLC0415
+
+    class Fake:  # never binds: tests keep to 127.0.0.1
+        def __init__(self, host: str, port: int, topics: Any, name: str, flag: str) -> None:
+            self.url = f"ws://{host}:{port}"
+
+        def stop(self) -> None:
+            return None
+
+    monkeypatch.setattr(live, "LiveServer", Fake)
+    caplog.set_level("INFO", logger="homing.fly")
+    live.serve("8765", "t").close()
+    live.serve("192.0.2.7:8765", "t").close()
+    said = [(r.levelname, r.getMessage()) for r in caplog.records]
+    assert said[0][0] == "INFO" and "ws://127.0.0.1:8765" in said[0][1]
+    assert said[1][0] == "WARNING" and "not loopback" in said[1][1]
+    assert "anyone who reaches the port sees it" in said[1][1]
