@@ -20,30 +20,41 @@ import pytest
 CLIENT = Path(__file__).parent / "js" / "ws-client"
 
 
-def cache_dir() -> Path:
+MCAP_READER = Path(__file__).parent / "js" / "mcap-reader"
+
+
+def cache_dir(package: Path = CLIENT) -> Path:
+    """Where ``package`` (a folder with package.json and package-lock.json) is installed: one
+    folder per lock, outside the repository."""
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    lock = (CLIENT / "package-lock.json").read_bytes()
-    return base / "homing" / f"ws-client-{hashlib.sha256(lock).hexdigest()[:16]}"
+    lock = (package / "package-lock.json").read_bytes()
+    return base / "homing" / f"{package.name}-{hashlib.sha256(lock).hexdigest()[:16]}"
 
 
-def installed_client() -> Path:
-    """The folder with subscribe.js and its node_modules (installed once per lock)."""
+def installed(package: Path, script: str) -> Path:
+    """The folder with ``script`` (copied from ``package``) and its node_modules, installed
+    with ``npm ci`` from the package's lock (exact versions, integrity hashes) once per lock."""
     node, npm = shutil.which("node"), shutil.which("npm")
     if node is None or npm is None:
         pytest.skip("Node.js or npm is not installed")
-    d = cache_dir()
+    d = cache_dir(package)
     done_marker = d / ".installed"
     if not done_marker.exists():
         d.mkdir(parents=True, exist_ok=True)
         for name in ("package.json", "package-lock.json"):
-            shutil.copy(CLIENT / name, d / name)
+            shutil.copy(package / name, d / name)
         done = subprocess.run([npm, "ci", "--no-audit", "--no-fund", "--ignore-scripts"], cwd=d,
                               capture_output=True, text=True, timeout=150, check=False)
         if done.returncode != 0:
             pytest.skip(f"npm ci failed: {done.stderr.strip().splitlines()[-1:]}")
         done_marker.touch()
-    shutil.copy(CLIENT / "subscribe.js", d / "subscribe.js")
+    shutil.copy(package / script, d / script)
     return d
+
+
+def installed_client() -> Path:
+    """The folder with subscribe.js and @foxglove/ws-protocol's node_modules."""
+    return installed(CLIENT, "subscribe.js")
 
 
 def wait_listening(port: int, timeout_s: float, alive: Any = None) -> bool:
