@@ -3,8 +3,11 @@
 
 from __future__ import annotations
 
+import json
 import os
 import struct
+import subprocess
+import sys
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -96,6 +99,29 @@ def test_pymavlink_reads_the_tlog_with_the_links_counts(tmp_path: Path, stream: 
     stamps = [m._timestamp for m in msgs]
     assert stamps == sorted(stamps)
     assert stamps[0] >= START_UNIX and stamps[-1] <= START_UNIX + 3.0 + 1e-6
+    if not stream:
+        # pymavlink's own command-line tool, run as a user runs it on a flight's tlog.
+        dumped = _mavlogdump(path)
+        assert len(dumped) == len(msgs)
+        assert Counter(t for t, _ in dumped) == Counter(m.get_type() for m in msgs)
+        assert sum(1 for _, comp in dumped if comp == 191) == link.frames_sent
+
+
+def _mavlogdump(path: Path) -> list[tuple[str, int]]:
+    """(type, source component) of every message ``mavlogdump.py --format json --show-source``
+    (pymavlink's tool, run as a process) prints, bad data left out."""
+    tool = Path(sys.executable).parent / "mavlogdump.py"
+    if not tool.exists():
+        pytest.skip("pymavlink's mavlogdump.py is not installed beside this Python")
+    done = subprocess.run([sys.executable, str(tool), "--format", "json", "--no-bad-data",
+                           "--show-source", str(path)], capture_output=True, text=True,
+                          timeout=60, check=True, env={**os.environ, "MAVLINK20": "1"})
+    out = []
+    for line in done.stdout.splitlines():
+        if line.startswith("{"):
+            meta = json.loads(line)["meta"]
+            out.append((meta["type"], int(meta["srcComponent"])))
+    return out
 
 
 def test_the_record_format_is_a_big_endian_microsecond_stamp_then_the_frame(tmp_path: Path) -> None:
