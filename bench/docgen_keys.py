@@ -47,8 +47,12 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "mission.field.tangential_gain": ("", "c_t in g_t = min(1, c_t sqrt(1 - v.v*)); 1 is the "
                                       "paper's g_t"),
     "mission.control": ("", "the damped double integrator a = accel_gain f - damping v"),
-    "mission.control.accel_gain": ("m/s^2 per unit field", "gain on the field"),
-    "mission.control.damping": ("1/s", "lambda_0, on the reported velocity"),
+    "mission.control.accel_gain": ("m/s^2 per unit field",
+                                   "gain on the field; the shipped default mission flies 9 "
+                                   "(with damping 2.2: under 2x the physical floor with the "
+                                   "safety filter on, docs/benchmarks.md)"),
+    "mission.control.damping": ("1/s", "lambda_0, on the reported velocity; the shipped default "
+                                       "mission flies 2.2"),
     "mission.control.max_accel": ("m/s^2", "norm clamp of the acceleration setpoint"),
     "mission.control.max_speed": ("m/s", "above it the command only brakes"),
     "mission.control.rate_hz": ("Hz", "control and setpoint rate"),

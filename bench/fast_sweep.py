@@ -13,7 +13,9 @@ them (common random numbers across settings), the robust field
 number that value (the paper's worlds fly the paper's mission, gain 1 and damping 1, the
 others the default mission's 3 and 1.2/s, so scales keep each world's own balance); and
 the safety filter on (``sf``) or off; ``noguard`` flies the field without its FOV guard
-(the ``robust-noguard`` ablation), e.g. ``m:m:noguard:sf``. One table row per
+(the ``robust-noguard`` ablation), e.g. ``m:m:noguard:sf``; ``tN`` flies
+``field.tangential_gain`` N and ``aN`` ``control.max_accel`` N m/s^2 (the floor stays the
+mission's), e.g. ``x3:x1.7:sf:t6``. One table row per
 setting and noise level (``sim.bench.table``: arrival, FOV violations, T50 and
 T/floor, peak speed, acceleration and tilt, share of episodes where the filter acted).
 Unicycle worlds are flown without the filter (the engines apply it to acceleration-
@@ -53,13 +55,22 @@ def _parse(text: str) -> list[tuple[str, TunedField]]:
         parts = item.strip().split(":")
         gain, gain_scale = _value(parts[0])
         damping, damping_scale = _value(parts[1])
-        filtered = "sf" in parts[2:]
-        preset = "robust-noguard" if "noguard" in parts[2:] else "robust"
+        flags = parts[2:]
+        filtered = "sf" in flags
+        preset = "robust-noguard" if "noguard" in flags else "robust"
+        # tN: field.tangential_gain N; aN: control.max_accel N m/s^2 (else the mission's)
+        tangential = next((float(f[1:]) for f in flags if f[:1] == "t" and f[1:2].isdigit()),
+                          None)
+        max_accel = next((float(f[1:]) for f in flags if f[:1] == "a" and f[1:2].isdigit()),
+                         None)
         name = (f"g{parts[0]} d{parts[1]}{' noguard' if preset != 'robust' else ''}"
+                f"{f' t{tangential:g}' if tangential is not None else ''}"
+                f"{f' a{max_accel:g}' if max_accel is not None else ''}"
                 f"{' +sf' if filtered else ''}")
         out.append((name, TunedField(preset, accel_gain=gain, damping_per_s=damping,
                                      gain_scale=gain_scale, damping_scale=damping_scale,
-                                     safety=filtered)))
+                                     safety=filtered, tangential_gain=tangential,
+                                     max_accel_m_s2=max_accel)))
     return out
 
 

@@ -16,8 +16,12 @@ field:
   # c_t in g_t = min(1, c_t sqrt(1 - v.v*)) (1: the paper's): a stiffer tangential pull near home
   tangential_gain: 3.0
 control:
-  accel_gain: 3.0
-  damping: 1.2
+  # Stiffer than the code defaults (3 and 1.2/s, 2.7-2.8x the physical floor): with the safety
+  # filter guarding the cone, 9 and 2.2/s home in under 2x the floor on the standard bench,
+  # every start arrived and declared at 0 and 0.5 deg, no cone violation; the command then
+  # reaches max_accel (a 17 deg tilt) on every flight (docs/benchmarks.md, "Faster homing").
+  accel_gain: 9.0
+  damping: 2.2
   max_accel: 3.0
   max_speed: 5.0
   rate_hz: 50

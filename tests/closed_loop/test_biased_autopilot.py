@@ -18,11 +18,17 @@ import pytest
 
 from sim.bench.batch import run_many
 from sim.lockstep.engine import EpisodeSpec, run_episode
+from sim.lockstep.laws import TunedField
 from sim.lockstep.scenarios import random_starts
 from sim.lockstep.world import load_world
 
 WORLDS = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 SITL = WORLDS / "sitl_arducopter.yaml"
+# The law shipped until 2026-12-15 with the gains it shipped with (3, 1.2/s): the stall is
+# damping b / (accel_gain x field slope) from home, so at the default mission's stiffer gains of
+# 2026-12-24 (9, 2.2/s: 0.61x the offset) the same law rests inside the arrival region and
+# declares (seen: this start declared); the reproduction is of the law as it flew on SITL.
+CLASSIC = TunedField("robust-classic", accel_gain=3.0, damping_per_s=1.2)
 # The shipped worlds with the ArduCopter-SITL-like default errors (the Fig. 3 worlds keep the
 # paper's ideal vehicle; px4_sih, far noisier, is counted over starts in its own test).
 ERRORS_ON = [p for p in sorted(WORLDS.glob("*.yaml"))
@@ -31,7 +37,7 @@ ERRORS_ON = [p for p in sorted(WORLDS.glob("*.yaml"))
 
 def test_the_biased_mock_reproduces_the_arducopter_sitl_stall() -> None:
     world = load_world(SITL)
-    m = run_episode(EpisodeSpec(world=world, seed=1, law="robust-classic", max_time_s=120.0,
+    m = run_episode(EpisodeSpec(world=world, seed=1, law=CLASSIC, max_time_s=120.0,
                                 keep_trace=True)).metrics
     print("robust-classic on sitl_arducopter:", m)
     assert not m["declared_arrived"]
@@ -41,7 +47,7 @@ def test_the_biased_mock_reproduces_the_arducopter_sitl_stall() -> None:
 
 def test_the_same_vehicle_without_its_errors_lets_the_classic_law_declare() -> None:
     world = load_world(SITL)
-    m = run_episode(EpisodeSpec(world=world, seed=1, law="robust-classic", max_time_s=120.0,
+    m = run_episode(EpisodeSpec(world=world, seed=1, law=CLASSIC, max_time_s=120.0,
                                 perfect_vehicle=True)).metrics
     assert m["declared_arrived"] and m["error_at_declaration_m"] <= 0.15
 

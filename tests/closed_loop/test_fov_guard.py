@@ -20,7 +20,11 @@ that from such starts the guarded field itself loses a landmark in about half th
 filter, not this test, is where that is measured. Noise is off, so each episode is a fixed
 property of the field and the models; positions and velocities are rounded to the mm. The
 search ran on the law before integral action (issue 10); the frame counts noted are those
-of the law with it, which keeps all six episodes of this kind.
+of the law with it, which keeps all six episodes of this kind. They fly the gains they were
+found with (3, 1.2/s, the code defaults): at the default mission's stiffer gains of 2026-12-24
+(9, 2.2/s) the guard alone, with the mean aim, lets a landmark out for 2 frames on the ``six``
+and ``default`` starts (seen; 0 with the enclosing aim, and 0 on all six with the safety
+filter, as that mission flies); this test is about what the guard adds, not about that mission.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import pytest
 
 from sim.bench.batch import run_many
 from sim.lockstep.engine import EpisodeSpec
+from sim.lockstep.laws import TunedField
 from sim.lockstep.world import World, load_world
 from tests.closed_loop.aims import mean_aim
 
@@ -53,12 +58,15 @@ EPISODES: list[tuple[str, list[float], list[float], str]] = [
      "2.5 deg inside, 3.7 m from home, 1.5 m/s toward the obstacle set; ablation: 3 frames"),
 ]
 MAX_TIME_S = 90.0
+# The field with and without its guard, at the gains the episodes were found with (docstring).
+LAWS = {name: TunedField(name, accel_gain=3.0, damping_per_s=1.2)
+        for name in ("robust", "robust-noguard")}
 
 
 def _spec(world: World, start: list[float], v0: list[float], law: str) -> EpisodeSpec:
     return EpisodeSpec(world=world, seed=0, start_m=np.array(start),
                        start_velocity_m_s=np.array(v0), noise_deg=0.0, dropout=0.0,
-                       velocity_noise_m_s=0.0, law=law, max_time_s=MAX_TIME_S)
+                       velocity_noise_m_s=0.0, law=LAWS[law], max_time_s=MAX_TIME_S)
 
 
 @pytest.fixture(scope="module")
