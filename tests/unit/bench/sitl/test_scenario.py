@@ -54,4 +54,4 @@ def test_the_mission_leaves_out_what_the_base_file_leaves_out(tmp_path: Path) ->
     assert "setpoint" not in mission["mavlink"]  # configs/missions/default.yaml does not set it
     assert "type_mask" not in mission["mavlink"]
     assert "engine" not in mission["tracker"]
-    assert mission["control"]["accel_gain"] == 3.0  # what the file says is kept
+    assert mission["control"]["accel_gain"] == 9.0  # what the file says is kept (not the code's 3)
