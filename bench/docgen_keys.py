@@ -111,8 +111,9 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "mission.tracker": ("", "the per-landmark bearing filter"),
     "mission.tracker.noise_deg": ("deg", "expected bearing noise, 1 sigma"),
     "mission.tracker.hold_s": ("s", "keep a landmark through camera misses this long"),
-    "mission.tracker.engine": ("", "`filterpy`: one Kalman step per landmark; `stacked`: the "
-                               "same filter, all landmarks in one batch"),
+    "mission.tracker.engine": ("", "`stacked`: all landmarks in one batch of numpy "
+                               "operations; `filterpy`: the same filter, one filterpy Kalman "
+                               "step per landmark (the reference; imports SciPy at start-up)"),
     "mission.gimbal": ("", "pointing the camera (MAVLink gimbal v2)"),
     "mission.gimbal.enabled": ("", "point the camera at the landmarks"),
     "mission.gimbal.rate_hz": ("Hz", "gimbal command rate, at most 10"),

@@ -153,7 +153,7 @@ def stop_process(proc: subprocess.Popen[bytes]) -> int | None:
 
 def run_case(k: int, camera_hz: float, control_hz: float, seconds: float, warmup_s: float,
              measure_cpu: bool, workdir: Path, profile: Path | None = None,
-             engine: str = "filterpy") -> Case:
+             engine: str = "stacked") -> Case:
     """One companion process, its autopilot and camera, one measurement window."""
     case = Case(k, camera_hz, control_hz)
     udp_port, tcp_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
@@ -162,7 +162,8 @@ def run_case(k: int, camera_hz: float, control_hz: float, seconds: float, warmup
     case.fov_deg, case.widest_pair_deg = scene["fov_deg"], round(scene["widest_pair_deg"], 1)
     err_path = workdir / f"{mission_path.stem}.stderr"
     with err_path.open("wb") as err:
-        prefix = ["-m", "cProfile", "-o", str(profile)] if profile is not None else []
+        # cProfile on the main thread's CPU time (bench/cpu_profile.py), not the wall clock.
+        prefix = [str(REPO / "bench" / "cpu_profile.py"), str(profile)] if profile is not None else []
         proc = subprocess.Popen([sys.executable, *prefix, "-m", "companion.cli", "fly", str(mission_path),
                                  "--quiet"],
                                 cwd=REPO, stdout=subprocess.DEVNULL, stderr=err)
@@ -308,7 +309,8 @@ def cpu_table(cases: list[Case]) -> list[str]:
 
 
 def profile_companion(k: int, seconds: float, warmup_s: float, top: int = 30) -> int:
-    """The CPU case under ``python -m cProfile`` (main thread only); prints the top functions
+    """The CPU case under cProfile timed by the main thread's CPU time (bench/cpu_profile.py:
+    a wait costs nothing, a system call what the kernel spent in it); prints the top functions
     of the companion's own code by cumulative time and of everything by own time, and saves
     them to ``bench/results/latency_profile.txt``."""
     import io  # noqa: PLC0415
@@ -322,7 +324,7 @@ def profile_companion(k: int, seconds: float, warmup_s: float, top: int = 30) ->
                    f"k {k}, camera {CAMERA_HZ[0]:g} Hz, control {PRODUCT_CONTROL_HZ:g} Hz, "
                    f"{seconds:g} s window: CPU {fmt(case.cpu_pct, 1)} % of one core under cProfile "
                    f"(its overhead included), exit {case.exit_code}; the profile covers the whole "
-                   "process life (imports included), main thread only\n")
+                   "process life (imports included), main thread only, in thread CPU seconds\n")
         stats = pstats.Stats(str(out), stream=text)
         stats.sort_stats("cumulative").print_stats(r"companion/(app|io|core|protocol)", top)
         stats.sort_stats("tottime").print_stats(top)
@@ -386,8 +388,8 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=10.0, help="measurement window per case, s")
     ap.add_argument("--warmup", type=float, default=2.0, help="warm-up after HOMING, s")
     ap.add_argument("--ks", type=int, nargs="+", default=list(KS))
-    ap.add_argument("--engine", choices=("filterpy", "stacked"), default="filterpy",
-                    help="the companion's tracker.engine (default filterpy, the mission default)")
+    ap.add_argument("--engine", choices=("filterpy", "stacked"), default="stacked",
+                    help="the companion's tracker.engine (default stacked, the mission default)")
     ap.add_argument("--out", default="latency", help="results name: bench/results/OUT.txt and "
                     "OUT.json (default latency)")
     ap.add_argument("--micro", action="store_true", help="only the in-process per-call figures "

@@ -132,7 +132,7 @@ def _mission(k: int, workdir: Path, engine: str) -> tuple[Mission, list[str], np
     return load_mission(path), scene["ids"], scene["bearings"]
 
 
-def micro(k: int, engine: str = "filterpy", blocks: int = 30) -> dict[str, Timing]:
+def micro(k: int, engine: str = "stacked", blocks: int = 30) -> dict[str, Timing]:
     """The per-call figures at k landmarks (keys ``field``, ``safety``, ``step``, ``ingest``)."""
     with tempfile.TemporaryDirectory(prefix="homing-micro-") as tmp:
         mission, ids, bearings = _mission(k, Path(tmp), engine)

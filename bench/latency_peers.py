@@ -61,7 +61,7 @@ def geometry(k: int) -> tuple[list[str], np.ndarray, np.ndarray, float]:
 
 
 def write_mission(path: Path, k: int, control_hz: float, udp_port: int, tcp_port: int,
-                  engine: str = "filterpy") -> dict[str, Any]:
+                  engine: str = "stacked") -> dict[str, Any]:
     """Write a mission for k landmarks (tracker ``engine``); returns what the camera needs."""
     ids, landmarks, home, fov = geometry(k)
     home_b = bearings_from(home, landmarks)

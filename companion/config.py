@@ -151,10 +151,11 @@ class TrackerConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     noise_deg: Positive = 0.5
     hold_s: NonNegative = 0.3
     # An extension of CONTRACT section 3: which implementation of the one filter runs.
-    # filterpy: a filterpy KalmanFilter step per landmark (the reference); stacked: the
-    # same filter with all landmarks in one batch of numpy operations (faster from k = 4;
-    # equal to rounding, tests/unit/core/test_stacked_tracker.py).
-    engine: Literal["filterpy", "stacked"] = "filterpy"
+    # filterpy: a filterpy KalmanFilter step per landmark (the reference); stacked (the
+    # default since issue 22): the same filter with all landmarks in one batch of numpy
+    # operations (faster at every k, no SciPy import; equal to rounding,
+    # tests/unit/core/test_stacked_tracker.py).
+    engine: Literal["filterpy", "stacked"] = "stacked"
 
 
 class GimbalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -17,9 +17,10 @@ of numpy operations over all landmarks of a frame:
 The two engines agree to rounding (``tests/unit/core/test_stacked_tracker.py``
 runs both on long random sequences with noise, dropouts, false detections,
 outliers and jittered stamps: the same gate decisions, the same counters, the
-same estimates within 1e-9). ``filterpy`` stays the mission default (it is the
-reference implementation, issue 4); ``stacked`` is what lockstep benchmarks use
-when they ask for speed (``bench/speed.py`` measures both).
+same estimates within 1e-9). ``stacked`` is the mission default (issue 22: faster at every
+k, and the companion then never imports filterpy, which imports SciPy: seconds of start-up
+on a small computer); ``filterpy`` stays selectable as the reference implementation
+(issue 4; ``bench/speed.py`` measures both).
 
 One behaviour differs, on a path no camera takes: a detection whose dimension
 (2 or 3) differs from the tracks' restarts every track in the new dimension,

@@ -27,10 +27,11 @@ Model (one Kalman filter per landmark, run with filterpy's ``predict`` and
   renormalised to unit norm.
 
 Two engines run this one filter (mission ``tracker.engine``):
-:class:`BearingTracker` here (``filterpy``, the default: a filterpy step per
-landmark) and :class:`companion.core.stacked_tracker.StackedBearingTracker`
-(``stacked``: all landmarks in one batch of numpy operations, equal to
-rounding); :func:`companion.core.tracking.tracker_from_config` builds the mission's.
+:class:`BearingTracker` here (``filterpy``: a filterpy step per landmark, the reference
+implementation; filterpy, and SciPy with it, is imported only when one is built) and
+:class:`companion.core.stacked_tracker.StackedBearingTracker` (``stacked``, the default: all
+landmarks in one batch of numpy operations, equal to rounding);
+:func:`companion.core.tracking.tracker_from_config` builds the mission's.
 
 Time is data: frame stamps and control times are passed in, never read here.
 """
@@ -38,13 +39,12 @@ Time is data: frame stamps and control times are passed in, never read here.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
-from filterpy.kalman import predict as kf_predict
-from filterpy.kalman import update as kf_update
 
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
 
@@ -207,16 +207,27 @@ class TrackerParams:
         return self.gate_chi2 if self.gate_chi2 is not None else CHI2_999.get(d, 16.266)
 
 
+@lru_cache(maxsize=1)
+def filterpy_kalman() -> tuple[Callable[..., Any], Callable[..., Any]]:
+    """filterpy's ``predict`` and ``update``, imported on the first :class:`BearingTracker`:
+    filterpy imports SciPy (seconds of start-up on a small computer), which the stacked
+    engine and the rest of the companion do not need."""
+    from filterpy.kalman import predict, update  # noqa: PLC0415
+
+    return predict, update
+
+
 class BearingTracker(TrackerParams):
     """Kalman-filtered unit bearings to the mission's landmarks (see module docstring).
 
     One filterpy step per landmark (``tracker.engine: filterpy``); parameters as
-    :class:`TrackerParams`.
+    :class:`TrackerParams`. filterpy is imported when the first one is built.
     """
 
     def _init_state(self) -> None:
         self._known = frozenset(self.landmark_ids)
         self._tracks: dict[str, _Track] = {}
+        self._kf_predict, self._kf_update = filterpy_kalman()
 
     def _new_track(self, z: FloatArray, stamp_s: float, sigma_rad: float) -> _Track:
         d = z.shape[0]
@@ -268,7 +279,8 @@ class BearingTracker(TrackerParams):
         """Predict ``track`` to ``t``, gate ``z`` and update; True if it was accepted."""
         d = z.shape[0]
         dt = t - track.stamp_s
-        x, P = kf_predict(track.x, track.P, transition(dt, d), process_noise(dt, d, self.rate_psd))
+        x, P = self._kf_predict(track.x, track.P, transition(dt, d),
+                                process_noise(dt, d, self.rate_psd))
         track.x, track.P = x, P
         track.stamp_s = t
         R = measurement_noise(x[:d], sigma_rad)
@@ -278,7 +290,7 @@ class BearingTracker(TrackerParams):
         if mahalanobis2(y, s) > self._gate_for(d):
             self.gated_out += 1
             return False
-        track.x, track.P = kf_update(x, P, z, R, _observation(d))
+        track.x, track.P = self._kf_update(x, P, z, R, _observation(d))
         track.last_seen_s = t
         track.hits += 1
         track.confirmed = track.confirmed or track.hits >= self.confirm_frames

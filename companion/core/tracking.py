@@ -47,10 +47,11 @@ class Tracker(Protocol):
 
 
 def make_tracker(
-    landmark_ids: Sequence[str], noise_deg: float, hold_s: float, engine: str = "filterpy"
+    landmark_ids: Sequence[str], noise_deg: float, hold_s: float, engine: str = "stacked"
 ) -> Tracker:
-    """The mission's tracker: ``engine`` ``filterpy`` (:class:`BearingTracker`) or
-    ``stacked`` (:class:`companion.core.stacked_tracker.StackedBearingTracker`)."""
+    """The mission's tracker: ``engine`` ``stacked`` (the default,
+    :class:`companion.core.stacked_tracker.StackedBearingTracker`) or ``filterpy``
+    (:class:`BearingTracker`, which imports filterpy and SciPy when built)."""
     if engine == "stacked":
         return StackedBearingTracker(landmark_ids, noise_deg=noise_deg, hold_s=hold_s)
     if engine != "filterpy":

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import subprocess
+import sys
 
 import msgspec
 import pytest
@@ -35,8 +37,8 @@ def test_make_tracker_builds_the_named_engine_with_its_settings(engine: str) -> 
     assert tracker.hold_s == 0.45  # type: ignore[attr-defined]
 
 
-def test_make_tracker_default_is_filterpy_and_unknown_engine_is_refused() -> None:
-    assert type(make_tracker(("A",), 0.5, 0.3)) is BearingTracker
+def test_make_tracker_default_is_stacked_and_unknown_engine_is_refused() -> None:
+    assert type(make_tracker(("A",), 0.5, 0.3)) is StackedBearingTracker
     with pytest.raises(ValueError, match="unknown tracker engine 'stacke'"):
         make_tracker(("A",), 0.5, 0.3, "stacke")
 
@@ -53,6 +55,34 @@ def test_tracker_from_config_follows_the_missions_engine(engine: str) -> None:
     assert tracker.landmark_ids == mission.landmark_ids
     assert tracker.noise_rad == pytest.approx(math.radians(0.7))  # type: ignore[attr-defined]
     assert tracker.hold_s == 0.2  # type: ignore[attr-defined]
+
+
+def test_a_mission_without_tracker_engine_gets_the_stacked_engine() -> None:
+    mission = load_mission(CONFIGS / "missions" / "default.yaml")
+
+    assert mission.tracker.engine == "stacked"
+    assert type(tracker_from_config(mission.landmark_ids, mission.tracker)) is StackedBearingTracker
+
+
+_IMPORTS = """
+import sys
+from companion.app import Companion
+from companion.config import load_mission
+from companion.core.tracking import tracker_from_config
+m = load_mission(sys.argv[1], overrides={"tracker": {"engine": sys.argv[2]}})
+assert type(tracker_from_config(m.landmark_ids, m.tracker)).__name__ == sys.argv[3]
+print(sorted({n.split(".")[0] for n in sys.modules} & {"filterpy", "scipy"}))
+"""
+
+
+def test_the_stacked_engine_flies_without_importing_filterpy_or_scipy() -> None:
+    # A fresh interpreter (this one has imported filterpy for the other tests): the
+    # companion's modules and its tracker, built as homing fly builds it. (The filterpy
+    # engine imports both when built: the engine tests above build it.)
+    out = subprocess.run([sys.executable, "-c", _IMPORTS, str(CONFIGS / "missions" / "default.yaml"),
+                          "stacked", "StackedBearingTracker"], capture_output=True, text=True, check=True, timeout=60)
+
+    assert out.stdout.strip() == "[]"
 
 
 def _world_with_engine(engine: str) -> World:
