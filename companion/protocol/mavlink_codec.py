@@ -46,6 +46,7 @@ from companion.core.types import FloatArray
 from companion.errors import LocalProtocolError, RemoteProtocolError
 from companion.protocol import mavlink_events as ev
 from companion.protocol.mavlink_encoders import MavlinkEncoders
+from companion.protocol.mavlink_fastpack import FramePacker
 
 SIGNING_EPOCH_UNIX_S = 1420070400.0
 """MAVLink 2 signing timestamps count 10 us ticks from 2015-01-01T00:00:00Z."""
@@ -129,6 +130,7 @@ class MavlinkCodec(MavlinkEncoders):
             raise LocalProtocolError(f"bad MAVLink identity {system_id}/{component_id}")
         self._sink = _Sink()
         self._mav = mav.MAVLink(self._sink, srcSystem=system_id, srcComponent=component_id)
+        self._setpoint_packer = FramePacker(self._mav, mav.MAVLink_set_position_target_local_ned_message)
         self._buf = bytearray()
         self._boundary = False
         self._strict = strict

@@ -18,13 +18,16 @@ bits 0-2 ignore x y z, 3-5 vx vy vz, 6-8 afx afy afz, 9 FORCE, 10 yaw, 11 yaw ra
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from companion.core.types import FloatArray
 from companion.errors import LocalProtocolError
 from companion.protocol import mavlink_events as ev
+from companion.protocol.mavlink_fastpack import FramePacker
 
 MASK_ACCEL_YAW_RATE = 1087
 MASK_ACCEL_ONLY = 3135
@@ -48,7 +51,8 @@ def _num(value: float, what: str, allow_nan: bool = False) -> float:
 
 
 def _vec(values: Sequence[float] | FloatArray, what: str) -> tuple[float, float, float]:
-    items = [float(v) for v in values]
+    items = (values.tolist() if isinstance(values, np.ndarray) and values.ndim == 1
+             else [float(v) for v in values])
     if len(items) != 3:
         raise LocalProtocolError(f"{what} needs 3 numbers, got {len(items)}")
     return (_num(items[0], what), _num(items[1], what), _num(items[2], what))
@@ -83,6 +87,7 @@ class MavlinkEncoders:
     """Encoder half of the codec (mixed into MavlinkCodec, which provides ``_mav``/``_pack``)."""
 
     _mav: mav.MAVLink
+    _setpoint_packer: FramePacker  # SET_POSITION_TARGET_LOCAL_NED on ``_mav``
 
     def _pack(self, msg: mav.MAVLink_message) -> bytes:
         raise NotImplementedError
@@ -134,10 +139,16 @@ class MavlinkEncoders:
             raise LocalProtocolError(f"type_mask must be a uint16, got {type_mask}")
         pos, vel, acc = (_vec(position_m, "position"), _vec(velocity_m_s, "velocity"),
                          _vec(accel_m_s2, "acceleration"))
-        return self._pack(self._mav.set_position_target_local_ned_encode(
-            int(time_boot_ms) & 0xFFFFFFFF, _u8(target_system, "target_system"),
-            _u8(target_component, "target_component"), _u8(frame, "frame"), int(type_mask),
-            *pos, *vel, *acc, _num(yaw_rad, "yaw"), _num(yaw_rate_rad_s, "yaw rate")))
+        # The frame pymavlink's set_position_target_local_ned_encode + send would give, packed
+        # directly (companion.protocol.mavlink_fastpack): the payload in wire order.
+        try:
+            return self._setpoint_packer.pack(
+                int(time_boot_ms) & 0xFFFFFFFF, *pos, *vel, *acc, _num(yaw_rad, "yaw"),
+                _num(yaw_rate_rad_s, "yaw rate"), int(type_mask),
+                _u8(target_system, "target_system"), _u8(target_component, "target_component"),
+                _u8(frame, "frame"))
+        except (struct.error, OverflowError) as exc:
+            raise LocalProtocolError(f"cannot encode SET_POSITION_TARGET_LOCAL_NED: {exc}") from exc
 
     def accel_setpoint(self, target_system: int, target_component: int,
                        accel_ned_m_s2: Sequence[float] | FloatArray,
