@@ -125,6 +125,12 @@ class ArrivalMonitor:
         self._d: deque[np.ndarray] = deque()
         self._vel: deque[np.ndarray] = deque()
         self._v_star: FloatArray | None = None
+        # Running fixed-point totals of the window (exact: the same integers as summing the
+        # deques, in O(1) per tick instead of O(window)): v, the deltas and the velocity over
+        # the whole window; v and the deltas' grand total over its first ``_half`` samples.
+        self._sum_v = self._sum_d = self._sum_vel = self._first_v = np.zeros(0, np.int64)
+        self._first_d = 0
+        self._half = 0
 
     def update(self, t_s: float, step: LawStep, velocity_m_s: FloatArray) -> bool:
         """Feed one control step at ``t_s`` with the reported velocity (NED m/s); True once
@@ -144,16 +150,29 @@ class ArrivalMonitor:
             return t_s - self._t[0] >= th.hold_s
         if self._v_star is not None and self._d and self._d[-1].shape != fv.deltas.shape:
             self.reset()
+        v, d, vel = to_fixed(fv.v), to_fixed(fv.deltas), to_fixed(velocity_m_s)
+        if self._t:
+            self._sum_v = self._sum_v + v
+            self._sum_d = self._sum_d + d
+            self._sum_vel = self._sum_vel + vel
+        else:
+            self._sum_v, self._sum_d, self._sum_vel = v, d, vel
+            self._first_v, self._first_d, self._half = np.zeros_like(v), 0, 0
         self._t.append(t_s)
-        self._v.append(to_fixed(fv.v))
-        self._d.append(to_fixed(fv.deltas))
-        self._vel.append(to_fixed(velocity_m_s))
+        self._v.append(v)
+        self._d.append(d)
+        self._vel.append(vel)
         self._v_star = fv.v_star
         while len(self._t) > 1 and t_s - self._t[1] >= th.hold_s:
             self._t.popleft()
-            self._v.popleft()
-            self._d.popleft()
-            self._vel.popleft()
+            old_v, old_d = self._v.popleft(), self._d.popleft()
+            self._sum_v = self._sum_v - old_v
+            self._sum_d = self._sum_d - old_d
+            self._sum_vel = self._sum_vel - self._vel.popleft()
+            if self._half:  # the oldest sample was in the first half
+                self._half -= 1
+                self._first_v = self._first_v - old_v
+                self._first_d -= int(old_d.sum())
         if t_s - self._t[0] < th.hold_s:
             return False
         return self._converged() and self._still()
@@ -162,33 +181,49 @@ class ArrivalMonitor:
         th = self.thresholds
         assert self._v_star is not None
         n = len(self._t)
-        angle = angle_between(fixed_mean(np.sum(self._v, axis=0), n), self._v_star)
-        mean_d = fixed_mean(np.sum(self._d, axis=0), n)
+        angle = angle_between(fixed_mean(self._sum_v, n), self._v_star)
+        mean_d = fixed_mean(self._sum_d, n)
         return angle < th.max_angle_rad and float(np.abs(mean_d).max()) < th.max_delta
 
     def _still(self) -> bool:
         th = self.thresholds
         n = len(self._t)
-        mean_vel = fixed_mean(np.sum(self._vel, axis=0), n)
+        mean_vel = fixed_mean(self._sum_vel, n)
         if math.sqrt(float(mean_vel @ mean_vel)) >= th.max_speed_m_s:
             return False
         half = n // 2
         if half < 1:
             return True
-        v = np.asarray(self._v)
-        d = np.asarray(self._d)
-        first_v = fixed_mean(v[:half].sum(axis=0), half)
-        second_v = fixed_mean(v[half:].sum(axis=0), n - half)
+        self._move_half(half)
+        first_v = fixed_mean(self._first_v, half)
+        second_v = fixed_mean(self._sum_v - self._first_v, n - half)
         # The deltas' drift: the halves' means over every pair (exact fixed-point totals), so
         # that a drift along the bearings, which moves the deltas together, stands out of the
         # noise, which averages down over the pairs.
-        pairs = d.shape[1]
-        moved = abs(float(fixed_mean(np.asarray(d[:half].sum()), half)) / pairs
-                    - float(fixed_mean(np.asarray(d[half:].sum()), n - half)) / pairs)
+        pairs = self._sum_d.shape[0]
+        first_d = self._first_d
+        second_d = int(self._sum_d.sum()) - first_d
+        moved = abs(float(fixed_mean(np.asarray(first_d), half)) / pairs
+                    - float(fixed_mean(np.asarray(second_d), n - half)) / pairs)
         return angle_between(first_v, second_v) < STILL_FACTOR * th.max_angle_rad and \
             moved < STILL_DELTA_FACTOR * th.max_delta
 
+    def _move_half(self, half: int) -> None:
+        """Make the first-half totals cover the window's first ``half`` samples (they only
+        grow: each sample dropped from the window's front leaves the first half too)."""
+        while self._half < half:
+            v, d = self._v[self._half], self._d[self._half]
+            self._first_v = self._first_v + v
+            self._first_d += int(d.sum())
+            self._half += 1
+        while self._half > half:
+            self._half -= 1
+            v, d = self._v[self._half], self._d[self._half]
+            self._first_v = self._first_v - v
+            self._first_d -= int(d.sum())
+
     def reset(self) -> None:
+        self._half = 0
         self._t.clear()
         self._v.clear()
         self._d.clear()

@@ -1,0 +1,115 @@
+"""The arrival monitor's running window totals give the verdicts of summing the window anew.
+
+ArrivalMonitor keeps fixed-point running totals of its window (the whole window and its first
+half) instead of summing the window's samples every tick. Integer sums are exact, so every
+verdict must be the one of the direct computation, which this file writes out independently
+(the monitor as it was before the running totals: sum the deques at each tick). Streams near
+convergence, so the verdicts flip: bearing noise, a slow drift, velocity bursts, jittered
+control times, gaps in the visibility (resets), a change of the number of pairs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import pytest
+
+from companion.core.arrival import (
+    STILL_DELTA_FACTOR,
+    STILL_FACTOR,
+    ArrivalMonitor,
+    ArrivalThresholds,
+    fixed_mean,
+    to_fixed,
+)
+from companion.core.field import FieldValue
+from companion.core.homing import HomingStep
+from companion.core.measurement import angle_between
+
+TH = ArrivalThresholds(max_angle_rad=math.radians(1.0), max_delta=0.005, max_speed_m_s=0.2,
+                       hold_s=0.5)
+
+
+class DirectMonitor:
+    """The window test computed from the window's samples at every tick."""
+
+    def __init__(self, th: ArrivalThresholds) -> None:
+        self.th = th
+        self.t: deque[float] = deque()
+        self.v: deque[np.ndarray] = deque()
+        self.d: deque[np.ndarray] = deque()
+        self.vel: deque[np.ndarray] = deque()
+
+    def update(self, t_s: float, fv: FieldValue | None, all_visible: bool,
+               velocity: np.ndarray) -> bool:
+        th = self.th
+        if fv is None or not all_visible or (self.d and self.d[-1].shape != fv.deltas.shape):
+            for q in (self.t, self.v, self.d, self.vel):
+                q.clear()
+            if fv is None or not all_visible:
+                return False
+        self.t.append(t_s)
+        self.v.append(to_fixed(fv.v))
+        self.d.append(to_fixed(fv.deltas))
+        self.vel.append(to_fixed(velocity))
+        while len(self.t) > 1 and t_s - self.t[1] >= th.hold_s:
+            for q in (self.t, self.v, self.d, self.vel):
+                q.popleft()
+        if t_s - self.t[0] < th.hold_s:
+            return False
+        n = len(self.t)
+        v, d, vel = np.array(self.v), np.array(self.d), np.array(self.vel)
+        converged = (angle_between(fixed_mean(v.sum(axis=0), n), fv.v_star) < th.max_angle_rad
+                     and float(np.abs(fixed_mean(d.sum(axis=0), n)).max()) < th.max_delta)
+        mean_vel = fixed_mean(vel.sum(axis=0), n)
+        if not converged or math.sqrt(float(mean_vel @ mean_vel)) >= th.max_speed_m_s:
+            return False
+        half = n // 2
+        if half < 1:
+            return True
+        pairs = d.shape[1]
+        moved = abs(float(fixed_mean(np.asarray(d[:half].sum()), half)) / pairs
+                    - float(fixed_mean(np.asarray(d[half:].sum()), n - half)) / pairs)
+        return (angle_between(fixed_mean(v[:half].sum(axis=0), half),
+                              fixed_mean(v[half:].sum(axis=0), n - half))
+                < STILL_FACTOR * th.max_angle_rad and moved < STILL_DELTA_FACTOR * th.max_delta)
+
+
+def field(v: np.ndarray, deltas: np.ndarray) -> FieldValue:
+    zero = np.zeros(3)
+    return FieldValue(f=zero, f_t=zero, f_n=zero, v=v, v_star=np.array([0.0, 0.0, 1.0]),
+                      delta_min=float(deltas.min()), pair=(0, 1), delta_range=0.0, g_t=0.0,
+                      g_n=0.0, s=0.0, delta_abs_max=float(np.abs(deltas).max()),
+                      max_pair_angle_rad=1.0, deltas=deltas)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_running_totals_give_the_direct_verdict_at_every_tick(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    monitor, direct = ArrivalMonitor(TH), DirectMonitor(TH)
+    t, pairs = 0.0, 3
+    x, x_rate, c, c_rate = 0.0, 0.0, 0.0, 0.0  # v's offset from v* (rad), the deltas' offset
+    verdicts = []
+    for n in range(2500):
+        t += 0.02 + rng.uniform(-0.012, 0.012)  # the window holds 17-50 samples
+        if rng.random() < 0.003:
+            pairs = int(rng.choice([1, 3, 6, 10]))  # another landmark count
+        if n % 60 == 0:  # segments of stillness and of drifts the halves' tests see or not
+            x_rate = math.radians(float(rng.choice([0.0, 0.5, 1.5, 3.0]))) * rng.choice([-1, 1])
+            c_rate = float(rng.choice([0.0, 0.005, 0.01, 0.03])) * rng.choice([-1, 1])
+        x = float(np.clip(x + 0.02 * x_rate, -math.radians(1.2), math.radians(1.2)))
+        c = float(np.clip(c + 0.02 * c_rate, -0.006, 0.006))
+        v = np.array([math.sin(x) + 0.002 * rng.normal(), 0.002 * rng.normal(), math.cos(x)])
+        v /= np.linalg.norm(v)
+        deltas = c + 0.002 * rng.normal(size=pairs)
+        vel = rng.normal(scale=0.05, size=3) + (0.4 if rng.random() < 0.01 else 0.0)
+        visible = rng.random() > 0.004
+        fv = None if rng.random() < 0.002 else field(v, deltas)
+        got = monitor.update(t, HomingStep(fv, None, None, ("A",), visible, True, None), vel)
+        want = direct.update(t, fv, visible, vel)
+        assert got == want, f"tick {n}"
+        verdicts.append(got)
+
+    assert 20 < sum(verdicts) < len(verdicts) - 20  # both verdicts, many times
