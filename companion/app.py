@@ -48,6 +48,7 @@ from companion.config import Mission, homing_params, safety_params
 from companion.core.arrival import ArrivalMonitor
 from companion.core.control import VelocityReference, axis_to_pitch_yaw
 from companion.core.homing import HomingLaw, HomingStep
+from companion.core.quantile import percentile_linear
 from companion.core.safety import SafetyFilter, SafetyStep
 from companion.core.stamps import StampCheck, Verdict
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
@@ -318,7 +319,8 @@ class Companion:
             self._overruns += 1
             self.log.event("overrun", t=unix, loop_ms=took_ms)
             log.warning("control step took %.1f ms (period %.1f ms)", took_ms, self.period_s * 1e3)
-        self._log_tick(unix, hs, d, velocity, new_frame, took_ms)
+        if type(self.log) is not NullSink:  # no record is built without a flight log
+            self._log_tick(unix, hs, d, velocity, new_frame, took_ms)
         self.last_step, self.last_decision = hs, d
         return d
 
@@ -418,7 +420,8 @@ class Companion:
 
     def jitter_ms(self) -> float:
         """p99 lateness of the periodic ticks over the last 500, ms."""
-        return float(np.percentile(self._lateness_ms, 99)) if self._lateness_ms else 0.0
+        # numpy.percentile's value, without its 40 us per call (companion.core.quantile).
+        return percentile_linear(self._lateness_ms, 99.0) if self._lateness_ms else 0.0
 
     def _status(self, now: float, unix: float, hs: HomingStep, d: Decision) -> None:
         if now < self._next_status_s and not d.changed:

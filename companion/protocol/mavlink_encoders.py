@@ -55,7 +55,10 @@ def _vec(values: Sequence[float] | FloatArray, what: str) -> tuple[float, float,
              else [float(v) for v in values])
     if len(items) != 3:
         raise LocalProtocolError(f"{what} needs 3 numbers, got {len(items)}")
-    return (_num(items[0], what), _num(items[1], what), _num(items[2], what))
+    a, b, c = items
+    if -_F32_MAX <= a <= _F32_MAX and -_F32_MAX <= b <= _F32_MAX and -_F32_MAX <= c <= _F32_MAX:
+        return (a, b, c)  # finite float32s (NaN fails every comparison)
+    return (_num(a, what), _num(b, what), _num(c, what))  # raises with the reason
 
 
 def _u8(value: int, what: str) -> int:
