@@ -79,8 +79,9 @@ def test_the_stacked_engine_flies_without_importing_filterpy_or_scipy() -> None:
     # A fresh interpreter (this one has imported filterpy for the other tests): the
     # companion's modules and its tracker, built as homing fly builds it. (The filterpy
     # engine imports both when built: the engine tests above build it.)
-    out = subprocess.run([sys.executable, "-c", _IMPORTS, str(CONFIGS / "missions" / "default.yaml"),
-                          "stacked", "StackedBearingTracker"], capture_output=True, text=True, check=True, timeout=60)
+    mission = str(CONFIGS / "missions" / "default.yaml")
+    out = subprocess.run([sys.executable, "-c", _IMPORTS, mission, "stacked", "StackedBearingTracker"],
+                         capture_output=True, text=True, check=True, timeout=60)
 
     assert out.stdout.strip() == "[]"
 
