@@ -19,6 +19,9 @@ import time
 
 
 def main() -> int:
+    if sys.argv[1:2] in (["-h"], ["--help"]):
+        print(__doc__)
+        return 0
     if len(sys.argv) < 4 or sys.argv[2] != "-m":
         print(__doc__.split("\n\n")[1], file=sys.stderr)
         return 2
