@@ -15,10 +15,24 @@ these were configs/missions/px4.yaml's keys until issue 21):
   into a velocity reference, the acceleration as feed-forward) PX4's own velocity loop does that
   work. A mission with the general defaults and ``autopilot: px4`` declared after 82 s in one
   SITL run and never in 150 s in another.
-- ``field.tangential_gain: 6``, ``control.accel_gain: 6`` (twice the general 3): with velocity
-  setpoints the vehicle's wander about home is about b / a (b the estimate's error, a = K /
-  damping the position loop's bandwidth near home); at twice the stiffness the lockstep declared
-  80 of 80 noisy starts (29 of 40 at the general gains), T50 14.5 s (was 38.9 s).
+- ``field.tangential_gain: 6`` (twice the general 3): the tangential pull near home as stiff
+  as the normal one at PX4's gains (the lockstep declared 80 of 80 noisy starts with
+  ``accel_gain`` 6, 29 of 40 at the general gains).
+- ``control.accel_gain: 20``, ``control.damping: 4`` (general: 3 and 1.2; 6 and 1.2 until
+  the second session of 2026-12-24): with velocity setpoints PX4 flies its velocity loop on
+  its own estimate, so the vehicle moves at the reference minus the estimate's error (PX4 SITL
+  hovering: 0.15-0.3 m/s per axis, correlated over 3-4 s), and only the companion's loop
+  through the bearings takes that error out, below its bandwidth. Near home the loop is
+  v_ref' = K (f + I / T_i) - c v_ref with f about -J x (J about 0.3 / m at 15 m from the
+  landmarks): at K = 6, c = 1.2 its pole pair sat at about 1.3 rad/s, damped 0.45, and
+  amplified the error there; the SITL vehicle kept moving 0.1-0.3 m/s 0.1-0.5 m about home
+  and declared 0 of 3 times in 90 s. K = 20, c = 4 keep K / c = 5 m/s (the approach's speed
+  per unit field and the low-frequency stiffness) with a loop about twice as fast and better
+  damped: on the lockstep twin (configs/worlds/px4_sih.yaml, arrival test off) the true speed
+  from 20 to 40 s fell by 25 % on each of 6 starts (RMS 0.15 against 0.20 m/s); on PX4 SITL 5
+  of 5 declared, 0.05-0.15 m from home at 0.05-0.17 m/s true (docs/results.md). K = 40, c =
+  4 (faster still) rang on SITL: the vehicle swung through home at 0.7 m/s and one of two
+  flights declared at 0.34 m/s.
 - The FOV safety filter: the faster approach broke the cone on the narrow-FOV planar worlds
   (11 of 20 starts) without it, 1 of 20 with it. px4.yaml set ``safety.enabled: true``; the
   general default ``auto`` turns it on wherever the margin leaves room at home (on every
@@ -41,7 +55,7 @@ AUTOPILOT_DEFAULTS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "ardupilot": {},
     "px4": {
         "field": {"tangential_gain": 6.0},
-        "control": {"accel_gain": 6.0},
+        "control": {"accel_gain": 20.0, "damping": 4.0},
         "arrival": {"max_angle_deg": 0.5},
         "mavlink": {"url": "udpin:127.0.0.1:14540", "setpoint": "velocity"},
     },
@@ -109,3 +123,45 @@ def value_origins(raw: Mapping[str, Any], decoded: Mapping[str, Any],
         else:
             origins[name] = FROM_FILE if name in raw else FROM_DEFAULT
     return origins
+
+
+def overridden_defaults(autopilot: str, origins: Mapping[str, str],
+                        decoded: Mapping[str, Any]) -> list[tuple[str, Any, Any]]:
+    """The keys the file sets to a value other than ``autopilot``'s default for them.
+
+    ``origins`` are :func:`value_origins`' (dotted key -> origin), ``decoded`` the decoded
+    mission as builtins. Returns (dotted key, the file's value, the autopilot's default), in
+    the table's order: a file written out for another autopilot (configs/missions/default.yaml
+    writes the general gains out) flies those values, not the ones measured for this one.
+    """
+    out: list[tuple[str, Any, Any]] = []
+    for section, keys in AUTOPILOT_DEFAULTS.get(autopilot, {}).items():
+        for key, default in keys.items():
+            dotted = f"{section}.{key}"
+            if origins.get(dotted) != FROM_FILE:
+                continue
+            value = decoded.get(section, {}).get(key)
+            if value != default:
+                out.append((dotted, value, default))
+    return out
+
+
+def override_warning(source: str, autopilot: str, origins: Mapping[str, str],
+                     decoded: Mapping[str, Any]) -> str | None:
+    """One line naming every key of ``source`` that overrides ``autopilot``'s default with a
+    different value (:func:`overridden_defaults`), or None when there is none."""
+    found = overridden_defaults(autopilot, origins, decoded)
+    if not found:
+        return None
+    keys = "; ".join(f"{key}: {value!r} (the {autopilot} default is {default!r})"
+                     for key, value, default in found)
+    return (f"warning: {source} sets mavlink.autopilot: {autopilot} but also {keys}: the "
+            f"file's values fly; remove them to fly the {autopilot} defaults")
+
+
+def mission_override_warning(mission: Any) -> str | None:
+    """:func:`override_warning` for a decoded :class:`companion.config.Mission`."""
+    import msgspec  # noqa: PLC0415
+
+    return override_warning(mission.source, mission.mavlink.autopilot, dict(mission.origins),
+                            msgspec.to_builtins(mission.file))

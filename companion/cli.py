@@ -114,6 +114,11 @@ def cmd_fly(args: argparse.Namespace) -> int:
         if values is not None:
             sets.append(Override(key, list(values), " ".join(f"{flag} {v}" for v in values)))
     mission = validated(lambda r: build_mission(r, str(path)), raw, str(path), sets)
+    from companion.autopilot_defaults import mission_override_warning  # noqa: PLC0415
+
+    warning = mission_override_warning(mission)
+    if warning is not None:
+        logging.getLogger("companion.cli").warning("%s", warning)
     return fly(mission, args.log, tlog_path=args.tlog)
 
 
@@ -253,6 +258,11 @@ def cmd_check(args: argparse.Namespace) -> int:
         mission = load_mission(args.file)
         print(f"{args.file}: mission OK ({len(mission.landmark_ids)} landmarks, "
               f"{mission.home_bearings.shape[1]}-D)")
+    from companion.autopilot_defaults import mission_override_warning  # noqa: PLC0415
+
+    warning = mission_override_warning(mission)
+    if warning is not None:
+        print(f"  {warning}")
     _print_mission(mission)
     if "start" in raw and world.vehicle.model == "unicycle" and mission.safety_on:
         print("  (the safety filter is not flown on this world: its unicycle vehicle is driven "

@@ -21,11 +21,15 @@ GOOD: dict[str, Any] = {
     "fov_deg": 90,
 }
 
-# What configs/missions/px4.yaml set before issue 21 moved it into PX4's defaults.
+# What configs/missions/px4.yaml set before issue 21 moved it into PX4's defaults, and the
+# stiffer, better damped velocity-mode law measured on PX4 SITL since (accel_gain 20, damping
+# 4: the same stiffness accel_gain / damping = 5 m/s at low frequency, a faster loop).
 PX4 = {"mavlink.setpoint": "velocity", "mavlink.url": "udpin:127.0.0.1:14540",
-       "control.accel_gain": 6.0, "field.tangential_gain": 6.0, "arrival.max_angle_deg": 0.5}
+       "control.accel_gain": 20.0, "control.damping": 4.0, "field.tangential_gain": 6.0,
+       "arrival.max_angle_deg": 0.5}
 GENERAL = {"mavlink.setpoint": "accel", "mavlink.url": "udpin:127.0.0.1:14550",
-           "control.accel_gain": 3.0, "field.tangential_gain": 3.0, "arrival.max_angle_deg": 1.0}
+           "control.accel_gain": 3.0, "control.damping": 1.2, "field.tangential_gain": 3.0,
+           "arrival.max_angle_deg": 1.0}
 
 
 def _value(mission: Any, dotted: str) -> Any:
@@ -41,7 +45,7 @@ def test_px4_alone_gets_px4s_defaults_and_says_so() -> None:
         assert origins[key] == "px4 defaults", key
     # px4.yaml set safety.enabled: true; auto turns the filter on here (room at home) too
     assert m.safety.enabled == "auto" and m.safety_on
-    assert origins["mavlink.autopilot"] == "file" and origins["control.damping"] == "default"
+    assert origins["mavlink.autopilot"] == "file" and origins["control.max_accel"] == "default"
 
 
 @pytest.mark.parametrize("mavlink", [{}, {"autopilot": "ardupilot"}])
@@ -96,8 +100,9 @@ def test_check_prints_every_value_in_force_and_its_origin(
     lines = [x.strip() for x in out[start + 1:] if x.startswith("    ")]
     m = load_mission(CONFIGS / "missions" / "px4.yaml")
     assert len(lines) == len(m.origins)  # every value, once
-    assert "control.accel_gain: 6.0  [px4 defaults]" in lines
+    assert "control.accel_gain: 20.0  [px4 defaults]" in lines
     assert "mavlink.setpoint: velocity  [px4 defaults]" in lines
     assert "mavlink.autopilot: px4  [file]" in lines
-    assert "control.damping: 1.2  [default]" in lines
+    assert "control.damping: 4.0  [px4 defaults]" in lines
+    assert "control.max_accel: 3.0  [default]" in lines
     assert "fov_deg: 90.0  [file]" in lines
