@@ -32,7 +32,10 @@ these were configs/missions/px4.yaml's keys until issue 21):
   from 20 to 40 s fell by 25 % on each of 6 starts (RMS 0.15 against 0.20 m/s); on PX4 SITL 5
   of 5 declared, 0.05-0.15 m from home at 0.05-0.17 m/s true (docs/results.md). K = 40, c =
   4 (faster still) rang on SITL: the vehicle swung through home at 0.7 m/s and one of two
-  flights declared at 0.34 m/s.
+  flights declared at 0.34 m/s. The cost: J grows as the landmarks come closer, so close to
+  them the same pair is a faster, less damped loop; on the planar paper_fig3_2d world (2-3 m)
+  with PX4's errors no start arrives (the gains before: 90-100 %); such a mission should set
+  accel_gain 6, damping 2 (or 10 and 4) until the gains follow the range.
 - The FOV safety filter: the faster approach broke the cone on the narrow-FOV planar worlds
   (11 of 20 starts) without it, 1 of 20 with it. px4.yaml set ``safety.enabled: true``; the
   general default ``auto`` turns it on wherever the margin leaves room at home (on every
