@@ -35,6 +35,7 @@ from bench.sitl.errors import SetupError
 from bench.sitl.flight import Phase, RunRecord, fly
 from bench.sitl.launch import FLAVOURS, SITL_DIR
 from bench.sitl.measure import measure, verdict
+from bench.sitl.render_camera import add_detect_endpoint
 from bench.sitl.report import print_summary, save_samples, write_json
 from bench.sitl.runs import TARGETS, RunRow, misses, row_from_summary, summary_line, table_lines
 from bench.sitl.scenario import DEFAULT_HOME, DEFAULT_START, build_mission_raw, build_scenario
@@ -120,6 +121,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     g.add_argument("--latency-ms", type=float, default=0.0, help="capture -> publish delay")
     g.add_argument("--dropout", type=float, default=0.0, help="probability a landmark is missed")
     g.add_argument("--seed", type=int, default=0, help="camera noise seed")
+    g.add_argument("--camera", choices=("truth", "render"), default="truth",
+                   help="truth: bearings computed from the SITL's truth; render: frames rendered from "
+                        "it, through homing detect (docs/sitl.md)")
+    g.add_argument("--marker-size-m", type=float, default=2.0,
+                   help="--camera render: the markers' edge on the ground")
     c = p.add_argument_group("companion")
     c.add_argument("--mission", type=Path, default=None,
                    help="base mission (default configs/missions/default.yaml)")
@@ -215,6 +221,8 @@ def fly_once(args: argparse.Namespace, out_dir: Path, json_path: Path | None,
         world = build_scenario(args)
         zenoh_port = free_port(socket.SOCK_STREAM)
         mission = build_mission_raw(args, world, zenoh_port)
+        if args.camera == "render":
+            args.detect_ports = add_detect_endpoint(mission)
     except (ConfigError, ValueError, OSError) as exc:
         print(f"sitl_flight: {exc}", file=sys.stderr)
         return 2, {}
@@ -248,6 +256,10 @@ def fly_once(args: argparse.Namespace, out_dir: Path, json_path: Path | None,
         # Everything is stopped and closed here; the records stay.
         phase("measure")
         summary, rec = measure(run)
+        if run.detect is not None:
+            summary["detect"] = run.detect.summary(run.statuses.first(lambda s: s.state == "HOMING"),
+                                                   run.homing_end_s)
+            log.info("homing detect: %s", summary["detect"])
         why = verdict(summary, world.file.arrival_radius_m)
         if run.interrupted:
             why.append("interrupted")

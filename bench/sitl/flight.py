@@ -28,6 +28,7 @@ from bench.sitl.errors import SetupError
 from bench.sitl.launch import Sitl, renice, unique_dir
 from bench.sitl.link import AutopilotLink, Px4TruthLink
 from bench.sitl.pilot import ArduPilotPilot, Pilot, Px4Pilot
+from bench.sitl.render_camera import DetectProcess, RenderFeed, start_render_chain
 from bench.sitl.truth import TruthStore
 from companion.config import ZenohConfig
 from companion.errors import ConfigError
@@ -58,7 +59,8 @@ class RunRecord:
         self.link: AutopilotLink | None = None
         self.pilot: Pilot | None = None
         self.statuses = StatusLog()
-        self.camera: CameraFeed | None = None
+        self.camera: CameraFeed | RenderFeed | None = None
+        self.detect: DetectProcess | None = None
         self.companion: CompanionProcess | None = None
         self.companion_exit: int | None = None
         self.fly_started_s: float | None = None
@@ -134,10 +136,13 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
     zenoh = args.mission_in_force.zenoh  # the keys in force (the file may leave them out)
     bus.subscribe(zenoh.status_key, statuses.decode)
     key = zenoh.bearings_key
-    feed = CameraFeed(world_camera(world, args.seed), truth, lambda payload: bus.put(key, payload),
-                      world.camera.latency_ms / 1000.0)
-    stack.callback(feed.close)
-    run.camera = feed
+    if args.camera == "render":  # frames -> homing detect -> bearings (bench.sitl.render_camera)
+        run.camera = start_render_chain(run, bus, stack, zenoh_port)
+    else:
+        feed = CameraFeed(world_camera(world, args.seed), truth, lambda payload: bus.put(key, payload),
+                          world.camera.latency_ms / 1000.0)
+        stack.callback(feed.close)
+        run.camera = feed
     companion = CompanionProcess(Path(files["mission"]), Path(files["flight_log"]),
                                  Path(files["companion_stderr"]))
     run.companion = companion

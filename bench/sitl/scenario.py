@@ -71,6 +71,8 @@ def build_scenario(args: argparse.Namespace) -> World:
     raw["camera"] = {"fov_deg": args.fov_deg or 90.0, "rate_hz": args.rate_hz,
                      "noise_deg": args.noise_deg, "dropout": args.dropout,
                      "latency_ms": args.latency_ms, "false_rate": 0.0}
+    if getattr(args, "camera", "truth") == "render":  # bench.sitl.render_camera
+        raw["camera"]["render"] = {"marker_size_m": args.marker_size_m}
     raw["mavlink"] = {"flavour": args.autopilot}
     raw["max_time_s"] = args.max_time_s
     raw["seed"] = args.seed

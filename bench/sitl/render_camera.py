@@ -1,0 +1,382 @@
+"""``--camera render``: frames rendered from the SITL's truth, through ``homing detect``.
+
+The whole chain a vehicle runs, with only the world simulated: at ``--rate-hz`` of the wall
+clock the truth (ArduCopter SIM_STATE, PX4 HIL_STATE_QUATERNION, :mod:`bench.sitl.truth`),
+extrapolated with its velocity to the capture instant, gives the camera position; the
+camera attitude is a simulated gimbal's (:func:`aim_pose`: roll-free, aimed at the mean true
+bearing of the landmarks, the axis the bearing-level camera of :mod:`bench.sitl.camera`
+uses, so the two chains see the same cone); the project's renderer
+(:class:`sim.camera.render.MarkerRenderer`: markers of ``camera.render`` flat on the ground
+at the landmarks, textured ground, noise, motion blur from the velocity and the gimbal's
+rate) draws the frame, which goes out as an image message (:mod:`companion.detect.image_codec`,
+stamped with the capture time) on the Zenoh image key.
+
+Neither SITL simulates a gimbal whose true attitude the bench can read: ArduCopter's servo
+mount (``MNT1_TYPE 1``, ``SERVOn_FUNCTION`` 6/7/8, ``Tools/autotest/default_params/
+copter-gimbal.parm``) only reports the body-frame angles it demands
+(``AP_Mount_Servo::get_attitude_quaternion``, "no feedback from gimbal"), and PX4 SIH has no
+gimbal. So the bench is the gimbal device: :class:`GimbalDevice` sends a 1 Hz HEARTBEAT
+(MAV_TYPE_GIMBAL, component 154) and, with each frame, GIMBAL_DEVICE_ATTITUDE_STATUS (pitch and
+yaw in the earth frame, the capture time on its boot clock) on the detector's own MAVLink
+endpoint, as a MAVLink gimbal does. ``homing detect`` (a separate process,
+:class:`DetectProcess`) reads that stream (``attitude.source: gimbal``), detects the markers and
+publishes the bearings ``homing fly`` flies on. The companion's own gimbal commands still go
+to the autopilot, which refuses them, as with the bearing-level camera.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from bench.sitl import REPO
+from bench.sitl.camera import FrameRecord
+from bench.sitl.truth import TruthStore
+from companion.core.control import gimbal_axis
+from companion.core.measurement import bearings_from, in_cone
+from companion.core.types import FloatArray
+from companion.detect.image_codec import encode_image
+from companion.io.mavlink_transport import Transport, open_transport
+from companion.protocol.bearing_codec import quaternion_from_matrix
+from companion.protocol.mavlink_codec import MavlinkCodec
+from sim.camera.image_node import angular_velocity, camera_file_for, camera_rotation, render_setup
+from sim.camera.render import CameraPose, MarkerRenderer
+from sim.lockstep.metrics import fov_margin_deg
+from sim.lockstep.world import World
+
+log = logging.getLogger("sitl_flight")
+
+GIMBAL_COMPONENT = 154  # MAV_COMP_ID_GIMBAL
+MAV_TYPE_GIMBAL = 26
+MAV_AUTOPILOT_INVALID = 8
+FLAGS_EARTH_YAW = 16 | 64  # GIMBAL_DEVICE_FLAGS_YAW_LOCK | _YAW_IN_EARTH_FRAME
+STALE_TRUTH_S = 0.5
+
+
+@dataclass(frozen=True)
+class AimPose:
+    """The simulated gimbal at one instant: earth-frame pitch (up +) and yaw (rad), R_ned_cam,
+    and the true unit bearings (NED) from the camera to every landmark."""
+
+    pitch_rad: float
+    yaw_rad: float
+    r_ned_cam: FloatArray
+    true_bearings: FloatArray
+
+
+def aim_pose(position_m: FloatArray, landmarks_m: FloatArray) -> AimPose | None:
+    """The roll-free camera at ``position_m`` (NED m) aimed at the mean true bearing.
+
+    The optical axis (camera +z, OpenCV: x right, y down) is the normalised mean of the unit
+    bearings to ``landmarks_m``; pitch = asin(-axis_down), yaw = atan2(east, north). None when
+    the mean is undefined (the landmarks all around, or the camera on one).
+    """
+    true_b = bearings_from(np.asarray(position_m, dtype=np.float64), landmarks_m)
+    axis = gimbal_axis(true_b)
+    if axis is None:
+        return None
+    pitch = math.asin(max(-1.0, min(1.0, -float(axis[2]))))
+    yaw = math.atan2(float(axis[1]), float(axis[0]))
+    return AimPose(pitch, yaw, camera_rotation(pitch, yaw), true_b)
+
+
+def capture_position(position_m: FloatArray, velocity_m_s: FloatArray, truth_t_s: float,
+                     now_s: float) -> FloatArray:
+    """The truth extrapolated with its velocity to ``now_s`` (at most 0.1 s ahead)."""
+    dt = min(max(now_s - truth_t_s, 0.0), 0.1)
+    out: FloatArray = np.asarray(position_m, dtype=np.float64) + np.asarray(velocity_m_s) * dt
+    return out
+
+
+class GimbalDevice:
+    """The simulated gimbal's MAVLink side: HEARTBEAT at 1 Hz, attitude on demand (module doc).
+
+    ``url`` is the detector's endpoint seen from here (``udpout:127.0.0.1:PORT``). The boot
+    clock starts at construction, on the UNIX clock the capture stamps use.
+    """
+
+    def __init__(self, url: str, transport: Transport | None = None) -> None:
+        self.transport = transport if transport is not None else open_transport(url)
+        self.codec = MavlinkCodec(1, GIMBAL_COMPONENT)
+        self.boot_unix_s = time.time()
+        self._next_heartbeat = 0.0
+        self.sent = 0
+
+    def boot_ms(self, t_unix_s: float) -> int:
+        """``t_unix_s`` on this device's boot clock (ms)."""
+        return max(0, round(1000.0 * (t_unix_s - self.boot_unix_s)))
+
+    def send(self, t_unix_s: float, pitch_rad: float, yaw_rad: float) -> None:
+        """GIMBAL_DEVICE_ATTITUDE_STATUS for ``t_unix_s`` (and the heartbeat when due)."""
+        mono = time.monotonic()
+        for _ in self.transport.recv(mono):  # the detector's interval requests: not needed
+            pass
+        if mono >= self._next_heartbeat:
+            self._next_heartbeat = mono + 1.0
+            self.transport.send(self.codec.heartbeat(MAV_TYPE_GIMBAL, MAV_AUTOPILOT_INVALID,
+                                                     0, 0, 4), mono)
+        self.transport.send(self.codec.gimbal_device_attitude_status(
+            self.boot_ms(t_unix_s), pitch_rad, yaw_rad, FLAGS_EARTH_YAW), mono)
+        self.sent += 1
+
+    def close(self) -> None:
+        self.transport.close()
+
+
+class RenderFeed:
+    """Frames from the truth at ``rate_hz`` through the renderer, on Zenoh (module docstring).
+
+    Same counters as :class:`bench.sitl.camera.CameraFeed` (``frames``, ``published``,
+    ``stale``, ``errors``) so :mod:`bench.sitl.measure` reads either; ``render_s`` is the
+    render + encode CPU-time spent in this thread (s).
+    """
+
+    def __init__(self, world: World, truth: TruthStore, put: Callable[[bytes], None],
+                 gimbal: GimbalDevice, rate_hz: float, seed: int) -> None:
+        self.setup = render_setup(world)
+        cfg = self.setup.config
+        self.renderer = MarkerRenderer(self.setup.camera, self.setup.plates, cfg.dictionary,
+                                       np.random.default_rng(seed), noise_grey=cfg.noise_grey,
+                                       background=cfg.background)
+        self.landmarks_m = np.asarray(world.landmarks_m, dtype=np.float64)
+        self.fov_rad = math.radians(world.camera.fov_deg)
+        self.exposure_s = cfg.exposure_ms / 1000.0
+        self.truth, self.put, self.gimbal = truth, put, gimbal
+        self.period_s = 1.0 / rate_hz
+        self.frames: list[FrameRecord] = []
+        self.stale = self.published = self.errors = 0
+        self.render_s = 0.0
+        self._seq = 0
+        self._prev: tuple[float, FloatArray] | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="render", daemon=True)
+        self._thread.start()
+
+    def frame(self, now: float) -> bytes | None:
+        """Render the frame captured at ``now`` (UNIX s) and send the gimbal's attitude; None
+        without a fresh truth or an aim."""
+        truth = self.truth.latest()
+        if truth is None or now - truth.t_s > STALE_TRUTH_S:
+            self.stale += 1
+            return None
+        pos = capture_position(truth.position_m, truth.velocity_m_s, truth.t_s, now)
+        aim = aim_pose(pos, self.landmarks_m)
+        if aim is None:
+            return None
+        self.gimbal.send(now, aim.pitch_rad, aim.yaw_rad)
+        prev, self._prev = self._prev, (now, aim.r_ned_cam)
+        omega = angular_velocity(prev[1], aim.r_ned_cam, now - prev[0]) if prev else np.zeros(3)
+        c0 = time.process_time()
+        image = self.renderer.render(CameraPose(pos, aim.r_ned_cam, truth.velocity_m_s, omega),
+                                     self.exposure_s)
+        self._seq += 1
+        cfg = self.setup.config
+        payload = encode_image(image, now, seq=self._seq, encoding=cfg.encoding,
+                               jpeg_quality=cfg.jpeg_quality,
+                               q_ned_camera=quaternion_from_matrix(aim.r_ned_cam), position_m=pos)
+        self.render_s += time.process_time() - c0
+        axis = aim.r_ned_cam[:, 2]
+        inside = in_cone(aim.true_bearings, axis, self.fov_rad)
+        with self._lock:
+            self.frames.append(FrameRecord(now, fov_margin_deg(aim.true_bearings, self.fov_rad),
+                                           not bool(inside.all()), int(inside.sum())))
+        return payload
+
+    def _run(self) -> None:
+        next_t = time.time()
+        while not self._stop.is_set():
+            now = time.time()
+            if now >= next_t:
+                next_t = max(next_t + self.period_s, now)
+                try:
+                    payload = self.frame(now)
+                    if payload is not None:
+                        self.put(payload)
+                        self.published += 1
+                except Exception as exc:  # a Zenoh or socket hiccup costs one frame, not the run
+                    self.errors += 1
+                    if self.errors == 1:
+                        log.warning("render feed: %s", exc)
+            time.sleep(min(0.005, max(0.0, next_t - time.time())))
+
+    def frame_records(self) -> list[FrameRecord]:
+        """Every frame rendered so far."""
+        with self._lock:
+            return list(self.frames)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.gimbal.close()
+
+
+def write_camera_file(world: World, path: Path, *, bench_zenoh_port: int, detect_zenoh_port: int,
+                      gimbal_port: int, bearings_key: str, rate_hz: float) -> dict[str, Any]:
+    """The detector's camera file: the renderer's exact intrinsics and markers, frames from the
+    bench's Zenoh image key, the gimbal on ``udpin:127.0.0.1:gimbal_port``, bearings on
+    ``bearings_key``, listening on ``detect_zenoh_port`` (the companion connects there)."""
+    key = render_setup(world).config.image_key
+    cam = camera_file_for(world, source=f"zenoh:{key}",
+                          mavlink_url=f"udpin:127.0.0.1:{gimbal_port}",
+                          zenoh={"mode": "peer", "connect": [f"tcp/127.0.0.1:{bench_zenoh_port}"],
+                                 "listen": [f"tcp/127.0.0.1:{detect_zenoh_port}"],
+                                 "bearings_key": bearings_key})
+    cam["attitude"]["request_hz"] = float(rate_hz)
+    path.write_text(yaml.safe_dump(cam, sort_keys=False), encoding="utf-8")
+    return cam
+
+
+def proc_cpu_s(pid: int) -> float | None:
+    """User + system CPU time (s) of a live process from /proc (None if unreadable)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class DetectProcess:
+    """``python -m companion.cli detect CAMERA --json OUT`` in its own session, stderr to a file;
+    its Zenoh statuses (JSON) are kept by :meth:`on_status`."""
+
+    def __init__(self, camera_file: Path, json_path: Path, stderr_path: Path) -> None:
+        self.json_path = json_path
+        self._err = stderr_path.open("w")
+        self.started_mono = time.monotonic()
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "companion.cli", "detect", str(camera_file), "--json",
+             str(json_path)], cwd=REPO, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            stderr=self._err, start_new_session=True)
+        self._lock = threading.Lock()
+        self.statuses: list[tuple[float, dict[str, Any]]] = []
+        self.cpu_s: float | None = None
+        self.wall_s: float | None = None
+        self.exit_code: int | None = None
+        log.info("homing detect started (pid %d): %s", self.proc.pid, camera_file)
+
+    def on_status(self, payload: bytes) -> dict[str, Any]:
+        """A Zenoh decode hook: keep one status with its receive time."""
+        status: dict[str, Any] = json.loads(payload)
+        with self._lock:
+            self.statuses.append((time.time(), status))
+        return status
+
+    def latest(self) -> dict[str, Any] | None:
+        with self._lock:
+            return self.statuses[-1][1] if self.statuses else None
+
+    def wait_publishing(self, timeout_s: float) -> bool:
+        """Wait until the detector has published a frame with a detection (False on time-out
+        or exit)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and self.proc.poll() is None:
+            st = self.latest()
+            if st is not None and st.get("published", 0) > 0 and any(st.get("detections", {}).values()):
+                return True
+            time.sleep(0.1)
+        return False
+
+    def stop(self) -> int | None:
+        """CPU time read, then SIGINT (it writes its final status), SIGKILL after 6 s."""
+        if self.proc.poll() is None:
+            self.cpu_s = proc_cpu_s(self.proc.pid)
+            self.wall_s = time.monotonic() - self.started_mono
+            with contextlib.suppress(ProcessLookupError):
+                self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(6.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5.0)
+        self.exit_code = self.proc.returncode
+        self._err.close()
+        return self.exit_code
+
+    def summary(self, t0: float | None = None, t1: float | None = None) -> dict[str, Any]:
+        """The detector's figures: final status, CPU % of one core, the latency p50/p99 seen in
+        the statuses received between ``t0`` and ``t1`` (UNIX s; each covers 200 frames)."""
+        final: dict[str, Any] = {}
+        with contextlib.suppress(OSError, ValueError):
+            final = json.loads(self.json_path.read_text(encoding="utf-8"))
+        with self._lock:
+            window = [s for t, s in self.statuses
+                      if (t0 is None or t >= t0) and (t1 is None or t <= t1)]
+        lat = [s["latency_ms"] for s in window if isinstance(s.get("latency_ms"), dict)
+               and s["latency_ms"].get("p50") is not None]
+        out: dict[str, Any] = {
+            "exit": self.exit_code,
+            "cpu_percent": (round(100.0 * self.cpu_s / self.wall_s, 1)
+                            if self.cpu_s is not None and self.wall_s else None),
+            "frames": final.get("frames"), "published": final.get("published"),
+            "rejected": final.get("rejected"), "frames_skipped": final.get("frames_skipped"),
+            "latency_ms_final": final.get("latency_ms"),
+        }
+        if lat:
+            out["latency_ms_homing"] = {
+                "p50_median": round(float(np.median([x["p50"] for x in lat])), 1),
+                "p99_max": round(max(float(x["p99"]) for x in lat), 1),
+                "max": round(max(float(x["max"]) for x in lat), 1)}
+        return out
+
+
+def add_detect_endpoint(mission: dict[str, Any]) -> tuple[int, int]:
+    """Free loopback ports for the detector's Zenoh listener and its gimbal endpoint; the
+    mission (as written) is made to connect to the detector too. Returns (zenoh, gimbal)."""
+    import socket  # noqa: PLC0415
+
+    from sim.demo import free_port  # noqa: PLC0415
+
+    zen, gimbal = free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM)
+    mission["zenoh"] = {**mission["zenoh"],
+                        "connect": [*mission["zenoh"]["connect"], f"tcp/127.0.0.1:{zen}"]}
+    return zen, gimbal
+
+
+def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_zenoh_port: int,
+                       timeout_s: float = 40.0) -> RenderFeed:
+    """The frames, the gimbal and ``homing detect``, up before the companion starts: returns
+    once the detector has published a frame with a marker (SetupError after ``timeout_s``).
+    Every stop is registered on ``stack``."""
+    from bench.sitl.errors import SetupError  # noqa: PLC0415
+
+    args, world, files = run.args, run.world, run.files
+    out = Path(files["out"])
+    detect_zen, gimbal_port = args.detect_ports
+    zenoh = args.mission_in_force.zenoh
+    camera_file = out / "camera.yaml"
+    cam = write_camera_file(world, camera_file, bench_zenoh_port=bench_zenoh_port,
+                            detect_zenoh_port=detect_zen, gimbal_port=gimbal_port,
+                            bearings_key=zenoh.bearings_key, rate_hz=args.rate_hz)
+    files.update(camera_file=str(camera_file), detect_json=str(out / "detect.json"),
+                 detect_stderr=str(out / "detect.stderr.txt"))
+    detect = DetectProcess(camera_file, out / "detect.json", out / "detect.stderr.txt")
+    run.detect = detect
+    stack.callback(detect.stop)
+    bus.subscribe(cam["zenoh"].get("status_key", "homing/detect/status"), detect.on_status)
+    key = render_setup(world).config.image_key
+    feed = RenderFeed(world, run.truth, lambda payload: bus.put(key, payload),
+                      GimbalDevice(f"udpout:127.0.0.1:{gimbal_port}"), args.rate_hz, args.seed)
+    stack.callback(feed.close)
+    if not detect.wait_publishing(timeout_s):
+        raise SetupError(f"homing detect published no marker within {timeout_s:g} s "
+                         f"(exit {detect.proc.poll()}; see {files['detect_stderr']})")
+    st = detect.latest() or {}
+    log.info("homing detect up: %s frames, %s published, detections %s", st.get("frames"),
+             st.get("published"), st.get("detections"))
+    return feed
