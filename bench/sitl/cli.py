@@ -35,7 +35,7 @@ from bench.sitl.errors import SetupError
 from bench.sitl.flight import Phase, RunRecord, fly
 from bench.sitl.launch import FLAVOURS, SITL_DIR
 from bench.sitl.measure import measure, verdict
-from bench.sitl.render_camera import add_detect_endpoint
+from bench.sitl.render_camera import add_detect_endpoint, chain_summary
 from bench.sitl.report import print_summary, save_samples, write_json
 from bench.sitl.runs import TARGETS, RunRow, misses, row_from_summary, summary_line, table_lines
 from bench.sitl.scenario import DEFAULT_HOME, DEFAULT_START, build_mission_raw, build_scenario
@@ -257,8 +257,7 @@ def fly_once(args: argparse.Namespace, out_dir: Path, json_path: Path | None,
         phase("measure")
         summary, rec = measure(run)
         if run.detect is not None:
-            summary["detect"] = run.detect.summary(run.statuses.first(lambda s: s.state == "HOMING"),
-                                                   run.homing_end_s)
+            summary["detect"] = chain_summary(run)
             log.info("homing detect: %s", summary["detect"])
         why = verdict(summary, world.file.arrival_radius_m)
         if run.interrupted:

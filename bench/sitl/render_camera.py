@@ -147,7 +147,7 @@ class RenderFeed:
     """
 
     def __init__(self, world: World, truth: TruthStore, put: Callable[[bytes], None],
-                 gimbal: GimbalDevice, rate_hz: float, seed: int) -> None:
+                 gimbal: GimbalDevice, rate_hz: float, seed: int, *, start: bool = True) -> None:
         self.setup = render_setup(world)
         cfg = self.setup.config
         self.renderer = MarkerRenderer(self.setup.camera, self.setup.plates, cfg.dictionary,
@@ -166,7 +166,8 @@ class RenderFeed:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="render", daemon=True)
-        self._thread.start()
+        if start:  # False: the caller calls frame() itself (tests)
+            self._thread.start()
 
     def frame(self, now: float) -> bytes | None:
         """Render the frame captured at ``now`` (UNIX s) and send the gimbal's attitude; None
@@ -222,7 +223,8 @@ class RenderFeed:
 
     def close(self) -> None:
         self._stop.set()
-        self._thread.join(2.0)
+        if self._thread.is_alive():
+            self._thread.join(2.0)
         self.gimbal.close()
 
 
@@ -380,3 +382,13 @@ def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_ze
     log.info("homing detect up: %s frames, %s published, detections %s", st.get("frames"),
              st.get("published"), st.get("detections"))
     return feed
+
+
+def chain_summary(run: Any) -> dict[str, Any]:
+    """The detector's figures over the homing phase (:meth:`DetectProcess.summary`) and the
+    renderer's CPU per frame (render + encode, ms)."""
+    out = run.detect.summary(run.statuses.first(lambda s: s.state == "HOMING"), run.homing_end_s)
+    feed = run.camera
+    if isinstance(feed, RenderFeed) and feed.published:
+        out["render_ms_per_frame"] = round(1000.0 * feed.render_s / feed.published, 2)
+    return out

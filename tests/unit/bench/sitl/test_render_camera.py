@@ -1,0 +1,186 @@
+"""bench/sitl/render_camera.py: the rendered camera's pose from a truth sample, and the hand-off
+of a rendered frame and the simulated gimbal's MAVLink attitude to ``homing detect``'s own
+code (camera file, image decoding, attitude estimator, detection node), whose bearings must be
+the true ones. Expected values are computed here from the geometry, not by the bench."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from bench.sitl.cli import parse_args
+from bench.sitl.render_camera import (
+    FLAGS_EARTH_YAW,
+    GimbalDevice,
+    RenderFeed,
+    add_detect_endpoint,
+    aim_pose,
+    capture_position,
+    write_camera_file,
+)
+from bench.sitl.scenario import build_scenario
+from bench.sitl.truth import TruthNow
+from companion.detect.attitude import AttitudeEstimator, GimbalStatus
+from companion.detect.camera_file import load_camera
+from companion.detect.image_codec import decode_image
+from companion.detect.mavlink_attitude import AttitudeCodec
+from companion.detect.node import DetectNode
+from companion.protocol.bearing_codec import decode_bearings
+from sim.lockstep.world import World
+
+LANDMARKS = np.array([[6.0, 6.0, 0.0], [-6.0, 6.0, 0.0], [-6.0, -6.0, 0.0], [6.0, -6.0, 0.0]])
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def _world() -> World:
+    args = argparse.Namespace(world=None, landmark=[], home=None, start=None, fov_deg=None,
+                              rate_hz=30.0, noise_deg=0.0, dropout=0.0, latency_ms=0.0, seed=0,
+                              mission=None, autopilot="ardupilot", max_time_s=200.0,
+                              camera="render", marker_size_m=2.0)
+    return build_scenario(args)
+
+
+@pytest.mark.parametrize("position", [[9.0, -6.0, -16.0], [0.0, 0.0, -12.0], [-3.0, 4.0, -8.0]])
+def test_aim_pose_looks_along_the_mean_true_bearing_without_roll(position: list[float]) -> None:
+    p = np.array(position)
+    want_axis = _unit_rows(LANDMARKS - p).mean(axis=0)
+    want_axis /= np.linalg.norm(want_axis)
+    aim = aim_pose(p, LANDMARKS)
+    assert aim is not None
+    r = aim.r_ned_cam
+    np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-12)
+    assert np.linalg.det(r) == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(r[:, 2], want_axis, atol=1e-12)  # optical axis (camera +z)
+    assert abs(r[2, 0]) < 1e-12  # image x (right) is horizontal: no roll
+    assert r[2, 1] > 0  # image y (down) has a downward component: the image is upright
+    want_pitch = math.asin(-want_axis[2])
+    assert aim.pitch_rad == pytest.approx(want_pitch, abs=1e-12)
+    assert aim.yaw_rad == pytest.approx(math.atan2(want_axis[1], want_axis[0]), abs=1e-12)
+    np.testing.assert_allclose(aim.true_bearings, _unit_rows(LANDMARKS - p), atol=1e-12)
+
+
+def test_capture_position_extrapolates_the_truth_at_most_a_tenth_of_a_second() -> None:
+    p, v = np.array([1.0, 2.0, -10.0]), np.array([2.0, -1.0, 0.5])
+    np.testing.assert_allclose(capture_position(p, v, 100.0, 100.05), p + 0.05 * v)
+    np.testing.assert_allclose(capture_position(p, v, 100.0, 103.0), p + 0.1 * v)
+    np.testing.assert_allclose(capture_position(p, v, 100.0, 99.0), p)
+
+
+def test_add_detect_endpoint_keeps_the_bench_and_adds_the_detector() -> None:
+    mission: dict[str, Any] = {"zenoh": {"mode": "peer", "connect": ["tcp/127.0.0.1:7001"],
+                                         "listen": []}}
+    zen, gimbal = add_detect_endpoint(mission)
+    assert mission["zenoh"]["connect"] == ["tcp/127.0.0.1:7001", f"tcp/127.0.0.1:{zen}"]
+    assert zen != gimbal or zen > 0
+
+
+class _Truth:
+    def __init__(self, sample: TruthNow | None) -> None:
+        self.sample = sample
+
+    def latest(self) -> TruthNow | None:
+        return self.sample
+
+
+class _Wire:
+    """A transport that keeps what is sent."""
+
+    datagram = True
+
+    def __init__(self) -> None:
+        self.sent: list[tuple[float, bytes]] = []
+
+    def recv(self, now_s: float) -> list[bytes]:
+        return []
+
+    def send(self, data: bytes, now_s: float) -> None:
+        self.sent.append((time.time(), data))
+
+    def close(self) -> None:
+        pass
+
+
+def _detect_node(camera_file: Path) -> tuple[Any, Any, list[tuple[str, bytes]]]:
+    setup = load_camera(camera_file)
+    estimator = AttitudeEstimator(setup.attitude)
+    published: list[tuple[str, bytes]] = []
+    node = DetectNode(setup, None, lambda k, b: published.append((k, b)),  # type: ignore[arg-type]
+                      estimator, threading.Lock())
+    return node, estimator, published
+
+
+def _feed_attitude(estimator: Any, wire: _Wire) -> int:
+    codec = AttitudeCodec(255, 100)
+    n = 0
+    for received, data in wire.sent:
+        codec.receive_data(data, frame_boundary=True)
+        for event in codec.events():
+            if isinstance(event, GimbalStatus):
+                assert event.flags == FLAGS_EARTH_YAW
+                estimator.on_gimbal(event, received)
+                n += 1
+    return n
+
+
+@pytest.mark.parametrize("position", [[9.0, -6.0, -16.0], [0.5, -0.3, -12.2]])
+def test_rendered_frame_through_detect_gives_the_true_bearings(tmp_path: Path,
+                                                               position: list[float]) -> None:
+    world = _world()
+    cam_file = tmp_path / "camera.yaml"
+    write_camera_file(world, cam_file, bench_zenoh_port=7001, detect_zenoh_port=7002,
+                      gimbal_port=14999, bearings_key="homing/bearings", rate_hz=30.0)
+    node, estimator, published = _detect_node(cam_file)
+    wire = _Wire()
+    puts: list[bytes] = []
+    p = np.array(position)
+    now = time.time()
+    truth = _Truth(TruthNow(now, p, np.zeros(3)))
+    feed = RenderFeed(world, truth, puts.append, GimbalDevice("unused", wire),  # type: ignore[arg-type]
+                      30.0, 0, start=False)
+    payload = feed.frame(now)
+    feed.close()
+    assert payload is not None
+    assert _feed_attitude(estimator, wire) == 1
+    msg = decode_image(payload)
+    assert msg.stamp_s == pytest.approx(now, abs=1e-6)
+    out = node.handle(msg.image, msg.stamp_s)  # no q_truth: the attitude is the gimbal's
+    assert out is not None and published
+    frame = decode_bearings(out)
+    want = dict(zip(world.landmark_ids, _unit_rows(np.asarray(world.landmarks_m) - p), strict=True))
+    assert {d.landmark_id for d in frame.detections} == set(world.landmark_ids)
+    for d in frame.detections:
+        err_deg = math.degrees(math.acos(min(1.0, float(d.bearing_ned @ want[d.landmark_id]))))
+        # 2 m markers 12-25 m away at f = 240 px: the detector's error is a few hundredths of a
+        # degree (docs/detect.md); 0.2 deg is ten times that and a hundredth of any frame or
+        # sign mistake (which moves the bearings by tens of degrees).
+        assert err_deg < 0.2, (d.landmark_id, err_deg)
+    rec = feed.frame_records()[-1]
+    assert rec.detected == 4 and not rec.violation
+
+
+def test_stale_truth_renders_nothing() -> None:
+    world = _world()
+    wire = _Wire()
+    truth = _Truth(TruthNow(time.time() - 1.0, np.array([0.0, 0.0, -12.0]), np.zeros(3)))
+    feed = RenderFeed(world, truth, lambda b: None, GimbalDevice("unused", wire),  # type: ignore[arg-type]
+                      30.0, 0, start=False)
+    assert feed.frame(time.time()) is None
+    assert feed.stale == 1 and not wire.sent
+    feed.close()
+
+
+def test_camera_render_option_gives_the_scenario_its_markers(tmp_path: Path) -> None:
+    base = ["--autopilot", "ardupilot", "--out", str(tmp_path)]
+    rendered = build_scenario(parse_args([*base, "--camera", "render", "--marker-size-m", "3"]))
+    assert rendered.camera.render is not None and rendered.camera.render.marker_size_m == 3.0
+    assert build_scenario(parse_args(base)).camera.render is None
