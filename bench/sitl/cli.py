@@ -126,6 +126,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "it, through homing detect (docs/sitl.md)")
     g.add_argument("--marker-size-m", type=float, default=2.0,
                    help="--camera render: the markers' edge on the ground")
+    g.add_argument("--mount", choices=("gimbal", "body"), default="gimbal",
+                   help="--camera render: a gimbal aimed at the landmarks (played by the bench on "
+                        "MAVLink), or a camera fixed to the airframe looking down with the attitude "
+                        "from the autopilot's ATTITUDE (ArduCopter only)")
     c = p.add_argument_group("companion")
     c.add_argument("--mission", type=Path, default=None,
                    help="base mission (default configs/missions/default.yaml)")
@@ -168,6 +172,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
             p.error(f"--{key.replace('_', '-')} {url}: only loopback (127.0.0.1) endpoints are allowed")
     if args.runs is not None and (args.runs < 1 or not args.launch):
         p.error("--runs N needs N >= 1 and --launch (each run flies a fresh SITL)")
+    if args.mount == "body" and (args.camera != "render" or args.autopilot != "ardupilot"):
+        p.error("--mount body needs --camera render and --autopilot ardupilot")
     if args.rate_hz <= 0 or args.noise_deg < 0 or args.latency_ms < 0 or not 0 <= args.dropout < 1:
         p.error("--rate-hz must be > 0, --noise-deg and --latency-ms >= 0, --dropout in [0, 1)")
     return args

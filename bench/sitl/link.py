@@ -189,7 +189,8 @@ class AutopilotLink(_Reader):
                 self.lpn.append((now, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
         elif kind == "SIM_STATE" and self.truth is not None:
             self.truth.add(now, int(msg.lat_int), int(msg.lon_int), float(msg.alt),
-                           (float(msg.vn), float(msg.ve), float(msg.vd)))
+                           (float(msg.vn), float(msg.ve), float(msg.vd)),
+                           (float(msg.q1), float(msg.q2), float(msg.q3), float(msg.q4)))
         elif kind == "COMMAND_ACK":
             with self._cond:
                 self._acks.append((now, int(msg.command), int(msg.result)))
@@ -348,7 +349,8 @@ class Px4TruthLink(_Reader):
                 continue
             now = time.time()
             self.truth.add(now, int(msg.lat), int(msg.lon), msg.alt / 1000.0,
-                           (msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0))
+                           (msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0),
+                           tuple(float(c) for c in msg.attitude_quaternion))
             if self._asks < 3 and now - self._asked > 5.0:
                 # SET_MESSAGE_INTERVAL on the SIH link itself (the reply goes to our socket); asked
                 # three times, 5 s apart, in case PX4 was not listening yet (25 Hz is its default).

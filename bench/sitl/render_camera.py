@@ -50,9 +50,10 @@ from bench.sitl.truth import TruthStore
 from companion.core.control import gimbal_axis
 from companion.core.measurement import bearings_from, in_cone
 from companion.core.types import FloatArray
+from companion.detect.geometry import q_ned_camera_from_gimbal, quat_from_euler, quat_multiply
 from companion.detect.image_codec import encode_image
 from companion.io.mavlink_transport import Transport, open_transport
-from companion.protocol.bearing_codec import quaternion_from_matrix
+from companion.protocol.bearing_codec import quaternion_from_matrix, quaternion_matrix
 from companion.protocol.mavlink_codec import MavlinkCodec
 from sim.camera.image_node import angular_velocity, camera_file_for, camera_rotation, render_setup
 from sim.camera.render import CameraPose, MarkerRenderer
@@ -66,6 +67,10 @@ MAV_TYPE_GIMBAL = 26
 MAV_AUTOPILOT_INVALID = 8
 FLAGS_EARTH_YAW = 16 | 64  # GIMBAL_DEVICE_FLAGS_YAW_LOCK | _YAW_IN_EARTH_FRAME
 STALE_TRUTH_S = 0.5
+BODY_MOUNT_PITCH_DEG = -90.0
+"""``--mount body``: the camera bolted to the airframe looking straight down."""
+ARDUPILOT_ATTITUDE_URL = "tcp:127.0.0.1:5763"
+"""``--mount body``: the detector's own link to ArduCopter SITL (SERIAL2, MAVLink2 by default)."""
 
 
 @dataclass(frozen=True)
@@ -93,6 +98,15 @@ def aim_pose(position_m: FloatArray, landmarks_m: FloatArray) -> AimPose | None:
     pitch = math.asin(max(-1.0, min(1.0, -float(axis[2]))))
     yaw = math.atan2(float(axis[1]), float(axis[0]))
     return AimPose(pitch, yaw, camera_rotation(pitch, yaw), true_b)
+
+
+def body_mount_rotation(q_ned_body: FloatArray, q_body_mount: FloatArray) -> FloatArray:
+    """R_ned_cam of a camera fixed to the airframe: the body attitude [w, x, y, z] (FRD -> NED)
+    composed with the mount's (FRD angles, the camera looking along the mount's x axis), the
+    composition ``homing detect`` makes for ``mount: {frame: body}``."""
+    q = quat_multiply(np.asarray(q_ned_body, dtype=np.float64) / np.linalg.norm(q_ned_body),
+                      q_body_mount)
+    return quaternion_matrix(q_ned_camera_from_gimbal(q))
 
 
 def capture_position(position_m: FloatArray, velocity_m_s: FloatArray, truth_t_s: float,
@@ -147,7 +161,8 @@ class RenderFeed:
     """
 
     def __init__(self, world: World, truth: TruthStore, put: Callable[[bytes], None],
-                 gimbal: GimbalDevice, rate_hz: float, seed: int, *, start: bool = True) -> None:
+                 gimbal: GimbalDevice | None, rate_hz: float, seed: int, *, start: bool = True,
+                 mount: str = "gimbal") -> None:
         self.setup = render_setup(world)
         cfg = self.setup.config
         self.renderer = MarkerRenderer(self.setup.camera, self.setup.plates, cfg.dictionary,
@@ -158,6 +173,8 @@ class RenderFeed:
         self.exposure_s = cfg.exposure_ms / 1000.0
         self.truth, self.put, self.gimbal = truth, put, gimbal
         self.period_s = 1.0 / rate_hz
+        self.mount = mount
+        self.q_body_mount = quat_from_euler(0.0, math.radians(BODY_MOUNT_PITCH_DEG), 0.0)
         self.frames: list[FrameRecord] = []
         self.stale = self.published = self.errors = 0
         self.render_s = 0.0
@@ -180,7 +197,14 @@ class RenderFeed:
         aim = aim_pose(pos, self.landmarks_m)
         if aim is None:
             return None
-        self.gimbal.send(now, aim.pitch_rad, aim.yaw_rad)
+        if self.mount == "body":  # the airframe's true attitude, no gimbal
+            if truth.q_ned_body is None:
+                self.stale += 1
+                return None
+            aim = AimPose(math.nan, math.nan, body_mount_rotation(truth.q_ned_body, self.q_body_mount),
+                          aim.true_bearings)
+        elif self.gimbal is not None:
+            self.gimbal.send(now, aim.pitch_rad, aim.yaw_rad)
         prev, self._prev = self._prev, (now, aim.r_ned_cam)
         omega = angular_velocity(prev[1], aim.r_ned_cam, now - prev[0]) if prev else np.zeros(3)
         c0 = time.process_time()
@@ -225,21 +249,32 @@ class RenderFeed:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(2.0)
-        self.gimbal.close()
+        if self.gimbal is not None:
+            self.gimbal.close()
 
 
 def write_camera_file(world: World, path: Path, *, bench_zenoh_port: int, detect_zenoh_port: int,
-                      gimbal_port: int, bearings_key: str, rate_hz: float) -> dict[str, Any]:
+                      gimbal_port: int, bearings_key: str, rate_hz: float,
+                      mount: str = "gimbal") -> dict[str, Any]:
     """The detector's camera file: the renderer's exact intrinsics and markers, frames from the
-    bench's Zenoh image key, the gimbal on ``udpin:127.0.0.1:gimbal_port``, bearings on
-    ``bearings_key``, listening on ``detect_zenoh_port`` (the companion connects there)."""
+    bench's Zenoh image key, bearings on ``bearings_key``, listening on ``detect_zenoh_port``
+    (the companion connects there). The attitude: ``gimbal``, the bench's gimbal on
+    ``udpin:127.0.0.1:gimbal_port``; ``body``, a camera fixed to the airframe looking down,
+    composed with ATTITUDE from ArduCopter's SERIAL2 (:data:`ARDUPILOT_ATTITUDE_URL`)."""
     key = render_setup(world).config.image_key
+    body = mount == "body"
     cam = camera_file_for(world, source=f"zenoh:{key}",
-                          mavlink_url=f"udpin:127.0.0.1:{gimbal_port}",
+                          mavlink_url=ARDUPILOT_ATTITUDE_URL if body
+                          else f"udpin:127.0.0.1:{gimbal_port}",
                           zenoh={"mode": "peer", "connect": [f"tcp/127.0.0.1:{bench_zenoh_port}"],
                                  "listen": [f"tcp/127.0.0.1:{detect_zenoh_port}"],
-                                 "bearings_key": bearings_key})
-    cam["attitude"]["request_hz"] = float(rate_hz)
+                                 "bearings_key": bearings_key},
+                          attitude_source="mount" if body else "gimbal")
+    if body:
+        cam["mount"] = {"frame": "body", "roll_deg": 0.0, "pitch_deg": BODY_MOUNT_PITCH_DEG,
+                        "yaw_deg": 0.0}
+    else:
+        cam["attitude"]["request_hz"] = float(rate_hz)
     path.write_text(yaml.safe_dump(cam, sort_keys=False), encoding="utf-8")
     return cam
 
@@ -364,7 +399,8 @@ def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_ze
     camera_file = out / "camera.yaml"
     cam = write_camera_file(world, camera_file, bench_zenoh_port=bench_zenoh_port,
                             detect_zenoh_port=detect_zen, gimbal_port=gimbal_port,
-                            bearings_key=zenoh.bearings_key, rate_hz=args.rate_hz)
+                            bearings_key=zenoh.bearings_key, rate_hz=args.rate_hz,
+                            mount=args.mount)
     files.update(camera_file=str(camera_file), detect_json=str(out / "detect.json"),
                  detect_stderr=str(out / "detect.stderr.txt"))
     detect = DetectProcess(camera_file, out / "detect.json", out / "detect.stderr.txt")
@@ -372,8 +408,9 @@ def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_ze
     stack.callback(detect.stop)
     bus.subscribe(cam["zenoh"].get("status_key", "homing/detect/status"), detect.on_status)
     key = render_setup(world).config.image_key
-    feed = RenderFeed(world, run.truth, lambda payload: bus.put(key, payload),
-                      GimbalDevice(f"udpout:127.0.0.1:{gimbal_port}"), args.rate_hz, args.seed)
+    gimbal = GimbalDevice(f"udpout:127.0.0.1:{gimbal_port}") if args.mount == "gimbal" else None
+    feed = RenderFeed(world, run.truth, lambda payload: bus.put(key, payload), gimbal,
+                      args.rate_hz, args.seed, mount=args.mount)
     stack.callback(feed.close)
     if not detect.wait_publishing(timeout_s):
         raise SetupError(f"homing detect published no marker within {timeout_s:g} s "

@@ -80,11 +80,13 @@ def _ecef(lat: np.ndarray, lon: np.ndarray, h: np.ndarray) -> np.ndarray:
 
 @dataclass
 class TruthNow:
-    """One truth sample in NED: receive time (UNIX s), position (m) and velocity (m/s)."""
+    """One truth sample in NED: receive time (UNIX s), position (m) and velocity (m/s), and the
+    true attitude [w, x, y, z] (body FRD -> NED) when the simulator sent one."""
 
     t_s: float
     position_m: np.ndarray
     velocity_m_s: np.ndarray
+    q_ned_body: np.ndarray | None = None
 
 
 class TruthStore:
@@ -96,15 +98,18 @@ class TruthStore:
         self._t: list[float] = []
         self._geo: list[tuple[int, int, float]] = []
         self._vel: list[tuple[float, float, float]] = []
+        self._q_latest: tuple[float, ...] | None = None
         self.projection: Projection | None = None
 
     def add(self, t_s: float, lat_e7: int, lon_e7: int, alt_m: float,
-            vel: tuple[float, float, float]) -> None:
-        """One sample as the simulator sent it, received at ``t_s`` (UNIX s)."""
+            vel: tuple[float, float, float], q: tuple[float, ...] | None = None) -> None:
+        """One sample as the simulator sent it, received at ``t_s`` (UNIX s); ``q`` the true
+        attitude [w, x, y, z] (only the newest is kept)."""
         with self._lock:
             self._t.append(t_s)
             self._geo.append((lat_e7, lon_e7, alt_m))
             self._vel.append(vel)
+            self._q_latest = q
 
     @property
     def count(self) -> int:
@@ -133,8 +138,11 @@ class TruthStore:
         if got is None or self.projection is None:
             return None
         t, (lat, lon, alt), vel = got
+        with self._lock:
+            q = self._q_latest
         pos = self.projection.to_ned(np.array([lat]), np.array([lon]), np.array([alt]))[0]
-        return TruthNow(t, pos, np.asarray(vel, dtype=np.float64))
+        return TruthNow(t, pos, np.asarray(vel, dtype=np.float64),
+                        np.asarray(q, dtype=np.float64) if q is not None else None)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(t, positions NED, velocities NED) of every sample so far."""

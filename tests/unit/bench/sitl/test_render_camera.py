@@ -22,12 +22,13 @@ from bench.sitl.render_camera import (
     RenderFeed,
     add_detect_endpoint,
     aim_pose,
+    body_mount_rotation,
     capture_position,
     write_camera_file,
 )
 from bench.sitl.scenario import build_scenario
 from bench.sitl.truth import TruthNow
-from companion.detect.attitude import AttitudeEstimator, GimbalStatus
+from companion.detect.attitude import AttitudeEstimator, GimbalStatus, VehicleAttitude
 from companion.detect.camera_file import load_camera
 from companion.detect.image_codec import decode_image
 from companion.detect.mavlink_attitude import AttitudeCodec
@@ -184,3 +185,52 @@ def test_camera_render_option_gives_the_scenario_its_markers(tmp_path: Path) -> 
     rendered = build_scenario(parse_args([*base, "--camera", "render", "--marker-size-m", "3"]))
     assert rendered.camera.render is not None and rendered.camera.render.marker_size_m == 3.0
     assert build_scenario(parse_args(base)).camera.render is None
+
+
+def _q_yaw_pitch_roll(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """[w, x, y, z] of body FRD -> NED, ZYX Euler, written out here (not the bench's)."""
+    cy, sy, cp, sp = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+
+
+def test_body_mount_looks_down_with_image_right_along_the_body_right() -> None:
+    feed_mount = RenderFeed(_world(), _Truth(None), lambda b: None, None, 30.0, 0, start=False,
+                            mount="body")
+    for yaw in (0.0, math.radians(90.0), math.radians(-130.0)):
+        r = body_mount_rotation(_q_yaw_pitch_roll(yaw, 0.0, 0.0), feed_mount.q_body_mount)
+        np.testing.assert_allclose(r[:, 2], [0.0, 0.0, 1.0], atol=1e-12)  # optical axis down
+        np.testing.assert_allclose(r[:, 0], [-math.sin(yaw), math.cos(yaw), 0.0], atol=1e-12)
+        np.testing.assert_allclose(r[:, 1], [-math.cos(yaw), -math.sin(yaw), 0.0], atol=1e-12)
+    # Nose down 10 deg: the axis swings 10 deg backward (toward -forward).
+    r = body_mount_rotation(_q_yaw_pitch_roll(0.0, math.radians(-10.0), 0.0), feed_mount.q_body_mount)
+    np.testing.assert_allclose(r[:, 2], [-math.sin(math.radians(10.0)), 0.0,
+                                         math.cos(math.radians(10.0))], atol=1e-12)
+
+
+def test_body_mount_frame_through_detect_with_the_autopilot_attitude(tmp_path: Path) -> None:
+    world = _world()
+    cam_file = tmp_path / "camera.yaml"
+    cam = write_camera_file(world, cam_file, bench_zenoh_port=7001, detect_zenoh_port=7002,
+                            gimbal_port=14999, bearings_key="homing/bearings", rate_hz=30.0,
+                            mount="body")
+    assert cam["attitude"]["source"] == "mount" and cam["mount"]["frame"] == "body"
+    node, estimator, _ = _detect_node(cam_file)
+    p = np.array([1.0, -0.5, -12.0])
+    q = _q_yaw_pitch_roll(math.radians(-7.0), math.radians(2.0), math.radians(-1.5))
+    now = time.time()
+    feed = RenderFeed(world, _Truth(TruthNow(now, p, np.zeros(3), q)), lambda b: None, None,
+                      30.0, 0, start=False, mount="body")
+    payload = feed.frame(now)
+    assert payload is not None
+    estimator.on_vehicle(VehicleAttitude(boot_s=100.0, q_ned_body=q), now)
+    msg = decode_image(payload)
+    out = node.handle(msg.image, msg.stamp_s)
+    assert out is not None
+    frame = decode_bearings(out)
+    want = dict(zip(world.landmark_ids, _unit_rows(np.asarray(world.landmarks_m) - p), strict=True))
+    assert {d.landmark_id for d in frame.detections} == set(world.landmark_ids)
+    for d in frame.detections:
+        err_deg = math.degrees(math.acos(min(1.0, float(d.bearing_ned @ want[d.landmark_id]))))
+        assert err_deg < 0.2, (d.landmark_id, err_deg)
