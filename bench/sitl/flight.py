@@ -24,11 +24,12 @@ import numpy as np
 
 from bench.sitl.camera import CameraFeed, world_camera
 from bench.sitl.companion import CompanionProcess, StatusLog
+from bench.sitl.detect_process import DetectProcess
 from bench.sitl.errors import SetupError
 from bench.sitl.launch import Sitl, renice, unique_dir
 from bench.sitl.link import AutopilotLink, Px4TruthLink
 from bench.sitl.pilot import ArduPilotPilot, Pilot, Px4Pilot
-from bench.sitl.render_camera import DetectProcess, RenderFeed, start_render_chain
+from bench.sitl.render_camera import RenderFeed, start_render_chain
 from bench.sitl.truth import TruthStore
 from companion.config import ZenohConfig
 from companion.errors import ConfigError

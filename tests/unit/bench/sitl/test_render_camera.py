@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from bench.sitl.cli import parse_args
+from bench.sitl.detect_process import latency_over
 from bench.sitl.render_camera import (
     FLAGS_EARTH_YAW,
     GimbalDevice,
@@ -234,3 +235,15 @@ def test_body_mount_frame_through_detect_with_the_autopilot_attitude(tmp_path: P
     for d in frame.detections:
         err_deg = math.degrees(math.acos(min(1.0, float(d.bearing_ned @ want[d.landmark_id]))))
         assert err_deg < 0.2, (d.landmark_id, err_deg)
+
+
+def test_latency_over_takes_only_the_statuses_of_the_window() -> None:
+    def st(p50: float | None, p99: float, mx: float) -> dict[str, Any]:
+        return {"latency_ms": {"p50": p50, "p99": p99, "max": mx}}
+
+    statuses = [(9.0, st(500.0, 900.0, 990.0)),  # before homing: left out
+                (10.0, st(10.0, 30.0, 40.0)), (11.0, st(20.0, 60.0, 70.0)),
+                (12.0, st(30.0, 50.0, 80.0)), (12.5, st(None, 0.0, 0.0)),  # no frame yet
+                (13.0, {"frames": 0}), (20.0, st(700.0, 800.0, 900.0))]  # after the end
+    assert latency_over(statuses, 10.0, 13.0) == {"p50_median": 20.0, "p99_max": 60.0, "max": 80.0}
+    assert latency_over(statuses, 14.0, 15.0) is None
