@@ -35,6 +35,7 @@ from bench.sitl.errors import SetupError
 from bench.sitl.flight import Phase, RunRecord, fly
 from bench.sitl.launch import FLAVOURS, SITL_DIR
 from bench.sitl.measure import measure, verdict
+from bench.sitl.render_camera import add_detect_endpoint, chain_summary
 from bench.sitl.report import print_summary, save_samples, write_json
 from bench.sitl.runs import TARGETS, RunRow, misses, row_from_summary, summary_line, table_lines
 from bench.sitl.scenario import DEFAULT_HOME, DEFAULT_START, build_mission_raw, build_scenario
@@ -120,6 +121,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     g.add_argument("--latency-ms", type=float, default=0.0, help="capture -> publish delay")
     g.add_argument("--dropout", type=float, default=0.0, help="probability a landmark is missed")
     g.add_argument("--seed", type=int, default=0, help="camera noise seed")
+    g.add_argument("--camera", choices=("truth", "render"), default="truth",
+                   help="truth: bearings computed from the SITL's truth; render: frames rendered from "
+                        "it, through homing detect (docs/sitl.md)")
+    g.add_argument("--marker-size-m", type=float, default=2.0,
+                   help="--camera render: the markers' edge on the ground")
+    g.add_argument("--mount", choices=("gimbal", "body"), default="gimbal",
+                   help="--camera render: a gimbal aimed at the landmarks (played by the bench on "
+                        "MAVLink), or a camera fixed to the airframe looking down with the attitude "
+                        "from the autopilot's ATTITUDE (ArduCopter only)")
     c = p.add_argument_group("companion")
     c.add_argument("--mission", type=Path, default=None,
                    help="base mission (default configs/missions/default.yaml)")
@@ -162,6 +172,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
             p.error(f"--{key.replace('_', '-')} {url}: only loopback (127.0.0.1) endpoints are allowed")
     if args.runs is not None and (args.runs < 1 or not args.launch):
         p.error("--runs N needs N >= 1 and --launch (each run flies a fresh SITL)")
+    if args.mount == "body" and (args.camera != "render" or args.autopilot != "ardupilot"):
+        p.error("--mount body needs --camera render and --autopilot ardupilot")
     if args.rate_hz <= 0 or args.noise_deg < 0 or args.latency_ms < 0 or not 0 <= args.dropout < 1:
         p.error("--rate-hz must be > 0, --noise-deg and --latency-ms >= 0, --dropout in [0, 1)")
     return args
@@ -215,6 +227,8 @@ def fly_once(args: argparse.Namespace, out_dir: Path, json_path: Path | None,
         world = build_scenario(args)
         zenoh_port = free_port(socket.SOCK_STREAM)
         mission = build_mission_raw(args, world, zenoh_port)
+        if args.camera == "render":
+            args.detect_ports = add_detect_endpoint(mission)
     except (ConfigError, ValueError, OSError) as exc:
         print(f"sitl_flight: {exc}", file=sys.stderr)
         return 2, {}
@@ -248,6 +262,9 @@ def fly_once(args: argparse.Namespace, out_dir: Path, json_path: Path | None,
         # Everything is stopped and closed here; the records stay.
         phase("measure")
         summary, rec = measure(run)
+        if run.detect is not None:
+            summary["detect"] = chain_summary(run)
+            log.info("homing detect: %s", summary["detect"])
         why = verdict(summary, world.file.arrival_radius_m)
         if run.interrupted:
             why.append("interrupted")
