@@ -326,7 +326,8 @@ def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_ze
 def chain_summary(run: Any) -> dict[str, Any]:
     """The detector's figures over the homing phase (:meth:`DetectProcess.summary`) and the
     renderer's CPU per frame (render + encode, ms)."""
-    out = run.detect.summary(run.statuses.first(lambda s: s.state == "HOMING"), run.homing_end_s)
+    out: dict[str, Any] = run.detect.summary(run.statuses.first(lambda s: s.state == "HOMING"),
+                                             run.homing_end_s)
     feed = run.camera
     if isinstance(feed, RenderFeed) and feed.published:
         out["render_ms_per_frame"] = round(1000.0 * feed.render_s / feed.published, 2)
