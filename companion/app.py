@@ -151,14 +151,21 @@ class Companion:
         Waits (only while confirming the hand-over; the loop itself waits on the bearings).
     flight_log
         The flight log (``--log``: companion.logs), or none.
+    repeat
+        Home again after each hand-over when the pilot takes the vehicle back
+        (:meth:`companion.core.supervisor.Supervisor.rearm`).
     """
 
     def __init__(self, mission: Mission, link: LinkLike, bus: BearingsIn, *,
                  mono: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep,
                  wall: Callable[[], float] = time.time,
-                 flight_log: LogSink | None = None) -> None:
+                 flight_log: LogSink | None = None, repeat: bool = False) -> None:
         self.mission = mission
+        self.repeat = repeat
+        """``homing fly --repeat``: after a hand-over, re-arm and home on the next take-back."""
+        self.arrivals = 0
+        self.ticks = 0
         self.link = link
         self.bus = bus
         self.mono = mono
@@ -299,6 +306,7 @@ class Companion:
         if d.changed:
             if d.state is State.ARRIVED:
                 self.declared = True
+                self.arrivals += 1
             self.log.event("state", t=unix, **{"from": before.value}, to=d.state.value,
                            reason=d.reason)
             log.info("%s -> %s (%s)", before.value, d.state.value, d.reason)
@@ -319,6 +327,7 @@ class Companion:
             self.log.event("overrun", t=unix, loop_ms=took_ms)
             log.warning("control step took %.1f ms (period %.1f ms)", took_ms, self.period_s * 1e3)
         self._log_tick(unix, hs, d, velocity, new_frame, took_ms)
+        self.ticks += 1
         self.last_step, self.last_decision = hs, d
         return d
 
@@ -438,6 +447,7 @@ class Companion:
                    "mavlink_rejected": self.link.frames_rejected,
                    "mavlink_bytes_discarded": self.link.bytes_discarded,
                    "gated_out": self.tracker.gated_out, "declared": self.declared,
+                   "arrivals": self.arrivals,
                    "send_errors": self.send_errors, "frames_stale": self.stamps.stale,
                    "frames_future": self.stamps.future, "clock_steps": self.stamps.steps,
                    "landmarks": self.landmark_watch.status(), **self._safety_status()}))
@@ -546,13 +556,28 @@ class Companion:
                 if d.finished:
                     if d.handover:
                         self.confirm_handover(d.handover)
+                    if self.repeat and d.state is State.DONE and not self.stop_requested.is_set():
+                        self._rearm()
+                        next_tick = self.mono()
+                        continue
                     return 0 if d.state is State.DONE else 1
         finally:
             if d is None or d.action is Action.ACCEL:
                 # Never end on an acceleration (CONTRACT 6): leave a stop behind.
                 for _ in range(3):
                     self._guarded("stop setpoint", self.link.send_stop, self.mono())
-            self.log.event("stop", t=self.wall(), state=self.supervisor.state.value)
+            self.log.event("stop", t=self.wall(), state=self.supervisor.state.value,
+                           ticks=self.ticks)
+
+    def _rearm(self) -> None:
+        """``--repeat``: DONE -> WAIT_MODE, told like any state change (log, stderr, pilot)."""
+        d = self.supervisor.rearm(self.mono())
+        self.log.event("state", t=self.wall(), **{"from": State.DONE.value}, to=d.state.value,
+                       reason=d.reason)
+        log.info("%s -> %s (%s)", State.DONE.value, d.state.value, d.reason)
+        text = d.statustext
+        if text:
+            self._guarded("STATUSTEXT", lambda: self.link.send_statustext(text), self.mono())
 
 
 def _endpoints(mode: str, connect: list[str], listen: list[str]) -> str:
@@ -563,9 +588,10 @@ def _endpoints(mode: str, connect: list[str], listen: list[str]) -> str:
 
 
 def fly(mission: Mission, log_path: Path | list[Path] | None = None,
-        tlog_path: Path | None = None) -> int:
+        tlog_path: Path | None = None, repeat: bool = False) -> int:
     """Open the real link and bus, install signal handlers, run, close everything.
-    ``log_path``: the flight log(s) (companion.logs); ``tlog_path``: the MAVLink tlog."""
+    ``log_path``: the flight log(s) (companion.logs); ``tlog_path``: the MAVLink tlog;
+    ``repeat``: ``homing fly --repeat`` (home again after each hand-over)."""
     import signal  # noqa: PLC0415
 
     from companion.io.mavlink_link import MavlinkLink  # noqa: PLC0415
@@ -576,7 +602,7 @@ def fly(mission: Mission, log_path: Path | list[Path] | None = None,
     link = MavlinkLink(mission.mavlink, transport=open_tlog_transport(mission.mavlink.url, tlog_path))
     try:
         with ZenohBus(mission.zenoh) as bus:
-            app = Companion(mission, link, bus, flight_log=flight_log)
+            app = Companion(mission, link, bus, flight_log=flight_log, repeat=repeat)
             z = mission.zenoh
             log.info("%s: %d landmarks (%s); autopilot (%s) on %s; bearings on %s, %s",
                      mission.source, len(mission.landmark_ids), " ".join(mission.landmark_ids),

@@ -80,6 +80,10 @@ def _add_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     add_set_flag(p, "mission")
     p.add_argument("--quiet", action="store_true",
                    help="only warnings on stderr (no waiting messages, no status line)")
+    p.add_argument("--repeat", action="store_true",
+                   help="keep running after the hand-over: once the autopilot has left "
+                   "GUIDED (OFFBOARD) and the pilot selects it again, home again (any number "
+                   "of times, until a signal or an abort)")
     p.set_defaults(func=cmd_fly)
 
 
@@ -114,7 +118,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         if values is not None:
             sets.append(Override(key, list(values), " ".join(f"{flag} {v}" for v in values)))
     mission = validated(lambda r: build_mission(r, str(path)), raw, str(path), sets)
-    return fly(mission, args.log, tlog_path=args.tlog)
+    return fly(mission, args.log, tlog_path=args.tlog, repeat=args.repeat)
 
 
 def _config_path(path: Path) -> Path:

@@ -25,6 +25,12 @@ STATUSTEXT for the pilot on every change ("homing: HOLD, bearings lost").
 
 The companion never switches the mode back to GUIDED / OFFBOARD: the pilot
 owns the mode; leaving it stops commanding within one control period.
+
+Repeat (``homing fly --repeat``): :meth:`Supervisor.rearm` takes a DONE
+supervisor back to WAIT_MODE, waiting for a take-back: the homing starts again
+only once the autopilot has been seen out of GUIDED / OFFBOARD (the hand-over's
+Hold or Land, a pilot's mode, a reboot) and then back in it, so a hand-over the
+autopilot did not take does not start a second homing at once.
 """
 
 from __future__ import annotations
@@ -162,9 +168,9 @@ RULES: tuple[Rule, ...] = (
     Rule(FLYING, lambda s, i: not i.mode_ok, State.WAIT_MODE, "pilot left the mode"),
     Rule(frozenset({State.WAIT_LINK}), lambda s, i: i.link_ok, State.WAIT_MODE, "autopilot seen"),
     Rule(frozenset({State.WAIT_MODE}), lambda s, i: i.mode_ok and i.armed and i.bearings_fresh
-         and i.field_ok and i.velocity_ok, State.HOMING, "homing"),
-    Rule(frozenset({State.WAIT_MODE}), lambda s, i: i.mode_ok and i.armed, State.HOLD,
-         "in mode, no bearings"),
+         and i.field_ok and i.velocity_ok and not s.awaiting_takeback, State.HOMING, "homing"),
+    Rule(frozenset({State.WAIT_MODE}), lambda s, i: i.mode_ok and i.armed
+         and not s.awaiting_takeback, State.HOLD, "in mode, no bearings"),
     Rule(frozenset({State.HOMING}), lambda s, i: i.arrived, State.ARRIVED, "arrived"),
     Rule(frozenset({State.HOMING}), lambda s, i: not i.bearings_fresh, State.HOLD,
          "bearings lost"),
@@ -198,9 +204,23 @@ class Supervisor:
         self.then = then
         self.state = State.WAIT_LINK
         self.entered_s = start_s
+        self.awaiting_takeback: bool = False
+        """After :meth:`rearm`: the autopilot has not yet been seen out of the control mode."""
+
+    def rearm(self, t_s: float) -> Decision:
+        """DONE (after arrival) -> WAIT_MODE: home again on the pilot's next take-back (the
+        mode left, then GUIDED / OFFBOARD again). Only from DONE; the changed decision to log."""
+        if self.state is not State.DONE:
+            raise ValueError(f"rearm from {self.state.value}: only a finished flight re-arms")
+        self.state = State.WAIT_MODE
+        self.entered_s = t_s
+        self.awaiting_takeback = True
+        return Decision(self.state, self._action(), True, "re-armed, waiting for the take-back")
 
     def step(self, inputs: Inputs) -> Decision:
         """Apply the first matching rule, then say what to send this tick."""
+        if self.awaiting_takeback and not (inputs.link_ok and inputs.mode_ok):
+            self.awaiting_takeback = False  # out of the mode (or rebooting): a take-back next
         for rule in RULES:
             if self.state in rule.sources and rule.when(self, inputs):
                 # The stop after arrival is done: hand over per arrival.then (once).

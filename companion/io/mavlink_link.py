@@ -11,7 +11,9 @@ needs to see). ``poll`` reads every pending datagram, decodes events, and:
 - tracks the autopilot's HEARTBEAT: flavour, mode name, armed, last seen;
 - asks for LOCAL_POSITION_NED at 25 Hz (MAV_CMD_SET_MESSAGE_INTERVAL) when
   the autopilot appears, again when velocity goes stale, and after the
-  autopilot comes back from silence (it may have rebooted and forgotten);
+  autopilot comes back from silence (it may have rebooted and forgotten) or
+  its boot time (LOCAL_POSITION_NED ``time_boot_ms``) goes back by more than
+  ``REBOOT_BACKSTEP_S``: it rebooted, however short the gap (``reboots``);
 - keeps the latest velocity with its receive time (never a position: the
   codec drops LOCAL_POSITION_NED's x, y, z);
 - keeps the latest GIMBAL_DEVICE_ATTITUDE_STATUS (``gimbal_attitude``);
@@ -54,6 +56,8 @@ VELOCITY_INTERVAL_S = 0.04  # 25 Hz, above the 20 Hz the contract asks for
 VELOCITY_STALE_S = 0.5
 REQUEST_RETRY_S = 1.0
 AUTOPILOT_LOST_S = 3.0
+REBOOT_BACKSTEP_S = 1.0
+"""The autopilot's boot time going back by more than this: it rebooted."""
 GIMBAL_ACK_TIMEOUT_S = 2.0
 PX4_PRESTREAM_S = 1.2
 
@@ -129,6 +133,9 @@ class MavlinkLink:
         self.gimbal_attitude: ev.GimbalAttitude | None = None
         self._flavour_warned = False
         self._now_s = 0.0
+        self._boot_s = -math.inf
+        self.reboots = 0
+        """Autopilot reboots seen (its boot time went back)."""
 
     @property
     def target_system(self) -> int:
@@ -177,6 +184,13 @@ class MavlinkLink:
             if self.status is None or event.system_id == self.status.system_id:
                 self._velocity = event.velocity_ned_m_s
                 self._velocity_at_s = now_s
+                if event.stamp_s < self._boot_s - REBOOT_BACKSTEP_S:
+                    self.reboots += 1
+                    log.warning("the autopilot rebooted (its boot time went back from %.1f s "
+                                "to %.1f s): asking for the velocity stream again",
+                                self._boot_s, event.stamp_s)
+                    self._request_streams(now_s)
+                self._boot_s = event.stamp_s
         elif isinstance(event, ev.GimbalAttitude):
             self.gimbal_attitude = event
         elif isinstance(event, ev.CommandAck):

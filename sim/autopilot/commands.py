@@ -60,6 +60,9 @@ class Autopilot(Protocol):
     def t_s(self) -> float: ...
 
     @property
+    def ekf_ready(self) -> bool: ...
+
+    @property
     def params(self) -> ReadyParams: ...
 
     def request_mode(self, name: str) -> None: ...
@@ -148,7 +151,7 @@ def _arm(ap: Autopilot, param1: float, param2: float) -> int:
     if param1 == 1.0:
         if ap.armed:
             return RESULT_ACCEPTED
-        if ap.t_s < ap.params.ekf_ready_s and not force:
+        if not ap.ekf_ready and not force:
             ap.status_text(mav.MAV_SEVERITY_CRITICAL, "PreArm: EKF3 still initialising")
             return RESULT_FAILED
         if ap.mode in NOT_ARMABLE and not force:
@@ -194,5 +197,10 @@ def set_mode_by_number(ap: Autopilot, base_mode: int, custom_mode: int) -> int:
         # PX4 commander: offboard mode needs a live setpoint stream before the switch.
         ap.status_text(mav.MAV_SEVERITY_CRITICAL, "Switching to Offboard is not available")
         return RESULT_TEMPORARILY_REJECTED
+    if ap.flavour == "ardupilot" and name == "GUIDED" and ap.armed and not ap.ekf_ready:
+        # ArduCopter mode.cpp set_mode: ModeGuided::init fails without a position estimate
+        # (copter.position_ok()) while armed; the EKF starts over after a reboot.
+        ap.status_text(mav.MAV_SEVERITY_WARNING, "Flight mode change failed")
+        return RESULT_FAILED
     ap.request_mode(name)
     return RESULT_ACCEPTED

@@ -61,7 +61,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from companion.protocol import mavlink_events as ev
 from companion.protocol.mavlink_codec import MavlinkCodec, SigningConfig
-from sim.autopilot import commands
+from sim.autopilot import commands, reboot
 from sim.autopilot.gimbal import Gimbal
 from sim.autopilot.guidance import Target, control, interpret_setpoint, tilt_from_accel, update_heading
 from sim.autopilot.streams import DEFAULT_INTERVALS_S, PX4_INTERVALS_S, StreamTable
@@ -184,6 +184,10 @@ class MockAutopilot:
         self.stream_started_s: float | None = None
         self.last_setpoint_s: float | None = None
         self.counters = Counters()
+        self.signing_key = signing_key
+        self.boot_s = 0.0
+        """Simulated time of the last boot (0, or the end of a ``reboot`` fault)."""
+        self.reboots = 0
         signing = (SigningConfig(signing_key, start_unix_s) if signing_key is not None else None)
         defaults = PX4_INTERVALS_S if self.flavour == "px4" else DEFAULT_INTERVALS_S
         self.links = [
@@ -199,7 +203,14 @@ class MockAutopilot:
 
     @property
     def time_boot_ms(self) -> int:
-        return int(self.t_s * 1000.0)
+        return int((self.t_s - self.boot_s) * 1000.0)
+
+    @property
+    def ekf_ready(self) -> bool:
+        """The estimator has a position: ``autopilot.ekf_ready_s`` after the last boot."""
+        if self.reboots == 0 and self.world.file.start_airborne:
+            return True  # a vehicle that starts in the air has long had its position
+        return self.t_s - self.boot_s >= self.params.ekf_ready_s
 
     @property
     def custom_mode(self) -> int:
@@ -221,6 +232,8 @@ class MockAutopilot:
         ``frame_boundary``: ``data`` is one whole datagram (see ``MavlinkCodec.receive_data``).
         """
         ep = self.links[link]
+        if reboot.rebooting(self):
+            return  # a board that is booting reads nothing
         if self.link_cut():
             ep.dropped_link_cut += 1
             return
@@ -304,6 +317,8 @@ class MockAutopilot:
 
     def _faults(self) -> None:
         for idx, fault in enumerate(self.world.file.faults):
+            if fault.kind in ("reboot", "reposition"):
+                reboot.apply(self, idx, fault)
             if fault.kind != "mode":
                 continue
             active = fault.at_s <= self.t_s < fault.at_s + fault.duration_s
@@ -408,14 +423,14 @@ class MockAutopilot:
     @property
     def home_valid(self) -> bool:
         """Home is known once the EKF has a position (pre-arm checks pass) or the vehicle is armed."""
-        return self.armed or self.t_s >= self.params.ekf_ready_s
+        return self.armed or self.ekf_ready
 
     @property
     def armable(self) -> bool:
         """SYS_STATUS MAV_SYS_STATUS_PREARM_CHECK healthy: ArduPilot ``GCS.cpp`` "healthy if armed
         or checks are passing"; PX4 ``SYS_STATUS.hpp`` when arming is possible in the current
         mode. The mock's checks are those of command 400 (:mod:`sim.autopilot.commands`)."""
-        return self.armed or (self.t_s >= self.params.ekf_ready_s
+        return self.armed or (self.ekf_ready
                               and self.mode not in commands.NOT_ARMABLE)
 
     def message_frame(self, codec: MavlinkCodec, msg_id: int) -> bytes | None:
@@ -498,7 +513,7 @@ class MockAutopilot:
     def drain(self) -> list[list[bytes]]:
         """Frames to send, one list per link (empty while a ``link_cut`` fault is active)."""
         out = []
-        cut = self.link_cut()
+        cut = self.link_cut() or reboot.rebooting(self)
         for ep in self.links:
             out.append([] if cut else ep.outbox)
             ep.outbox = []

@@ -15,8 +15,11 @@ The Zenoh session listens / connects on the world's ``zenoh`` endpoints
 ``zenoh.tls`` / ``zenoh.auth`` when given (docs/security.md).
 
 World faults handled here (``faults`` in the world file, times in simulated s):
-``camera_off`` (no frame captured during the window) and ``occlude``
-(``landmark`` never detected during the window).
+``camera_off`` (no frame captured during the window), ``occlude``
+(``landmark`` never detected during the window) and ``zenoh_restart`` (the node's Zenoh
+session closed at ``at_s`` and a new one opened on the same endpoints ``duration_s`` later,
+as when the camera pipeline restarts; frames captured meanwhile are dropped: there is no
+session to publish them).
 """
 
 from __future__ import annotations
@@ -108,7 +111,8 @@ class CameraNode:
         self.period_s = 1.0 / self.camera.params.rate_hz
         self.latency_s = self.camera.params.latency_s
         self.frame_kind: FrameKind = frame_kind
-        self.faults = tuple(f for f in world.file.faults if f.kind in ("camera_off", "occlude"))
+        self.faults = tuple(f for f in world.file.faults
+                            if f.kind in ("camera_off", "occlude", "zenoh_restart"))
         self.bearings_key = world.mission.zenoh.bearings_key
         self.captured = 0
         """Frames captured so far."""
@@ -117,6 +121,12 @@ class CameraNode:
         self._pending: deque[tuple[float, bytes]] = deque(maxlen=MAX_PENDING)
         self._next_capture_s: float | None = None
         self._bus: ZenohBus | None = None
+        self._config: ZenohConfig | None = None
+        self.restarts = tuple(f for f in world.file.faults if f.kind == "zenoh_restart")
+        self.sessions_opened = 0
+        """Zenoh sessions this node opened (1, plus one per ``zenoh_restart``)."""
+        self.dropped_closed = 0
+        """Payloads dropped while the session was closed by a ``zenoh_restart``."""
         if publish is None:
             cfg = ZenohConfig(
                 mode="peer",
@@ -127,12 +137,16 @@ class CameraNode:
                 tls=world.file.zenoh.tls,
                 auth=world.file.zenoh.auth,
             )
+            self._config = cfg
             self._bus = ZenohBus(cfg, subscribe_bearings=False)
-            bus = self._bus
+            self.sessions_opened = 1
             key = self.bearings_key
 
             def publish(payload: bytes) -> None:
-                bus.put(key, payload)
+                if self._bus is None:
+                    self.dropped_closed += 1
+                    return
+                self._bus.put(key, payload)
 
         self._publish = publish
 
@@ -145,6 +159,7 @@ class CameraNode:
     def __call__(self, truth: SimTruth) -> None:
         """One physics step: deliver the frames now due, capture if a frame is due."""
         t = truth.t_s
+        self._restart(t)
         while self._pending and self._pending[0][0] <= t + 1e-9:
             self._publish(self._pending.popleft()[1])
             self.published += 1
@@ -168,6 +183,18 @@ class CameraNode:
             self.published += 1
         else:
             self._pending.append((t + self.latency_s, payload))
+
+    def _restart(self, t_s: float) -> None:
+        """``zenoh_restart``: the session closed during the window, a new one after it."""
+        if self._config is None or not self.restarts:
+            return
+        down = bool(self._active("zenoh_restart", t_s))
+        if down and self._bus is not None:
+            self._bus.close()
+            self._bus = None
+        elif not down and self._bus is None:
+            self._bus = ZenohBus(self._config, subscribe_bearings=False)
+            self.sessions_opened += 1
 
     def close(self) -> None:
         """Drop frames in flight and close the Zenoh session if this node opened it."""

@@ -140,14 +140,22 @@ class Fault(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
     kind: ``camera_off`` (no frames), ``occlude`` (``landmark`` not detected),
     ``link_cut`` (MAVLink datagrams dropped both ways), ``mode`` (the pilot
-    switches to ``mode`` and back to GUIDED/OFFBOARD after ``duration_s``).
+    switches to ``mode`` and back to GUIDED/OFFBOARD after ``duration_s``),
+    ``reboot`` (the autopilot restarts: silent for ``duration_s``, then back with its
+    sequence numbers, boot time, message intervals and mode reset, the estimator not ready
+    for ``autopilot.ekf_ready_s``; sim.autopilot.reboot), ``zenoh_restart`` (the camera
+    simulator's Zenoh session closed for ``duration_s`` and opened again), ``reposition``
+    (the vehicle put at rest at ``position``, NED m, the camera on the landmarks: a stand-in
+    for a pilot flying it there; ``duration_s`` unused).
     """
 
-    kind: Literal["camera_off", "occlude", "link_cut", "mode"]
+    kind: Literal["camera_off", "occlude", "link_cut", "mode", "reboot", "zenoh_restart",
+                  "reposition"]
     at_s: NonNegative
     duration_s: Positive
     landmark: str | None = None
     mode: str = "LOITER"
+    position: list[float] | None = None
 
 
 class WorldFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -314,6 +322,9 @@ def build_world(raw: dict[str, Any], source: str, base_dir: Path) -> World:
     if np.any(dist < 1e-6):
         fail(source, "home", "home coincides with a landmark; its bearing is undefined")
     for fault in wf.faults:
+        if fault.kind == "reposition" and (fault.position is None or len(fault.position) != dim
+                                           or not all(map(math.isfinite, fault.position))):
+            fail(source, "faults.position", f"reposition needs {dim} finite numbers (NED m)")
         if fault.kind == "occlude" and fault.landmark not in ids:
             fail(source, "faults.landmark", f"occlude needs a landmark id of this world, got "
                  f"{fault.landmark!r}")

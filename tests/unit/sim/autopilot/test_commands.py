@@ -55,6 +55,10 @@ class FakeAutopilot:
     messages: tuple[int, ...] = ()  # the ids message_frame can send
     asked: list[int] = field(default_factory=list)
 
+    @property
+    def ekf_ready(self) -> bool:
+        return self.t_s >= self.params.ekf_ready_s
+
     def request_mode(self, name: str) -> None:
         self.modes.append(name)
         self.mode = name
