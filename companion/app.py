@@ -554,10 +554,9 @@ class Companion:
                 d = self.step(new_frame=used)
                 next_tick = self.mono() + self.period_s
                 if d.finished:
-                    if d.handover:
-                        self.confirm_handover(d.handover)
+                    confirmed = self.confirm_handover(d.handover) if d.handover else False
                     if self.repeat and d.state is State.DONE and not self.stop_requested.is_set():
-                        self._rearm()
+                        self._rearm(confirmed)
                         next_tick = self.mono()
                         continue
                     return 0 if d.state is State.DONE else 1
@@ -569,9 +568,10 @@ class Companion:
             self.log.event("stop", t=self.wall(), state=self.supervisor.state.value,
                            ticks=self.ticks)
 
-    def _rearm(self) -> None:
-        """``--repeat``: DONE -> WAIT_MODE, told like any state change (log, stderr, pilot)."""
-        d = self.supervisor.rearm(self.mono())
+    def _rearm(self, handed_over: bool) -> None:
+        """``--repeat``: DONE -> WAIT_MODE, told like any state change (log, stderr, pilot);
+        ``handed_over``: the autopilot was seen in the hand-over's mode (out of GUIDED)."""
+        d = self.supervisor.rearm(self.mono(), left_mode=handed_over)
         self.log.event("state", t=self.wall(), **{"from": State.DONE.value}, to=d.state.value,
                        reason=d.reason)
         log.info("%s -> %s (%s)", State.DONE.value, d.state.value, d.reason)

@@ -207,14 +207,15 @@ class Supervisor:
         self.awaiting_takeback: bool = False
         """After :meth:`rearm`: the autopilot has not yet been seen out of the control mode."""
 
-    def rearm(self, t_s: float) -> Decision:
+    def rearm(self, t_s: float, left_mode: bool = False) -> Decision:
         """DONE (after arrival) -> WAIT_MODE: home again on the pilot's next take-back (the
-        mode left, then GUIDED / OFFBOARD again). Only from DONE; the changed decision to log."""
+        mode left, then GUIDED / OFFBOARD again); ``left_mode``: the autopilot has already been
+        seen out of it (the hand-over was confirmed). Only from DONE; the decision to log."""
         if self.state is not State.DONE:
             raise ValueError(f"rearm from {self.state.value}: only a finished flight re-arms")
         self.state = State.WAIT_MODE
         self.entered_s = t_s
-        self.awaiting_takeback = True
+        self.awaiting_takeback = not left_mode
         return Decision(self.state, self._action(), True, "re-armed, waiting for the take-back")
 
     def step(self, inputs: Inputs) -> Decision:

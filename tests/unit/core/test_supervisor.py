@@ -208,3 +208,46 @@ def test_supervisor_statustext_fits_mavlink() -> None:
     sup = homing()
     d = sup.step(replace(FLYING, t_s=1.0, bearings_fresh=False))
     assert d.statustext is not None and len(d.statustext) <= 50
+
+
+def done_after_arrival() -> Supervisor:
+    sup = homing()
+    assert sup.step(replace(FLYING, t_s=1.0, arrived=True)).state is State.ARRIVED
+    d = sup.step(replace(FLYING, t_s=1.1, arrived=True, still=True))
+    assert d.state is State.DONE and d.finished and d.handover == "hold"
+    return sup
+
+
+def test_rearm_waits_for_the_take_back_then_homes_again() -> None:
+    sup = done_after_arrival()
+    d = sup.rearm(2.0)
+    assert d.state is State.WAIT_MODE and d.changed and d.action is Action.SILENT
+    # The hand-over was not taken (still GUIDED): no second homing at once.
+    for t in (2.02, 2.04, 5.0):
+        d = sup.step(replace(FLYING, t_s=t))
+        assert d.state is State.WAIT_MODE and d.action is Action.SILENT
+    # The autopilot leaves GUIDED (the hand-over's LOITER), then the pilot selects it again.
+    assert sup.step(replace(FLYING, t_s=6.0, mode_ok=False)).state is State.WAIT_MODE
+    d = sup.step(replace(FLYING, t_s=7.0))
+    assert d.state is State.HOMING and d.action is Action.ACCEL and d.changed
+
+
+def test_rearm_after_a_reboot_homes_once_the_pilot_reengages() -> None:
+    sup = done_after_arrival()
+    sup.rearm(2.0)
+    assert sup.step(replace(FLYING, t_s=3.0, link_ok=False)).state is State.WAIT_LINK
+    d = sup.step(replace(FLYING, t_s=8.0, mode_ok=False))  # back in STABILIZE
+    assert d.state is State.WAIT_MODE and d.action is Action.SILENT
+    assert sup.step(replace(FLYING, t_s=9.0)).state is State.HOMING
+
+
+def test_rearm_only_from_done() -> None:
+    sup = homing()
+    with pytest.raises(ValueError, match="only a finished flight"):
+        sup.rearm(1.0)
+
+
+def test_rearm_after_a_confirmed_hand_over_homes_on_the_next_guided() -> None:
+    sup = done_after_arrival()
+    sup.rearm(2.0, left_mode=True)  # the autopilot was seen in LOITER
+    assert sup.step(replace(FLYING, t_s=2.5)).state is State.HOMING
