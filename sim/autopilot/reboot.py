@@ -46,9 +46,10 @@ BOOT_MODES = {"ardupilot": "STABILIZE", "px4": "POSCTL"}
 
 
 def rebooting(ap: MockAutopilot) -> bool:
-    """True while a ``reboot`` fault's silence lasts."""
-    return any(f.kind == "reboot" and f.at_s <= ap.t_s < f.at_s + f.duration_s
-               for f in ap.world.file.faults)
+    """True while a ``reboot`` fault's silence lasts (until :func:`boot` has run)."""
+    return any(f.kind == "reboot" and (f.at_s <= ap.t_s < f.at_s + f.duration_s
+                                       or idx in ap._fault_active)
+               for idx, f in enumerate(ap.world.file.faults))
 
 
 def apply(ap: MockAutopilot, idx: int, fault: Fault) -> None:
