@@ -56,7 +56,16 @@ for path in (REPO, REPO / "bench"):
     if str(path) not in sys.path:
         sys.path.insert(0, str(path))
 
-from soak_inject import FAULT_AT_S, FAULTS, Injector, SoakPilot, proc_figures, schedule, world_faults  # noqa: E402
+from soak_inject import (  # noqa: E402
+    FAULTS,
+    Injector,
+    SoakPilot,
+    Timing,
+    proc_figures,
+    schedule,
+    start_of,
+    world_faults,
+)
 
 from companion.config import ZenohConfig  # noqa: E402
 from companion.protocol.bearing_codec import decode_status  # noqa: E402
@@ -111,8 +120,8 @@ def lost(logc: dict[str, Any]) -> int | None:
 class Cycles:
     """Per-cycle outcomes from the status (arrivals, state at the fault) and the truth."""
 
-    def __init__(self, plan: list[str], cycle_s: float) -> None:
-        self.plan, self.cycle_s = plan, cycle_s
+    def __init__(self, plan: list[str], cycle_s: float, fault_at_s: float) -> None:
+        self.plan, self.cycle_s, self.fault_at_s = plan, cycle_s, fault_at_s
         self.rows = [{"cycle": i, "fault": f, "state_at_fault": None, "declared": False,
                       "error_m": None, "declared_at_s": None} for i, f in enumerate(plan)]
         self.arrivals = 0
@@ -123,7 +132,7 @@ class Cycles:
     def on_status(self, t_s: float, state: str, arrivals: int, distance_m: float) -> None:
         row = self.rows[self.index(t_s)]
         phase = t_s - row["cycle"] * self.cycle_s
-        if phase < FAULT_AT_S:  # the last state before the fault starts
+        if phase < self.fault_at_s:  # the last state before the fault starts
             row["state_at_fault"] = state
         if arrivals > self.arrivals:
             self.arrivals = arrivals
@@ -145,22 +154,23 @@ def run(args: argparse.Namespace, plan: list[str]) -> dict[str, Any]:
     mav, zen, zen_fly, truth_port, pilot_port = (
         free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM),
         free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM))
+    timing = Timing(args.fault_at_s, args.fault_for_s, args.reboot_gap_s, args.takeback_at_s)
     write_inputs(world, files, mav, zen, zen_fly, {
-        "max_time_s": total_s + 30.0, "faults": world_faults(plan, world, args.cycle_s,
-                                                             args.start_scale)})
+        "max_time_s": total_s + args.cycle_s + 30.0, "start": start_of(plan[0], world, args.start_scale),
+        "faults": world_faults(plan, world, args.cycle_s, args.start_scale, timing)})
     world = load_world(files.world)
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
 
     rng = random.Random(args.seed)
-    cycles = Cycles(plan, args.cycle_s)
+    cycles = Cycles(plan, args.cycle_s, timing.fault_at_s)
     samples: list[dict[str, float]] = []
     restarts: list[dict[str, Any]] = []
     logs = [files.log]
     truth_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     truth_sock.bind(("127.0.0.1", truth_port))
     truth_sock.setblocking(False)
-    pilot = SoakPilot(pilot_port, plan, args.cycle_s)
-    inj = Injector(world, mav, zen_fly, rng)
+    pilot = SoakPilot(pilot_port, plan, args.cycle_s, timing)
+    inj = Injector(world, mav, zen_fly, rng, timing)
     fly_err = files.fly_log.open("w")
     sim_err = files.sim_log.open("w")
 
@@ -182,7 +192,9 @@ def run(args: argparse.Namespace, plan: list[str]) -> dict[str, Any]:
     next_sample = t_wall0 + 5.0  # the first sample once the loop runs, then every minute
     printed = -1
     try:
-        while t_s < total_s and sim.poll() is None:
+        # The last cycle may finish its homing for one more cycle's length.
+        while (t_s < total_s or (not cycles.rows[-1]["declared"]
+                                 and t_s < total_s + args.cycle_s)) and sim.poll() is None:
             select.select([truth_sock], [], [], 0.02)
             with contextlib.suppress(BlockingIOError):
                 while True:
@@ -243,7 +255,7 @@ def summary(r: dict[str, Any]) -> str:
         rows.append(f"{s['wall_min']:>6.1f} {s['rss_mb']:>8.1f} {s['fds']:>4.0f} "
                     f"{s['threads']:>7.0f}")
     cyc = r["cycles"]
-    faulted = [c for c in cyc if c["cycle"] > 0]
+    faulted = [c for c in cyc if c["fault"] != "none"]
     hit = [c for c in faulted if c["state_at_fault"] in ("HOMING", "HOLD")]
     within = [c for c in cyc if c["declared"] and c["error_m"] is not None and c["error_m"] <= 0.3]
     survived = [c for c in hit if c in within]
@@ -272,6 +284,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cycle-s", type=float, default=60.0, help="simulated s per cycle")
     p.add_argument("--start-scale", type=float, default=1.0, help="start this fraction of the "
                    "world's start-home distance from home (short runs for tests)")
+    p.add_argument("--fault-at-s", type=float, default=Timing.fault_at_s,
+                   help="simulated s into a cycle when its fault starts (the take-back is at 2)")
+    p.add_argument("--fault-for-s", type=float, default=Timing.fault_for_s)
+    p.add_argument("--reboot-gap-s", type=float, default=Timing.reboot_gap_s,
+                   help="the rebooting autopilot's silence")
+    p.add_argument("--takeback-at-s", type=float, default=Timing.takeback_at_s,
+                   help="simulated s into a cycle when the pilot selects GUIDED")
+    p.add_argument("--no-baseline", action="store_true",
+                   help="no fault-free cycle 0: every cycle has a fault")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--world", type=Path, default=REPO / "configs" / "worlds" / "default.yaml")
     p.add_argument("--out", type=Path, default=REPO / "out" / "soak")
@@ -284,7 +305,8 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--faults: choose from {', '.join(FAULTS)}")
     n = args.cycles if args.cycles is not None else max(
         2, math.floor(args.minutes * 60.0 / args.cycle_s))
-    plan = ["none", *schedule(args.seed, n - 1, pool)]
+    plan = (schedule(args.seed, n, pool) if args.no_baseline
+            else ["none", *schedule(args.seed, n - 1, pool)])
     report = run(args, plan)
     print(summary(report))
     if args.json is not None:

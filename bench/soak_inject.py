@@ -22,6 +22,7 @@ import os
 import random
 import socket
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,13 +40,27 @@ RUNTIME_FAULTS = ("mavlink_garbage", "zenoh_garbage", "bearing_flood", "stale_fr
                   "future_frames")
 FAULTS = ["camera_off", "occlude", "link_cut", "pilot_takeover", "reboot", "zenoh_restart",
           *RUNTIME_FAULTS, "home_far", "home_near"]
-REPOSITION_AT_S, TAKEBACK_AT_S = 1.0, 2.0
-"""Into a cycle: the vehicle put back at the start; the pilot's GUIDED."""
+TAKEBACK_AT_S = 2.0
+"""Into a cycle: the pilot's GUIDED (the vehicle is put back at the start half-way there)."""
 FAULT_AT_S, FAULT_FOR_S = 5.0, 3.0
 """Into a cycle (simulated s): when the fault starts (about 3 s into the homing) and lasts."""
 REBOOT_GAP_S = 5.0
 """The rebooting autopilot's silence: longer than the companion's ``timeouts.autopilot_s``."""
 PILOT_RETRY_S = 1.0
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Where a cycle's fault goes (simulated s into the cycle) and how long it lasts."""
+
+    fault_at_s: float = FAULT_AT_S
+    fault_for_s: float = FAULT_FOR_S
+    reboot_gap_s: float = REBOOT_GAP_S
+    takeback_at_s: float = TAKEBACK_AT_S
+    """The pilot's GUIDED; the vehicle is put back at the start half-way there."""
+
+    def in_fault(self, phase_s: float) -> bool:
+        return self.fault_at_s <= phase_s < self.fault_at_s + self.fault_for_s
 
 
 def schedule(seed: int, n: int, faults: list[str] | None = None) -> list[str]:
@@ -68,22 +83,24 @@ def start_of(fault: str, world: World, start_scale: float) -> list[float]:
     return [float(x) for x in world.home_m + scale * (world.start_m - world.home_m)]
 
 
-def world_faults(plan: list[str], world: World, cycle_s: float,
-                 start_scale: float) -> list[dict[str, Any]]:
-    """The world's ``faults`` for a plan (``plan[0]`` flies from the world's start)."""
+def world_faults(plan: list[str], world: World, cycle_s: float, start_scale: float,
+                 timing: Timing = Timing()) -> list[dict[str, Any]]:
+    """The world's ``faults`` for a plan (``plan[0]`` flies from the world's start, which the
+    caller sets to :func:`start_of` it)."""
     out: list[dict[str, Any]] = []
     for i, fault in enumerate(plan):
         t0 = i * cycle_s
         if i > 0:
-            out.append({"kind": "reposition", "at_s": t0 + REPOSITION_AT_S, "duration_s": 1.0,
+            out.append({"kind": "reposition", "at_s": t0 + timing.takeback_at_s / 2.0,
+                        "duration_s": 1.0,
                         "position": start_of(fault, world, start_scale)})
-        at = t0 + FAULT_AT_S
+        at = t0 + timing.fault_at_s
         if fault in SIM_FAULTS:
-            dur = REBOOT_GAP_S if fault == "reboot" else FAULT_FOR_S
+            dur = timing.reboot_gap_s if fault == "reboot" else timing.fault_for_s
             out.append({**SIM_FAULTS[fault], "at_s": at, "duration_s": dur})
         elif fault == "occlude":
             out.append({"kind": "occlude", "landmark": world.landmark_ids[0], "at_s": at,
-                        "duration_s": FAULT_FOR_S})
+                        "duration_s": timing.fault_for_s})
     return out
 
 
@@ -91,9 +108,10 @@ class SoakPilot:
     """The ground-station pilot of the soak (module docstring), on the simulator's ``--gcs``
     endpoint; asks for the mode the schedule wants at most every :data:`PILOT_RETRY_S`."""
 
-    def __init__(self, port: int, plan: list[str], cycle_s: float) -> None:
+    def __init__(self, port: int, plan: list[str], cycle_s: float,
+                 timing: Timing = Timing()) -> None:
         self.link = DemoPilot(port, "ardupilot")
-        self.plan, self.cycle_s = plan, cycle_s
+        self.plan, self.cycle_s, self.timing = plan, cycle_s, timing
         self.requests = 0
         self._next_s = -1e9
 
@@ -101,9 +119,9 @@ class SoakPilot:
         """The mode the pilot wants at simulated ``t_s`` (None: leave it as it is)."""
         i = min(int(t_s // self.cycle_s), len(self.plan) - 1)
         phase = t_s - i * self.cycle_s
-        if i > 0 and phase < TAKEBACK_AT_S:
+        if i > 0 and phase < self.timing.takeback_at_s:
             return "LOITER"
-        if self.plan[i] == "pilot_takeover" and FAULT_AT_S <= phase < FAULT_AT_S + FAULT_FOR_S:
+        if self.plan[i] == "pilot_takeover" and self.timing.in_fault(phase):
             return "LOITER"
         return None if arrived_in_cycle else "GUIDED"
 
@@ -141,8 +159,8 @@ class Injector:
     """The runtime faults (garbage, floods, stale and future frames) during their window."""
 
     def __init__(self, world: World, mavlink_port: int, fly_zenoh_port: int,
-                 rng: random.Random) -> None:
-        self.world, self.rng = world, rng
+                 rng: random.Random, timing: Timing = Timing()) -> None:
+        self.world, self.rng, self.timing = world, rng, timing
         self.mavlink_port, self.fly_zenoh_port = mavlink_port, fly_zenoh_port
         self.injected = 0
         self._next_put = 0.0
@@ -153,7 +171,7 @@ class Injector:
 
     def step(self, fault: str, cycle: int, phase_s: float) -> None:
         """Inject ``fault`` if ``phase_s`` (simulated s into the cycle) is in its window."""
-        if fault not in RUNTIME_FAULTS or not FAULT_AT_S <= phase_s < FAULT_AT_S + FAULT_FOR_S:
+        if fault not in RUNTIME_FAULTS or not self.timing.in_fault(phase_s):
             return
         if fault == "mavlink_garbage":
             for _ in range(5):
