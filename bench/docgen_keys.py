@@ -233,11 +233,18 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                "for 1 s"),
     "world.faults": ("", "faults injected into the running simulator"),
     "world.faults[].kind": ("", "`camera_off`, `occlude` (a landmark), `link_cut` (MAVLink "
-                            "both ways), `mode` (the pilot switches away and back)"),
+                            "both ways), `mode` (the pilot switches away and back), `reboot` "
+                            "(the autopilot silent for `duration_s`, then a fresh boot: "
+                            "sequence numbers, boot time, message intervals and mode reset, "
+                            "GUIDED refused until `autopilot.ekf_ready_s` after it), "
+                            "`zenoh_restart` (the camera's Zenoh session closed for "
+                            "`duration_s`, then reopened), `reposition` (the vehicle put at "
+                            "rest at `position`, the camera on the landmarks)"),
     "world.faults[].at_s": ("s", "when the fault starts"),
     "world.faults[].duration_s": ("s", "how long it lasts"),
     "world.faults[].landmark": ("", "`occlude`: the landmark id"),
     "world.faults[].mode": ("", "`mode`: the mode the pilot selects"),
+    "world.faults[].position": ("m", "`reposition`: where the vehicle is put, NED"),
     "world.seed": ("", "seed of the camera and vehicle noise (`--seed` overrides it)"),
     # --- camera --------------------------------------------------------------------------
     "camera.source": ("", "a V4L2 device (`/dev/video0`), a device index, a video file, an "
