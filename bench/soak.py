@@ -227,6 +227,10 @@ def run(args: argparse.Namespace, plan: list[str]) -> dict[str, Any]:
                 logs.append(out / f"flight.{len(logs)}.jsonl")
                 fly = spawn_fly(logs[-1])
     finally:
+        sim_early = sim.poll()  # the simulator ended before the run did (None: it ran on)
+        if sim_early is not None:
+            print(f"soak: the simulator exited early (status {sim_early}); see "
+                  f"{files.sim_log}", file=sys.stderr, flush=True)
         fly_exit = _stop(fly, signal.SIGINT, 10.0)
         _stop(sim, signal.SIGTERM, 10.0)
         bus.close()
@@ -239,6 +243,7 @@ def run(args: argparse.Namespace, plan: list[str]) -> dict[str, Any]:
     return {"seed": args.seed, "cycle_s": args.cycle_s, "sim_s": round(t_s, 1),
             "wall_s": round(time.monotonic() - t_wall0, 1), "cycles": cycles.rows,
             "samples": samples, "restarts": restarts, "companion_exit": fly_exit,
+            "simulator_exited_early": sim_early,
             "logs": checks, "injected": inj.injected, "pilot_requests": pilot.requests}
 
 
