@@ -217,7 +217,7 @@ def run(args: argparse.Namespace, plan: list[str]) -> dict[str, Any]:
                       flush=True)
             now = time.monotonic()
             if now >= next_sample:
-                next_sample = now + SAMPLE_S
+                next_sample = now + args.sample_s
                 fig = proc_figures(fly.pid)
                 if fig is not None:
                     samples.append({"wall_min": round((now - t_wall0) / 60.0, 2),
@@ -298,6 +298,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="simulated s into a cycle when the pilot selects GUIDED")
     p.add_argument("--no-baseline", action="store_true",
                    help="no fault-free cycle 0: every cycle has a fault")
+    p.add_argument("--sample-s", type=float, default=SAMPLE_S,
+                   help="wall s between two /proc samples of the companion")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--world", type=Path, default=REPO / "configs" / "worlds" / "default.yaml")
     p.add_argument("--out", type=Path, default=REPO / "out" / "soak")
