@@ -83,6 +83,10 @@ def _add_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     add_set_flag(p, "mission")
     p.add_argument("--quiet", action="store_true",
                    help="only warnings on stderr (no waiting messages, no status line)")
+    p.add_argument("--repeat", action="store_true",
+                   help="keep running after the hand-over: once the autopilot has left "
+                   "GUIDED (OFFBOARD) and the pilot selects it again, home again (any number "
+                   "of times, until a signal or an abort)")
     p.set_defaults(func=cmd_fly)
 
 
@@ -122,7 +126,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
     warning = mission_override_warning(mission)
     if warning is not None:
         logging.getLogger("companion.cli").warning("%s", warning)
-    return fly(mission, args.log, tlog_path=args.tlog, foxglove=args.foxglove)
+    return fly(mission, args.log, tlog_path=args.tlog, foxglove=args.foxglove,
+               repeat=args.repeat)
 
 
 def _config_path(path: Path) -> Path:
