@@ -86,6 +86,7 @@ from latency_peers import (  # bench/ is on sys.path when this runs as a script
     Autopilot,
     Camera,
     StatusWatch,
+    context_switches,
     free_port,
     match,
     pct,
@@ -129,6 +130,7 @@ class Case:
     window_s: float = math.nan
     cpu_pct: float = math.nan
     cpu_by_thread_pct: dict[str, float] = field(default_factory=dict)
+    switches_per_s: tuple[float, float] = (math.nan, math.nan)  # voluntary, involuntary
     loop_jitter_ms: float = math.nan
     overruns: int = -1
     setpoints_sent: int = -1
@@ -190,11 +192,13 @@ def run_case(k: int, camera_hz: float, control_hz: float, seconds: float, warmup
             camera.run_until(time.perf_counter() + warmup_s, keep=False)
             n_sp0 = len(autopilot.setpoints)
             status.count_from_now()
-            threads0 = thread_cpu_s(proc.pid)
+            threads0, switches0 = thread_cpu_s(proc.pid), context_switches(proc.pid)
             cpu0, wall0 = proc_cpu_s(proc.pid), time.perf_counter()
             camera.run_until(wall0 + seconds, keep=True)
             cpu1, wall1 = proc_cpu_s(proc.pid), time.perf_counter()
-            threads1 = thread_cpu_s(proc.pid)
+            threads1, switches1 = thread_cpu_s(proc.pid), context_switches(proc.pid)
+            case.switches_per_s = (round((switches1[0] - switches0[0]) / (wall1 - wall0), 1),
+                                   round((switches1[1] - switches0[1]) / (wall1 - wall0), 1))
             case.cpu_by_thread_pct = {
                 name: round(100.0 * (t - threads0.get(name, 0.0)) / (wall1 - wall0), 2)
                 for name, t in sorted(threads1.items(), key=lambda kv: -kv[1])

@@ -243,6 +243,20 @@ def thread_cpu_s(pid: int) -> dict[str, float]:
     return out
 
 
+def context_switches(pid: int) -> tuple[int, int]:
+    """(voluntary, involuntary) context switches summed over a process's threads
+    (``/proc/PID/task/*/status``): a thread that blocks and is woken counts one voluntary."""
+    vol = invol = 0
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError, ValueError):
+            for line in (task / "status").read_text().splitlines():
+                if line.startswith("voluntary_ctxt_switches:"):
+                    vol += int(line.split()[1])
+                elif line.startswith("nonvoluntary_ctxt_switches:"):
+                    invol += int(line.split()[1])
+    return vol, invol
+
+
 def proc_cpu_s_path(stat: Path) -> float:
     raw = stat.read_text()
     fields = raw[raw.rindex(")") + 2:].split()
