@@ -12,6 +12,7 @@ the file, the key path and the reason.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -344,7 +345,10 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
         home that already breaks the FOV.
     """
     # The autopilot's defaults go in before decoding, so that a value the file sets wins.
-    filled_raw, filled = apply_autopilot_defaults(raw)
+    # (A document that is not a mapping, an empty file among them, goes to the decoder as it
+    # is, which reports it.)
+    filled_raw, filled = (apply_autopilot_defaults(raw) if isinstance(raw, Mapping)
+                          else (raw, {}))
     mf = decode_mapping(filled_raw, MissionFile, source)
     check_mavlink(source, "mavlink.url", mf.mavlink.url)
     check_zenoh(source, "zenoh.connect", mf.zenoh.connect, listen=False)

@@ -169,3 +169,11 @@ def test_gimbal_aim_is_the_enclosing_cone_by_default_and_reaches_the_law() -> No
 def test_gimbal_aim_error_names_the_key() -> None:
     msg = error_of(with_(gimbal__aim="median"))
     assert "gimbal" in msg and "median" in msg
+
+
+@pytest.mark.parametrize("doc", [None, [], 3, "px4"], ids=["empty", "list", "int", "str"])
+def test_a_mission_document_that_is_not_a_mapping_is_one_config_error(doc: Any) -> None:
+    # Found by the fuzzer: an empty document (None) reached the autopilot defaults and raised
+    # TypeError instead of the documented error.
+    with pytest.raises(ConfigError, match=r"m\.yaml: \(top level\): expected a mapping"):
+        build_mission(doc, "m.yaml")
