@@ -27,7 +27,8 @@ start between two homing runs (the soak's cycles, bench/soak.py).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -38,8 +39,55 @@ from sim.autopilot.streams import DEFAULT_INTERVALS_S, PX4_INTERVALS_S, StreamTa
 from sim.lockstep.vehicle import VehicleState
 
 if TYPE_CHECKING:
-    from sim.autopilot.mock import MockAutopilot
-    from sim.lockstep.world import Fault
+    from sim.lockstep.world import Fault, World
+
+
+class _Ids(Protocol):
+    @property
+    def system_id(self) -> int: ...
+
+    @property
+    def component_id(self) -> int: ...
+
+
+class _Link(Protocol):
+    codec: MavlinkCodec
+    streams: StreamTable
+    outbox: list[bytes]
+
+
+class MockAutopilot(Protocol):
+    """What a reboot reads and resets of the autopilot (:class:`sim.autopilot.mock.MockAutopilot`;
+    a protocol, so that this module does not import the mock that imports it)."""
+
+    t_s: float
+    state: VehicleState
+    gimbal: Gimbal
+    target: Target
+    boot_s: float
+    start_unix_s: float
+    mode: str
+    intended_mode: str
+    stream_started_s: float | None
+    last_setpoint_s: float | None
+    reboots: int
+    _fault_active: set[int]
+    _next_heartbeat_s: float
+
+    @property
+    def world(self) -> World: ...
+
+    @property
+    def signing_key(self) -> bytes | None: ...
+
+    @property
+    def flavour(self) -> str: ...
+
+    @property
+    def params(self) -> _Ids: ...
+
+    @property
+    def links(self) -> Sequence[_Link]: ...
 
 BOOT_MODES = {"ardupilot": "STABILIZE", "px4": "POSCTL"}
 """The mode a rebooted autopilot comes back in."""
