@@ -49,7 +49,7 @@ typecheck: install
 	$(BIN)/mypy --strict -p bench.sitl
 
 pytest: install
-	$(BIN)/python -m pytest -q --durations=15
+	$(BIN)/python -m pytest -q --durations=15 -n 2 --dist loadfile
 
 test: lint typecheck pytest
 
