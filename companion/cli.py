@@ -2,19 +2,33 @@
 
 A bad file or flag gets one line on stderr naming the key and the reason,
 and exit status 2 (argparse does the same for flags).
+
+``homing fly``'s flags and command are in companion.cli_fly, ``homing check``'s printout of a
+mission in companion.cli_report, what several commands share in companion.cli_common; the
+commands that reach into sim/ stay here (the only module of companion/ that does, lazily).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
+from companion.cli_common import (
+    add_set_flag,
+    config_path,
+    print_summary,
+    read_kind,
+    write_json,
+)
+from companion.cli_fly import add_parser as _add_fly
+from companion.cli_fly import cmd_fly
 from companion.errors import ConfigError
+
+__all__ = ["EXIT_BAD_INPUT", "ON_THE_DRONE", "SUBCOMMANDS", "add_set_flag", "build_parser",
+           "cmd_check", "cmd_demo", "cmd_fly", "cmd_sim", "cmd_simulate", "main"]
 
 EXIT_BAD_INPUT = 2
 
@@ -49,98 +63,6 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
                    help="bearing filter: the companion's tracker, or hold-last (ablation)")
     add_set_flag(p, "world")
     p.set_defaults(func=cmd_simulate)
-
-
-def _add_fly(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    p = sub.add_parser("fly", help="the companion process: Zenoh bearings in, MAVLink setpoints out",
-                       description="Run the companion as on the drone: subscribe to the bearings, "
-                       "fly the field with acceleration setpoints while the pilot has the vehicle "
-                       "in GUIDED (OFFBOARD), until arrival, abort or a signal. While waiting it "
-                       "says on stderr what for (heartbeat, bearings, the pilot's mode); in "
-                       "flight a status line every 2 s; it warns (stderr, STATUSTEXT, status, "
-                       "log) about landmark ids the camera reports that the mission lacks and "
-                       "mission ids it stops seeing. Exit status: 0 done, 1 abort, 2 bad "
-                       "input, 130 after Ctrl-C (SIGINT) and 143 after SIGTERM, both once the "
-                       "braking stop has been sent.")
-    p.add_argument("mission", type=Path, help="mission YAML file")
-    p.add_argument("--log", type=Path, metavar="FILE", action="append",
-                   help="write every control tick and event: FILE.mcap (MCAP, for Foxglove and "
-                   "the mcap tools) or FILE.jsonl (JSON lines); may be given twice")
-    p.add_argument("--tlog", type=Path, metavar="FILE.tlog",
-                   help="record every MAVLink frame sent and received on the autopilot link "
-                   "(MAVProxy's telemetry-log format)")
-    from companion.logs.live import add_flag  # noqa: PLC0415
-
-    add_flag(p, "the flight")
-    p.add_argument("--mavlink", metavar="URL", default=None,
-                   help="the autopilot's endpoint instead of mavlink.url (udpin:HOST:PORT, "
-                   "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, /dev/ttyX,BAUD)")
-    p.add_argument("--connect", metavar="LOCATOR", action="append", default=None,
-                   help="Zenoh endpoint to connect to instead of zenoh.connect (repeatable; "
-                   "e.g. tcp/192.168.1.10:7447)")
-    p.add_argument("--listen", metavar="LOCATOR", action="append", default=None,
-                   help="Zenoh endpoint to listen on instead of zenoh.listen (repeatable)")
-    add_set_flag(p, "mission")
-    p.add_argument("--quiet", action="store_true",
-                   help="only warnings on stderr (no waiting messages, no status line)")
-    p.add_argument("--repeat", action="store_true",
-                   help="keep running after the hand-over: once the autopilot has left "
-                   "GUIDED (OFFBOARD) and the pilot selects it again, home again (any number "
-                   "of times, until a signal or an abort)")
-    p.set_defaults(func=cmd_fly)
-
-
-def add_set_flag(p: argparse.ArgumentParser, kind: str) -> None:
-    """``--set KEY=VALUE`` (repeatable) on a command that reads a ``kind`` file."""
-    p.add_argument("--set", dest="sets", metavar="KEY=VALUE", action="append", default=[],
-                   help=f"set one {kind} key, a dotted path, to a YAML value (repeatable; "
-                   "e.g. control.accel_gain=4); checked as the file's own values")
-
-
-def cmd_fly(args: argparse.Namespace) -> int:
-    """``homing fly MISSION``: the companion loop."""
-    import logging  # noqa: PLC0415
-
-    from companion.app import fly  # noqa: PLC0415
-    from companion.config import build_mission  # noqa: PLC0415
-    from companion.overrides import Override, parse_set, validated  # noqa: PLC0415
-
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
-                        format="homing fly: %(message)s")
-    from companion.logs.sink import log_format  # noqa: PLC0415
-
-    for log_path in args.log or []:
-        log_format(log_path)  # a bad suffix is bad input (exit 2) before anything flies
-    path = _config_path(args.mission)
-    raw = _read_kind(path, "fly", "mission")
-    sets = [parse_set(text) for text in args.sets]
-    if args.mavlink is not None:
-        sets.append(Override("mavlink.url", args.mavlink, f"--mavlink {args.mavlink}"))
-    for flag, key, values in (("--connect", "zenoh.connect", args.connect),
-                              ("--listen", "zenoh.listen", args.listen)):
-        if values is not None:
-            sets.append(Override(key, list(values), " ".join(f"{flag} {v}" for v in values)))
-    mission = validated(lambda r: build_mission(r, str(path)), raw, str(path), sets)
-    from companion.autopilot_defaults import mission_override_warning  # noqa: PLC0415
-
-    warning = mission_override_warning(mission)
-    if warning is not None:
-        logging.getLogger("companion.cli").warning("%s", warning)
-    return fly(mission, args.log, tlog_path=args.tlog, foxglove=args.foxglove,
-               repeat=args.repeat)
-
-
-def _config_path(path: Path) -> Path:
-    """``path``, or the shipped file it names (companion.resources.resolve_config)."""
-    from companion.resources import resolve_config  # noqa: PLC0415
-
-    return resolve_config(path)
-
-
-def _read_kind(path: Path, command: str, kind: Any) -> dict[str, Any]:
-    from companion.filekind import read_expecting  # noqa: PLC0415
-
-    return read_expecting(path, command, kind)
 
 
 def _add_sim(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -204,8 +126,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         flight, truth = live_endpoints(args.foxglove) or ("", "")  # bad input: exit 2 now
         print(f"homing demo: live in Foxglove: ws://{flight} (the flight), ws://{truth} "
               "(the truth)", file=sys.stderr)
-    world = _config_path(args.world) if args.world else shipped("worlds", "default.yaml")
-    raw = _read_kind(world, "demo", "world")
+    world = config_path(args.world) if args.world else shipped("worlds", "default.yaml")
+    raw = read_kind(world, "demo", "world")
     sets = [parse_set(text) for text in args.sets]
     validated(lambda r: build_world(r, str(world), world.resolve().parent), raw, str(world), sets)
     plot = args.plot or args.out / "demo.png"
@@ -218,7 +140,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera,
                  world_overrides=nested(sets) or None, foxglove=args.foxglove)
-    _print_summary(str(world), m)
+    print_summary(str(world), m)
     print(f"plot: {plot}\nflight log: {', '.join(map(str, log))}\ntruth: {args.out / 'truth.mcap'}\n"
           f"files: {args.out}")
     if m["companion_failure"]:
@@ -235,7 +157,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     from companion.filedecode import read_yaml  # noqa: PLC0415
     from companion.filekind import expect_kind  # noqa: PLC0415
 
-    args.file = _config_path(args.file)
+    args.file = config_path(args.file)
     raw = read_yaml(args.file)
     kind = expect_kind(raw, args.file, "check", ("mission", "world", "bench", "camera"))
     if kind == "bench":
@@ -281,80 +203,13 @@ def cmd_check(args: argparse.Namespace) -> int:
     warning = mission_override_warning(mission)
     if warning is not None:
         print(f"  {warning}")
-    _print_mission(mission)
+    from companion.cli_report import print_mission  # noqa: PLC0415
+
+    print_mission(mission)
     if "start" in raw and world.vehicle.model == "unicycle" and mission.safety_on:
         print("  (the safety filter is not flown on this world: its unicycle vehicle is driven "
               "from the field by eq. (unicycle), not by an acceleration)")
     return 0
-
-
-def _print_mission(mission: Any) -> None:
-    import numpy as np  # noqa: PLC0415
-
-    from companion.core.field import navigation_field  # noqa: PLC0415
-
-    f = mission.field
-    print(f"  field: terminal={f.terminal} range_proxy={f.range_proxy} "
-          f"guard_margin={f.guard_margin:g} tangential_gain={f.tangential_gain:g}")
-    c = mission.control
-    integral = (f"integral action T_i {c.integral_time_s:g} s (zone |f| < {c.integral_zone:g}, "
-                f"at most {c.integral_max_accel:g} m/s^2)" if c.integral_time_s > 0
-                else "no integral action")
-    print(f"  control: accel_gain {c.accel_gain:g}, damping {c.damping:g}/s, {integral}, "
-          f"{mission.mavlink.setpoint} setpoints")
-    print(f"  eps bound (min u_p*.u_q* - cos fov): {mission.eps_bound:.6f}")
-    how = "auto = half the bound" if f.eps == "auto" else "from the file"
-    print(f"  eps in use: {mission.eps:.6f} ({how})")
-    print("  desired pairwise angles [deg]:")
-    for (a, b), deg in mission.desired_pair_angles_deg().items():
-        print(f"    {a}-{b}: {deg:.2f}")
-    u = mission.home_bearings
-    fv = navigation_field(u, u, mission.eps, f.terminal, f.range_proxy, f.guard_margin)
-    i, j = fv.pair
-    print(f"  chosen pair at home (eq. chosenpair; every delta is 0 there, ties to the first "
-          f"valid pair): {mission.landmark_ids[i]}-{mission.landmark_ids[j]}")
-    print(f"  |f| at home: {float(np.linalg.norm(fv.f)):.3g}")
-    g = mission.gimbal
-    if g.aim == "enclosing":
-        print(f"  gimbal aim: the centre of the bearings' smallest enclosing cone (at home the "
-              f"widest landmark is {mission.home_enclosing_deg():.1f} deg off it, "
-              f"{mission.home_cone_deg():.1f} deg off the mean bearing; docs/safety.md)")
-    else:
-        print(f"  gimbal aim: the mean bearing (at home the widest landmark is "
-              f"{mission.home_cone_deg():.1f} deg off it)")
-    sf = mission.safety
-    if mission.safety_on:
-        fov_deg = math.degrees(mission.fov_rad)
-        room = fov_deg / 2 - sf.margin_deg if sf.constraint == "cone" else fov_deg - sf.margin_deg
-        how = "auto" if sf.enabled == "auto" else "true"
-        print(f"  safety filter (docs/safety.md): on (safety.enabled: {how}), constraint "
-              f"{sf.constraint}, every landmark "
-              f"{sf.margin_deg:g} deg inside: {room:.1f} deg "
-              f"({'off the gimbal axis' if sf.constraint == 'cone' else 'pairwise'}; at home "
-              f"the widest landmark is {mission.home_cone_deg():.1f} deg off the mean bearing); "
-              f"it reads the tracker's bearing rates and the reported velocity; ranges "
-              f"{sf.min_range_m:g}-{sf.max_range_m:g} m, from {sf.initial_range_m:g} m by "
-              f"parallax; reaction {sf.reaction_time_s:g} s, braking share {sf.brake_share:g}")
-    elif mission.safety_off_reason is not None:
-        print(f"  safety filter: off (safety.enabled: auto, but {mission.safety_off_reason}; "
-              "docs/safety.md)")
-    else:
-        print("  safety filter: off (safety.enabled: false; docs/safety.md)")
-    _print_values(mission)
-
-
-def _print_values(mission: Any) -> None:
-    """Every value in force and where it came from (the file, the autopilot's defaults, the
-    general default)."""
-    import msgspec  # noqa: PLC0415
-
-    values = msgspec.to_builtins(mission.file)
-    print(f"  values in force (from: the file, {mission.mavlink.autopilot} defaults, or the "
-          f"general default):")
-    for key, origin in mission.origins:
-        section, _, leaf = key.partition(".")
-        value = values[section] if not leaf else values[section][leaf]
-        print(f"    {key}: {value}  [{origin}]")
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -368,8 +223,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from companion.overrides import parse_set, validated  # noqa: PLC0415
     from sim.lockstep.world import build_world  # noqa: PLC0415
 
-    path = args.world = _config_path(args.world)
-    raw = _read_kind(path, "simulate", "world")
+    path = args.world = config_path(args.world)
+    raw = read_kind(path, "simulate", "world")
     world = validated(lambda r: build_world(r, str(path), path.resolve().parent), raw,
                       str(path), [parse_set(text) for text in args.sets])
     seed = world.file.seed if args.seed is None else args.seed
@@ -377,34 +232,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                        keep_trace=args.plot is not None)
     result = run_episode(spec)
     m = result.metrics
-    _print_summary(str(args.world), m)
+    print_summary(str(args.world), m)
     if args.json is not None:
-        _write_json(args.json, m)
+        write_json(args.json, m)
     if args.plot is not None:
         from sim.lockstep.plot import plot_episode  # noqa: PLC0415
 
         plot_episode(world, result.trace, m, args.plot, f"{args.world.name} ({args.controller})")
         print(f"plot: {args.plot}")
     return 0 if m["arrived"] else 1
-
-
-def _print_summary(name: str, m: dict[str, Any]) -> None:
-    verdict = "ARRIVED" if m["arrived"] else "DID NOT ARRIVE"
-    when = f" in {m['time_to_arrival_s']:.1f} s" if m["time_to_arrival_s"] is not None else ""
-    print(f"{name}: {verdict}{when}; final error {m['final_error_m']} m; "
-          f"FOV violations {m['fov_violations']}; min FOV margin {m['min_fov_margin_deg']} deg")
-    declared = (f"declared arrival {m['error_at_declaration_m']} m from home"
-                if m["declared_arrived"] else "no arrival declared")
-    print(f"  {declared}; path {m['path_length_m']} m for {m['straight_line_m']} m straight; "
-          f"max speed {m['max_speed_mps']} m/s; setpoints {m['setpoints_sent']}")
-
-
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    text = json.dumps(data, indent=2) + "\n"
-    if str(path) == "-":
-        sys.stdout.write(text)
-    else:
-        path.write_text(text, encoding="utf-8")
 
 
 def _add_snapshot(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
