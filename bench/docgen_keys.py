@@ -331,6 +331,11 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "bench.tracker_engine": ("", "`mission` (the worlds' tracker.engine), `filterpy` or "
                              "`stacked`"),
     "bench.vehicle_errors": ("", "the worlds' autopilot errors on (true), off (false), or both"),
+    "bench.error_profile": ("", "a named autopilot error profile (`ardupilot`, `px4`: "
+                            "sim/lockstep/error_profiles.py) in place of every world's vehicle "
+                            "errors; null: the worlds' own"),
+    "bench.mission": ("", "a mission file every world flies instead of its own (landmarks, home "
+                      "bearings and fov_deg from the world's truth); null: each world's"),
     "bench.random_worlds": ("", "add this many seeded random worlds"),
     "bench.random_world_seed": ("", "their first seed"),
     "bench.edge_deg": ("deg", "[lo, hi]: starts whose worst landmark is lo-hi inside the cone's "

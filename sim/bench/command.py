@@ -16,6 +16,12 @@ Bench file (unknown keys are errors; paths relative to the bench file)::
     bearing_filter: tracker  # tracker | hold
     tracker_engine: mission  # mission (the worlds' tracker.engine) | filterpy | stacked
     vehicle_errors: [true]   # the worlds' autopilot errors on (true), off (false), or both
+    error_profile: null      # a named autopilot error profile (sim.lockstep.error_profiles:
+                             # ardupilot, px4) replacing every world's vehicle errors; null: the
+                             # worlds' own (the shipped worlds: ArduCopter-like)
+    mission: null            # a mission file every world flies instead of its own (its
+                             # landmarks, home bearings and fov_deg from the world's truth);
+                             # null: each world's mission
     random_worlds: 0         # add this many seeded random worlds (sim.lockstep.scenarios.random_world)
     random_world_seed: 0     # ... with seeds random_world_seed, random_world_seed + 1, ...
     edge_deg: null           # [lo, hi]: starts whose worst landmark is lo-hi deg inside the cone's
@@ -104,6 +110,9 @@ class BenchFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     tracker_engine: Literal["mission", "filterpy", "stacked"] = "mission"
     # The worlds' autopilot errors (velocity bias, accel scale and offset) on, off, or both.
     vehicle_errors: list[bool] = msgspec.field(default_factory=lambda: [True])
+    # Another autopilot's flavour of the same worlds (module docstring).
+    error_profile: str | None = None
+    mission: str | None = None
     # Issue 13's harsh starts (module docstring).
     random_worlds: Annotated[int, msgspec.Meta(ge=0)] = 0
     random_world_seed: int = 0
@@ -306,18 +315,7 @@ def build_bench(raw: dict[str, Any], source: str, base_dir: Path,
     worlds = []
     all_starts = []
     all_velocities = []
-    loaded: list[tuple[str, World]] = []
-    for n, name in enumerate(bf.worlds):
-        try:
-            path = (base_dir / name).resolve()
-        except (ValueError, OSError) as exc:  # a NUL byte, a loop of links
-            fail(source, f"worlds[{n}]", f"not a usable path: {exc}")
-        try:
-            loaded.append((f"worlds[{n}]", load_world(path)))
-        except ConfigError as exc:
-            fail(source, f"worlds[{n}]", str(exc))
-    for n in range(bf.random_worlds):
-        loaded.append((f"random_worlds ({n})", random_world(bf.random_world_seed + n)))
+    loaded = _load_worlds(bf, source, base_dir)
     moving = bf.start_speed_m_s[1] > 0.0
     for n, (where, world) in enumerate(loaded):
         try:
@@ -344,6 +342,46 @@ def build_bench(raw: dict[str, Any], source: str, base_dir: Path,
         all_velocities.append(tuple(velocities[first_start:]))
     return Bench(file=bf, source=source, worlds=tuple(worlds), starts=tuple(all_starts),
                  first_start=first_start, velocities=tuple(all_velocities))
+
+
+def _load_worlds(bf: BenchFile, source: str, base_dir: Path) -> list[tuple[str, World]]:
+    """The bench's worlds (files, then random ones), each with the bench's ``mission`` and
+    ``error_profile`` where given, and where each came from (for error messages)."""
+    from sim.lockstep.error_profiles import ERROR_PROFILES, with_error_profile  # noqa: PLC0415
+
+    if bf.error_profile is not None and bf.error_profile not in ERROR_PROFILES:
+        fail(source, "error_profile", f"unknown error profile {bf.error_profile!r} (known: "
+             f"{', '.join(ERROR_PROFILES)})")
+    overrides: dict[str, Any] = {}
+    mission_path: Path | None = None
+    if bf.mission is not None:
+        try:
+            mission_path = (base_dir / bf.mission).resolve()
+        except (ValueError, OSError) as exc:
+            fail(source, "mission", f"not a usable path: {exc}")
+        if not mission_path.is_file():
+            fail(source, "mission", f"no such file: {mission_path}")
+        overrides["mission"] = str(mission_path)
+    loaded: list[tuple[str, World]] = []
+    for n, name in enumerate(bf.worlds):
+        try:
+            path = (base_dir / name).resolve()
+        except (ValueError, OSError) as exc:  # a NUL byte, a loop of links
+            fail(source, f"worlds[{n}]", f"not a usable path: {exc}")
+        try:
+            loaded.append((f"worlds[{n}]", load_world(path, overrides)))
+        except ConfigError as exc:
+            fail(source, f"worlds[{n}]", str(exc))
+    for n in range(bf.random_worlds):
+        where = f"random_worlds ({n})"
+        try:
+            loaded.append((where, random_world(bf.random_world_seed + n) if mission_path is None
+                           else random_world(bf.random_world_seed + n, mission=mission_path)))
+        except ConfigError as exc:
+            fail(source, where, str(exc))
+    if bf.error_profile is not None:
+        loaded = [(where, with_error_profile(w, bf.error_profile)) for where, w in loaded]
+    return loaded
 
 
 def load_bench(path: str | Path, starts_override: int | None = None,
@@ -428,6 +466,8 @@ def run_bench(bench: Bench, processes: int | None = None, progress: bool = True,
     rows = summarise(cases, metrics, bench.file.controllers)
     return {
         "bench": bench.source,
+        "error_profile": bench.file.error_profile,
+        "mission": bench.file.mission,
         "starts": [bench.first_start, bench.first_start + len(bench.starts[0])],
         "episodes": len(specs),
         "engine": engine,
@@ -484,6 +524,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(f"# CPU {result['cpu_s']} s ({result['sim_s'] / result['cpu_s']:.0f}x real time per "
               f"core-second); load average at the end "
               f"{', '.join(str(x) for x in result['load_average'])}")
+    if bench.file.error_profile is not None or bench.file.mission is not None:
+        errors = (f"the {bench.file.error_profile} error profile" if bench.file.error_profile
+                  else "its own autopilot errors")
+        print(f"# every world with {errors}, flying {bench.file.mission or 'its own mission'}")
     if any(w.vehicle.model == "unicycle" for w in bench.worlds):
         print("# peers (alv, tron) skip unicycle worlds")
     print(format_table(result["rows"]))
