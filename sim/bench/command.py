@@ -357,9 +357,10 @@ def _load_worlds(bf: BenchFile, source: str, base_dir: Path) -> list[tuple[str, 
     if bf.mission is not None:
         try:
             mission_path = (base_dir / bf.mission).resolve()
-        except (ValueError, OSError) as exc:
+            found = mission_path.is_file()
+        except (ValueError, OSError) as exc:  # a NUL byte, a loop of links, a name too long
             fail(source, "mission", f"not a usable path: {exc}")
-        if not mission_path.is_file():
+        if not found:
             fail(source, "mission", f"no such file: {mission_path}")
         overrides["mission"] = str(mission_path)
     loaded: list[tuple[str, World]] = []
