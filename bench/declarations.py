@@ -1,7 +1,9 @@
 """Declarations per world and camera noise, from a ``homing bench --json OUT --per-episode`` file.
 
-    .venv/bin/python bench/declarations.py bench/results/standard_mission_px4_2026-12-24.json.gz \\
+    .venv/bin/python bench/declarations.py bench/results/standard_mission_px4_2026-12-24_part*.json.gz \\
         [--controller mission] [--radius 0.3] [--speed 0.2]
+
+(several files: the parts of one run, ``homing bench --first-start``, taken together)
 
 One line per (world, noise): episodes, arrived, declared, the farthest and fastest declaration
 (truth: ``error_at_declaration_m``, ``speed_at_declaration_m_s``), how many declarations were
@@ -37,15 +39,18 @@ def _row(eps: list[dict[str, Any]], radius: float, speed: float) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("json", type=Path, help="homing bench --json OUT --per-episode file (.gz ok)")
+    p.add_argument("json", type=Path, nargs="+",
+                   help="homing bench --json OUT --per-episode files (.gz ok), one run's parts")
     p.add_argument("--controller", default="mission", help="the row's controller (mission)")
     p.add_argument("--radius", type=float, default=0.3, help="farthest allowed declaration, m")
     p.add_argument("--speed", type=float, default=0.2, help="fastest allowed declaration, m/s")
     args = p.parse_args(argv)
-    result = read_result(args.json)
-    eps = [e for e in result.get("per_episode", []) if e["controller"] == args.controller]
+    results = [read_result(path) for path in args.json]
+    result = results[0]
+    eps = [e for r in results for e in r.get("per_episode", [])
+           if e["controller"] == args.controller]
     if not eps:
-        print(f"{args.json}: no per-episode records of controller {args.controller!r}",
+        print(f"{args.json[0]}: no per-episode records of controller {args.controller!r}",
               file=sys.stderr)
         return 2
     groups: dict[tuple[str, float], list[dict[str, Any]]] = defaultdict(list)
