@@ -287,6 +287,10 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                   "is not used"),
     "camera.attitude.sigma_deg": ("deg", "the attitude's uncertainty, added to each sigma_deg"),
     "camera.attitude.request_hz": ("Hz", "the attitude message rate asked for"),
+    "camera.attitude.gimbal_frame": ("", "`horizon`: the gimbal's roll and pitch from the horizon "
+                                     "(the MAVLink definition); `body`: its angles relative to the "
+                                     "airframe (ArduPilot's servo mount, MNT1_TYPE 1), composed "
+                                     "with ATTITUDE"),
     "camera.mount": ("", "a fixed mount's angles; null: none"),
     "camera.mount.frame": ("", "`body` (to the vehicle) or `earth`"),
     "camera.mount.roll_deg": ("deg", "camera roll, FRD"),

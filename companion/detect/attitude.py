@@ -10,6 +10,10 @@ Where ``q_ned_camera`` comes from (camera file ``attitude.source``):
   q_vehicle", ``delta_yaw`` being the vehicle's yaw (NaN if unknown: then the yaw of
   the last ATTITUDE message at that time is used). The gimbal frame is FRD with x
   along the optical axis (:func:`companion.detect.geometry.q_ned_camera_from_gimbal`).
+  With ``gimbal_frame: body`` the quaternion is read as relative to the airframe instead
+  (roll, pitch and yaw: what ArduPilot's servo mount, MNT1_TYPE 1, reports whatever its
+  flags say: the angles it demands of its servos) and composed with the whole ATTITUDE at
+  that time: q = q_ned_body q_status.
 - ``mount``: a fixed mount from the camera file (roll, pitch, yaw of the camera's FRD
   frame); ``frame: earth`` is constant (a levelled, north-aligned rig), ``frame: body``
   is composed with the vehicle attitude from ATTITUDE: q = q_ned_body q_body_mount.
@@ -47,6 +51,7 @@ from companion.detect.geometry import q_ned_camera_from_gimbal, quat_multiply, q
 
 AttitudeSource = Literal["gimbal", "mount", "frame"]
 MountFrame = Literal["body", "earth"]
+GimbalFrame = Literal["horizon", "body"]
 
 FLAG_YAW_LOCK = 16
 FLAG_YAW_IN_VEHICLE_FRAME = 32
@@ -165,6 +170,7 @@ class AttitudeConfig:
     max_age_s: float = 0.2
     q_mount: FloatArray | None = None
     mount_frame: MountFrame = "body"
+    gimbal_frame: GimbalFrame = "horizon"
 
 
 class AttitudeEstimator:
@@ -194,7 +200,13 @@ class AttitudeEstimator:
         t = self._unix(msg.boot_s, received_unix_s)
         q = np.asarray(msg.q, dtype=np.float64)
         q = q / np.linalg.norm(q)
-        if not yaw_in_earth_frame(msg.flags):
+        if self.config.gimbal_frame == "body":
+            qb = self.vehicle.at(t, self.config.max_age_s)
+            if qb is None:
+                self.gimbal_dropped_no_yaw += 1
+                return
+            q = quat_multiply(qb, q)
+        elif not yaw_in_earth_frame(msg.flags):
             yaw = msg.delta_yaw_rad
             if not math.isfinite(yaw):
                 qv = self.vehicle.at(t, self.config.max_age_s)

@@ -32,6 +32,8 @@ are errors, every error is one line naming the file, the key and the reason::
       max_age_s: 0.2                  # attitude further than this from the capture time: none
       sigma_deg: 0.0                  # attitude uncertainty, added to each sigma_deg
       request_hz: 50                  # GIMBAL_DEVICE_ATTITUDE_STATUS / ATTITUDE rate asked for
+      gimbal_frame: horizon           # body: the gimbal's angles are relative to the airframe
+                                      # (ArduPilot's servo mount), composed with ATTITUDE
     mount: {frame: body, roll_deg: 0, pitch_deg: -90, yaw_deg: 0}   # camera FRD angles
     publish_frame: camera             # camera (with q_ned_camera) | ned
     zenoh:
@@ -94,6 +96,7 @@ class AttitudeSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     max_age_s: Positive = 0.2
     sigma_deg: NonNegative = 0.0
     request_hz: Annotated[float, msgspec.Meta(gt=0, le=200)] = 50.0
+    gimbal_frame: Literal["horizon", "body"] = "horizon"
 
 
 class MountSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -218,7 +221,8 @@ def build_camera(raw: dict[str, Any], source: str, base_dir: Path) -> CameraSetu
         file=cf, source=source, calibration=calib, marker_ids=dict(m.ids),
         attitude=AttitudeConfig(source=a.source, fallback=a.fallback, max_age_s=a.max_age_s,
                                 q_mount=q_mount,
-                                mount_frame=cf.mount.frame if cf.mount else "body"),
+                                mount_frame=cf.mount.frame if cf.mount else "body",
+                                gimbal_frame=a.gimbal_frame),
     )
 
 

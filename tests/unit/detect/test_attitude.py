@@ -119,6 +119,30 @@ def test_vehicle_frame_gimbal_is_rotated_by_delta_yaw_or_the_vehicle_yaw() -> No
     assert math.degrees(math.atan2(*axis_of(got2[0])[[1, 0]])) == pytest.approx(-90.0, abs=1e-6)
 
 
+def test_body_frame_gimbal_is_composed_with_the_whole_vehicle_attitude() -> None:
+    # ArduPilot's servo mount: tilt -40 relative to an airframe 10 deg nose up and heading 90:
+    # the camera looks east, 30 deg below the horizon (the flags, horizon, would say 40).
+    rel = quat_from_euler(0.0, math.radians(-40.0), 0.0)
+    est = AttitudeEstimator(AttitudeConfig(gimbal_frame="body"))
+    feed(est, 1.0, rel, 60)  # ArduCopter's flags: ROLL_LOCK | PITCH_LOCK | YAW_LOCK | IN_VEHICLE
+    assert est.gimbal_dropped_no_yaw == 1 and est.q_ned_camera(UNIX0 + 1.0) is None
+    est.on_vehicle(VehicleAttitude(1.1, quat_from_euler(0.0, math.radians(10.0), math.radians(90.0))),
+                   UNIX0 + 1.1)
+    feed(est, 1.12, rel, 60)
+    got = est.q_ned_camera(UNIX0 + 1.12)
+    assert got is not None
+    c30, s30 = math.cos(math.radians(30.0)), math.sin(math.radians(30.0))
+    assert axis_of(got[0]) == pytest.approx([0.0, c30, s30], abs=1e-9)
+    horizon = AttitudeEstimator(AttitudeConfig())
+    horizon.on_vehicle(VehicleAttitude(1.1, quat_from_euler(0.0, math.radians(10.0), math.radians(90.0))),
+                       UNIX0 + 1.1)
+    feed(horizon, 1.12, rel, 60)
+    got_h = horizon.q_ned_camera(UNIX0 + 1.12)
+    assert got_h is not None
+    c40, s40 = math.cos(math.radians(40.0)), math.sin(math.radians(40.0))
+    assert axis_of(got_h[0]) == pytest.approx([0.0, c40, s40], abs=1e-9)
+
+
 def test_mount_earth_body_and_fallback() -> None:
     mount = quat_from_euler(0.0, math.radians(-90.0), 0.0)
     est = AttitudeEstimator(AttitudeConfig(source="mount", q_mount=mount, mount_frame="earth"))
