@@ -23,8 +23,9 @@ import numpy as np
 from companion.app_ports import BearingsIn, LinkLike
 from companion.app_records import header_record, safety_status, tick_record
 from companion.config import Mission, homing_params, safety_params
+from companion.core.aim_yaw import command_pitch_yaw
 from companion.core.arrival import ArrivalMonitor
-from companion.core.control import VelocityReference, axis_to_pitch_yaw
+from companion.core.control import VelocityReference
 from companion.core.homing import HomingLaw, HomingStep
 from companion.core.quantile import percentile_linear
 from companion.core.safety import SafetyFilter, SafetyStep
@@ -101,6 +102,7 @@ class CompanionTick:
         """The signal that asked for the stop (SIGINT, SIGTERM), for the exit status."""
         self._log_frame: BearingFrame | None = None  # the flight log's, per tick
         self._log_gimbal: tuple[float, float] | None = None
+        self._gimbal_yaw: float | None = None
         self._log_axis: FloatArray | None = None  # the last gimbal command's axis (at its rate)
         self._log_law: tuple[TrackedBearings | None, FloatArray | None] = (None, None)
         # Stale (a backlog after a stall) and future frames, steps of the wall clock.
@@ -287,7 +289,8 @@ class CompanionTick:
         if axis is None:
             return
         self._next_gimbal_s = now + 1.0 / g.rate_hz
-        pitch, yaw = axis_to_pitch_yaw(axis)
+        pitch, yaw = command_pitch_yaw(axis, self._gimbal_yaw)  # yaw held at the nadir
+        self._gimbal_yaw = yaw
         self._log_gimbal = (pitch, yaw)
         self._log_axis = axis
         self._guarded("gimbal command", lambda: self.link.send_gimbal(pitch, yaw), now)
