@@ -126,10 +126,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "it, through homing detect (docs/sitl.md)")
     g.add_argument("--marker-size-m", type=float, default=2.0,
                    help="--camera render: the markers' edge on the ground")
-    g.add_argument("--mount", choices=("gimbal", "body"), default="gimbal",
+    g.add_argument("--mount", choices=("gimbal", "body", "servo"), default="gimbal",
                    help="--camera render: a gimbal aimed at the landmarks (played by the bench on "
-                        "MAVLink), or a camera fixed to the airframe looking down with the attitude "
-                        "from the autopilot's ATTITUDE (ArduCopter only)")
+                        "MAVLink); a camera fixed to the airframe looking down with the attitude "
+                        "from the autopilot's ATTITUDE (ArduCopter only); or ArduCopter's own servo "
+                        "gimbal (MNT1_TYPE 1, set at launch), aimed by the companion's gimbal "
+                        "commands, rendered from its servo outputs, its attitude from the "
+                        "autopilot's GIMBAL_DEVICE_ATTITUDE_STATUS (ArduCopter only, with --launch)")
+    g.add_argument("--gimbal-frame", choices=("body", "horizon"), default="body",
+                   help="--mount servo: how homing detect reads ArduCopter's gimbal report "
+                        "(camera file attitude.gimbal_frame): body, the servo angles relative to the "
+                        "airframe (what the servo mount reports), composed with ATTITUDE; horizon, "
+                        "as its flags say (roll and pitch from the horizon)")
     c = p.add_argument_group("companion")
     c.add_argument("--mission", type=Path, default=None,
                    help="base mission (default configs/missions/default.yaml)")
@@ -174,6 +182,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error("--runs N needs N >= 1 and --launch (each run flies a fresh SITL)")
     if args.mount == "body" and (args.camera != "render" or args.autopilot != "ardupilot"):
         p.error("--mount body needs --camera render and --autopilot ardupilot")
+    if args.mount == "servo" and (args.camera != "render" or args.autopilot != "ardupilot"
+                                  or not args.launch):
+        p.error("--mount servo needs --camera render, --autopilot ardupilot and --launch "
+                "(the mount is configured at launch)")
     if args.rate_hz <= 0 or args.noise_deg < 0 or args.latency_ms < 0 or not 0 <= args.dropout < 1:
         p.error("--rate-hz must be > 0, --noise-deg and --latency-ms >= 0, --dropout in [0, 1)")
     return args

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.sitl import servo_mount
 from bench.sitl.camera import CameraFeed, world_camera
 from bench.sitl.companion import CompanionProcess, StatusLog
 from bench.sitl.detect_process import DetectProcess
@@ -62,6 +63,7 @@ class RunRecord:
         self.statuses = StatusLog()
         self.camera: CameraFeed | RenderFeed | None = None
         self.detect: DetectProcess | None = None
+        self.servo: servo_mount.ServoMountState | None = None
         self.companion: CompanionProcess | None = None
         self.companion_exit: int | None = None
         self.fly_started_s: float | None = None
@@ -103,11 +105,20 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
             run.renice_later = sitl.pids
     if args.renice is not None:
         renice(os.getpid(), args.renice)
+    if args.mount == "servo":  # MNT1_TYPE needs a reboot (bench.sitl.servo_mount)
+        phase("configure ArduCopter's servo mount")
+        set_params = servo_mount.configure(args.gcs_url)
+        log.info("servo mount: %d parameters set, SITL rebooted", len(set_params))
     phase("connect")
     run.truth = truth = TruthStore(flavour)
     run.link = link = AutopilotLink(args.gcs_url, flavour, truth if flavour == "ardupilot" else None, 30.0,
                                     args.gcs_peer)
     stack.callback(link.close)
+    if args.mount == "servo":
+        run.servo = servo = servo_mount.ServoMountState(link, gimbal_frame=args.gimbal_frame)
+        for kind in ("SERVO_OUTPUT_RAW", "GIMBAL_DEVICE_ATTITUDE_STATUS", "ATTITUDE"):
+            link.taps[kind] = servo.tap
+        servo.wait_up(30.0)
     if flavour == "px4":
         truth_link = Px4TruthLink(args.truth_url, truth, args.truth_hz, args.truth_peer)
         stack.callback(truth_link.close)
@@ -155,6 +166,8 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
     stack.callback(stop_companion)
     phase("hand control to the companion")
     pilot.engage(statuses, companion)
+    if run.servo is not None:  # the companion aims the mount from now on (holds the last aim)
+        run.servo.pilot_points = False
     phase("homing")
     try:
         watch(run, companion)

@@ -136,6 +136,9 @@ class AutopilotLink(_Reader):
         """(receive UNIX s, x, y, z, vx, vy, vz) of every LOCAL_POSITION_NED."""
         self.statustexts: deque[tuple[float, str]] = deque(maxlen=200)
         self.counts: dict[str, int] = {}
+        self.taps: dict[str, Callable[[Any, float], None]] = {}
+        """Message type -> a callback (message, receive UNIX s) run on the reader thread for
+        types this link does not keep itself (``--mount servo``: the servo outputs)."""
         self._acks: list[tuple[float, int, int]] = []
         self._text_chunks = ""
         self._lock = threading.Lock()
@@ -197,6 +200,8 @@ class AutopilotLink(_Reader):
                 self._cond.notify_all()
         elif kind == "STATUSTEXT":
             self._on_text(msg, now)
+        elif kind in self.taps:
+            self.taps[kind](msg, now)
         else:
             self._on_state(kind, msg)
 

@@ -22,6 +22,11 @@ endpoint, as a MAVLink gimbal does. ``homing detect`` (a separate process,
 :class:`DetectProcess`) reads that stream (``attitude.source: gimbal``), detects the markers and
 publishes the bearings ``homing fly`` flies on. The companion's own gimbal commands still go
 to the autopilot, which refuses them, as with the bearing-level camera.
+
+``--mount servo`` (ArduCopter): the autopilot's own servo gimbal (:mod:`bench.sitl.servo_mount`)
+takes the companion's commands; the frame is rendered from the truth attitude composed with
+the angles its servo pulses say, and ``homing detect`` reads ArduCopter's own
+GIMBAL_DEVICE_ATTITUDE_STATUS and ATTITUDE on SERIAL2 (:data:`ARDUPILOT_ATTITUDE_URL`).
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ import yaml
 
 from bench.sitl.camera import FrameRecord
 from bench.sitl.detect_process import DetectProcess
+from bench.sitl.servo_mount import ServoMountState
 from bench.sitl.truth import TruthStore
 from companion.core.control import gimbal_axis
 from companion.core.measurement import bearings_from, in_cone
@@ -157,7 +163,7 @@ class RenderFeed:
 
     def __init__(self, world: World, truth: TruthStore, put: Callable[[bytes], None],
                  gimbal: GimbalDevice | None, rate_hz: float, seed: int, *, start: bool = True,
-                 mount: str = "gimbal") -> None:
+                 mount: str = "gimbal", servo: ServoMountState | None = None) -> None:
         self.setup = render_setup(world)
         cfg = self.setup.config
         self.renderer = MarkerRenderer(self.setup.camera, self.setup.plates, cfg.dictionary,
@@ -168,7 +174,7 @@ class RenderFeed:
         self.exposure_s = cfg.exposure_ms / 1000.0
         self.truth, self.put, self.gimbal = truth, put, gimbal
         self.period_s = 1.0 / rate_hz
-        self.mount = mount
+        self.mount, self.servo = mount, servo
         self.q_body_mount = quat_from_euler(0.0, math.radians(BODY_MOUNT_PITCH_DEG), 0.0)
         self.frames: list[FrameRecord] = []
         self.stale = self.published = self.errors = 0
@@ -198,6 +204,14 @@ class RenderFeed:
                 return None
             aim = AimPose(math.nan, math.nan, body_mount_rotation(truth.q_ned_body, self.q_body_mount),
                           aim.true_bearings)
+        elif self.mount == "servo" and self.servo is not None:  # the autopilot's mount
+            self.servo.point(now, aim.pitch_rad, aim.yaw_rad)
+            r_cam = self.servo.true_rotation(truth.q_ned_body) if truth.q_ned_body is not None else None
+            if r_cam is None:
+                self.stale += 1
+                return None
+            self.servo.attitude_error_deg(r_cam)
+            aim = AimPose(math.nan, math.nan, r_cam, aim.true_bearings)
         elif self.gimbal is not None:
             self.gimbal.send(now, aim.pitch_rad, aim.yaw_rad)
         prev, self._prev = self._prev, (now, aim.r_ned_cam)
@@ -250,16 +264,18 @@ class RenderFeed:
 
 def write_camera_file(world: World, path: Path, *, bench_zenoh_port: int, detect_zenoh_port: int,
                       gimbal_port: int, bearings_key: str, rate_hz: float,
-                      mount: str = "gimbal") -> dict[str, Any]:
+                      mount: str = "gimbal", gimbal_frame: str = "body") -> dict[str, Any]:
     """The detector's camera file: the renderer's exact intrinsics and markers, frames from the
     bench's Zenoh image key, bearings on ``bearings_key``, listening on ``detect_zenoh_port``
     (the companion connects there). The attitude: ``gimbal``, the bench's gimbal on
     ``udpin:127.0.0.1:gimbal_port``; ``body``, a camera fixed to the airframe looking down,
-    composed with ATTITUDE from ArduCopter's SERIAL2 (:data:`ARDUPILOT_ATTITUDE_URL`)."""
+    composed with ATTITUDE from ArduCopter's SERIAL2 (:data:`ARDUPILOT_ATTITUDE_URL`);
+    ``servo``, ArduCopter's own GIMBAL_DEVICE_ATTITUDE_STATUS (and ATTITUDE) on SERIAL2, read
+    with ``attitude.gimbal_frame: gimbal_frame``."""
     key = render_setup(world).config.image_key
     body = mount == "body"
     cam = camera_file_for(world, source=f"zenoh:{key}",
-                          mavlink_url=ARDUPILOT_ATTITUDE_URL if body
+                          mavlink_url=ARDUPILOT_ATTITUDE_URL if mount in ("body", "servo")
                           else f"udpin:127.0.0.1:{gimbal_port}",
                           zenoh={"mode": "peer", "connect": [f"tcp/127.0.0.1:{bench_zenoh_port}"],
                                  "listen": [f"tcp/127.0.0.1:{detect_zenoh_port}"],
@@ -270,6 +286,8 @@ def write_camera_file(world: World, path: Path, *, bench_zenoh_port: int, detect
                         "yaw_deg": 0.0}
     else:
         cam["attitude"]["request_hz"] = float(rate_hz)
+    if mount == "servo":
+        cam["attitude"]["gimbal_frame"] = gimbal_frame
     path.write_text(yaml.safe_dump(cam, sort_keys=False), encoding="utf-8")
     return cam
 
@@ -302,7 +320,7 @@ def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_ze
     cam = write_camera_file(world, camera_file, bench_zenoh_port=bench_zenoh_port,
                             detect_zenoh_port=detect_zen, gimbal_port=gimbal_port,
                             bearings_key=zenoh.bearings_key, rate_hz=args.rate_hz,
-                            mount=args.mount)
+                            mount=args.mount, gimbal_frame=getattr(args, "gimbal_frame", "body"))
     files.update(camera_file=str(camera_file), detect_json=str(out / "detect.json"),
                  detect_stderr=str(out / "detect.stderr.txt"))
     detect = DetectProcess(camera_file, out / "detect.json", out / "detect.stderr.txt")
@@ -312,7 +330,7 @@ def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_ze
     key = render_setup(world).config.image_key
     gimbal = GimbalDevice(f"udpout:127.0.0.1:{gimbal_port}") if args.mount == "gimbal" else None
     feed = RenderFeed(world, run.truth, lambda payload: bus.put(key, payload), gimbal,
-                      args.rate_hz, args.seed, mount=args.mount)
+                      args.rate_hz, args.seed, mount=args.mount, servo=getattr(run, "servo", None))
     stack.callback(feed.close)
     if not detect.wait_publishing(timeout_s):
         raise SetupError(f"homing detect published no marker within {timeout_s:g} s "
@@ -331,4 +349,6 @@ def chain_summary(run: Any) -> dict[str, Any]:
     feed = run.camera
     if isinstance(feed, RenderFeed) and feed.published:
         out["render_ms_per_frame"] = round(1000.0 * feed.render_s / feed.published, 2)
+    if isinstance(feed, RenderFeed) and feed.servo is not None:
+        out["servo_mount"] = feed.servo.summary()
     return out

@@ -1,0 +1,172 @@
+"""``--mount servo``: ArduCopter's servo gimbal read back from its pulses, and the render pose.
+
+Expected values are worked out by hand from the parameter definitions (SRV_Channels::move_servo:
+pulse = SERVOn_MIN + v (SERVOn_MAX - SERVOn_MIN), v = (angle - MIN) / (MAX - MIN)) and from
+plain geometry (a camera pitched down by p looking north has its optical axis (cos p, 0, sin p)
+in NED), never from the code under test.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from bench.sitl.cli import parse_args
+from bench.sitl.servo_mount import (
+    MOUNT,
+    ServoAxis,
+    ServoMountState,
+    camera_rotation,
+    mount_params,
+    reported_rotation,
+    rotation_angle_deg,
+)
+
+D = math.radians
+
+
+def _q(roll_deg: float, pitch_deg: float, yaw_deg: float) -> np.ndarray:
+    """ZYX Euler -> [w, x, y, z], written out here (not the project's helper)."""
+    cr, sr = math.cos(D(roll_deg) / 2), math.sin(D(roll_deg) / 2)
+    cp, sp = math.cos(D(pitch_deg) / 2), math.sin(D(pitch_deg) / 2)
+    cy, sy = math.cos(D(yaw_deg) / 2), math.sin(D(yaw_deg) / 2)
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+
+
+@pytest.mark.parametrize(("pwm", "angle"), [
+    (800, -90.0), (2200, 20.0), (1500, -35.0),  # -90 + 700/1400 * 110
+    (1372, -45.05714285714286),                 # -90 + 572/1400 * 110
+    (700, -90.0), (2300, 20.0),                 # clamped to the pulse range
+])
+def test_tilt_pulse_to_angle_by_the_parameter_ranges(pwm: int, angle: float) -> None:
+    tilt = MOUNT.tilt  # SERVO6_MIN 800, SERVO6_MAX 2200, MNT1_PITCH_MIN -90, MNT1_PITCH_MAX 20
+    assert tilt.angle_deg(pwm) == pytest.approx(angle, abs=1e-9)
+
+
+@pytest.mark.parametrize(("pwm", "angle"), [(1500, 0.0), (2200, 180.0), (800, -180.0),
+                                            (1850, 90.0), (1150, -90.0), (1501, 360.0 / 1400)])
+def test_pan_pulse_to_angle(pwm: int, angle: float) -> None:
+    assert MOUNT.pan.angle_deg(pwm) == pytest.approx(angle, abs=1e-9)
+
+
+def test_reversed_servo_and_roll_axis() -> None:
+    rev = ServoAxis(5, 8, 1000, 2000, -30.0, 30.0, reversed=True)
+    assert rev.angle_deg(1000) == pytest.approx(30.0)
+    assert rev.angle_deg(1250) == pytest.approx(15.0)  # v = 0.25 -> 1 - v = 0.75 -> -30 + 45
+    assert MOUNT.roll.angle_deg(1150) == pytest.approx(-15.0)  # -30 + 350/1400 * 60
+
+
+def test_the_firmware_pulse_for_minus_45_deg_reads_back_within_one_step() -> None:
+    # move_servo(-450 decideg, -900, 200): v = 450/1100, pulse = int(800 + v * 1400) = 1372.
+    assert MOUNT.tilt.angle_deg(1372) == pytest.approx(-45.0, abs=MOUNT.tilt.step_deg())
+    assert MOUNT.tilt.step_deg() == pytest.approx(110.0 / 1400)
+
+
+def test_mount_params_name_the_servo_functions_and_ranges() -> None:
+    p = mount_params()
+    assert p["MNT1_TYPE"] == 1
+    assert (p["SERVO5_FUNCTION"], p["SERVO6_FUNCTION"], p["SERVO7_FUNCTION"]) == (8, 7, 6)
+    assert (p["MNT1_PITCH_MIN"], p["MNT1_PITCH_MAX"]) == (-90.0, 20.0)
+    assert (p["MNT1_YAW_MIN"], p["MNT1_YAW_MAX"]) == (-180.0, 180.0)
+    assert all(800 <= p[f"SERVO{c}_{k}"] <= 2200 for c in (5, 6, 7) for k in ("MIN", "MAX", "TRIM"))
+
+
+def test_tilt_down_on_a_level_vehicle_facing_east() -> None:
+    r = camera_rotation(_q(0, 0, 90), 0.0, D(-30), 0.0)
+    assert r[:, 2] == pytest.approx([0.0, math.cos(D(30)), math.sin(D(30))], abs=1e-9)
+    assert r[:, 0] == pytest.approx([-1.0, 0.0, 0.0], abs=1e-9)  # image right = body right = south
+
+
+def test_pan_is_applied_before_tilt() -> None:
+    # Pan 90 right, then tilt 30 down: the axis is east and 30 deg down. Tilting first, then
+    # panning about the body's z, would look straight east.
+    r = camera_rotation(_q(0, 0, 0), 0.0, D(-30), D(90))
+    assert r[:, 2] == pytest.approx([0.0, math.cos(D(30)), math.sin(D(30))], abs=1e-9)
+
+
+def test_vehicle_lean_adds_to_the_servo_angles() -> None:
+    # Nose up 10 deg and tilt -40: the camera is 30 deg below the horizon, looking north.
+    r = camera_rotation(_q(0, 10, 0), 0.0, D(-40), 0.0)
+    assert r[:, 2] == pytest.approx([math.cos(D(30)), 0.0, math.sin(D(30))], abs=1e-9)
+    # Rolled 20 deg right, the roll servo -20 levels an untilted camera: image right is east.
+    r = camera_rotation(_q(20, 0, 0), D(-20), 0.0, 0.0)
+    assert r[:, 0] == pytest.approx([0.0, 1.0, 0.0], abs=1e-9)
+    assert r[:, 2] == pytest.approx([1.0, 0.0, 0.0], abs=1e-9)
+    # Tilted 90 down, the roll servo turns about the optical axis (vertical), not the body's x:
+    # rolled 20 right, image right is 20 deg below the horizon toward east... undone by -20.
+    r = camera_rotation(_q(0, 0, 0), D(20), D(-90), 0.0)
+    assert r[:, 2] == pytest.approx([0.0, 0.0, 1.0], abs=1e-9)
+    assert r[:, 0] == pytest.approx([-math.sin(D(20)), math.cos(D(20)), 0.0], abs=1e-9)
+
+
+def test_the_report_read_as_horizon_referenced_misses_the_lean() -> None:
+    # ArduCopter reports the servo angles (tilt -40) with horizon flags; with the vehicle 10
+    # deg nose up the camera truly looks 30 deg down: read by the flags, 10 deg off; read as
+    # body-relative and composed with the vehicle's attitude, right.
+    truth = camera_rotation(_q(0, 10, 0), 0.0, D(-40), 0.0)
+    assert rotation_angle_deg(truth, reported_rotation(_q(0, -40, 0), _q(0, 10, 0), "horizon")) \
+        == pytest.approx(10.0, abs=1e-6)
+    assert rotation_angle_deg(truth, reported_rotation(_q(0, -40, 0), _q(0, 10, 0), "body")) \
+        == pytest.approx(0.0, abs=1e-5)
+    level = camera_rotation(_q(0, 0, 35), 0.0, D(-40), D(15))
+    for frame in ("horizon", "body"):
+        got = reported_rotation(_q(0, -40, 15), _q(0, 0, 35), frame)
+        assert rotation_angle_deg(level, got) == pytest.approx(0.0, abs=1e-5)
+
+
+class _Msg:
+    def __init__(self, kind: str, **fields: Any) -> None:
+        self._kind = kind
+        self.__dict__.update(fields)
+
+    def get_type(self) -> str:
+        return self._kind
+
+
+class _Link:
+    def __init__(self) -> None:
+        self.sent: list[tuple[Any, ...]] = []
+
+    def send(self, fn: Any) -> None:
+        outer = self
+
+        class _Mav:
+            def command_long_send(self, *a: Any) -> None:
+                outer.sent.append(a)
+        fn(_Mav())
+
+    def message_interval(self, name: str, hz: float) -> None:
+        pass
+
+
+def test_state_renders_from_the_pulses_and_points_until_told_to_stop() -> None:
+    link = _Link()
+    st = ServoMountState(link)
+    assert st.true_rotation(_q(0, 0, 0)) is None
+    st.tap(_Msg("SERVO_OUTPUT_RAW", port=0, servo5_raw=1500, servo6_raw=1000, servo7_raw=1850), 1.0)
+    # tilt -90 + 200/1400 * 110 = -74.2857; pan 90
+    r = st.true_rotation(_q(0, 0, 0))
+    assert r is not None
+    tilt = D(-90 + 200 / 1400 * 110)
+    assert r[:, 2] == pytest.approx([0.0, math.cos(tilt), -math.sin(tilt)], abs=1e-9)
+    st.point(10.0, D(-45), D(30))
+    st.point(10.1, D(-45), D(30))  # within POINT_EVERY_S: not sent again
+    assert len(link.sent) == 1
+    assert link.sent[0][2:6] == (1000, 0, pytest.approx(-45.0), pytest.approx(30.0))
+    assert link.sent[0][8] == 16  # GIMBAL_MANAGER_FLAGS_YAW_LOCK
+    st.pilot_points = False
+    st.point(20.0, D(-45), D(30))
+    assert len(link.sent) == 1
+
+
+def test_mount_servo_needs_render_ardupilot_and_launch() -> None:
+    base = ["--autopilot", "ardupilot", "--camera", "render", "--mount", "servo"]
+    assert parse_args(base).mount == "servo"
+    for bad in (["--autopilot", "px4", "--camera", "render", "--mount", "servo"],
+                ["--autopilot", "ardupilot", "--mount", "servo"], [*base, "--connect"]):
+        with pytest.raises(SystemExit):
+            parse_args(bad)
