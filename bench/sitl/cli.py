@@ -138,6 +138,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "(camera file attitude.gimbal_frame): body, the servo angles relative to the "
                         "airframe (what the servo mount reports), composed with ATTITUDE; horizon, "
                         "as its flags say (roll and pitch from the horizon)")
+    g.add_argument("--attitude-sigma-deg", type=float, default=2.0,
+                   help="--mount servo: the detector's attitude.sigma_deg, the uncertainty of "
+                        "ArduCopter's gimbal report added to each bearing's (docs/sitl.md: its "
+                        "error against the truth and the stamps' timing reach 1.8-5 deg in flight)")
     c = p.add_argument_group("companion")
     c.add_argument("--mission", type=Path, default=None,
                    help="base mission (default configs/missions/default.yaml)")

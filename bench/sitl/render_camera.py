@@ -210,7 +210,7 @@ class RenderFeed:
             if r_cam is None:
                 self.stale += 1
                 return None
-            self.servo.attitude_error_deg(r_cam)
+            self.servo.attitude_error_deg(r_cam, truth.q_ned_body)
             aim = AimPose(math.nan, math.nan, r_cam, aim.true_bearings)
         elif self.gimbal is not None:
             self.gimbal.send(now, aim.pitch_rad, aim.yaw_rad)
@@ -264,14 +264,16 @@ class RenderFeed:
 
 def write_camera_file(world: World, path: Path, *, bench_zenoh_port: int, detect_zenoh_port: int,
                       gimbal_port: int, bearings_key: str, rate_hz: float,
-                      mount: str = "gimbal", gimbal_frame: str = "body") -> dict[str, Any]:
+                      mount: str = "gimbal", gimbal_frame: str = "body",
+                      attitude_sigma_deg: float = 0.0) -> dict[str, Any]:
     """The detector's camera file: the renderer's exact intrinsics and markers, frames from the
     bench's Zenoh image key, bearings on ``bearings_key``, listening on ``detect_zenoh_port``
     (the companion connects there). The attitude: ``gimbal``, the bench's gimbal on
     ``udpin:127.0.0.1:gimbal_port``; ``body``, a camera fixed to the airframe looking down,
     composed with ATTITUDE from ArduCopter's SERIAL2 (:data:`ARDUPILOT_ATTITUDE_URL`);
     ``servo``, ArduCopter's own GIMBAL_DEVICE_ATTITUDE_STATUS (and ATTITUDE) on SERIAL2, read
-    with ``attitude.gimbal_frame: gimbal_frame``."""
+    with ``attitude.gimbal_frame: gimbal_frame`` and ``attitude.sigma_deg:
+    attitude_sigma_deg`` (the report's uncertainty, added to each bearing's sigma)."""
     key = render_setup(world).config.image_key
     body = mount == "body"
     cam = camera_file_for(world, source=f"zenoh:{key}",
@@ -288,6 +290,7 @@ def write_camera_file(world: World, path: Path, *, bench_zenoh_port: int, detect
         cam["attitude"]["request_hz"] = float(rate_hz)
     if mount == "servo":
         cam["attitude"]["gimbal_frame"] = gimbal_frame
+        cam["attitude"]["sigma_deg"] = float(attitude_sigma_deg)
     path.write_text(yaml.safe_dump(cam, sort_keys=False), encoding="utf-8")
     return cam
 
@@ -320,7 +323,8 @@ def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_ze
     cam = write_camera_file(world, camera_file, bench_zenoh_port=bench_zenoh_port,
                             detect_zenoh_port=detect_zen, gimbal_port=gimbal_port,
                             bearings_key=zenoh.bearings_key, rate_hz=args.rate_hz,
-                            mount=args.mount, gimbal_frame=getattr(args, "gimbal_frame", "body"))
+                            mount=args.mount, gimbal_frame=getattr(args, "gimbal_frame", "body"),
+                            attitude_sigma_deg=getattr(args, "attitude_sigma_deg", 0.0))
     files.update(camera_file=str(camera_file), detect_json=str(out / "detect.json"),
                  detect_stderr=str(out / "detect.stderr.txt"))
     detect = DetectProcess(camera_file, out / "detect.json", out / "detect.stderr.txt")

@@ -187,6 +187,7 @@ class ServoMountState:
         self._next_point_s = 0.0
         self.points_sent = 0
         self.errors_deg: list[float] = []
+        self.ekf_errors_deg: list[float] = []
 
     def tap(self, msg: Any, now: float) -> None:
         """A message of the GCS link (see :meth:`bench.sitl.link.AutopilotLink.taps`)."""
@@ -229,7 +230,8 @@ class ServoMountState:
             return None
         return camera_rotation(q_ned_body, *self.mount.angles_rad(pwm))
 
-    def attitude_error_deg(self, r_true: FloatArray) -> float | None:
+    def attitude_error_deg(self, r_true: FloatArray, q_true_body: FloatArray | None = None
+                           ) -> float | None:
         """The angle between ``r_true`` and the attitude ArduCopter's newest report implies
         as ``homing detect`` reads it (:func:`reported_rotation`; the two newest messages, up
         to a frame apart); recorded. None before a report."""
@@ -240,6 +242,10 @@ class ServoMountState:
         err = rotation_angle_deg(r_true, reported_rotation(q, qv, self.gimbal_frame))
         with self._lock:
             self.errors_deg.append(err)
+            if q_true_body is not None:  # ATTITUDE (the EKF) against SIM_STATE (the truth)
+                self.ekf_errors_deg.append(rotation_angle_deg(
+                    quaternion_matrix(np.asarray(q_true_body, dtype=np.float64)
+                                      / np.linalg.norm(q_true_body)), quaternion_matrix(qv)))
         return err
 
     def point(self, now_s: float, pitch_rad: float, yaw_rad: float) -> None:
@@ -256,9 +262,11 @@ class ServoMountState:
         self.points_sent += 1
 
     def summary(self) -> dict[str, Any]:
-        """The attitude error over the frames (deg: p50, p95, max) and the quantisation."""
+        """The report's error over the frames (deg: p50, p95, max), ATTITUDE's against the truth
+        (the EKF's share of it) and the pulse quantisation."""
         with self._lock:
             err = np.asarray(self.errors_deg, dtype=np.float64)
+            ekf = np.asarray(self.ekf_errors_deg, dtype=np.float64)
         out: dict[str, Any] = {"frames_compared": int(err.size),
                                "pwm_step_deg": {"roll": round(self.mount.roll.step_deg(), 4),
                                                 "tilt": round(self.mount.tilt.step_deg(), 4),
@@ -268,6 +276,10 @@ class ServoMountState:
             out["reported_vs_true_deg"] = {"p50": round(float(np.percentile(err, 50)), 3),
                                            "p95": round(float(np.percentile(err, 95)), 3),
                                            "max": round(float(err.max()), 3)}
+        if ekf.size:
+            out["ekf_vs_true_deg"] = {"p50": round(float(np.percentile(ekf, 50)), 3),
+                                      "p95": round(float(np.percentile(ekf, 95)), 3),
+                                      "max": round(float(ekf.max()), 3)}
         return out
 
 

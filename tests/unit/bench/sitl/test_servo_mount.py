@@ -9,12 +9,15 @@ in NED), never from the code under test.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
 from bench.sitl.cli import parse_args
+from bench.sitl.render_camera import write_camera_file
+from bench.sitl.scenario import build_scenario
 from bench.sitl.servo_mount import (
     MOUNT,
     ServoAxis,
@@ -24,6 +27,7 @@ from bench.sitl.servo_mount import (
     reported_rotation,
     rotation_angle_deg,
 )
+from companion.detect.camera_file import load_camera
 
 D = math.radians
 
@@ -170,3 +174,32 @@ def test_mount_servo_needs_render_ardupilot_and_launch() -> None:
                 ["--autopilot", "ardupilot", "--mount", "servo"], [*base, "--connect"]):
         with pytest.raises(SystemExit):
             parse_args(bad)
+
+
+def test_state_measures_the_report_and_the_ekf_against_the_truth() -> None:
+    st = ServoMountState(_Link(), gimbal_frame="body")
+    st.tap(_Msg("SERVO_OUTPUT_RAW", port=0, servo5_raw=1500, servo6_raw=1372, servo7_raw=1500), 1.0)
+    # ArduCopter demanded tilt -45 (the pulse says -45.057); its EKF says yaw 11, the truth 10.
+    st.tap(_Msg("GIMBAL_DEVICE_ATTITUDE_STATUS", q=list(_q(0, -45, 0)), flags=60), 1.0)
+    st.tap(_Msg("ATTITUDE", roll=0.0, pitch=0.0, yaw=D(11.0)), 1.0)
+    r = st.true_rotation(_q(0, 0, 10))
+    assert r is not None
+    err = st.attitude_error_deg(r, _q(0, 0, 10))
+    # Tilt 0.057 deg and yaw 1 deg apart: about sqrt(1 + 0.057^2 ...) deg, at least the yaw.
+    assert err is not None and 1.0 <= err < 1.01
+    got = st.summary()
+    assert got["ekf_vs_true_deg"]["p50"] == pytest.approx(1.0, abs=1e-3)
+    assert got["frames_compared"] == 1
+
+
+def test_servo_camera_file_reads_the_report_as_body_with_its_sigma(tmp_path: Path) -> None:
+    args = parse_args(["--autopilot", "ardupilot", "--camera", "render", "--mount", "servo"])
+    world = build_scenario(args)
+    path = tmp_path / "camera.yaml"
+    write_camera_file(world, path, bench_zenoh_port=7001, detect_zenoh_port=7002, gimbal_port=7003,
+                      bearings_key="homing/bearings", rate_hz=30.0, mount="servo",
+                      gimbal_frame="body", attitude_sigma_deg=2.0)
+    setup = load_camera(path)
+    assert setup.attitude.source == "gimbal" and setup.attitude.gimbal_frame == "body"
+    assert setup.file.attitude.sigma_deg == 2.0
+    assert setup.file.attitude.mavlink_url == "tcp:127.0.0.1:5763"
