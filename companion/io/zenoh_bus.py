@@ -17,6 +17,20 @@ docs/interfaces.md): peers meet only on the endpoints named. A peer whose
 ``connect`` endpoint is not up yet retries every 0.1-1 s, so the companion and
 the simulator may start in either order.
 
+Zenoh's shared-memory transport is always off (``transport/shared_memory/enabled:
+false``). Zenoh 1.x turns it on by default: a peer on the same host then puts every
+payload over 3 kB into a 16 MiB shared-memory pool that the receiver maps (+19.5 MB
+resident in the receiver at its first such message, one more thread and two more
+descriptors; +26 MB in the sender). Bearings and status are 1-2 kB; the copy over
+loopback TCP costs nothing that matters, and the companion's memory stays flat.
+
+A bus that subscribes to bearings also caps what Zenoh reassembles for it
+(``transport/link/rx/max_message_size``, :data:`BEARINGS_RX_LIMIT_BYTES`, twice the
+codec's 64 KiB limit): a message up to the cap reaches the codec (over 64 KiB it is
+counted in ``bearing_msgs_rejected`` and logged); a bigger one is dropped by Zenoh
+before it allocates a reassembly buffer for it (Zenoh logs it at ``RUST_LOG=warn``),
+the link stays up.
+
 Receiving: a subscriber on a Zenoh ``RingChannel`` of capacity 1, so Zenoh's
 network thread never blocks and keeps only the newest sample (older ones are
 dropped, memory stays flat whatever the publish rate). One daemon reader thread
@@ -47,7 +61,12 @@ from companion.core.types import BearingFrame
 from companion.endpoints import zenoh_error_text
 from companion.errors import ConfigError, RemoteProtocolError
 from companion.io.zenoh_security import PeerLog, enable_zenoh_log, security_items
-from companion.protocol.bearing_codec import StatusMessage, decode_bearings, encode_status
+from companion.protocol.bearing_codec import (
+    MAX_PAYLOAD_BYTES,
+    StatusMessage,
+    decode_bearings,
+    encode_status,
+)
 
 log = logging.getLogger(__name__)
 
@@ -59,10 +78,18 @@ RING_CAPACITY = 1
 JOIN_TIMEOUT_S = 2.0
 """How long close() waits for a reader thread."""
 
+BEARINGS_RX_LIMIT_BYTES = 2 * MAX_PAYLOAD_BYTES
+"""Largest Zenoh message a bearings-subscribing session reassembles, bytes (128 KiB)."""
 
-def session_config(config: ZenohConfig) -> zenoh.Config:
-    """A Zenoh config for ``config``: mode, explicit endpoints, multicast scouting off, and
-    the ``tls``, ``auth`` and ``access_control`` sections (:mod:`companion.io.zenoh_security`).
+
+def session_config(config: ZenohConfig, max_message_bytes: int | None = None) -> zenoh.Config:
+    """A Zenoh config for ``config``: mode, explicit endpoints, multicast scouting off,
+    shared memory off, and the ``tls``, ``auth`` and ``access_control`` sections
+    (:mod:`companion.io.zenoh_security`).
+
+    ``max_message_bytes``, if given, is the largest message Zenoh reassembles on
+    receive (``transport/link/rx/max_message_size``, bytes); bigger ones are dropped
+    by Zenoh. None keeps Zenoh's default (1 GiB).
 
     Raises
     ------
@@ -73,12 +100,15 @@ def session_config(config: ZenohConfig) -> zenoh.Config:
     items: list[tuple[str, Any]] = [
         ("mode", config.mode),
         ("scouting/multicast/enabled", False),
+        ("transport/shared_memory/enabled", False),
         ("connect/endpoints", list(config.connect)),
         ("listen/endpoints", list(config.listen)),
         ("connect/retry", {"period_init_ms": 100, "period_max_ms": 1000,
                            "period_increase_factor": 2}),
         *security_items(config),
     ]
+    if max_message_bytes is not None:
+        items.append(("transport/link/rx/max_message_size", max_message_bytes))
     for key, value in items:
         try:
             zc.insert_json5(key, json.dumps(value))
@@ -225,6 +255,10 @@ class ZenohBus:
         Receive-time clock, UNIX s (the camera's stamps share it).
     log_interval_s
         Rate limit of the rejected-payload warning, s.
+    max_message_bytes
+        Largest message Zenoh reassembles for this session, bytes: by default
+        :data:`BEARINGS_RX_LIMIT_BYTES` when subscribing to bearings, else Zenoh's
+        default (1 GiB; the image path of ``homing detect`` needs big messages).
 
     Raises
     ------
@@ -242,11 +276,14 @@ class ZenohBus:
         subscribe_bearings: bool = True,
         clock: Callable[[], float] = time.time,
         log_interval_s: float = 5.0,
+        max_message_bytes: int | None = None,
     ) -> None:
         self.config = config
         self._clock = clock
         self._log_interval_s = log_interval_s
-        zc = session_config(config)
+        if max_message_bytes is None and subscribe_bearings:
+            max_message_bytes = BEARINGS_RX_LIMIT_BYTES
+        zc = session_config(config, max_message_bytes)
         enable_zenoh_log()
         try:
             self._session = zenoh.open(zc)
