@@ -155,7 +155,9 @@ def run(args: argparse.Namespace, plan: list[str]) -> dict[str, Any]:
         free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM),
         free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM))
     timing = Timing(args.fault_at_s, args.fault_for_s, args.reboot_gap_s, args.takeback_at_s)
+    flavour = args.flavour or world.file.mavlink.flavour
     write_inputs(world, files, mav, zen, zen_fly, {
+        "mavlink": {"flavour": flavour},
         "max_time_s": total_s + args.cycle_s + 30.0, "start": start_of(plan[0], world, args.start_scale),
         "faults": world_faults(plan, world, args.cycle_s, args.start_scale, timing)})
     world = load_world(files.world)
@@ -169,7 +171,7 @@ def run(args: argparse.Namespace, plan: list[str]) -> dict[str, Any]:
     truth_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     truth_sock.bind(("127.0.0.1", truth_port))
     truth_sock.setblocking(False)
-    pilot = SoakPilot(pilot_port, plan, args.cycle_s, timing)
+    pilot = SoakPilot(pilot_port, plan, args.cycle_s, timing, flavour)
     inj = Injector(world, mav, zen_fly, rng, timing)
     fly_err = files.fly_log.open("w")
     sim_err = files.sim_log.open("w")
@@ -240,7 +242,7 @@ def run(args: argparse.Namespace, plan: list[str]) -> dict[str, Any]:
         fly_err.close()
         sim_err.close()
     checks = [log_check(p, world.mission.control.rate_hz) for p in logs]
-    return {"seed": args.seed, "cycle_s": args.cycle_s, "sim_s": round(t_s, 1),
+    return {"seed": args.seed, "flavour": flavour, "cycle_s": args.cycle_s, "sim_s": round(t_s, 1),
             "wall_s": round(time.monotonic() - t_wall0, 1), "cycles": cycles.rows,
             "samples": samples, "restarts": restarts, "companion_exit": fly_exit,
             "simulator_exited_early": sim_early,
@@ -302,6 +304,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="wall s between two /proc samples of the companion")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--world", type=Path, default=REPO / "configs" / "worlds" / "default.yaml")
+    p.add_argument("--flavour", choices=["ardupilot", "px4"], default=None,
+                   help="the mock autopilot's flavour (default: the world's)")
     p.add_argument("--out", type=Path, default=REPO / "out" / "soak")
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--faults", default=None, help="comma-separated faults to draw from "

@@ -12,7 +12,9 @@ One cycle of ``cycle_s`` simulated seconds per fault, all in one ``homing sim`` 
   the next cycle. After a reboot the pilot selects GUIDED again every second until the
   autopilot takes it (it refuses GUIDED until its estimator is ready).
 
-Cycle 0 starts at the world's start without a reposition. Loopback only.
+Cycle 0 starts at the world's start without a reposition. Loopback only. Mode names are
+ArduPilot's; with the PX4 flavour (``bench/soak.py --flavour px4``) the pilot's LOITER is
+Hold (AUTO_LOITER) and GUIDED is OFFBOARD.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import numpy as np
 from companion.config import ZenohConfig
 from companion.core.types import BearingFrame, Detection
 from companion.protocol.bearing_codec import encode_bearings
+from companion.protocol.mavlink_events import Flavour, intent_mode
 from sim.lockstep.world import World
 from sim.pilot import DemoPilot
 
@@ -109,8 +112,10 @@ class SoakPilot:
     endpoint; asks for the mode the schedule wants at most every :data:`PILOT_RETRY_S`."""
 
     def __init__(self, port: int, plan: list[str], cycle_s: float,
-                 timing: Timing = Timing()) -> None:
-        self.link = DemoPilot(port, "ardupilot")
+                 timing: Timing = Timing(), flavour: Flavour = "ardupilot") -> None:
+        self.flavour: Flavour = flavour
+        self.hold, self.control = intent_mode(flavour, "hold"), intent_mode(flavour, "control")
+        self.link = DemoPilot(port, flavour)
         self.plan, self.cycle_s, self.timing = plan, cycle_s, timing
         self.requests = 0
         self._next_s = -1e9
@@ -120,10 +125,10 @@ class SoakPilot:
         i = min(int(t_s // self.cycle_s), len(self.plan) - 1)
         phase = t_s - i * self.cycle_s
         if i > 0 and phase < self.timing.takeback_at_s:
-            return "LOITER"
+            return self.hold
         if self.plan[i] == "pilot_takeover" and self.timing.in_fault(phase):
-            return "LOITER"
-        return None if arrived_in_cycle else "GUIDED"
+            return self.hold
+        return None if arrived_in_cycle else self.control
 
     def step(self, t_s: float, arrived_in_cycle: bool) -> None:
         self.link.poll()
@@ -132,7 +137,7 @@ class SoakPilot:
         if want is None or self.link.mode == want or self.link.peer is None or now < self._next_s:
             return
         self._next_s = now + PILOT_RETRY_S
-        frame = self.link.codec.set_mode(1, 1, "ardupilot", want)
+        frame = self.link.codec.set_mode(1, 1, self.flavour, want)
         with contextlib.suppress(OSError):
             self.link.sock.sendto(frame, self.link.peer)
             self.requests += 1

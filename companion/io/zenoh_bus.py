@@ -28,8 +28,8 @@ A bus that subscribes to bearings also caps what Zenoh reassembles for it
 (``transport/link/rx/max_message_size``, :data:`BEARINGS_RX_LIMIT_BYTES`, twice the
 codec's 64 KiB limit): a message up to the cap reaches the codec (over 64 KiB it is
 counted in ``bearing_msgs_rejected`` and logged); a bigger one is dropped by Zenoh
-before it allocates a reassembly buffer for it (Zenoh logs it at ``RUST_LOG=warn``),
-the link stays up.
+once its reassembly buffer passes the cap (so the buffer stays bounded), silently
+(Zenoh logs it at trace level only) and uncounted, and the link stays up.
 
 Receiving: a subscriber on a Zenoh ``RingChannel`` of capacity 1, so Zenoh's
 network thread never blocks and keeps only the newest sample (older ones are
