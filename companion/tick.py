@@ -122,7 +122,7 @@ class CompanionTick:
             return False
         self.last_frame_s = now
         self.landmark_watch.observe((det.landmark_id for det in frame.detections), now)
-        self.tracker.update(frame)
+        self.tracker.update(frame, received_s=unix)  # the hold counts from receipt
         self._log_frame = frame
         return True
 

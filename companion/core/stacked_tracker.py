@@ -306,8 +306,9 @@ class StackedBearingTracker(TrackerParams):
         self._tracks = StackedTracks.empty((len(self.landmark_ids),), d)
         self._last_frame_s = -math.inf
 
-    def update(self, frame: BearingFrame) -> None:
-        """Feed one camera frame (capture stamp ``frame.stamp_s``, bearings NED).
+    def update(self, frame: BearingFrame, received_s: float | None = None) -> None:
+        """Feed one camera frame (capture stamp ``frame.stamp_s``, bearings NED), received
+        at ``received_s``.
 
         As :meth:`companion.core.tracker.BearingTracker.update`.
         """
@@ -316,6 +317,7 @@ class StackedBearingTracker(TrackerParams):
         if not math.isfinite(t) or t <= self._last_frame_s:
             return
         self._last_frame_s = t
+        self._note_receipt(t, received_s)
         stacked_expire(self._tracks, t, self.hold_s)
         # Detections of mission landmarks; a repeated id is applied in a later pass, as
         # the per-landmark tracker applies it after the first.
@@ -359,10 +361,11 @@ class StackedBearingTracker(TrackerParams):
         return int(used)
 
     def _usable(self, control_time_s: float) -> np.ndarray:
-        return stacked_usable(self._tracks, control_time_s, self.hold_s)
+        return stacked_usable(self._tracks, control_time_s, self.usable_hold_s)
 
     def usable_ids(self, control_time_s: float) -> tuple[str, ...]:
-        """Confirmed landmarks refreshed within ``hold_s`` of ``control_time_s``, mission order."""
+        """Confirmed landmarks refreshed within ``hold_s + lag_s`` of ``control_time_s``,
+        mission order."""
         return tuple(self.landmark_ids[i] for i in np.flatnonzero(self._usable(control_time_s)))
 
     def estimate(self, control_time_s: float) -> TrackedBearings:
@@ -394,3 +397,4 @@ class StackedBearingTracker(TrackerParams):
     def reset(self) -> None:
         """Forget every track (e.g. after a long camera outage)."""
         self._alloc(self._d)
+        self.lag_s = 0.0

@@ -163,7 +163,9 @@ class TrackerParams:
         used when a detection carries no ``sigma_rad``.
     hold_s
         A landmark with no accepted measurement for longer than this is dropped, s
-        (mission ``tracker.hold_s``).
+        (mission ``tracker.hold_s``). The hold counts from when the newest frame was
+        received when the caller says so (``update(frame, received_s)``: see
+        :attr:`lag_s`), else from its capture stamp.
     confirm_frames
         Accepted measurements before a new track is used.
     rate_psd
@@ -198,7 +200,24 @@ class TrackerParams:
         """Measurements of the last ``update`` that were used (gate passed or new track)."""
         self._dim = 3  # bearing dimension of the last detection seen (for empty outputs)
         self._last_frame_s = -math.inf
+        self.lag_s = 0.0
+        """How late the newest frame arrived (received minus captured, s, >= 0; 0 when the
+        caller gives no receipt time). A landmark stays usable while the control time is
+        within ``hold_s + lag_s`` of its last measurement's capture: the hold covers camera
+        misses, and a camera chain's latency does not eat it (with a detector 0.15-0.3 s
+        behind its frames on a loaded computer, the capture-stamped hold dropped every
+        landmark at once between two frames: PX4 SITL, rendered frames, docs/results.md)."""
         self._init_state()
+
+    def _note_receipt(self, stamp_s: float, received_s: float | None) -> None:
+        """A frame captured at ``stamp_s`` was used, received at ``received_s`` (None:
+        unknown, the hold counts from the capture)."""
+        self.lag_s = 0.0 if received_s is None else max(0.0, float(received_s) - stamp_s)
+
+    @property
+    def usable_hold_s(self) -> float:
+        """The hold at the control time: ``hold_s + lag_s``, s."""
+        return self.hold_s + self.lag_s
 
     def _init_state(self) -> None:
         """Set up the engine's own state (called last by ``__init__``)."""
@@ -243,8 +262,9 @@ class BearingTracker(TrackerParams):
             confirmed=self.confirm_frames <= 1,
         )
 
-    def update(self, frame: BearingFrame) -> None:
-        """Feed one camera frame (capture stamp ``frame.stamp_s``, bearings NED).
+    def update(self, frame: BearingFrame, received_s: float | None = None) -> None:
+        """Feed one camera frame (capture stamp ``frame.stamp_s``, bearings NED), received
+        at ``received_s`` (s, the stamps' clock; None: unknown, see :attr:`lag_s`).
 
         Frames older than the newest frame already used are ignored whole.
         Tracks not refreshed for longer than ``hold_s`` before this frame are
@@ -255,6 +275,7 @@ class BearingTracker(TrackerParams):
         if not math.isfinite(t) or t <= self._last_frame_s:
             return
         self._last_frame_s = t
+        self._note_receipt(t, received_s)
         for lid in [k for k, tr in self._tracks.items() if t - tr.last_seen_s > self.hold_s]:
             del self._tracks[lid]
         accepted = 0
@@ -297,11 +318,13 @@ class BearingTracker(TrackerParams):
         return True
 
     def usable_ids(self, control_time_s: float) -> tuple[str, ...]:
-        """Confirmed landmarks refreshed within ``hold_s`` of ``control_time_s``, mission order."""
+        """Confirmed landmarks refreshed within ``hold_s + lag_s`` of ``control_time_s``,
+        mission order."""
         out = []
+        hold = self.usable_hold_s
         for lid in self.landmark_ids:
             tr = self._tracks.get(lid)
-            if tr is not None and tr.confirmed and control_time_s - tr.last_seen_s <= self.hold_s:
+            if tr is not None and tr.confirmed and control_time_s - tr.last_seen_s <= hold:
                 out.append(lid)
         return tuple(out)
 
@@ -338,6 +361,7 @@ class BearingTracker(TrackerParams):
         """Forget every track (e.g. after a long camera outage)."""
         self._tracks.clear()
         self._last_frame_s = -math.inf
+        self.lag_s = 0.0
 
 
 Block = tuple[list[list[float]], int]

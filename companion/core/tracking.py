@@ -36,8 +36,9 @@ class Tracker(Protocol):
     landmark_ids: tuple[str, ...]
     gated_out: int
     last_accepted: int
+    lag_s: float
 
-    def update(self, frame: BearingFrame) -> None: ...
+    def update(self, frame: BearingFrame, received_s: float | None = None) -> None: ...
 
     def usable_ids(self, control_time_s: float) -> tuple[str, ...]: ...
 
