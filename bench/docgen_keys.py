@@ -114,7 +114,9 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "mission.zenoh.access_control.status_from": ("", "names allowed to publish on the status key"),
     "mission.tracker": ("", "the per-landmark bearing filter"),
     "mission.tracker.noise_deg": ("deg", "expected bearing noise, 1 sigma"),
-    "mission.tracker.hold_s": ("s", "keep a landmark through camera misses this long"),
+    "mission.tracker.hold_s": ("s", "keep a landmark through camera misses this long (counted from when "
+                               "the frame that last carried it was received, so a late camera chain "
+                               "does not eat it)"),
     "mission.tracker.engine": ("", "`stacked`: all landmarks in one batch of numpy "
                                "operations; `filterpy`: the same filter, one filterpy Kalman "
                                "step per landmark (the reference; imports SciPy at start-up)"),
