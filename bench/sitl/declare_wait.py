@@ -9,6 +9,10 @@ speed, interpolated). Printed per run:
 
 - the declaration time (s after the first HOMING tick) the replay finds and the one the flight
   log records (they agree when the replay is faithful: the log's bearings are rounded to 1e-6);
+  and two what-ifs: the window kept over the ticks outside HOMING (a HOLD "under 2 landmarks"
+  when the tracks age out resets it), and the test without its reported-speed clause (the
+  autopilot's velocity estimate: its error holds the declaration back while the bearings
+  say still);
 - per second of the flight, the clause that failed most (``conv_angle``: the window's mean v
   more than ``max_angle`` from v*; ``conv_delta``: a mean delta_ij above ``max_delta``;
   ``speed``: the window's mean reported speed at or above ``max_speed``; ``still_angle`` /
@@ -25,6 +29,7 @@ command, the integral and the supervisor are not needed for it. A measurement ai
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gzip
 import json
 import math
@@ -90,6 +95,11 @@ def replay(run_dir: Path, radius_m: float = 0.3) -> dict[str, Any]:
     # when the tracks age out): when it declares sooner, the HOLDs' resets cost that time.
     mon_keep = ArrivalMonitor(law.params.arrival, mission.arrival.smoothing)
     keep_declared: float | None = None
+    # And the test without its reported-speed clause: when it declares sooner, the autopilot's
+    # velocity estimate (its error, not the motion the bearings see) cost that time.
+    mon_nospeed = ArrivalMonitor(dataclasses.replace(law.params.arrival, max_speed_m_s=math.inf),
+                                 mission.arrival.smoothing)
+    nospeed_declared: float | None = None
     holds = 0
     state_before = "HOMING"
     summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
@@ -115,6 +125,7 @@ def replay(run_dir: Path, radius_m: float = 0.3) -> dict[str, Any]:
                     holds += 1
                 state_before = str(rec.get("state"))
                 mon.reset()  # as companion.tick does outside HOMING
+                mon_nospeed.reset()
                 continue
             state_before = str(rec["state"])
             t = float(rec["t"])
@@ -127,6 +138,8 @@ def replay(run_dir: Path, radius_m: float = 0.3) -> dict[str, Any]:
             done = mon.update(t, step, vel)
             if mon_keep.update(t, step, vel) and keep_declared is None:
                 keep_declared = t - t0
+            if mon_nospeed.update(t, step, vel) and nospeed_declared is None:
+                nospeed_declared = t - t0
             clause = failed_clause(mon) if step.field is not None and step.all_visible else "short"
             if done and replay_declared is None:
                 replay_declared = t - t0
@@ -139,8 +152,20 @@ def replay(run_dir: Path, radius_m: float = 0.3) -> dict[str, Any]:
             rows.append((t - t0, clause, dist, speed, float(np.linalg.norm(vel))))
     return {"run": str(run_dir), "logged_declared_s": logged_declared,
             "replay_declared_s": replay_declared, "declared_without_hold_resets_s": keep_declared,
+            "declared_without_speed_clause_s": nospeed_declared,
+            "truth_at": {k: truth_at(rows, v) for k, v in (("replay", replay_declared),
+                                                           ("window_kept", keep_declared),
+                                                           ("without_speed_clause", nospeed_declared))},
             "exits_from_homing_before_declaring": holds, "per_second": per_second(rows),
             "passes": passes(rows, radius_m), "clause_share": clause_share(rows)}
+
+
+def truth_at(rows: list[tuple[float, str, float, float, float]], t: float | None) -> dict[str, float] | None:
+    """The truth's distance from home (m) and speed (m/s) at the tick of time ``t`` (None: none)."""
+    for r in rows:
+        if t is not None and r[0] == t:
+            return {"dist_m": round(r[2], 3), "speed_m_s": round(r[3], 3)}
+    return None
 
 
 def per_second(rows: list[tuple[float, str, float, float, float]]) -> list[dict[str, Any]]:
@@ -204,8 +229,11 @@ def main(argv: list[str] | None = None) -> int:
         results.append(r)
         print(f"== {run}: declared at {_s(r['logged_declared_s'])} (log), {_s(r['replay_declared_s'])} "
               f"(replay), {_s(r['declared_without_hold_resets_s'])} (replay with the window kept over the "
-              f"{r['exits_from_homing_before_declaring']} exits from HOMING before it); ticks by clause "
+              f"{r['exits_from_homing_before_declaring']} exits from HOMING before it), "
+              f"{_s(r['declared_without_speed_clause_s'])} (replay without the reported-speed clause); "
+              f"ticks by clause "
               f"{r['clause_share']}")
+        print(f"  truth at those declarations: {r['truth_at']}")
         if not args.brief:
             for s in r["per_second"]:
                 print(f"  {s['s']:3d} s  {s['clause']:<11}  dist {s['dist_m']:.3f} m  true "
