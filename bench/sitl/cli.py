@@ -135,6 +135,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="base mission (default configs/missions/default.yaml)")
     c.add_argument("--set", type=parse_set, action="append", default=[], metavar="KEY=VALUE",
                    help="override a mission key, e.g. control.damping=1.0 (YAML value; repeat)")
+    c.add_argument("--engage-at-s", type=float, default=None, metavar="S",
+                   help="hand control to the companion when the autopilot's boot clock reads S s "
+                        "(after the set-up; PX4 SIH's noise is seeded alike every boot, so flights "
+                        "handed over at the same S meet the same estimator errors: docs/sitl.md)")
     c.add_argument("--max-time-s", type=float, default=200.0, help="bound of the homing phase")
     c.add_argument("--handover-wait-s", type=float, default=5.0,
                    help="watch this long after the companion exits (the hand-over)")
@@ -300,6 +304,8 @@ def fly_once(args: argparse.Namespace, out_dir: Path, json_path: Path | None,
                            "rate_hz": args.rate_hz, "latency_ms": args.latency_ms,
                            "dropout": args.dropout, "seed": args.seed,
                            "set": {".".join(k): v for k, v in args.set}}
+    if run is not None:
+        summary["engaged_at_boot_s"] = run.engaged_boot_s
     if "metrics" in summary:
         print_summary(summary, summary["not_done"])
     print(f"files: {out_dir}")

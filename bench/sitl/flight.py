@@ -68,6 +68,8 @@ class RunRecord:
         self.homing_end_s: float | None = None
         self.end_reason = ""
         self.hover_from_s: float | None = None
+        self.engaged_boot_s: float | None = None
+        """When the pilot handed control to the companion, s on the autopilot's boot clock."""
         self.interrupted = False
         self.renice_later: list[int] = []
         self.load_average: dict[str, list[float]] = {"start": [round(x, 2) for x in os.getloadavg()]}
@@ -79,6 +81,23 @@ class RunRecord:
 
     def pilot_timeline(self) -> list[tuple[float, str]]:
         return list(self.pilot.timeline) if self.pilot is not None else []
+
+
+def wait_for_boot_time(run: RunRecord, at_s: float | None) -> None:
+    """``--engage-at-s``: wait until the autopilot's boot clock reads ``at_s`` (s) before the
+    hand-over. PX4 SIH draws its sensor noise from ``rand()`` seeded once with 1234 at start
+    (simulator_sih/sih.cpp), so its estimator's errors are nearly the same function of the
+    boot clock in every flight: flights handed over at the same boot time meet the same
+    errors, which pairs them (docs/sitl.md). A hand-over already later than ``at_s`` is logged."""
+    if at_s is None or run.link is None or run.link.boot_unix_s is None:
+        return
+    now_boot = time.time() - run.link.boot_unix_s
+    if now_boot > at_s:
+        log.warning("--engage-at-s %.1f: the set-up took until %.1f s on the boot clock; handing "
+                    "over now", at_s, now_boot)
+        return
+    log.info("waiting %.1f s to hand over at %.1f s on the autopilot's boot clock", at_s - now_boot, at_s)
+    time.sleep(at_s - now_boot)
 
 
 def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Phase) -> None:
@@ -154,7 +173,11 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
 
     stack.callback(stop_companion)
     phase("hand control to the companion")
+    wait_for_boot_time(run, args.engage_at_s)
     pilot.engage(statuses, companion)
+    if link.boot_unix_s is not None:
+        run.engaged_boot_s = round(time.time() - link.boot_unix_s, 2)
+        log.info("control handed over %.2f s after the autopilot booted", run.engaged_boot_s)
     phase("homing")
     try:
         watch(run, companion)

@@ -134,6 +134,9 @@ class AutopilotLink(_Reader):
         """(UNIX s, mode name, armed) at every change seen in the autopilot's HEARTBEAT."""
         self.lpn: list[tuple[float, float, float, float, float, float, float]] = []
         """(receive UNIX s, x, y, z, vx, vy, vz) of every LOCAL_POSITION_NED."""
+        self.boot_unix_s: float | None = None
+        """The autopilot's boot in UNIX s: the earliest receive time minus ``time_boot_ms`` of
+        LOCAL_POSITION_NED (its clock is the simulator's: PX4 SIH steps in real time)."""
         self.statustexts: deque[tuple[float, str]] = deque(maxlen=200)
         self.counts: dict[str, int] = {}
         self._acks: list[tuple[float, int, int]] = []
@@ -187,6 +190,8 @@ class AutopilotLink(_Reader):
         elif kind == "LOCAL_POSITION_NED":
             with self._lock:
                 self.lpn.append((now, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
+                boot = now - float(msg.time_boot_ms) / 1000.0
+                self.boot_unix_s = boot if self.boot_unix_s is None else min(self.boot_unix_s, boot)
         elif kind == "SIM_STATE" and self.truth is not None:
             self.truth.add(now, int(msg.lat_int), int(msg.lon_int), float(msg.alt),
                            (float(msg.vn), float(msg.ve), float(msg.vd)),
