@@ -121,7 +121,9 @@ def replay(run_dir: Path, radius_m: float = 0.3) -> dict[str, Any]:
             # The tick that declares is logged with the state it led to (ARRIVED).
             declaring = rec.get("state") == "ARRIVED" and state_before == "HOMING"
             if rec.get("state") != "HOMING" and not declaring:
-                if t0 is not None and state_before == "HOMING" and logged_declared is None:
+                # An interruption (HOLD, a pilot's WAIT_MODE), not the end of the flight.
+                if (t0 is not None and state_before == "HOMING" and logged_declared is None
+                        and rec.get("state") not in ("STOPPING", "DONE", "ARRIVED")):
                     holds += 1
                 state_before = str(rec.get("state"))
                 mon.reset()  # as companion.tick does outside HOMING
