@@ -100,6 +100,7 @@ def replay(run_dir: Path, radius_m: float = 0.3) -> dict[str, Any]:
     mon_nospeed = ArrivalMonitor(dataclasses.replace(law.params.arrival, max_speed_m_s=math.inf),
                                  mission.arrival.smoothing)
     nospeed_declared: float | None = None
+    nospeed_window_speed: float | None = None  # its window's mean reported speed then, m/s
     holds = 0
     state_before = "HOMING"
     summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
@@ -142,6 +143,8 @@ def replay(run_dir: Path, radius_m: float = 0.3) -> dict[str, Any]:
                 keep_declared = t - t0
             if mon_nospeed.update(t, step, vel) and nospeed_declared is None:
                 nospeed_declared = t - t0
+                mean_vel = fixed_mean(mon_nospeed._sum_vel, len(mon_nospeed._t))
+                nospeed_window_speed = round(float(np.linalg.norm(mean_vel)), 3)
             clause = failed_clause(mon) if step.field is not None and step.all_visible else "short"
             if done and replay_declared is None:
                 replay_declared = t - t0
@@ -155,6 +158,7 @@ def replay(run_dir: Path, radius_m: float = 0.3) -> dict[str, Any]:
     return {"run": str(run_dir), "logged_declared_s": logged_declared,
             "replay_declared_s": replay_declared, "declared_without_hold_resets_s": keep_declared,
             "declared_without_speed_clause_s": nospeed_declared,
+            "window_reported_speed_then_m_s": nospeed_window_speed,
             "truth_at": {k: truth_at(rows, v) for k, v in (("replay", replay_declared),
                                                            ("window_kept", keep_declared),
                                                            ("without_speed_clause", nospeed_declared))},
