@@ -65,6 +65,19 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "mission.control.integral_max_accel": ("m/s^2", "cap of the integral term"),
     "mission.control.integral_zone": ("unit field", "the integral runs while |f| is below "
                                       "this, with every landmark tracked"),
+    "mission.control.gain_schedule": ("", "`range`: the gains follow the landmarks' range, "
+                                      "accel_gain times s = clamp(r / schedule_range_m, "
+                                      "schedule_min_scale, 1) (damping unchanged), r estimated "
+                                      "from the bearings' motion parallax and the reported "
+                                      "velocity, held while the vehicle moves slower than 3x "
+                                      "`safety.velocity_error_m_s`; a stiff pair tuned for "
+                                      "distant landmarks then stays stable close to them. "
+                                      "`none`: the gains as written"),
+    "mission.control.schedule_range_m": ("m", "r_ref of `gain_schedule: range`: at and beyond "
+                                         "this range the written gains fly; closer, accel_gain "
+                                         "shrinks in proportion"),
+    "mission.control.schedule_min_scale": ("", "the floor of s for `gain_schedule: range`, in "
+                                           "(0, 1]"),
     "mission.arrival": ("", "the bearing-only arrival test, held for `hold_s`"),
     "mission.arrival.max_angle_deg": ("deg", "angle(v, v*) below this"),
     "mission.arrival.max_delta": ("cosine", "max over pairs of |delta_ij| below this"),

@@ -34,8 +34,16 @@ these were configs/missions/px4.yaml's keys until issue 21):
   4 (faster still) rang on SITL: the vehicle swung through home at 0.7 m/s and one of two
   flights declared at 0.34 m/s. The cost: J grows as the landmarks come closer, so close to
   them the same pair is a faster, less damped loop; on the planar paper_fig3_2d world (2-3 m)
-  with PX4's errors no start arrives (the gains before: 90-100 %); such a mission should set
-  accel_gain 6, damping 2 (or 10 and 4) until the gains follow the range.
+  with PX4's errors no start arrives (the gains before: 90-100 %).
+- ``control.gain_schedule: range`` (general: ``none``; ``schedule_range_m`` 15 and
+  ``schedule_min_scale`` 0.1 as in general): the gains follow the range
+  (companion.core.gain_schedule), accel_gain times clamp(r / 15 m, 0.1, 1) with r estimated
+  from the bearings' parallax, so the pair above flies as it is with the landmarks 15 m or
+  more away (px4_sih in lockstep, 40 + 40 starts: the same episodes to the bit) and shrinks
+  closer in. On paper_fig3_2d with PX4's errors (bench/range_schedule.py, 20 starts): 100 %
+  arrived at 0, 0.5 and 2 deg (0 % with the gains fixed), 0 / 0 / 5 % broke the cone (10 / 5
+  / 100 %), T/floor 5.3-6.0 (8-9.5 with the 6 / 1.2 gains before the second session);
+  docs/results.md "Gains that follow the range".
 - The FOV safety filter: the faster approach broke the cone on the narrow-FOV planar worlds
   (11 of 20 starts) without it, 1 of 20 with it. px4.yaml set ``safety.enabled: true``; the
   general default ``auto`` turns it on wherever the margin leaves room at home (on every
@@ -58,7 +66,7 @@ AUTOPILOT_DEFAULTS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "ardupilot": {},
     "px4": {
         "field": {"tangential_gain": 6.0},
-        "control": {"accel_gain": 20.0, "damping": 4.0},
+        "control": {"accel_gain": 20.0, "damping": 4.0, "gain_schedule": "range"},
         "arrival": {"max_angle_deg": 0.5},
         "mavlink": {"url": "udpin:127.0.0.1:14540", "setpoint": "velocity"},
     },

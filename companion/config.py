@@ -25,6 +25,7 @@ from companion.core.aim import enclosing_axis_batch
 from companion.core.arrival import ArrivalThresholds
 from companion.core.control import DoubleIntegratorGains
 from companion.core.field import eps_upper_bound
+from companion.core.gain_schedule import GainScheduleParams
 from companion.core.homing import HomingParams, IntegralParams
 from companion.core.safety import SafetyParams
 from companion.core.types import FloatArray
@@ -75,6 +76,12 @@ class ControlConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     integral_time_s: NonNegative = 8.0
     integral_max_accel: Positive = 0.6
     integral_zone: Positive = 0.15
+    # Gains that follow the landmarks' range (extension, companion.core.gain_schedule):
+    # accel_gain times s = clamp(r / schedule_range_m, schedule_min_scale, 1), r estimated
+    # from the bearings' parallax and the reported velocity; ``none``: the gains as written.
+    gain_schedule: Literal["none", "range"] = "none"
+    schedule_range_m: Positive = 15.0
+    schedule_min_scale: Annotated[float, msgspec.Meta(gt=0, le=1)] = 0.1
 
 
 class ArrivalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -405,6 +412,10 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
              f"{c.integral_time_s:g} s with damping {c.damping:g}/s is unstable near home "
              f"(it must exceed 1 / damping = {1.0 / c.damping if c.damping else math.inf:.3g} s); "
              "use a longer time or 0 (off)")
+    if c.gain_schedule == "range" and mf.safety.min_range_m >= mf.safety.max_range_m:
+        fail(source, "safety.max_range_m", f"must be above safety.min_range_m "
+             f"({mf.safety.min_range_m:g}): control.gain_schedule: range estimates the range "
+             "within them")
     sf = mf.safety
     safety_on = sf.enabled is not False
     safety_off_reason = None
@@ -496,6 +507,17 @@ def homing_params(mission: Mission) -> HomingParams:
                                 zone=c.integral_zone),
         aim=mission.gimbal.aim,
     )
+
+
+def schedule_params(mission: Mission) -> GainScheduleParams:
+    """The gain schedule's settings from a validated mission (its range filter's bounds and
+    velocity error are the safety filter's, mission ``safety``)."""
+    c = mission.control
+    sf = mission.safety
+    return GainScheduleParams(
+        mode=c.gain_schedule, reference_range_m=c.schedule_range_m,
+        min_scale=c.schedule_min_scale, min_range_m=sf.min_range_m, max_range_m=sf.max_range_m,
+        velocity_error_m_s=sf.velocity_error_m_s)
 
 
 def safety_params(mission: Mission) -> SafetyParams:

@@ -22,9 +22,10 @@ import numpy as np
 
 from companion.app_ports import BearingsIn, LinkLike
 from companion.app_records import header_record, safety_status, tick_record
-from companion.config import Mission, homing_params, safety_params
+from companion.config import Mission, homing_params, safety_params, schedule_params
 from companion.core.arrival import ArrivalMonitor
 from companion.core.control import VelocityReference, axis_to_pitch_yaw
+from companion.core.gain_schedule import RangeGainSchedule
 from companion.core.homing import HomingLaw, HomingStep
 from companion.core.quantile import percentile_linear
 from companion.core.safety import SafetyFilter, SafetyStep
@@ -73,6 +74,11 @@ class CompanionTick:
         self.safety = (SafetyFilter(sp, mission.landmark_ids, mission.home_bearings.shape[1],
                                     self.law.params.fov_rad, self.law.params.gains.max_accel_m_s2)
                        if sp.enabled else None)
+        gp = schedule_params(mission)
+        self.schedule = (RangeGainSchedule(gp, mission.landmark_ids,
+                                           mission.home_bearings.shape[1])
+                         if gp.enabled else None)
+        """``control.gain_schedule: range``: the gains follow the range (core.gain_schedule)."""
         self.last_safety: SafetyStep | None = None
         self.safety_ticks = 0
         self.supervisor = Supervisor(mission.mavlink.autopilot, mission.arrival.then, mono())
@@ -162,8 +168,11 @@ class CompanionTick:
         # Velocity mode: the law damps on its own reference (companion.core.control).
         law_velocity = self.vref.start(velocity) if homing and self._velocity_mode else velocity
         tracked = self.tracker.estimate(unix)
+        # The gain schedule every tick, on the reported velocity (the vehicle's motion).
+        scale = (self.schedule.step_tracked(tracked, velocity) if self.schedule is not None
+                 else 1.0)
         # The gimbal axis only when the gimbal is commanded (_gimbal asks the law for it).
-        hs = self.law.step(tracked, law_velocity, aim=False)
+        hs = self.law.step(tracked, law_velocity, aim=False, gain_scale=scale)
         self._log_law = (tracked, hs.accel_ned_m_s2)  # the flight log's tracked and nominal
         if self.safety is not None:
             # Every tick (its range estimates follow the motion while nothing is sent), on the
@@ -346,7 +355,16 @@ class CompanionTick:
                    "arrivals": self.arrivals,
                    "send_errors": self.send_errors, "frames_stale": self.stamps.stale,
                    "frames_future": self.stamps.future, "clock_steps": self.stamps.steps,
-                   "landmarks": self.landmark_watch.status(), **self._safety_status()}))
+                   "landmarks": self.landmark_watch.status(), **self._safety_status(),
+                   **self._schedule_status()}))
+
+    def _schedule_status(self) -> dict[str, object]:
+        """The gain schedule's scale and range estimate for the status (empty when it is off)."""
+        if self.schedule is None:
+            return {}
+        r = self.schedule.range_m()
+        return {"gain_scale": round(float(self.schedule.scale), 4),
+                "range_estimate_m": round(r, 2) if r is not None and math.isfinite(r) else None}
 
     def _safety_status(self) -> dict[str, object]:
         """The safety filter's last step for the status and the log (empty when it is off):
@@ -361,7 +379,8 @@ class CompanionTick:
         tracked, nominal = self._log_law
         self.log.tick(tick_record(
             unix, hs, d, velocity, new_frame, took_ms, last_accel=self.last_accel,
-            safety=self._safety_status(), frame=frame, tracked=tracked, nominal=nominal,
+            safety={**self._safety_status(), **self._schedule_status()}, frame=frame,
+            tracked=tracked, nominal=nominal,
             axis=self._log_axis,
             velocity_setpoint=self.vref.velocity_m_s if self._velocity_mode else None,
             gimbal=gimbal,

@@ -25,6 +25,7 @@ from companion.core.aim import Aim, enclosing_axis_batch
 from companion.core.arrival import ArrivalThresholds
 from companion.core.control import DoubleIntegratorGains, double_integrator_accel, gimbal_axis
 from companion.core.field import COINCIDENT_COS, FieldValue, RangeProxy, Terminal, navigation_field
+from companion.core.gain_schedule import scaled_gains
 from companion.core.types import FloatArray, TrackedBearings
 
 
@@ -171,7 +172,7 @@ class HomingLaw:
         return rows, home_rows
 
     def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray, *,
-             aim: bool = True) -> HomingStep:
+             aim: bool = True, gain_scale: float = 1.0) -> HomingStep:
         """Evaluate the field and the control law on the tracked bearings.
 
         Parameters
@@ -185,8 +186,12 @@ class HomingLaw:
             remembers the bearings the aim needs: a loop that commands the gimbal slower
             than it steps asks :meth:`aim_axis` when the gimbal is due (the enclosing aim
             costs more than the rest of the step at k = 16).
+        gain_scale
+            s of a gain schedule (:mod:`companion.core.gain_schedule`): this step flies
+            :func:`~companion.core.gain_schedule.scaled_gains` of ``params.gains``; 1: as they are.
         """
         p = self.params
+        g = p.gains if gain_scale == 1.0 else scaled_gains(p.gains, gain_scale)
         sub = self._subset(tracked)
         if not sub.rows:
             u = np.zeros((0, p.home_bearings.shape[1]))
@@ -207,9 +212,9 @@ class HomingLaw:
         command = fv.f
         integral_accel = None
         if p.integral.enabled:
-            command = fv.f + self._integrate(fv.f, tracked.stamp_s, all_visible)
-            integral_accel = p.gains.accel_gain * (command - fv.f)
-        accel = double_integrator_accel(command, velocity_m_s, p.gains)
+            command = fv.f + self._integrate(fv.f, tracked.stamp_s, all_visible, gain_scale)
+            integral_accel = g.accel_gain * (command - fv.f)
+        accel = double_integrator_accel(command, velocity_m_s, g)
         speed = math.sqrt(float(velocity_m_s @ velocity_m_s))
         arrived = (
             all_visible
@@ -220,15 +225,18 @@ class HomingLaw:
         margin = math.degrees(p.fov_rad - fv.max_pair_angle_rad)
         return HomingStep(fv, accel, axis, ids, all_visible, arrived, margin, integral_accel)
 
-    def _integrate(self, f: FloatArray, t_s: float, all_visible: bool) -> FloatArray:
-        """Advance I by f dt inside the zone (frozen outside it); return I / T_i (IntegralParams)."""
+    def _integrate(self, f: FloatArray, t_s: float, all_visible: bool,
+                   gain_scale: float) -> FloatArray:
+        """Advance I by f dt inside the zone (frozen outside it); return I / T_i (IntegralParams);
+        the cap on the step's gain, accel_gain times ``gain_scale`` (divided in the batched
+        law's order, so the two engines round alike)."""
         ip = self.params.integral
         last = self._integral_t_s
         self._integral_t_s = t_s
         if last is not None and all_visible and math.sqrt(float(f @ f)) < ip.zone:
             dt = min(max(t_s - last, 0.0), MAX_INTEGRAL_STEP_S)
             integral = self._integral + f * dt
-            cap = ip.max_accel_m_s2 * ip.time_s / self.params.gains.accel_gain
+            cap = ip.max_accel_m_s2 * ip.time_s / self.params.gains.accel_gain / gain_scale
             norm = math.sqrt(float(integral @ integral))
             self._integral = integral * (cap / norm) if norm > cap else integral
         out: FloatArray = self._integral / ip.time_s

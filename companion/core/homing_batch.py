@@ -40,6 +40,7 @@ from companion.core.arrival import STILL_DELTA_FACTOR, STILL_FACTOR, fixed_mean,
 from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
 from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
 from companion.core.field import FieldBatch, RangeProxy, Terminal, navigation_field_batch
+from companion.core.gain_schedule import damping_scale
 from companion.core.homing import ACQUIRE_S, MAX_INTEGRAL_STEP_S
 from companion.core.types import FloatArray
 
@@ -154,7 +155,7 @@ class BatchHomingLaw:
         self._integral_t_s = self._integral_t_s[rows]
 
     def step(self, t_s: float, u: FloatArray, tracked: np.ndarray,
-             velocity_m_s: FloatArray) -> BatchStep:
+             velocity_m_s: FloatArray, gain_scale: FloatArray | None = None) -> BatchStep:
         """Evaluate the field and the control law on each episode's tracked bearings.
 
         Parameters
@@ -167,8 +168,16 @@ class BatchHomingLaw:
             (N, k) bool: the landmarks the tracker offers now.
         velocity_m_s
             Reported velocity (N, d), NED m/s.
+        gain_scale
+            (N,) s of a gain schedule (:func:`companion.core.gain_schedule.scaled_gains`
+            per episode); None: the gains as they are.
         """
         p = self.params
+        gain, damping, cap = p.accel_gain, p.damping_per_s, p.integral_cap
+        if gain_scale is not None:
+            gain = gain * gain_scale
+            damping = damping * damping_scale(gain_scale)
+            cap = cap / gain_scale  # max_accel T_i / accel_gain on the scaled gain
         aim, aim_defined = self._aim(t_s, u, tracked)
         fb = navigation_field_batch(u, p.home_bearings, p.eps, p.terminal, p.range_proxy,
                                     p.guard_margin, tangential_gain=p.tangential_gain,
@@ -176,9 +185,9 @@ class BatchHomingLaw:
         count = count_last(tracked)
         has_field = (count >= 2) & fb.has_pair
         all_visible = has_field & (count == tracked.shape[-1])
-        command = self._integrate(fb.f, t_s, has_field, all_visible)
+        command = self._integrate(fb.f, t_s, has_field, all_visible, cap)
         g = command if self.direction is None else self.direction(u, p.home_bearings, tracked)
-        accel = double_integrator_accel_batch(g, velocity_m_s, p.accel_gain, p.damping_per_s,
+        accel = double_integrator_accel_batch(g, velocity_m_s, gain, damping,
                                               p.max_accel_m_s2, p.max_speed_m_s)
         speed = norm_last(velocity_m_s)
         arrived = (all_visible & (fb.angle_to_home_rad < p.max_angle_rad)
@@ -188,9 +197,9 @@ class BatchHomingLaw:
                          arrival_condition=arrived)
 
     def _integrate(self, f: FloatArray, t_s: float, has_field: np.ndarray,
-                   all_visible: np.ndarray) -> FloatArray:
+                   all_visible: np.ndarray, cap: FloatArray) -> FloatArray:
         """HomingLaw._integrate per episode: f + I / T_i where the integral is on; I reset
-        where there is no field, advanced by f dt inside the zone, capped."""
+        where there is no field, advanced by f dt inside the zone, capped at ``cap`` (N,)."""
         p = self.params
         on = p.integral_time_s > 0.0
         if not on.any():
@@ -205,9 +214,9 @@ class BatchHomingLaw:
             dt = np.minimum(np.maximum(t_s - last, 0.0), MAX_INTEGRAL_STEP_S)
             integral = self._integral + f * dt[:, None]
             n = norm_last(integral)
-            over = n > p.integral_cap
+            over = n > cap
             integral = np.where(over[:, None],
-                                integral * (p.integral_cap / np.where(over, n, 1.0))[:, None],
+                                integral * (cap / np.where(over, n, 1.0))[:, None],
                                 integral)
             self._integral = np.where(grow[:, None], integral, self._integral)
         self._integral_t_s = np.where(live, t_s, self._integral_t_s)

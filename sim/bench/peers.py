@@ -54,6 +54,7 @@ from typing import Literal
 import numpy as np
 
 from companion.core.control import double_integrator_accel
+from companion.core.gain_schedule import scaled_gains
 from companion.core.homing import HomingLaw, HomingParams, HomingStep
 from companion.core.types import FloatArray, TrackedBearings
 from sim.lockstep.laws import FIELD_PRESETS, BatchLaw, Law, LawFactory, field_law
@@ -169,14 +170,17 @@ class PeerLaw:
         self._direction = direction
         self._base = HomingLaw(params)
 
-    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray) -> HomingStep:
-        """The mission law's step with its acceleration replaced by the peer's (module docstring)."""
-        base = self._base.step(tracked, velocity_m_s)
+    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray, *,
+             gain_scale: float = 1.0) -> HomingStep:
+        """The mission law's step with its acceleration replaced by the peer's (module docstring);
+        ``gain_scale`` a gain schedule's s (:mod:`companion.core.gain_schedule`)."""
+        base = self._base.step(tracked, velocity_m_s, gain_scale=gain_scale)
         if base.accel_ned_m_s2 is None:
             return base
         rows, home_rows = self._base.usable(tracked)
         g = self._direction(tracked.bearings_ned[rows], self.params.home_bearings[home_rows])
-        accel = double_integrator_accel(g, velocity_m_s, self.params.gains)
+        accel = double_integrator_accel(g, velocity_m_s, scaled_gains(self.params.gains,
+                                                                      gain_scale))
         return replace(base, accel_ned_m_s2=accel)
 
 

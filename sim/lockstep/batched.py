@@ -48,10 +48,11 @@ from typing import Any
 
 import numpy as np
 
-from companion.config import homing_params, safety_params
+from companion.config import homing_params, safety_params, schedule_params
 from companion.core.batchops import all_last, norm_last
 from companion.core.control import gimbal_axis, unicycle_from_field
 from companion.core.field import pair_indices
+from companion.core.gain_schedule import RangeGainSchedule
 from companion.core.homing_batch import BatchArrivalMonitor, BatchHomingLaw, BatchHomingParams
 from companion.core.measurement import bearings_from, cone_cos, in_cone
 from companion.core.safety import SafetyFilter
@@ -200,7 +201,8 @@ def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
     m = w.mission
     return (w.dim, len(w.landmark_ids), m.control.rate_hz, w.camera.rate_hz, w.camera.latency_ms,
             w.vehicle.model, spec.bearing_filter, law.params.terminal, law.params.range_proxy,
-            law.name, m.arrival.smoothing, m.arrival.hold_s, law.safety, law.params.aim)
+            law.name, m.arrival.smoothing, m.arrival.hold_s, law.safety, law.params.aim,
+            schedule_params(m))
 
 
 @dataclass
@@ -326,6 +328,9 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
     safety_settings = laws[0].safety if laws[0] is not None else None
     safety = (SafetyFilter(safety_settings, w0.landmark_ids, d, ep.fov, law_params.max_accel_m_s2,
                            shape=(n,)) if safety_settings is not None else None)
+    gp = schedule_params(m0)
+    schedule = (RangeGainSchedule(gp, w0.landmark_ids, d, shape=(n,))
+                if gp.enabled and not unicycle else None)
     hold_s = params[0].arrival.hold_s
     monitor = BatchArrivalMonitor(hold_s, m0.arrival.smoothing, n, d, len(pair_indices(k)[0]),
                                   max_ticks=math.ceil(hold_s / dt_ctrl) + 3)
@@ -374,6 +379,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             obj.take(rows)
         if safety is not None:
             safety.take(rows)
+        if schedule is not None:
+            schedule.take(rows)
         tracks = tracks.take(rows)
         vehicle = vehicle.take(rows)
         false_gens = [false_gens[r] for r in rows]
@@ -443,7 +450,21 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                 st.set("vref", np.where(start[:, None], vel_report, st.vref))
                 st.set("vref_on", st.vref_on | start)
             law_velocity = np.where(use[:, None], st.vref, vel_report)
-        hs = homing.step(t, u, usable, law_velocity)
+        rates = rate_sigma = rate_lag = None
+        if safety is not None or schedule is not None:
+            # The tracker's rates, for the safety filter and the gain schedule.
+            if hold_filter:
+                rates = np.zeros_like(u)
+                rate_sigma = np.full(usable.shape, np.inf)
+                rate_lag = np.full(usable.shape, np.inf)
+            else:
+                rates, rate_sigma, rate_lag = stacked_rates(tracks, t, usable, trk.rate_psd)
+        scale = None
+        if schedule is not None:
+            # The gain schedule, every tick, on the reported velocity (the vehicle's motion).
+            assert rates is not None and rate_sigma is not None and rate_lag is not None
+            scale = schedule.step(t, u, rates, rate_sigma, rate_lag, usable, vel_report)
+        hs = homing.step(t, u, usable, law_velocity, scale)
         hp = homing.params
         newly = ~declared & monitor.update(t, hs, vel_report, hp.max_angle_rad, hp.max_delta,
                                            hp.arrival_max_speed_m_s)
@@ -460,12 +481,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         if safety is not None:
             # The safety filter (companion.core.safety) between the law and the setpoint, on
             # the tracker's bearings and rates and the reported velocity, every tick.
-            if hold_filter:
-                rates = np.zeros_like(u)
-                rate_sigma = np.full(usable.shape, np.inf)
-                rate_lag = np.full(usable.shape, np.inf)
-            else:
-                rates, rate_sigma, rate_lag = stacked_rates(tracks, t, usable, trk.rate_psd)
+            assert rates is not None and rate_sigma is not None and rate_lag is not None
             sb = safety.step(t, u, rates, rate_sigma, rate_lag, usable, vel_report, cmd, sent)
             cmd = sb.accel_ned_m_s2
             rec.safety(sb.active)

@@ -33,10 +33,11 @@ from typing import Any, Literal, Protocol
 import msgspec
 import numpy as np
 
-from companion.config import homing_params, safety_params
+from companion.config import homing_params, safety_params, schedule_params
 from companion.core.arrival import ArrivalMonitor
 from companion.core.bearing_hold import HeldBearings
 from companion.core.control import VelocityReference, gimbal_axis, unicycle_from_field
+from companion.core.gain_schedule import RangeGainSchedule
 from companion.core.homing import HomingStep
 from companion.core.measurement import in_cone
 from companion.core.safety import SafetyFilter
@@ -202,6 +203,9 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
     settings = safety_for(spec.law, safety_params(mission)) if veh.model != "unicycle" else None
     safety = (SafetyFilter(settings, mission.landmark_ids, world.dim, params.fov_rad,
                            params.gains.max_accel_m_s2) if settings is not None else None)
+    gp = schedule_params(mission)
+    schedule = (RangeGainSchedule(gp, mission.landmark_ids, world.dim)
+                if gp.enabled and veh.model != "unicycle" else None)
     source = make_bearing_source(spec)
     monitor = ArrivalMonitor(params.arrival, mission.arrival.smoothing)
     velocity_mode = (mission.mavlink.setpoint if spec.setpoint == "mission"
@@ -240,7 +244,9 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         vel_report = estimate.report(state.velocity_m_s)
         homing = not declared
         law_velocity = vref.start(vel_report) if velocity_mode and homing else vel_report
-        hs = law.step(tracked, law_velocity)
+        # The gain schedule (every tick, on the reported velocity: the vehicle's motion).
+        scale = schedule.step_tracked(tracked, vel_report) if schedule is not None else 1.0
+        hs = law.step(tracked, law_velocity, gain_scale=scale)
         if not declared and monitor.update(t, hs, vel_report):
             declared = True
             rec.declare(t, state.position_m, state.velocity_m_s)

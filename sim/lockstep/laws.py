@@ -27,9 +27,11 @@ from companion.core.types import FloatArray, TrackedBearings
 
 
 class Law(Protocol):
-    """A homing law: bearings + reported velocity -> one step."""
+    """A homing law: bearings + reported velocity -> one step (``gain_scale``: a gain schedule's
+    s, :mod:`companion.core.gain_schedule`)."""
 
-    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray) -> HomingStep: ...
+    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray, *,
+             gain_scale: float = 1.0) -> HomingStep: ...
 
 
 _NO_INTEGRAL = IntegralParams(time_s=0.0)

@@ -267,7 +267,9 @@ class _WitnessLaw:
         self._t0: float | None = None
         self._braking = True
 
-    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray) -> HomingStep:
+    def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray, *,
+             gain_scale: float = 1.0) -> HomingStep:
+        """The witness's command (``gain_scale`` changes nothing: the plan flies)."""
         hs = self._law.step(tracked, velocity_m_s)
         if self._t0 is None:
             if hs.accel_ned_m_s2 is None:

@@ -1,0 +1,170 @@
+"""Gains that follow the range (``control.gain_schedule: range``), with and without, in one run.
+
+Three cases, each flown twice: the missions with ``control.gain_schedule: none`` (fixed
+gains) and with ``range`` (the rest of each mission as it is):
+
+1. ``fig3``: bench/px4_fig3_safety.py's case 1, paper_fig3_2d.yaml's landmarks (2-3 m from
+   home) with configs/missions/px4.yaml (PX4's defaults: accel_gain 20, damping 4, velocity
+   setpoints) and px4_sih.yaml's vehicle errors, the standard bench's 20 starts (seed 0,
+   5-15 m, 5 deg inside the cone), noise 0 / 0.5 / 2 deg; laws ``mission`` (the mission as it
+   flies, its safety filter on) and ``robust`` (the filter off);
+2. ``sih``: configs/worlds/px4_sih.yaml (landmarks 10-15 m away) in lockstep as
+   bench/px4_fig3_safety.py's case 2 flies it (starts seed 2024; noise off, and 0.5 deg with
+   5 % dropouts), the mission law;
+3. ``standard``: configs/bench/standard_mission.yaml (its worlds, starts, conditions and laws)
+   with fewer starts per world (``--standard-starts``), each world's own mission.
+
+``--range-m`` and ``--min-scale`` set ``control.schedule_range_m`` and
+``control.schedule_min_scale`` of the schedule's runs (default: the missions' own values).
+
+Run: ``.venv/bin/python bench/range_schedule.py [--cases fig3,sih,standard] [--starts 20]
+[--sih-starts 40] [--standard-starts 10]``; prints the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from companion.filedecode import read_yaml
+from sim.bench.batch import run_many
+from sim.bench.command import build_bench, run_bench
+from sim.bench.table import format_table
+from sim.lockstep.engine import EpisodeSpec
+from sim.lockstep.scenarios import random_starts
+from sim.lockstep.world import load_world
+
+ROOT = Path(__file__).resolve().parents[1]
+WORLDS = ROOT / "configs" / "worlds"
+MISSIONS = ROOT / "configs" / "missions"
+STANDARD = ROOT / "configs" / "bench" / "standard_mission.yaml"
+
+
+def schedule_keys(args: argparse.Namespace) -> dict[str, Any]:
+    """The control keys of the schedule's runs."""
+    keys: dict[str, Any] = {"gain_schedule": "range"}
+    if args.range_m is not None:
+        keys["schedule_range_m"] = args.range_m
+    if args.min_scale is not None:
+        keys["schedule_min_scale"] = args.min_scale
+    return keys
+
+
+def mission_variant(path: Path, control: Mapping[str, Any] | None, directory: Path,
+                    name: str) -> Path:
+    """The mission at ``path`` with ``control`` keys merged in (None: the file itself)."""
+    if control is None:
+        return path
+    raw = read_yaml(path)
+    raw["control"] = {**(raw.get("control") or {}), **control}
+    out = directory / name
+    out.write_text(yaml.safe_dump(raw))
+    return out
+
+
+def world_variant(path: Path, control: Mapping[str, Any] | None, directory: Path,
+                  edit: Mapping[str, Any] | None = None) -> Path:
+    """The world at ``path`` flying its mission with ``control`` merged in, as a file in
+    ``directory`` (``edit``: more top-level keys to replace)."""
+    raw = yaml.safe_load(path.read_text())
+    mission = (path.parent / raw["mission"]).resolve() if raw.get("mission") else \
+        MISSIONS / "default.yaml"
+    raw.update(edit or {})
+    if "mission" in (edit or {}):
+        mission = Path(str(raw["mission"]))
+    raw["mission"] = str(mission_variant(mission, control, directory,
+                                         f"{path.stem}_mission.yaml"))
+    out = directory / f"{path.stem}.yaml"
+    out.write_text(yaml.safe_dump(raw))
+    return out
+
+
+def fig3_edit() -> dict[str, Any]:
+    """paper_fig3_2d's keys replaced as bench/px4_fig3_safety.py replaces them (px4.yaml and
+    px4_sih's vehicle errors, the thrust offset as a magnitude in the plane)."""
+    sih = yaml.safe_load((WORLDS / "px4_sih.yaml").read_text())
+    vehicle = dict(sih["vehicle"])
+    vehicle["accel_offset_m_s2"] = float(np.linalg.norm(vehicle.get("accel_offset_m_s2", 0.0)))
+    return {"vehicle": vehicle, "mission": str(MISSIONS / "px4.yaml"), "max_time_s": 120}
+
+
+def summary(ms: list[dict[str, Any]]) -> str:
+    t = [m["time_to_arrival_s"] for m in ms if m["arrived"]]
+    med = f"{np.median(t):.1f}" if t else "-"
+    declared = [m["error_at_declaration_m"] for m in ms if m["declared_arrived"]]
+    far = f"{max(declared):.3f} m" if declared else "-"
+    fast = [m.get("speed_at_declaration_m_s") for m in ms if m["declared_arrived"]]
+    fast_s = f"{max(v for v in fast if v is not None):.3f} m/s" if any(
+        v is not None for v in fast) else "-"
+    return (f"{len(t)}/{len(ms)} arrived (T50 {med} s), {len(declared)}/{len(ms)} declared "
+            f"(farthest {far}, fastest {fast_s}), FOV-violating "
+            f"{sum(m['fov_violations'] > 0 for m in ms)}")
+
+
+def run_fig3(args: argparse.Namespace, control: Mapping[str, Any] | None, tmp: Path) -> str:
+    world = world_variant(WORLDS / "paper_fig3_2d.yaml", control, tmp, fig3_edit())
+    bench = build_bench({
+        "worlds": [str(world)], "starts": args.starts, "start_seed": 0, "min_dist_m": 5.0,
+        "max_dist_m": 15.0, "margin_deg": 5.0, "noise_deg": [0.0, 0.5, 2.0], "dropout": [0.0],
+        "controllers": args.fig3_laws.split(","), "seed": 0, "bearing_filter": "tracker",
+        "tracker_engine": "stacked"}, "range_schedule fig3", tmp)
+    return format_table(run_bench(bench, processes=args.processes, progress=False)["rows"])
+
+
+def run_sih(args: argparse.Namespace, control: Mapping[str, Any] | None, tmp: Path) -> str:
+    sih = load_world(world_variant(WORLDS / "px4_sih.yaml", control, tmp))
+    starts = random_starts(sih, args.sih_starts, seed=2024)
+    lines = []
+    for noisy in (False, True):
+        quiet: dict[str, Any] = {} if noisy else {"velocity_noise_m_s": 0.0}
+        specs = [EpisodeSpec(world=sih, seed=n, start_m=s, noise_deg=0.5 if noisy else 0.0,
+                             dropout=0.05 if noisy else 0.0, law="mission", **quiet)
+                 for n, s in enumerate(starts)]
+        label = "0.5 deg, 5 % dropouts" if noisy else "noise off"
+        lines.append(f"mission {label:22s} {summary(run_many(specs, processes=args.processes))}")
+    return "\n".join(lines)
+
+
+def run_standard(args: argparse.Namespace, control: Mapping[str, Any] | None, tmp: Path) -> str:
+    raw = yaml.safe_load(STANDARD.read_text())
+    raw["worlds"] = [str(world_variant((STANDARD.parent / w).resolve(), control, tmp))
+                     for w in raw["worlds"]]
+    bench = build_bench(raw, "range_schedule standard", tmp, args.standard_starts)
+    return format_table(run_bench(bench, processes=args.processes, progress=False)["rows"])
+
+
+CASES = {"fig3": run_fig3, "sih": run_sih, "standard": run_standard}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", default="fig3,sih,standard")
+    ap.add_argument("--starts", type=int, default=20)
+    ap.add_argument("--sih-starts", type=int, default=40)
+    ap.add_argument("--standard-starts", type=int, default=10)
+    ap.add_argument("--fig3-laws", default="mission,robust")
+    ap.add_argument("--range-m", type=float, default=None)
+    ap.add_argument("--min-scale", type=float, default=None)
+    ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--only", choices=["none", "range"], default=None,
+                    help="fly one arm only (default: both)")
+    args = ap.parse_args()
+    arms: list[tuple[str, dict[str, Any] | None]] = [
+        ("fixed gains", {"gain_schedule": "none"}), ("scheduled", schedule_keys(args))]
+    if args.only is not None:
+        arms = [arms[0] if args.only == "none" else arms[1]]
+    for case in args.cases.split(","):
+        for label, control in arms:
+            with tempfile.TemporaryDirectory() as tmp:
+                print(f"# {case}: {label} {dict(control or {})}", flush=True)
+                print(CASES[case](args, control, Path(tmp)), flush=True)
+
+
+if __name__ == "__main__":
+    main()

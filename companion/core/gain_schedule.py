@@ -1,0 +1,252 @@
+"""Gains that follow the range to the landmarks (mission ``control.gain_schedule: range``).
+
+**Why.** Bearings have no scale: a world scaled by lambda about home has the same bearing
+field at the scaled points, f_lambda(x) = f(x / lambda). Near home f ~ -J e with J about
+proportional to 1 / r (r the landmarks' range), so the loop x'' = K f - c x' has its
+natural frequency sqrt(K J) and damping ratio c / (2 sqrt(K J)): gains K, c tuned with the
+landmarks 10-15 m away (PX4's accel_gain 20, damping 4) make a loop sqrt(7) times faster and
+sqrt(7) times less damped with them 2 m away, which rings through home and does not arrive
+(``bench/px4_fig3_safety.py``). Substituting x = lambda y shows what keeps the behaviour: K
+in proportion to the range, c unchanged (the same poles, the same damping ratio, distances
+in proportion). So the law flies
+
+    K_eff = K s,    c_eff = c s^q,    s = clamp(r_est / r_ref, min_scale, 1)
+
+with r_ref ``control.schedule_range_m`` (at and beyond it the mission's gains fly: the
+schedule never makes the law stiffer than configured), ``min_scale`` the floor (a range
+estimate far too short must not stall the vehicle) and q :data:`DAMPING_EXPONENT` (0: the
+damping stays, as the scaling argument says; measured in docs/results.md).
+
+**The range, bearing-only.** r_est is 1 / mean_j rho_j over the tracked landmarks, rho_j
+an inverse range per landmark estimated from motion parallax exactly as the FOV safety
+filter does (:func:`companion.core.safety.range_update_batch` and the tracker-lag
+observers :func:`companion.core.safety.lag_update_batch`): the bearing rate is the reported
+velocity across the bearing times 1 / range, u_j' = -rho_j P_j w. Its inputs are the
+tracker's bearings and rates and the autopilot's reported velocity; never a position. The
+mean of rho is the field's own average: the field's slope is a mean over the landmarks of
+terms each proportional to its rho_j.
+
+**Still, or slow: hold.** A still vehicle has no parallax, and a vehicle moving slower than
+its velocity estimate's error learns its error, not the range: at rest the report is the
+estimate's bias, which the parallax update would read as a bearing that does not move, so
+a range growing without end (the gains creeping back to the stiff ones), and which the
+range prediction r' = -u . w would integrate into a range drifting at the bias (0.1 m/s is
+3 m in 30 s at a 2.5 m range). So a landmark's estimate learns only while the velocity
+across its bearing is at least :data:`PARALLAX_FACTOR` times ``safety.velocity_error_m_s``
+(a velocity error under a third of the parallax speed), and moves with the vehicle (the
+prediction) only while the reported speed is above that too; otherwise it keeps its last
+value, which is still right: a vehicle that does not move does not change its ranges, and
+one that creeps changes them by a creep. The approach is fast (the field's |f| is large
+away from home), so the estimate is made then, with the parallax at its largest, and held
+through the slow final metres. Before any parallax the estimate is r_ref (s = 1: the
+mission's gains until the motion says the landmarks are closer). The scale is always within
+[min_scale, 1], so the gains are always within [min_scale K, K] (damping within
+[min_scale^q c, c]): finite and bounded whatever the estimate does.
+
+Everything broadcasts over a leading shape L of vehicles, as the safety filter does:
+``homing fly`` and the scalar lockstep engine run one (shape ()), the batched engine N.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+
+from companion.core.batchops import dot_last, norm_last
+from companion.core.control import DoubleIntegratorGains
+from companion.core.safety import SafetyParams, lag_update_batch, range_update_batch
+from companion.core.types import FloatArray, TrackedBearings
+
+ScheduleMode = Literal["none", "range"]
+
+PARALLAX_FACTOR = 3.0
+"""A landmark's range estimate learns (and follows the motion) only while the reported
+velocity across its bearing (and the reported speed) is at least this many times the
+velocity estimate's 1-sigma error (module docstring)."""
+
+DAMPING_EXPONENT = 0.0
+"""q in c_eff = c s^q: 0 keeps the damping (the same poles and damping ratio at every range,
+module docstring)."""
+
+
+@dataclass(frozen=True, slots=True)
+class GainScheduleParams:
+    """The schedule's settings (mission ``control.gain_schedule``, ``control.schedule_*``).
+
+    Attributes
+    ----------
+    mode : ScheduleMode
+        ``none`` (the mission's gains always) or ``range`` (module docstring).
+    reference_range_m : float
+        r_ref, m: the range at and beyond which the mission's gains fly.
+    min_scale : float
+        The floor of s, in (0, 1].
+    min_range_m, max_range_m : float
+        Bounds of the range estimates, m (the safety filter's, mission ``safety``).
+    velocity_error_m_s : float
+        1-sigma error of the reported velocity per axis, m/s (mission ``safety``).
+    """
+
+    mode: ScheduleMode = "none"
+    reference_range_m: float = 15.0
+    min_scale: float = 0.1
+    min_range_m: float = 1.0
+    max_range_m: float = 1000.0
+    velocity_error_m_s: float = 0.1
+
+    @property
+    def enabled(self) -> bool:
+        return self.mode != "none"
+
+    @property
+    def min_parallax_m_s(self) -> float:
+        """The speed across a bearing (and the reported speed) below which nothing is learnt, m/s."""
+        return PARALLAX_FACTOR * self.velocity_error_m_s
+
+    def range_filter(self) -> SafetyParams:
+        """The inverse-range filter's settings: the safety filter's, starting at r_ref."""
+        start = min(max(self.reference_range_m, self.min_range_m), self.max_range_m)
+        return SafetyParams(min_range_m=self.min_range_m, max_range_m=self.max_range_m,
+                            initial_range_m=start, velocity_error_m_s=self.velocity_error_m_s)
+
+
+def damping_scale(scale: float | FloatArray) -> float | FloatArray:
+    """The damping's factor s^q for the gain's factor s (:data:`DAMPING_EXPONENT`)."""
+    return scale ** DAMPING_EXPONENT
+
+
+def scaled_gains(gains: DoubleIntegratorGains, scale: float) -> DoubleIntegratorGains:
+    """``gains`` with accel_gain times ``scale`` and damping times :func:`damping_scale`; the
+    limits (max_accel, max_speed) unchanged."""
+    if scale == 1.0:
+        return gains
+    return replace(gains, accel_gain=gains.accel_gain * scale,
+                   damping_per_s=gains.damping_per_s * float(damping_scale(scale)))
+
+
+def scale_from_rho(rho: FloatArray, mask: np.ndarray, reference_range_m: float,
+                   min_scale: float, previous: FloatArray) -> FloatArray:
+    """s = clamp(1 / (mean rho r_ref), min_scale, 1) over the rows of ``mask`` with an
+    estimate, (L,); ``previous`` where there is none (no landmark tracked, or none started).
+
+    ``rho`` (L, k) inverse ranges, 1/m (NaN: not started); ``mask`` (L, k).
+    """
+    have = mask & np.isfinite(rho)
+    count = have.sum(axis=-1)
+    total = np.where(have, rho, 0.0).sum(axis=-1)
+    ratio = total / np.maximum(count, 1) * reference_range_m  # r_ref / r
+    # At or beyond r_ref (to rounding: the start, rho = 1 / r_ref) exactly 1, the mission's
+    # gains; no division for a ratio near 0 (an infinite range).
+    far = ratio <= 1.0 + 1e-12
+    scale = np.where(far, 1.0, np.maximum(min_scale, 1.0 / np.where(far, 1.0, ratio)))
+    out: FloatArray = np.where(count > 0, scale, previous)
+    return out
+
+
+class RangeGainSchedule:
+    """The range estimates and the gain scale of L vehicles (module docstring).
+
+    Parameters
+    ----------
+    params
+        The settings.
+    landmark_ids
+        The mission's landmarks (rows of the state, mission order).
+    dim
+        Bearing dimension, 2 or 3.
+    shape
+        The leading shape L: () one vehicle (:meth:`step_tracked`), (N,) the batched engine
+        (:meth:`step` on arrays, :meth:`take` when episodes leave).
+    """
+
+    def __init__(self, params: GainScheduleParams, landmark_ids: tuple[str, ...], dim: int,
+                 shape: tuple[int, ...] = ()) -> None:
+        self.params = params
+        self.landmark_ids = landmark_ids
+        self._index = {lid: n for n, lid in enumerate(landmark_ids)}
+        self._filter = params.range_filter()
+        k = len(landmark_ids)
+        self.dim = dim
+        self.rho = np.full((*shape, k), np.nan)
+        """1 / range estimates, (L, k), 1/m (NaN: not started)."""
+        self.var = np.full((*shape, k), np.nan)
+        self.lag_err = np.zeros((*shape, k, dim))
+        self.lagged = np.zeros((*shape, k, dim))
+        self.last_t_s = np.full(shape, np.nan)
+        self.scale = np.ones(shape)
+        """The last step's s, (L,)."""
+
+    def take(self, rows: np.ndarray) -> None:
+        """Keep the vehicles ``rows`` (shape (N,) only)."""
+        for name in ("rho", "var", "lag_err", "lagged", "last_t_s", "scale"):
+            setattr(self, name, getattr(self, name)[rows])
+
+    def step(self, t_s: float, u: FloatArray, rates: FloatArray, rate_sigma: FloatArray,
+             rate_lag_s: FloatArray, mask: np.ndarray, velocity_m_s: FloatArray) -> FloatArray:
+        """Advance the estimates to ``t_s``; the gain scale s, (L,).
+
+        Arrays (L, k, d), (L, k, d), (L, k), (L, k), (L, k), (L, d): the tracker's bearings,
+        rates (1/s), rate sigmas (1/s) and lags (s), which landmarks it tracks, the reported
+        velocity (NED m/s). Call every control tick, homing or not: the estimates follow
+        the motion whatever flies it.
+        """
+        velocity = np.asarray(velocity_m_s, dtype=np.float64)
+        dt = np.where(np.isnan(self.last_t_s), 0.0, t_s - self.last_t_s)
+        self.last_t_s = np.full(self.last_t_s.shape, t_s)
+        self.lag_err, self.lagged = lag_update_batch(self.lag_err, self.lagged, dt, rate_lag_s,
+                                                     mask, velocity)
+        gate = self.params.min_parallax_m_s
+        wf = self.lagged
+        along = dot_last(u, wf)
+        across = np.sqrt(np.maximum(dot_last(wf, wf) - along * along, 0.0))
+        learn = mask & (across >= gate)
+        moving = (norm_last(velocity) >= gate)[..., None]
+        # Rows neither moving nor new are left out (held); new rows start at r_ref.
+        active = mask & (moving | np.isnan(self.rho))
+        sigma = np.where(learn, rate_sigma, np.inf)
+        self.rho, self.var = range_update_batch(self.rho, self.var, dt, u, rates, sigma, active,
+                                                velocity, self.lagged, rate_lag_s, self._filter)
+        p = self.params
+        self.scale = scale_from_rho(self.rho, mask, p.reference_range_m, p.min_scale,
+                                    self.scale)
+        return self.scale
+
+    def step_tracked(self, tracked: TrackedBearings, velocity_m_s: FloatArray) -> float:
+        """One vehicle's step (shape ()): the tracker's output in, s out.
+
+        Landmarks not in the mission are ignored; without rates (the hold-last ablation)
+        nothing is learnt and s stays where it is.
+        """
+        k = len(self.landmark_ids)
+        d = self.dim
+        u = np.zeros((k, d))
+        rates = np.zeros((k, d))
+        sigma = np.full(k, np.inf)
+        lag = np.full(k, np.inf)
+        mask = np.zeros(k, dtype=bool)
+        for r, lid in enumerate(tracked.landmark_ids):
+            n = self._index.get(lid)
+            if n is None:
+                continue
+            mask[n] = True
+            u[n] = tracked.bearings_ned[r]
+            if tracked.rates_ned is not None and tracked.rate_sigma is not None:
+                rates[n] = tracked.rates_ned[r]
+                sigma[n] = tracked.rate_sigma[r]
+            if tracked.rate_lag_s is not None:
+                lag[n] = tracked.rate_lag_s[r]
+        scale = self.step(tracked.stamp_s, u, rates, sigma, lag, mask,
+                          np.asarray(velocity_m_s, dtype=np.float64))
+        return float(scale)
+
+    def range_m(self) -> float | None:
+        """The range the last scale came from, 1 / mean rho over the started landmarks (one
+        vehicle), m; None before any estimate."""
+        rho = self.rho[np.isfinite(self.rho)]
+        if rho.size == 0:
+            return None
+        mean = float(rho.mean())
+        return 1.0 / mean if mean > 0.0 else math.inf
