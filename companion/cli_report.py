@@ -20,7 +20,9 @@ def print_mission(mission: Any) -> None:
     integral = (f"integral action T_i {c.integral_time_s:g} s (zone |f| < {c.integral_zone:g}, "
                 f"at most {c.integral_max_accel:g} m/s^2)" if c.integral_time_s > 0
                 else "no integral action")
-    print(f"  control: accel_gain {c.accel_gain:g}, damping {c.damping:g}/s, {integral}, "
+    sched = (f" (times clamp(range / {c.schedule_range_m:g} m, {c.schedule_min_scale:g}, 1): "
+             "gain_schedule range)" if c.gain_schedule == "range" else "")
+    print(f"  control: accel_gain {c.accel_gain:g}{sched}, damping {c.damping:g}/s, {integral}, "
           f"{mission.mavlink.setpoint} setpoints")
     print(f"  eps bound (min u_p*.u_q* - cos fov): {mission.eps_bound:.6f}")
     how = "auto = half the bound" if f.eps == "auto" else "from the file"
