@@ -43,7 +43,7 @@ def test_a_bad_value_names_its_key(control: dict[str, Any], key: str) -> None:
 def test_range_bounds_that_leave_no_range_are_refused_with_the_schedule_on() -> None:
     raw = {**GOOD, "control": {"gain_schedule": "range"},
            "safety": {"enabled": False, "min_range_m": 5.0, "max_range_m": 5.0}}
-    with pytest.raises(ConfigError, match="safety.max_range_m"):
+    with pytest.raises(ConfigError, match=r"safety\.max_range_m"):
         build_mission(raw, "m.yaml")
     raw["control"] = {"gain_schedule": "none"}
     build_mission(raw, "m.yaml")  # the filter off and no schedule: the bounds are unused
