@@ -246,3 +246,41 @@ def test_a_bearing_along_the_motion_is_predicted_not_learnt_from_the_velocity_er
     last = end - w / RATE_HZ
     r_a = float(np.linalg.norm(LANDMARKS[0] - last))
     assert 1.0 / float(schedule.rho[0]) == pytest.approx(r_a, rel=0.04)
+
+
+def test_the_batched_law_scales_as_the_scalar_law_does() -> None:
+    """BatchHomingLaw.step(gain_scale=s) per episode = HomingLaw.step(gain_scale=s), the
+    integral wound to its cap on the scaled gain included (two episodes, two scales)."""
+    from companion.core.homing import HomingLaw, HomingParams, IntegralParams  # noqa: PLC0415
+    from companion.core.homing_batch import BatchHomingLaw, BatchHomingParams  # noqa: PLC0415
+
+    home = LANDMARKS / np.linalg.norm(LANDMARKS, axis=1)[:, None]
+    gains = DoubleIntegratorGains(accel_gain=20.0, damping_per_s=4.0, max_accel_m_s2=50.0)
+    ip = IntegralParams(time_s=2.0, max_accel_m_s2=0.5, zone=10.0)
+    p = HomingParams(landmark_ids=IDS, home_bearings=home, fov_rad=math.radians(170.0),
+                     eps=0.05, gains=gains, integral=ip)
+    two = np.ones(2)
+    bp = BatchHomingParams(
+        home_bearings=np.stack([home, home]), eps=0.05 * two, guard_margin=p.guard_margin * two,
+        tangential_gain=p.tangential_gain * two, accel_gain=20.0 * two,
+        damping_per_s=4.0 * two, max_accel_m_s2=50.0 * two, max_speed_m_s=5.0 * two,
+        max_angle_rad=p.arrival.max_angle_rad * two, max_delta=p.arrival.max_delta * two,
+        arrival_max_speed_m_s=p.arrival.max_speed_m_s * two, integral_time_s=2.0 * two,
+        integral_cap=0.5 * 2.0 / 20.0 * two, integral_zone=10.0 * two,
+        terminal=p.terminal, range_proxy=p.range_proxy)
+    batch = BatchHomingLaw(bp)
+    scales = np.array([0.25, 0.7])
+    singles = [HomingLaw(p), HomingLaw(p)]
+    xs = [np.array([0.3, -0.2, -0.4]), np.array([-0.2, 0.1, -0.3])]
+    v = np.array([[0.2, -0.1, 0.05], [0.0, 0.1, -0.1]])
+    for n in range(300):
+        tr = [tracked_at(n * 0.1, x, np.zeros(3)) for x in xs]
+        got = batch.step(n * 0.1, np.stack([a.bearings_ned for a in tr]),
+                         np.ones((2, 3), dtype=bool), v, scales).accel_ned_m_s2
+        want = [law.step(a, v[i], gain_scale=float(scales[i])).accel_ned_m_s2
+                for i, (law, a) in enumerate(zip(singles, tr, strict=True))]
+    assert got == pytest.approx(np.stack(want), rel=1e-9, abs=1e-12)  # type: ignore[arg-type]
+    capped = [float(np.linalg.norm(law.step(a, v[i], gain_scale=float(scales[i]))
+                                   .integral_accel_m_s2))  # type: ignore[arg-type]
+              for i, (law, a) in enumerate(zip(singles, tr, strict=True))]
+    assert capped == pytest.approx([0.5, 0.5], rel=1e-9)
