@@ -39,11 +39,12 @@ these were configs/missions/px4.yaml's keys until issue 21):
   ``schedule_min_scale`` 0.1 as in general): the gains follow the range
   (companion.core.gain_schedule), accel_gain times clamp(r / 15 m, 0.1, 1) with r estimated
   from the bearings' parallax, so the pair above flies as it is with the landmarks 15 m or
-  more away (px4_sih in lockstep, 40 + 40 starts: the same episodes to the bit) and shrinks
-  closer in. On paper_fig3_2d with PX4's errors (bench/range_schedule.py, 20 starts): 100 %
+  more away (px4_sih in lockstep, 40 + 40 starts: the same figures to the last digit printed)
+  and shrinks closer in. On paper_fig3_2d with PX4's errors (bench/range_schedule.py, 20 starts): 100 %
   arrived at 0, 0.5 and 2 deg (0 % with the gains fixed), 0 / 0 / 5 % broke the cone (10 / 5
   / 100 %), T/floor 5.3-6.0 (8-9.5 with the 6 / 1.2 gains before the second session);
-  docs/results.md "Gains that follow the range".
+  docs/results.md "Gains that follow the range". On PX4 SITL (14.7 m) s stayed within 3 % of
+  1; the SITL series there did not meet the 5-of-5 target, with the gains fixed neither.
 - The FOV safety filter: the faster approach broke the cone on the narrow-FOV planar worlds
   (11 of 20 starts) without it, 1 of 20 with it. px4.yaml set ``safety.enabled: true``; the
   general default ``auto`` turns it on wherever the margin leaves room at home (on every
