@@ -41,7 +41,10 @@ away from home), so the estimate is made then, with the parallax at its largest,
 through the slow final metres. Before any parallax the estimate is r_ref (s = 1: the
 mission's gains until the motion says the landmarks are closer). The scale is always within
 [min_scale, 1], so the gains are always within [min_scale K, K] (damping within
-[min_scale^q c, c]): finite and bounded whatever the estimate does.
+[min_scale^q c, c]): finite and bounded whatever the estimate does. A velocity error
+larger than ``velocity_error_m_s`` says (PX4 SITL hovering: 0.1-0.3 m/s) passes the gate
+and reads as a longer range (measured there: 15 m on the approach, 30-70 m after a minute
+about home), which moves s toward 1, the gains as written, never past them.
 
 Everything broadcasts over a leading shape L of vehicles, as the safety filter does:
 ``homing fly`` and the scalar lockstep engine run one (shape ()), the batched engine N.
