@@ -144,7 +144,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "error against the truth and the stamps' timing reach 1.8-5 deg in flight)")
     c = p.add_argument_group("companion")
     c.add_argument("--mission", type=Path, default=None,
-                   help="base mission (default configs/missions/default.yaml)")
+                   help="base mission (default configs/missions/default.yaml; with --autopilot px4, "
+                        "configs/missions/px4.yaml, so PX4's defaults fly)")
     c.add_argument("--set", type=parse_set, action="append", default=[], metavar="KEY=VALUE",
                    help="override a mission key, e.g. control.damping=1.0 (YAML value; repeat)")
     c.add_argument("--engage-at-s", type=float, default=None, metavar="S",

@@ -12,6 +12,7 @@ validated again (a misspelt key is a :class:`~companion.errors.ConfigError`: exi
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 import yaml
@@ -44,6 +45,18 @@ def apply_set(raw: dict[str, Any], path: list[str], value: Any) -> None:
     node[path[-1]] = value
 
 
+PX4_MISSION = REPO / "configs" / "missions" / "px4.yaml"
+"""The base mission for ``--autopilot px4`` without ``--mission``: it says ``autopilot: px4`` and
+nothing tuned, so PX4's own defaults fly. configs/missions/default.yaml writes out ArduCopter's
+gains (accel_gain 9, damping 2.2), which would override PX4's (a PX4 series flown on it on
+2026-12-24 declared 1 of 10 and measured ArduCopter's tuning, not PX4's defaults)."""
+
+
+def default_mission(autopilot: str) -> Path:
+    """The base mission when none is given: the PX4 one for PX4, else the default mission."""
+    return PX4_MISSION if autopilot == "px4" else Path(DEFAULT_MISSION)
+
+
 def build_scenario(args: argparse.Namespace) -> World:
     """The scenario as a World (validated like a world file: cone at home and start, mission)."""
     raw: dict[str, Any] = {}
@@ -67,7 +80,7 @@ def build_scenario(args: argparse.Namespace) -> World:
     if len(raw["home"]) != 3:
         raise ConfigError("home: the SITL flight needs a 3-D scenario")
     args.start = raw["start"]
-    raw["mission"] = str(args.mission or DEFAULT_MISSION)
+    raw["mission"] = str(args.mission or default_mission(args.autopilot))
     raw["camera"] = {"fov_deg": args.fov_deg or 90.0, "rate_hz": args.rate_hz,
                      "noise_deg": args.noise_deg, "dropout": args.dropout,
                      "latency_ms": args.latency_ms, "false_rate": 0.0}
