@@ -92,6 +92,7 @@ from latency_peers import (  # bench/ is on sys.path when this runs as a script
     pct,
     proc_cpu_s,
     thread_cpu_s,
+    thread_switches,
     write_mission,
 )
 
@@ -131,6 +132,7 @@ class Case:
     cpu_pct: float = math.nan
     cpu_by_thread_pct: dict[str, float] = field(default_factory=dict)
     switches_per_s: tuple[float, float] = (math.nan, math.nan)  # voluntary, involuntary
+    wakes_by_thread_per_s: dict[str, float] = field(default_factory=dict)  # voluntary, per name
     loop_jitter_ms: float = math.nan
     overruns: int = -1
     setpoints_sent: int = -1
@@ -193,10 +195,16 @@ def run_case(k: int, camera_hz: float, control_hz: float, seconds: float, warmup
             n_sp0 = len(autopilot.setpoints)
             status.count_from_now()
             threads0, switches0 = thread_cpu_s(proc.pid), context_switches(proc.pid)
+            wakes0 = thread_switches(proc.pid)
             cpu0, wall0 = proc_cpu_s(proc.pid), time.perf_counter()
             camera.run_until(wall0 + seconds, keep=True)
             cpu1, wall1 = proc_cpu_s(proc.pid), time.perf_counter()
             threads1, switches1 = thread_cpu_s(proc.pid), context_switches(proc.pid)
+            wakes1 = thread_switches(proc.pid)
+            wakes = {name: n - wakes0.get(name, 0) for name, n in wakes1.items()}
+            case.wakes_by_thread_per_s = {
+                name: round(n / (wall1 - wall0), 1)
+                for name, n in sorted(wakes.items(), key=lambda kv: -kv[1]) if n > 0}
             case.switches_per_s = (round((switches1[0] - switches0[0]) / (wall1 - wall0), 1),
                                    round((switches1[1] - switches0[1]) / (wall1 - wall0), 1))
             case.cpu_by_thread_pct = {
@@ -461,6 +469,10 @@ def main() -> int:
             for c in cpu_cases:
                 say(f"  k {c.k:>2}, camera {c.camera_hz:>3.0f} Hz: " + ", ".join(
                     f"{name} {v:.1f}" for name, v in c.cpu_by_thread_pct.items()))
+            say("wake-ups per second by thread (voluntary context switches):")
+            for c in cpu_cases:
+                say(f"  k {c.k:>2}, camera {c.camera_hz:>3.0f} Hz: " + ", ".join(
+                    f"{name} {v:.0f}" for name, v in c.wakes_by_thread_per_s.items()))
             runs.append({"latency": [asdict(c) for c in lat_cases], "cpu": [asdict(c) for c in cpu_cases],
                          "loadavg_after": list(os.getloadavg())})
             for name, x in process_figures(lat_cases, cpu_cases).items():

@@ -38,7 +38,8 @@ def one(tree: Path, k: int, cpu: bool, seconds: float, workdir: Path) -> dict[st
             "cpu_pct": case.cpu_pct, "p50_ms": case.p50_ms, "p99_ms": case.p99_ms,
             "max_ms": case.max_ms, "no_setpoint": case.no_setpoint, "frames": case.frames,
             "setpoints": case.setpoints, "reached_homing": case.reached_homing,
-            "threads": case.cpu_by_thread_pct, "switches_per_s": case.switches_per_s}
+            "threads": case.cpu_by_thread_pct, "switches_per_s": case.switches_per_s,
+            "wakes_by_thread_per_s": case.wakes_by_thread_per_s}
 
 
 def main() -> int:

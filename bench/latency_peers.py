@@ -257,6 +257,19 @@ def context_switches(pid: int) -> tuple[int, int]:
     return vol, invol
 
 
+def thread_switches(pid: int) -> dict[str, int]:
+    """Voluntary context switches per thread name (``/proc/PID/task/*``, equal names summed):
+    how often each thread blocked and was woken."""
+    out: dict[str, int] = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError, ValueError):
+            name = (task / "comm").read_text().strip()
+            for line in (task / "status").read_text().splitlines():
+                if line.startswith("voluntary_ctxt_switches:"):
+                    out[name] = out.get(name, 0) + int(line.split()[1])
+    return out
+
+
 def proc_cpu_s_path(stat: Path) -> float:
     raw = stat.read_text()
     fields = raw[raw.rindex(")") + 2:].split()

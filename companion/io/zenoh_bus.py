@@ -17,14 +17,23 @@ docs/interfaces.md): peers meet only on the endpoints named. A peer whose
 ``connect`` endpoint is not up yet retries every 0.1-1 s, so the companion and
 the simulator may start in either order.
 
-Receiving: a subscriber on a Zenoh ``RingChannel`` of capacity 1, so Zenoh's
-network thread never blocks and keeps only the newest sample (older ones are
-dropped, memory stays flat whatever the publish rate). One daemon reader thread
-per subscriber takes samples off the ring, decodes them with the sans-IO codec
-and stores the newest value with its receive time and a sequence number; the
-app polls :meth:`LatestSubscriber.latest` or blocks in
-:meth:`LatestSubscriber.wait_newer` with a timeout. Rejected payloads are
-counted and reported in a rate-limited warning (``logging``).
+Receiving: every subscriber has a Zenoh callback run directly on Zenoh's network
+thread (``handlers.Callback(..., indirect=False)``) that only keeps the newest
+payload with its receive time (older undecoded ones are replaced: Zenoh's thread
+never waits on a decoder, and memory stays flat whatever the publish rate) and
+wakes whoever decodes it with the sans-IO codec:
+
+- by default a daemon reader thread per subscriber, so the decoder runs for every
+  payload it gets to (a decoder may keep what it sees: a recorder, a log);
+- ``decode_on_read=True`` (the companion's bearings subscriber): no reader thread;
+  the reader decodes the newest payload in its own thread when it asks
+  (:meth:`LatestSubscriber.latest`, or :meth:`LatestSubscriber.wait_newer` with a
+  timeout), so a frame wakes one Python thread (the loop), not two.
+
+Either way the reader gets the newest good value with a sequence number (on a Zenoh
+whose ``Callback`` has no ``indirect``, the callback runs on a Python thread of
+Zenoh's). Rejected payloads are counted and reported in a rate-limited warning
+(``logging``).
 """
 
 from __future__ import annotations
@@ -52,9 +61,6 @@ from companion.protocol.bearing_codec import StatusMessage, decode_bearings, enc
 log = logging.getLogger(__name__)
 
 T = TypeVar("T")
-
-RING_CAPACITY = 1
-"""Samples Zenoh keeps per subscriber before dropping the oldest."""
 
 JOIN_TIMEOUT_S = 2.0
 """How long close() waits for a reader thread."""
@@ -97,6 +103,17 @@ class Received(Generic[T]):
     seq: int
 
 
+def _direct_callback(on_sample: Callable[[zenoh.Sample], None],
+                     on_drop: Callable[[], None]) -> Any:
+    """A Zenoh callback handler run on Zenoh's own network thread (``indirect=False``: no
+    Python thread between Zenoh and the loop); a Zenoh whose ``Callback`` has no ``indirect``
+    runs it on a thread of its own, as before."""
+    try:
+        return zenoh.handlers.Callback(on_sample, on_drop, indirect=False)
+    except TypeError:
+        return zenoh.handlers.Callback(on_sample, on_drop)
+
+
 class LatestSubscriber(Generic[T]):
     """Newest decoded value on one key (see module docstring).
 
@@ -112,6 +129,9 @@ class LatestSubscriber(Generic[T]):
         Receive-time clock, s.
     log_interval_s
         At most one rejection warning per this many seconds.
+    decode_on_read
+        Decode in the reader's thread when it asks, with no reader thread (only the newest
+        payload is ever decoded); False: a reader thread decodes each payload it gets to.
     """
 
     def __init__(
@@ -121,6 +141,8 @@ class LatestSubscriber(Generic[T]):
         decode: Callable[[bytes], T],
         clock: Callable[[], float] = time.time,
         log_interval_s: float = 5.0,
+        *,
+        decode_on_read: bool = False,
     ) -> None:
         self.key = key
         self._decode = decode
@@ -132,32 +154,64 @@ class LatestSubscriber(Generic[T]):
         self._rejected = 0
         self._rejected_logged = 0
         self._last_log_s = -float("inf")
-        self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(RING_CAPACITY))
-        # Receive through the handler, not the subscriber: undeclare() from another
-        # thread would fail while the subscriber object is borrowed by a blocked recv().
-        self._handler = self._sub.handler
-        self._thread = threading.Thread(target=self._run, name=f"zenoh-sub:{key}", daemon=True)
-        self._thread.start()
+        self._closed = False
+        self._pending: tuple[bytes, float, int] | None = None  # payload, receive time, arrival
+        self._arrivals = 0
+        self._installed = 0  # the arrival number of ``_latest``
+        self._sub = session.declare_subscriber(key, _direct_callback(self._on_sample, self._on_drop))
+        self._thread: threading.Thread | None = None
+        if not decode_on_read:
+            self._thread = threading.Thread(target=self._run, name=f"zenoh-sub:{key}",
+                                            daemon=True)
+            self._thread.start()
 
     def _run(self) -> None:
+        """The reader thread: decode every payload it finds pending, until closed."""
         while True:
-            try:
-                sample = self._handler.recv()
-            except zenoh.ZError:
-                break  # channel closed: the subscriber was undeclared
-            payload = sample.payload.to_bytes()
-            try:
-                value = self._decode(payload)
-            except RemoteProtocolError as exc:
-                self._reject(str(exc))
-                continue
-            now = self._clock()
             with self._cond:
+                self._cond.wait_for(lambda: self._pending is not None or self._closed)
+                if self._pending is None:
+                    return  # closed, nothing left
+            self._take()
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        """Zenoh's callback (its network thread): keep the newest payload, wake the reader."""
+        payload = sample.payload.to_bytes()
+        now = self._clock()
+        with self._cond:
+            self._arrivals += 1
+            self._pending = (payload, now, self._arrivals)
+            self._cond.notify_all()
+
+    def _on_drop(self) -> None:
+        """Zenoh's drop callback (the subscriber is undeclared): wake waiters, no more values."""
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+
+    def _take(self) -> None:
+        """Decode the newest pending payload, if any, in the caller's thread (not holding the
+        lock, so Zenoh's callback never waits on a decoder)."""
+        with self._cond:
+            pending, self._pending = self._pending, None
+        if pending is None:
+            return
+        payload, now, arrival = pending
+        try:
+            value = self._decode(payload)
+        except RemoteProtocolError as exc:
+            self._reject(str(exc))
+            return
+        with self._cond:
+            if arrival > self._installed:  # another reader may have installed a newer one
+                self._installed = arrival
                 self._received += 1
                 self._latest = Received(value, now, self._received)
                 self._cond.notify_all()
-        with self._cond:
-            self._cond.notify_all()  # wake waiters: no more values will come
+
+    def _take_on_read(self) -> None:
+        if self._thread is None:
+            self._take()
 
     def _reject(self, reason: str) -> None:
         with self._cond:
@@ -174,18 +228,22 @@ class LatestSubscriber(Generic[T]):
 
     @property
     def received(self) -> int:
-        """Payloads decoded so far (the ring may have dropped others before decoding)."""
+        """Payloads decoded so far (newer ones may have replaced others before decoding)."""
+        self._take_on_read()
         with self._cond:
             return self._received
 
     @property
     def rejected(self) -> int:
         """Payloads the codec rejected so far."""
+        self._take_on_read()
         with self._cond:
             return self._rejected
 
     def latest(self) -> Received[T] | None:
-        """The newest decoded value, or None if none yet; never blocks."""
+        """The newest decoded value, or None if none yet; never blocks (but for the decode
+        with ``decode_on_read``)."""
+        self._take_on_read()
         with self._cond:
             return self._latest
 
@@ -194,22 +252,28 @@ class LatestSubscriber(Generic[T]):
 
         Returns it (the newest), or None on timeout or when the subscriber is closed.
         """
-        with self._cond:
-            self._cond.wait_for(
-                lambda: (self._latest is not None and self._latest.seq > after_seq)
-                or not self._thread.is_alive(),
-                timeout=timeout_s,
-            )
-            latest = self._latest
-        return latest if latest is not None and latest.seq > after_seq else None
+        deadline = time.monotonic() + timeout_s
+        while True:
+            self._take_on_read()
+            with self._cond:
+                latest = self._latest
+                if latest is not None and latest.seq > after_seq:
+                    return latest
+                remaining = deadline - time.monotonic()
+                if self._closed or remaining <= 0.0:
+                    return None
+                # A payload pending while the reader thread decodes it: wait for its value.
+                if self._thread is not None or self._pending is None:
+                    self._cond.wait(remaining)
 
     def close(self) -> None:
-        """Undeclare the subscriber and join the reader thread (idempotent)."""
+        """Undeclare the subscriber, join the reader thread if any; waiters wake and get None
+        from then on (idempotent)."""
         with contextlib.suppress(zenoh.ZError):  # session closed first: already undeclared
             self._sub.undeclare()  # type: ignore[no-untyped-call]
-        self._thread.join(JOIN_TIMEOUT_S)
-        with self._cond:
-            self._cond.notify_all()
+        self._on_drop()
+        if self._thread is not None:
+            self._thread.join(JOIN_TIMEOUT_S)
 
 
 class ZenohBus:
@@ -265,15 +329,19 @@ class ZenohBus:
         atexit.register(self.close)
         if subscribe_bearings:
             try:
-                self.bearings = self.subscribe(config.bearings_key, decode_bearings)
+                self.bearings = self.subscribe(config.bearings_key, decode_bearings,
+                                               decode_on_read=True)
             except zenoh.ZError as exc:
                 self.close()
                 raise ConfigError(f"zenoh.bearings_key: {config.bearings_key!r}: "
                                   f"{zenoh_error_text(exc)}") from None
 
-    def subscribe(self, key: str, decode: Callable[[bytes], T]) -> LatestSubscriber[T]:
-        """A newest-wins subscriber on ``key`` decoded by ``decode``; closed with the bus."""
-        sub = LatestSubscriber(self._session, key, decode, self._clock, self._log_interval_s)
+    def subscribe(self, key: str, decode: Callable[[bytes], T], *,
+                  decode_on_read: bool = False) -> LatestSubscriber[T]:
+        """A newest-wins subscriber on ``key`` decoded by ``decode``; closed with the bus.
+        ``decode_on_read``: see :class:`LatestSubscriber` (the bearings subscriber's mode)."""
+        sub = LatestSubscriber(self._session, key, decode, self._clock, self._log_interval_s,
+                               decode_on_read=decode_on_read)
         with self._lock:
             self._subscribers.append(sub)
         return sub

@@ -223,11 +223,14 @@ def test_zenoh_bus_open_close_25_times_leaves_no_thread() -> None:
         with ZenohBus(listen_cfg(port), subscribe_bearings=False) as a, \
                 ZenohBus(connect_cfg(port)) as b:
             a.put(KEY, encode_bearings(sample_frame(1.0)))
+            b.subscribe("test/status", decode_status)
             inside = threading.active_count()
             assert b.bearings is not None
         os_threads.append(len(os.listdir(f"/proc/{os.getpid()}/task")))
 
-    assert inside == baseline + 1  # the bearings reader thread, while open
+    # The status subscriber's reader thread, while open (the bearings subscriber decodes on
+    # read: no thread of its own).
+    assert inside == baseline + 1
     assert threading.active_count() == baseline
     assert os_threads[-1] <= os_threads[0] + 4  # Zenoh's runtime pool does not grow
 
