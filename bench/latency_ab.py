@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import sys
@@ -42,6 +43,12 @@ def one(tree: Path, k: int, cpu: bool, seconds: float, workdir: Path) -> dict[st
             "wakes_by_thread_per_s": case.wakes_by_thread_per_s}
 
 
+def median(values: list[float]) -> float:
+    """The median of the finite values (a case that never reached HOMING is NaN)."""
+    finite = [v for v in values if math.isfinite(v)]
+    return statistics.median(finite) if finite else math.nan
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("before", type=Path, help="tree A (e.g. the parent commit's files)")
@@ -50,7 +57,11 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--ks", type=int, nargs="+", default=[4, 16])
     ap.add_argument("--out", default="latency_ab")
+    ap.add_argument("--homing-timeout", type=float, default=latency.HOMING_TIMEOUT_S,
+                    help="how long a case waits for the companion's HOMING (start-up on a "
+                         "loaded machine), s")
     args = ap.parse_args()
+    latency.HOMING_TIMEOUT_S = args.homing_timeout
     trees = {"before": args.before.resolve(), "after": args.after.resolve()}
     rows: list[dict[str, Any]] = []
     started = time.time()
@@ -78,10 +89,10 @@ def main() -> int:
             p50 = [r["p50_ms"] for r in mine if not r["cpu_case"]]
             p99 = [r["p99_ms"] for r in mine if not r["cpu_case"]]
             vol = [r["switches_per_s"][0] for r in mine if r["cpu_case"]]
-            print(f"  k {k:>2} {name:>6}: CPU {statistics.median(cpu):.2f} % "
-                  f"({', '.join(f'{x:.2f}' for x in cpu)}); p50 {statistics.median(p50):.2f} ms; "
-                  f"p99 {statistics.median(p99):.2f} ms ({', '.join(f'{x:.2f}' for x in p99)}); "
-                  f"voluntary context switches {statistics.median(vol):.0f} /s")
+            print(f"  k {k:>2} {name:>6}: CPU {median(cpu):.2f} % "
+                  f"({', '.join(f'{x:.2f}' for x in cpu)}); p50 {median(p50):.2f} ms; "
+                  f"p99 {median(p99):.2f} ms ({', '.join(f'{x:.2f}' for x in p99)}); "
+                  f"voluntary context switches {median(vol):.0f} /s")
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{args.out}.json").write_text(json.dumps(latency.finite(
         {"command": "bench/latency_ab.py " + " ".join(sys.argv[1:]), "trees": {

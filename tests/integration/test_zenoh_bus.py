@@ -255,3 +255,49 @@ def test_zenoh_bus_unclosed_session_does_not_hang_interpreter_exit() -> None:
 def test_zenoh_bus_rejects_bad_endpoint() -> None:
     with pytest.raises(ConfigError, match=r"zenoh\.connect"):
         ZenohBus(ZenohConfig(connect=["nonsense"], listen=[]))
+
+
+ONE_RUNTIME_PROBE = """
+import os, sys, time
+from pathlib import Path
+from companion.config import ZenohConfig
+from companion.core.types import BearingFrame, Detection
+from companion.io.zenoh_bus import ZenohBus
+from companion.protocol.bearing_codec import encode_bearings
+import numpy as np
+port, one = int(sys.argv[1]), sys.argv[2] == "1"
+sub = ZenohBus(ZenohConfig(listen=[f"tcp/127.0.0.1:{port}"], connect=[]), one_runtime=one)
+pub = ZenohBus(ZenohConfig(connect=[f"tcp/127.0.0.1:{port}"], listen=[]),
+               subscribe_bearings=False)
+frame = encode_bearings(BearingFrame(7.0, (Detection("L0", np.array([0.6, 0.0, 0.8])),)))
+got = None
+for _ in range(2000):
+    pub.put("homing/bearings", frame)
+    got = sub.wait_bearings(0, 0.01)
+    if got is not None:
+        break
+names = sorted(Path(f"/proc/self/task/{t}/comm").read_text().strip()
+               for t in os.listdir("/proc/self/task"))
+print(got.value.stamp_s if got else None, "ZENOH_RUNTIME" in os.environ, " ".join(names))
+pub.close()
+sub.close()
+"""
+
+
+@pytest.mark.parametrize("one", [True, False])
+def test_one_runtime_runs_zenoh_on_app_threads_only_and_leaves_no_environment(one: bool) -> None:
+    """``ZenohBus(one_runtime=True)`` as the process's first session: Zenoh's threads are its
+    ``app`` runtime's only (no ``rx-``, ``tx-``, ``acc-``, ``net-`` threads), a frame still
+    arrives, and ``ZENOH_RUNTIME`` is not left for child processes. Without it Zenoh starts
+    its receive threads (the probe can tell)."""
+    env = {k: v for k, v in os.environ.items() if k != "ZENOH_RUNTIME"}
+    proc = subprocess.run([sys.executable, "-c", ONE_RUNTIME_PROBE,
+                           str(free_port(socket.SOCK_STREAM)), "1" if one else "0"],
+                          cwd=REPO, env=env, capture_output=True, text=True, timeout=60,
+                          check=False)
+    assert proc.returncode == 0, proc.stderr
+    stamp, leaked, *names = proc.stdout.split()
+    assert stamp == "7.0" and leaked == "False"
+    other = [n for n in names if n.split("-")[0] in ("rx", "tx", "acc", "net")]
+    assert any(n.startswith("app-") for n in names)
+    assert (other == []) if one else any(n.startswith("rx-") for n in other)
