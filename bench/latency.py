@@ -33,7 +33,7 @@ waits up to one control period (0.5 s) for the next, so no periodic tick falls
 between frames and the setpoint that follows a frame is that frame's. Matching:
 a setpoint belongs to the newest frame published before it; when several
 unmatched frames were published before one setpoint (the companion's
-RingChannel(1) keeps only the newest, or a setpoint came later than the next
+bearings subscriber keeps only the newest, or a setpoint came later than the next
 frame), the setpoints that arrive before the next frame's publish go to the
 newest of them and the older frames count as "no setpoint". Such groups are
 counted as ``ambiguous``. Latency = setpoint receive time - frame publish time;

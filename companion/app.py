@@ -178,7 +178,7 @@ def fly(mission: Mission, log_path: Path | list[Path] | None = None,
     flight_log = open_log(log_path, live=foxglove)
     link = MavlinkLink(mission.mavlink, transport=open_tlog_transport(mission.mavlink.url, tlog_path))
     try:
-        with ZenohBus(mission.zenoh, one_runtime=True) as bus:  # one Zenoh worker thread
+        with ZenohBus(mission.zenoh) as bus:
             app = Companion(mission, link, bus, flight_log=flight_log, repeat=repeat)
             z = mission.zenoh
             log.info("%s: %d landmarks (%s); autopilot (%s) on %s; bearings on %s, %s",

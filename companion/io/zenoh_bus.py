@@ -42,10 +42,9 @@ import atexit
 import contextlib
 import json
 import logging
-import os
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Any, Generic, TypeVar
@@ -65,26 +64,6 @@ T = TypeVar("T")
 
 JOIN_TIMEOUT_S = 2.0
 """How long close() waits for a reader thread."""
-
-ONE_RUNTIME = ("(app: (worker_threads: 1), rx: (handover: app), tx: (handover: app), "
-               "acc: (handover: app), net: (handover: app))")
-"""Zenoh's ``ZENOH_RUNTIME`` (RON): its receive, transmit, accept and network runtimes handed
-over to one runtime of one worker thread (Zenoh's default is six worker threads)."""
-
-
-@contextlib.contextmanager
-def _one_runtime(wanted: bool) -> Iterator[None]:
-    """``ZENOH_RUNTIME`` = :data:`ONE_RUNTIME` while the session opens (Zenoh reads it once,
-    when the process's first session opens), unless the environment sets it already; removed
-    again afterwards, so that child processes do not inherit it."""
-    if not wanted or "ZENOH_RUNTIME" in os.environ:
-        yield
-        return
-    os.environ["ZENOH_RUNTIME"] = ONE_RUNTIME
-    try:
-        yield
-    finally:
-        os.environ.pop("ZENOH_RUNTIME", None)
 
 
 def session_config(config: ZenohConfig) -> zenoh.Config:
@@ -310,12 +289,6 @@ class ZenohBus:
         Receive-time clock, UNIX s (the camera's stamps share it).
     log_interval_s
         Rate limit of the rejected-payload warning, s.
-    one_runtime
-        Run Zenoh on one worker thread (:data:`ONE_RUNTIME`) if this is the process's first
-        session and ``ZENOH_RUNTIME`` is not set (the companion: ``homing fly``). A bearing
-        frame then wakes one Zenoh thread, not three, and the status publication none of its
-        own (the companion at 30 Hz camera, 50 Hz control: 177 -> 112 voluntary context
-        switches a second, ``bench/latency.py``'s wake-ups by thread).
 
     Raises
     ------
@@ -333,7 +306,6 @@ class ZenohBus:
         subscribe_bearings: bool = True,
         clock: Callable[[], float] = time.time,
         log_interval_s: float = 5.0,
-        one_runtime: bool = False,
     ) -> None:
         self.config = config
         self._clock = clock
@@ -341,8 +313,7 @@ class ZenohBus:
         zc = session_config(config)
         enable_zenoh_log()
         try:
-            with _one_runtime(one_runtime):
-                self._session = zenoh.open(zc)
+            self._session = zenoh.open(zc)
         except zenoh.ZError as exc:
             raise ConnectionError(
                 f"zenoh session ({config.mode}, connect {config.connect}, listen "
