@@ -19,14 +19,15 @@ the simulator may start in either order.
 
 Receiving: every subscriber has a Zenoh callback run directly on Zenoh's network
 thread (``handlers.Callback(..., indirect=False)``) that only keeps the newest
-payload with its receive time (older undecoded ones are replaced: Zenoh's thread
+undecoded payload(s) with their receive time (older ones are dropped: Zenoh's thread
 never waits on a decoder, and memory stays flat whatever the publish rate) and
-wakes whoever decodes it with the sans-IO codec:
+wakes whoever decodes them with the sans-IO codec:
 
 - by default a daemon reader thread per subscriber, so the decoder runs for every
   payload it gets to (a decoder may keep what it sees: a recorder, a log);
 - ``decode_on_read=True`` (the companion's bearings subscriber): no reader thread;
-  the reader decodes the newest payload in its own thread when it asks
+  the reader decodes what came since its last read (at most :data:`PENDING_ON_READ`
+  payloads, the newest) in its own thread when it asks
   (:meth:`LatestSubscriber.latest`, or :meth:`LatestSubscriber.wait_newer` with a
   timeout), so a frame wakes one Python thread (the loop), not two.
 
@@ -39,6 +40,7 @@ Zenoh's). Rejected payloads are counted and reported in a rate-limited warning
 from __future__ import annotations
 
 import atexit
+import collections
 import contextlib
 import json
 import logging
@@ -64,6 +66,11 @@ T = TypeVar("T")
 
 JOIN_TIMEOUT_S = 2.0
 """How long close() waits for a reader thread."""
+
+PENDING_ON_READ = 4
+"""Undecoded payloads a ``decode_on_read`` subscriber keeps between reads (the newest; older
+ones are dropped): a read decodes them all in order, so a good frame followed by garbage
+before the read is still decoded, and a flood costs a read at most this many decodes."""
 
 
 def session_config(config: ZenohConfig) -> zenoh.Config:
@@ -130,8 +137,9 @@ class LatestSubscriber(Generic[T]):
     log_interval_s
         At most one rejection warning per this many seconds.
     decode_on_read
-        Decode in the reader's thread when it asks, with no reader thread (only the newest
-        payload is ever decoded); False: a reader thread decodes each payload it gets to.
+        Decode in the reader's thread when it asks, with no reader thread (what came since
+        the last read, at most :data:`PENDING_ON_READ` payloads); False: a reader thread
+        decodes each payload it gets to (newest wins when it lags).
     """
 
     def __init__(
@@ -155,7 +163,9 @@ class LatestSubscriber(Generic[T]):
         self._rejected_logged = 0
         self._last_log_s = -float("inf")
         self._closed = False
-        self._pending: tuple[bytes, float, int] | None = None  # payload, receive time, arrival
+        # Undecoded (payload, receive time, arrival number), oldest first; the newest kept.
+        self._pending: collections.deque[tuple[bytes, float, int]] = collections.deque(
+            maxlen=PENDING_ON_READ if decode_on_read else 1)
         self._arrivals = 0
         self._installed = 0  # the arrival number of ``_latest``
         self._sub = session.declare_subscriber(key, _direct_callback(self._on_sample, self._on_drop))
@@ -169,18 +179,19 @@ class LatestSubscriber(Generic[T]):
         """The reader thread: decode every payload it finds pending, until closed."""
         while True:
             with self._cond:
-                self._cond.wait_for(lambda: self._pending is not None or self._closed)
-                if self._pending is None:
+                self._cond.wait_for(lambda: bool(self._pending) or self._closed)
+                if not self._pending:
                     return  # closed, nothing left
             self._take()
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        """Zenoh's callback (its network thread): keep the newest payload, wake the reader."""
+        """Zenoh's callback (its network thread): keep the payload (the oldest pending one
+        drops out when full), wake the reader."""
         payload = sample.payload.to_bytes()
         now = self._clock()
         with self._cond:
             self._arrivals += 1
-            self._pending = (payload, now, self._arrivals)
+            self._pending.append((payload, now, self._arrivals))
             self._cond.notify_all()
 
     def _on_drop(self) -> None:
@@ -190,24 +201,25 @@ class LatestSubscriber(Generic[T]):
             self._cond.notify_all()
 
     def _take(self) -> None:
-        """Decode the newest pending payload, if any, in the caller's thread (not holding the
-        lock, so Zenoh's callback never waits on a decoder)."""
+        """Decode the pending payloads, oldest first, in the caller's thread (not holding the
+        lock, so Zenoh's callback never waits on a decoder); the newest good one is latest."""
         with self._cond:
-            pending, self._pending = self._pending, None
-        if pending is None:
-            return
-        payload, now, arrival = pending
-        try:
-            value = self._decode(payload)
-        except RemoteProtocolError as exc:
-            self._reject(str(exc))
-            return
-        with self._cond:
-            if arrival > self._installed:  # another reader may have installed a newer one
-                self._installed = arrival
-                self._received += 1
-                self._latest = Received(value, now, self._received)
-                self._cond.notify_all()
+            if not self._pending:
+                return
+            pending = list(self._pending)
+            self._pending.clear()
+        for payload, now, arrival in pending:
+            try:
+                value = self._decode(payload)
+            except RemoteProtocolError as exc:
+                self._reject(str(exc))
+                continue
+            with self._cond:
+                if arrival > self._installed:  # another reader may have installed a newer one
+                    self._installed = arrival
+                    self._received += 1
+                    self._latest = Received(value, now, self._received)
+                    self._cond.notify_all()
 
     def _take_on_read(self) -> None:
         if self._thread is None:
@@ -263,7 +275,7 @@ class LatestSubscriber(Generic[T]):
                 if self._closed or remaining <= 0.0:
                     return None
                 # A payload pending while the reader thread decodes it: wait for its value.
-                if self._thread is not None or self._pending is None:
+                if self._thread is not None or not self._pending:
                     self._cond.wait(remaining)
 
     def close(self) -> None:

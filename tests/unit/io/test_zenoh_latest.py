@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from companion.core.types import BearingFrame, Detection
-from companion.io.zenoh_bus import LatestSubscriber
+from companion.io.zenoh_bus import PENDING_ON_READ, LatestSubscriber
 from companion.protocol.bearing_codec import decode_bearings, encode_bearings
 
 
@@ -79,19 +79,38 @@ def make() -> tuple[FakeSession, LatestSubscriber[BearingFrame], CountingDecoder
     return session, sub, decoder
 
 
-def test_callback_keeps_the_newest_and_decodes_nothing() -> None:
+def test_callback_decodes_nothing_and_a_read_decodes_what_came_in_order() -> None:
     session, sub, decoder = make()
     t = threading.Thread(target=lambda: [session.deliver(frame(s)) for s in (1.0, 2.0, 3.0)])
     t.start()
     t.join()
     assert decoder.calls == []  # Zenoh's thread never ran the decoder
     got = sub.latest()
-    assert got is not None and got.value.stamp_s == 3.0 and got.seq == 1
+    assert got is not None and got.value.stamp_s == 3.0 and got.seq == 3
     assert got.received_s == 123.0
-    assert [s for s, _ in decoder.calls] == [3.0]  # only the newest was decoded ...
-    assert decoder.calls[0][1] == threading.get_ident()  # ... in the reader's thread
-    assert sub.latest() is got and sub.received == 1  # nothing new: no second decode
-    assert len(decoder.calls) == 1
+    assert [s for s, _ in decoder.calls] == [1.0, 2.0, 3.0]  # each one, in order ...
+    assert {tid for _, tid in decoder.calls} == {threading.get_ident()}  # ... in the reader's
+    assert sub.latest() is got and sub.received == 3  # nothing new: no second decode
+    assert len(decoder.calls) == 3
+
+
+def test_a_flood_between_reads_keeps_the_newest_few_only() -> None:
+    session, sub, decoder = make()
+    for s in range(1, 11):
+        session.deliver(frame(float(s)))
+    got = sub.latest()
+    assert got is not None and got.value.stamp_s == 10.0
+    assert [s for s, _ in decoder.calls] == [7.0, 8.0, 9.0, 10.0]  # PENDING_ON_READ = 4
+    assert PENDING_ON_READ == 4
+
+
+def test_a_good_frame_then_garbage_before_the_read_both_count() -> None:
+    session, sub, _ = make()
+    session.deliver(frame(4.0))
+    session.deliver(b"\x00garbage")
+    got = sub.latest()
+    assert got is not None and got.value.stamp_s == 4.0  # not lost behind the garbage
+    assert sub.rejected == 1 and sub.received == 1
 
 
 def test_garbage_after_a_good_frame_is_counted_and_keeps_the_good_one() -> None:
