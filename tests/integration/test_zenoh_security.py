@@ -5,9 +5,12 @@ Each test starts the companion's bus, a legitimate camera that gets through (so 
 demonstrably listening and delivering), and intruders that publish on the same key all the
 while: without a certificate, with a certificate of another CA (same common name), over
 plain tcp/ to the tls/ port, with a wrong password, or authenticated but not the camera
-(access control). Every payload the companion decodes is recorded; an intruder's stamp
-(its own range) must never be among them. Refused handshakes never open a link, so the
-companion's link count (``bus.peers``) counts only the admitted peers; Zenoh's Python API
+(access control). The payloads the companion's session delivers on the bearings key are
+recorded as they arrive (a default subscriber of that session, whose reader thread runs the
+recording decoder on each payload it gets to; the bus's own bearings subscriber decodes on
+read, only what the loop asks for, so it could not be the tap); an intruder's stamp (its own
+range) must never be among them. Refused handshakes never open a link, so the companion's
+link count (``bus.peers``) counts only the admitted peers; Zenoh's Python API
 does not report the refusals themselves (they are WARN lines of Zenoh's own log).
 """
 
