@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from itertools import islice
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -63,6 +64,18 @@ the angle factor 0.5 and the delta factor 2, 12 / 14 of 40; with both 0.5, over 
 none above 0.2 m/s."""
 
 
+TAIL_PARTS = 3
+"""The stillness test again on the window's last 1 / ``TAIL_PARTS`` (its two halves agree
+within the thresholds above divided by ``TAIL_PARTS``): the same bound on the bearings' rate
+(a steady drift moves a sub-window's half-means apart by half of what it moves the bearings
+over the sub-window), measured at the window's end instead of over the whole window. The
+whole-window halves see a window's mean drift; a vehicle that sat still at a turning point
+and moves off in the window's last few tenths of a second passes them, and declared there at
+a truth speed above 0.2 m/s (configs/worlds/px4_sih.yaml in lockstep, noise off: 2 of 34
+declarations on 40 starts, seed 7; 2 of 34, seed 11). With the last third (0.33 s at hold_s 1)
+none did (0 of 33 and 0 of 32, fastest 0.183 m/s); with the last half, 1 of 33 and 1 of 32
+(0.219 m/s). A shorter tail is a noisier rate (docs/results.md, "honest arrival")."""
+
 FIXED_POINT_SCALE = 2.0**32
 """The window's samples are summed in fixed point, in units of 2**-32 (2.3e-10 of a unit
 bearing component, a radian or a m/s, far below any threshold): integer sums are exact
@@ -99,6 +112,10 @@ class ArrivalMonitor:
       convergence tolerance over ``hold_s``; this is the witness that sees a drift the
       reported velocity hides (a biased estimate, or an autopilot that holds its biased
       estimate at zero while the vehicle moves);
+    - still now: the same halves test on the window's last 1 / :data:`TAIL_PARTS` with the
+      thresholds divided by :data:`TAIL_PARTS` (the same bound on the bearings' rate, at
+      the window's end: a vehicle that moves off in the window's last tenths of a second
+      passes the whole-window halves);
     - still, by the autopilot: the norm of the window's mean reported velocity is
       below ``max_speed``.
 
@@ -206,7 +223,29 @@ class ArrivalMonitor:
         moved = abs(float(fixed_mean(np.asarray(first_d), half)) / pairs
                     - float(fixed_mean(np.asarray(second_d), n - half)) / pairs)
         return angle_between(first_v, second_v) < STILL_FACTOR * th.max_angle_rad and \
-            moved < STILL_DELTA_FACTOR * th.max_delta
+            moved < STILL_DELTA_FACTOR * th.max_delta and self._still_at_the_end()
+
+    def _still_at_the_end(self) -> bool:
+        """The halves test on the window's last ``n // TAIL_PARTS`` samples, its thresholds
+        divided by :data:`TAIL_PARTS` (exact integer sums over the deques' tail, so the batched
+        monitor's differences of running sums give the same means)."""
+        th = self.thresholds
+        n = len(self._t)
+        tail = n // TAIL_PARTS
+        if tail < 2:
+            return True
+        half = tail // 2
+        start = n - tail
+        first_v = sum(islice(self._v, start, start + half), np.zeros_like(self._sum_v))
+        second_v = sum(islice(self._v, start + half, n), np.zeros_like(self._sum_v))
+        first_d = sum(int(d.sum()) for d in islice(self._d, start, start + half))
+        second_d = sum(int(d.sum()) for d in islice(self._d, start + half, n))
+        pairs = self._sum_d.shape[0]
+        moved = abs(float(fixed_mean(np.asarray(first_d), half)) / pairs
+                    - float(fixed_mean(np.asarray(second_d), tail - half)) / pairs)
+        angle = angle_between(fixed_mean(first_v, half), fixed_mean(second_v, tail - half))
+        return angle < STILL_FACTOR * th.max_angle_rad / TAIL_PARTS and \
+            moved < STILL_DELTA_FACTOR * th.max_delta / TAIL_PARTS
 
     def _move_half(self, half: int) -> None:
         """Make the first-half totals cover the window's first ``half`` samples (they only

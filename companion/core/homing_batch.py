@@ -36,7 +36,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.core.aim import Aim, enclosing_axis_batch
-from companion.core.arrival import STILL_DELTA_FACTOR, STILL_FACTOR, fixed_mean, to_fixed
+from companion.core.arrival import (
+    STILL_DELTA_FACTOR,
+    STILL_FACTOR,
+    TAIL_PARTS,
+    fixed_mean,
+    to_fixed,
+)
 from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
 from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
 from companion.core.field import FieldBatch, RangeProxy, Terminal, navigation_field_batch
@@ -276,8 +282,8 @@ class BatchArrivalMonitor:
     that does not grow with the window. Then the same tests: converged (the window's
     mean v and delta_ij), still by the bearings (the two halves agree within
     :data:`companion.core.arrival.STILL_FACTOR` and ``STILL_DELTA_FACTOR`` times the
-    thresholds) and still by
-    the autopilot (the mean reported velocity).
+    thresholds), still now (the same on the window's last ticks, :data:`TAIL_PARTS`) and
+    still by the autopilot (the mean reported velocity).
 
     Parameters
     ----------
@@ -380,6 +386,21 @@ class BatchArrivalMonitor:
             moved = np.abs(first_d / count - second_d / count)
             still &= ((_angle(first_v, second_v) < STILL_FACTOR * angle_max)
                       & (moved < STILL_DELTA_FACTOR * delta_max))
+            tail = length // TAIL_PARTS
+            if tail >= 2:
+                # Still now: the halves of the window's last `tail` ticks (the scalar
+                # monitor's _still_at_the_end), the thresholds over TAIL_PARTS.
+                t_half = tail // 2
+                t_lo, t_mid = (now - tail) % ring, (now - tail + t_half) % ring
+                d_lo, d_mid = self._d[t_lo, rows], self._d[t_mid, rows]
+                first_d = fixed_mean(np.where(pairs, d_mid - d_lo, 0).sum(axis=-1), t_half)
+                second_d = fixed_mean(np.where(pairs, d_now - d_mid, 0).sum(axis=-1),
+                                      tail - t_half)
+                moved = np.abs(first_d / count - second_d / count)
+                angle = _angle(window(self._v, t_lo, t_mid, t_half),
+                               window(self._v, t_mid, slot, tail - t_half))
+                still &= ((angle < STILL_FACTOR * angle_max / TAIL_PARTS)
+                          & (moved < STILL_DELTA_FACTOR * delta_max / TAIL_PARTS))
         result = np.zeros(valid.shape, dtype=bool)
         result[rows] = converged & still
         return result

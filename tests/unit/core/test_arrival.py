@@ -250,8 +250,34 @@ def test_arrival_refuses_a_steady_drift_through_home(sweep_deg: float, declared:
 
 def test_arrival_halves_of_a_noisy_second_half_whose_mean_is_shorter() -> None:
     """First half at v*, second half alternating 2 deg either side: the second half's mean is
-    along v* (norm cos 2 deg), so the halves agree (0 deg apart) and arrival is declared."""
+    along v* (norm cos 2 deg), so the halves agree (0 deg apart) and arrival is declared. The
+    alternation ends on a sample at v*, so that each half of the window's last third (8 and 9
+    of its 51 samples) holds as many +2 as -2 and the still-now clause passes too (its own
+    test is below)."""
     a = [(step(field(0.0)), STILL)] * 25
-    b = [(step(field(2.0)), STILL), (step(field(-2.0)), STILL)] * 13
+    b = [(step(field(2.0)), STILL), (step(field(-2.0)), STILL)] * 13 + [(step(field(0.0)), STILL)]
     got = feed(ArrivalMonitor(TH), a + b)
     assert got[-1] is True
+
+
+@pytest.mark.parametrize(("end_deg", "end_delta", "declared"),
+                         [(0.2, 0.0, True), (0.8, 0.0, False), (0.0, 0.001, True),
+                          (0.0, 0.004, False)])
+def test_arrival_refuses_a_vehicle_moving_off_in_the_windows_last_third(
+        end_deg: float, end_delta: float, declared: bool) -> None:
+    """Still for the window's first 34 of 51 samples, then v turns (or every delta_ij moves)
+    steadily over the last 17, to ``end_deg`` (``end_delta``) at the end: the PX4 twin's
+    declarations above 0.2 m/s (a vehicle at a turning point that moves off). The whole
+    window's halves are 0.26 x end apart (25 samples at rest against 9 at rest and the
+    ramp's 17, mean end / 2: 17 / 26 x end / 2 = 0.33 x end, less the ramp's first sample
+    at 0), under max_angle / 2 (max_delta / 2) for each case; the last third's halves (8 and
+    9 samples of the ramp) are about end / 2 apart: 0.1 deg and 0.0005 pass max_angle / 6
+    (0.167 deg) and max_delta / 6 (0.00083), 0.4 deg and 0.002 do not."""
+    n = 51
+    samples = []
+    for i in range(n):
+        ramp = max(0, i - (n - 17)) / 16  # 0 over the first 35 samples, then up to 1
+        d = end_delta * ramp
+        samples.append((step(field(end_deg * ramp, (d, d, d))), STILL))
+    got = feed(ArrivalMonitor(TH), samples)
+    assert got[-1] is declared

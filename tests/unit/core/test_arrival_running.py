@@ -3,7 +3,8 @@
 ArrivalMonitor keeps fixed-point running totals of its window (the whole window and its first
 half) instead of summing the window's samples every tick. Integer sums are exact, so every
 verdict must be the one of the direct computation, which this file writes out independently
-(the monitor as it was before the running totals: sum the deques at each tick). Streams near
+(the monitor as it was before the running totals: sum the deques at each tick, and the
+still-now clause on the window's last third). Streams near
 convergence, so the verdicts flip: bearing noise, a slow drift, velocity bursts, jittered
 control times, gaps in the visibility (resets), a change of the number of pairs.
 """
@@ -19,6 +20,7 @@ import pytest
 from companion.core.arrival import (
     STILL_DELTA_FACTOR,
     STILL_FACTOR,
+    TAIL_PARTS,
     ArrivalMonitor,
     ArrivalThresholds,
     fixed_mean,
@@ -72,9 +74,22 @@ class DirectMonitor:
         pairs = d.shape[1]
         moved = abs(float(fixed_mean(np.asarray(d[:half].sum()), half)) / pairs
                     - float(fixed_mean(np.asarray(d[half:].sum()), n - half)) / pairs)
-        return (angle_between(fixed_mean(v[:half].sum(axis=0), half),
+        if not (angle_between(fixed_mean(v[:half].sum(axis=0), half),
                               fixed_mean(v[half:].sum(axis=0), n - half))
-                < STILL_FACTOR * th.max_angle_rad and moved < STILL_DELTA_FACTOR * th.max_delta)
+                < STILL_FACTOR * th.max_angle_rad and moved < STILL_DELTA_FACTOR * th.max_delta):
+            return False
+        # Still now: the same on the window's last n // TAIL_PARTS samples, thresholds / parts.
+        m = n // TAIL_PARTS
+        if m < 2:
+            return True
+        h = m // 2
+        tv, td = v[n - m:], d[n - m:]
+        moved = abs(float(fixed_mean(np.asarray(td[:h].sum()), h)) / pairs
+                    - float(fixed_mean(np.asarray(td[h:].sum()), m - h)) / pairs)
+        return (angle_between(fixed_mean(tv[:h].sum(axis=0), h),
+                              fixed_mean(tv[h:].sum(axis=0), m - h))
+                < STILL_FACTOR * th.max_angle_rad / TAIL_PARTS
+                and moved < STILL_DELTA_FACTOR * th.max_delta / TAIL_PARTS)
 
 
 def field(v: np.ndarray, deltas: np.ndarray) -> FieldValue:
@@ -101,9 +116,9 @@ def test_running_totals_give_the_direct_verdict_at_every_tick(seed: int) -> None
             c_rate = float(rng.choice([0.0, 0.005, 0.01, 0.03])) * rng.choice([-1, 1])
         x = float(np.clip(x + 0.02 * x_rate, -math.radians(1.2), math.radians(1.2)))
         c = float(np.clip(c + 0.02 * c_rate, -0.006, 0.006))
-        v = np.array([math.sin(x) + 0.002 * rng.normal(), 0.002 * rng.normal(), math.cos(x)])
+        v = np.array([math.sin(x) + 0.001 * rng.normal(), 0.001 * rng.normal(), math.cos(x)])
         v /= np.linalg.norm(v)
-        deltas = c + 0.002 * rng.normal(size=pairs)
+        deltas = c + 0.001 * rng.normal(size=pairs)
         vel = rng.normal(scale=0.05, size=3) + (0.4 if rng.random() < 0.01 else 0.0)
         visible = rng.random() > 0.004
         fv = None if rng.random() < 0.002 else field(v, deltas)
@@ -112,4 +127,5 @@ def test_running_totals_give_the_direct_verdict_at_every_tick(seed: int) -> None
         assert got == want, f"tick {n}"
         verdicts.append(got)
 
-    assert 20 < sum(verdicts) < len(verdicts) - 20  # both verdicts, many times
+    # both verdicts, many times (the still-now clause refuses more of it: 20-odd True on seed 4)
+    assert 10 < sum(verdicts) < len(verdicts) - 10
