@@ -10,13 +10,15 @@ then, the time to declare. The flown engine (:func:`sim.bench.batch.run_many`, t
 ``speed_at_declaration_m_s``) confirms the chosen test (``--confirm``).
 
 Run: ``.venv/bin/python bench/arrival_replay.py --world px4_sih --starts 40 --seed 7``
-(writes the recordings to ``--cache`` and reuses them).
+(writes the recordings to ``--cache`` and reuses them; ``--candidates FILE``: a Python file
+whose ``CANDS`` maps names to monitor classes, replayed beside the monitor as built). The
+recordings stop at ``--max-time`` (40 s by default is not the worlds' 120 s): a test that
+declares later counts as undeclared here; bench/arrival_declarations.py flies the full time.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import pickle
 import sys
 from collections.abc import Callable, Iterator
@@ -173,7 +175,7 @@ def main() -> None:
     ap.add_argument("--starts", type=int, default=40)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.5])
-    ap.add_argument("--max-time", type=float, default=90.0)
+    ap.add_argument("--max-time", type=float, default=40.0)
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--cache", type=Path, default=Path("/tmp/arrival_replay"))
     ap.add_argument("--candidates", type=Path, default=None,
@@ -188,5 +190,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    _ = math
     main()

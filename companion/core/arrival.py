@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from itertools import islice
 from dataclasses import dataclass
+from itertools import islice
 from typing import Protocol
 
 import numpy as np
@@ -70,11 +70,12 @@ within the thresholds above divided by ``TAIL_PARTS``): the same bound on the be
 (a steady drift moves a sub-window's half-means apart by half of what it moves the bearings
 over the sub-window), measured at the window's end instead of over the whole window. The
 whole-window halves see a window's mean drift; a vehicle that sat still at a turning point
-and moves off in the window's last few tenths of a second passes them, and declared there at
-a truth speed above 0.2 m/s (configs/worlds/px4_sih.yaml in lockstep, noise off: 2 of 34
-declarations on 40 starts, seed 7; 2 of 34, seed 11). With the last third (0.33 s at hold_s 1)
-none did (0 of 33 and 0 of 32, fastest 0.183 m/s); with the last half, 1 of 33 and 1 of 32
-(0.219 m/s). A shorter tail is a noisier rate (docs/results.md, "honest arrival")."""
+and moves off in the window's last few tenths of a second passes them, and was declared
+there at a truth speed above 0.2 m/s. Measured (configs/worlds/px4_sih.yaml in lockstep,
+bench/arrival_declarations.py, 40 starts, 120 s; docs/results.md, "Arrival: still now"):
+noise off, 0 of 39 declarations above 0.2 m/s (2 of 40 without the clause); 0.5 deg, 4 of
+30 (11 of 40), fewer declared (30 of 40 against 40). With the last half instead, or the
+tail's thresholds 1.5 times looser, noise-off declarations above 0.2 m/s came back."""
 
 FIXED_POINT_SCALE = 2.0**32
 """The window's samples are summed in fixed point, in units of 2**-32 (2.3e-10 of a unit
