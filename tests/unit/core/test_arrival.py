@@ -265,18 +265,18 @@ def test_arrival_halves_of_a_noisy_second_half_whose_mean_is_shorter() -> None:
                           (0.0, 0.004, False)])
 def test_arrival_refuses_a_vehicle_moving_off_in_the_windows_last_third(
         end_deg: float, end_delta: float, declared: bool) -> None:
-    """Still for the window's first 34 of 51 samples, then v turns (or every delta_ij moves)
-    steadily over the last 17, to ``end_deg`` (``end_delta``) at the end: the PX4 twin's
+    """Still for the window's first 35 of 51 samples, then v turns (or every delta_ij moves)
+    steadily over the last 16, to ``end_deg`` (``end_delta``) at the end: the PX4 twin's
     declarations above 0.2 m/s (a vehicle at a turning point that moves off). The whole
-    window's halves are 0.26 x end apart (25 samples at rest against 9 at rest and the
-    ramp's 17, mean end / 2: 17 / 26 x end / 2 = 0.33 x end, less the ramp's first sample
-    at 0), under max_angle / 2 (max_delta / 2) for each case; the last third's halves (8 and
-    9 samples of the ramp) are about end / 2 apart: 0.1 deg and 0.0005 pass max_angle / 6
-    (0.167 deg) and max_delta / 6 (0.00083), 0.4 deg and 0.002 do not."""
+    window's halves (25 samples at rest; 10 at rest and the ramp's 16, summing to 8.5 x end)
+    are 8.5 / 26 = 0.33 x end apart, under max_angle / 2 (max_delta / 2) in every case. The
+    last third's halves (its 17 samples: the ramp 0-7 / 16 and 8-16 / 16, means 0.22 and 0.75
+    x end) are 0.53 x end apart: 0.11 deg and 0.0005 pass max_angle / 6 (0.167 deg) and
+    max_delta / 6 (0.00083); 0.42 deg and 0.0021 do not."""
     n = 51
     samples = []
     for i in range(n):
-        ramp = max(0, i - (n - 17)) / 16  # 0 over the first 35 samples, then up to 1
+        ramp = max(0, i - (n - 17)) / 16  # 0 up to sample 34, then 1/16 ... 1
         d = end_delta * ramp
         samples.append((step(field(end_deg * ramp, (d, d, d))), STILL))
     got = feed(ArrivalMonitor(TH), samples)
