@@ -3,11 +3,11 @@
 For each world, random starts (:func:`sim.lockstep.scenarios.random_starts`, the standard
 bench's 5-15 m, 5 deg inside the cone) are flown by :func:`sim.bench.batch.run_many` (the
 batched engine, the mission as the world names it, the world's autopilot errors on) at each
-camera noise, twice: with the clause (``TAIL_PARTS`` as built) and without it (``TAIL_PARTS``
-set so large that the window's tail is never long enough: the halves-only test before issue
-21's third session). Printed per row: declared, the truth speed at declaration (max, p99, how
-many at or above 0.2 m/s: metric ``speed_at_declaration_m_s``), the farthest declaration
-(``error_at_declaration_m``) and the median time to declare (from the batched recorder).
+camera noise, twice: with the clause (the mission's ``arrival.still_now`` set true, as PX4's
+defaults set it) and without it (false: the halves-only test, the general default). Printed
+per row: declared, the truth speed at declaration (max, p99, how many at or above 0.2 m/s:
+metric ``speed_at_declaration_m_s``), the farthest declaration (``error_at_declaration_m``)
+and the median time to declare (from the batched recorder).
 
 Run: ``.venv/bin/python bench/arrival_declarations.py --world px4_sih --starts 40 --seed 7``
 """
@@ -16,24 +16,21 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import companion.core.arrival as arrival  # noqa: E402
-import companion.core.homing_batch as homing_batch  # noqa: E402
 from sim.bench.batch import run_many  # noqa: E402
 from sim.lockstep.engine import EpisodeSpec  # noqa: E402
 from sim.lockstep.metrics import BatchRecorder  # noqa: E402
 from sim.lockstep.scenarios import random_starts  # noqa: E402
-from sim.lockstep.world import load_world  # noqa: E402
-
-BUILT = arrival.TAIL_PARTS
-NEVER = 10**9  # the window's tail n // NEVER is under 2 samples: the clause passes
+from sim.lockstep.world import World, load_world  # noqa: E402
 
 
 def _with_declared_time(finish: Any) -> Any:
@@ -53,10 +50,12 @@ def _with_declared_time(finish: Any) -> Any:
 BatchRecorder.finish_rows = _with_declared_time(BatchRecorder.finish_rows)  # type: ignore[method-assign]
 
 
-def set_tail_parts(parts: int) -> None:
-    """The clause on (``BUILT``) or off (``NEVER``), in both monitors (workers fork after)."""
-    arrival.TAIL_PARTS = parts
-    homing_batch.TAIL_PARTS = parts  # type: ignore[misc]
+def with_still_now(world: World, on: bool) -> World:
+    """``world`` with its mission's ``arrival.still_now`` set to ``on``."""
+    m = world.mission
+    arrival = msgspec.structs.replace(m.file.arrival, still_now=on)
+    mission = replace(m, file=msgspec.structs.replace(m.file, arrival=arrival))
+    return replace(world, mission=mission)
 
 
 def summary(ms: list[dict[str, Any]]) -> str:
@@ -87,15 +86,14 @@ def main() -> None:
         world = load_world(ROOT / "configs" / "worlds" / f"{name}.yaml")
         starts = random_starts(world, args.starts, seed=args.seed)
         for noise in args.noise:
-            specs = [EpisodeSpec(world=world, seed=args.episode_seed + n, start_m=s, noise_deg=noise)
-                     for n, s in enumerate(starts)]
-            for label, parts in (("still-now clause", BUILT), ("halves only", NEVER)):
-                set_tail_parts(parts)
+            for label, on in (("still-now clause", True), ("halves only", False)):
+                w = with_still_now(world, on)
+                specs = [EpisodeSpec(world=w, seed=args.episode_seed + n, start_m=s,
+                                     noise_deg=noise) for n, s in enumerate(starts)]
                 out = run_many(specs, processes=args.processes)
                 print(f"{name} noise {noise} deg, {args.starts} starts (seed {args.seed}, episodes "
                       f"{args.episode_seed}+), "
                       f"{label:16s}: {summary(out)}", flush=True)
-    set_tail_parts(BUILT)
 
 
 if __name__ == "__main__":

@@ -85,6 +85,8 @@ class ArrivalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     then: Literal["hold", "land", "none"] = "hold"
     # Extension: test the averages over the hold window (default) or each instant.
     smoothing: Literal["window", "none"] = "window"
+    # Extension (issue 21): the stillness test again on the window's last third.
+    still_now: bool = False
 
 
 class MavlinkConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -491,6 +493,7 @@ def homing_params(mission: Mission) -> HomingParams:
             max_delta=a.max_delta,
             max_speed_m_s=a.max_speed,
             hold_s=a.hold_s,
+            still_now=a.still_now,
         ),
         integral=IntegralParams(time_s=c.integral_time_s, max_accel_m_s2=c.integral_max_accel,
                                 zone=c.integral_zone),

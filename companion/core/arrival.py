@@ -41,6 +41,7 @@ class ArrivalThresholds:
     max_delta: float = 0.005
     max_speed_m_s: float = 0.2
     hold_s: float = 1.0
+    still_now: bool = False  # the still-now clause (TAIL_PARTS); mission arrival.still_now
 
 
 STILL_FACTOR = 0.5
@@ -113,7 +114,8 @@ class ArrivalMonitor:
       convergence tolerance over ``hold_s``; this is the witness that sees a drift the
       reported velocity hides (a biased estimate, or an autopilot that holds its biased
       estimate at zero while the vehicle moves);
-    - still now: the same halves test on the window's last 1 / :data:`TAIL_PARTS` with the
+    - still now (``still_now``, on by PX4's defaults): the same halves test on the window's
+      last 1 / :data:`TAIL_PARTS` with the
       thresholds divided by :data:`TAIL_PARTS` (the same bound on the bearings' rate, at
       the window's end: a vehicle that moves off in the window's last tenths of a second
       passes the whole-window halves);
@@ -224,7 +226,8 @@ class ArrivalMonitor:
         moved = abs(float(fixed_mean(np.asarray(first_d), half)) / pairs
                     - float(fixed_mean(np.asarray(second_d), n - half)) / pairs)
         return angle_between(first_v, second_v) < STILL_FACTOR * th.max_angle_rad and \
-            moved < STILL_DELTA_FACTOR * th.max_delta and self._still_at_the_end()
+            moved < STILL_DELTA_FACTOR * th.max_delta and \
+            (not th.still_now or self._still_at_the_end())
 
     def _still_at_the_end(self) -> bool:
         """The halves test on the window's last ``n // TAIL_PARTS`` samples, its thresholds

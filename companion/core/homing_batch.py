@@ -295,14 +295,17 @@ class BatchArrivalMonitor:
         Episodes, bearing dimension, landmark pairs.
     max_ticks
         The longest window in control ticks (a bound on hold_s / dt + 2).
+    still_now
+        The still-now clause (common to the batch, as the scalar thresholds' ``still_now``).
     """
 
     def __init__(self, hold_s: float, smoothing: str, n: int, d: int, pairs: int,
-                 max_ticks: int) -> None:
+                 max_ticks: int, still_now: bool = False) -> None:
         if smoothing not in ("window", "none"):
             raise ValueError(f"smoothing must be 'window' or 'none', got {smoothing!r}")
         self.hold_s = hold_s
         self.smoothing = smoothing
+        self.still_now = still_now
         # Running sums up to tick i at i mod R; a window of up to max_ticks + 1 ticks
         # needs the sum before its first tick too. Time first: a tick's write is one row.
         # Integer sums wrap on overflow; their differences stay exact.
@@ -387,7 +390,7 @@ class BatchArrivalMonitor:
             still &= ((_angle(first_v, second_v) < STILL_FACTOR * angle_max)
                       & (moved < STILL_DELTA_FACTOR * delta_max))
             tail = length // TAIL_PARTS
-            if tail >= 2:
+            if self.still_now and tail >= 2:
                 # Still now: the halves of the window's last `tail` ticks (the scalar
                 # monitor's _still_at_the_end), the thresholds over TAIL_PARTS.
                 t_half = tail // 2

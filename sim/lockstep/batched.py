@@ -200,7 +200,8 @@ def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
     m = w.mission
     return (w.dim, len(w.landmark_ids), m.control.rate_hz, w.camera.rate_hz, w.camera.latency_ms,
             w.vehicle.model, spec.bearing_filter, law.params.terminal, law.params.range_proxy,
-            law.name, m.arrival.smoothing, m.arrival.hold_s, law.safety, law.params.aim)
+            law.name, m.arrival.smoothing, m.arrival.hold_s, m.arrival.still_now, law.safety,
+            law.params.aim)
 
 
 @dataclass
@@ -328,7 +329,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                            shape=(n,)) if safety_settings is not None else None)
     hold_s = params[0].arrival.hold_s
     monitor = BatchArrivalMonitor(hold_s, m0.arrival.smoothing, n, d, len(pair_indices(k)[0]),
-                                  max_ticks=math.ceil(hold_s / dt_ctrl) + 3)
+                                  max_ticks=math.ceil(hold_s / dt_ctrl) + 3,
+                                  still_now=m0.arrival.still_now)
     rec = BatchRecorder(ep.home, ep.radius)
     trk = TrackerParams(w0.landmark_ids)
     gate = trk._gate_for(d)  # the filter's own gate rule

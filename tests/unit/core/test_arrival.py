@@ -10,6 +10,7 @@ resets; and ``smoothing: none``, which tests each instant on the law's ``arrival
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -279,5 +280,7 @@ def test_arrival_refuses_a_vehicle_moving_off_in_the_windows_last_third(
         ramp = max(0, i - (n - 17)) / 16  # 0 up to sample 34, then 1/16 ... 1
         d = end_delta * ramp
         samples.append((step(field(end_deg * ramp, (d, d, d))), STILL))
-    got = feed(ArrivalMonitor(TH), samples)
+    got = feed(ArrivalMonitor(dataclasses.replace(TH, still_now=True)), samples)
     assert got[-1] is declared
+    # off (arrival.still_now: false, the general default), the whole-window halves pass it
+    assert feed(ArrivalMonitor(TH), samples)[-1] is True

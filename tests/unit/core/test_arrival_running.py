@@ -31,7 +31,7 @@ from companion.core.homing import HomingStep
 from companion.core.measurement import angle_between
 
 TH = ArrivalThresholds(max_angle_rad=math.radians(1.0), max_delta=0.005, max_speed_m_s=0.2,
-                       hold_s=0.5)
+                       hold_s=0.5, still_now=True)
 
 
 class DirectMonitor:

@@ -275,17 +275,19 @@ def test_batch_params_take_keeps_each_constant_of_the_rows() -> None:
 # --- the arrival monitor ---------------------------------------------------------------------
 
 
-def monitors(scene: Scene, smoothing: str, drop_at: int | None = None) -> list[list[bool]]:
+def monitors(scene: Scene, smoothing: str, drop_at: int | None = None,
+             still_now: bool = True) -> list[list[bool]]:
     """Both monitors on the scalar and batched laws' steps; per tick, the scalar verdicts."""
     n = len(scene.params)
     scalar = [HomingLaw(p) for p in scene.params]
-    scalar_mon = [ArrivalMonitor(p.arrival, smoothing) for p in scene.params]
+    scalar_mon = [ArrivalMonitor(replace(p.arrival, still_now=still_now), smoothing)
+                  for p in scene.params]
     bp = batch_params(scene.params)
     batch = BatchHomingLaw(bp)
     hold = scene.params[0].arrival.hold_s
     pairs = scene.u.shape[2] * (scene.u.shape[2] - 1) // 2
     mon = BatchArrivalMonitor(hold, smoothing, n, scene.u.shape[-1], pairs,
-                              max_ticks=math.ceil(hold / 0.05) + 3)
+                              max_ticks=math.ceil(hold / 0.05) + 3, still_now=still_now)
     alive = np.arange(n)
     verdicts = []
     for t_idx, t in enumerate(scene.times[: len(scene.times) // 2]):  # one clock, no stall
@@ -323,10 +325,11 @@ def hover_scene(n: int, seed: int) -> Scene:
     return scene
 
 
+@pytest.mark.parametrize("still_now", [True, False])
 @pytest.mark.parametrize("n", [6, 40])
 @pytest.mark.parametrize("smoothing", ["window", "none"])
-def test_batch_monitor_gives_the_scalar_verdicts(n: int, smoothing: str) -> None:
-    verdicts = monitors(hover_scene(n, seed=n), smoothing)
+def test_batch_monitor_gives_the_scalar_verdicts(n: int, smoothing: str, still_now: bool) -> None:
+    verdicts = monitors(hover_scene(n, seed=n), smoothing, still_now=still_now)
 
     declared = np.array(verdicts).any(axis=0)
     assert declared.any() and not declared.all()  # the scene tells both outcomes apart
