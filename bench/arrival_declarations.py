@@ -3,8 +3,8 @@
 For each world, random starts (:func:`sim.lockstep.scenarios.random_starts`, the standard
 bench's 5-15 m, 5 deg inside the cone) are flown by :func:`sim.bench.batch.run_many` (the
 batched engine, the mission as the world names it, the world's autopilot errors on) at each
-camera noise, twice: with the clause (the mission's ``arrival.still_now`` set true, as PX4's
-defaults set it) and without it (false: the halves-only test, the general default). Printed
+camera noise, twice: with the clause (the mission's ``arrival.still_now`` set true; it is off
+by default) and without it (false: the halves-only test, the default). Printed
 per row: declared, the truth speed at declaration (max, p99, how many at or above 0.2 m/s:
 metric ``speed_at_declaration_m_s``), the farthest declaration (``error_at_declaration_m``)
 and the median time to declare (from the batched recorder).

@@ -75,7 +75,7 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "mission.arrival.smoothing": ("", "`window`: test the averages over the hold window; "
                                   "`none`: each instant"),
     "mission.arrival.still_now": ("", "also test stillness on the window's last third (its "
-                                  "halves within a third of the thresholds): `true` on PX4"),
+                                  "halves within a third of the thresholds); off by default"),
     "mission.mavlink": ("", "the autopilot link"),
     "mission.mavlink.url": ("", "any pymavlink URL: `udpin:HOST:PORT`, `udpout:`, `tcp:`, "
                             "`/dev/ttyX,BAUD`"),

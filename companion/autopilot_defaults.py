@@ -44,13 +44,6 @@ these were configs/missions/px4.yaml's keys until issue 21):
 - ``arrival.max_angle_deg: 0.5``: bearings have no scale, so the angle threshold is a lateral
   distance proportional to the range; 1 deg let the companion declare 0.34 m from home at
   20 m up (the shipped default mission sets 0.5 too).
-- ``arrival.still_now: true``: the stillness test again on the hold window's last third
-  (companion/core/arrival.py, TAIL_PARTS). On the lockstep twin the vehicle passes turning
-  points near home and was declared moving off them: noise off, 3 of 79 declarations above
-  0.2 m/s true without the clause, 0 of 78 with it; at 0.5 deg 17 of 79 against 5 of 59, fewer
-  declared (docs/results.md, "2026-12-24: Arrival: still now"). Off in general: on the
-  ArduPilot-like worlds it removed no fast declaration (there were none) and costs time at
-  0.5-2 deg of camera noise.
 - ``mavlink.url: udpin:127.0.0.1:14540``: PX4's onboard (API) link.
 
 ArduPilot flies the general defaults.
@@ -66,7 +59,7 @@ AUTOPILOT_DEFAULTS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "px4": {
         "field": {"tangential_gain": 6.0},
         "control": {"accel_gain": 20.0, "damping": 4.0},
-        "arrival": {"max_angle_deg": 0.5, "still_now": True},
+        "arrival": {"max_angle_deg": 0.5},
         "mavlink": {"url": "udpin:127.0.0.1:14540", "setpoint": "velocity"},
     },
 }

@@ -114,9 +114,9 @@ class ArrivalMonitor:
       convergence tolerance over ``hold_s``; this is the witness that sees a drift the
       reported velocity hides (a biased estimate, or an autopilot that holds its biased
       estimate at zero while the vehicle moves);
-    - still now (``still_now``, on by PX4's defaults): the same halves test on the window's
-      last 1 / :data:`TAIL_PARTS` with the
-      thresholds divided by :data:`TAIL_PARTS` (the same bound on the bearings' rate, at
+    - still now (``still_now``, mission ``arrival.still_now``, off by default): the same
+      halves test on the window's last 1 / :data:`TAIL_PARTS` with the thresholds divided
+      by :data:`TAIL_PARTS` (the same bound on the bearings' rate, at
       the window's end: a vehicle that moves off in the window's last tenths of a second
       passes the whole-window halves);
     - still, by the autopilot: the norm of the window's mean reported velocity is

@@ -8,11 +8,7 @@ carries PX4 SITL's measured estimate error (a walk of 0.2 m/s per axis over 2 s)
 5 of ``random_starts(world, 12, seed=5)`` declared at a truth speed of 0.26 m/s with the
 half-window stillness thresholds of 2 max_angle and 2 max_delta used until then (measured
 2026-12-24 with this test's episode). With max_angle / 2 and max_delta / 2 (the deltas' drift
-averaged over the pairs) it declared 0.107 m from home at 0.118 m/s (0.169 m, 0.129 m/s with
-the PX4 gains of later that day). With the still-now clause (the halves of the window's last
-third, docs/results.md "2026-12-24: Arrival: still now") it refuses the turning points this
-vehicle passes through near home and declares later: 0.034 m from home at 0.190 m/s after
-69.9 s, so the episode runs the world's 120 s instead of 60.
+averaged over the pairs) it declares 0.107 m from home at 0.118 m/s.
 """
 
 from __future__ import annotations
@@ -33,7 +29,7 @@ WORLDS = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 def _px4_drift_spec() -> EpisodeSpec:
     world = load_world(WORLDS / "px4_sih.yaml")
     start = random_starts(world, 12, seed=5)[5]
-    return EpisodeSpec(world=world, seed=5, start_m=start, max_time_s=120.0)
+    return EpisodeSpec(world=world, seed=5, start_m=start, max_time_s=60.0)
 
 
 @pytest.fixture(scope="module")

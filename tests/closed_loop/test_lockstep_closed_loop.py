@@ -135,18 +135,6 @@ def test_lockstep_robust_noisy_arrives_98_percent(world: World) -> None:
     print(_summary(f"{world.source} robust, 0.5 deg noise, 5 % dropouts", ms))
     assert sum(m["arrived"] for m in ms) >= math.ceil(0.98 * len(ms))
     assert sum(m["fov_violations"] for m in ms) == 0
-    never = [n for n, m in enumerate(ms) if not m["declared_arrived"]]
-    if Path(world.source).stem == "px4_sih" and never:
-        # Known (issue 21, open): the arrival test's still-now clause refuses the PX4 twin's
-        # turning points, and at 0.5 deg the bearings cannot tell its slow moments from its
-        # fast ones in a third of a second: on these 6 starts 2 never declared in 120 s and one
-        # declared at 0.214 m/s true (before the clause: 6 of 6, all under 0.18 m/s);
-        # docs/results.md, "2026-12-24: Arrival: still now". Every declaration made must still
-        # be near home.
-        far = [(n, m["error_at_declaration_m"]) for n, m in enumerate(ms)
-               if m["declared_arrived"] and m["error_at_declaration_m"] > 0.3]
-        assert not far, f"declared farther than 0.3 m from home: {far}"
-        pytest.xfail(f"px4_sih at 0.5 deg: episodes {never} never declared (issue 21)")
     _assert_every_episode_declared_near_home(ms)
 
 
