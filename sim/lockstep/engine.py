@@ -245,8 +245,13 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         homing = not declared
         law_velocity = vref.start(vel_report) if velocity_mode and homing else vel_report
         # The gain schedule (every tick, on the reported velocity: the vehicle's motion).
-        scale = schedule.step_tracked(tracked, vel_report) if schedule is not None else 1.0
-        hs = law.step(tracked, law_velocity, gain_scale=scale)
+        # A law without a schedule is called as before (a caller's own law need not take
+        # gain_scale).
+        if schedule is not None:
+            hs = law.step(tracked, law_velocity,
+                          gain_scale=schedule.step_tracked(tracked, vel_report))
+        else:
+            hs = law.step(tracked, law_velocity)
         if not declared and monitor.update(t, hs, vel_report):
             declared = True
             rec.declare(t, state.position_m, state.velocity_m_s)
