@@ -60,7 +60,12 @@ import numpy as np
 
 from companion.core.batchops import dot_last, norm_last
 from companion.core.control import DoubleIntegratorGains
-from companion.core.safety import SafetyParams, lag_update_batch, range_update_batch
+from companion.core.safety import (
+    SafetyParams,
+    lag_update_batch,
+    mission_rows,
+    range_update_batch,
+)
 from companion.core.types import FloatArray, TrackedBearings
 
 ScheduleMode = Literal["none", "range"]
@@ -223,24 +228,7 @@ class RangeGainSchedule:
         Landmarks not in the mission are ignored; without rates (the hold-last ablation)
         nothing is learnt and s stays where it is.
         """
-        k = len(self.landmark_ids)
-        d = self.dim
-        u = np.zeros((k, d))
-        rates = np.zeros((k, d))
-        sigma = np.full(k, np.inf)
-        lag = np.full(k, np.inf)
-        mask = np.zeros(k, dtype=bool)
-        for r, lid in enumerate(tracked.landmark_ids):
-            n = self._index.get(lid)
-            if n is None:
-                continue
-            mask[n] = True
-            u[n] = tracked.bearings_ned[r]
-            if tracked.rates_ned is not None and tracked.rate_sigma is not None:
-                rates[n] = tracked.rates_ned[r]
-                sigma[n] = tracked.rate_sigma[r]
-            if tracked.rate_lag_s is not None:
-                lag[n] = tracked.rate_lag_s[r]
+        u, rates, sigma, lag, mask = mission_rows(tracked, self._index, self.dim)
         scale = self.step(tracked.stamp_s, u, rates, sigma, lag, mask,
                           np.asarray(velocity_m_s, dtype=np.float64))
         return float(scale)

@@ -697,24 +697,8 @@ class SafetyFilter:
         """
         if self.fov_rad.shape == () and self.params.constraint == "cone":
             return self._step_one(tracked, velocity_m_s, accel_nom)
-        k = len(self.landmark_ids)
         d = self.dim
-        u = np.zeros((k, d))
-        rates = np.zeros((k, d))
-        sigma = np.full(k, np.inf)
-        lag = np.full(k, np.inf)
-        mask = np.zeros(k, dtype=bool)
-        for r, lid in enumerate(tracked.landmark_ids):
-            n = self._index.get(lid)
-            if n is None:
-                continue
-            mask[n] = True
-            u[n] = tracked.bearings_ned[r]
-            if tracked.rates_ned is not None and tracked.rate_sigma is not None:
-                rates[n] = tracked.rates_ned[r]
-                sigma[n] = tracked.rate_sigma[r]
-            if tracked.rate_lag_s is not None:
-                lag[n] = tracked.rate_lag_s[r]
+        u, rates, sigma, lag, mask = mission_rows(tracked, self._index, d)
         apply = np.asarray(accel_nom is not None and self.params.enabled)
         nominal = np.zeros(d) if accel_nom is None else np.asarray(accel_nom, dtype=np.float64)
         sb = self.step(tracked.stamp_s, u, rates, sigma, lag, mask,
@@ -858,3 +842,29 @@ class SafetyFilter:
 def _vec3(x: list[float]) -> Vec:
     """A 3-vector of floats (a 2-D one padded with 0, see companion.core.safety_one)."""
     return (x[0], x[1], x[2]) if len(x) == 3 else (x[0], x[1], 0.0)
+
+
+def mission_rows(tracked: TrackedBearings, index: dict[str, int], dim: int
+                 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, np.ndarray]:
+    """The tracker's output laid out by the mission's landmark order (``index``: id -> row):
+    unit bearings (k, dim), rates (k, dim), rate sigmas (k,), rate lags (k,) and the mask of
+    rows present. Landmarks not in the mission are ignored; a row without rates keeps rate 0
+    and an infinite sigma and lag (a range estimate learns nothing from it)."""
+    k = len(index)
+    u = np.zeros((k, dim))
+    rates = np.zeros((k, dim))
+    sigma = np.full(k, np.inf)
+    lag = np.full(k, np.inf)
+    mask = np.zeros(k, dtype=bool)
+    for r, lid in enumerate(tracked.landmark_ids):
+        n = index.get(lid)
+        if n is None:
+            continue
+        mask[n] = True
+        u[n] = tracked.bearings_ned[r]
+        if tracked.rates_ned is not None and tracked.rate_sigma is not None:
+            rates[n] = tracked.rates_ned[r]
+            sigma[n] = tracked.rate_sigma[r]
+        if tracked.rate_lag_s is not None:
+            lag[n] = tracked.rate_lag_s[r]
+    return u, rates, sigma, lag, mask

@@ -36,9 +36,14 @@ def test_the_package_data_patterns_cover_every_shipped_file() -> None:
 
 def test_shipped_files_are_found_through_the_package() -> None:
     root = shipped_configs()
-    # The editable install maps the package onto the repository's folder.
-    assert root.resolve() == CONFIGS.resolve()
-    assert shipped("worlds", "default.yaml").is_file()
+    # The editable install maps the package onto the repository's folder: the same files,
+    # byte for byte (compared by content, not by path, so the test holds where the tests run
+    # from a copy of the tree, as `make mutate`'s mutants/ folder does).
+    def files(top: Path) -> set[Path]:
+        return {p.relative_to(top) for p in top.rglob("*.yaml")}
+    assert files(root) == files(CONFIGS) != set()
+    assert shipped("worlds", "default.yaml").read_bytes() == \
+        (CONFIGS / "worlds" / "default.yaml").read_bytes()
 
 
 def test_a_shipped_file_named_by_its_repository_path_works_from_any_folder(
