@@ -2,7 +2,7 @@
 ``homing fly --mavlink URL``) applied to a file's mapping before it is validated.
 
 ``KEY`` is a dotted path into the file (``control.accel_gain``, ``zenoh.connect``); ``VALUE``
-is read as YAML, so ``4``, ``true``, ``[tcp/10.0.0.2:7447]`` and ``udpin:0.0.0.0:14550`` mean
+is read as YAML, so ``4``, ``true``, ``[tcp/127.0.0.1:7447]`` and ``udpin:127.0.0.1:14550`` mean
 what they would mean in the file. The result goes through the file's own validation, and an
 error about an overridden key names the flag rather than the file::
 
