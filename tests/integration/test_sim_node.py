@@ -22,6 +22,10 @@ from tests.integration.sim_process import GroundStation, sim_process, write_worl
 
 pytestmark = pytest.mark.slow
 
+START_S = 60.0
+"""How long a test waits for the sim process's first message: a hang guard, not a timing (its
+start-up, Python and the MAVLink dialect imported, took over 15 s on 2 cores at load 11)."""
+
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_sim_node_stops_cleanly_on_signal(tmp_path: Path, sig: int) -> None:
@@ -30,7 +34,7 @@ def test_sim_node_stops_cleanly_on_signal(tmp_path: Path, sig: int) -> None:
     gcs = GroundStation(port)
     try:
         with sim_process(world) as proc:
-            gcs.wait("HEARTBEAT", timeout_s=15.0)
+            gcs.wait("HEARTBEAT", timeout_s=START_S)
 
             proc.send_signal(sig)
             code = proc.wait(timeout=5)
@@ -60,7 +64,7 @@ def test_sim_node_duration_ends_the_run_and_truth_streams(tmp_path: Path) -> Non
     world = write_world(tmp_path, "w", mavlink={"url": f"udpout:127.0.0.1:{port}"})
     truth = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     truth.bind(("127.0.0.1", truth_port))
-    truth.settimeout(10.0)
+    truth.settimeout(START_S)
     try:
         with sim_process(world, "--duration", "1.0", "--speedup", "2",
                          "--truth-out", f"udp:127.0.0.1:{truth_port}") as proc:
@@ -109,7 +113,7 @@ def test_sim_node_serves_a_ground_station_beside_the_companion(tmp_path: Path) -
     companion, gcs = GroundStation(port, system_id=1), GroundStation(gcs_port)
     try:
         with sim_process(world, "--gcs", f"udpout:127.0.0.1:{gcs_port}"):
-            companion.wait("HEARTBEAT", timeout_s=15.0)
+            companion.wait("HEARTBEAT", timeout_s=START_S)
             gcs.wait("HEARTBEAT", timeout_s=5.0)
 
             result = gcs.set_mode(5)
