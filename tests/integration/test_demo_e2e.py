@@ -142,7 +142,11 @@ def test_demo_arrives_on_shipped_world(shipped_flights: dict[str, Any], world: s
 
 CAMERA_FAULTS = [{"kind": "camera_off", "at_s": 9.0, "duration_s": 2.0},
                  {"kind": "occlude", "landmark": "A", "at_s": 14.0, "duration_s": 5.0}]
-LINK_FAULTS = [{"kind": "link_cut", "at_s": 9.0, "duration_s": 2.0},
+# The mock's heartbeat goes out about every whole second of sim time (sim.autopilot.mock), so a
+# cut over [9, 11) took the 9 s and 10 s beats: a 3 s gap, exactly timeouts.autopilot_s, which a
+# loaded machine's scheduling pushed over now and then. Over [9.3, 10.8) it takes one beat: a 2 s
+# gap with a second of margin, still a cut the companion must ride out without WAIT_LINK.
+LINK_FAULTS = [{"kind": "link_cut", "at_s": 9.3, "duration_s": 1.5},
                {"kind": "mode", "mode": "LOITER", "at_s": 14.0, "duration_s": 3.0}]
 
 
@@ -266,5 +270,9 @@ def test_demo_link_cut_and_pilot_takes_over_in_loiter(fault_flights: dict[str, A
     silent = [t for t in ticks if waits[0]["t"] <= t["t"] < back[0]["t"]]
     assert silent and all(t["action"] == "silent" for t in silent)
     assert not [e for e in events if e["event"] == "mode_request" and e["mode"] == "GUIDED"]
-    # The 2 s cut is shorter than timeouts.autopilot_s: no WAIT_LINK, the flight goes on.
+    # The 1.5 s cut (one heartbeat lost) is shorter than timeouts.autopilot_s: no WAIT_LINK.
+    # The cut was real and seen: with no velocity report the companion held during it.
+    cut_holds = [e for e in events if e["event"] == "state" and e["to"] == "HOLD"
+                 and e["reason"] == "no velocity" and 9.3 <= sim_t(m, e["t"]) < 12.0]
+    assert cut_holds
     assert not [e for e in events if e["event"] == "state" and e["to"] == "WAIT_LINK"]
