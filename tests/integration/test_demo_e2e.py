@@ -237,7 +237,12 @@ def test_demo_camera_outage_occlusion_and_garbage(fault_flights: dict[str, Any])
         assert speed[10.9] < 0.5 * max(speed[round(t_hold, 1)], 0.2)
     # Occlusion: the field flies on B and C alone while A is hidden (never a hold for want of
     # landmarks: two are enough), and A comes back.
-    hidden = [t for t in ticks if 14.6 <= sim_t(m, t["t"]) <= 18.8]
+    # A leaves the track tracker.hold_s (0.3 s) after its last frame, and the frames reach the
+    # companion a machine's latency after their capture: measured from the first tick without
+    # A (which must come while A is still hidden), A never flickers back until 18.8 s.
+    gone = [t for t in ticks if 14.0 <= sim_t(m, t["t"]) <= 18.8 and "A" not in t["visible"]]
+    assert gone and sim_t(m, gone[0]["t"]) < 16.0
+    hidden = [t for t in ticks if gone[0]["t"] <= t["t"] and sim_t(m, t["t"]) <= 18.8]
     assert hidden and all("A" not in t["visible"] for t in hidden)
     assert any(t["state"] == "HOMING" and t["action"] == "accel" for t in hidden)
     assert not [e for e in events if e["event"] == "state" and e["to"] == "HOLD"
