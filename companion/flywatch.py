@@ -71,10 +71,16 @@ class LandmarkWatch:
         self.unknown: set[str] = set()
         self.missing: set[str] = set()
         self._pending: list[LandmarkEvent] = []
+        self._oldest_since_s = -math.inf
+        """The oldest "since" (last seen, or the first sighting) of the ids not missing at the
+        last full :meth:`check` (+inf if all are): until ``limit`` after it none can go missing."""
 
     def observe(self, ids: Iterable[str], now_s: float) -> None:
         """One camera frame's landmark ids, at ``now_s`` (the loop clock, s)."""
         known = set(self.mission_ids)
+        # An id seen now has "since" now: the oldest can only be later, unless the clock went
+        # back (a caller's clock) or an id comes back from missing; stay conservative.
+        self._oldest_since_s = min(self._oldest_since_s, now_s)
         for lid in ids:
             if lid in known:
                 self._last_seen[lid] = now_s
@@ -93,7 +99,13 @@ class LandmarkWatch:
         if self._first_seen_s is None:
             return events
         limit = self.missing_after_s
+        if now_s - self._oldest_since_s <= limit:
+            # No id can be silent for longer than the limit yet: the oldest "since" of the
+            # last full check only grows (observe() moves an id's forward; an id back from
+            # missing is seen now), and a difference with a later time is no larger.
+            return events
         others_seen = [lid for lid, t in self._last_seen.items() if now_s - t <= limit]
+        oldest = math.inf
         for lid in self.mission_ids:
             if lid in self.missing:
                 continue
@@ -102,6 +114,9 @@ class LandmarkWatch:
             if silent > limit and any(o != lid for o in others_seen):
                 self.missing.add(lid)
                 events.append(LandmarkEvent("missing", lid, silent))
+            else:
+                oldest = min(oldest, since)
+        self._oldest_since_s = oldest
         return events
 
     def status(self) -> dict[str, list[str]]:

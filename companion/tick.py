@@ -183,7 +183,7 @@ class CompanionTick:
                                           hs.accel_ned_m_s2 if homing else None)
             self.last_safety = ss
             if ss.accel_ned_m_s2 is not None:
-                hs = dataclasses.replace(hs, accel_ned_m_s2=ss.accel_ned_m_s2)
+                hs = _with_accel(hs, ss.accel_ned_m_s2)
             self.safety_ticks += int(ss.active)
         arrived = self.monitor.update(unix, hs, velocity) if homing else False
         if not homing:
@@ -391,6 +391,16 @@ class CompanionTick:
 
     def _log_header(self) -> dict[str, object]:
         return header_record(self.mission, self.wall())
+
+
+_STEP_FIELDS = tuple(f.name for f in dataclasses.fields(HomingStep) if f.init)
+
+
+def _with_accel(hs: HomingStep, accel: FloatArray) -> HomingStep:
+    """``dataclasses.replace(hs, accel_ned_m_s2=accel)``, the same object, without its per-call
+    introspection of the fields (about 4 us of the step, issue 22)."""
+    return HomingStep(*[accel if name == "accel_ned_m_s2" else getattr(hs, name)
+                        for name in _STEP_FIELDS])
 
 
 def endpoints_text(mode: str, connect: list[str], listen: list[str]) -> str:

@@ -184,6 +184,12 @@ RULES: tuple[Rule, ...] = (
 )
 
 
+_RULES_FROM: dict[State, tuple[Rule, ...]] = {
+    state: tuple(rule for rule in RULES if state in rule.sources) for state in State}
+"""The rules that leave each state, in :data:`RULES`' order (the same first match: one lookup
+per step instead of a set test per rule, issue 22)."""
+
+
 class Supervisor:
     """Runs :data:`RULES`; holds the state and when it was entered.
 
@@ -222,8 +228,8 @@ class Supervisor:
         """Apply the first matching rule, then say what to send this tick."""
         if self.awaiting_takeback and not (inputs.link_ok and inputs.mode_ok):
             self.awaiting_takeback = False  # out of the mode (or rebooting): a take-back next
-        for rule in RULES:
-            if self.state in rule.sources and rule.when(self, inputs):
+        for rule in _RULES_FROM[self.state]:
+            if rule.when(self, inputs):
                 # The stop after arrival is done: hand over per arrival.then (once).
                 handover = self.state is State.ARRIVED and rule.target is State.DONE
                 self.state = rule.target

@@ -147,3 +147,64 @@ def test_the_companion_warns_tells_the_pilot_logs_and_reports_unknown_and_missin
     marks = [(e["state"], e["id"]) for e in events
              if e["kind"] == "event" and e["event"] == "landmark"]
     assert marks == [("unknown", "X"), ("missing", "C")]
+
+
+class _PlainWatch:
+    """The landmark watch's rule as written in its docstring, checked in full at every call
+    (the oracle for the early return of :meth:`LandmarkWatch.check`)."""
+
+    def __init__(self, ids: tuple[str, ...], limit: float) -> None:
+        self.ids, self.limit = ids, limit
+        self.last: dict[str, float] = {}
+        self.first: float | None = None
+        self.missing: set[str] = set()
+        self.pending: list[tuple[str, str]] = []
+
+    def observe(self, seen: tuple[str, ...], now: float) -> None:
+        for lid in seen:
+            if lid in self.ids:
+                self.last[lid] = now
+                self.first = now if self.first is None else self.first
+                if lid in self.missing:
+                    self.missing.discard(lid)
+                    self.pending.append(("back", lid))
+
+    def check(self, now: float) -> list[tuple[str, str]]:
+        out, self.pending = self.pending, []
+        if self.first is None:
+            return out
+        others = [lid for lid, t in self.last.items() if now - t <= self.limit]
+        for lid in self.ids:
+            if lid not in self.missing:
+                silent = now - max(self.last.get(lid, -math.inf), self.first)
+                if silent > self.limit and any(o != lid for o in others):
+                    self.missing.add(lid)
+                    out.append(("missing", lid))
+        return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_watch_reports_what_a_full_check_every_tick_reports(seed: int) -> None:
+    """Random sightings (ids dropping out for a while, all of them at times, the clock going
+    back once): the same events at the same ticks as the rule checked in full every tick."""
+    import random  # noqa: PLC0415
+
+    rng = random.Random(seed)
+    ids = ("A", "B", "C", "D")
+    watch, plain = LandmarkWatch(ids, missing_after_s=0.5), _PlainWatch(ids, 0.5)
+    hidden: dict[str, float] = {}
+    t, got, want = 0.0, [], []
+    for n in range(3000):
+        t += 0.02 if n != 1500 else -0.3  # one step back of a caller's clock
+        for lid in ids:
+            if lid not in hidden and rng.random() < 0.004:
+                hidden[lid] = t + rng.uniform(0.1, 1.5)
+        hidden = {lid: until for lid, until in hidden.items() if until > t}
+        if n % 3 != 2 and rng.random() > 0.02:  # frames at about 2 ticks of 3, some lost
+            seen = tuple(lid for lid in ids if lid not in hidden)
+            watch.observe(seen, t)
+            plain.observe(seen, t)
+        got += [(n, *e) for e in _kinds(watch.check(t))]
+        want += [(n, *e) for e in plain.check(t)]
+    assert got == want
+    assert any(kind == "missing" for _, kind, _ in want)  # the test saw the rule fire
