@@ -26,10 +26,16 @@ run interleaved in one run, the order rotated every round:
   sends a HEARTBEAT once a second and, every step, a SET_POSITION_TARGET_LOCAL_NED (acceleration
   mask) encoded by pymavlink (``set_position_target_local_ned_encode(...).pack``) to the
   autopilot's address;
-- ``udp``: the same without Zenoh at all (the timer and the MAVLink side: 50 steps a second);
+- ``link``: the same loop on the companion's own I/O classes instead (its ``ZenohBus`` from the
+  mission, decoding the bearings with the codec; its ``MavlinkLink``: ``poll`` every step, decoding
+  with the companion's codec, its heartbeat and stream requests, ``send_accel`` every step, packed
+  by ``companion.protocol.mavlink_fastpack``; a ``StatusMessage`` encoded and published every
+  0.2 s): everything ``homing fly`` does but the tracker, the law, the filter, the arrival test
+  and the supervisor;
+- ``udp``: the ``io`` loop without Zenoh at all (the timer and the MAVLink side: 50 steps a second);
 - ``timer``: the 50 Hz timer loop alone (a condition variable's timed wait, as the loop's).
 
-``io`` and ``fly`` run at every k (the frame's size follows k); ``udp`` and ``timer`` once per
+``io``, ``link`` and ``fly`` run at every k (the frame's size follows k); ``udp`` and ``timer`` once per
 round (nothing in them depends on k). The camera publishes in every case, into no listener for
 ``udp`` and ``timer`` (its connect retries), so this process's own load is alike across cases.
 """
@@ -72,14 +78,17 @@ CAMERA_HZ = 30.0
 STATUS_PERIOD_S = 0.2
 HEARTBEAT_PERIOD_S = 1.0
 READY_TIMEOUT_S = 20.0
-VARIANTS = ("fly", "io", "udp", "timer")
+VARIANTS = ("fly", "link", "io", "udp", "timer")
 
 
 # --- the child: the companion's wake pattern and I/O, no homing work ------------------------
 
 
-def child(mode: str, udp_port: int, tcp_port: int) -> int:
+def child(mode: str, udp_port: int, tcp_port: int, mission_path: Path | None = None) -> int:
     """The floor process (see the module docstring); SIGINT ends it and it prints its counts."""
+    if mode == "link":
+        assert mission_path is not None
+        return child_link(mission_path)
     from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: PLC0415
 
     stop = threading.Event()
@@ -168,15 +177,72 @@ def child(mode: str, udp_port: int, tcp_port: int) -> int:
     return 0
 
 
+def child_link(mission_path: Path) -> int:
+    """``--child link``: the loop on the companion's own bus and link (module docstring)."""
+    from companion.config import load_mission  # noqa: PLC0415
+    from companion.io.mavlink_link import MavlinkLink  # noqa: PLC0415
+    from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
+    from companion.protocol.bearing_codec import StatusMessage  # noqa: PLC0415
+
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
+    signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
+    mission = load_mission(mission_path)
+    link = MavlinkLink(mission.mavlink)
+    bus = ZenohBus(mission.zenoh)
+    period = 1.0 / CONTROL_HZ
+    accel = [0.1, -0.2, 0.05]
+    seq = steps = frames = 0
+    next_tick = time.monotonic()
+    next_status = -math.inf
+    ready = False
+    while not stop.is_set():
+        got = bus.wait_bearings(seq, max(0.0, next_tick - time.monotonic()))
+        if got is not None:
+            seq = got.seq
+            frames += 1
+        now = time.monotonic()
+        link.poll(now)
+        if link.autopilot_alive(now):
+            link.send_accel(accel)
+        if now >= next_status:
+            next_status = now + STATUS_PERIOD_S
+            bus.publish_status(StatusMessage(
+                stamp_s=time.time(), state="HOMING", visible=tuple(mission.landmark_ids),
+                angle_to_home_deg=12.3456, delta_min=0.123456, accel_cmd_ned_m_s2=(0.1, -0.2, 0.05),
+                fov_margin_deg=20.5, extra={
+                    "loop_jitter_ms": 0.321, "overruns": 0, "setpoints_sent": link.setpoints_sent,
+                    "bearing_msgs_rejected": bus.bearings_rejected,
+                    "mavlink_rejected": link.frames_rejected,
+                    "mavlink_bytes_discarded": link.bytes_discarded, "gated_out": 0,
+                    "declared": False, "arrivals": 0, "send_errors": 0, "frames_stale": 0,
+                    "frames_future": 0, "clock_steps": 0,
+                    "landmarks": {"unknown": [], "missing": []},
+                    "safety": {"active": False, "barrier_deg": 1.234, "margin_deg": 20.1,
+                               "correction_m_s2": 0.0, "ticks_active": 0}}))
+        steps += 1
+        if not ready and frames and link.setpoints_sent:
+            ready = True
+            print("ready", flush=True)
+        next_tick = time.monotonic() + period
+    print(json.dumps({"steps": steps, "frames": frames, "setpoints": link.setpoints_sent}),
+          flush=True)
+    link.close()
+    bus.close()
+    return 0
+
+
 # --- the parent: one case of a variant, measured like bench/latency.py's CPU case -----------
 
 
 def floor_case(mode: str, k: int, seconds: float, warmup_s: float, workdir: Path) -> dict[str, Any]:
     """One floor process (``--child mode``) with bench/latency.py's peers, one window."""
     udp_port, tcp_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
-    scene = write_mission(workdir / f"floor_k{k}.yaml", k, CONTROL_HZ, udp_port, tcp_port)
+    mission = workdir / f"floor_k{k}.yaml"
+    scene = write_mission(mission, k, CONTROL_HZ, udp_port, tcp_port)
     proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--child", mode,
-                             "--udp", str(udp_port), "--tcp", str(tcp_port)],
+                             "--udp", str(udp_port), "--tcp", str(tcp_port), "--mission",
+                             str(mission)],
                             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     lines: list[str] = []
     ready = threading.Event()
@@ -260,7 +326,7 @@ def table(rows: list[dict[str, Any]], ks: list[int], variants: list[str]) -> lis
     out = [f"{'variant':>7} {'k':>3} {'n':>2} {'CPU % core median (min-max)':>28} "
            f"{'setpoints/s':>11} {'wake-ups/s':>10}  by thread (CPU %, medians)"]
     for v in variants:
-        for k in ks if v in ("fly", "io") else [0]:
+        for k in ks if v in ("fly", "link", "io") else [0]:
             mine = [r for r in rows if r["variant"] == v and r["k"] == k and r.get("ready")]
             if not mine:
                 continue
@@ -284,12 +350,13 @@ def main() -> int:
     ap.add_argument("--ks", type=int, nargs="+", default=[4, 16])
     ap.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     ap.add_argument("--out", default="cpu_floor")
-    ap.add_argument("--child", choices=("io", "udp", "timer"), help=argparse.SUPPRESS)
+    ap.add_argument("--child", choices=("link", "io", "udp", "timer"), help=argparse.SUPPRESS)
+    ap.add_argument("--mission", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--udp", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--tcp", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child is not None:
-        return child(args.child, args.udp, args.tcp)
+        return child(args.child, args.udp, args.tcp, args.mission)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: ABORT.set())
     command = ".venv/bin/python bench/cpu_floor.py " + shlex.join(sys.argv[1:])
@@ -305,7 +372,7 @@ def main() -> int:
     say(f"machine: {info['cpu_count']} CPUs, {info['platform']}, {info['processor']}, "
         f"Python {info['python']}; load average at start {info['loadavg_1_5_15']}")
     say(f"command: {command}")
-    cases = [(v, k) for v in args.variants for k in (args.ks if v in ("fly", "io") else [0])]
+    cases = [(v, k) for v in args.variants for k in (args.ks if v in ("fly", "link", "io") else [0])]
     rows: list[dict[str, Any]] = []
     started = time.time()
     with tempfile.TemporaryDirectory(prefix="homing-cpu-floor-") as tmp:

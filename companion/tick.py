@@ -17,6 +17,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -399,8 +400,9 @@ _STEP_FIELDS = tuple(f.name for f in dataclasses.fields(HomingStep) if f.init)
 def _with_accel(hs: HomingStep, accel: FloatArray) -> HomingStep:
     """``dataclasses.replace(hs, accel_ned_m_s2=accel)``, the same object, without its per-call
     introspection of the fields (about 4 us of the step, issue 22)."""
-    return HomingStep(*[accel if name == "accel_ned_m_s2" else getattr(hs, name)
-                        for name in _STEP_FIELDS])
+    values: list[Any] = [accel if name == "accel_ned_m_s2" else getattr(hs, name)
+                         for name in _STEP_FIELDS]
+    return HomingStep(*values)
 
 
 def endpoints_text(mode: str, connect: list[str], listen: list[str]) -> str:

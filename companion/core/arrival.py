@@ -199,11 +199,20 @@ class ArrivalMonitor:
 
     def _converged(self) -> bool:
         th = self.thresholds
+        angle, delta_max = self._converged_terms()
+        return angle < th.max_angle_rad and delta_max < th.max_delta
+
+    def _converged_terms(self) -> tuple[float, float]:
+        """The angle between the window's mean v and v* (rad) and the largest |mean delta_ij|:
+        :func:`fixed_mean` on plain floats (an int's conversion, then the same two divisions),
+        and the largest |total| converted once (the conversion and the divisions by positive
+        numbers are monotone, so the largest mean is the largest total's): the same floats as
+        the arrays' means, without numpy's per-call cost (about 10 us a tick, issue 22)."""
         assert self._v_star is not None
         n = len(self._t)
-        angle = angle_between(fixed_mean(self._sum_v, n), self._v_star)
-        mean_d = fixed_mean(self._sum_d, n)
-        return angle < th.max_angle_rad and float(np.abs(mean_d).max()) < th.max_delta
+        mean_v = [float(x) / FIXED_POINT_SCALE / n for x in self._sum_v.tolist()]
+        delta_max = float(int(np.abs(self._sum_d).max())) / FIXED_POINT_SCALE / n
+        return angle_between(mean_v, self._v_star), delta_max
 
     def _still(self) -> bool:
         th = self.thresholds

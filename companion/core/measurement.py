@@ -19,6 +19,7 @@ last axis, one formula for one episode and for many (a BLAS dot rounds different
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -76,7 +77,7 @@ def mean_bearing(bearings: FloatArray) -> FloatArray:
     return out
 
 
-def angle_between(a: FloatArray, b: FloatArray) -> float:
+def angle_between(a: FloatArray | Sequence[float], b: FloatArray | Sequence[float]) -> float:
     """Angle (rad, in [0, pi]) between two 2-D or 3-D vectors; pi if either is zero (norm <= 1e-12).
 
     ``atan2(|a x b|, a . b)``, in plain floats: exact to rounding over the whole range (an

@@ -129,3 +129,30 @@ def test_running_totals_give_the_direct_verdict_at_every_tick(seed: int) -> None
 
     # both verdicts, many times (the still-now clause refuses more of it: 20-odd True on seed 4)
     assert 10 < sum(verdicts) < len(verdicts) - 10
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_convergence_terms_are_the_window_means_of_numpy_to_the_bit(seed: int) -> None:
+    """The monitor's convergence terms (the angle of the window's mean v to v*, the largest
+    |mean delta_ij|) on plain floats are the floats of fixed_mean over the summed window
+    (numpy), compared exactly: 1 to 120 pairs, deltas up to 2 in size, windows of 17-50."""
+    rng = np.random.default_rng(100 + seed)
+    monitor, direct = ArrivalMonitor(TH), DirectMonitor(TH)
+    t, pairs, checked = 0.0, 3, 0
+    for n in range(1500):
+        t += 0.02 + rng.uniform(-0.012, 0.012)
+        if n % 250 == 0:
+            pairs = int(rng.choice([1, 6, 28, 120]))
+        v = rng.normal(size=3) * rng.choice([1e-3, 1.0]) + np.array([0.0, 0.0, 1.0])
+        v /= np.linalg.norm(v)
+        deltas = rng.uniform(-2.0, 2.0, size=pairs) * rng.choice([1e-4, 1e-2, 1.0])
+        fv = field(v, deltas)
+        vel = rng.normal(scale=0.05, size=3)
+        monitor.update(t, HomingStep(fv, None, None, ("A",), True, True, None), vel)
+        direct.update(t, fv, True, vel)
+        m = len(direct.t)
+        want = (angle_between(fixed_mean(np.array(direct.v).sum(axis=0), m), fv.v_star),
+                float(np.abs(fixed_mean(np.array(direct.d).sum(axis=0), m)).max()))
+        assert monitor._converged_terms() == want, f"tick {n}"
+        checked += 1
+    assert checked == 1500
