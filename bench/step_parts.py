@@ -1,9 +1,11 @@
 """Benchmark: ``Companion.step`` by part, in thread CPU time (issue 22's per-tick budget).
 
-Run: ``.venv/bin/python bench/step_parts.py [--ks 4 16] [--blocks 20] [--json]``. The companion
+Run: ``.venv/bin/python bench/step_parts.py [--ks 4 16] [--blocks 20] [--json]
+[--gain-schedule]``. The companion
 and its fake I/O are bench/latency_micro.py's (the process benchmark's mission and geometry: k
 landmarks, the vehicle 1.5 m beside and 1 m above home, 0.2 deg of noise, the safety filter on,
-the gimbal off; 50 Hz ticks, a frame folded in before 3 ticks of 5). Each part the step calls
+the gimbal off; 50 Hz ticks, a frame folded in before 3 ticks of 5; ``--gain-schedule``: with
+``control.gain_schedule: range``, its step a part of its own). Each part the step calls
 (the tracker's estimate, the law, the safety filter, the arrival monitor, the supervisor, the
 send, the gimbal, the stderr watch, the status, the clock watch) is wrapped to add up its
 ``time.thread_time_ns``; the step's own code is the step's total less its parts (a wrapper costs
@@ -26,22 +28,32 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from latency_micro import NOISE_DEG, _Bus, _Clock, _Link, _mission  # bench/ on sys.path
+import yaml
+from latency_micro import NOISE_DEG, _Bus, _Clock, _Link  # bench/ on sys.path
+from latency_peers import write_mission
 
 from companion.app import Companion
+from companion.config import load_mission
 from companion.core.types import BearingFrame, Detection
 
 PARTS = (("tracker", "estimate", "tracker.estimate"), ("law", "step", "law.step"),
          ("safety", "step_tracked", "safety filter"), ("monitor", "update", "arrival monitor"),
          ("supervisor", "step", "supervisor"), ("", "_act", "_act (send)"),
          ("", "_gimbal", "_gimbal"), ("", "_watch", "_watch (stderr, landmark ids)"),
-         ("", "_status", "_status"), ("", "_watch_clock", "_watch_clock"))
+         ("", "_status", "_status"), ("", "_watch_clock", "_watch_clock"),
+         ("schedule", "step_tracked", "gain schedule"))
 
 
-def parts(k: int, blocks: int, ticks: int = 200) -> dict[str, Any]:
+def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False) -> dict[str, Any]:
     """The step's CPU time by part at k landmarks, us per tick (and ingest per frame)."""
     with tempfile.TemporaryDirectory(prefix="homing-parts-") as tmp:
-        mission, ids, bearings = _mission(k, Path(tmp), "stacked")
+        path = Path(tmp) / f"parts_k{k}.yaml"
+        scene = write_mission(path, k, 50.0, 14550, 7447, "stacked")
+        if schedule:
+            raw = yaml.safe_load(path.read_text())
+            raw["control"]["gain_schedule"] = "range"
+            path.write_text(yaml.safe_dump(raw, sort_keys=False))
+        mission, ids, bearings = load_mission(path), scene["ids"], scene["bearings"]
     clock = _Clock()
     app = Companion(mission, _Link(), _Bus(), mono=clock, wall=clock)
     rng = np.random.default_rng(3)
@@ -106,8 +118,10 @@ def main() -> int:
     ap.add_argument("--ks", type=int, nargs="+", default=[4, 16])
     ap.add_argument("--blocks", type=int, default=20)
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    ap.add_argument("--gain-schedule", action="store_true",
+                    help="the mission with control.gain_schedule: range")
     args = ap.parse_args()
-    got = {str(k): parts(k, args.blocks) for k in args.ks}
+    got = {str(k): parts(k, args.blocks, schedule=args.gain_schedule) for k in args.ks}
     if args.json:
         print(json.dumps(got))
         return 0

@@ -170,7 +170,11 @@ class ArrivalMonitor:
             return t_s - self._t[0] >= th.hold_s
         if self._v_star is not None and self._d and self._d[-1].shape != fv.deltas.shape:
             self.reset()
-        v, d, vel = to_fixed(fv.v), to_fixed(fv.deltas), to_fixed(velocity_m_s)
+        # One conversion for the three (the same integers as converting each: to_fixed works
+        # element by element), then views of it.
+        dim, pairs = fv.v.shape[0], fv.deltas.shape[0]
+        x = to_fixed(np.concatenate((fv.v, fv.deltas, velocity_m_s)))
+        v, d, vel = x[:dim], x[dim:dim + pairs], x[dim + pairs:]
         if self._t:
             self._sum_v = self._sum_v + v
             self._sum_d = self._sum_d + d
