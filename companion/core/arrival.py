@@ -211,7 +211,8 @@ class ArrivalMonitor:
         :func:`fixed_mean` on plain floats (an int's conversion, then the same two divisions),
         and the largest |total| converted once (the conversion and the divisions by positive
         numbers are monotone, so the largest mean is the largest total's): the same floats as
-        the arrays' means, without numpy's per-call cost (about 10 us a tick, issue 22)."""
+        the arrays' means, with fewer numpy calls (issue 22: with the single conversion in
+        :meth:`update`, 14 -> 11 us per update at k = 4 by bench/arrival_ab.py)."""
         assert self._v_star is not None
         n = len(self._t)
         mean_v = [float(x) / FIXED_POINT_SCALE / n for x in self._sum_v.tolist()]
