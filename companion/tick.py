@@ -398,10 +398,8 @@ _STEP_FIELDS = tuple(f.name for f in dataclasses.fields(HomingStep) if f.init)
 
 
 def _with_accel(hs: HomingStep, accel: FloatArray) -> HomingStep:
-    """``dataclasses.replace(hs, accel_ned_m_s2=accel)``, the same object, without its per-call
-    introspection of the fields (a few us of the step, issue 22)."""
-    values: list[Any] = [accel if name == "accel_ned_m_s2" else getattr(hs, name)
-                         for name in _STEP_FIELDS]
+    """``dataclasses.replace(hs, accel_ned_m_s2=accel)`` without its per-call introspection."""
+    values: list[Any] = [accel if n == "accel_ned_m_s2" else getattr(hs, n) for n in _STEP_FIELDS]
     return HomingStep(*values)
 
 
