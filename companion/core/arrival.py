@@ -170,7 +170,11 @@ class ArrivalMonitor:
             return t_s - self._t[0] >= th.hold_s
         if self._v_star is not None and self._d and self._d[-1].shape != fv.deltas.shape:
             self.reset()
-        v, d, vel = to_fixed(fv.v), to_fixed(fv.deltas), to_fixed(velocity_m_s)
+        # One conversion for the three (the same integers as converting each: to_fixed works
+        # element by element), then views of it.
+        dim, pairs = fv.v.shape[0], fv.deltas.shape[0]
+        x = to_fixed(np.concatenate((fv.v, fv.deltas, velocity_m_s)))
+        v, d, vel = x[:dim], x[dim:dim + pairs], x[dim + pairs:]
         if self._t:
             self._sum_v = self._sum_v + v
             self._sum_d = self._sum_d + d
@@ -199,11 +203,21 @@ class ArrivalMonitor:
 
     def _converged(self) -> bool:
         th = self.thresholds
+        angle, delta_max = self._converged_terms()
+        return angle < th.max_angle_rad and delta_max < th.max_delta
+
+    def _converged_terms(self) -> tuple[float, float]:
+        """The angle between the window's mean v and v* (rad) and the largest |mean delta_ij|:
+        :func:`fixed_mean` on plain floats (an int's conversion, then the same two divisions),
+        and the largest |total| converted once (the conversion and the divisions by positive
+        numbers are monotone, so the largest mean is the largest total's): the same floats as
+        the arrays' means, with fewer numpy calls (issue 22: with the single conversion in
+        :meth:`update`, 14 -> 11 us per update at k = 4 by bench/arrival_ab.py)."""
         assert self._v_star is not None
         n = len(self._t)
-        angle = angle_between(fixed_mean(self._sum_v, n), self._v_star)
-        mean_d = fixed_mean(self._sum_d, n)
-        return angle < th.max_angle_rad and float(np.abs(mean_d).max()) < th.max_delta
+        mean_v = [float(x) / FIXED_POINT_SCALE / n for x in self._sum_v.tolist()]
+        delta_max = float(int(np.abs(self._sum_d).max())) / FIXED_POINT_SCALE / n
+        return angle_between(mean_v, self._v_star), delta_max
 
     def _still(self) -> bool:
         th = self.thresholds
