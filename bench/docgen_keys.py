@@ -78,6 +78,17 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                          "shrinks in proportion"),
     "mission.control.schedule_min_scale": ("", "the floor of s for `gain_schedule: range`, in "
                                            "(0, 1]"),
+    "mission.control.velocity_correction": ("", "`bearings`: estimate the reported velocity's "
+                                            "error n from the bearings' rates (u_j' = -rho_j "
+                                            "P_j w, rho_j the schedule's parallax inverse "
+                                            "ranges; least squares over the tracked landmarks, "
+                                            "low-passed, clamped) and send v_ref + n_hat "
+                                            "(velocity setpoints) or damp on v - n_hat "
+                                            "(acceleration setpoints); learns only with 2 or "
+                                            "more learnt ranges and every direction seen. "
+                                            "`none`: off"),
+    "mission.control.correction_time_s": ("s", "time constant of the correction's low-pass"),
+    "mission.control.correction_max": ("m/s", "the clamp on the correction's norm"),
     "mission.arrival": ("", "the bearing-only arrival test, held for `hold_s`"),
     "mission.arrival.max_angle_deg": ("deg", "angle(v, v*) below this"),
     "mission.arrival.max_delta": ("cosine", "max over pairs of |delta_ij| below this"),
@@ -89,6 +100,10 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                   "`none`: each instant"),
     "mission.arrival.still_now": ("", "also test stillness on the window's last third (its "
                                   "halves within a third of the thresholds); off by default"),
+    "mission.arrival.corrected_speed": ("", "test the speed on the reported velocity minus "
+                                        "the velocity correction's estimate of its error "
+                                        "(with `control.velocity_correction: bearings`); off "
+                                        "by default"),
     "mission.mavlink": ("", "the autopilot link"),
     "mission.mavlink.url": ("", "any pymavlink URL: `udpin:HOST:PORT`, `udpout:`, `tcp:`, "
                             "`/dev/ttyX,BAUD`"),

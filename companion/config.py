@@ -29,6 +29,7 @@ from companion.core.gain_schedule import GainScheduleParams
 from companion.core.homing import HomingParams, IntegralParams
 from companion.core.safety import SafetyParams
 from companion.core.types import FloatArray
+from companion.core.velocity_correction import VelocityCorrectionParams
 from companion.endpoints import check_mavlink, check_zenoh
 from companion.filedecode import decode_mapping, fail, read_yaml
 
@@ -82,6 +83,12 @@ class ControlConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     gain_schedule: Literal["none", "range"] = "none"
     schedule_range_m: Positive = 15.0
     schedule_min_scale: Annotated[float, msgspec.Meta(gt=0, le=1)] = 0.1
+    # The reported velocity's error estimated from the bearings (extension,
+    # companion.core.velocity_correction): sent v_ref + n_hat (velocity setpoints) or damped on
+    # v - n_hat (acceleration setpoints); ``none``: off.
+    velocity_correction: Literal["none", "bearings"] = "none"
+    correction_time_s: Positive = 1.0
+    correction_max: Positive = 0.5
 
 
 class ArrivalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -94,6 +101,9 @@ class ArrivalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     smoothing: Literal["window", "none"] = "window"
     # Extension (issue 21): the stillness test again on the window's last third.
     still_now: bool = False
+    # Extension: the speed test on the reported velocity minus the velocity correction's
+    # estimate of its error (control.velocity_correction: bearings); false: as reported.
+    corrected_speed: bool = False
 
 
 class MavlinkConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -414,10 +424,15 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
              f"{c.integral_time_s:g} s with damping {c.damping:g}/s is unstable near home "
              f"(it must exceed 1 / damping = {1.0 / c.damping if c.damping else math.inf:.3g} s); "
              "use a longer time or 0 (off)")
-    if c.gain_schedule == "range" and mf.safety.min_range_m >= mf.safety.max_range_m:
+    ranged = ("control.gain_schedule: range" if c.gain_schedule == "range" else
+              "control.velocity_correction: bearings" if c.velocity_correction == "bearings"
+              else None)
+    if ranged and mf.safety.min_range_m >= mf.safety.max_range_m:
         fail(source, "safety.max_range_m", f"must be above safety.min_range_m "
-             f"({mf.safety.min_range_m:g}): control.gain_schedule: range estimates the range "
-             "within them")
+             f"({mf.safety.min_range_m:g}): {ranged} estimates the range within them")
+    if mf.arrival.corrected_speed and c.velocity_correction == "none":
+        fail(source, "arrival.corrected_speed", "needs control.velocity_correction: bearings "
+             "(the estimate it takes off the reported velocity)")
     sf = mf.safety
     safety_on = sf.enabled is not False
     safety_off_reason = None
@@ -521,6 +536,14 @@ def schedule_params(mission: Mission) -> GainScheduleParams:
         mode=c.gain_schedule, reference_range_m=c.schedule_range_m,
         min_scale=c.schedule_min_scale, min_range_m=sf.min_range_m, max_range_m=sf.max_range_m,
         velocity_error_m_s=sf.velocity_error_m_s)
+
+
+def correction_params(mission: Mission) -> VelocityCorrectionParams:
+    """The velocity correction's settings from a validated mission."""
+    c = mission.control
+    return VelocityCorrectionParams(mode=c.velocity_correction,
+                                    time_constant_s=c.correction_time_s,
+                                    max_correction_m_s=c.correction_max)
 
 
 def safety_params(mission: Mission) -> SafetyParams:

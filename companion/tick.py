@@ -22,7 +22,13 @@ import numpy as np
 
 from companion.app_ports import BearingsIn, LinkLike
 from companion.app_records import header_record, safety_status, tick_record
-from companion.config import Mission, homing_params, safety_params, schedule_params
+from companion.config import (
+    Mission,
+    correction_params,
+    homing_params,
+    safety_params,
+    schedule_params,
+)
 from companion.core.aim_yaw import command_pitch_yaw
 from companion.core.arrival import ArrivalMonitor
 from companion.core.control import VelocityReference
@@ -34,6 +40,7 @@ from companion.core.stamps import StampCheck, Verdict
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
 from companion.core.tracking import tracker_from_config
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
+from companion.core.velocity_correction import TrackedCorrection
 from companion.flywatch import LandmarkWatch, Narrator, Situation
 from companion.logs.sink import LogSink, NullSink
 from companion.protocol.bearing_codec import StatusMessage
@@ -80,6 +87,12 @@ class CompanionTick:
                                            mission.home_bearings.shape[1])
                          if gp.enabled else None)
         """``control.gain_schedule: range``: the gains follow the range (core.gain_schedule)."""
+        cp = correction_params(mission)
+        self.correction = (TrackedCorrection(cp, mission.landmark_ids,
+                                             mission.home_bearings.shape[1], self.schedule, gp)
+                           if cp.enabled else None)
+        """``control.velocity_correction: bearings`` (core.velocity_correction)."""
+        self.n_hat: FloatArray | None = None
         self.last_safety: SafetyStep | None = None
         self.safety_ticks = 0
         self.supervisor = Supervisor(mission.mavlink.autopilot, mission.arrival.then, mono())
@@ -173,6 +186,12 @@ class CompanionTick:
         # The gain schedule every tick, on the reported velocity (the vehicle's motion).
         scale = (self.schedule.step_tracked(tracked, velocity) if self.schedule is not None
                  else 1.0)
+        # The reported velocity's error from the bearings: sent with the velocity reference,
+        # or taken off the damped velocity (core.velocity_correction).
+        n_hat = self.n_hat = (self.correction.step(tracked, velocity)
+                              if self.correction is not None else None)
+        if n_hat is not None and not self._velocity_mode:
+            law_velocity = law_velocity - n_hat
         # The gimbal axis only when the gimbal is commanded (_gimbal asks the law for it).
         hs = self.law.step(tracked, law_velocity, aim=False, gain_scale=scale)
         self._log_law = (tracked, hs.accel_ned_m_s2)  # the flight log's tracked and nominal
@@ -185,7 +204,9 @@ class CompanionTick:
             if ss.accel_ned_m_s2 is not None:
                 hs = dataclasses.replace(hs, accel_ned_m_s2=ss.accel_ned_m_s2)
             self.safety_ticks += int(ss.active)
-        arrived = self.monitor.update(unix, hs, velocity) if homing else False
+        arrival_velocity = (velocity - n_hat if n_hat is not None
+                            and m.arrival.corrected_speed else velocity)
+        arrived = self.monitor.update(unix, hs, arrival_velocity) if homing else False
         if not homing:
             self.monitor.reset()
         status = link.status
@@ -207,6 +228,8 @@ class CompanionTick:
             # from zero (tests/unit/test_app_integral.py).
             self.vref.reset()
             self.law.reset_integral()
+            if self.correction is not None:
+                self.correction.reset()
         self._act(d, hs, now)
         if d.changed:
             if d.state is State.ARRIVED:
@@ -260,6 +283,8 @@ class CompanionTick:
         if self.vref.velocity_m_s is None:
             return False
         velocity = self.vref.advance(accel, dt)
+        if self.n_hat is not None:
+            velocity = velocity + self.n_hat  # the autopilot's estimate goes there
         return self._guarded("velocity setpoint",
                              lambda: self.link.send_velocity(velocity, accel), now)
 
@@ -364,10 +389,18 @@ class CompanionTick:
     def _schedule_status(self) -> dict[str, object]:
         """The gain schedule's scale and range estimate for the status (empty when it is off)."""
         if self.schedule is None:
-            return {}
+            return self._correction_status()
         r = self.schedule.range_m()
-        return {"gain_scale": round(float(self.schedule.scale), 4),
+        return {**self._correction_status(),
+                "gain_scale": round(float(self.schedule.scale), 4),
                 "range_estimate_m": round(r, 2) if r is not None and math.isfinite(r) else None}
+
+    def _correction_status(self) -> dict[str, object]:
+        """|n_hat| of the velocity correction (empty when it is off), m/s."""
+        if self.correction is None:
+            return {}
+        return {"velocity_correction_m_s":
+                round(self.correction.correction.correction_m_s(), 4)}
 
     def _safety_status(self) -> dict[str, object]:
         """The safety filter's last step for the status and the log (empty when it is off):

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from companion.config import homing_params, safety_params, schedule_params
+from companion.config import correction_params, homing_params, safety_params, schedule_params
 from companion.core.batchops import all_last, norm_last
 from companion.core.control import gimbal_axis, unicycle_from_field
 from companion.core.field import pair_indices
@@ -66,6 +66,7 @@ from companion.core.stacked_tracker import (
 )
 from companion.core.tracker import TrackerParams
 from companion.core.types import FloatArray
+from companion.core.velocity_correction import VelocityCorrection, correction_step
 from sim.camera.bearing_camera import detect, false_detection
 from sim.lockstep.batch_vehicle import (
     BatchVehicle,
@@ -201,8 +202,9 @@ def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
     m = w.mission
     return (w.dim, len(w.landmark_ids), m.control.rate_hz, w.camera.rate_hz, w.camera.latency_ms,
             w.vehicle.model, spec.bearing_filter, law.params.terminal, law.params.range_proxy,
-            law.name, m.arrival.smoothing, m.arrival.hold_s, m.arrival.still_now, law.safety,
-            law.params.aim, schedule_params(m))
+            law.name, m.arrival.smoothing, m.arrival.hold_s, m.arrival.still_now,
+            m.arrival.corrected_speed, law.safety,
+            law.params.aim, schedule_params(m), correction_params(m))
 
 
 @dataclass
@@ -331,6 +333,12 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
     gp = schedule_params(m0)
     schedule = (RangeGainSchedule(gp, w0.landmark_ids, d, shape=(n,))
                 if gp.enabled and not unicycle else None)
+    # The reported velocity's error from the bearings, on the schedule's range estimates
+    # (its own schedule's when the gains do not follow the range), as the scalar engine.
+    cp = correction_params(m0)
+    correction = VelocityCorrection(cp, d, shape=(n,)) if cp.enabled and not unicycle else None
+    ranges = (None if correction is None else schedule if schedule is not None
+              else RangeGainSchedule(replace(gp, mode="range"), w0.landmark_ids, d, shape=(n,)))
     hold_s = params[0].arrival.hold_s
     monitor = BatchArrivalMonitor(hold_s, m0.arrival.smoothing, n, d, len(pair_indices(k)[0]),
                                   max_ticks=math.ceil(hold_s / dt_ctrl) + 3,
@@ -382,6 +390,10 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             safety.take(rows)
         if schedule is not None:
             schedule.take(rows)
+        if correction is not None and ranges is not None:
+            correction.take(rows)
+            if ranges is not schedule:
+                ranges.take(rows)
         tracks = tracks.take(rows)
         vehicle = vehicle.take(rows)
         false_gens = [false_gens[r] for r in rows]
@@ -452,7 +464,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                 st.set("vref_on", st.vref_on | start)
             law_velocity = np.where(use[:, None], st.vref, vel_report)
         rates = rate_sigma = rate_lag = None
-        if safety is not None or schedule is not None:
+        if safety is not None or schedule is not None or correction is not None:
             # The tracker's rates, for the safety filter and the gain schedule.
             if hold_filter:
                 rates = np.zeros_like(u)
@@ -465,10 +477,20 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             # The gain schedule, every tick, on the reported velocity (the vehicle's motion).
             assert rates is not None and rate_sigma is not None and rate_lag is not None
             scale = schedule.step(t, u, rates, rate_sigma, rate_lag, usable, vel_report)
+        n_hat = None
+        if correction is not None and ranges is not None:
+            assert rates is not None and rate_sigma is not None and rate_lag is not None
+            if ranges is not schedule:
+                ranges.step(t, u, rates, rate_sigma, rate_lag, usable, vel_report)
+            n_hat = correction_step(correction, ranges, t, u, rates, rate_sigma, usable)
+            # Acceleration setpoints: the law damps on the corrected velocity.
+            law_velocity = np.where(ep.vmode[:, None], law_velocity, law_velocity - n_hat)
         hs = homing.step(t, u, usable, law_velocity, scale)
         hp = homing.params
-        newly = ~declared & monitor.update(t, hs, vel_report, hp.max_angle_rad, hp.max_delta,
-                                           hp.arrival_max_speed_m_s)
+        arrival_velocity = (vel_report - n_hat if n_hat is not None
+                            and m0.arrival.corrected_speed else vel_report)
+        newly = ~declared & monitor.update(t, hs, arrival_velocity, hp.max_angle_rad,
+                                           hp.max_delta, hp.arrival_max_speed_m_s)
         if newly.any():
             declared = declared | newly
             st.set("declared", declared)
@@ -513,6 +535,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                 draws = draws[keep]
             if flown is not None:
                 flown = flown[keep]
+            if n_hat is not None:
+                n_hat = n_hat[keep]
             if unicycle:
                 fb_f, fb_v, fb_v_star, fb_delta = (fb.f[keep], fb.v[keep], fb.v_star[keep],
                                                    fb.delta_min[keep])
@@ -546,8 +570,9 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                         vehicle.max_accel_m_s2), hold)
                 flying = cmd
                 if flown is not None:
+                    sent_ref = st.vref if n_hat is None else st.vref + n_hat
                     flying = np.where(flown[:, None],
-                                      VELOCITY_LOOP_GAIN_PER_S * (st.vref - v_est) + cmd, cmd)
+                                      VELOCITY_LOOP_GAIN_PER_S * (sent_ref - v_est) + cmd, cmd)
                 accel = np.where(sent[:, None], flying, hold)
                 if gusts.any:
                     st.set("gust", gust_step_batch(st.gust, vehicle, gusts.next()))

@@ -33,7 +33,7 @@ from typing import Any, Literal, Protocol
 import msgspec
 import numpy as np
 
-from companion.config import homing_params, safety_params, schedule_params
+from companion.config import correction_params, homing_params, safety_params, schedule_params
 from companion.core.arrival import ArrivalMonitor
 from companion.core.bearing_hold import HeldBearings
 from companion.core.control import VelocityReference, gimbal_axis, unicycle_from_field
@@ -42,6 +42,7 @@ from companion.core.homing import HomingStep
 from companion.core.measurement import in_cone
 from companion.core.safety import SafetyFilter
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
+from companion.core.velocity_correction import TrackedCorrection
 from sim.camera.bearing_camera import Camera, CameraParams
 from sim.lockstep.laws import LawFactory, resolve_law, safety_for
 from sim.lockstep.metrics import EpisodeRecorder, Trace, fov_excess_deg, fov_margin_deg
@@ -206,6 +207,11 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
     gp = schedule_params(mission)
     schedule = (RangeGainSchedule(gp, mission.landmark_ids, world.dim)
                 if gp.enabled and veh.model != "unicycle" else None)
+    # The reported velocity's error from the bearings (core.velocity_correction), on the
+    # schedule's range estimates (its own when the gains do not follow the range).
+    cp = correction_params(mission)
+    correction = (TrackedCorrection(cp, mission.landmark_ids, world.dim, schedule, gp)
+                  if cp.enabled and veh.model != "unicycle" else None)
     source = make_bearing_source(spec)
     monitor = ArrivalMonitor(params.arrival, mission.arrival.smoothing)
     velocity_mode = (mission.mavlink.setpoint if spec.setpoint == "mission"
@@ -243,16 +249,21 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         tracked = source.estimate(t)
         vel_report = estimate.report(state.velocity_m_s)
         homing = not declared
-        law_velocity = vref.start(vel_report) if velocity_mode and homing else vel_report
         # The gain schedule (every tick, on the reported velocity: the vehicle's motion).
+        scale = schedule.step_tracked(tracked, vel_report) if schedule is not None else None
+        n_hat = correction.step(tracked, vel_report) if correction is not None else None
+        law_velocity = vref.start(vel_report) if velocity_mode and homing else vel_report
+        if n_hat is not None and not velocity_mode:
+            law_velocity = law_velocity - n_hat  # damp on the corrected velocity
         # A law without a schedule is called as before (a caller's own law need not take
         # gain_scale).
-        if schedule is not None:
-            hs = law.step(tracked, law_velocity,
-                          gain_scale=schedule.step_tracked(tracked, vel_report))
+        if scale is not None:
+            hs = law.step(tracked, law_velocity, gain_scale=scale)
         else:
             hs = law.step(tracked, law_velocity)
-        if not declared and monitor.update(t, hs, vel_report):
+        arrival_velocity = (vel_report - n_hat if n_hat is not None
+                            and mission.arrival.corrected_speed else vel_report)
+        if not declared and monitor.update(t, hs, arrival_velocity):
             declared = True
             rec.declare(t, state.position_m, state.velocity_m_s)
         if hs.gimbal_axis_ned is not None:
@@ -271,6 +282,8 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                 vref.reset()
             else:
                 v_ref = vref.advance(cmd, dt_ctrl)
+                if n_hat is not None:
+                    v_ref = v_ref + n_hat  # sent: the autopilot's estimate goes there
         rec.sample(t, state.position_m, state.velocity_m_s, cmd)
         if rec.arrived and declared:
             break
