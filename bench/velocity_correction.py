@@ -78,7 +78,7 @@ def _still_one(args: tuple[World, int, Any, float]) -> tuple[float, float, float
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", nargs="+", default=["px4_sih"])
-    ap.add_argument("--starts", type=int, default=40)
+    ap.add_argument("--starts", type=int, default=40, help="0: the still run only")
     ap.add_argument("--seeds", type=int, nargs="+", default=[7, 8])
     ap.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.5])
     ap.add_argument("--variants", nargs="+", default=["none", "bearings"])
@@ -88,14 +88,16 @@ def main() -> None:
     for name in args.world:
         world = load_world(ROOT / "configs" / "worlds" / f"{name}.yaml")
         for noise in args.noise:
-            for seed in args.seeds:
+            for k, seed in enumerate(args.seeds if args.starts > 0 else []):
                 starts = random_starts(world, args.starts, seed=seed)
                 for variant in args.variants:
                     w = with_variant(world, variant)
-                    specs = [EpisodeSpec(world=w, seed=n, start_m=s, noise_deg=noise)
+                    # Episode seeds differ between start seeds: starts with the same noise
+                    # draws converge to the same flight near home.
+                    specs = [EpisodeSpec(world=w, seed=1000 * k + n, start_m=s, noise_deg=noise)
                              for n, s in enumerate(starts)]
                     out = run_many(specs, processes=args.processes)
-                    print(f"{name} noise {noise} deg, {args.starts} starts (seed {seed}), "
+                    print(f"{name} noise {noise} deg, {args.starts} starts (seed {seed}, episodes {1000 * k}+), "
                           f"{variant:22s}: {summary(out)}", flush=True)
             if args.still:
                 starts = random_starts(world, args.still, seed=args.seeds[0])

@@ -54,6 +54,13 @@ these were configs/missions/px4.yaml's keys until issue 21):
   distance proportional to the range; 1 deg let the companion declare 0.34 m from home at
   20 m up (the shipped default mission sets 0.5 too).
 - ``mavlink.url: udpin:127.0.0.1:14540``: PX4's onboard (API) link.
+- Not a default: ``control.velocity_correction: bearings`` (the estimate's error from the
+  bearings, sent with the velocity reference; companion.core.velocity_correction). On the
+  lockstep twin it cut the declarations above 0.2 m/s true at 0.5 deg from 11 to 7 of 40
+  (twice) and the time to 0.1 m on the PX4 flavour of the standard bench from 13-16 to 10 s,
+  but on that bench the fast declarations stayed (13 -> 19 at 0 deg, 30 -> 30 at 0.5 deg, of
+  350) and at 2 deg fewer arrived (95 -> 88 %) and more broke the cone (1 -> 7 episodes):
+  docs/results.md "Velocity correction from the bearings".
 
 ArduPilot flies the general defaults.
 """
