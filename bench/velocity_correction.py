@@ -97,8 +97,8 @@ def main() -> None:
                     specs = [EpisodeSpec(world=w, seed=1000 * k + n, start_m=s, noise_deg=noise)
                              for n, s in enumerate(starts)]
                     out = run_many(specs, processes=args.processes)
-                    print(f"{name} noise {noise} deg, {args.starts} starts (seed {seed}, episodes {1000 * k}+), "
-                          f"{variant:22s}: {summary(out)}", flush=True)
+                    print(f"{name} noise {noise} deg, {args.starts} starts (seed {seed}, "
+                          f"episodes {1000 * k}+), {variant:22s}: {summary(out)}", flush=True)
             if args.still:
                 starts = random_starts(world, args.still, seed=args.seeds[0])
                 with Pool(args.processes) as pool:
