@@ -142,6 +142,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="--mount servo: the detector's attitude.sigma_deg, the uncertainty of "
                         "ArduCopter's gimbal report added to each bearing's (docs/sitl.md: its "
                         "error against the truth and the stamps' timing reach 1.8-5 deg in flight)")
+    g.add_argument("--servo-slew-deg-s", type=float, default=math.inf, metavar="DEG_S",
+                   help="--mount servo: the servos turn at most this fast (deg/s; inf: SITL's "
+                        "instant servos; a hobby servo under a camera: 60-300); the rendered camera "
+                        "follows, ArduCopter's report does not (bench/sitl/servo_lag.py)")
+    g.add_argument("--servo-delay-ms", type=float, default=0.0, metavar="MS",
+                   help="--mount servo: the servos start this long after the pulse changes (ms; "
+                        "typically 20-50)")
     c = p.add_argument_group("companion")
     c.add_argument("--mission", type=Path, default=None,
                    help="base mission (default configs/missions/default.yaml; with --autopilot px4, "
@@ -195,6 +202,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                                   or not args.launch):
         p.error("--mount servo needs --camera render, --autopilot ardupilot and --launch "
                 "(the mount is configured at launch)")
+    if (not args.servo_slew_deg_s > 0 or not 0 <= args.servo_delay_ms < math.inf
+            or ((args.servo_slew_deg_s != math.inf or args.servo_delay_ms) and args.mount != "servo")):
+        p.error("--servo-slew-deg-s must be > 0 and --servo-delay-ms >= 0, both with --mount servo")
     if args.rate_hz <= 0 or args.noise_deg < 0 or args.latency_ms < 0 or not 0 <= args.dropout < 1:
         p.error("--rate-hz must be > 0, --noise-deg and --latency-ms >= 0, --dropout in [0, 1)")
     return args

@@ -31,6 +31,7 @@ from bench.sitl.launch import Sitl, renice, unique_dir
 from bench.sitl.link import AutopilotLink, Px4TruthLink
 from bench.sitl.pilot import ArduPilotPilot, Pilot, Px4Pilot
 from bench.sitl.render_camera import RenderFeed, start_render_chain
+from bench.sitl.servo_lag import ServoDynamics
 from bench.sitl.truth import TruthStore
 from companion.config import ZenohConfig
 from companion.errors import ConfigError
@@ -134,7 +135,9 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
                                     args.gcs_peer)
     stack.callback(link.close)
     if args.mount == "servo":
-        run.servo = servo = servo_mount.ServoMountState(link, gimbal_frame=args.gimbal_frame)
+        dynamics = ServoDynamics(args.servo_slew_deg_s, args.servo_delay_ms / 1000.0)
+        run.servo = servo = servo_mount.ServoMountState(link, gimbal_frame=args.gimbal_frame,
+                                                        dynamics=dynamics)
         for kind in ("SERVO_OUTPUT_RAW", "GIMBAL_DEVICE_ATTITUDE_STATUS", "ATTITUDE"):
             link.taps[kind] = servo.tap
         servo.wait_up(30.0)

@@ -206,11 +206,13 @@ class RenderFeed:
                           aim.true_bearings)
         elif self.mount == "servo" and self.servo is not None:  # the autopilot's mount
             self.servo.point(now, aim.pitch_rad, aim.yaw_rad)
-            r_cam = self.servo.true_rotation(truth.q_ned_body) if truth.q_ned_body is not None else None
+            r_cam = (self.servo.true_rotation(truth.q_ned_body, now) if truth.q_ned_body is not None
+                     else None)
             if r_cam is None:
                 self.stale += 1
                 return None
-            self.servo.attitude_error_deg(r_cam, truth.q_ned_body)
+            seen = aim.true_bearings[in_cone(aim.true_bearings, r_cam[:, 2], self.fov_rad)]
+            self.servo.attitude_error_deg(r_cam, truth.q_ned_body, now, seen)
             aim = AimPose(math.nan, math.nan, r_cam, aim.true_bearings)
         elif self.gimbal is not None:
             self.gimbal.send(now, aim.pitch_rad, aim.yaw_rad)

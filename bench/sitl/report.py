@@ -100,7 +100,7 @@ def save_samples(run: RunRecord, path: Path) -> None:
     if run.truth.projection is None or run.link is None:
         return
     t, pos, vel = run.truth.arrays()
-    data = {"columns": {"truth": "t_unix, x, y, z, vx, vy, vz (NED about the origin)",
+    data: dict[str, Any] = {"columns": {"truth": "t_unix, x, y, z, vx, vy, vz (NED about the origin)",
                         "local_position_ned": "t_unix received, x, y, z, vx, vy, vz"},
             "truth": np.column_stack([t, pos, vel]).round(4).tolist(),
             "local_position_ned": run.link.lpn_arrays().round(4).tolist(),
@@ -110,5 +110,9 @@ def save_samples(run: RunRecord, path: Path) -> None:
                        for tt, s in run.statuses.snapshot()],
             "modes": [list(x) for x in run.link_modes()],
             "origin": run.truth.projection.describe() if run.truth.projection else None}
+    if run.servo is not None:  # --mount servo: every frame's true and reported camera
+        data["columns"]["servo_frames"] = ("bench.sitl.servo_record: t_unix, R_ned_cam true and "
+                                           "reported, truth and EKF attitude, servo angles")
+        data["servo_frames"] = run.servo.frames.snapshot()
     with gzip.open(path, "wt", encoding="utf-8") as fh:
         json.dump(data, fh, separators=(",", ":"))

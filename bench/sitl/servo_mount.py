@@ -58,6 +58,8 @@ from typing import Any
 import numpy as np
 
 from bench.sitl.errors import SetupError
+from bench.sitl.servo_lag import ServoDynamics, ServoLag
+from bench.sitl.servo_record import ServoFrames
 from companion.core.types import FloatArray
 from companion.detect.geometry import (
     q_ned_camera_from_gimbal,
@@ -173,11 +175,16 @@ class ServoMountState:
     GIMBAL_DEVICE_ATTITUDE_STATUS and ATTITUDE (fed by :meth:`tap`), the pilot's pointing, and
     the attitude errors measured at each frame."""
 
-    def __init__(self, link: Any, mount: ServoMount = MOUNT, gimbal_frame: str = "body") -> None:
+    def __init__(self, link: Any, mount: ServoMount = MOUNT, gimbal_frame: str = "body",
+                 dynamics: ServoDynamics | None = None) -> None:
         self.link = link
         self.mount = mount
         self.gimbal_frame = gimbal_frame
         self._lock = threading.Lock()
+        self.dynamics = dynamics if dynamics is not None else ServoDynamics()
+        self.lag = ServoLag(self.dynamics)
+        """The servos' motion (:mod:`bench.sitl.servo_lag`), fed with the commanded angles."""
+        self.frames = ServoFrames()
         self.pwm: dict[int, int] | None = None
         self.pwm_t_s = -math.inf
         self.status_q: FloatArray | None = None
@@ -197,6 +204,8 @@ class ServoMountState:
                 self.pwm = {a.channel: int(getattr(msg, f"servo{a.channel}_raw"))
                             for a in (self.mount.roll, self.mount.tilt, self.mount.pan)}
                 self.pwm_t_s = now
+                if all(p > 0 for p in self.pwm.values()):
+                    self.lag.command(now, self.mount.angles_rad(self.pwm))
             elif kind == "GIMBAL_DEVICE_ATTITUDE_STATUS":
                 self.status_q = np.asarray(msg.q, dtype=np.float64)
                 self.status_flags = int(msg.flags)
@@ -222,24 +231,43 @@ class ServoMountState:
         raise SetupError(f"ArduCopter's servo mount did not come up within {timeout_s:.0f} s "
                          f"(servo outputs {self.pwm}, gimbal status {self.status_q is not None})")
 
-    def true_rotation(self, q_ned_body: FloatArray) -> FloatArray | None:
-        """R_ned_cam from the truth attitude and the newest servo pulses (None before any)."""
+    def servo_angles_rad(self, now_s: float | None = None
+                         ) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
+        """(commanded, true) (roll, tilt, pan) in rad: the newest pulses, and where the servos
+        are at ``now_s`` through :attr:`lag` (None: the newest pulses, the instant servo).
+        None before any pulse."""
         with self._lock:
             pwm = self.pwm
-        if pwm is None:
-            return None
-        return camera_rotation(q_ned_body, *self.mount.angles_rad(pwm))
+            if pwm is None:
+                return None
+            cmd = self.mount.angles_rad(pwm)
+            true = self.lag.angles_at(now_s) if now_s is not None else cmd
+        return cmd, (true if true is not None else cmd)
 
-    def attitude_error_deg(self, r_true: FloatArray, q_true_body: FloatArray | None = None
+    def true_rotation(self, q_ned_body: FloatArray, now_s: float | None = None) -> FloatArray | None:
+        """R_ned_cam from the truth attitude and the servos' angles at ``now_s``
+        (:meth:`servo_angles_rad`; None before any pulse)."""
+        got = self.servo_angles_rad(now_s)
+        return None if got is None else camera_rotation(q_ned_body, *got[1])
+
+    def attitude_error_deg(self, r_true: FloatArray, q_true_body: FloatArray | None = None,
+                           now_s: float | None = None, bearings: FloatArray | None = None
                            ) -> float | None:
         """The angle between ``r_true`` and the attitude ArduCopter's newest report implies
         as ``homing detect`` reads it (:func:`reported_rotation`; the two newest messages, up
-        to a frame apart); recorded. None before a report."""
+        to a frame apart); recorded, and with ``now_s`` the frame goes to :attr:`frames`
+        (``bearings``: the true unit bearings in view, NED rows). None before a report."""
         with self._lock:
             q, qv = self.status_q, self.q_vehicle
         if q is None or qv is None:
             return None
-        err = rotation_angle_deg(r_true, reported_rotation(q, qv, self.gimbal_frame))
+        r_rep = reported_rotation(q, qv, self.gimbal_frame)
+        err = rotation_angle_deg(r_true, r_rep)
+        if now_s is not None:
+            angles = self.servo_angles_rad(now_s)
+            if angles is not None:
+                self.frames.add(now_s, r_true, r_rep, err, q_true_body, qv, angles[0], angles[1],
+                                bearings)
         with self._lock:
             self.errors_deg.append(err)
             if q_true_body is not None:  # ATTITUDE (the EKF) against SIM_STATE (the truth)
@@ -271,7 +299,9 @@ class ServoMountState:
                                "pwm_step_deg": {"roll": round(self.mount.roll.step_deg(), 4),
                                                 "tilt": round(self.mount.tilt.step_deg(), 4),
                                                 "pan": round(self.mount.pan.step_deg(), 4)},
-                               "pilot_points_sent": self.points_sent}
+                               "pilot_points_sent": self.points_sent,
+                               "servo_dynamics": self.dynamics.describe(),
+                               **self.frames.summary()}
         if err.size:
             out["reported_vs_true_deg"] = {"p50": round(float(np.percentile(err, 50)), 3),
                                            "p95": round(float(np.percentile(err, 95)), 3),
