@@ -95,13 +95,13 @@ class ServoLag:
     def _move(self, t_s: float) -> None:
         """Toward the acting target from the last time to ``t_s``, at the slew rate at most."""
         assert self._pos is not None
+        if math.isinf(self._rate_rad_s):  # instant: on the acting target, whatever the time
+            self._pos, self._t_s = list(self._target), max(self._t_s, t_s)
+            return
         dt = t_s - self._t_s
         if dt <= 0.0:
             return
         self._t_s = t_s
-        if math.isinf(self._rate_rad_s):
-            self._pos = list(self._target)
-            return
         step = self._rate_rad_s * dt
         self._pos = [p + max(-step, min(step, g - p)) for p, g in zip(self._pos, self._target,
                                                                        strict=True)]

@@ -1,0 +1,101 @@
+"""The attitude ``sigma_deg`` a ``--mount servo`` series calls for, from its recorded frames.
+
+``python -m bench.sitl.attitude_sigma OUT/run-1 [OUT/run-2 ...] [--sigma 2 --sigma 0.6]``
+reads each run's ``samples.json.gz`` (``servo_frames``, :mod:`bench.sitl.servo_record`) and
+prints, per run and pooled, over the frames of the homing phase (the first HOMING status to
+the declaration, or the last status):
+
+- ``rotation``: the angle between the true camera and the one ArduCopter's report implies;
+- ``bearing``: the bearing-direction errors that attitude causes, one per landmark in the true
+  camera's cone and frame (:func:`bench.sitl.servo_record.bearing_errors_deg`), and its
+  ``ekf`` share (the EKF's attitude error alone: the report's servo angles taken as true);
+- ``sigma_deg``: the smallest per-axis sigma with 80 % of the bearing errors within 2 sigma
+  (:func:`bench.sitl.servo_record.sigma_for`), and for each ``--sigma`` the share of them
+  within 1 and 2 sigma.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.sitl.servo_record import bearing_errors_deg, rotation_of, sigma_for, stats_deg
+from companion.core.types import FloatArray
+
+
+def homing_window(status: list[dict[str, Any]]) -> tuple[float, float] | None:
+    """(first HOMING status, the first declared or ARRIVED status or else the last) in UNIX s."""
+    t0 = next((float(s["t"]) for s in status if s["state"] == "HOMING"), None)
+    if t0 is None:
+        return None
+    t1 = next((float(s["t"]) for s in status
+               if float(s["t"]) >= t0 and (s.get("declared") or s["state"] == "ARRIVED")),
+              float(status[-1]["t"]))
+    return t0, t1
+
+
+def frame_errors(rows: list[dict[str, Any]]) -> dict[str, FloatArray]:
+    """The rotation errors (one a frame), the bearing errors and their EKF share (one a
+    landmark in view), deg."""
+    rot, bear, ekf = [], [], []
+    for r in rows:
+        r_true, r_rep = rotation_of(r["q_cam_true"]), rotation_of(r["q_cam_reported"])
+        b = np.asarray(r["bearings_ned"], dtype=np.float64).reshape(-1, 3)
+        rot.append(float(r["rotation_err_deg"]))
+        bear.extend(bearing_errors_deg(r_true, r_rep, b).tolist())
+        if r.get("q_body_true") is not None:
+            turn = rotation_of(r["q_body_ekf"]) @ rotation_of(r["q_body_true"]).T
+            ekf.extend(bearing_errors_deg(r_true, turn @ r_true, b).tolist())
+    return {"rotation": np.asarray(rot), "bearing": np.asarray(bear), "ekf": np.asarray(ekf)}
+
+
+def figures(err: dict[str, FloatArray], sigmas: list[float]) -> dict[str, Any]:
+    """The printed figures of one run or the pool (module docstring)."""
+    b = err["bearing"]
+    out: dict[str, Any] = {"frames": int(err["rotation"].size),
+                           "rotation_deg": stats_deg(err["rotation"]),
+                           "bearing_deg": stats_deg(b), "ekf_bearing_deg": stats_deg(err["ekf"]),
+                           "sigma_deg_80pct_within_2sigma": round(sigma_for(b), 3) if b.size else None}
+    for s in sigmas:
+        out[f"within_sigma_{s:g}"] = ({"1": round(float(np.mean(b <= s)), 3),
+                                       "2": round(float(np.mean(b <= 2 * s)), 3)} if b.size else None)
+    return out
+
+
+def load_rows(run_dir: Path) -> list[dict[str, Any]]:
+    """The homing phase's servo frames of a run folder ([] when it has none)."""
+    with gzip.open(run_dir / "samples.json.gz", "rt", encoding="utf-8") as fh:
+        data = json.load(fh)
+    window = homing_window(data.get("status", []))
+    if window is None:
+        return []
+    return [r for r in data.get("servo_frames", []) if window[0] <= r["t"] <= window[1]]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m bench.sitl.attitude_sigma",
+                                description=__doc__.split("\n\n")[0] if __doc__ else None)
+    p.add_argument("runs", nargs="+", type=Path, help="run folders (OUT/run-I)")
+    p.add_argument("--sigma", type=float, action="append", default=[],
+                   help="a sigma_deg whose coverage to print (repeat)")
+    args = p.parse_args(argv)
+    pooled: dict[str, list[FloatArray]] = {"rotation": [], "bearing": [], "ekf": []}
+    for run in args.runs:
+        err = frame_errors(load_rows(run))
+        for k, v in err.items():
+            pooled[k].append(v)
+        print(json.dumps({"run": str(run), **figures(err, args.sigma)}))
+    if len(args.runs) > 1:
+        pool = {k: np.concatenate(v) if v else np.zeros(0) for k, v in pooled.items()}
+        print(json.dumps({"run": "pooled", **figures(pool, args.sigma)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
