@@ -11,7 +11,12 @@ the declaration, or the last status):
   ``ekf`` share (the EKF's attitude error alone: the report's servo angles taken as true);
 - ``sigma_deg``: the smallest per-axis sigma with 80 % of the bearing errors within 2 sigma
   (:func:`bench.sitl.servo_record.sigma_for`), and for each ``--sigma`` the share of them
-  within 1 and 2 sigma.
+  within 1 and 2 sigma;
+- ``flown``: the bearings the companion flew on (its flight log's ``measured``, on the HOMING
+  ticks a new frame triggered) against the truth at the tick (:mod:`bench.sitl.bearing_error`:
+  the whole chain, vision and the frame's age times the motion included), over all those ticks
+  and the ticks truly still (< 0.1 m/s): the share within 2 of the published sigma
+  (``measured_sigma``), and within 2 ``--sigma``.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from bench.sitl.bearing_error import bearing_errors_deg as flown_errors_deg
 from bench.sitl.servo_record import bearing_errors_deg, rotation_of, sigma_for, stats_deg
 from companion.core.types import FloatArray
 
@@ -78,19 +84,55 @@ def load_rows(run_dir: Path) -> list[dict[str, Any]]:
     return [r for r in data.get("servo_frames", []) if window[0] <= r["t"] <= window[1]]
 
 
+def flown(run_dir: Path, sigmas: list[float]) -> dict[str, Any]:
+    """The ``flown`` figures of the module docstring for one run folder."""
+    summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    with gzip.open(run_dir / "samples.json.gz", "rt", encoding="utf-8") as fh:
+        truth = np.asarray(json.load(fh)["truth"], dtype=np.float64)
+    errs, speeds, sig = [], [], []
+    with (run_dir / "flight.jsonl").open(encoding="utf-8") as fh:
+        for line in fh:
+            rec = json.loads(line)
+            if (rec.get("kind") != "tick" or not rec.get("measured") or not rec.get("frame")
+                    or rec.get("state") != "HOMING"):  # a frame's bearings once, at its tick
+                continue
+            for lid, b in rec["measured"].items():
+                e, v = flown_errors_deg([(float(rec["t"]), {lid: b})], truth,
+                                        summary["scenario"]["landmarks"])
+                if e.size:
+                    errs.append(float(e[0]))
+                    speeds.append(float(v[0]))
+                    sig.append(float(np.degrees((rec.get("measured_sigma") or {}).get(lid, np.nan))))
+    e_all, v_all, s_all = np.asarray(errs), np.asarray(speeds), np.asarray(sig)
+    out: dict[str, Any] = {}
+    for name, m in (("all", np.ones(e_all.size, dtype=bool)), ("still", v_all < 0.1)):
+        e, s = e_all[m], s_all[m]
+        out[name] = {**stats_deg(e), "within_2_published": round(float(np.mean(e <= 2 * s)), 3)
+                     if e.size else None, "published_sigma_p50": round(float(np.median(s)), 4)
+                     if e.size else None,
+                     **{f"within_2x{x:g}": round(float(np.mean(e <= 2 * x)), 3) if e.size else None
+                        for x in sigmas}}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m bench.sitl.attitude_sigma",
                                 description=__doc__.split("\n\n")[0] if __doc__ else None)
     p.add_argument("runs", nargs="+", type=Path, help="run folders (OUT/run-I)")
     p.add_argument("--sigma", type=float, action="append", default=[],
                    help="a sigma_deg whose coverage to print (repeat)")
+    p.add_argument("--flown", action="store_true",
+                   help="also the flown bearings against the truth (module docstring)")
     args = p.parse_args(argv)
     pooled: dict[str, list[FloatArray]] = {"rotation": [], "bearing": [], "ekf": []}
     for run in args.runs:
         err = frame_errors(load_rows(run))
         for k, v in err.items():
             pooled[k].append(v)
-        print(json.dumps({"run": str(run), **figures(err, args.sigma)}))
+        out = {"run": str(run), **figures(err, args.sigma)}
+        if args.flown:
+            out["flown"] = flown(run, args.sigma)
+        print(json.dumps(out))
     if len(args.runs) > 1:
         pool = {k: np.concatenate(v) if v else np.zeros(0) for k, v in pooled.items()}
         print(json.dumps({"run": "pooled", **figures(pool, args.sigma)}))

@@ -70,3 +70,24 @@ def test_frames_record_and_summarise(tmp_path: Path) -> None:
         json.dump({"status": status, "servo_frames": rows}, fh)
     assert [r["t"] for r in load_rows(run)] == [5.0]
     assert main([str(run), "--sigma", "1"]) == 0
+
+
+def test_flown_bearings_against_the_published_and_a_given_sigma(tmp_path: Path) -> None:
+    from bench.sitl.attitude_sigma import flown  # noqa: PLC0415
+
+    run = tmp_path / "run-1"
+    run.mkdir()
+    (run / "summary.json").write_text(json.dumps({"scenario": {"landmarks": {"A": [0, 0, 0]}}}))
+    truth = [[t, 0.0, 0.0, -10.0, 0.0, 0.0, 0.0] for t in (0.0, 10.0)]  # still, 10 m above A
+    with gzip.open(run / "samples.json.gz", "wt", encoding="utf-8") as fh:
+        json.dump({"truth": truth}, fh)
+    tilted = [math.sin(D(1.0)), 0.0, math.cos(D(1.0))]  # 1 deg off the true bearing (down)
+    ticks = [{"kind": "tick", "t": 5.0, "state": "HOMING", "frame": True,
+              "measured": {"A": tilted}, "measured_sigma": {"A": 0.01}},  # 0.573 deg
+             {"kind": "tick", "t": 5.01, "state": "HOMING", "frame": False,  # the same frame
+              "measured": {"A": tilted}, "measured_sigma": {"A": 0.01}}]
+    (run / "flight.jsonl").write_text("".join(json.dumps(t) + "\n" for t in ticks))
+    got = flown(run, [0.4])
+    assert got["still"]["n"] == 1 and got["still"]["p50"] == pytest.approx(1.0, abs=1e-3)
+    assert got["still"]["within_2_published"] == 1.0  # 1 <= 2 x 0.573
+    assert got["still"]["within_2x0.4"] == 0.0        # 1 > 0.8
