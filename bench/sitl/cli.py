@@ -45,6 +45,9 @@ from sim.demo import free_port
 
 log = logging.getLogger("sitl_flight")
 
+ATTITUDE_SIGMA_DEG = 0.45
+"""``--mount servo``'s default ``attitude.sigma_deg`` (deg), derived where the option is made."""
+
 
 def parse_vec(text: str) -> list[float]:
     """``N,E,D`` -> three finite floats."""
@@ -138,10 +141,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "(camera file attitude.gimbal_frame): body, the servo angles relative to the "
                         "airframe (what the servo mount reports), composed with ATTITUDE; horizon, "
                         "as its flags say (roll and pitch from the horizon)")
-    g.add_argument("--attitude-sigma-deg", type=float, default=2.0,
+    # Derived, not chosen (2026-12-24; docs/results.md "the servo gimbal's attitude sigma"):
+    # over 5 flights with instant servos (python -m bench.sitl.attitude_sigma OUT/run-*), the
+    # bearing errors ArduCopter's report causes (the true camera against the one the report
+    # implies, turned onto each landmark in view) had p80 0.39-0.90 deg per flight over the
+    # homing phase; the project's rule (docs/detect.md: >= 80 % of bearing errors within 2
+    # published sigma) takes sigma >= p80 / 2 = 0.19-0.45 deg; the worst flight's 0.448 rounded
+    # up to 0.05 deg is 0.45 (every flight 80-99 % within 2 sigma, the 5 pooled 92 %).
+    g.add_argument("--attitude-sigma-deg", type=float, default=ATTITUDE_SIGMA_DEG,
                    help="--mount servo: the detector's attitude.sigma_deg, the uncertainty of "
-                        "ArduCopter's gimbal report added to each bearing's (docs/sitl.md: its "
-                        "error against the truth and the stamps' timing reach 1.8-5 deg in flight)")
+                        "ArduCopter's gimbal report added to each bearing's (derived from 5 "
+                        "flights: 80 %% of the bearing errors it causes within 2 sigma in each; "
+                        "docs/sitl.md)")
     g.add_argument("--servo-slew-deg-s", type=float, default=math.inf, metavar="DEG_S",
                    help="--mount servo: the servos turn at most this fast (deg/s; inf: SITL's "
                         "instant servos; a hobby servo under a camera: 60-300); the rendered camera "
