@@ -1,9 +1,11 @@
 """The attitude ``sigma_deg`` a ``--mount servo`` series calls for, from its recorded frames.
 
-``python -m bench.sitl.attitude_sigma OUT/run-1 [OUT/run-2 ...] [--sigma 2 --sigma 0.6]``
-reads each run's ``samples.json.gz`` (``servo_frames``, :mod:`bench.sitl.servo_record`) and
-prints, per run and pooled, over the frames of the homing phase (the first HOMING status to
-the declaration, or the last status):
+``python -m bench.sitl.attitude_sigma OUT/run-1 [OUT/run-2 ...] [--sigma 2 --sigma 0.6]
+[--phase all|before|homing|after]`` reads each run's ``samples.json.gz`` (``servo_frames``,
+:mod:`bench.sitl.servo_record`) and prints, per run and pooled, over the frames of ``--phase``
+(``all``, the default: every frame the detector got, the hover before homing included;
+``homing``: the first HOMING status to the declaration, or the last status; ``before`` and
+``after`` it):
 
 - ``rotation``: the angle between the true camera and the one ArduCopter's report implies;
 - ``bearing``: the bearing-direction errors that attitude causes, one per landmark in the true
@@ -74,14 +76,22 @@ def figures(err: dict[str, FloatArray], sigmas: list[float]) -> dict[str, Any]:
     return out
 
 
-def load_rows(run_dir: Path) -> list[dict[str, Any]]:
-    """The homing phase's servo frames of a run folder ([] when it has none)."""
+def load_rows(run_dir: Path, phase: str = "all") -> list[dict[str, Any]]:
+    """The servo frames of ``phase`` (module docstring) of a run folder ([] when none)."""
     with gzip.open(run_dir / "samples.json.gz", "rt", encoding="utf-8") as fh:
         data = json.load(fh)
+    rows: list[dict[str, Any]] = data.get("servo_frames", [])
+    if phase == "all":
+        return rows
     window = homing_window(data.get("status", []))
     if window is None:
         return []
-    return [r for r in data.get("servo_frames", []) if window[0] <= r["t"] <= window[1]]
+    t0, t1 = window
+
+    def keep(t: float) -> bool:
+        return t < t0 if phase == "before" else t > t1 if phase == "after" else t0 <= t <= t1
+
+    return [r for r in rows if keep(float(r["t"]))]
 
 
 def flown(run_dir: Path, sigmas: list[float]) -> dict[str, Any]:
@@ -121,12 +131,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("runs", nargs="+", type=Path, help="run folders (OUT/run-I)")
     p.add_argument("--sigma", type=float, action="append", default=[],
                    help="a sigma_deg whose coverage to print (repeat)")
+    p.add_argument("--phase", choices=("all", "before", "homing", "after"), default="all",
+                   help="which frames (module docstring)")
     p.add_argument("--flown", action="store_true",
                    help="also the flown bearings against the truth (module docstring)")
     args = p.parse_args(argv)
     pooled: dict[str, list[FloatArray]] = {"rotation": [], "bearing": [], "ekf": []}
     for run in args.runs:
-        err = frame_errors(load_rows(run))
+        err = frame_errors(load_rows(run, args.phase))
         for k, v in err.items():
             pooled[k].append(v)
         out = {"run": str(run), **figures(err, args.sigma)}

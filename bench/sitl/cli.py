@@ -45,7 +45,7 @@ from sim.demo import free_port
 
 log = logging.getLogger("sitl_flight")
 
-ATTITUDE_SIGMA_DEG = 0.45
+ATTITUDE_SIGMA_DEG = 0.6
 """``--mount servo``'s default ``attitude.sigma_deg`` (deg), derived where the option is made."""
 
 
@@ -144,10 +144,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     # Derived, not chosen (2026-12-24; docs/results.md "the servo gimbal's attitude sigma"):
     # over 5 flights with instant servos (python -m bench.sitl.attitude_sigma OUT/run-*), the
     # bearing errors ArduCopter's report causes (the true camera against the one the report
-    # implies, turned onto each landmark in view) had p80 0.39-0.90 deg per flight over the
-    # homing phase; the project's rule (docs/detect.md: >= 80 % of bearing errors within 2
-    # published sigma) takes sigma >= p80 / 2 = 0.19-0.45 deg; the worst flight's 0.448 rounded
-    # up to 0.05 deg is 0.45 (every flight 80-99 % within 2 sigma, the 5 pooled 92 %).
+    # implies, turned onto each landmark in view, every frame the detector got) had p80
+    # 0.66-1.14 deg per flight; the project's rule (docs/detect.md: >= 80 % of bearing errors
+    # within 2 published sigma) takes sigma >= p80 / 2 = 0.33-0.57 deg; the worst flight's
+    # 0.569 rounded up to 0.05 deg is 0.6 (each flight 85-95 % within 2 sigma; homing alone
+    # 94-100 %, the hover before it, where the EKF's yaw is worst, 75-88 %).
     g.add_argument("--attitude-sigma-deg", type=float, default=ATTITUDE_SIGMA_DEG,
                    help="--mount servo: the detector's attitude.sigma_deg, the uncertainty of "
                         "ArduCopter's gimbal report added to each bearing's (derived from 5 "

@@ -68,7 +68,9 @@ def test_frames_record_and_summarise(tmp_path: Path) -> None:
     run.mkdir()
     with gzip.open(run / "samples.json.gz", "wt", encoding="utf-8") as fh:
         json.dump({"status": status, "servo_frames": rows}, fh)
-    assert [r["t"] for r in load_rows(run)] == [5.0]
+    assert [r["t"] for r in load_rows(run, "homing")] == [5.0]
+    assert [r["t"] for r in load_rows(run, "after")] == [7.0]
+    assert [r["t"] for r in load_rows(run)] == [5.0, 7.0]
     assert main([str(run), "--sigma", "1"]) == 0
 
 
