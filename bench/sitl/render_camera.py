@@ -25,7 +25,8 @@ to the autopilot, which refuses them, as with the bearing-level camera.
 
 ``--mount servo`` (ArduCopter): the autopilot's own servo gimbal (:mod:`bench.sitl.servo_mount`)
 takes the companion's commands; the frame is rendered from the truth attitude composed with
-the angles its servo pulses say, and ``homing detect`` reads ArduCopter's own
+the angles its servo pulses say (through a servo slew and latency model when asked,
+:mod:`bench.sitl.servo_lag`), and ``homing detect`` reads ArduCopter's own
 GIMBAL_DEVICE_ATTITUDE_STATUS and ATTITUDE on SERIAL2 (:data:`ARDUPILOT_ATTITUDE_URL`).
 """
 

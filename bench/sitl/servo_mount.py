@@ -33,8 +33,12 @@ What the autopilot does (ArduPilot 4.7.0-dev, the SITL build of docs/sitl.md):
   estimate-vs-truth difference and the pulse quantisation are the errors a vehicle with this
   mount sees; the bench measures the total (:meth:`ServoMountState.attitude_error_deg`).
 
-The camera's TRUE attitude (the renderer's): SITL has no servo dynamics, so a servo is where
-its pulse says (:meth:`ServoAxis.angle_deg`, the inverse of ``move_servo``). The gimbal's
+The camera's TRUE attitude (the renderer's): SITL has no servo dynamics, so by default a servo
+is where its pulse says (:meth:`ServoAxis.angle_deg`, the inverse of ``move_servo``); with
+``--servo-slew-deg-s`` / ``--servo-delay-ms`` it follows its pulse through
+:class:`bench.sitl.servo_lag.ServoLag` (:attr:`ServoMountState.lag`) while the report stays the
+demanded angles. Every frame's true and reported camera is recorded
+(:attr:`ServoMountState.frames`, :mod:`bench.sitl.servo_record`). The gimbal's
 chain is pan on the airframe, tilt on the pan, roll on the tilt, the order ArduPilot's own
 report (``from_euler(roll, pitch, yaw)``) and its lean correction assume, so
 ``R_ned_gimbal = R(q_true_body) Rz(pan) Ry(tilt) Rx(roll)`` with the SITL's truth attitude
