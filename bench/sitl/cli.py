@@ -45,6 +45,9 @@ from sim.demo import free_port
 
 log = logging.getLogger("sitl_flight")
 
+ATTITUDE_SIGMA_DEG = 0.6
+"""``--mount servo``'s default ``attitude.sigma_deg`` (deg), derived where the option is made."""
+
 
 def parse_vec(text: str) -> list[float]:
     """``N,E,D`` -> three finite floats."""
@@ -138,10 +141,26 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "(camera file attitude.gimbal_frame): body, the servo angles relative to the "
                         "airframe (what the servo mount reports), composed with ATTITUDE; horizon, "
                         "as its flags say (roll and pitch from the horizon)")
-    g.add_argument("--attitude-sigma-deg", type=float, default=2.0,
+    # Derived, not chosen (2026-12-24; docs/results.md "the servo gimbal's attitude sigma"):
+    # over 5 flights with instant servos (python -m bench.sitl.attitude_sigma OUT/run-*), the
+    # bearing errors ArduCopter's report causes (the true camera against the one the report
+    # implies, turned onto each landmark in view, every frame the detector got) had p80
+    # 0.66-1.14 deg per flight; the project's rule (docs/detect.md: >= 80 % of bearing errors
+    # within 2 published sigma) takes sigma >= p80 / 2 = 0.33-0.57 deg; the worst flight's
+    # 0.569 rounded up to 0.05 deg is 0.6 (each flight 85-95 % within 2 sigma; homing alone
+    # 94-100 %, the hover before it, where the EKF's yaw is worst, 75-88 %).
+    g.add_argument("--attitude-sigma-deg", type=float, default=ATTITUDE_SIGMA_DEG,
                    help="--mount servo: the detector's attitude.sigma_deg, the uncertainty of "
-                        "ArduCopter's gimbal report added to each bearing's (docs/sitl.md: its "
-                        "error against the truth and the stamps' timing reach 1.8-5 deg in flight)")
+                        "ArduCopter's gimbal report added to each bearing's (derived from 5 "
+                        "flights: 80 %% of the bearing errors it causes within 2 sigma in each; "
+                        "docs/sitl.md)")
+    g.add_argument("--servo-slew-deg-s", type=float, default=math.inf, metavar="DEG_S",
+                   help="--mount servo: the servos turn at most this fast (deg/s; inf: SITL's "
+                        "instant servos; a hobby servo under a camera: 60-300); the rendered camera "
+                        "follows, ArduCopter's report does not (bench/sitl/servo_lag.py)")
+    g.add_argument("--servo-delay-ms", type=float, default=0.0, metavar="MS",
+                   help="--mount servo: the servos start this long after the pulse changes (ms; "
+                        "typically 20-50)")
     c = p.add_argument_group("companion")
     c.add_argument("--mission", type=Path, default=None,
                    help="base mission (default configs/missions/default.yaml; with --autopilot px4, "
@@ -195,6 +214,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                                   or not args.launch):
         p.error("--mount servo needs --camera render, --autopilot ardupilot and --launch "
                 "(the mount is configured at launch)")
+    if (not args.servo_slew_deg_s > 0 or not 0 <= args.servo_delay_ms < math.inf
+            or ((args.servo_slew_deg_s != math.inf or args.servo_delay_ms) and args.mount != "servo")):
+        p.error("--servo-slew-deg-s must be > 0 and --servo-delay-ms >= 0, both with --mount servo")
     if args.rate_hz <= 0 or args.noise_deg < 0 or args.latency_ms < 0 or not 0 <= args.dropout < 1:
         p.error("--rate-hz must be > 0, --noise-deg and --latency-ms >= 0, --dropout in [0, 1)")
     return args
