@@ -210,7 +210,8 @@ def flight_dir(out: Path, at_s: float, camera: str) -> Path:
 
 
 def load_pairs(out: Path, ats: list[float] | None = None) -> list[Pair]:
-    """The pairs flown in ``out`` (every ``atS-CAMERA`` folder, or those of ``ats`` in order)."""
+    """The pairs flown in ``out`` (every ``atS-CAMERA`` folder, or those of ``ats`` in order); an S
+    with neither flight flown yet is left out."""
     if ats is None:
         found = {float(d.name[2:].rsplit("-", 1)[0]) for d in out.glob("at*-*") if d.is_dir()}
         ats = sorted(found)
@@ -232,6 +233,8 @@ def load_pairs(out: Path, ats: list[float] | None = None) -> list[Pair]:
                 got = json.loads(rep_path.read_text(encoding="utf-8"))
                 replay = got[0] if isinstance(got, list) and got else None
             sides[cam] = side_from_summary(summary, replay)
+        if not mtimes:
+            continue  # neither flown yet
         first = min(mtimes, key=lambda c: mtimes[c]) if len(mtimes) == 2 else "truth"
         pairs.append(Pair(at_s=at, truth=sides["truth"], render=sides["render"], first=first))
     return pairs

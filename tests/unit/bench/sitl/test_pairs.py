@@ -99,11 +99,14 @@ def test_load_pairs_reads_the_series_folder(tmp_path: Path, capsys: pytest.Captu
         run = flight_dir(tmp_path, 130.0, cam) / "run-1"
         run.mkdir(parents=True)
         (run / "summary.json").write_text(json.dumps(_summary(t)), encoding="utf-8")
-    (flight_dir(tmp_path, 150.0, "render") / "run-1").mkdir(parents=True)  # not flown yet
+    run = flight_dir(tmp_path, 140.0, "render") / "run-1"
+    run.mkdir(parents=True)
+    (run / "summary.json").write_text(json.dumps(_summary(12.0)), encoding="utf-8")  # truth not yet
+    (flight_dir(tmp_path, 150.0, "render") / "run-1").mkdir(parents=True)  # flying: no summary yet
     pairs = load_pairs(tmp_path)
-    assert [p.at_s for p in pairs] == [130.0, 150.0]
+    assert [p.at_s for p in pairs] == [130.0, 140.0]
     assert ratio(pairs[0]) == pytest.approx(1.1)
-    assert pairs[1].truth is None and pairs[1].render is None
+    assert pairs[1].truth is None and pairs[1].render is not None and ratio(pairs[1]) is None
     assert main(["table", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "over 1 of 2 pairs" in out and "mean 1.10" in out
