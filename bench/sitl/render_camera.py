@@ -5,7 +5,8 @@ clock the truth (ArduCopter SIM_STATE, PX4 HIL_STATE_QUATERNION, :mod:`bench.sit
 extrapolated with its velocity to the capture instant, gives the camera position; the
 camera attitude is a simulated gimbal's (:func:`aim_pose`: roll-free, aimed at the mean true
 bearing of the landmarks, the axis the bearing-level camera of :mod:`bench.sitl.camera`
-uses, so the two chains see the same cone); the project's renderer
+uses, so the two chains see the same cone; its yaw slews at most
+:data:`GIMBAL_YAW_RATE_DEG_S`, :func:`slew_yaw`); the project's renderer
 (:class:`sim.camera.render.MarkerRenderer`: markers of ``camera.render`` flat on the ground
 at the landmarks, textured ground, noise, motion blur from the velocity and the gimbal's
 rate) draws the frame, which goes out as an image message (:mod:`companion.detect.image_codec`,
@@ -68,6 +69,13 @@ MAV_TYPE_GIMBAL = 26
 MAV_AUTOPILOT_INVALID = 8
 FLAGS_EARTH_YAW = 16 | 64  # GIMBAL_DEVICE_FLAGS_YAW_LOCK | _YAW_IN_EARTH_FRAME
 STALE_TRUTH_S = 0.5
+GIMBAL_YAW_RATE_DEG_S = 180.0
+"""The simulated gimbal's yaw slew limit (deg/s), a real gimbal motor's order of magnitude.
+Aimed at the mean bearing, the yaw is atan2(east, north) of a nearly vertical axis over the
+landmarks' centre (home, in the default scenario): passing a few centimetres off that vertical
+at 1 m/s it would turn at over 1000 deg/s, the frame's motion blur (the rotation over the
+exposure) smearing the markers out of the detector's reach; no gimbal turns that fast, and
+near the vertical the yaw hardly moves the axis (:func:`slew_yaw`)."""
 BODY_MOUNT_PITCH_DEG = -90.0
 """``--mount body``: the camera bolted to the airframe looking straight down."""
 ARDUPILOT_ATTITUDE_URL = "tcp:127.0.0.1:5763"
@@ -99,6 +107,17 @@ def aim_pose(position_m: FloatArray, landmarks_m: FloatArray) -> AimPose | None:
     pitch = math.asin(max(-1.0, min(1.0, -float(axis[2]))))
     yaw = math.atan2(float(axis[1]), float(axis[0]))
     return AimPose(pitch, yaw, camera_rotation(pitch, yaw), true_b)
+
+
+def slew_yaw(previous_rad: float, target_rad: float, dt_s: float,
+             max_rate_rad_s: float = math.radians(GIMBAL_YAW_RATE_DEG_S)) -> float:
+    """The gimbal's yaw (rad, in (-pi, pi]) ``dt_s`` (s) after ``previous_rad``, turning the
+    shorter way toward ``target_rad`` at most ``max_rate_rad_s``. The axis then points at
+    pitch p and the lagging yaw: at most 2 cos(p) rad from the aim, so the lag only shows near
+    the vertical, where cos(p) is small (p is never held back)."""
+    err = math.remainder(target_rad - previous_rad, math.tau)
+    step = max(-max_rate_rad_s * dt_s, min(max_rate_rad_s * dt_s, err))
+    return math.remainder(previous_rad + step, math.tau)
 
 
 def body_mount_rotation(q_ned_body: FloatArray, q_body_mount: FloatArray) -> FloatArray:
@@ -181,6 +200,8 @@ class RenderFeed:
         self.render_s = 0.0
         self._seq = 0
         self._prev: tuple[float, FloatArray] | None = None
+        self._yaw: tuple[float, float] | None = None
+        """The simulated gimbal's last (UNIX s, yaw rad)."""
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="render", daemon=True)
@@ -213,6 +234,10 @@ class RenderFeed:
             self.servo.attitude_error_deg(r_cam, truth.q_ned_body)
             aim = AimPose(math.nan, math.nan, r_cam, aim.true_bearings)
         elif self.gimbal is not None:
+            if self._yaw is not None:  # the simulated gimbal's yaw slews (GIMBAL_YAW_RATE_DEG_S)
+                yaw = slew_yaw(self._yaw[1], aim.yaw_rad, max(0.0, now - self._yaw[0]))
+                aim = AimPose(aim.pitch_rad, yaw, camera_rotation(aim.pitch_rad, yaw), aim.true_bearings)
+            self._yaw = (now, aim.yaw_rad)
             self.gimbal.send(now, aim.pitch_rad, aim.yaw_rad)
         prev, self._prev = self._prev, (now, aim.r_ned_cam)
         omega = angular_velocity(prev[1], aim.r_ned_cam, now - prev[0]) if prev else np.zeros(3)

@@ -25,6 +25,7 @@ from bench.sitl.render_camera import (
     aim_pose,
     body_mount_rotation,
     capture_position,
+    slew_yaw,
     write_camera_file,
 )
 from bench.sitl.scenario import build_scenario
@@ -247,3 +248,72 @@ def test_latency_over_takes_only_the_statuses_of_the_window() -> None:
                 (13.0, {"frames": 0}), (20.0, st(700.0, 800.0, 900.0))]  # after the end
     assert latency_over(statuses, 10.0, 13.0) == {"p50_median": 20.0, "p99_max": 60.0, "max": 80.0}
     assert latency_over(statuses, 14.0, 15.0) is None
+
+
+def test_slew_yaw_turns_the_shorter_way_at_most_the_rate() -> None:
+    rate = math.radians(180.0)
+    # 170 deg -> -170 deg is 20 deg through 180, not 340 back through 0: 9 deg in 0.05 s.
+    assert math.degrees(slew_yaw(math.radians(170.0), math.radians(-170.0), 0.05, rate)) == \
+        pytest.approx(179.0, abs=1e-9)
+    assert math.degrees(slew_yaw(math.radians(175.0), math.radians(-170.0), 0.05, rate)) == \
+        pytest.approx(-176.0, abs=1e-9)  # past 180: wrapped into (-180, 180]
+    # Within reach: lands on the target.
+    assert slew_yaw(0.1, 0.2, 1.0, rate) == pytest.approx(0.2, abs=1e-12)
+    # Out of reach the other way: rate x dt.
+    assert slew_yaw(0.0, -2.0, 0.1, rate) == pytest.approx(-math.radians(18.0), abs=1e-12)
+
+
+class _ClockedWire(_Wire):
+    """Keeps what is sent with the simulated time of the frame being drawn."""
+
+    def __init__(self, clock: list[float]) -> None:
+        super().__init__()
+        self.clock = clock
+
+    def send(self, data: bytes, now_s: float) -> None:
+        self.sent.append((self.clock[0], data))
+
+
+def test_frames_passing_over_the_vertical_keep_every_marker(tmp_path: Path) -> None:
+    """At 1 m/s 5 cm beside the vertical over the landmarks' centre, the mean bearing's yaw
+    turns by 150 deg within 4 frames of 30 Hz (5 frames here): an aim that followed it would spin the image by
+    over 1000 deg/s, and the 8 ms exposure's blur would hide every marker in those frames
+    (measured: 4 frames in a row with none). The simulated gimbal slews at most 180 deg/s, so
+    each frame is sharp and, its reported attitude being the one it was drawn with, gives the
+    true bearings."""
+    world = _world()
+    cam_file = tmp_path / "camera.yaml"
+    write_camera_file(world, cam_file, bench_zenoh_port=7001, detect_zenoh_port=7002,
+                      gimbal_port=14999, bearings_key="homing/bearings", rate_hz=30.0)
+    node, estimator, _ = _detect_node(cam_file)
+    clock = [0.0]
+    wire = _ClockedWire(clock)
+    truth = _Truth(None)
+    feed = RenderFeed(world, truth, lambda b: None, GimbalDevice("unused", wire),  # type: ignore[arg-type]
+                      30.0, 0, start=False)
+    t0 = time.time() + 1.0  # after the gimbal's boot: its boot clock stays positive
+    v = np.array([1.0, 0.0, 0.0])
+    landmarks = np.asarray(world.landmarks_m)
+    yaws = []
+    for k in range(-2, 3):
+        clock[0] = now = t0 + k / 30.0
+        p = np.array([0.0, 0.05, -12.0]) + v * (k / 30.0)
+        truth.sample = TruthNow(now, p, v)
+        wire.sent.clear()
+        payload = feed.frame(now)
+        assert payload is not None
+        assert _feed_attitude(estimator, wire) == 1
+        msg = decode_image(payload)
+        out = node.handle(msg.image, msg.stamp_s)
+        assert out is not None
+        frame = decode_bearings(out)
+        assert {d.landmark_id for d in frame.detections} == set(world.landmark_ids), k
+        want = dict(zip(world.landmark_ids, _unit_rows(landmarks - p), strict=True))
+        for d in frame.detections:
+            err_deg = math.degrees(math.acos(min(1.0, float(d.bearing_ned @ want[d.landmark_id]))))
+            assert err_deg < 0.2, (k, d.landmark_id, err_deg)  # as in the still frames above
+        assert feed._yaw is not None
+        yaws.append(feed._yaw[1])
+    steps = np.degrees(np.abs(np.diff(np.unwrap(yaws))))
+    assert steps.max() <= 180.0 / 30.0 + 1e-9  # never faster than the slew limit
+    feed.close()
