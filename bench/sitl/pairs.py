@@ -124,12 +124,14 @@ def ratio(pair: Pair) -> float | None:
 @dataclass(frozen=True)
 class Verdict:
     """The series against the targets: the ratios of the fair pairs where both declared, their
-    mean and median, the ratio of the two mean times over those pairs, and the render flights
+    mean, median and geometric mean, the ratio of the two mean times over those pairs, and the render flights
     declared within :data:`RADIUS_M` out of all render flights flown."""
 
     ratios: list[float]
     mean_ratio: float | None
     median_ratio: float | None
+    geometric_mean_ratio: float | None
+    """exp of the mean log ratio: a pair twice as slow and one twice as fast cancel."""
     ratio_of_means: float | None
     render_within: int
     render_flown: int
@@ -148,6 +150,7 @@ def verdict(pairs: list[Pair]) -> Verdict:
     return Verdict(ratios=ratios,
                    mean_ratio=statistics.fmean(ratios) if ratios else None,
                    median_ratio=statistics.median(ratios) if ratios else None,
+                   geometric_mean_ratio=statistics.geometric_mean(ratios) if ratios else None,
                    ratio_of_means=(statistics.fmean(r_times) / statistics.fmean(t_times)
                                    if t_times and r_times else None),
                    render_within=len(within), render_flown=len(renders),
@@ -183,7 +186,8 @@ def summary_line(v: Verdict) -> str:
            and v.mean_ratio <= TARGET_RATIO)
     return (f"render declared within {RADIUS_M:g} m: {v.render_within} of {v.render_flown}; render / truth "
             f"time to declare over {v.pairs_compared} of {v.pairs} pairs (fair, both declared): mean "
-            f"{_f(v.mean_ratio, 2)}, median {_f(v.median_ratio, 2)}, ratio of mean times "
+            f"{_f(v.mean_ratio, 2)}, median {_f(v.median_ratio, 2)}, geometric mean "
+            f"{_f(v.geometric_mean_ratio, 2)}, ratio of mean times "
             f"{_f(v.ratio_of_means, 2)} (target <= {TARGET_RATIO:g}): {'MET' if met else 'NOT MET'}")
 
 

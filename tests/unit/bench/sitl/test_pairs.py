@@ -67,6 +67,7 @@ def test_the_verdict_averages_the_fair_pairs_and_counts_every_render_flight() ->
     assert v.ratios == pytest.approx([1.2, 1.0, 2.0])
     assert v.mean_ratio == pytest.approx(4.2 / 3)
     assert v.median_ratio == pytest.approx(1.2)
+    assert v.geometric_mean_ratio == pytest.approx((1.2 * 1.0 * 2.0) ** (1.0 / 3.0))
     assert v.ratio_of_means == pytest.approx(62.0 / 45.0)
     assert (v.render_within, v.render_flown, v.pairs_compared, v.pairs) == (4, 5, 3, 5)
     assert summary_line(v).endswith("NOT MET")
@@ -109,6 +110,6 @@ def test_load_pairs_reads_the_series_folder(tmp_path: Path, capsys: pytest.Captu
     assert pairs[1].truth is None and pairs[1].render is not None and ratio(pairs[1]) is None
     assert main(["table", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "over 1 of 2 pairs" in out and "mean 1.10" in out
+    assert "over 1 of 2 pairs" in out and "mean 1.10" in out and "geometric mean 1.10" in out
     assert main(["table", str(tmp_path / "missing")]) == 2
 
