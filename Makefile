@@ -10,6 +10,10 @@ UV := $(UVENV)/bin/uv
 export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
 export UV_PYTHON := $(PY)
 export UV_PYTHON_DOWNLOADS := never
+# Byte-compile every installed module at install time (uv does not by default; pip does). Where
+# PYTHONDONTWRITEBYTECODE is set, as on CI, nothing is ever cached otherwise and every `homing`
+# process compiles pymavlink's dialect again: about 1 s more CPU per process start.
+export UV_COMPILE_BYTECODE := 1
 
 .PHONY: demo test test-busy install install-demo lint typecheck pytest clean mutate lock versions wheel-check
 
