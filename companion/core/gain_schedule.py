@@ -60,6 +60,7 @@ import numpy as np
 
 from companion.core.batchops import dot_last, norm_last
 from companion.core.control import DoubleIntegratorGains
+from companion.core.estimator_one import Vec, as_arrays, estimate_one, sum_numpy, tracked_rows, vec3
 from companion.core.safety import (
     SafetyParams,
     lag_update_batch,
@@ -154,8 +155,55 @@ def scale_from_rho(rho: FloatArray, mask: np.ndarray, reference_range_m: float,
     return out
 
 
+def scale_one(rho: list[float], tracked: list[int], reference_range_m: float,
+              min_scale: float, previous: float) -> float:
+    """:func:`scale_from_rho` of one vehicle on floats: ``rho`` (k, 1/m, NaN: not started),
+    ``tracked`` the mission rows tracked now; the same sum (numpy's order,
+    :func:`companion.core.estimator_one.sum_numpy`) and the same divisions."""
+    have = [0.0] * len(rho)
+    count = 0
+    for n in tracked:
+        r = rho[n]
+        if math.isfinite(r):
+            have[n] = r
+            count += 1
+    if count == 0:
+        return previous
+    ratio = sum_numpy(have) / count * reference_range_m
+    if ratio <= 1.0 + 1e-12:
+        return 1.0
+    scale = 1.0 / ratio
+    return scale if not scale < min_scale else min_scale  # numpy.maximum's (NaN stays NaN)
+
+
+class _Synced:
+    """A state array of :class:`RangeGainSchedule`: the float path's lists become the arrays
+    when it is read or set (``_sync``)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self._attr = "_" + name
+
+    def __get__(self, obj: RangeGainSchedule, owner: type | None = None) -> FloatArray:
+        obj._sync()
+        out: FloatArray = getattr(obj, self._attr)
+        return out
+
+    def __set__(self, obj: RangeGainSchedule, value: FloatArray) -> None:
+        obj._sync()
+        setattr(obj, self._attr, value)
+
+
+OneState = tuple[float, list[float], list[float], list[Vec], list[Vec], float]
+"""The float path's state: last time (s), rho, var, lag_err, lagged (mission order), scale."""
+
+
 class RangeGainSchedule:
     """The range estimates and the gain scale of L vehicles (module docstring).
+
+    One vehicle (shape ()) steps on floats (:meth:`step_tracked`,
+    :func:`companion.core.estimator_one.estimate_one`, bitwise the batched :meth:`step`:
+    tests/unit/core/test_gain_schedule_one.py); its state stays in lists between ticks and
+    becomes the arrays below when one is read.
 
     Parameters
     ----------
@@ -168,7 +216,24 @@ class RangeGainSchedule:
     shape
         The leading shape L: () one vehicle (:meth:`step_tracked`), (N,) the batched engine
         (:meth:`step` on arrays, :meth:`take` when episodes leave).
+
+    Attributes
+    ----------
+    rho, var : FloatArray
+        1 / range estimates (1/m) and their variances, (L, k) (NaN: not started).
+    lag_err, lagged : FloatArray
+        The tracker-lag observers' e (m) and lagged velocities (NED m/s), (L, k, d).
+    last_t_s : FloatArray
+        The last step's time, (L,), s (NaN before the first).
+    scale : FloatArray
+        The last step's s, (L,).
     """
+
+    rho = _Synced()
+    var = _Synced()
+    lag_err = _Synced()
+    lagged = _Synced()
+    last_t_s = _Synced()
 
     def __init__(self, params: GainScheduleParams, landmark_ids: tuple[str, ...], dim: int,
                  shape: tuple[int, ...] = ()) -> None:
@@ -176,16 +241,38 @@ class RangeGainSchedule:
         self.landmark_ids = landmark_ids
         self._index = {lid: n for n, lid in enumerate(landmark_ids)}
         self._filter = params.range_filter()
+        self._one: OneState | None = None
+        self._shape = shape
         k = len(landmark_ids)
         self.dim = dim
         self.rho = np.full((*shape, k), np.nan)
-        """1 / range estimates, (L, k), 1/m (NaN: not started)."""
         self.var = np.full((*shape, k), np.nan)
         self.lag_err = np.zeros((*shape, k, dim))
         self.lagged = np.zeros((*shape, k, dim))
         self.last_t_s = np.full(shape, np.nan)
         self.scale = np.ones(shape)
-        """The last step's s, (L,)."""
+
+    @property
+    def scale(self) -> FloatArray:
+        """The last step's s, (L,) (read without leaving the float path)."""
+        if self._one is not None:
+            return np.asarray(self._one[5])
+        return self._scale
+
+    @scale.setter
+    def scale(self, value: FloatArray) -> None:
+        self._sync()
+        self._scale = value
+
+    def _sync(self) -> None:
+        """The float path's state (if it ran last) as the arrays."""
+        state = self._one
+        if state is not None:
+            self._one = None
+            last, rho, var, err, lagged, scale = state
+            self._last_t_s, self._scale = np.asarray(last), np.asarray(scale)
+            self._rho, self._var, self._lag_err, self._lagged = as_arrays(rho, var, err, lagged,
+                                                                          self.dim)
 
     def take(self, rows: np.ndarray) -> None:
         """Keep the vehicles ``rows`` (shape (N,) only)."""
@@ -226,18 +313,42 @@ class RangeGainSchedule:
         """One vehicle's step (shape ()): the tracker's output in, s out.
 
         Landmarks not in the mission are ignored; without rates (the hold-last ablation)
-        nothing is learnt and s stays where it is.
+        nothing is learnt and s stays where it is. On floats (the class docstring): the
+        batched :meth:`step`'s every state and output, bit for bit.
         """
-        u, rates, sigma, lag, mask = mission_rows(tracked, self._index, self.dim)
-        scale = self.step(tracked.stamp_s, u, rates, sigma, lag, mask,
-                          np.asarray(velocity_m_s, dtype=np.float64))
-        return float(scale)
+        if self._shape != ():
+            u, rates, sigma, lag, mask = mission_rows(tracked, self._index, self.dim)
+            return float(self.step(tracked.stamp_s, u, rates, sigma, lag, mask,
+                                   np.asarray(velocity_m_s, dtype=np.float64)))
+        rows = tracked_rows(tracked, self._index)
+        state = self._one
+        if state is None:
+            state = (float(self._last_t_s), self._rho.tolist(), self._var.tolist(),
+                     [vec3(e) for e in self._lag_err.tolist()],
+                     [vec3(e) for e in self._lagged.tolist()], float(self._scale))
+        last, rho, var, err, lagged, scale = state
+        stamp = float(tracked.stamp_s)
+        f = self._filter
+        estimate_one(rho, var, err, lagged, 0.0 if math.isnan(last) else stamp - last, rows,
+                     vec3(np.asarray(velocity_m_s, dtype=np.float64).tolist()), f.min_range_m,
+                     f.max_range_m, f.initial_range_m, f.velocity_error_m_s,
+                     gate_m_s=self.params.min_parallax_m_s)
+        p = self.params
+        scale = scale_one(rho, [row[0] for row in rows], p.reference_range_m, p.min_scale, scale)
+        self._one = (stamp, rho, var, err, lagged, scale)
+        return scale
 
     def range_m(self) -> float | None:
         """The range the last scale came from, 1 / mean rho over the started landmarks (one
         vehicle), m; None before any estimate."""
-        rho = self.rho[np.isfinite(self.rho)]
-        if rho.size == 0:
-            return None
-        mean = float(rho.mean())
+        if self._one is not None:
+            started = [r for r in self._one[1] if math.isfinite(r)]
+            if not started:
+                return None
+            mean = sum_numpy(started) / len(started)  # numpy.mean's sum and division
+        else:
+            rho = self._rho[np.isfinite(self._rho)]
+            if rho.size == 0:
+                return None
+            mean = float(rho.mean())
         return 1.0 / mean if mean > 0.0 else math.inf

@@ -145,8 +145,9 @@ from companion.core.batchops import (
     running_sum_last,
     sum_rows,
 )
+from companion.core.estimator_one import ZERO, Vec, as_arrays, tracked_rows, vec3
 from companion.core.field import pair_indices
-from companion.core.safety_one import Row, Vec, safety_step_one
+from companion.core.safety_one import safety_step_one
 from companion.core.types import FloatArray, TrackedBearings
 
 Constraint = Literal["cone", "pairwise"]
@@ -729,34 +730,19 @@ class SafetyFilter:
             limit = np.asarray(0.5 * self.fov_rad - p.margin_rad)
             limits = self._limits = (fov, float(np.cos(limit)), float(np.sin(limit)),
                                      float(self.max_accel))
-        index = self._index
-        ul = tracked.bearings_ned.tolist()
-        has_rates = tracked.rates_ned is not None and tracked.rate_sigma is not None
-        rl = tracked.rates_ned.tolist() if tracked.rates_ned is not None and has_rates else None
-        sl = tracked.rate_sigma.tolist() if tracked.rate_sigma is not None and has_rates else None
-        ll = tracked.rate_lag_s.tolist() if tracked.rate_lag_s is not None else None
-        found: dict[int, Row] = {}
-        zero = (0.0, 0.0, 0.0)
-        for r, lid in enumerate(tracked.landmark_ids):
-            n = index.get(lid)
-            if n is None:
-                continue
-            found[n] = (n, _vec3(ul[r]), _vec3(rl[r]) if rl is not None else zero,
-                        sl[r] if sl is not None else math.inf,
-                        ll[r] if ll is not None else math.inf)
-        rows = [found[n] for n in sorted(found)]
+        rows = tracked_rows(tracked, self._index)
         state = self._one
         if state is None:
             state = (float(self._last_t_s), self._rho.tolist(), self._var.tolist(),
-                     [_vec3(e) for e in self._lag_err.tolist()],
-                     [_vec3(e) for e in self._lagged.tolist()])
+                     [vec3(e) for e in self._lag_err.tolist()],
+                     [vec3(e) for e in self._lagged.tolist()])
         last, rho, var, err, lagged = state
         stamp = float(tracked.stamp_s)
         dt = 0.0 if math.isnan(last) else stamp - last
-        nominal = zero if accel_nom is None else _vec3(np.asarray(accel_nom,
-                                                                  dtype=np.float64).tolist())
+        nominal = ZERO if accel_nom is None else vec3(np.asarray(accel_nom,
+                                                                 dtype=np.float64).tolist())
         res = safety_step_one(
-            rho, var, err, lagged, dt, rows, _vec3(np.asarray(velocity_m_s).tolist()), nominal,
+            rho, var, err, lagged, dt, rows, vec3(np.asarray(velocity_m_s).tolist()), nominal,
             accel_nom is not None and p.enabled, limits[1], limits[2], limits[3],
             p.reaction_s, p.gain_per_s, p.recovery_gain_per_s, p.brake_share, p.smoothing_rad,
             p.min_range_m, p.max_range_m, p.initial_range_m, p.velocity_error_m_s)
@@ -779,9 +765,8 @@ class SafetyFilter:
             last, rho, var, err, lagged = state
             d = self.dim
             self._last_t_s = np.asarray(last)
-            self._rho, self._var = np.array(rho), np.array(var)
-            self._lag_err = np.array(err)[:, :d] if err else np.zeros((0, d))
-            self._lagged = np.array(lagged)[:, :d] if lagged else np.zeros((0, d))
+            self._rho, self._var, self._lag_err, self._lagged = as_arrays(rho, var, err, lagged,
+                                                                          d)
 
     @property
     def rho(self) -> FloatArray:
@@ -837,11 +822,6 @@ class SafetyFilter:
     def last_t_s(self, value: FloatArray) -> None:
         self._sync()
         self._last_t_s = value
-
-
-def _vec3(x: list[float]) -> Vec:
-    """A 3-vector of floats (a 2-D one padded with 0, see companion.core.safety_one)."""
-    return (x[0], x[1], x[2]) if len(x) == 3 else (x[0], x[1], 0.0)
 
 
 def mission_rows(tracked: TrackedBearings, index: dict[str, int], dim: int

@@ -10,7 +10,9 @@ same operations in the same order (sums row after row in mission order, the prod
 term grouped as the batched expressions group them; a row not tracked contributes nothing,
 where the batched code adds an exact 0), so the two agree to the last bit or within a few
 units in the last place (tests/unit/core/test_safety_one.py compares them over random
-inputs). The transcendental functions (cos, sin, exp, log) are numpy's, as in the batched
+inputs). The lag observers and range estimates are
+:func:`companion.core.estimator_one.estimate_one` (the gain schedule's float path runs the
+same). The transcendental functions (cos, sin, exp, log) are numpy's, as in the batched
 code; sqrt is correctly rounded in both. The module docstring of
 :mod:`companion.core.safety` is the maths.
 
@@ -26,14 +28,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-Vec = tuple[float, float, float]
+from companion.core.estimator_one import Row, Vec, estimate_one
+
+__all__ = ["OneResult", "Row", "Vec", "safety_step_one"]
 
 _BIG = 1e9
 _TINY = 1e-12
-MAX_STEP_S = 0.2
-MIN_LAG_S = 0.05
-MAX_LAG_S = 2.0
-_ZERO: Vec = (0.0, 0.0, 0.0)
 
 
 @dataclass(slots=True)
@@ -51,11 +51,6 @@ class OneResult:
     worst: int
 
 
-Row = tuple[int, Vec, Vec, float, float]
-"""One tracked landmark's inputs: mission index, bearing, rate (1/s), rate sigma (1/s) and rate
-lag (s) (inf sigma: no rate; inf lag: no rate yet)."""
-
-
 def safety_step_one(
     rho: list[float], var: list[float], err: list[Vec], lagged: list[Vec], dt_s: float,
     rows: list[Row], velocity: Vec, accel_nom: Vec, apply: bool, cos_limit: float,
@@ -70,70 +65,19 @@ def safety_step_one(
     ``dt_s`` the time since the last tick (0 at the first); ``cos_limit``, ``sin_limit`` of
     fov / 2 - margin; the rest as :class:`companion.core.safety.SafetyParams`.
     """
-    dt = min(max(dt_s, 0.0), MAX_STEP_S)
+    estimate_one(rho, var, err, lagged, dt_s, rows, velocity, min_range_m, max_range_m,
+                 initial_range_m, velocity_error_m_s)
     w0, w1, w2 = velocity
-    tracked = {row[0] for row in rows}
-    for n in range(len(rho)):
-        if n not in tracked:
-            err[n] = _ZERO
-            lagged[n] = _ZERO
-    lo = 1.0 / max_range_m
-    hi = 1.0 / min_range_m
-    var_max = (hi - lo) ** 2
-    rho0 = 1.0 / initial_range_m
-    ve = velocity_error_m_s
     ve2 = velocity_error_m_s**2
     # Per tracked row: the compensated bearing and rate, and its 1 / range.
     us: list[Vec] = []
     uds: list[Vec] = []
     rs: list[float] = []
-    for n, (u0, u1, u2), (r0, r1, r2), sigma, lag_s in rows:
-        # lag_update_batch
-        if math.isfinite(lag_s):
-            lag = min(max(lag_s, MIN_LAG_S), MAX_LAG_S)
-            k1 = 2.0 / lag
-            k2 = 2.0 / (lag * lag)
-            e0, e1, e2 = err[n]
-            f0, f1, f2 = lagged[n]
-            f0, f1, f2 = f0 + k2 * e0 * dt, f1 + k2 * e1 * dt, f2 + k2 * e2 * dt
-            e0, e1, e2 = (e0 + (w0 - f0 - k1 * e0) * dt, e1 + (w1 - f1 - k1 * e1) * dt,
-                          e2 + (w2 - f2 - k1 * e2) * dt)
-            err[n] = (e0, e1, e2)
-            lagged[n] = (f0, f1, f2)
-        else:
-            e0 = e1 = e2 = f0 = f1 = f2 = 0.0
-            err[n] = lagged[n] = _ZERO
-        # range_update_batch
+    for n, (u0, u1, u2), (r0, r1, r2), sigma, _ in rows:
+        e0, e1, e2 = err[n]
+        f0, f1, f2 = lagged[n]
         r = rho[n]
         vr = var[n]
-        start = math.isnan(r)
-        closing = u0 * w0 + u1 * w1 + u2 * w2
-        if start:
-            r = rho0
-            vr = rho0 * rho0
-        else:
-            grow = 1.0 + 2.0 * r * closing * dt
-            pred = r + r * r * closing * dt
-            t = r * r * ve
-            s = 0.05 * r
-            q = (t * t + s * s) * dt
-            vr = vr * grow * grow + q
-            r = pred
-        if math.isfinite(sigma):
-            along = u0 * f0 + u1 * f1 + u2 * f2
-            across2 = max(f0 * f0 + f1 * f1 + f2 * f2 - along * along, 0.0)
-            hy = -(f0 * r0 + f1 * r1 + f2 * r2)
-            noise = max(sigma * sigma + r * r * ve2, _TINY)
-            lag_i = max(lag_s, MIN_LAG_S) if math.isfinite(lag_s) else math.inf
-            share = min(1.0, dt / lag_i)
-            info = across2 / noise * share
-            new_var = 1.0 / (1.0 / max(vr, _TINY) + info)
-            r = r + new_var * share * (hy - across2 * r) / noise
-            vr = new_var
-        r = min(max(r, lo), hi)
-        vr = min(vr, var_max)
-        rho[n] = r
-        var[n] = vr
         # compensate_batch
         d0, d1, d2 = w0 - f0, w1 - f1, w2 - f2
         ud = u0 * d0 + u1 * d1 + u2 * d2
