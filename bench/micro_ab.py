@@ -1,12 +1,13 @@
 """Benchmark: two source trees' ``Companion.step`` by part, alternately (A, B, B, A, ...).
 
 Run: ``.venv/bin/python bench/micro_ab.py BEFORE_TREE AFTER_TREE [--rounds N] [--ks 4 16]
-[--out NAME]``. A tree is a checkout of this repository (``git archive COMMIT | tar -x -C
-DIR``). Each round runs this checkout's ``bench/step_parts.py --json`` once per tree, in a fresh
-process whose ``PYTHONPATH`` puts the tree's ``companion`` first, the order swapped every round
-(so neither tree always runs first while the machine's speed drifts). Figures: thread CPU time
-per tick (bench/step_parts.py). Prints each round and the medians over the rounds per tree, with
-in how many rounds the second tree was the lower; saves ``bench/results/NAME.json``.
+[--gain-schedule] [--moving] [--out NAME]`` (the two flags are passed to bench/step_parts.py).
+A tree is a checkout of this repository (``git archive COMMIT | tar -x -C DIR``). Each round
+runs this checkout's ``bench/step_parts.py --json`` once per tree, in a fresh process whose
+``PYTHONPATH`` puts the tree's ``companion`` first, the order swapped every round (so neither
+tree always runs first while the machine's speed drifts). Figures: thread CPU time per tick
+(bench/step_parts.py). Prints each round and the medians over the rounds per tree, with in
+how many rounds the second tree was the lower; saves ``bench/results/NAME.json``.
 Nothing is asserted.
 """
 
@@ -24,16 +25,16 @@ from typing import Any
 
 BENCH = Path(__file__).resolve().parent
 RESULTS = BENCH / "results"
-SHOWN = ("step", "ingest per frame", "safety filter", "law.step", "tracker.estimate",
-         "arrival monitor", "supervisor", "_watch (stderr, landmark ids)", "_status", "_act (send)",
-         "_watch_clock", "step's own code")
+SHOWN = ("step", "ingest per frame", "gain schedule", "safety filter", "law.step",
+         "tracker.estimate", "arrival monitor", "supervisor", "_watch (stderr, landmark ids)",
+         "_status", "_act (send)", "_watch_clock", "step's own code")
 
 
-def one(tree: Path, ks: list[int], blocks: int) -> dict[str, dict[str, float]]:
+def one(tree: Path, ks: list[int], blocks: int, flags: list[str]) -> dict[str, dict[str, float]]:
     env = {**os.environ, "PYTHONPATH": f"{tree}{os.pathsep}{BENCH}"}
     out = subprocess.run([sys.executable, str(BENCH / "step_parts.py"), "--json", "--blocks",
-                          str(blocks), "--ks", *map(str, ks)], cwd=tree, env=env, check=True,
-                         capture_output=True, text=True).stdout
+                          str(blocks), "--ks", *map(str, ks), *flags], cwd=tree, env=env,
+                         check=True, capture_output=True, text=True).stdout
     got: dict[str, dict[str, float]] = json.loads(out.strip().splitlines()[-1])
     return got
 
@@ -46,14 +47,17 @@ def main() -> int:
     ap.add_argument("--blocks", type=int, default=20)
     ap.add_argument("--ks", type=int, nargs="+", default=[4, 16])
     ap.add_argument("--out", default="micro_ab")
+    ap.add_argument("--gain-schedule", action="store_true")
+    ap.add_argument("--moving", action="store_true")
     args = ap.parse_args()
+    flags = ["--gain-schedule"] * args.gain_schedule + ["--moving"] * args.moving
     trees = {"before": args.before.resolve(), "after": args.after.resolve()}
     rows: list[dict[str, Any]] = []
     started = time.time()
     for r in range(args.rounds):
         for name in (("before", "after") if r % 2 == 0 else ("after", "before")):
             load = os.getloadavg()[0]
-            got = one(trees[name], args.ks, args.blocks)
+            got = one(trees[name], args.ks, args.blocks, flags)
             rows.append({"round": r + 1, "name": name, "load1": round(load, 2), "figures": got})
             print(f"round {r + 1} {name:>6} load {load:5.2f}: " + "; ".join(
                 f"k {k} step {v['step']:.1f} us (ingest {v['ingest per frame']:.1f})"

@@ -1,11 +1,13 @@
 """Benchmark: ``Companion.step`` by part, in thread CPU time (issue 22's per-tick budget).
 
 Run: ``.venv/bin/python bench/step_parts.py [--ks 4 16] [--blocks 20] [--json]
-[--gain-schedule]``. The companion
+[--gain-schedule] [--moving]``. The companion
 and its fake I/O are bench/latency_micro.py's (the process benchmark's mission and geometry: k
 landmarks, the vehicle 1.5 m beside and 1 m above home, 0.2 deg of noise, the safety filter on,
 the gimbal off; 50 Hz ticks, a frame folded in before 3 ticks of 5; ``--gain-schedule``: with
-``control.gain_schedule: range``, its step a part of its own). Each part the step calls
+``control.gain_schedule: range``, its step a part of its own; ``--moving``: the link reports
+:data:`MOVING_M_S` instead of latency_micro's 0.02 m/s, above the schedule's parallax gate, so
+its estimates learn every tick instead of holding). Each part the step calls
 (the tracker's estimate, the law, the safety filter, the arrival monitor, the supervisor, the
 send, the gimbal, the stderr watch, the status, the clock watch) is wrapped to add up its
 ``time.thread_time_ns``; the step's own code is the step's total less its parts (a wrapper costs
@@ -44,7 +46,12 @@ PARTS = (("tracker", "estimate", "tracker.estimate"), ("law", "step", "law.step"
          ("schedule", "step_tracked", "gain schedule"))
 
 
-def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False) -> dict[str, Any]:
+MOVING_M_S = (1.0, 0.5, -0.2)
+"""The reported velocity with ``--moving``, NED m/s."""
+
+
+def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False,
+          moving: bool = False) -> dict[str, Any]:
     """The step's CPU time by part at k landmarks, us per tick (and ingest per frame)."""
     with tempfile.TemporaryDirectory(prefix="homing-parts-") as tmp:
         path = Path(tmp) / f"parts_k{k}.yaml"
@@ -55,7 +62,10 @@ def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False) -> dict
             path.write_text(yaml.safe_dump(raw, sort_keys=False))
         mission, ids, bearings = load_mission(path), scene["ids"], scene["bearings"]
     clock = _Clock()
-    app = Companion(mission, _Link(), _Bus(), mono=clock, wall=clock)
+    link = _Link()
+    if moving:
+        link.velocity_ned = np.array(MOVING_M_S)
+    app = Companion(mission, link, _Bus(), mono=clock, wall=clock)
     rng = np.random.default_rng(3)
     acc: dict[str, int] = {}
     tt = time.thread_time_ns
@@ -120,8 +130,11 @@ def main() -> int:
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
     ap.add_argument("--gain-schedule", action="store_true",
                     help="the mission with control.gain_schedule: range")
+    ap.add_argument("--moving", action="store_true",
+                    help="the link reports MOVING_M_S (the schedule learns every tick)")
     args = ap.parse_args()
-    got = {str(k): parts(k, args.blocks, schedule=args.gain_schedule) for k in args.ks}
+    got = {str(k): parts(k, args.blocks, schedule=args.gain_schedule, moving=args.moving)
+           for k in args.ks}
     if args.json:
         print(json.dumps(got))
         return 0
