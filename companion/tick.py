@@ -9,7 +9,6 @@ setpoint, the gimbal command, the stderr lines, the status on Zenoh and the flig
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import functools
 import logging
 import math
@@ -17,7 +16,6 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
@@ -427,13 +425,11 @@ class CompanionTick:
         return header_record(self.mission, self.wall())
 
 
-_STEP_FIELDS = tuple(f.name for f in dataclasses.fields(HomingStep) if f.init)
-
-
 def _with_accel(hs: HomingStep, accel: FloatArray) -> HomingStep:
-    """``dataclasses.replace(hs, accel_ned_m_s2=accel)`` without its per-call introspection."""
-    values: list[Any] = [accel if n == "accel_ned_m_s2" else getattr(hs, n) for n in _STEP_FIELDS]
-    return HomingStep(*values)
+    """``dataclasses.replace(hs, accel_ned_m_s2=accel)`` without its per-call introspection
+    (every field by position; tests/unit/test_tick_with_accel.py checks it names them all)."""
+    return HomingStep(hs.field, accel, hs.gimbal_axis_ned, hs.visible_ids, hs.all_visible,
+                      hs.arrival_condition, hs.fov_margin_deg, hs.integral_accel_m_s2)
 
 
 def endpoints_text(mode: str, connect: list[str], listen: list[str]) -> str:

@@ -43,25 +43,45 @@ def vec3(x: list[float]) -> Vec:
     return (x[0], x[1], x[2]) if len(x) == 3 else (x[0], x[1], 0.0)
 
 
+_LAST: list[tuple[TrackedBearings | None, dict[str, int], list[Row]]] = [(None, {}, [])]
+"""(One entry:) the last :func:`tracked_rows` call's tracker output, index and rows: the safety filter and
+the gain schedule lay out the same tracker output in the same tick."""
+
+
 def tracked_rows(tracked: TrackedBearings, index: dict[str, int]) -> list[Row]:
     """The tracker's output as :data:`Row` s in mission order (``index``: id -> mission row),
     as :func:`companion.core.safety.mission_rows` lays it out: landmarks not in the mission
     ignored; without rates (the hold-last ablation) rate 0 and an infinite sigma; without lags
-    an infinite lag."""
+    an infinite lag; an id given twice, its last row.
+
+    The list is shared (read it, do not change it): the last call's is returned again for
+    the same ``tracked`` object (a frozen dataclass whose arrays nobody writes) and an equal
+    ``index``, the second layout of a tick."""
+    last = _LAST[0]
+    if last[0] is tracked and last[1] == index:
+        return last[2]
     ul = tracked.bearings_ned.tolist()
     has_rates = tracked.rates_ned is not None and tracked.rate_sigma is not None
     rl = tracked.rates_ned.tolist() if tracked.rates_ned is not None and has_rates else None
     sl = tracked.rate_sigma.tolist() if tracked.rate_sigma is not None and has_rates else None
     ll = tracked.rate_lag_s.tolist() if tracked.rate_lag_s is not None else None
-    found: dict[int, Row] = {}
+    rows: list[Row] = []
+    ascending = True
+    before = -1
     for r, lid in enumerate(tracked.landmark_ids):
         n = index.get(lid)
         if n is None:
             continue
-        found[n] = (n, vec3(ul[r]), vec3(rl[r]) if rl is not None else ZERO,
-                    sl[r] if sl is not None else math.inf,
-                    ll[r] if ll is not None else math.inf)
-    return [found[n] for n in sorted(found)]
+        ascending = ascending and n > before
+        before = n
+        rows.append((n, vec3(ul[r]), vec3(rl[r]) if rl is not None else ZERO,
+                     sl[r] if sl is not None else math.inf,
+                     ll[r] if ll is not None else math.inf))
+    if not ascending:  # mission order; an id given twice keeps its last row
+        found = {row[0]: row for row in rows}
+        rows = [found[n] for n in sorted(found)]
+    _LAST[0] = (tracked, index, rows)
+    return rows
 
 
 def estimate_one(rho: list[float], var: list[float], err: list[Vec], lagged: list[Vec],

@@ -373,8 +373,12 @@ class StackedBearingTracker(TrackerParams):
 
         The filters are not changed. Rows follow the mission's landmark order.
         """
-        usable = self._usable(control_time_s)
-        rows = np.flatnonzero(usable)
+        # stacked_usable on floats (the same subtraction and comparison per track).
+        tr = self._tracks
+        hold = self.usable_hold_s
+        rows = [i for i, (a, c, seen) in enumerate(zip(tr.active.tolist(), tr.confirmed.tolist(),
+                                                         tr.last_seen.tolist(), strict=True))
+                if a and c and control_time_s - seen <= hold]
         ids = tuple(self.landmark_ids[i] for i in rows)
         if not ids:  # empty rows, as BearingTracker's: this engine does estimate rates
             return TrackedBearings(stamp_s=control_time_s, landmark_ids=(),
@@ -383,11 +387,10 @@ class StackedBearingTracker(TrackerParams):
                                    rate_lag_s=np.zeros(0))
         # One tracker's few rows: stacked_estimate and stacked_rates on floats, row by row
         # (tracker.predict_floats: the same operations, without numpy's per-call overhead).
-        tr = self._tracks
         ul, wl, stamps = tr.u.tolist(), tr.w.tolist(), tr.stamp.tolist()
         al, bl, cl = tr.a.tolist(), tr.b.tolist(), tr.c.tolist()
         out = [predict_floats(ul[i], wl[i], (al[i], 0), (bl[i], 0), (cl[i], 0),
-                              control_time_s - stamps[i], self.rate_psd) for i in rows.tolist()]
+                              control_time_s - stamps[i], self.rate_psd) for i in rows]
         return TrackedBearings(stamp_s=control_time_s, landmark_ids=ids,
                                bearings_ned=np.array([o[0] for o in out]),
                                rates_ned=np.array([o[1] for o in out]),
