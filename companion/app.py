@@ -45,11 +45,11 @@ from companion.logs.sink import open_log
 from companion.protocol.mavlink_events import Intent, intent_mode
 from companion.tick import (
     SEND_ERROR_REPORT_S,
-    STATUS_PERIOD_S,
     VELOCITY_STALE_S,
     CompanionTick,
     endpoints_text,
 )
+from companion.tick_report import STATUS_PERIOD_S
 
 __all__ = ["HANDOVER_CONFIRM_S", "HANDOVER_RETRY_S", "SEND_ERROR_REPORT_S", "STATUS_PERIOD_S",
            "VELOCITY_STALE_S", "AutopilotStatusLike", "BearingsIn", "Companion", "LinkLike",

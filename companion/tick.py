@@ -20,7 +20,6 @@ from collections.abc import Callable
 import numpy as np
 
 from companion.app_ports import BearingsIn, LinkLike
-from companion.app_records import header_record, safety_status, tick_record
 from companion.config import (
     Mission,
     correction_params,
@@ -33,7 +32,6 @@ from companion.core.arrival import ArrivalMonitor
 from companion.core.control import VelocityReference
 from companion.core.gain_schedule import RangeGainSchedule
 from companion.core.homing import HomingLaw, HomingStep
-from companion.core.quantile import percentile_linear
 from companion.core.safety import SafetyFilter, SafetyStep
 from companion.core.stamps import StampCheck, Verdict
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
@@ -42,21 +40,21 @@ from companion.core.types import BearingFrame, FloatArray, TrackedBearings
 from companion.core.velocity_correction import TrackedCorrection
 from companion.flywatch import LandmarkWatch, Narrator, Situation
 from companion.logs.sink import LogSink, NullSink
-from companion.protocol.bearing_codec import StatusMessage
 from companion.protocol.mavlink_events import intent_mode
+from companion.tick_report import TickReports
 
 log = logging.getLogger("homing.fly")
 
 VELOCITY_STALE_S = 0.5
-STATUS_PERIOD_S = 0.2
 
 SEND_ERROR_REPORT_S = 5.0
 """A failing send is logged and told to the pilot (STATUSTEXT) at most this often."""
 
 
-class CompanionTick:
+class CompanionTick(TickReports):
     """The companion's state and its control step around injected I/O; the parameters are
-    :class:`companion.app.Companion`'s, which adds the loop that runs the steps."""
+    :class:`companion.app.Companion`'s, which adds the loop that runs the steps. What a tick
+    reports (the status, the flight-log records) is :class:`companion.tick_report.TickReports`."""
 
     def __init__(self, mission: Mission, link: LinkLike, bus: BearingsIn, *,
                  mono: Callable[[], float] = time.monotonic,
@@ -356,73 +354,6 @@ class CompanionTick:
         if line is not None:
             log.info("%s", line)
 
-    def jitter_ms(self) -> float:
-        """p99 lateness of the periodic ticks over the last 500, ms."""
-        # numpy.percentile's value, without its 40 us per call (companion.core.quantile).
-        return percentile_linear(self._lateness_ms, 99.0) if self._lateness_ms else 0.0
-
-    def _status(self, now: float, unix: float, hs: HomingStep, d: Decision) -> None:
-        if now < self._next_status_s and not d.changed:
-            return
-        self._next_status_s = now + STATUS_PERIOD_S
-        fv = hs.field
-        self.bus.publish_status(StatusMessage(
-            stamp_s=unix, state=d.state.value, visible=hs.visible_ids,
-            angle_to_home_deg=math.degrees(fv.angle_to_home_rad) if fv else None,
-            delta_min=fv.delta_min if fv else None,
-            accel_cmd_ned_m_s2=(float(self.last_accel[0]), float(self.last_accel[1]),
-                                float(self.last_accel[2])),
-            fov_margin_deg=hs.fov_margin_deg,
-            extra={"loop_jitter_ms": round(self.jitter_ms(), 3), "overruns": self._overruns,
-                   "setpoints_sent": self.link.setpoints_sent,
-                   "bearing_msgs_rejected": self.bus.bearings_rejected,
-                   "mavlink_rejected": self.link.frames_rejected,
-                   "mavlink_bytes_discarded": self.link.bytes_discarded,
-                   "gated_out": self.tracker.gated_out, "declared": self.declared,
-                   "arrivals": self.arrivals,
-                   "send_errors": self.send_errors, "frames_stale": self.stamps.stale,
-                   "frames_future": self.stamps.future, "clock_steps": self.stamps.steps,
-                   "landmarks": self.landmark_watch.status(), **self._safety_status(),
-                   **self._schedule_status()}))
-
-    def _schedule_status(self) -> dict[str, object]:
-        """The gain schedule's scale and range estimate for the status (empty when it is off)."""
-        if self.schedule is None:
-            return self._correction_status()
-        r = self.schedule.range_m()
-        return {**self._correction_status(),
-                "gain_scale": round(float(self.schedule.scale), 4),
-                "range_estimate_m": round(r, 2) if r is not None and math.isfinite(r) else None}
-
-    def _correction_status(self) -> dict[str, object]:
-        """|n_hat| of the velocity correction (empty when it is off), m/s."""
-        if self.correction is None:
-            return {}
-        return {"velocity_correction_m_s":
-                round(self.correction.correction.correction_m_s(), 4)}
-
-    def _safety_status(self) -> dict[str, object]:
-        """The safety filter's last step for the status and the log (empty when it is off):
-        whether it changed the command, by how much, the barrier and the worst margin."""
-        return safety_status(self.last_safety if self.safety is not None else None,
-                             self.safety_ticks)
-
-    def _log_tick(self, unix: float, hs: HomingStep, d: Decision, velocity: FloatArray,
-                  new_frame: bool, took_ms: float) -> None:
-        frame, self._log_frame = (self._log_frame, None) if new_frame else (None, None)
-        gimbal, self._log_gimbal = self._log_gimbal, None
-        tracked, nominal = self._log_law
-        self.log.tick(tick_record(
-            unix, hs, d, velocity, new_frame, took_ms, last_accel=self.last_accel,
-            safety={**self._safety_status(), **self._schedule_status()}, frame=frame,
-            tracked=tracked, nominal=nominal,
-            axis=self._log_axis,
-            velocity_setpoint=self.vref.velocity_m_s if self._velocity_mode else None,
-            gimbal=gimbal,
-            window=self.monitor._t))  # the arrival test's held window (its sample times)
-
-    def _log_header(self) -> dict[str, object]:
-        return header_record(self.mission, self.wall())
 
 
 def _with_accel(hs: HomingStep, accel: FloatArray) -> HomingStep:
