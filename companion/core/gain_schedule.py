@@ -47,7 +47,9 @@ and reads as a longer range (measured there: 15 m on the approach, 30-70 m after
 about home), which moves s toward 1, the gains as written, never past them.
 
 Everything broadcasts over a leading shape L of vehicles, as the safety filter does:
-``homing fly`` and the scalar lockstep engine run one (shape ()), the batched engine N.
+``homing fly`` and the scalar lockstep engine run one (shape ()), the batched engine N. One
+vehicle steps on plain floats (:func:`companion.core.estimator_one.estimate_one`, the safety
+filter's float path's estimator too, and :func:`scale_one`), bitwise the batched functions.
 """
 
 from __future__ import annotations
