@@ -12,10 +12,13 @@ Frames -> tracker -> field -> control -> supervisor -> setpoints::
                                                   --> gimbal pitch-yaw, STATUSTEXT
                                                   --> status on Zenoh, flight log
 
-The loop waits for a new camera frame with a timeout of one control period:
-a frame is folded into the tracker and a control step runs at once, so the
-setpoint it causes leaves within a millisecond or two of its arrival; with no
-frame, a step runs at ``control.rate_hz`` with the tracker predicting. Every
+The loop waits for a new camera frame with the time to the next deadline as the
+timeout: a frame is folded into the tracker and a control step runs at once, so
+the setpoint it causes leaves within a millisecond or two of its arrival; with no
+frame, a step runs at ``control.rate_hz`` with the tracker predicting. The
+deadlines lie on a grid of the control period (companion.core.tick_grid): a late
+step does not push the later ones back, a frame step starts the grid again from
+its start, and periods missed whole are skipped, not run in a burst. Every
 step polls the MAVLink link first (heartbeat at 1 Hz from this loop, so a
 stuck loop also stops the heartbeat). The homing law reads bearings and the
 reported velocity only, never a position; so does the safety filter
@@ -41,6 +44,7 @@ from pathlib import Path
 from companion.app_ports import AutopilotStatusLike, BearingsIn, LinkLike, Received
 from companion.config import Mission
 from companion.core.supervisor import Action, Decision, State
+from companion.core.tick_grid import TickGrid
 from companion.logs.sink import open_log
 from companion.protocol.mavlink_events import Intent, intent_mode
 from companion.tick import (
@@ -122,24 +126,25 @@ class Companion(CompanionTick):
         """The loop, until DONE (exit 0), ABORT (exit 1); a signal ends it through STOPPING."""
         self.log.header(self._log_header())
         self.log.event("start", t=self.wall(), mission=self.mission.source)
-        next_tick = self.mono()
+        grid = TickGrid(self.period_s, self.mono())
         d: Decision | None = None
         try:
             while True:
-                got = self.bus.wait_bearings(self._seq, max(0.0, next_tick - self.mono()))
+                got = self.bus.wait_bearings(self._seq, grid.timeout_s(self.mono()))
+                woke = self.mono()
                 used = False
                 if got is not None:
                     self._seq = got.seq
                     used = self.ingest(got.value)
                 else:
-                    self._lateness_ms.append(max(0.0, (self.mono() - next_tick) * 1000.0))
+                    self._lateness_ms.append(max(0.0, (woke - grid.deadline_s) * 1000.0))
                 d = self.step(new_frame=used)
-                next_tick = self.mono() + self.period_s
+                grid.stepped(woke, self.mono())
                 if d.finished:
                     confirmed = self.confirm_handover(d.handover) if d.handover else False
                     if self.repeat and d.state is State.DONE and not self.stop_requested.is_set():
                         self._rearm(confirmed)
-                        next_tick = self.mono()
+                        grid.restart(self.mono())
                         continue
                     return 0 if d.state is State.DONE else 1
         finally:
