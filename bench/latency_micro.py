@@ -110,6 +110,7 @@ class _Link:
 
 class _Bus:
     bearings_rejected = 0
+    bearings_oversized = 0
 
     def wait_bearings(self, after_seq: int, timeout_s: float) -> None:
         return None

@@ -10,9 +10,10 @@ Each case is bench/latency.py's CPU case (its peers from bench/latency_peers.py:
 ArduPilot-like autopilot on loopback UDP, HEARTBEAT 1 Hz and LOCAL_POSITION_NED 25 Hz, every
 SET_POSITION_TARGET_LOCAL_NED stamped by the kernel on arrival, SO_TIMESTAMPNS; the camera
 publishing k landmarks' frames at 30 Hz on Zenoh; ``control.rate_hz`` 50) with ``--busy B``
-extra processes of this interpreter spinning (``while True: pass``, nice 0) for the case's
-whole life, started before the companion and ended (SIGTERM, by pid) after it: the machine's
-load made on purpose, the same for every tree. The trees run alternately, the order rotated
+extra processes of this interpreter spinning (``while True: pass``, nice 0), started once the
+companion is HOMING (so its start-up is not slowed past the bench's timeout), a second before
+the warm-up, and ended (SIGTERM, by pid) after the window: the machine's load made on
+purpose, the same for every tree. The trees run alternately, the order rotated
 every round, so every tree sees the same load.
 
 Per case: setpoints a second over the window, frames published a second, the intervals
@@ -50,6 +51,7 @@ from companion.io.zenoh_bus import ZenohBus
 RESULTS = Path(__file__).resolve().parent / "results"
 CONTROL_HZ = 50.0
 CAMERA_HZ = 30.0
+HOMING_TIMEOUT_S = 60.0
 SPIN = "while True:\n    pass\n"
 
 
@@ -112,8 +114,8 @@ def log_figures(path: Path, t0: float, t1: float) -> dict[str, Any]:
 def case(tree: Path, k: int, seconds: float, warmup_s: float, busy: int, workdir: Path,
          flight_log: bool) -> dict[str, Any]:
     """One ``homing fly`` of ``tree`` with its peers and ``busy`` spinning processes."""
-    row: dict[str, Any] = {"tree": str(tree), "k": k, "busy": busy, "load_start": loadavg()}
-    spinners = start_busy(busy)
+    row: dict[str, Any] = {"tree": str(tree), "k": k, "busy": busy}
+    spinners: list[subprocess.Popen[bytes]] = []
     udp_port, tcp_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     mission = workdir / f"rate_k{k}.yaml"
     scene = write_mission(mission, k, CONTROL_HZ, udp_port, tcp_port)
@@ -140,14 +142,19 @@ def case(tree: Path, k: int, seconds: float, warmup_s: float, busy: int, workdir
 
         poller = threading.Thread(target=poll, daemon=True)
         poller.start()
-        camera.run_until(time.perf_counter() + latency.HOMING_TIMEOUT_S, keep=False,
+        camera.run_until(time.perf_counter() + HOMING_TIMEOUT_S, keep=False,
                          until=status.homing)
         row["reached_homing"] = status.homing.is_set()
         if row["reached_homing"] and proc.poll() is None and not ABORT.is_set():
+            spinners = start_busy(busy)
+            camera.run_until(time.perf_counter() + 1.0, keep=False)
+            row["load_start"] = loadavg()
             camera.run_until(time.perf_counter() + warmup_s, keep=False)
             w0 = time.time()
             camera.run_until(time.perf_counter() + seconds, keep=True)
             w1 = time.time()
+            row["load_end"] = loadavg()
+            stop_busy(spinners)
             time.sleep(0.3)
             stop_poll.set()
             poller.join(1.0)
@@ -178,7 +185,6 @@ def case(tree: Path, k: int, seconds: float, warmup_s: float, busy: int, workdir
         if autopilot is not None:
             autopilot.close()
         stop_busy(spinners)
-    row["load_end"] = loadavg()
     row["stderr_tail"] = " | ".join(err_path.read_text(errors="replace").strip().splitlines()[-3:])
     return row
 

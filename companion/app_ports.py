@@ -26,6 +26,9 @@ class BearingsIn(Protocol):
     @property
     def bearings_rejected(self) -> int: ...
 
+    @property
+    def bearings_oversized(self) -> int: ...
+
     def publish_status(self, status: StatusMessage) -> None: ...
 
 

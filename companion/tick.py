@@ -378,6 +378,7 @@ class CompanionTick:
             extra={"loop_jitter_ms": round(self.jitter_ms(), 3), "overruns": self._overruns,
                    "setpoints_sent": self.link.setpoints_sent,
                    "bearing_msgs_rejected": self.bus.bearings_rejected,
+                   "bearing_msgs_oversized": self.bus.bearings_oversized,
                    "mavlink_rejected": self.link.frames_rejected,
                    "mavlink_bytes_discarded": self.link.bytes_discarded,
                    "gated_out": self.tracker.gated_out, "declared": self.declared,

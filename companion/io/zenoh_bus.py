@@ -26,10 +26,14 @@ loopback TCP costs nothing that matters, and the companion's memory stays flat.
 
 A bus that subscribes to bearings also caps what Zenoh reassembles for it
 (``transport/link/rx/max_message_size``, :data:`BEARINGS_RX_LIMIT_BYTES`, twice the
-codec's 64 KiB limit): a message up to the cap reaches the codec (over 64 KiB it is
-counted in ``bearing_msgs_rejected`` and logged); a bigger one is dropped by Zenoh
-once its reassembly buffer passes the cap (so the buffer stays bounded), silently
-(Zenoh logs it at trace level only) and uncounted, and the link stays up.
+codec's 64 KiB limit): a message up to the cap reaches the bus; over 64 KiB it is refused
+by its length before decoding, counted in ``bearing_msgs_rejected`` and in
+``bearing_msgs_oversized``, and logged with its size. A bigger one is dropped inside
+Zenoh's transport once its reassembly buffer passes the cap (so the buffer stays
+bounded; zenoh-transport's defragmentation, "Defragmentation buffer full", logged at
+trace level only) and the link stays up; zenoh-python (1.10) reports that drop to
+nothing the application can read (no counter, no callback, no event), so the companion
+cannot count it.
 
 Receiving: a subscriber on a Zenoh ``RingChannel`` of capacity 1, so Zenoh's
 network thread never blocks and keeps only the newest sample (older ones are
@@ -142,6 +146,9 @@ class LatestSubscriber(Generic[T]):
         Receive-time clock, s.
     log_interval_s
         At most one rejection warning per this many seconds.
+    max_bytes
+        Payloads longer than this are refused by their length, never decoded, and counted
+        in :attr:`rejected` and :attr:`oversized`; None: the decoder alone judges.
     """
 
     def __init__(
@@ -151,15 +158,18 @@ class LatestSubscriber(Generic[T]):
         decode: Callable[[bytes], T],
         clock: Callable[[], float] = time.time,
         log_interval_s: float = 5.0,
+        max_bytes: int | None = None,
     ) -> None:
         self.key = key
         self._decode = decode
         self._clock = clock
         self._log_interval_s = log_interval_s
+        self._max_bytes = max_bytes
         self._cond = threading.Condition()
         self._latest: Received[T] | None = None
         self._received = 0
         self._rejected = 0
+        self._oversized = 0
         self._rejected_logged = 0
         self._last_log_s = -float("inf")
         self._sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(RING_CAPACITY))
@@ -176,6 +186,10 @@ class LatestSubscriber(Generic[T]):
             except zenoh.ZError:
                 break  # channel closed: the subscriber was undeclared
             payload = sample.payload.to_bytes()
+            if self._max_bytes is not None and len(payload) > self._max_bytes:
+                self._reject(f"oversized: {len(payload)} bytes, over the limit of "
+                             f"{self._max_bytes}", oversized=True)
+                continue
             try:
                 value = self._decode(payload)
             except RemoteProtocolError as exc:
@@ -189,15 +203,16 @@ class LatestSubscriber(Generic[T]):
         with self._cond:
             self._cond.notify_all()  # wake waiters: no more values will come
 
-    def _reject(self, reason: str) -> None:
+    def _reject(self, reason: str, oversized: bool = False) -> None:
         with self._cond:
             self._rejected += 1
-            total = self._rejected
+            self._oversized += oversized
+            total, big = self._rejected, self._oversized
         now = time.monotonic()
         if now - self._last_log_s >= self._log_interval_s:
             log.warning(
-                "dropped %d malformed payload(s) on %s (total %d); last: %s",
-                total - self._rejected_logged, self.key, total, reason[:200],
+                "dropped %d malformed payload(s) on %s (total %d, %d of them oversized); "
+                "last: %s", total - self._rejected_logged, self.key, total, big, reason[:200],
             )
             self._last_log_s = now
             self._rejected_logged = total
@@ -210,9 +225,16 @@ class LatestSubscriber(Generic[T]):
 
     @property
     def rejected(self) -> int:
-        """Payloads the codec rejected so far."""
+        """Payloads refused so far (by the decoder, or by their length)."""
         with self._cond:
             return self._rejected
+
+    @property
+    def oversized(self) -> int:
+        """Payloads refused so far for their length (over ``max_bytes``; in :attr:`rejected`
+        too)."""
+        with self._cond:
+            return self._oversized
 
     def latest(self) -> Received[T] | None:
         """The newest decoded value, or None if none yet; never blocks."""
@@ -302,15 +324,19 @@ class ZenohBus:
         atexit.register(self.close)
         if subscribe_bearings:
             try:
-                self.bearings = self.subscribe(config.bearings_key, decode_bearings)
+                self.bearings = self.subscribe(config.bearings_key, decode_bearings,
+                                               MAX_PAYLOAD_BYTES)
             except zenoh.ZError as exc:
                 self.close()
                 raise ConfigError(f"zenoh.bearings_key: {config.bearings_key!r}: "
                                   f"{zenoh_error_text(exc)}") from None
 
-    def subscribe(self, key: str, decode: Callable[[bytes], T]) -> LatestSubscriber[T]:
-        """A newest-wins subscriber on ``key`` decoded by ``decode``; closed with the bus."""
-        sub = LatestSubscriber(self._session, key, decode, self._clock, self._log_interval_s)
+    def subscribe(self, key: str, decode: Callable[[bytes], T],
+                  max_bytes: int | None = None) -> LatestSubscriber[T]:
+        """A newest-wins subscriber on ``key`` decoded by ``decode`` (payloads over
+        ``max_bytes`` refused by their length); closed with the bus."""
+        sub = LatestSubscriber(self._session, key, decode, self._clock, self._log_interval_s,
+                               max_bytes)
         with self._lock:
             self._subscribers.append(sub)
         return sub
@@ -332,6 +358,13 @@ class ZenohBus:
     def bearings_rejected(self) -> int:
         """Bearings payloads dropped as malformed (metrics ``bearing_msgs_rejected``)."""
         return self._bearings().rejected
+
+    @property
+    def bearings_oversized(self) -> int:
+        """Of those, the payloads over the codec's 64 KiB that reached the bus (status
+        ``bearing_msgs_oversized``; bigger than :data:`BEARINGS_RX_LIMIT_BYTES`, Zenoh drops
+        them before the bus, uncounted: module docstring)."""
+        return self._bearings().oversized
 
     def put(self, key: str, payload: bytes) -> None:
         """Publish ``payload`` on ``key`` (express, congestion drop: never blocks long)."""

@@ -19,11 +19,15 @@ import numpy as np
 import pytest
 import zenoh
 
+from companion.app import Companion
 from companion.config import ZenohConfig
 from companion.core.types import BearingFrame, Detection
 from companion.io.zenoh_bus import BEARINGS_RX_LIMIT_BYTES, ZenohBus
 from companion.protocol.bearing_codec import MAX_DETECTIONS, MAX_PAYLOAD_BYTES, encode_bearings
-from tests.conftest import free_port
+from companion.tick import STATUS_PERIOD_S
+from sim.lockstep.world import load_world
+from tests.conftest import CONFIGS, free_port
+from tests.unit.test_app import Clock, FakeLink
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -54,16 +58,22 @@ def frame(n: int, stamp: float) -> BearingFrame:
                                      for i, r in enumerate(rows)))
 
 
+def peer_config(bus: ZenohBus) -> zenoh.Config:
+    """Zenoh's default config (shared memory on), connected to ``bus``'s listener only."""
+    zc = zenoh.Config()
+    zc.insert_json5("mode", '"peer"')
+    zc.insert_json5("scouting/multicast/enabled", "false")
+    zc.insert_json5("connect/endpoints", json.dumps(bus.config.listen))
+    return zc
+
+
 @pytest.fixture
 def linked() -> Iterator[tuple[ZenohBus, zenoh.Publisher]]:
     """(the companion's bus listening, a default-config peer's publisher), linked."""
     port = free_port(socket.SOCK_STREAM)
     bus = ZenohBus(ZenohConfig(mode="peer", connect=[], listen=[f"tcp/127.0.0.1:{port}"],
                                bearings_key=KEY, status_key="test/rx/status"))
-    zc = zenoh.Config()
-    zc.insert_json5("mode", '"peer"')
-    zc.insert_json5("scouting/multicast/enabled", "false")
-    zc.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+    zc = peer_config(bus)
     assert json.loads(zc.get_json("transport/shared_memory/enabled")) is True
     peer = zenoh.open(zc)
     pub = peer.declare_publisher(KEY)
@@ -100,9 +110,15 @@ def test_oversized_refused_counted_and_link_kept(
         linked: tuple[ZenohBus, zenoh.Publisher]) -> None:
     bus, pub = linked
     assert bus.bearings is not None
-    # Between the codec's limit and the reassembly cap: reaches the codec, counted.
+    # Between the codec's limit and the reassembly cap: reaches the bus, refused by its
+    # length, counted as rejected and as oversized.
     pub.put(b"x" * (MAX_PAYLOAD_BYTES + 1000))
     assert wait_until(lambda: bus.bearings_rejected == 1)
+    assert bus.bearings_oversized == 1
+    # A small malformed payload is rejected, not oversized.
+    pub.put(b"{not json")
+    assert wait_until(lambda: bus.bearings_rejected == 2)
+    assert bus.bearings_oversized == 1
     # Over the cap: Zenoh drops it before reassembly; the codec never sees it.
     pub.put(b"y" * (BEARINGS_RX_LIMIT_BYTES + 1000))
     time.sleep(0.5)  # let it arrive (and be dropped) before the next frame
@@ -114,4 +130,37 @@ def test_oversized_refused_counted_and_link_kept(
     assert got is not None
     assert got.value.stamp_s == pytest.approx(stamp, abs=1e-3)
     assert len(got.value.detections) == 16
-    assert bus.bearings_rejected == 1  # the over-cap message never reached the codec
+    # The over-cap message never reached the bus: Zenoh dropped it, and says so to nothing
+    # the bus can read (companion.io.zenoh_bus, module docstring).
+    assert bus.bearings_rejected == 2
+    assert bus.bearings_oversized == 1
+
+
+def test_the_status_carries_the_oversized_count(
+        linked: tuple[ZenohBus, zenoh.Publisher]) -> None:
+    """The companion's status on Zenoh (from a real bus) counts the oversized payload."""
+    bus, pub = linked
+    got: list[dict[str, object]] = []
+    listener = zenoh.open(peer_config(bus))
+    sub = listener.declare_subscriber("test/rx/status", lambda sample: got.append(
+        json.loads(sample.payload.to_bytes())))
+    try:
+        pub.put(b"z" * (MAX_PAYLOAD_BYTES + 1))  # one byte over the limit
+        pub.put(b"z" * MAX_PAYLOAD_BYTES)  # at the limit: decoded (and rejected as garbage)
+        assert wait_until(lambda: bus.bearings_rejected == 2)
+        world = load_world(CONFIGS / "worlds" / "default.yaml")
+        clock = Clock()
+        app = Companion(world.mission, FakeLink(), bus, mono=clock, wall=clock)
+
+        def status_seen() -> bool:
+            app.step()  # the first step publishes a status (and on every state change)
+            clock.t += STATUS_PERIOD_S
+            return any("bearing_msgs_oversized" in m for m in got)
+
+        assert wait_until(status_seen)
+        last = [m for m in got if "bearing_msgs_oversized" in m][-1]
+        assert last["bearing_msgs_oversized"] == 1
+        assert last["bearing_msgs_rejected"] == 2
+    finally:
+        sub.undeclare()  # type: ignore[no-untyped-call]
+        listener.close()  # type: ignore[no-untyped-call]
