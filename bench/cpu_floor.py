@@ -16,16 +16,17 @@ run interleaved in one run, the order rotated every round:
 - ``io``: this file's ``--child io``: the companion's loop without its work. A 50 Hz monotonic
   timer loop that, like ``Companion.run``, waits for a new frame with a timeout of the time to
   the next tick and steps at once on a frame (so about 60 steps a second at a 30 Hz camera),
-  the period restarting after each step. Zenoh: one session from the companion's own config
-  (``companion.io.zenoh_bus.ZenohBus``: peer, listening on ``tcp/127.0.0.1:Z``, multicast
-  scouting and shared memory off, the bearings' receive cap) and its newest-wins subscriber on
-  ``homing/bearings`` (Zenoh's ring, the reader thread, the condition variable), the decoder the
-  identity (no bearing decoding); a status of the companion's size (``encode_status``, encoded
-  once) put on ``homing/status`` every 0.2 s. MAVLink: every step drains the non-blocking UDP
-  socket (``recvfrom`` until empty) and parses what came with pymavlink's dialect object,
-  sends a HEARTBEAT once a second and, every step, a SET_POSITION_TARGET_LOCAL_NED (acceleration
-  mask) encoded by pymavlink (``set_position_target_local_ned_encode(...).pack``) to the
-  autopilot's address;
+  the deadlines on the companion's grid (``companion.core.tick_grid.TickGrid``; before the
+  fifth session of 2026-12-24, the period restarting after each step). Zenoh: one session from
+  the companion's own config (``companion.io.zenoh_bus.ZenohBus``: peer, listening on
+  ``tcp/127.0.0.1:Z``, multicast scouting and shared memory off, the bearings' receive cap) and
+  its newest-wins subscriber on ``homing/bearings`` (Zenoh's ring, the reader thread, the
+  condition variable), the decoder the identity (no bearing decoding); a status of the
+  companion's size (``encode_status``, encoded once) put on ``homing/status`` every 0.2 s.
+  MAVLink: every step drains the non-blocking UDP socket (``recvfrom`` until empty) and parses
+  what came with pymavlink's dialect object, sends a HEARTBEAT once a second and, every step, a
+  SET_POSITION_TARGET_LOCAL_NED (acceleration mask) encoded by pymavlink
+  (``set_position_target_local_ned_encode(...).pack``) to the autopilot's address;
 - ``link``: the same loop on the companion's own I/O classes instead (its ``ZenohBus`` from the
   mission, decoding the bearings with the codec; its ``MavlinkLink``: ``poll`` every step, decoding
   with the companion's codec, its heartbeat and stream requests, ``send_accel`` every step, packed
@@ -70,6 +71,8 @@ from latency_peers import (
     thread_switches,
     write_mission,
 )
+
+from companion.core.tick_grid import TickGrid
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "bench" / "results"
@@ -126,14 +129,14 @@ def child(mode: str, udp_port: int, tcp_port: int, mission_path: Path | None = N
     cond = threading.Condition()
     peer: tuple[str, int] | None = None
     seq = steps = frames = msgs = 0
-    next_tick = time.monotonic()
+    grid = TickGrid(period, time.monotonic())
     next_hb = next_status = -math.inf
     boot = time.monotonic()
     ready = mode == "timer"
     if ready:
         print("ready", flush=True)
     while not stop.is_set():
-        timeout = max(0.0, next_tick - time.monotonic())
+        timeout = grid.timeout_s(time.monotonic())
         if sub is not None:
             got = sub.wait_newer(seq, timeout)
             if got is not None:
@@ -142,7 +145,7 @@ def child(mode: str, udp_port: int, tcp_port: int, mission_path: Path | None = N
         else:
             with cond:
                 cond.wait(timeout)
-        now = time.monotonic()
+        now = woke = time.monotonic()
         if sock is not None:
             while True:
                 try:
@@ -167,7 +170,7 @@ def child(mode: str, udp_port: int, tcp_port: int, mission_path: Path | None = N
         if not ready and (frames if mode == "io" else peer is not None):
             ready = True
             print("ready", flush=True)
-        next_tick = time.monotonic() + period
+        grid.stepped(woke, time.monotonic())
     print(json.dumps({"steps": steps, "frames": frames, "mavlink_msgs": msgs,
                       "status_bytes": len(status_payload)}), flush=True)
     if sock is not None:
@@ -193,15 +196,15 @@ def child_link(mission_path: Path) -> int:
     period = 1.0 / CONTROL_HZ
     accel = [0.1, -0.2, 0.05]
     seq = steps = frames = 0
-    next_tick = time.monotonic()
+    grid = TickGrid(period, time.monotonic())
     next_status = -math.inf
     ready = False
     while not stop.is_set():
-        got = bus.wait_bearings(seq, max(0.0, next_tick - time.monotonic()))
+        got = bus.wait_bearings(seq, grid.timeout_s(time.monotonic()))
         if got is not None:
             seq = got.seq
             frames += 1
-        now = time.monotonic()
+        now = woke = time.monotonic()
         link.poll(now)
         if link.autopilot_alive(now):
             link.send_accel(accel)
@@ -224,7 +227,7 @@ def child_link(mission_path: Path) -> int:
         if not ready and frames and link.setpoints_sent:
             ready = True
             print("ready", flush=True)
-        next_tick = time.monotonic() + period
+        grid.stepped(woke, time.monotonic())
     print(json.dumps({"steps": steps, "frames": frames, "setpoints": link.setpoints_sent}),
           flush=True)
     link.close()

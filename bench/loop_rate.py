@@ -19,7 +19,8 @@ every round, so every tree sees the same load.
 Per case: setpoints a second over the window, frames published a second, the intervals
 between consecutive setpoints (the kernel's receive stamps, ms: p50, p90, p99, max, and the
 share over 1.5 control periods), the setpoints per camera frame interval (0, 1, 2, 3+), and
-``/proc/loadavg`` at the start and the end. ``--log`` also records the companion's flight log
+``/proc/loadavg`` at the start and the end. ``--nice N`` runs the companion under ``nice -n N``
+(all its threads). ``--log`` also records the companion's flight log
 (JSONL) and reads from it the share of steps that ran on a frame and the wall time of a step
 (its ``loop_ms``: the step itself, preemption included), p50 / p99 / max.
 """
@@ -112,9 +113,10 @@ def log_figures(path: Path, t0: float, t1: float) -> dict[str, Any]:
 
 
 def case(tree: Path, k: int, seconds: float, warmup_s: float, busy: int, workdir: Path,
-         flight_log: bool) -> dict[str, Any]:
-    """One ``homing fly`` of ``tree`` with its peers and ``busy`` spinning processes."""
-    row: dict[str, Any] = {"tree": str(tree), "k": k, "busy": busy}
+         flight_log: bool, nice: int = 0) -> dict[str, Any]:
+    """One ``homing fly`` of ``tree`` (at ``nice``) with its peers and ``busy`` spinning
+    processes."""
+    row: dict[str, Any] = {"tree": str(tree), "k": k, "busy": busy, "nice": nice}
     spinners: list[subprocess.Popen[bytes]] = []
     udp_port, tcp_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     mission = workdir / f"rate_k{k}.yaml"
@@ -125,9 +127,10 @@ def case(tree: Path, k: int, seconds: float, warmup_s: float, busy: int, workdir
     err_path = workdir / "fly.stderr"
     autopilot = bus = None
     with err_path.open("wb") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "companion.cli", "fly", str(mission),
-                                 "--quiet", *extra], cwd=tree, stdout=subprocess.DEVNULL,
-                                stderr=err)
+        prefix = ["nice", "-n", str(nice)] if nice else []  # every thread inherits it
+        proc = subprocess.Popen([*prefix, sys.executable, "-m", "companion.cli", "fly",
+                                 str(mission), "--quiet", *extra], cwd=tree,
+                                stdout=subprocess.DEVNULL, stderr=err)
     try:
         autopilot = Autopilot(udp_port)
         bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{tcp_port}"], listen=[]),
@@ -193,7 +196,7 @@ def line(r: dict[str, Any]) -> str:
     if "setpoints_per_s" not in r:
         return (f"{r['tree']} busy={r['busy']} k={r['k']}: no window (homing "
                 f"{r.get('reached_homing')}, exit {r.get('exit_code')}) {r.get('stderr_tail')}")
-    text = (f"{Path(r['tree']).name} busy={r['busy']} k={r['k']} load {r['load_start']} -> "
+    text = (f"{Path(r['tree']).name} busy={r['busy']} nice={r['nice']} k={r['k']} load {r['load_start']} -> "
             f"{r['load_end']}: {r['setpoints_per_s']:.1f} setpoints/s, {r['frames_per_s']:.1f} "
             f"frames/s, gap ms {r['gap_ms']}, >1.5T {100 * r['gaps_over_1_5_periods']:.1f} %, "
             f"per frame {r['setpoints_per_frame_interval']}, jitter {r['loop_jitter_ms']} ms")
@@ -213,6 +216,8 @@ def main() -> int:
                     help="spinning processes per case (one value per load level)")
     ap.add_argument("--k", type=int, default=4)
     ap.add_argument("--log", action="store_true", help="also read the companion's flight log")
+    ap.add_argument("--nice", type=int, default=0,
+                    help="run the companion at this niceness (negative: needs the privilege)")
     ap.add_argument("--out", default="loop_rate")
     args = ap.parse_args()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -228,7 +233,8 @@ def main() -> int:
                 for tree in order:
                     if ABORT.is_set():
                         break
-                    r = case(tree, args.k, args.seconds, args.warmup, busy, Path(tmp), args.log)
+                    r = case(tree, args.k, args.seconds, args.warmup, busy, Path(tmp), args.log,
+                             args.nice)
                     r["round"] = rnd
                     rows.append(r)
                     out_lines.append(line(r))
