@@ -22,7 +22,8 @@ share over 1.5 control periods), the setpoints per camera frame interval (0, 1, 
 ``/proc/loadavg`` at the start and the end. ``--nice N`` runs the companion under ``nice -n N``
 (all its threads). ``--log`` also records the companion's flight log
 (JSONL) and reads from it the share of steps that ran on a frame and the wall time of a step
-(its ``loop_ms``: the step itself, preemption included), p50 / p99 / max.
+(its ``loop_ms``: the step itself, preemption included), p50 / p99 / max; the last case's log
+per tree is left in the temporary folder as ``loop_rate_last_TREE.jsonl``.
 """
 
 from __future__ import annotations
@@ -102,8 +103,8 @@ def log_figures(path: Path, t0: float, t1: float) -> dict[str, Any]:
             rec = json.loads(line)
         except ValueError:
             continue
-        if "loop_ms" not in rec or not t0 <= float(rec.get("t", -1.0)) <= t1:
-            continue
+        if rec.get("kind") != "tick" or not t0 <= float(rec.get("t", -1.0)) <= t1:
+            continue  # ticks only (an overrun event carries a loop_ms too)
         ticks += 1
         frames += bool(rec.get("frame"))
         loop_ms.append(float(rec["loop_ms"]))
@@ -153,6 +154,7 @@ def case(tree: Path, k: int, seconds: float, warmup_s: float, busy: int, workdir
             camera.run_until(time.perf_counter() + 1.0, keep=False)
             row["load_start"] = loadavg()
             camera.run_until(time.perf_counter() + warmup_s, keep=False)
+            status.count_from_now()
             w0 = time.time()
             camera.run_until(time.perf_counter() + seconds, keep=True)
             w1 = time.time()
@@ -161,7 +163,11 @@ def case(tree: Path, k: int, seconds: float, warmup_s: float, busy: int, workdir
             time.sleep(0.3)
             stop_poll.set()
             poller.join(1.0)
-            rx = sorted(kt for _, kt, _ in list(autopilot.setpoints) if w0 <= kt <= w1)
+            window = [(kt, mask) for _, kt, mask in list(autopilot.setpoints) if w0 <= kt <= w1]
+            rx = sorted(kt for kt, _ in window)
+            masks: dict[str, int] = {}
+            for _, mask in window:
+                masks[str(mask)] = masks.get(str(mask), 0) + 1
             pub = [wall for _, wall in camera.published]
             gaps = [1e3 * (b - a) for a, b in itertools.pairwise(rx)]
             per_frame = [0, 0, 0, 0]
@@ -176,10 +182,14 @@ def case(tree: Path, k: int, seconds: float, warmup_s: float, busy: int, workdir
                 gaps_over_1_5_periods=round(sum(g > 1.5 * period_ms for g in gaps)
                                             / max(1, len(gaps)), 4),
                 setpoints_per_frame_interval=per_frame,
+                setpoint_masks=masks, states_seen=dict(status.states),
                 loop_jitter_ms=last.extra.get("loop_jitter_ms") if last else None,
                 overruns=last.extra.get("overruns") if last else None)
             if flight_log:
                 row.update(log_figures(log_path, w0, w1))
+                keep = Path(tempfile.gettempdir()) / f"loop_rate_last_{Path(tree).name}.jsonl"
+                if log_path.is_file():
+                    keep.write_bytes(log_path.read_bytes())  # the last case's log, for a look
         stop_poll.set()
     finally:
         row["exit_code"] = latency.stop_process(proc)
@@ -199,7 +209,8 @@ def line(r: dict[str, Any]) -> str:
     text = (f"{Path(r['tree']).name} busy={r['busy']} nice={r['nice']} k={r['k']} load {r['load_start']} -> "
             f"{r['load_end']}: {r['setpoints_per_s']:.1f} setpoints/s, {r['frames_per_s']:.1f} "
             f"frames/s, gap ms {r['gap_ms']}, >1.5T {100 * r['gaps_over_1_5_periods']:.1f} %, "
-            f"per frame {r['setpoints_per_frame_interval']}, jitter {r['loop_jitter_ms']} ms")
+            f"per frame {r['setpoints_per_frame_interval']}, jitter {r['loop_jitter_ms']} ms, "
+            f"masks {r.get('setpoint_masks')}, states {r.get('states_seen')}")
     if "log_ticks_per_s" in r:
         text += (f"; log: {r['log_ticks_per_s']} steps/s, {r['log_frame_steps_per_s']} on a "
                  f"frame, step wall ms {r['step_wall_ms']}")

@@ -19,10 +19,11 @@ grid of the control period ``T`` (monotonic seconds):
 
 Before this grid (up to the fifth session of 2026-12-24) the next deadline was the end of
 the step plus ``T``: every step's duration and every wake-up's lateness pushed all later
-steps back, and under load (a step's wall time, preemption included, p90 7 ms and p99 29 ms
-at load 6 on the 2-core test machine) the predicted step between two 30 Hz frames was lost
-to the next frame a third of the time (docs/benchmarks.md, "the control loop's rate under
-load").
+steps back, and the predicted step between two 30 Hz frames was lost whenever the frame
+step's wake-up, its wall time and the next wake-up took more than 13.3 ms together (33.3 ms
+between frames less the 20 ms period). On the 2-core test machine, interleaved: 58 setpoints
+a second instead of 60 at load 8-13, and 42 instead of 59 with the companion at nice -5
+beside six spinning processes (docs/benchmarks.md, "The control loop's rate under load").
 """
 
 from __future__ import annotations
