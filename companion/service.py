@@ -74,8 +74,15 @@ def homing_executable(python: str | None = None) -> Path:
     return candidate.absolute()
 
 
+FLY_NICE = -5
+"""``Nice=`` of ``homing-fly.service``: the control loop ahead of the camera pipeline and the
+rest of the computer's work. Measured (docs/benchmarks.md, "The control loop's rate under
+load"): with six busy processes beside it on 2 cores, the loop sent 42.7 setpoints a second at
+nice 0 and 59.1 at nice -5 (k = 4), of the 60 it sends on an idle machine."""
+
+
 def _unit(description: str, after: list[str], exec_start: str, spec: ServiceSpec,
-          identifier: str, wants: list[str]) -> str:
+          identifier: str, wants: list[str], nice: int | None = None) -> str:
     lines = [
         "# Written by `homing service`; docs/hardware.md, \"Run it as a service\".",
         "[Unit]",
@@ -96,6 +103,8 @@ def _unit(description: str, after: list[str], exec_start: str, spec: ServiceSpec
         "StandardError=journal",
         f"SyslogIdentifier={identifier}",
     ]
+    if nice is not None:
+        lines.append(f"Nice={nice}")
     if spec.user is not None:
         lines.append(f"User={spec.user}")
     lines += ["", "[Install]", "WantedBy=multi-user.target", ""]
@@ -117,7 +126,7 @@ def render_units(spec: ServiceSpec) -> dict[str, str]:
     units[FLY_UNIT] = _unit(
         "homing fly: bearing-only homing (Zenoh bearings in, MAVLink setpoints out)",
         after_fly, f"{homing} fly {shlex.quote(str(spec.mission))} $HOMING_FLY_ARGS",
-        spec, "homing-fly", ["network-online.target"])
+        spec, "homing-fly", ["network-online.target"], nice=FLY_NICE)
     return units
 
 

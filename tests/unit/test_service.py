@@ -55,6 +55,10 @@ def test_units_parse_and_carry_the_promised_keys(tmp_path: Path) -> None:
         assert set(cp["Service"]["SuccessExitStatus"].split()) == {"130", "143"}
     # The companion starts after the camera pipeline it listens to.
     assert DETECT_UNIT in units[FLY_UNIT]["Unit"]["After"].split()
+    # The control loop runs ahead of the camera pipeline (a negative nice), the pipeline at
+    # the default priority.
+    assert int(units[FLY_UNIT]["Service"]["Nice"]) < 0
+    assert "Nice" not in units[DETECT_UNIT]["Service"]
 
 
 def test_exec_start_names_this_environment_and_real_files(tmp_path: Path) -> None:
