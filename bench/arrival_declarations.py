@@ -9,6 +9,11 @@ per row: declared, the truth speed at declaration (max, p99, how many at or abov
 metric ``speed_at_declaration_m_s``), the farthest declaration (``error_at_declaration_m``)
 and the median time to declare (from the batched recorder).
 
+``--variant NAME:KEY=VALUE[,KEY=VALUE...]`` (repeatable) flies the mission's ``arrival`` keys set
+so instead (e.g. ``--variant "px4 candidate:still_now=true,max_speed=0.5"``; ``--variant
+"as the mission:"`` for the world's mission as it is), each row beside the others on the same
+starts and noise seeds.
+
 Run: ``.venv/bin/python bench/arrival_declarations.py --world px4_sih --starts 40 --seed 7``
 """
 
@@ -16,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -52,10 +58,27 @@ BatchRecorder.finish_rows = _with_declared_time(BatchRecorder.finish_rows)  # ty
 
 def with_still_now(world: World, on: bool) -> World:
     """``world`` with its mission's ``arrival.still_now`` set to ``on``."""
+    return with_arrival(world, {"still_now": on})
+
+
+def with_arrival(world: World, keys: Mapping[str, Any]) -> World:
+    """``world`` with its mission's ``arrival`` keys in ``keys`` replaced (the decoded values'
+    types: bool, float)."""
     m = world.mission
-    arrival = msgspec.structs.replace(m.file.arrival, still_now=on)
+    arrival = msgspec.structs.replace(m.file.arrival, **keys)
     mission = replace(m, file=msgspec.structs.replace(m.file, arrival=arrival))
     return replace(world, mission=mission)
+
+
+def parse_variant(text: str) -> tuple[str, dict[str, Any]]:
+    """``NAME:KEY=VALUE,...`` -> (NAME, {KEY: value}); values ``true`` / ``false`` or numbers."""
+    name, _, body = text.partition(":")
+    keys: dict[str, Any] = {}
+    for item in filter(None, body.split(",")):
+        key, _, value = item.partition("=")
+        low = value.strip().lower()
+        keys[key.strip()] = low == "true" if low in ("true", "false") else float(value)
+    return name, keys
 
 
 def summary(ms: list[dict[str, Any]]) -> str:
@@ -81,13 +104,18 @@ def main() -> None:
                     help="episode n draws its noise from seed EPISODE_SEED + n (starts with the "
                          "same noise converge to the same flight near home: vary both)")
     ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--variant", action="append", default=[], metavar="NAME:KEY=VALUE,...",
+                    help="fly the mission's arrival keys set so (repeat); default: the still-now "
+                         "clause on and off")
     args = ap.parse_args()
+    variants = ([parse_variant(v) for v in args.variant] if args.variant else
+                [("still-now clause", {"still_now": True}), ("halves only", {"still_now": False})])
     for name in args.world:
         world = load_world(ROOT / "configs" / "worlds" / f"{name}.yaml")
         starts = random_starts(world, args.starts, seed=args.seed)
         for noise in args.noise:
-            for label, on in (("still-now clause", True), ("halves only", False)):
-                w = with_still_now(world, on)
+            for label, keys in variants:
+                w = with_arrival(world, keys)
                 specs = [EpisodeSpec(world=w, seed=args.episode_seed + n, start_m=s,
                                      noise_deg=noise) for n, s in enumerate(starts)]
                 out = run_many(specs, processes=args.processes)
