@@ -53,21 +53,16 @@ these were configs/missions/px4.yaml's keys until issue 21):
 - ``arrival.max_angle_deg: 0.5``: bearings have no scale, so the angle threshold is a lateral
   distance proportional to the range; 1 deg let the companion declare 0.34 m from home at
   20 m up (the shipped default mission sets 0.5 too).
-- ``arrival.max_speed: 0.5`` (general: 0.2): with velocity setpoints PX4 flies its estimate to
-  the reference, so the vehicle moves at the reference minus the estimate's error and the
-  reported velocity is the truth plus that error (PX4 SITL: 0.1-0.3 m/s spread, correlated
-  over seconds): a vehicle truly at rest reports the error, one that drifts can report zero.
-  The window's mean reported speed under 0.2 m/s is then no witness of stillness (the
-  bearings' halves test is) and it held declarations back: replayed over 45 PX4 SITL flight
-  logs of 2026-12-24 (truth and rendered bearings), the test with 0.5 declared in 24 of them
-  sooner than flown (86.1 -> 16.4 s, 77.4 -> 51.6 s, 35.8 -> 12.9-14.1 s in three), 1 of 45
-  after 60 s instead of 4, at most 0.184 m/s true and 0.175 m from home (the flown test's worst
-  was the same tick). On the lockstep twin (px4_sih, 80 starts at 0 and at 0.5 deg) it
-  declared 80 and 80 of 80 against 79 and 79, sooner at 0.5 deg (median 16-17 s against 22-28
-  s), with as many above 0.2 m/s true (3 at 0 deg; 15 against 17 at 0.5 deg) and the farthest
-  0.285 m from home against 0.207 m (docs/results.md, "Arrival on PX4 without the
-  reported-speed clause"). 0.5 m/s, above the estimate's error, keeps a gross bound.
 - ``mavlink.url: udpin:127.0.0.1:14540``: PX4's onboard (API) link.
+- Not a default: ``arrival.max_speed: 0.5`` (the reported-speed clause a gross bound only). With
+  velocity setpoints the reported velocity is the truth plus the estimate's error, so the
+  general 0.2 m/s holds a still vehicle back: replayed over 45 PX4 SITL flight logs the test
+  with 0.5 declared sooner in 24 (86.1 -> 16.4 s, 77.4 -> 51.6 s), 1 of 45 after 60 s instead
+  of 4, never above 0.184 m/s true; flown on PX4 SITL 5 of 5 within 0.3 m, under 0.2 m/s and
+  60 s. But on the PX4 flavour of the standard bench (20 starts a world, the same episodes) it
+  doubled the declarations above 0.2 m/s true (mission row, 0 / 0.5 deg: 10 -> 20 of 249 ->
+  258 declared, 22 -> 34 of 250 -> 256): the clause, though biased, still refuses some moving
+  vehicles. docs/results.md, "Arrival on PX4: which clause lets the fast declarations through".
 - Not a default: ``control.velocity_correction: bearings`` (the estimate's error from the
   bearings, sent with the velocity reference; companion.core.velocity_correction). On the
   lockstep twin it cut the declarations above 0.2 m/s true at 0.5 deg from 11 to 7 of 40
@@ -89,7 +84,7 @@ AUTOPILOT_DEFAULTS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "px4": {
         "field": {"tangential_gain": 6.0},
         "control": {"accel_gain": 20.0, "damping": 4.0, "gain_schedule": "range"},
-        "arrival": {"max_angle_deg": 0.5, "max_speed": 0.5},
+        "arrival": {"max_angle_deg": 0.5},
         "mavlink": {"url": "udpin:127.0.0.1:14540", "setpoint": "velocity"},
     },
 }

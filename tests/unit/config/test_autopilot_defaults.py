@@ -24,14 +24,13 @@ GOOD: dict[str, Any] = {
 # What configs/missions/px4.yaml set before issue 21 moved it into PX4's defaults, and the
 # stiffer, better damped velocity-mode law measured on PX4 SITL since (accel_gain 20, damping
 # 4: the same stiffness accel_gain / damping = 5 m/s at low frequency, a faster loop), with
-# the gains following the range (that pair is tuned for landmarks 10-15 m away), and the
-# reported-speed clause loosened to a gross bound (PX4's estimate error is no witness).
+# the gains following the range (that pair is tuned for landmarks 10-15 m away).
 PX4 = {"mavlink.setpoint": "velocity", "mavlink.url": "udpin:127.0.0.1:14540",
        "control.accel_gain": 20.0, "control.damping": 4.0, "field.tangential_gain": 6.0,
-       "arrival.max_angle_deg": 0.5, "control.gain_schedule": "range", "arrival.max_speed": 0.5}
+       "arrival.max_angle_deg": 0.5, "control.gain_schedule": "range"}
 GENERAL = {"mavlink.setpoint": "accel", "mavlink.url": "udpin:127.0.0.1:14550",
            "control.accel_gain": 3.0, "control.damping": 1.2, "field.tangential_gain": 3.0,
-           "arrival.max_angle_deg": 1.0, "control.gain_schedule": "none", "arrival.max_speed": 0.2}
+           "arrival.max_angle_deg": 1.0, "control.gain_schedule": "none"}
 
 
 def _value(mission: Any, dotted: str) -> Any:
