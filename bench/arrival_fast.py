@@ -212,6 +212,16 @@ def oracle(a_: argparse.Namespace) -> None:
     spd = np.concatenate([a.spd[s] for a, s in zip(eps, near, strict=True)])
     print(f"{a_.file.name}: {spd.size} ticks within 0.3 m of home after 15 s, "
           f"{np.mean(spd >= 0.2):.3f} of them at 0.2 m/s true or faster")
+    for T in (0.5, 1.0):
+        changes = []
+        for a, s in zip(eps, near, strict=True):
+            m = round(T / float(np.median(np.diff(a.t))))
+            idx = np.flatnonzero(s)
+            idx = idx[idx >= m]
+            changes.append(a.VT[idx] - a.VT[idx - m])
+        c = np.concatenate(changes)
+        print(f"  the true velocity's change over {T} s there: std N/E/D {c.std(0).round(3)} m/s, "
+              f"|change| median {np.median(np.linalg.norm(c, axis=1)):.3f} m/s")
     for T in (0.25, 0.5, 1.0, 2.0):
         mv = np.concatenate([np.linalg.norm(_trailing_mean(
             a.VT, max(1, round(T / float(np.median(np.diff(a.t)))))), axis=1)[s]
