@@ -54,6 +54,15 @@ these were configs/missions/px4.yaml's keys until issue 21):
   distance proportional to the range; 1 deg let the companion declare 0.34 m from home at
   20 m up (the shipped default mission sets 0.5 too).
 - ``mavlink.url: udpin:127.0.0.1:14540``: PX4's onboard (API) link.
+- Not a default: ``arrival.max_speed: 0.5`` (the reported-speed clause a gross bound only). With
+  velocity setpoints the reported velocity is the truth plus the estimate's error, so the
+  general 0.2 m/s holds a still vehicle back: replayed over 45 PX4 SITL flight logs the test
+  with 0.5 declared sooner in 24 (86.1 -> 16.4 s, 77.4 -> 51.6 s), 1 of 45 after 60 s instead
+  of 4, never above 0.184 m/s true; flown on PX4 SITL 5 of 5 within 0.3 m, under 0.2 m/s and
+  60 s. But on the PX4 flavour of the standard bench (20 starts a world, the same episodes) it
+  doubled the declarations above 0.2 m/s true (mission row, 0 / 0.5 deg: 10 -> 20 of 249 ->
+  258 declared, 22 -> 34 of 250 -> 256): the clause, though biased, still refuses some moving
+  vehicles. docs/results.md, "Arrival on PX4: which clause lets the fast declarations through".
 - Not a default: ``control.velocity_correction: bearings`` (the estimate's error from the
   bearings, sent with the velocity reference; companion.core.velocity_correction). On the
   lockstep twin it cut the declarations above 0.2 m/s true at 0.5 deg from 11 to 7 of 40
