@@ -161,6 +161,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     g.add_argument("--servo-delay-ms", type=float, default=0.0, metavar="MS",
                    help="--mount servo: the servos start this long after the pulse changes (ms; "
                         "typically 20-50)")
+    g.add_argument("--detect-servo-model", action=argparse.BooleanOptionalAction, default=False,
+                   help="--mount servo: give homing detect the servos' model (camera file "
+                        "attitude.servo_slew_deg_s / servo_delay_ms = --servo-slew-deg-s / "
+                        "--servo-delay-ms): it predicts the angles the servos have at each frame "
+                        "from ArduCopter's demanded ones")
     c = p.add_argument_group("companion")
     c.add_argument("--mission", type=Path, default=None,
                    help="base mission (default configs/missions/default.yaml; with --autopilot px4, "
@@ -217,6 +222,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if (not args.servo_slew_deg_s > 0 or not 0 <= args.servo_delay_ms < math.inf
             or ((args.servo_slew_deg_s != math.inf or args.servo_delay_ms) and args.mount != "servo")):
         p.error("--servo-slew-deg-s must be > 0 and --servo-delay-ms >= 0, both with --mount servo")
+    if args.detect_servo_model and args.mount != "servo":
+        p.error("--detect-servo-model needs --mount servo")
     if args.rate_hz <= 0 or args.noise_deg < 0 or args.latency_ms < 0 or not 0 <= args.dropout < 1:
         p.error("--rate-hz must be > 0, --noise-deg and --latency-ms >= 0, --dropout in [0, 1)")
     return args

@@ -136,8 +136,9 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
     stack.callback(link.close)
     if args.mount == "servo":
         dynamics = ServoDynamics(args.servo_slew_deg_s, args.servo_delay_ms / 1000.0)
-        run.servo = servo = servo_mount.ServoMountState(link, gimbal_frame=args.gimbal_frame,
-                                                        dynamics=dynamics)
+        run.servo = servo = servo_mount.ServoMountState(
+            link, gimbal_frame=args.gimbal_frame, dynamics=dynamics,
+            model=dynamics if getattr(args, "detect_servo_model", False) else None)
         for kind in ("SERVO_OUTPUT_RAW", "GIMBAL_DEVICE_ATTITUDE_STATUS", "ATTITUDE"):
             link.taps[kind] = servo.tap
         servo.wait_up(30.0)

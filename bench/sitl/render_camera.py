@@ -293,7 +293,8 @@ class RenderFeed:
 def write_camera_file(world: World, path: Path, *, bench_zenoh_port: int, detect_zenoh_port: int,
                       gimbal_port: int, bearings_key: str, rate_hz: float,
                       mount: str = "gimbal", gimbal_frame: str = "body",
-                      attitude_sigma_deg: float = 0.0) -> dict[str, Any]:
+                      attitude_sigma_deg: float = 0.0,
+                      servo_model: tuple[float, float] | None = None) -> dict[str, Any]:
     """The detector's camera file: the renderer's exact intrinsics and markers, frames from the
     bench's Zenoh image key, bearings on ``bearings_key``, listening on ``detect_zenoh_port``
     (the companion connects there). The attitude: ``gimbal``, the bench's gimbal on
@@ -301,7 +302,9 @@ def write_camera_file(world: World, path: Path, *, bench_zenoh_port: int, detect
     composed with ATTITUDE from ArduCopter's SERIAL2 (:data:`ARDUPILOT_ATTITUDE_URL`);
     ``servo``, ArduCopter's own GIMBAL_DEVICE_ATTITUDE_STATUS (and ATTITUDE) on SERIAL2, read
     with ``attitude.gimbal_frame: gimbal_frame`` and ``attitude.sigma_deg:
-    attitude_sigma_deg`` (the report's uncertainty, added to each bearing's sigma)."""
+    attitude_sigma_deg`` (the report's uncertainty, added to each bearing's sigma) and, with
+    ``servo_model`` (slew deg/s, inf: instant; delay ms), ``attitude.servo_slew_deg_s`` /
+    ``servo_delay_ms`` (the report through the servos' model)."""
     key = render_setup(world).config.image_key
     body = mount == "body"
     cam = camera_file_for(world, source=f"zenoh:{key}",
@@ -319,6 +322,10 @@ def write_camera_file(world: World, path: Path, *, bench_zenoh_port: int, detect
     if mount == "servo":
         cam["attitude"]["gimbal_frame"] = gimbal_frame
         cam["attitude"]["sigma_deg"] = float(attitude_sigma_deg)
+        if servo_model is not None:
+            slew, delay_ms = servo_model
+            cam["attitude"]["servo_slew_deg_s"] = None if math.isinf(slew) else float(slew)
+            cam["attitude"]["servo_delay_ms"] = float(delay_ms)
     path.write_text(yaml.safe_dump(cam, sort_keys=False), encoding="utf-8")
     return cam
 
@@ -352,7 +359,9 @@ def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_ze
                             detect_zenoh_port=detect_zen, gimbal_port=gimbal_port,
                             bearings_key=zenoh.bearings_key, rate_hz=args.rate_hz,
                             mount=args.mount, gimbal_frame=getattr(args, "gimbal_frame", "body"),
-                            attitude_sigma_deg=getattr(args, "attitude_sigma_deg", 0.0))
+                            attitude_sigma_deg=getattr(args, "attitude_sigma_deg", 0.0),
+                            servo_model=((args.servo_slew_deg_s, args.servo_delay_ms)
+                                         if getattr(args, "detect_servo_model", False) else None))
     files.update(camera_file=str(camera_file), detect_json=str(out / "detect.json"),
                  detect_stderr=str(out / "detect.stderr.txt"))
     detect = DetectProcess(camera_file, out / "detect.json", out / "detect.stderr.txt")

@@ -72,6 +72,7 @@ from companion.detect.geometry import (
     quat_yaw,
     yaw_of,
 )
+from companion.detect.servo_model import servo_angles
 from companion.protocol.bearing_codec import quaternion_matrix
 
 GIMBAL_MANAGER_FLAGS_YAW_LOCK = 16
@@ -180,7 +181,8 @@ class ServoMountState:
     the attitude errors measured at each frame."""
 
     def __init__(self, link: Any, mount: ServoMount = MOUNT, gimbal_frame: str = "body",
-                 dynamics: ServoDynamics | None = None) -> None:
+                 dynamics: ServoDynamics | None = None,
+                 model: ServoDynamics | None = None) -> None:
         self.link = link
         self.mount = mount
         self.gimbal_frame = gimbal_frame
@@ -188,6 +190,11 @@ class ServoMountState:
         self.dynamics = dynamics if dynamics is not None else ServoDynamics()
         self.lag = ServoLag(self.dynamics)
         """The servos' motion (:mod:`bench.sitl.servo_lag`), fed with the commanded angles."""
+        self.model = ServoLag(model) if model is not None else None
+        """``--detect-servo-model``: the detector's servo model run on the report here too, so
+        the summary has its camera against the true one (``model_vs_true_deg``)."""
+        self._model_roll = 0.0
+        self.model_errors_deg: list[float] = []
         self.frames = ServoFrames()
         self.pwm: dict[int, int] | None = None
         self.pwm_t_s = -math.inf
@@ -213,6 +220,10 @@ class ServoMountState:
             elif kind == "GIMBAL_DEVICE_ATTITUDE_STATUS":
                 self.status_q = np.asarray(msg.q, dtype=np.float64)
                 self.status_flags = int(msg.flags)
+                if self.model is not None:
+                    angles = servo_angles(self.status_q, self._model_roll)
+                    self._model_roll = angles[0]
+                    self.model.command(now, angles)
             elif kind == "ATTITUDE":
                 self.q_vehicle = quat_from_euler(float(msg.roll), float(msg.pitch), float(msg.yaw))
 
@@ -267,6 +278,13 @@ class ServoMountState:
             return None
         r_rep = reported_rotation(q, qv, self.gimbal_frame)
         err = rotation_angle_deg(r_true, r_rep)
+        if self.model is not None and now_s is not None:
+            with self._lock:
+                got = self.model.angles_at(now_s)
+            if got is not None:
+                err_model = rotation_angle_deg(r_true, camera_rotation(qv, *got))
+                with self._lock:
+                    self.model_errors_deg.append(err_model)
         if now_s is not None:
             angles = self.servo_angles_rad(now_s)
             if angles is not None:
@@ -299,6 +317,7 @@ class ServoMountState:
         with self._lock:
             err = np.asarray(self.errors_deg, dtype=np.float64)
             ekf = np.asarray(self.ekf_errors_deg, dtype=np.float64)
+            model = np.asarray(self.model_errors_deg, dtype=np.float64)
         out: dict[str, Any] = {"frames_compared": int(err.size),
                                "pwm_step_deg": {"roll": round(self.mount.roll.step_deg(), 4),
                                                 "tilt": round(self.mount.tilt.step_deg(), 4),
@@ -310,6 +329,10 @@ class ServoMountState:
             out["reported_vs_true_deg"] = {"p50": round(float(np.percentile(err, 50)), 3),
                                            "p95": round(float(np.percentile(err, 95)), 3),
                                            "max": round(float(err.max()), 3)}
+        if model.size:  # the detector's servo model (--detect-servo-model) against the truth
+            out["model_vs_true_deg"] = {"p50": round(float(np.percentile(model, 50)), 3),
+                                        "p95": round(float(np.percentile(model, 95)), 3),
+                                        "max": round(float(model.max()), 3)}
         if ekf.size:
             out["ekf_vs_true_deg"] = {"p50": round(float(np.percentile(ekf, 50)), 3),
                                       "p95": round(float(np.percentile(ekf, 95)), 3),

@@ -13,7 +13,11 @@ Where ``q_ned_camera`` comes from (camera file ``attitude.source``):
   With ``gimbal_frame: body`` the quaternion is read as relative to the airframe instead
   (roll, pitch and yaw: what ArduPilot's servo mount, MNT1_TYPE 1, reports whatever its
   flags say: the angles it demands of its servos) and composed with the whole ATTITUDE at
-  that time: q = q_ned_body q_status.
+  that time: q = q_ned_body q_status. With a servo model (``servo_slew_deg_s`` /
+  ``servo_delay_ms``; body frame only) the report is taken as the servos' DEMANDED angles
+  (:mod:`companion.detect.servo_model`): the angles the servos have at the capture time are
+  predicted from the reports' history (each servo starts the delay after its demand changes
+  and turns at most the slew rate) and composed with ATTITUDE at the capture time.
 - ``mount``: a fixed mount from the camera file (roll, pitch, yaw of the camera's FRD
   frame); ``frame: earth`` is constant (a levelled, north-aligned rig), ``frame: body``
   is composed with the vehicle attitude from ATTITUDE: q = q_ned_body q_body_mount.
@@ -47,7 +51,15 @@ from typing import Literal
 import numpy as np
 
 from companion.core.types import FloatArray
-from companion.detect.geometry import q_ned_camera_from_gimbal, quat_multiply, quat_yaw, slerp, yaw_of
+from companion.detect.geometry import (
+    q_ned_camera_from_gimbal,
+    quat_from_euler,
+    quat_multiply,
+    quat_yaw,
+    slerp,
+    yaw_of,
+)
+from companion.detect.servo_model import ServoDynamics, ServoLag, servo_angles
 
 AttitudeSource = Literal["gimbal", "mount", "frame"]
 MountFrame = Literal["body", "earth"]
@@ -171,6 +183,9 @@ class AttitudeConfig:
     q_mount: FloatArray | None = None
     mount_frame: MountFrame = "body"
     gimbal_frame: GimbalFrame = "horizon"
+    servo: ServoDynamics | None = None
+    """The servos behind a body-frame report that gives their demanded angles (None: the report
+    is where the camera is)."""
 
 
 class AttitudeEstimator:
@@ -184,6 +199,13 @@ class AttitudeEstimator:
         self.gimbal_samples = 0
         self.gimbal_dropped_no_yaw = 0
         self.vehicle_samples = 0
+        self.servos = ServoLag(config.servo) if config.servo is not None else None
+        """The servo model (``config.servo``), fed with the reports' demanded angles."""
+        self.reports = AttitudeHistory()
+        """With the servo model: the reports as received (body frame; their times say whether
+        one is near enough a capture time)."""
+        self._roll_rad = 0.0
+        self._report_t_s = -math.inf
 
     def _unix(self, boot_s: float, received_unix_s: float) -> float:
         self.clock.update(boot_s, received_unix_s)
@@ -200,6 +222,16 @@ class AttitudeEstimator:
         t = self._unix(msg.boot_s, received_unix_s)
         q = np.asarray(msg.q, dtype=np.float64)
         q = q / np.linalg.norm(q)
+        if self.servos is not None:
+            if t <= self._report_t_s:
+                return  # out of order: the servos had that demand already
+            self._report_t_s = t
+            angles = servo_angles(q, self._roll_rad)
+            self._roll_rad = angles[0]
+            self.servos.command(t, angles)
+            self.reports.add(t, q)
+            self.gimbal_samples += 1
+            return
         if self.config.gimbal_frame == "body":
             qb = self.vehicle.at(t, self.config.max_age_s)
             if qb is None:
@@ -240,7 +272,25 @@ class AttitudeEstimator:
             return (frame_truth, "frame") if frame_truth is not None else None
         if cfg.source == "mount":
             return self._mount(t_s)
+        if self.servos is not None:
+            got = self._servo_camera(t_s)
+            if got is not None:
+                return got, "gimbal"
+            return self._mount(t_s) if cfg.fallback == "mount" else None
         q = self.gimbal.at(t_s, cfg.max_age_s)
         if q is not None:
             return q_ned_camera_from_gimbal(q), "gimbal"
         return self._mount(t_s) if cfg.fallback == "mount" else None
+
+    def _servo_camera(self, t_s: float) -> FloatArray | None:
+        """``q_ned_camera`` at ``t_s`` from the servo model's angles then and ATTITUDE then;
+        None without a report within ``max_age_s`` (as :meth:`AttitudeHistory.at`) or without
+        the vehicle's attitude."""
+        assert self.servos is not None
+        if self.reports.at(t_s, self.config.max_age_s) is None:
+            return None
+        angles = self.servos.angles_at(t_s)
+        qb = self.vehicle.at(t_s, self.config.max_age_s)
+        if angles is None or qb is None:
+            return None
+        return q_ned_camera_from_gimbal(quat_multiply(qb, quat_from_euler(*angles)))

@@ -34,6 +34,10 @@ are errors, every error is one line naming the file, the key and the reason::
       request_hz: 50                  # GIMBAL_DEVICE_ATTITUDE_STATUS / ATTITUDE rate asked for
       gimbal_frame: horizon           # body: the gimbal's angles are relative to the airframe
                                       # (ArduPilot's servo mount), composed with ATTITUDE
+      servo_slew_deg_s: null          # body frame, a servo gimbal without feedback: the
+                                      # report is the demanded angles and the servos turn at
+                                      # most this fast (deg/s; null: at once)
+      servo_delay_ms: 0               # ... and start this long after the demand changes (ms)
     mount: {frame: body, roll_deg: 0, pitch_deg: -90, yaw_deg: 0}   # camera FRD angles
     publish_frame: camera             # camera (with q_ned_camera) | ned
     zenoh:
@@ -61,6 +65,7 @@ from companion.detect.attitude import AttitudeConfig
 from companion.detect.calibration import load_calibration, make_calibration
 from companion.detect.geometry import Calibration, Model, quat_from_euler
 from companion.detect.markers import DICTIONARIES, Refine
+from companion.detect.servo_model import ServoDynamics
 from companion.errors import ConfigError
 from companion.filedecode import decode_mapping, fail, one_line, read_yaml
 
@@ -97,6 +102,8 @@ class AttitudeSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     sigma_deg: NonNegative = 0.0
     request_hz: Annotated[float, msgspec.Meta(gt=0, le=200)] = 50.0
     gimbal_frame: Literal["horizon", "body"] = "horizon"
+    servo_slew_deg_s: Positive | None = None
+    servo_delay_ms: NonNegative = 0.0
 
 
 class MountSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -209,6 +216,7 @@ def build_camera(raw: dict[str, Any], source: str, base_dir: Path) -> CameraSetu
     if (a.source == "mount" or a.fallback == "mount") and cf.mount is None:
         fail(source, "mount", "attitude from the mount needs a mount: {frame, roll_deg, "
              "pitch_deg, yaw_deg}")
+    servo = _servo_dynamics(a, source)
     q_mount = None
     if cf.mount is not None:
         mt = cf.mount
@@ -222,8 +230,21 @@ def build_camera(raw: dict[str, Any], source: str, base_dir: Path) -> CameraSetu
         attitude=AttitudeConfig(source=a.source, fallback=a.fallback, max_age_s=a.max_age_s,
                                 q_mount=q_mount,
                                 mount_frame=cf.mount.frame if cf.mount else "body",
-                                gimbal_frame=a.gimbal_frame),
+                                gimbal_frame=a.gimbal_frame, servo=servo),
     )
+
+
+def _servo_dynamics(a: AttitudeSpec, source: str) -> ServoDynamics | None:
+    """The servo model of ``attitude.servo_slew_deg_s`` / ``servo_delay_ms`` (None: off, the
+    default); only for a body-frame gimbal report, the servos' demanded angles."""
+    if a.servo_slew_deg_s is None and a.servo_delay_ms == 0.0:
+        return None
+    key = "attitude.servo_slew_deg_s" if a.servo_slew_deg_s is not None else "attitude.servo_delay_ms"
+    if a.source != "gimbal" or a.gimbal_frame != "body":
+        fail(source, key, "the servo model needs source: gimbal and gimbal_frame: body (a report "
+             "of the servos' demanded angles relative to the airframe)")
+    slew = a.servo_slew_deg_s if a.servo_slew_deg_s is not None else math.inf
+    return ServoDynamics(slew_deg_s=slew, delay_s=a.servo_delay_ms / 1000.0)
 
 
 def load_camera(path: str | Path) -> CameraSetup:

@@ -203,3 +203,23 @@ def test_servo_camera_file_reads_the_report_as_body_with_its_sigma(tmp_path: Pat
     assert setup.attitude.source == "gimbal" and setup.attitude.gimbal_frame == "body"
     assert setup.file.attitude.sigma_deg == 2.0
     assert setup.file.attitude.mavlink_url == "tcp:127.0.0.1:5763"
+
+
+def test_detect_servo_model_goes_to_the_camera_file(tmp_path: Path) -> None:
+    base = ["--autopilot", "ardupilot", "--launch", "--camera", "render", "--mount", "servo",
+            "--servo-slew-deg-s", "300", "--servo-delay-ms", "20"]
+    args = parse_args([*base, "--detect-servo-model"])
+    assert args.detect_servo_model and not parse_args(base).detect_servo_model
+    with pytest.raises(SystemExit):
+        parse_args(["--autopilot", "ardupilot", "--detect-servo-model"])
+    world = build_scenario(args)
+    path = tmp_path / "camera.yaml"
+    write_camera_file(world, path, bench_zenoh_port=7001, detect_zenoh_port=7002, gimbal_port=7003,
+                      bearings_key="homing/bearings", rate_hz=30.0, mount="servo",
+                      gimbal_frame="body", attitude_sigma_deg=0.6, servo_model=(300.0, 20.0))
+    servo = load_camera(path).attitude.servo
+    assert servo is not None and (servo.slew_deg_s, servo.delay_s) == (300.0, 0.020)
+    write_camera_file(world, path, bench_zenoh_port=7001, detect_zenoh_port=7002, gimbal_port=7003,
+                      bearings_key="homing/bearings", rate_hz=30.0, mount="servo",
+                      gimbal_frame="body", servo_model=(math.inf, 0.0))
+    assert load_camera(path).attitude.servo is None  # instant servos: no model
