@@ -185,9 +185,6 @@ class GimbalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # centre of the bearings' smallest enclosing cone (the default since issue 21: never less
     # room for the farthest landmark than the mean) or the mean bearing (``mean``).
     aim: Literal["mean", "enclosing"] = "enclosing"
-    # Extension (issue 21, companion.core.aim_yaw): the yaw command turns at most this fast
-    # (deg/s; None: no limit), for a slow pan servo near the nadir.
-    max_yaw_rate_deg_s: Positive | None = None
 
 
 class TimeoutsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -324,9 +324,7 @@ class CompanionTick:
         if axis is None:
             return
         self._next_gimbal_s = now + 1.0 / g.rate_hz
-        max_step = (math.radians(g.max_yaw_rate_deg_s) / g.rate_hz
-                    if g.max_yaw_rate_deg_s is not None else None)
-        pitch, yaw = command_pitch_yaw(axis, self._gimbal_yaw, max_yaw_step_rad=max_step)
+        pitch, yaw = command_pitch_yaw(axis, self._gimbal_yaw)  # yaw held at the nadir
         self._gimbal_yaw = yaw
         self._log_gimbal = (pitch, yaw)
         self._log_axis = axis

@@ -30,25 +30,3 @@ def test_outside_the_hold_zone_and_at_the_first_command_the_axis_is_followed() -
     pitch, yaw = command_pitch_yaw(_axis(0.3, 30.0), None)
     assert pitch == pytest.approx(-math.radians(89.7))
     assert yaw == pytest.approx(math.radians(30.0))
-
-
-def test_the_yaw_turns_at_most_the_step_the_shorter_way_round() -> None:
-    step = math.radians(9.0)  # 90 deg/s at 10 Hz
-    # 10 deg off the nadir at azimuth 150 from a yaw of 0: 9 deg toward it; the pitch is the axis'
-    pitch, yaw = command_pitch_yaw(_axis(10.0, 150.0), 0.0, max_yaw_step_rad=step)
-    assert pitch == pytest.approx(-math.radians(80.0))
-    assert math.degrees(yaw) == pytest.approx(9.0)
-    # from 175 to -170 (= 190): +15 the short way, limited to +9: 184 = -176
-    _, yaw = command_pitch_yaw(_axis(10.0, -170.0), math.radians(175.0), max_yaw_step_rad=step)
-    assert math.degrees(yaw) == pytest.approx(-176.0)
-    # within the step: the axis' own yaw; without a limit: the axis' yaw whatever the change
-    _, yaw = command_pitch_yaw(_axis(10.0, 5.0), 0.0, max_yaw_step_rad=step)
-    assert math.degrees(yaw) == pytest.approx(5.0)
-    _, yaw = command_pitch_yaw(_axis(10.0, 150.0), 0.0)
-    assert math.degrees(yaw) == pytest.approx(150.0)
-
-
-def test_the_mission_key_is_off_by_default() -> None:
-    from companion.config import GimbalConfig  # noqa: PLC0415
-
-    assert GimbalConfig().max_yaw_rate_deg_s is None
