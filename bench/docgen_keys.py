@@ -323,6 +323,12 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                      "(the MAVLink definition); `body`: its angles relative to the "
                                      "airframe (ArduPilot's servo mount, MNT1_TYPE 1), composed "
                                      "with ATTITUDE"),
+    "camera.attitude.servo_slew_deg_s": ("deg/s", "a servo gimbal without feedback (with "
+                                         "`gimbal_frame: body`): the report is the demanded angles "
+                                         "and the servos turn at most this fast; the detector "
+                                         "predicts where they are at each frame; null: at once"),
+    "camera.attitude.servo_delay_ms": ("ms", "... and each servo starts this long after its "
+                                       "demand changes; 0 with a null slew: no servo model"),
     "camera.mount": ("", "a fixed mount's angles; null: none"),
     "camera.mount.frame": ("", "`body` (to the vehicle) or `earth`"),
     "camera.mount.roll_deg": ("deg", "camera roll, FRD"),
