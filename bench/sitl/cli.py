@@ -166,6 +166,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "attitude.servo_slew_deg_s / servo_delay_ms = --servo-slew-deg-s / "
                         "--servo-delay-ms): it predicts the angles the servos have at each frame "
                         "from ArduCopter's demanded ones")
+    g.add_argument("--detect-servo-slew-deg-s", type=float, default=None, metavar="DEG_S",
+                   help="with --detect-servo-model: the model's slew instead of the servos' (a "
+                        "model set off its servo)")
+    g.add_argument("--detect-servo-delay-ms", type=float, default=None, metavar="MS",
+                   help="with --detect-servo-model: the model's delay instead of the servos'")
     c = p.add_argument_group("companion")
     c.add_argument("--mission", type=Path, default=None,
                    help="base mission (default configs/missions/default.yaml; with --autopilot px4, "
@@ -224,6 +229,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error("--servo-slew-deg-s must be > 0 and --servo-delay-ms >= 0, both with --mount servo")
     if args.detect_servo_model and args.mount != "servo":
         p.error("--detect-servo-model needs --mount servo")
+    model_set = (args.detect_servo_slew_deg_s, args.detect_servo_delay_ms)
+    if any(v is not None for v in model_set) and not args.detect_servo_model:
+        p.error("--detect-servo-slew-deg-s / --detect-servo-delay-ms need --detect-servo-model")
+    if ((args.detect_servo_slew_deg_s is not None and not args.detect_servo_slew_deg_s > 0)
+            or (args.detect_servo_delay_ms is not None and not 0 <= args.detect_servo_delay_ms < math.inf)):
+        p.error("--detect-servo-slew-deg-s must be > 0 and --detect-servo-delay-ms >= 0")
+    args.detect_servo = (
+        (args.detect_servo_slew_deg_s if args.detect_servo_slew_deg_s is not None else args.servo_slew_deg_s,
+         args.detect_servo_delay_ms if args.detect_servo_delay_ms is not None else args.servo_delay_ms)
+        if args.detect_servo_model else None)  # (slew deg/s, delay ms) of the detector's model
     if args.rate_hz <= 0 or args.noise_deg < 0 or args.latency_ms < 0 or not 0 <= args.dropout < 1:
         p.error("--rate-hz must be > 0, --noise-deg and --latency-ms >= 0, --dropout in [0, 1)")
     return args

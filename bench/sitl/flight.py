@@ -138,7 +138,8 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
         dynamics = ServoDynamics(args.servo_slew_deg_s, args.servo_delay_ms / 1000.0)
         run.servo = servo = servo_mount.ServoMountState(
             link, gimbal_frame=args.gimbal_frame, dynamics=dynamics,
-            model=dynamics if getattr(args, "detect_servo_model", False) else None)
+            model=(ServoDynamics(args.detect_servo[0], args.detect_servo[1] / 1000.0)
+                   if getattr(args, "detect_servo", None) is not None else None))
         for kind in ("SERVO_OUTPUT_RAW", "GIMBAL_DEVICE_ATTITUDE_STATUS", "ATTITUDE"):
             link.taps[kind] = servo.tap
         servo.wait_up(30.0)

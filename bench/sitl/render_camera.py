@@ -360,8 +360,7 @@ def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_ze
                             bearings_key=zenoh.bearings_key, rate_hz=args.rate_hz,
                             mount=args.mount, gimbal_frame=getattr(args, "gimbal_frame", "body"),
                             attitude_sigma_deg=getattr(args, "attitude_sigma_deg", 0.0),
-                            servo_model=((args.servo_slew_deg_s, args.servo_delay_ms)
-                                         if getattr(args, "detect_servo_model", False) else None))
+                            servo_model=getattr(args, "detect_servo", None))
     files.update(camera_file=str(camera_file), detect_json=str(out / "detect.json"),
                  detect_stderr=str(out / "detect.stderr.txt"))
     detect = DetectProcess(camera_file, out / "detect.json", out / "detect.stderr.txt")

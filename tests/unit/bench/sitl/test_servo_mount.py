@@ -223,3 +223,17 @@ def test_detect_servo_model_goes_to_the_camera_file(tmp_path: Path) -> None:
                       bearings_key="homing/bearings", rate_hz=30.0, mount="servo",
                       gimbal_frame="body", servo_model=(math.inf, 0.0))
     assert load_camera(path).attitude.servo is None  # instant servos: no model
+
+
+def test_the_detectors_model_can_be_set_off_its_servo() -> None:
+    base = ["--autopilot", "ardupilot", "--launch", "--camera", "render", "--mount", "servo",
+            "--servo-slew-deg-s", "300", "--servo-delay-ms", "20"]
+    assert parse_args([*base, "--detect-servo-model"]).detect_servo == (300.0, 20.0)
+    assert parse_args(base).detect_servo is None
+    got = parse_args([*base, "--detect-servo-model", "--detect-servo-slew-deg-s", "200",
+                      "--detect-servo-delay-ms", "30"]).detect_servo
+    assert got == (200.0, 30.0)
+    for bad in ([*base, "--detect-servo-slew-deg-s", "200"],
+                [*base, "--detect-servo-model", "--detect-servo-slew-deg-s", "0"]):
+        with pytest.raises(SystemExit):
+            parse_args(bad)
