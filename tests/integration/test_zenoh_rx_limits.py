@@ -145,7 +145,10 @@ def test_the_status_carries_the_oversized_count(
     sub = listener.declare_subscriber("test/rx/status", lambda sample: got.append(
         json.loads(sample.payload.to_bytes())))
     try:
+        # One at a time: the bus's ring keeps only the newest payload, so a second put before
+        # the reader took the first may replace it (seen once on CI).
         pub.put(b"z" * (MAX_PAYLOAD_BYTES + 1))  # one byte over the limit
+        assert wait_until(lambda: bus.bearings_rejected == 1)
         pub.put(b"z" * MAX_PAYLOAD_BYTES)  # at the limit: decoded (and rejected as garbage)
         assert wait_until(lambda: bus.bearings_rejected == 2)
         world = load_world(CONFIGS / "worlds" / "default.yaml")
