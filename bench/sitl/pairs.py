@@ -18,10 +18,14 @@ Per pair the table gives each flight's declaration (error from home, m, and true
 it; time to declare, s after the first HOMING), the hand-over on the boot clock (s), and for the
 render flight the detector's latency during homing (median of its p50, largest p99, ms) and its
 CPU (% of one core); then the ratio of the two times to declare (render / truth). The summary
-line gives the ratios' mean and median and the ratio of the mean times against the target
-(render within 20 % of truth: a ratio at most 1.2). A pair whose two hand-overs differ by more
-than :data:`FAIR_HANDOVER_S` on the boot clock (a set-up that ended after S) is not a fair pair
-and is left out of the ratios, as is one where either flight did not declare (no ratio to take).
+line gives the ratios' mean, median and geometric mean and the ratio of the mean times; the
+verdict is on the ratio of the mean times (the render series' mean time to declare within 20 %
+of the truth series' over the same pairs: at most 1.2). The mean of the ratios is printed but
+not judged: it is asymmetric (a pair twice as slow and one twice as fast average 1.25, not 1),
+so it calls two series that are the same flight by flight in distribution "slower". A pair
+whose two hand-overs differ by more than :data:`FAIR_HANDOVER_S` on the boot clock (a set-up
+that ended after S) is not a fair pair and is left out of the ratios, as is one where either
+flight did not declare (no ratio to take).
 Pure functions but :func:`run_series` and :func:`main`; a measurement aid, not a test.
 """
 
@@ -182,13 +186,14 @@ def table_lines(pairs: list[Pair]) -> list[str]:
 
 def summary_line(v: Verdict) -> str:
     """One line: the render flights within the radius, the paired ratios against the target."""
-    met = (v.render_within == v.render_flown and v.render_flown > 0 and v.mean_ratio is not None
-           and v.mean_ratio <= TARGET_RATIO)
+    met = (v.render_within == v.render_flown and v.render_flown > 0 and v.ratio_of_means is not None
+           and v.ratio_of_means <= TARGET_RATIO)
     return (f"render declared within {RADIUS_M:g} m: {v.render_within} of {v.render_flown}; render / truth "
             f"time to declare over {v.pairs_compared} of {v.pairs} pairs (fair, both declared): mean "
             f"{_f(v.mean_ratio, 2)}, median {_f(v.median_ratio, 2)}, geometric mean "
             f"{_f(v.geometric_mean_ratio, 2)}, ratio of mean times "
-            f"{_f(v.ratio_of_means, 2)} (target <= {TARGET_RATIO:g}): {'MET' if met else 'NOT MET'}")
+            f"{_f(v.ratio_of_means, 2)} (the verdict's; target <= {TARGET_RATIO:g}): "
+            f"{'MET' if met else 'NOT MET'}")
 
 
 def _side(s: Side | None) -> str:

@@ -73,9 +73,19 @@ def test_the_verdict_averages_the_fair_pairs_and_counts_every_render_flight() ->
     assert summary_line(v).endswith("NOT MET")
 
 
-def test_met_needs_every_render_within_the_radius_and_a_mean_ratio_at_most_1_2() -> None:
+def test_met_needs_every_render_within_the_radius_and_a_ratio_of_mean_times_at_most_1_2() -> None:
     assert summary_line(verdict([_pair(10.0, 12.0), _pair(10.0, 12.0)])).endswith(": MET")
     assert summary_line(verdict([_pair(10.0, 12.1), _pair(10.0, 12.0)])).endswith("NOT MET")
+    # Twice as slow in one pair, twice as fast in the other: the mean of the ratios is 1.25
+    # (over 1.2), the ratio of the mean times (20 + 10) / (10 + 20) = 1: the verdict is on the latter.
+    swapped = verdict([_pair(10.0, 20.0), _pair(20.0, 10.0)])
+    assert swapped.mean_ratio == pytest.approx(1.25)
+    assert summary_line(swapped).endswith(": MET")
+    # and the other way: ratios 1.0 and 1.0 + a long slow pair dominate the mean times
+    slow_long = verdict([_pair(10.0, 10.0), _pair(10.0, 10.0), _pair(60.0, 80.0)])
+    assert slow_long.mean_ratio == pytest.approx((1.0 + 1.0 + 80.0 / 60.0) / 3)  # 1.11: under 1.2
+    assert slow_long.ratio_of_means == pytest.approx(100.0 / 80.0)  # 1.25: over
+    assert summary_line(slow_long).endswith("NOT MET")
     outside = _pair(10.0, 10.0, error_render=0.31)
     assert summary_line(verdict([_pair(10.0, 10.0), outside])).endswith("NOT MET")
     assert summary_line(verdict([_pair(10.0, None)])).endswith("NOT MET")
