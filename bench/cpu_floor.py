@@ -1,7 +1,7 @@
 """Benchmark: the CPU floor under the companion's per-tick budget (issue 22, section 1).
 
 Run: ``.venv/bin/python bench/cpu_floor.py [--rounds N] [--seconds S] [--ks 4 16]
-[--variants fly io udp timer] [--out NAME]``. Prints one line per case and a table of medians;
+[--variants fly io udp timer] [--latency] [--out NAME]``. Prints one line per case and a table of medians;
 saves ``bench/results/NAME.json`` and ``NAME.txt``. Nothing is asserted.
 
 The question: how much of a core does a process take that wakes and talks like the companion
@@ -36,6 +36,12 @@ run interleaved in one run, the order rotated every round:
 - ``udp``: the ``io`` loop without Zenoh at all (the timer and the MAVLink side: 50 steps a second);
 - ``timer``: the 50 Hz timer loop alone (a condition variable's timed wait, as the loop's).
 
+``--latency``: the same variants (``fly``, ``link``, ``io``) at bench/latency.py's latency
+setting instead (``control.rate_hz`` 2, so each frame is stepped at once and the setpoint that
+follows it is its own), timed and matched exactly as bench/latency.py does (publish before the
+put -> the setpoint's receipt; its ``match``), p50 / p99 / max per case: the latency of the
+companion's wake-ups and I/O with no homing work, the floor under the p99 target.
+
 ``io``, ``link`` and ``fly`` run at every k (the frame's size follows k); ``udp`` and ``timer`` once per
 round (nothing in them depends on k). The camera publishes in every case, into no listener for
 ``udp`` and ``timer`` (its connect retries), so this process's own load is alike across cases.
@@ -66,6 +72,8 @@ from latency_peers import (
     Camera,
     context_switches,
     free_port,
+    match,
+    pct,
     proc_cpu_s,
     thread_cpu_s,
     thread_switches,
@@ -77,6 +85,9 @@ from companion.core.tick_grid import TickGrid
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "bench" / "results"
 CONTROL_HZ = 50.0
+LATENCY_CONTROL_HZ = 2.0
+"""``--latency``: bench/latency.py's latency case (each frame stepped at once, no periodic tick
+between frames)."""
 CAMERA_HZ = 30.0
 STATUS_PERIOD_S = 0.2
 HEARTBEAT_PERIOD_S = 1.0
@@ -87,7 +98,8 @@ VARIANTS = ("fly", "link", "io", "udp", "timer")
 # --- the child: the companion's wake pattern and I/O, no homing work ------------------------
 
 
-def child(mode: str, udp_port: int, tcp_port: int, mission_path: Path | None = None) -> int:
+def child(mode: str, udp_port: int, tcp_port: int, mission_path: Path | None = None,
+          control_hz: float = CONTROL_HZ) -> int:
     """The floor process (see the module docstring); SIGINT ends it and it prints its counts."""
     if mode == "link":
         assert mission_path is not None
@@ -97,7 +109,7 @@ def child(mode: str, udp_port: int, tcp_port: int, mission_path: Path | None = N
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
     signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
-    period = 1.0 / CONTROL_HZ
+    period = 1.0 / control_hz
     bus = sub = None
     status_payload = b""
     if mode == "io":
@@ -193,7 +205,7 @@ def child_link(mission_path: Path) -> int:
     mission = load_mission(mission_path)
     link = MavlinkLink(mission.mavlink)
     bus = ZenohBus(mission.zenoh)
-    period = 1.0 / CONTROL_HZ
+    period = 1.0 / mission.control.rate_hz
     accel = [0.1, -0.2, 0.05]
     seq = steps = frames = 0
     grid = TickGrid(period, time.monotonic())
@@ -238,14 +250,16 @@ def child_link(mission_path: Path) -> int:
 # --- the parent: one case of a variant, measured like bench/latency.py's CPU case -----------
 
 
-def floor_case(mode: str, k: int, seconds: float, warmup_s: float, workdir: Path) -> dict[str, Any]:
-    """One floor process (``--child mode``) with bench/latency.py's peers, one window."""
+def floor_case(mode: str, k: int, seconds: float, warmup_s: float, workdir: Path,
+               control_hz: float = CONTROL_HZ) -> dict[str, Any]:
+    """One floor process (``--child mode``) with bench/latency.py's peers, one window; at a
+    ``control_hz`` other than 50, its latency (bench/latency.py's latency case) too."""
     udp_port, tcp_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     mission = workdir / f"floor_k{k}.yaml"
-    scene = write_mission(mission, k, CONTROL_HZ, udp_port, tcp_port)
+    scene = write_mission(mission, k, control_hz, udp_port, tcp_port)
     proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--child", mode,
                              "--udp", str(udp_port), "--tcp", str(tcp_port), "--mission",
-                             str(mission)],
+                             str(mission), "--control-hz", repr(control_hz)],
                             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     lines: list[str] = []
     ready = threading.Event()
@@ -292,6 +306,9 @@ def floor_case(mode: str, k: int, seconds: float, warmup_s: float, workdir: Path
                                           if t - threads0.get(n, 0.0) > 0},
                        wakes_by_thread_per_s={n: round((w - wakes0.get(n, 0)) / dt, 1)
                                               for n, w in wakes1.items() if w > wakes0.get(n, 0)})
+            if control_hz != CONTROL_HZ:
+                time.sleep(0.3)  # the last frame's setpoint
+                row.update(latency_of(camera.published, autopilot.setpoints[n_sp0:]))
     finally:
         row["exit_code"] = latency.stop_process(proc)
         reader.join(2.0)
@@ -307,11 +324,30 @@ def floor_case(mode: str, k: int, seconds: float, warmup_s: float, workdir: Path
     return row
 
 
-def fly_case(k: int, seconds: float, warmup_s: float, workdir: Path) -> dict[str, Any]:
-    """The real ``homing fly``: bench/latency.py's CPU case (50 Hz control, 30 Hz camera)."""
+def latency_of(published: list[tuple[float, float]],
+               setpoints: list[tuple[float, float, Any]]) -> dict[str, Any]:
+    """bench/latency.py's latency figures (ms) of one window: each published frame matched to
+    the setpoint that follows it (``latency_peers.match``), p50, p99, max, frames without one."""
+    pub = [p for p, _ in published]
+    got, extra, ambiguous = match(pub, [t for t, _, _ in setpoints])
+    lat = [1e3 * (got[i] - pub[i]) for i in sorted(got)]
+    return {"p50_ms": pct(lat, 50), "p99_ms": pct(lat, 99), "max_ms": max(lat, default=math.nan),
+            "frames": len(pub), "no_setpoint": len(pub) - len(got), "ambiguous": ambiguous,
+            "extra_setpoints": extra}
+
+
+def fly_case(k: int, seconds: float, warmup_s: float, workdir: Path,
+             control_hz: float = CONTROL_HZ) -> dict[str, Any]:
+    """The real ``homing fly``: bench/latency.py's CPU case (50 Hz control, 30 Hz camera), or
+    at another ``control_hz`` its latency case."""
     load = round(os.getloadavg()[0], 2)
-    c = latency.run_case(k, CAMERA_HZ, CONTROL_HZ, seconds, warmup_s, True, workdir)
-    return {"variant": "fly", "k": k, "load1": load, "ready": c.reached_homing,
+    c = latency.run_case(k, CAMERA_HZ, control_hz, seconds, warmup_s, control_hz == CONTROL_HZ,
+                         workdir)
+    lat = ({} if control_hz == CONTROL_HZ else
+           {"p50_ms": c.p50_ms, "p99_ms": c.p99_ms, "max_ms": c.max_ms, "frames": c.frames,
+            "no_setpoint": c.no_setpoint, "ambiguous": c.ambiguous,
+            "extra_setpoints": c.extra_setpoints})
+    return {**lat, "variant": "fly", "k": k, "load1": load, "ready": c.reached_homing,
             "cpu_pct": c.cpu_pct, "window_s": c.window_s,
             "setpoints_per_s": round(c.setpoints / c.window_s, 1) if c.reached_homing else None,
             "switches_per_s": c.switches_per_s, "cpu_by_thread_pct": c.cpu_by_thread_pct,
@@ -322,6 +358,25 @@ def fly_case(k: int, seconds: float, warmup_s: float, workdir: Path) -> dict[str
 def med(values: list[float]) -> float:
     finite = [v for v in values if v is not None and math.isfinite(v)]
     return statistics.median(finite) if finite else math.nan
+
+
+def latency_table(rows: list[dict[str, Any]], ks: list[int], variants: list[str]) -> list[str]:
+    """``--latency``: medians (min-max over the rounds) of p50 and p99 per variant and k, ms."""
+    out = [f"{'variant':>7} {'k':>3} {'n':>2} {'p50 ms median (min-max)':>24} "
+           f"{'p99 ms median (min-max)':>24} {'max ms':>7} {'no setpoint':>11}"]
+    for v in variants:
+        for k in ks:
+            mine = [r for r in rows if r["variant"] == v and r["k"] == k and r.get("ready")
+                    and r.get("p99_ms") is not None and math.isfinite(r["p99_ms"])]
+            if not mine:
+                continue
+            p50, p99 = [r["p50_ms"] for r in mine], [r["p99_ms"] for r in mine]
+            out.append(f"{v:>7} {k:>3} {len(mine):>2} "
+                       f"{f'{med(p50):.2f} ({min(p50):.2f}-{max(p50):.2f})':>24} "
+                       f"{f'{med(p99):.2f} ({min(p99):.2f}-{max(p99):.2f})':>24} "
+                       f"{max(r['max_ms'] for r in mine):>7.2f} "
+                       f"{sum(r['no_setpoint'] for r in mine):>11}")
+    return out
 
 
 def table(rows: list[dict[str, Any]], ks: list[int], variants: list[str]) -> list[str]:
@@ -352,14 +407,23 @@ def main() -> int:
     ap.add_argument("--warmup", type=float, default=2.0, help="warm-up after ready, s")
     ap.add_argument("--ks", type=int, nargs="+", default=[4, 16])
     ap.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
+    ap.add_argument("--latency", action="store_true",
+                    help="instead of the CPU at 50 Hz: bearing -> setpoint latency at control.rate_hz "
+                         "2 (bench/latency.py's latency case) of fly, link and io")
     ap.add_argument("--out", default="cpu_floor")
     ap.add_argument("--child", choices=("link", "io", "udp", "timer"), help=argparse.SUPPRESS)
+    ap.add_argument("--control-hz", type=float, default=CONTROL_HZ, help=argparse.SUPPRESS)
     ap.add_argument("--mission", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--udp", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--tcp", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child is not None:
-        return child(args.child, args.udp, args.tcp, args.mission)
+        return child(args.child, args.udp, args.tcp, args.mission, args.control_hz)
+    control_hz = LATENCY_CONTROL_HZ if args.latency else CONTROL_HZ
+    if args.latency:
+        args.variants = [v for v in args.variants if v in ("fly", "link", "io")]
+        if not args.variants:
+            ap.error("--latency measures fly, link and io only")
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: ABORT.set())
     command = ".venv/bin/python bench/cpu_floor.py " + shlex.join(sys.argv[1:])
@@ -385,22 +449,23 @@ def main() -> int:
                 if ABORT.is_set():
                     print("interrupted: nothing saved", file=sys.stderr)
                     return 130
-                row = (fly_case(k, args.seconds, args.warmup, Path(tmp)) if v == "fly" else
-                       floor_case(v, k or 4, args.seconds, args.warmup, Path(tmp)))
+                row = (fly_case(k, args.seconds, args.warmup, Path(tmp), control_hz) if v == "fly" else
+                       floor_case(v, k or 4, args.seconds, args.warmup, Path(tmp), control_hz))
                 row.update(round=r + 1, k=k)
                 rows.append(row)
                 if row.get("ready"):
                     say(f"round {r + 1} {v:>5} k {k or '-':>2} load {row['load1']:5.2f}: CPU "
                         f"{row['cpu_pct']:.2f} %, setpoints {row['setpoints_per_s']:.0f} /s, "
                         f"wake-ups {row['switches_per_s'][0]:.0f} + {row['switches_per_s'][1]:.0f} "
-                        f"/s, child {row.get('child_counts', '')}")
+                        f"/s" + (f", latency p50 {row['p50_ms']:.2f} p99 {row['p99_ms']:.2f} ms"
+                                 if args.latency else f", child {row.get('child_counts', '')}"))
                 else:
                     say(f"round {r + 1} {v:>5} k {k or '-':>2}: not ready (exit "
                         f"{row.get('exit_code')}): {row.get('stderr_tail', '')}")
     say()
-    say(f"medians over {args.rounds} rounds, {args.seconds:g} s windows, 50 Hz control, 30 Hz camera "
-        f"(load average now {list(os.getloadavg())}, {time.time() - started:.0f} s):")
-    for line in table(rows, args.ks, args.variants):
+    say(f"medians over {args.rounds} rounds, {args.seconds:g} s windows, {control_hz:g} Hz control, "
+        f"30 Hz camera (load average now {list(os.getloadavg())}, {time.time() - started:.0f} s):")
+    for line in (latency_table if args.latency else table)(rows, args.ks, args.variants):
         say(line)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{args.out}.json").write_text(json.dumps(latency.finite(
