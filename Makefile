@@ -15,7 +15,7 @@ export UV_PYTHON_DOWNLOADS := never
 # process compiles pymavlink's dialect again: about 1 s more CPU per process start.
 export UV_COMPILE_BYTECODE := 1
 
-.PHONY: demo test test-busy install install-demo lint typecheck pytest clean mutate lock versions wheel-check
+.PHONY: demo test test-busy install install-demo install-compiled lint typecheck pytest clean mutate lock versions wheel-check
 
 $(UV): .ci/uv-requirements.txt
 	test -x $(UVENV)/bin/python || $(PY) -m venv $(UVENV)
@@ -37,6 +37,17 @@ $(VENV)/.demo: $(UV) uv.lock pyproject.toml
 install: $(VENV)/.test
 # A test environment already holds the demo's: reuse it rather than strip it.
 install-demo: $(if $(wildcard $(VENV)/.test),$(VENV)/.test,$(VENV)/.demo)
+
+# Opt-in, not part of make test: the per-tick core compiled to C by mypyc (setup.py's list,
+# docs/hardware.md "Compiled build"; a C compiler and the Python headers needed, ~1-2 min).
+# The wheel a user would build (an isolated build, mypy and numpy fetched for it) replaces the
+# editable install in .venv: `.venv/bin/homing` then runs compiled; `python -m pytest` in the
+# checkout still imports the sources. `make install` puts the editable pure install back.
+install-compiled: install
+	rm -rf build/compiled
+	HOMING_MYPYC=1 $(UV) build --wheel --out-dir build/compiled
+	$(UV) pip install --python $(BIN)/python --no-deps --reinstall build/compiled/homing-*.whl
+	rm -f $(VENV)/.test $(VENV)/.demo
 
 demo: install-demo
 	$(BIN)/homing demo

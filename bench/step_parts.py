@@ -70,9 +70,9 @@ def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False,
     acc: dict[str, int] = {}
     tt = time.thread_time_ns
 
-    def wrap(owner: object, name: str, label: str) -> None:
-        inner: Callable[..., Any] = getattr(owner, name)
+    restore: list[tuple[type, str, Any]] = []
 
+    def timer(inner: Callable[..., Any], label: str) -> Callable[..., Any]:
         def timed(*args: Any, **kwargs: Any) -> Any:
             t0 = tt()
             try:
@@ -80,7 +80,18 @@ def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False,
             finally:
                 acc[label] = acc.get(label, 0) + tt() - t0
 
-        setattr(owner, name, timed)
+        return timed
+
+    def wrap(owner: object, name: str, label: str) -> None:
+        try:
+            setattr(owner, name, timer(getattr(owner, name), label))
+        except AttributeError:
+            # An instance of a class compiled by mypyc (`make install-compiled`) takes no
+            # attribute: wrap its class's method instead (the tick's own code is not
+            # compiled, so it looks the method up on the class), restored after the run.
+            cls = type(owner)
+            restore.append((cls, name, cls.__dict__[name]))
+            setattr(cls, name, timer(cls.__dict__[name], label))
 
     def frame(stamp_s: float) -> BearingFrame:
         b = bearings + math.radians(NOISE_DEG) * rng.standard_normal(bearings.shape)
@@ -104,18 +115,22 @@ def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False,
     run(300)  # tracks confirmed, HOMING
     if app.supervisor.state.value != "HOMING":
         raise RuntimeError(f"the companion is {app.supervisor.state.value}, not HOMING")
-    for attr, name, label in PARTS:
-        owner = getattr(app, attr) if attr else app
-        if owner is not None:
-            wrap(owner, name, label)
     rows = []
-    for _ in range(blocks):
-        acc.clear()
-        in_step, in_ingest = run(ticks)
-        row = {label: ns / ticks / 1e3 for label, ns in acc.items()}
-        row["step"] = in_step / ticks / 1e3
-        row["ingest per frame"] = in_ingest / (ticks * 3 / 5) / 1e3
-        rows.append(row)
+    try:
+        for attr, name, label in PARTS:
+            owner = getattr(app, attr) if attr else app
+            if owner is not None:
+                wrap(owner, name, label)
+        for _ in range(blocks):
+            acc.clear()
+            in_step, in_ingest = run(ticks)
+            row = {label: ns / ticks / 1e3 for label, ns in acc.items()}
+            row["step"] = in_step / ticks / 1e3
+            row["ingest per frame"] = in_ingest / (ticks * 3 / 5) / 1e3
+            rows.append(row)
+    finally:
+        for cls, name, method in restore:
+            setattr(cls, name, method)
     best = min(rows, key=lambda r: r["step"])
     inner_sum = sum(v for key, v in best.items() if key not in ("step", "ingest per frame"))
     best["step's own code"] = best["step"] - inner_sum
