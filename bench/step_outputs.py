@@ -85,6 +85,7 @@ class Recorder:
     frames_rejected = 0
     bytes_discarded = 0
     bearings_rejected = 0
+    bearings_oversized = 0
 
     def __init__(self, mode: str) -> None:
         self.lines: list[str] = []
