@@ -44,9 +44,10 @@ install-demo: $(if $(wildcard $(VENV)/.test),$(VENV)/.test,$(VENV)/.demo)
 # editable install in .venv: `.venv/bin/homing` then runs compiled; `python -m pytest` in the
 # checkout still imports the sources. `make install` puts the editable pure install back.
 install-compiled: install
-	rm -rf build/compiled
-	HOMING_MYPYC=1 $(UV) build --wheel --out-dir build/compiled
-	$(UV) pip install --python $(BIN)/python --no-deps --reinstall build/compiled/homing-*.whl
+	rm -rf build dist/compiled  # setuptools' build/ would carry a stale extension into the wheel
+	HOMING_MYPYC=1 $(UV) build --wheel --out-dir dist/compiled
+	rm -rf build
+	$(UV) pip install --python $(BIN)/python --no-deps --reinstall dist/compiled/homing-*.whl
 	rm -f $(VENV)/.test $(VENV)/.demo
 
 demo: install-demo

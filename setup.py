@@ -16,9 +16,10 @@ import os
 from setuptools import setup
 
 COMPILED = [
-    # the law's float field and the field module's one-vehicle path
+    # the law's float field (not companion/core/field.py, the batched field: mypyc reads
+    # numpy's stubs as a fixed shape for a bare np.ndarray annotation there and its runtime
+    # check rejects a batch's shape, tests/unit/core/test_field_batch.py)
     "companion/core/field_one.py",
-    "companion/core/field.py",
     # the safety filter's float path and its estimators
     "companion/core/estimator_one.py",
     "companion/core/safety_one.py",
