@@ -1,12 +1,13 @@
 """Benchmark: two source trees' companions against each other, alternately (A, B, A, B, ...).
 
 Run: ``.venv/bin/python bench/latency_ab.py BEFORE_TREE AFTER_TREE [--pairs N] [--seconds S]
-[--ks 4 16] [--out NAME]``. A tree is a checkout of this repository (e.g. ``git archive
+[--ks 4 16] [--cpu-only] [--out NAME]``. A tree is a checkout of this repository (e.g. ``git archive
 COMMIT | tar -x -C DIR``); its ``homing fly`` runs with the tree as the working directory, so
 ``python -m companion.cli`` imports that tree's ``companion`` (this venv's packages). Each pair
 runs, per k, the two 30 Hz camera cases of ``bench/latency.py`` (``run_case``): latency at
 ``control.rate_hz`` 2 (one setpoint per frame) and CPU at 50 Hz, first on one tree and then on
-the other, the order swapped every pair so neither tree always runs first. The load average is
+the other, the order swapped every pair so neither tree always runs first (``--cpu-only``:
+the CPU case alone). The load average is
 printed before every case. Prints one line per case and the medians per tree; saves
 ``bench/results/NAME.json``. Nothing is asserted.
 """
@@ -57,6 +58,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--ks", type=int, nargs="+", default=[4, 16])
     ap.add_argument("--out", default="latency_ab")
+    ap.add_argument("--cpu-only", action="store_true", help="only the CPU case (50 Hz)")
     ap.add_argument("--homing-timeout", type=float, default=latency.HOMING_TIMEOUT_S,
                     help="how long a case waits for the companion's HOMING (start-up on a "
                          "loaded machine), s")
@@ -69,7 +71,7 @@ def main() -> int:
         for pair in range(args.pairs):
             order = ["before", "after"] if pair % 2 == 0 else ["after", "before"]
             for k in args.ks:
-                for cpu in (False, True):
+                for cpu in (True,) if args.cpu_only else (False, True):
                     for name in order:
                         row = {"pair": pair + 1, "name": name,
                                **one(trees[name], k, cpu, args.seconds, Path(tmp))}

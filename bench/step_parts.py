@@ -1,13 +1,15 @@
 """Benchmark: ``Companion.step`` by part, in thread CPU time (issue 22's per-tick budget).
 
 Run: ``.venv/bin/python bench/step_parts.py [--ks 4 16] [--blocks 20] [--json]
-[--gain-schedule] [--moving]``. The companion
+[--gain-schedule] [--moving] [--gap-ms MS] [--ticks N]``. The companion
 and its fake I/O are bench/latency_micro.py's (the process benchmark's mission and geometry: k
 landmarks, the vehicle 1.5 m beside and 1 m above home, 0.2 deg of noise, the safety filter on,
 the gimbal off; 50 Hz ticks, a frame folded in before 3 ticks of 5; ``--gain-schedule``: with
 ``control.gain_schedule: range``, its step a part of its own; ``--moving``: the link reports
 :data:`MOVING_M_S` instead of latency_micro's 0.02 m/s, above the schedule's parallax gate, so
-its estimates learn every tick instead of holding). Each part the step calls
+its estimates learn every tick instead of holding; ``--gap-ms``: the thread sleeps that long
+before each tick and each frame, as the companion's loop waits between them, so the code runs
+after a wake-up with whatever the caches kept, instead of back to back). Each part the step calls
 (the tracker's estimate, the law, the safety filter, the arrival monitor, the supervisor, the
 send, the gimbal, the stderr watch, the status, the clock watch) is wrapped to add up its
 ``time.thread_time_ns``; the step's own code is the step's total less its parts (a wrapper costs
@@ -51,7 +53,7 @@ MOVING_M_S = (1.0, 0.5, -0.2)
 
 
 def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False,
-          moving: bool = False) -> dict[str, Any]:
+          moving: bool = False, gap_s: float = 0.0) -> dict[str, Any]:
     """The step's CPU time by part at k landmarks, us per tick (and ingest per frame)."""
     with tempfile.TemporaryDirectory(prefix="homing-parts-") as tmp:
         path = Path(tmp) / f"parts_k{k}.yaml"
@@ -103,10 +105,14 @@ def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False,
         in_step = in_ingest = 0
         for f in todo:
             clock.t += 0.02
+            if gap_s > 0.0:
+                time.sleep(gap_s)
             if f is not None:
                 t0 = tt()
                 app.ingest(f)
                 in_ingest += tt() - t0
+            if gap_s > 0.0 and f is not None:
+                time.sleep(gap_s)
             t0 = tt()
             app.step(new_frame=f is not None)
             in_step += tt() - t0
@@ -147,8 +153,12 @@ def main() -> int:
                     help="the mission with control.gain_schedule: range")
     ap.add_argument("--moving", action="store_true",
                     help="the link reports MOVING_M_S (the schedule learns every tick)")
+    ap.add_argument("--gap-ms", type=float, default=0.0,
+                    help="sleep this long before each tick and each frame (after a wake-up)")
+    ap.add_argument("--ticks", type=int, default=200, help="ticks per block")
     args = ap.parse_args()
-    got = {str(k): parts(k, args.blocks, schedule=args.gain_schedule, moving=args.moving)
+    got = {str(k): parts(k, args.blocks, args.ticks, schedule=args.gain_schedule,
+                         moving=args.moving, gap_s=args.gap_ms / 1e3)
            for k in args.ks}
     if args.json:
         print(json.dumps(got))
