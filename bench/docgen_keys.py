@@ -155,6 +155,14 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "mission.gimbal.rate_hz": ("Hz", "gimbal command rate, at most 10"),
     "mission.gimbal.aim": ("", "`mean`: the mean bearing; `enclosing`: the centre of the "
                            "smallest cone holding every bearing"),
+    "mission.gimbal.pan_tolerance_deg": ("deg", "with the vehicle's heading (ATTITUDE), how far "
+                                         "the camera axis may be from the aim so that a "
+                                         "pan-tilt mount's pan stays put and off its ends; the "
+                                         "room the landmarks leave in the cone (less 3 deg) "
+                                         "bounds it further; 0: the aim exactly"),
+    "mission.gimbal.pan_range_deg": ("deg", "the mount's pan range [min, max], body frame "
+                                     "(ArduPilot: MNT1_YAW_MIN, MNT1_YAW_MAX); the pan is kept "
+                                     "5 deg inside it"),
     "mission.timeouts": ("", "what the companion waits for before it stops"),
     "mission.timeouts.bearings_s": ("s", "no fresh bearings this long: stop (zero velocity) "
                                     "and hold"),

@@ -98,6 +98,9 @@ class _Link:
     def send_stop(self) -> None:
         self.setpoints_sent += 1
 
+    def heading_rad(self, now_s: float) -> float | None:
+        return None  # no ATTITUDE: the gimbal aims at the axis (its yaw held at the nadir)
+
     def send_gimbal(self, pitch_rad: float, yaw_rad: float) -> None:
         pass
 

@@ -121,6 +121,9 @@ class Recorder:
         self.setpoints_sent += 1
         self.put("stop")
 
+    def heading_rad(self, now_s: float) -> float | None:
+        return None  # no ATTITUDE: the gimbal aims at the axis (its yaw held at the nadir)
+
     def send_gimbal(self, pitch: float, yaw: float) -> None:
         self.put("gimbal", pitch, yaw)
 

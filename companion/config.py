@@ -185,6 +185,13 @@ class GimbalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # centre of the bearings' smallest enclosing cone (the default since issue 21: never less
     # room for the farthest landmark than the mean) or the mean bearing (``mean``).
     aim: Literal["mean", "enclosing"] = "enclosing"
+    # Extension (issue 21): how far the camera axis may be from the aim so that a pan-tilt
+    # mount's pan stays put (companion.core.pan_aim), at most; the room the landmarks leave in
+    # the cone bounds it further. 0: the axis exactly (the yaw held within 2 deg of the nadir).
+    pan_tolerance_deg: Annotated[float, msgspec.Meta(ge=0, le=30)] = 10.0
+    # The mount's pan range, body frame (ArduPilot: MNT1_YAW_MIN / MNT1_YAW_MAX).
+    pan_range_deg: tuple[Annotated[float, msgspec.Meta(ge=-180, le=180)],
+                         Annotated[float, msgspec.Meta(ge=-180, le=180)]] = (-180.0, 180.0)
 
 
 class TimeoutsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -389,6 +396,9 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
     if len({r.shape for r in rows}) != 1:
         fail(source, "home.bearings", "all bearings must have the same dimension (2 or 3)")
     u_star = np.vstack(rows)
+    pan = mf.gimbal.pan_range_deg
+    if not pan[0] < pan[1]:
+        fail(source, "gimbal.pan_range_deg", f"must be [min, max] with min < max, got {list(pan)}")
     if not mf.fov_deg < 180.0:
         fail(source, "fov_deg", f"must be below 180 (a cone), got {mf.fov_deg:g}")
     fov_rad = math.radians(mf.fov_deg)

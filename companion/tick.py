@@ -32,6 +32,7 @@ from companion.core.arrival import ArrivalMonitor
 from companion.core.control import VelocityReference
 from companion.core.gain_schedule import RangeGainSchedule
 from companion.core.homing import HomingLaw, HomingStep
+from companion.core.pan_aim import pan_command, tolerance_rad, wrap_pi
 from companion.core.safety import SafetyFilter, SafetyStep
 from companion.core.stamps import StampCheck, Verdict
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
@@ -119,6 +120,7 @@ class CompanionTick(TickReports):
         self._log_frame: BearingFrame | None = None  # the flight log's, per tick
         self._log_gimbal: tuple[float, float] | None = None
         self._gimbal_yaw: float | None = None
+        self._gimbal_pan: float | None = None  # the pan last asked of the mount (body, rad)
         self._log_axis: FloatArray | None = None  # the last gimbal command's axis (at its rate)
         self._log_law: tuple[TrackedBearings | None, FloatArray | None] = (None, None)
         # Stale (a backlog after a stall) and future frames, steps of the wall clock.
@@ -320,11 +322,29 @@ class CompanionTick(TickReports):
         if axis is None:
             return
         self._next_gimbal_s = now + 1.0 / g.rate_hz
-        pitch, yaw = command_pitch_yaw(axis, self._gimbal_yaw)  # yaw held at the nadir
+        pitch, yaw = self._gimbal_command(axis, now)
         self._gimbal_yaw = yaw
         self._log_gimbal = (pitch, yaw)
         self._log_axis = axis
         self._guarded("gimbal command", lambda: self.link.send_gimbal(pitch, yaw), now)
+
+    def _gimbal_command(self, axis: FloatArray, now: float) -> tuple[float, float]:
+        """(pitch, yaw) rad, earth frame: with the heading known and ``gimbal.pan_tolerance_deg``
+        above 0, the pan-tilt command whose pan stays put within the room the landmarks leave
+        (companion.core.pan_aim); else the axis, its yaw held at the nadir (core.aim_yaw)."""
+        g = self.mission.gimbal
+        heading = self.link.heading_rad(now)
+        if heading is None or g.pan_tolerance_deg <= 0.0:
+            pitch, yaw = command_pitch_yaw(axis, self._gimbal_yaw)  # yaw held at the nadir
+            self._gimbal_pan = None if heading is None else wrap_pi(yaw - heading)
+            return pitch, yaw
+        tol = tolerance_rad(axis, self.law.aim_bearings(), self.law.params.fov_rad,
+                            math.radians(g.pan_tolerance_deg))
+        lo, hi = g.pan_range_deg
+        cmd = pan_command(axis, heading, self._gimbal_pan, tol,
+                          (math.radians(lo), math.radians(hi)))
+        self._gimbal_pan = cmd.pan_rad
+        return cmd.pitch_rad, cmd.yaw_rad
 
     def _watch(self, now: float, unix: float, d: Decision, hs: HomingStep, speed: float,
                inputs: Inputs) -> None:

@@ -250,6 +250,13 @@ class HomingLaw:
             return None
         return self._axis(*self._last_aim)
 
+    def aim_bearings(self) -> FloatArray | None:
+        """The bearings the gimbal's aim covers (NED unit, (k, 3)): the last step's tracked ones
+        and the remembered ones of the landmarks lost since; None before the first step."""
+        if self._last_aim is None or not self._remembered:
+            return None
+        return np.vstack(list(self._remembered.values()))
+
     def _remember(self, ids: tuple[str, ...], u: FloatArray, t_s: float) -> None:
         """The gimbal's memory: the last bearing of every landmark, the first tracking time."""
         for lid, b in zip(ids, u, strict=True):

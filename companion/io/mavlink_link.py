@@ -17,6 +17,8 @@ needs to see). ``poll`` reads every pending datagram, decodes events, and:
 - keeps the latest velocity with its receive time (never a position: the
   codec drops LOCAL_POSITION_NED's x, y, z);
 - keeps the latest GIMBAL_DEVICE_ATTITUDE_STATUS (``gimbal_attitude``);
+- asks for ATTITUDE at 20 Hz with the velocity and keeps its yaw, the heading
+  (:meth:`MavlinkLink.heading_rad`), for the gimbal's pan (companion.core.pan_aim);
 - logs once if the gimbal command is refused or never answered, and carries on.
 
 Flavours (mission ``mavlink.autopilot``): ``ardupilot`` is commanded in
@@ -57,6 +59,10 @@ VELOCITY_STALE_S = 0.5
 REQUEST_RETRY_S = 1.0
 AUTOPILOT_LOST_S = 3.0
 REBOOT_BACKSTEP_S = 1.0
+ATTITUDE_INTERVAL_S = 0.05
+"""ATTITUDE at 20 Hz: the heading for the gimbal's pan, two reports per gimbal command."""
+HEADING_STALE_S = 0.5
+"""A heading older than this is not used (the gimbal falls back to the axis alone)."""
 """The autopilot's boot time going back by more than this: it rebooted."""
 GIMBAL_ACK_TIMEOUT_S = 2.0
 PX4_PRESTREAM_S = 1.2
@@ -131,6 +137,8 @@ class MavlinkLink:
         self._gimbal_answered = False
         self.gimbal_unsupported = False
         self.gimbal_attitude: ev.GimbalAttitude | None = None
+        self._heading: float | None = None
+        self._heading_at_s = -math.inf
         self._flavour_warned = False
         self._now_s = 0.0
         self._boot_s = -math.inf
@@ -193,6 +201,11 @@ class MavlinkLink:
                 self._boot_s = event.stamp_s
         elif isinstance(event, ev.GimbalAttitude):
             self.gimbal_attitude = event
+        elif isinstance(event, ev.VehicleAttitude):
+            if self.status is not None and event.system_id == self.status.system_id and \
+                    event.component_id == AUTOPILOT_COMPONENT:
+                self._heading = event.yaw_rad
+                self._heading_at_s = now_s
         elif isinstance(event, ev.CommandAck):
             self._on_ack(event)
         elif isinstance(event, ev.StatusText):
@@ -217,6 +230,9 @@ class MavlinkLink:
         self._send(self.codec.set_message_interval(
             self.target_system, AUTOPILOT_COMPONENT, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
             VELOCITY_INTERVAL_S))
+        self._send(self.codec.set_message_interval(
+            self.target_system, AUTOPILOT_COMPONENT, mav.MAVLINK_MSG_ID_ATTITUDE,
+            ATTITUDE_INTERVAL_S))
 
     def _gimbal_watchdog(self, now_s: float) -> None:
         if self._gimbal_sent_at_s is None or self._gimbal_answered or self.gimbal_unsupported:
@@ -268,6 +284,13 @@ class MavlinkLink:
         if self._velocity is None:
             return None
         return VelocityReport(stamp_s=self._velocity_at_s, velocity_ned_m_s=self._velocity)
+
+    def heading_rad(self, now_s: float) -> float | None:
+        """The vehicle's heading (ATTITUDE's yaw, rad from north) if received within
+        ``HEADING_STALE_S``, else None."""
+        if self._heading is None or now_s - self._heading_at_s > HEADING_STALE_S:
+            return None
+        return self._heading
 
     def velocity_age_s(self, now_s: float) -> float:
         """Seconds since the last velocity report (inf if none yet)."""

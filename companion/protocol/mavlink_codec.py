@@ -329,6 +329,11 @@ class MavlinkCodec(MavlinkEncoders):
             pitch, yaw = ev.quaternion_to_pitch_yaw(_finite(*msg.q, n=4))
             return ev.GimbalAttitude(system_id=src, stamp_s=msg.time_boot_ms / 1000.0,
                                      pitch_rad=pitch, yaw_rad=yaw, flags=msg.flags)
+        if kind == "ATTITUDE":
+            roll, pitch, yaw = _finite(msg.roll, msg.pitch, msg.yaw)
+            return ev.VehicleAttitude(system_id=src, component_id=comp,
+                                      stamp_s=msg.time_boot_ms / 1000.0, roll_rad=float(roll),
+                                      pitch_rad=float(pitch), yaw_rad=float(yaw))
         if kind == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode("utf-8",
                                                                                    "replace")

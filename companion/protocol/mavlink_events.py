@@ -176,6 +176,20 @@ class GimbalAttitude:
 
 
 @dataclass(frozen=True, slots=True)
+class VehicleAttitude:
+    """ATTITUDE: the vehicle's roll, pitch and yaw (heading, from north), rad, and its boot
+    time (s). The companion uses the yaw only, to choose a pan-tilt mount's pan
+    (companion.core.pan_aim): an attitude, never a position."""
+
+    system_id: int
+    component_id: int
+    stamp_s: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+
+
+@dataclass(frozen=True, slots=True)
 class StatusText:
     """STATUSTEXT: MAV_SEVERITY and the text (at most 50 characters)."""
 
@@ -237,6 +251,7 @@ Event = (
     | LocalVelocity
     | CommandAck
     | GimbalAttitude
+    | VehicleAttitude
     | StatusText
     | SetPositionTarget
     | CommandLong

@@ -64,6 +64,9 @@ class FakeLink:
     def send_stop(self) -> None:
         self.sent.append("stop")
 
+    def heading_rad(self, now_s: float) -> float | None:
+        return None  # no ATTITUDE: the gimbal aims at the axis (its yaw held at the nadir)
+
     def send_gimbal(self, pitch_rad: float, yaw_rad: float) -> None:
         self.sent.append("gimbal")
 

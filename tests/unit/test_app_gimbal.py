@@ -66,3 +66,46 @@ def test_gimbal_commands_at_its_rate_with_the_missions_aim(aim: str) -> None:
     rate = mission.gimbal.rate_hz
     # Commanded once the tracks are confirmed (a few frames), then every 1 / rate_hz.
     assert rate * (seconds - 0.5) <= checked <= rate * seconds + 1
+
+
+@dataclass
+class HeadingLink(GimbalLink):
+    heading: float | None = None
+
+    def heading_rad(self, now_s: float) -> float | None:
+        return self.heading
+
+
+def test_with_the_heading_the_pan_stays_inside_its_range() -> None:
+    """With the vehicle's heading known, the command is the pan-tilt one (core.pan_aim): the aim
+    179 deg off the nose gives ArduPilot's servo mount a pan of 179 deg, 1 deg from the wrap;
+    the command keeps it 5 deg inside (+-175) and the axis within the tolerance of the aim."""
+    world = load_world(CONFIGS / "worlds" / "default.yaml")
+    mission = world.mission
+    link = HeadingLink()
+    clock = Clock()
+    app = Companion(mission, link, FakeBus(), mono=clock, wall=clock)
+    bearings = bearings_from(world.start_m, world.landmarks_m)
+    pans: list[float] = []
+    for _ in range(150):
+        clock.t += 0.02
+        app.ingest(BearingFrame(clock.t, tuple(
+            Detection(i, b) for i, b in zip(world.landmark_ids, bearings, strict=True))))
+        before = len(link.commands)
+        app.step(new_frame=True)
+        if len(link.commands) == before:
+            continue
+        axis = app.law.aim_axis()
+        assert axis is not None
+        pitch_w, yaw_w = axis_to_pitch_yaw(axis)
+        if link.heading is None:  # the first command: no heading yet, the axis itself
+            np.testing.assert_allclose(link.commands[-1], (pitch_w, yaw_w), atol=1e-12)
+            link.heading = yaw_w - np.radians(179.0)
+            continue
+        pitch, yaw = link.commands[-1]
+        pans.append(float(np.degrees((yaw - link.heading + np.pi) % (2 * np.pi) - np.pi)))
+        got = np.array([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), -np.sin(pitch)])
+        assert np.degrees(np.arccos(min(1.0, float(got @ axis)))) <= \
+            mission.gimbal.pan_tolerance_deg + 1e-9
+    assert len(pans) > 10
+    assert max(pans) == pytest.approx(175.0, abs=1e-6)

@@ -266,3 +266,18 @@ def test_link_asks_for_velocity_again_when_the_autopilot_comes_back() -> None:
     assert len(rig.sent(ev.CommandLong, command=511)) > requests_before
     assert rig.ap.links[0].streams.intervals_s[mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED] == \
         pytest.approx(0.04)
+
+
+def test_link_asks_for_attitude_and_keeps_the_heading_while_it_is_fresh() -> None:
+    rig = Rig()
+    rig.ap.state = type(rig.ap.state)(rig.ap.state.position_m, np.zeros(3), np.zeros(3),
+                                      heading_rad=2.5)
+    assert rig.link.heading_rad(rig.now) is None
+
+    rig.run(1.0)
+
+    assert rig.ap.links[0].streams.intervals_s[mav.MAVLINK_MSG_ID_ATTITUDE] == \
+        pytest.approx(0.05)
+    heading = rig.link.heading_rad(rig.now)
+    assert heading is not None and heading == pytest.approx(rig.ap.state.heading_rad, abs=1e-6)
+    assert rig.link.heading_rad(rig.now + 0.6) is None  # stale: not used

@@ -517,8 +517,23 @@ def test_messages_the_project_does_not_read_are_counted_as_ignored() -> None:
     rx = MavlinkCodec(1, 191)
     ap = MavlinkCodec(1, 1)
 
-    rx.receive_data(ap.attitude(10, 0.1, 0.2, 0.3) + ap.sys_status(12000, 80)
+    rx.receive_data(ap.global_position_int(10, 47.0, 8.0, 500.0, 10.0, [0.0, 0.0, 0.0], 0.3)
+                    + ap.sys_status(12000, 80)
                     + ap.extended_sys_state(mav.MAV_LANDED_STATE_IN_AIR))
 
     assert drain(rx) == []
     assert (rx.stats.frames, rx.stats.ignored, rx.stats.rejected) == (3, 3, 0)
+
+
+def test_attitude_gives_the_heading() -> None:
+    """ATTITUDE is read for its yaw (the gimbal's pan, companion.core.pan_aim)."""
+    rx = MavlinkCodec(1, 191)
+    ap = MavlinkCodec(1, 1)
+
+    rx.receive_data(ap.attitude(1500, 0.1, -0.2, -2.8))
+
+    (event,) = drain(rx)
+    assert isinstance(event, ev.VehicleAttitude)
+    assert (event.system_id, event.component_id, event.stamp_s) == (1, 1, 1.5)
+    assert (event.roll_rad, event.pitch_rad, event.yaw_rad) == pytest.approx((0.1, -0.2, -2.8),
+                                                                              abs=1e-6)
