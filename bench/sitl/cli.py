@@ -154,6 +154,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "ArduCopter's gimbal report added to each bearing's (derived from 5 "
                         "flights: 80 %% of the bearing errors it causes within 2 sigma in each; "
                         "docs/sitl.md)")
+    g.add_argument("--attitude-hz", type=float, default=None, metavar="HZ",
+                   help="--camera render: the rate homing detect asks for the gimbal report and "
+                        "ATTITUDE at (camera file attitude.request_hz; default --rate-hz) and, with "
+                        "--mount servo, the bench for the servo outputs (default 30)")
     g.add_argument("--servo-slew-deg-s", type=float, default=math.inf, metavar="DEG_S",
                    help="--mount servo: the servos turn at most this fast (deg/s; inf: SITL's "
                         "instant servos; a hobby servo under a camera: 60-300); the rendered camera "
@@ -239,6 +243,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         (args.detect_servo_slew_deg_s if args.detect_servo_slew_deg_s is not None else args.servo_slew_deg_s,
          args.detect_servo_delay_ms if args.detect_servo_delay_ms is not None else args.servo_delay_ms)
         if args.detect_servo_model else None)  # (slew deg/s, delay ms) of the detector's model
+    if args.attitude_hz is not None and not args.attitude_hz > 0:
+        p.error("--attitude-hz must be > 0")
     if args.rate_hz <= 0 or args.noise_deg < 0 or args.latency_ms < 0 or not 0 <= args.dropout < 1:
         p.error("--rate-hz must be > 0, --noise-deg and --latency-ms >= 0, --dropout in [0, 1)")
     return args

@@ -138,6 +138,7 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
         dynamics = ServoDynamics(args.servo_slew_deg_s, args.servo_delay_ms / 1000.0)
         run.servo = servo = servo_mount.ServoMountState(
             link, gimbal_frame=args.gimbal_frame, dynamics=dynamics,
+            stream_hz=getattr(args, "attitude_hz", None) or servo_mount.STREAM_HZ,
             model=(ServoDynamics(args.detect_servo[0], args.detect_servo[1] / 1000.0)
                    if getattr(args, "detect_servo", None) is not None else None))
         for kind in ("SERVO_OUTPUT_RAW", "GIMBAL_DEVICE_ATTITUDE_STATUS", "ATTITUDE"):

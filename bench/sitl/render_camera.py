@@ -357,7 +357,8 @@ def start_render_chain(run: Any, bus: Any, stack: contextlib.ExitStack, bench_ze
     camera_file = out / "camera.yaml"
     cam = write_camera_file(world, camera_file, bench_zenoh_port=bench_zenoh_port,
                             detect_zenoh_port=detect_zen, gimbal_port=gimbal_port,
-                            bearings_key=zenoh.bearings_key, rate_hz=args.rate_hz,
+                            bearings_key=zenoh.bearings_key,
+                            rate_hz=getattr(args, "attitude_hz", None) or args.rate_hz,
                             mount=args.mount, gimbal_frame=getattr(args, "gimbal_frame", "body"),
                             attitude_sigma_deg=getattr(args, "attitude_sigma_deg", 0.0),
                             servo_model=getattr(args, "detect_servo", None))

@@ -78,6 +78,8 @@ from companion.protocol.bearing_codec import quaternion_matrix
 GIMBAL_MANAGER_FLAGS_YAW_LOCK = 16
 MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW = 1000
 MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN = 246
+STREAM_HZ = 30.0
+"""The rate the bench asks for SERVO_OUTPUT_RAW, the gimbal report and ATTITUDE at (Hz)."""
 POINT_EVERY_S = 0.5
 """How often the pilot re-sends its aim before the companion takes over (s)."""
 
@@ -182,8 +184,9 @@ class ServoMountState:
 
     def __init__(self, link: Any, mount: ServoMount = MOUNT, gimbal_frame: str = "body",
                  dynamics: ServoDynamics | None = None,
-                 model: ServoDynamics | None = None) -> None:
+                 model: ServoDynamics | None = None, stream_hz: float = STREAM_HZ) -> None:
         self.link = link
+        self.stream_hz = stream_hz
         self.mount = mount
         self.gimbal_frame = gimbal_frame
         self._lock = threading.Lock()
@@ -241,7 +244,7 @@ class ServoMountState:
                 pwm, q = self.pwm, self.status_q
             if pwm is not None and q is not None and all(p > 0 for p in pwm.values()):
                 return
-            self.streams(30.0)
+            self.streams(self.stream_hz)
             time.sleep(0.5)
         raise SetupError(f"ArduCopter's servo mount did not come up within {timeout_s:.0f} s "
                          f"(servo outputs {self.pwm}, gimbal status {self.status_q is not None})")
