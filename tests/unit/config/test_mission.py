@@ -171,6 +171,18 @@ def test_gimbal_aim_error_names_the_key() -> None:
     assert "gimbal" in msg and "median" in msg
 
 
+def test_gimbal_pan_keys_have_defaults_and_errors_name_the_key() -> None:
+    m = build_mission(with_(), "m.yaml")
+    assert (m.gimbal.pan_tolerance_deg, m.gimbal.pan_range_deg) == (10.0, (-180.0, 180.0))
+    m = build_mission(with_(gimbal__pan_tolerance_deg=0, gimbal__pan_range_deg=[-90, 90]),
+                      "m.yaml")
+    assert (m.gimbal.pan_tolerance_deg, m.gimbal.pan_range_deg) == (0.0, (-90.0, 90.0))
+    msg = error_of(with_(gimbal__pan_range_deg=[90, -90]))
+    assert "gimbal.pan_range_deg" in msg and "min < max" in msg
+    assert "gimbal" in error_of(with_(gimbal__pan_tolerance_deg=-1))
+    assert "gimbal" in error_of(with_(gimbal__pan_range_deg=[-200, 180]))
+
+
 @pytest.mark.parametrize("doc", [None, [], 3, "px4"], ids=["empty", "list", "int", "str"])
 def test_a_mission_document_that_is_not_a_mapping_is_one_config_error(doc: Any) -> None:
     # Found by the fuzzer: an empty document (None) reached the autopilot defaults and raised
