@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from bench.sitl.cli import parse_args
+from bench.sitl.errors import SetupError
 from bench.sitl.render_camera import write_camera_file
 from bench.sitl.scenario import build_scenario
 from bench.sitl.servo_mount import (
@@ -237,3 +238,20 @@ def test_the_detectors_model_can_be_set_off_its_servo() -> None:
                 [*base, "--detect-servo-model", "--detect-servo-slew-deg-s", "0"]):
         with pytest.raises(SystemExit):
             parse_args(bad)
+
+
+def test_attitude_hz_sets_the_report_rates() -> None:
+    base = ["--autopilot", "ardupilot", "--camera", "render", "--mount", "servo", "--launch"]
+    assert parse_args(base).attitude_hz is None  # the detector at --rate-hz, the bench at 30
+    assert parse_args([*base, "--attitude-hz", "50"]).attitude_hz == 50.0
+    with pytest.raises(SystemExit):
+        parse_args([*base, "--attitude-hz", "0"])
+    asked: list[tuple[str, float]] = []
+
+    class _Rates(_Link):
+        def message_interval(self, name: str, hz: float) -> None:
+            asked.append((name, hz))
+
+    with pytest.raises(SetupError):  # no servo outputs come: it asks for them, then gives up
+        ServoMountState(_Rates(), stream_hz=50.0).wait_up(0.01)
+    assert asked and {hz for _, hz in asked} == {50.0}
