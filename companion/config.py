@@ -27,6 +27,7 @@ from companion.core.control import DoubleIntegratorGains
 from companion.core.field import eps_upper_bound
 from companion.core.gain_schedule import GainScheduleParams
 from companion.core.homing import HomingParams, IntegralParams
+from companion.core.inertial_velocity import InertialParams
 from companion.core.safety import SafetyParams
 from companion.core.types import FloatArray
 from companion.core.velocity_correction import VelocityCorrectionParams
@@ -89,6 +90,13 @@ class ControlConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     velocity_correction: Literal["none", "bearings"] = "none"
     correction_time_s: Positive = 1.0
     correction_max: Positive = 0.5
+    # The velocity the law damps on and the arrival test reads (extension,
+    # companion.core.inertial_velocity): ``reported`` (the autopilot's) or ``bearings_inertial``
+    # (a Kalman filter on the bearings' displacement from home and the commanded acceleration,
+    # acceleration setpoints only); the vehicle's drag and lag under acceleration setpoints.
+    velocity_source: Literal["reported", "bearings_inertial"] = "reported"
+    inertial_drag: NonNegative = 1.0
+    inertial_lag_s: NonNegative = 0.15
 
 
 class ArrivalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -426,10 +434,17 @@ def build_mission(raw: dict[str, Any], source: str) -> Mission:
              "use a longer time or 0 (off)")
     ranged = ("control.gain_schedule: range" if c.gain_schedule == "range" else
               "control.velocity_correction: bearings" if c.velocity_correction == "bearings"
-              else None)
+              else "control.velocity_source: bearings_inertial"
+              if c.velocity_source == "bearings_inertial" else None)
     if ranged and mf.safety.min_range_m >= mf.safety.max_range_m:
         fail(source, "safety.max_range_m", f"must be above safety.min_range_m "
              f"({mf.safety.min_range_m:g}): {ranged} estimates the range within them")
+    if c.velocity_source == "bearings_inertial" and mf.mavlink.setpoint != "accel":
+        fail(source, "control.velocity_source", "bearings_inertial needs mavlink.setpoint: "
+             "accel (it integrates the acceleration the companion commands)")
+    if c.velocity_source == "bearings_inertial" and c.velocity_correction != "none":
+        fail(source, "control.velocity_source", "bearings_inertial replaces the reported "
+             "velocity; use it without control.velocity_correction")
     if mf.arrival.corrected_speed and c.velocity_correction == "none":
         fail(source, "arrival.corrected_speed", "needs control.velocity_correction: bearings "
              "(the estimate it takes off the reported velocity)")
@@ -544,6 +559,14 @@ def correction_params(mission: Mission) -> VelocityCorrectionParams:
     return VelocityCorrectionParams(mode=c.velocity_correction,
                                     time_constant_s=c.correction_time_s,
                                     max_correction_m_s=c.correction_max)
+
+
+def inertial_params(mission: Mission) -> InertialParams:
+    """The inertial velocity estimate's settings from a validated mission."""
+    c = mission.control
+    return InertialParams(source=c.velocity_source, drag_per_s=c.inertial_drag,
+                          lag_s=c.inertial_lag_s,
+                          bearing_sigma_rad=math.radians(mission.tracker.noise_deg))
 
 
 def safety_params(mission: Mission) -> SafetyParams:

@@ -33,12 +33,19 @@ from typing import Any, Literal, Protocol
 import msgspec
 import numpy as np
 
-from companion.config import correction_params, homing_params, safety_params, schedule_params
+from companion.config import (
+    correction_params,
+    homing_params,
+    inertial_params,
+    safety_params,
+    schedule_params,
+)
 from companion.core.arrival import ArrivalMonitor
 from companion.core.bearing_hold import HeldBearings
 from companion.core.control import VelocityReference, gimbal_axis, unicycle_from_field
 from companion.core.gain_schedule import RangeGainSchedule
 from companion.core.homing import HomingStep
+from companion.core.inertial_velocity import TrackedInertial
 from companion.core.measurement import in_cone
 from companion.core.safety import SafetyFilter
 from companion.core.types import BearingFrame, FloatArray, TrackedBearings
@@ -157,6 +164,17 @@ class EpisodeResult:
     sim_time_s: float
 
 
+def tracker_noise_deg(spec: EpisodeSpec) -> float:
+    """The bearing noise the companion's tracker expects, deg: the mission's, or with
+    ``noise_deg`` set and ``match_tracker_noise`` the larger of the two (a companion is
+    configured for its camera: when an experiment changes the camera noise, the tracker
+    expects that noise, never below the mission's value)."""
+    noise = spec.world.mission.tracker.noise_deg
+    if spec.noise_deg is not None and spec.match_tracker_noise:
+        noise = max(noise, spec.noise_deg)
+    return noise
+
+
 def make_bearing_source(spec: EpisodeSpec) -> BearingSource:
     """The tracker the mission configures, or the hold-last ablation."""
     m = spec.world.mission
@@ -164,11 +182,7 @@ def make_bearing_source(spec: EpisodeSpec) -> BearingSource:
         return HeldBearings(m.landmark_ids, m.tracker.hold_s)
     from companion.core.tracking import make_tracker  # noqa: PLC0415 (imports filterpy)
 
-    noise = m.tracker.noise_deg
-    if spec.noise_deg is not None and spec.match_tracker_noise:
-        # A companion is configured for its camera: when an experiment changes the camera
-        # noise, the tracker expects that noise (never below the mission's value).
-        noise = max(noise, spec.noise_deg)
+    noise = tracker_noise_deg(spec)
     engine = m.tracker.engine if spec.tracker_engine == "mission" else spec.tracker_engine
     return make_tracker(m.landmark_ids, noise, m.tracker.hold_s, engine)
 
@@ -216,6 +230,12 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
     monitor = ArrivalMonitor(params.arrival, mission.arrival.smoothing)
     velocity_mode = (mission.mavlink.setpoint if spec.setpoint == "mission"
                      else spec.setpoint) == "velocity"
+    # The velocity from the bearings and the commanded acceleration (core.inertial_velocity),
+    # acceleration setpoints only, on the schedule's range estimates as the correction.
+    ip = inertial_params(mission)
+    inertial = (TrackedInertial(ip, mission.landmark_ids, mission.home_bearings, schedule, gp,
+                                math.radians(tracker_noise_deg(spec)))
+                if ip.enabled and not unicycle_model(world) and not velocity_mode else None)
     vref = VelocityReference()
     rec = EpisodeRecorder(world.home_m, world.file.arrival_radius_m, keep_trace=spec.keep_trace)
     # A camera that replaces the bearing camera draws from its noise stream.
@@ -252,17 +272,21 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         # The gain schedule (every tick, on the reported velocity: the vehicle's motion).
         scale = schedule.step_tracked(tracked, vel_report) if schedule is not None else None
         n_hat = correction.step(tracked, vel_report) if correction is not None else None
+        v_in = inertial.step(tracked, vel_report) if inertial is not None else None
         law_velocity = vref.start(vel_report) if velocity_mode and homing else vel_report
         if n_hat is not None and not velocity_mode:
             law_velocity = law_velocity - n_hat  # damp on the corrected velocity
+        if v_in is not None:
+            law_velocity = v_in  # damp on the bearings' and commands' velocity
         # A law without a schedule is called as before (a caller's own law need not take
         # gain_scale).
         if scale is not None:
             hs = law.step(tracked, law_velocity, gain_scale=scale)
         else:
             hs = law.step(tracked, law_velocity)
-        arrival_velocity = (vel_report - n_hat if n_hat is not None
-                            and mission.arrival.corrected_speed else vel_report)
+        arrival_velocity = (v_in if v_in is not None else vel_report - n_hat
+                            if n_hat is not None and mission.arrival.corrected_speed
+                            else vel_report)
         if not declared and monitor.update(t, hs, arrival_velocity):
             declared = True
             rec.declare(t, state.position_m, state.velocity_m_s)
@@ -276,6 +300,8 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
             ss = safety.step_tracked(tracked, vel_report, cmd)
             cmd = ss.accel_ned_m_s2
             rec.safety(ss.active)
+        if inertial is not None:
+            inertial.command(cmd)  # what the vehicle flies until the next tick
         v_ref = None
         if velocity_mode:
             if cmd is None:
@@ -333,6 +359,11 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                          else capture(t, state, axis, truth))
                 pending.append((t + cam.params.latency_s, frame))
     return EpisodeResult(metrics=rec.finish(), trace=rec.trace, sim_time_s=t)
+
+
+def unicycle_model(world: World) -> bool:
+    """Whether ``world``'s vehicle is the planar unicycle (no acceleration setpoints)."""
+    return world.vehicle.model == "unicycle"
 
 
 def _unicycle(
