@@ -162,7 +162,9 @@ _inertial_step = TrackedInertial.step
 
 def _inertial_step_noted(self: TrackedInertial, tracked: Any, vel: Any) -> FloatArray:
     out = _inertial_step(self, tracked, vel)
-    ERRORS.append((tracked.stamp_s, np.array(out), TRUTH["v"].copy(), bool(self.filter.on)))
+    if "v" in TRUTH:
+        ERRORS.append((tracked.stamp_s, np.array(out), TRUTH["v"].copy(),
+                       bool(self.filter.on)))
     return out
 
 

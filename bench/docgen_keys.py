@@ -89,6 +89,25 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                             "`none`: off"),
     "mission.control.correction_time_s": ("s", "time constant of the correction's low-pass"),
     "mission.control.correction_max": ("m/s", "the clamp on the correction's norm"),
+    "mission.control.velocity_source": ("", "the velocity the law damps on and the arrival "
+                                        "test's speed clause reads: `reported` (the "
+                                        "autopilot's) or `bearings_inertial` (a Kalman filter "
+                                        "per axis on [displacement from home, velocity, "
+                                        "acceleration bias]: the displacement measured from "
+                                        "the bearings through the schedule's parallax inverse "
+                                        "ranges, the companion's own commanded acceleration "
+                                        "as the input; the reported velocity wherever the "
+                                        "filter does not run: ranges not learnt, away from "
+                                        "home, no acceleration sent; the status's "
+                                        "`velocity_source` says which). Needs "
+                                        "`mavlink.setpoint: accel`; not with "
+                                        "`velocity_correction`"),
+    "mission.control.inertial_drag": ("1/s", "`bearings_inertial`'s model of the vehicle's "
+                                      "linear drag under acceleration setpoints (PX4 SIH: "
+                                      "about 1)"),
+    "mission.control.inertial_lag_s": ("s", "`bearings_inertial`'s model of the autopilot's "
+                                       "lag from commanded to achieved acceleration "
+                                       "(first order)"),
     "mission.arrival": ("", "the bearing-only arrival test, held for `hold_s`"),
     "mission.arrival.max_angle_deg": ("deg", "angle(v, v*) below this"),
     "mission.arrival.max_delta": ("cosine", "max over pairs of |delta_ij| below this"),

@@ -24,6 +24,7 @@ from companion.config import (
     Mission,
     correction_params,
     homing_params,
+    inertial_params,
     safety_params,
     schedule_params,
 )
@@ -32,6 +33,7 @@ from companion.core.arrival import ArrivalMonitor
 from companion.core.control import VelocityReference
 from companion.core.gain_schedule import RangeGainSchedule
 from companion.core.homing import HomingLaw, HomingStep
+from companion.core.inertial_velocity import TrackedInertial
 from companion.core.safety import SafetyFilter, SafetyStep
 from companion.core.stamps import StampCheck, Verdict
 from companion.core.supervisor import STILL_SPEED_M_S, Action, Decision, Inputs, State, Supervisor
@@ -89,6 +91,10 @@ class CompanionTick(TickReports):
                                              mission.home_bearings.shape[1], self.schedule, gp)
                            if cp.enabled else None)
         """``control.velocity_correction: bearings`` (core.velocity_correction)."""
+        ip = inertial_params(mission)
+        self.inertial = (TrackedInertial(ip, mission.landmark_ids, mission.home_bearings,
+                                         self.schedule, gp) if ip.enabled else None)
+        """``control.velocity_source: bearings_inertial`` (core.inertial_velocity)."""
         self.n_hat: FloatArray | None = None
         self.last_safety: SafetyStep | None = None
         self.safety_ticks = 0
@@ -189,6 +195,11 @@ class CompanionTick(TickReports):
                               if self.correction is not None else None)
         if n_hat is not None and not self._velocity_mode:
             law_velocity = law_velocity - n_hat
+        # The velocity from the bearings and the commanded acceleration (the reported one where
+        # the filter does not run): damped on and tested (core.inertial_velocity).
+        v_in = self.inertial.step(tracked, velocity) if self.inertial is not None else None
+        if v_in is not None:
+            law_velocity = v_in
         # The gimbal axis only when the gimbal is commanded (_gimbal asks the law for it).
         hs = self.law.step(tracked, law_velocity, aim=False, gain_scale=scale)
         self._log_law = (tracked, hs.accel_ned_m_s2)  # the flight log's tracked and nominal
@@ -201,8 +212,8 @@ class CompanionTick(TickReports):
             if ss.accel_ned_m_s2 is not None:
                 hs = _with_accel(hs, ss.accel_ned_m_s2)
             self.safety_ticks += int(ss.active)
-        arrival_velocity = (velocity - n_hat if n_hat is not None
-                            and m.arrival.corrected_speed else velocity)
+        arrival_velocity = (v_in if v_in is not None else velocity - n_hat
+                            if n_hat is not None and m.arrival.corrected_speed else velocity)
         arrived = self.monitor.update(unix, hs, arrival_velocity) if homing else False
         if not homing:
             self.monitor.reset()
@@ -227,6 +238,8 @@ class CompanionTick(TickReports):
             self.law.reset_integral()
             if self.correction is not None:
                 self.correction.reset()
+            if self.inertial is not None:
+                self.inertial.reset()
         self._act(d, hs, now)
         if d.changed:
             if d.state is State.ARRIVED:
@@ -264,13 +277,16 @@ class CompanionTick(TickReports):
         # Stopped between the decision and the send (SIGSTOP, a stall in the poll): the
         # decision is on bearings older than their timeout; brake instead.
         stale = self.mono() - now > self.mission.timeouts.bearings_s
+        flown: FloatArray | None = None
         if d.action is Action.ACCEL and accel is not None and not stale and \
                 self._send_command(accel, dt, now):
-            self.last_accel = accel
+            self.last_accel = flown = accel
         elif d.action in (Action.STOP, Action.ACCEL):
             # A stop, or an acceleration that could not be sent: brake (CONTRACT 6).
             self._guarded("stop setpoint", self.link.send_stop, now)
             self.last_accel = np.zeros(3)
+        if self.inertial is not None:
+            self.inertial.command(flown)  # what flies until the next tick (None: not known)
 
     def _send_command(self, accel: FloatArray, dt: float, now: float) -> bool:
         """The law's acceleration as the mission's setpoint (acceleration, or the velocity

@@ -18,6 +18,7 @@ from companion.core.arrival import ArrivalMonitor
 from companion.core.control import VelocityReference
 from companion.core.gain_schedule import RangeGainSchedule
 from companion.core.homing import HomingStep
+from companion.core.inertial_velocity import TrackedInertial
 from companion.core.quantile import percentile_linear
 from companion.core.safety import SafetyFilter, SafetyStep
 from companion.core.stamps import StampCheck
@@ -51,6 +52,7 @@ class TickReports:
     safety: SafetyFilter | None
     schedule: RangeGainSchedule | None
     correction: TrackedCorrection | None
+    inertial: TrackedInertial | None
     monitor: ArrivalMonitor
     vref: VelocityReference
     stamps: StampCheck
@@ -110,10 +112,13 @@ class TickReports:
                 "range_estimate_m": round(r, 2) if r is not None and math.isfinite(r) else None}
 
     def _correction_status(self) -> dict[str, object]:
-        """|n_hat| of the velocity correction (empty when it is off), m/s."""
+        """|n_hat| of the velocity correction, m/s, and the inertial estimate's source (each
+        absent when it is off)."""
+        out: dict[str, object] = ({} if self.inertial is None else
+                                  {"velocity_source": self.inertial.filter.state()})
         if self.correction is None:
-            return {}
-        return {"velocity_correction_m_s":
+            return out
+        return {**out, "velocity_correction_m_s":
                 round(self.correction.correction.correction_m_s(), 4)}
 
     def _safety_status(self) -> dict[str, object]:

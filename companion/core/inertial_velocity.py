@@ -128,7 +128,7 @@ def displacement_from_bearings(u: FloatArray, home: FloatArray, mask: np.ndarray
                                rho: FloatArray) -> tuple[FloatArray, FloatArray]:
     """The least-squares displacement from home e_m and its information A (module docstring).
 
-    ``u`` (..., k, d) unit bearings (NED), ``home`` (k, d) the home bearings, ``mask`` (..., k)
+    ``u`` (..., k, d) unit bearings (NED), ``home`` (k, d) or (..., k, d) the home bearings, ``mask`` (..., k)
     the rows to use, ``rho`` (..., k) inverse ranges (1/m). Returns (e_m (..., d) m,
     A (..., d, d) 1/m^2); e_m solves (A + r I) e_m = b with a ridge r = 1e-9 trace(A) + 1e-12
     that only keeps a singular A solvable (the caller gates on A's smallest eigenvalue).
@@ -137,7 +137,7 @@ def displacement_from_bearings(u: FloatArray, home: FloatArray, mask: np.ndarray
     r = np.where(mask, np.where(np.isfinite(rho), rho, 0.0), 0.0)
     diff = u - home
     pdiff = diff - dot_last(home, diff)[..., None] * home  # P*_j (u_j - u*_j)
-    proj = np.eye(d) - home[:, :, None] * home[:, None, :]  # (k, d, d)
+    proj = np.eye(d) - home[..., :, None] * home[..., None, :]  # (..., k, d, d)
     a = np.sum((r * r)[..., None, None] * proj, axis=-3)
     b = -np.sum(r[..., None] * pdiff, axis=-2)
     ridge = 1e-9 * np.trace(a, axis1=-2, axis2=-1) + 1e-12
@@ -176,7 +176,7 @@ class InertialVelocity:
     params
         The settings.
     home_bearings
-        (k, d) the mission's home bearings, mission order.
+        (k, d) the mission's home bearings, mission order, or (N, k, d) one set per vehicle.
     shape
         The leading shape L: () one vehicle, (N,) the batched engine.
 
@@ -199,7 +199,7 @@ class InertialVelocity:
             params.bearing_sigma_rad if sigma_rad is None else sigma_rad, dtype=np.float64)
         """The bearings' 1-sigma, rad: ``params``', or one per vehicle (L,)."""
         self.home = np.asarray(home_bearings, dtype=np.float64)
-        d = self.dim = self.home.shape[1]
+        d = self.dim = self.home.shape[-1]
         self.x = np.zeros((*shape, 3 * d))
         self.p = np.zeros((*shape, 3 * d, 3 * d))
         self.on = np.zeros(shape, dtype=bool)
@@ -220,6 +220,8 @@ class InertialVelocity:
             setattr(self, name, getattr(self, name)[rows])
         if self.sigma_rad.ndim:
             self.sigma_rad = self.sigma_rad[rows]
+        if self.home.ndim == 3:
+            self.home = self.home[rows]
 
     def reset(self, rows: np.ndarray | None = None) -> None:
         """Stop the filter and forget the commands (all vehicles, or where ``rows`` is True)."""

@@ -48,12 +48,19 @@ from typing import Any
 
 import numpy as np
 
-from companion.config import correction_params, homing_params, safety_params, schedule_params
+from companion.config import (
+    correction_params,
+    homing_params,
+    inertial_params,
+    safety_params,
+    schedule_params,
+)
 from companion.core.batchops import all_last, norm_last
 from companion.core.control import gimbal_axis, unicycle_from_field
 from companion.core.field import pair_indices
 from companion.core.gain_schedule import RangeGainSchedule
 from companion.core.homing_batch import BatchArrivalMonitor, BatchHomingLaw, BatchHomingParams
+from companion.core.inertial_velocity import InertialVelocity
 from companion.core.measurement import bearings_from, cone_cos, in_cone
 from companion.core.safety import SafetyFilter
 from companion.core.stacked_tracker import (
@@ -204,7 +211,8 @@ def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
             w.vehicle.model, spec.bearing_filter, law.params.terminal, law.params.range_proxy,
             law.name, m.arrival.smoothing, m.arrival.hold_s, m.arrival.still_now,
             m.arrival.corrected_speed, law.safety,
-            law.params.aim, schedule_params(m), correction_params(m))
+            law.params.aim, schedule_params(m), correction_params(m), inertial_params(m).source,
+            inertial_params(m).drag_per_s, inertial_params(m).lag_s)
 
 
 @dataclass
@@ -339,6 +347,14 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
     correction = VelocityCorrection(cp, d, shape=(n,)) if cp.enabled and not unicycle else None
     ranges = (None if correction is None else schedule if schedule is not None
               else RangeGainSchedule(replace(gp, mode="range"), w0.landmark_ids, d, shape=(n,)))
+    # The velocity from the bearings and the commanded acceleration (core.inertial_velocity),
+    # on the acceleration-setpoint rows, on the same range estimates as the scalar engine.
+    ip = inertial_params(m0)
+    inertial = (InertialVelocity(ip, law_params.home_bearings, shape=(n,),
+                                 sigma_rad=ep.trk_sigma.copy())
+                if ip.enabled and not unicycle else None)
+    iranges = (None if inertial is None else schedule if schedule is not None
+               else RangeGainSchedule(replace(gp, mode="range"), w0.landmark_ids, d, shape=(n,)))
     hold_s = params[0].arrival.hold_s
     monitor = BatchArrivalMonitor(hold_s, m0.arrival.smoothing, n, d, len(pair_indices(k)[0]),
                                   max_ticks=math.ceil(hold_s / dt_ctrl) + 3,
@@ -394,6 +410,10 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             correction.take(rows)
             if ranges is not schedule:
                 ranges.take(rows)
+        if inertial is not None and iranges is not None:
+            inertial.take(rows)
+            if iranges is not schedule:
+                iranges.take(rows)
         tracks = tracks.take(rows)
         vehicle = vehicle.take(rows)
         false_gens = [false_gens[r] for r in rows]
@@ -464,7 +484,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                 st.set("vref_on", st.vref_on | start)
             law_velocity = np.where(use[:, None], st.vref, vel_report)
         rates = rate_sigma = rate_lag = None
-        if safety is not None or schedule is not None or correction is not None:
+        if (safety is not None or schedule is not None or correction is not None
+                or inertial is not None):
             # The tracker's rates, for the safety filter and the gain schedule.
             if hold_filter:
                 rates = np.zeros_like(u)
@@ -485,10 +506,20 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             n_hat = correction_step(correction, ranges, t, u, rates, rate_sigma, usable)
             # Acceleration setpoints: the law damps on the corrected velocity.
             law_velocity = np.where(ep.vmode[:, None], law_velocity, law_velocity - n_hat)
+        v_in = None
+        if inertial is not None and iranges is not None:
+            assert rates is not None and rate_sigma is not None and rate_lag is not None
+            if iranges is not schedule:
+                iranges.step(t, u, rates, rate_sigma, rate_lag, usable, vel_report)
+            v_in = inertial.step(t, u, usable, iranges.rho, iranges.var, vel_report)
+            # Acceleration setpoints: the law damps on the filter's velocity.
+            law_velocity = np.where(ep.vmode[:, None], law_velocity, v_in)
         hs = homing.step(t, u, usable, law_velocity, scale)
         hp = homing.params
         arrival_velocity = (vel_report - n_hat if n_hat is not None
                             and m0.arrival.corrected_speed else vel_report)
+        if v_in is not None:
+            arrival_velocity = np.where(ep.vmode[:, None], arrival_velocity, v_in)
         newly = ~declared & monitor.update(t, hs, arrival_velocity, hp.max_angle_rad,
                                            hp.max_delta, hp.arrival_max_speed_m_s)
         if newly.any():
@@ -508,6 +539,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             sb = safety.step(t, u, rates, rate_sigma, rate_lag, usable, vel_report, cmd, sent)
             cmd = sb.accel_ned_m_s2
             rec.safety(sb.active)
+        if inertial is not None:
+            inertial.command(cmd, sent & ~ep.vmode)  # flown until the next tick
         flown = None
         if velocity_mode:
             flown = ep.vmode & sent
