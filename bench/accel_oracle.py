@@ -9,7 +9,12 @@ the same random starts (the standard bench's kind) and episode seeds, at each ca
   reported velocity (the autopilot's estimate, error n);
 - ``accel-true``: the same, the law damping on the true velocity (a bench-only hack: the law
   and the arrival test's speed clause read the truth, everything else the report);
-- ``accel-true-law``: the law on the truth, the arrival test's speed clause on the report.
+- ``accel-true-law``: the law on the truth, the arrival test's speed clause on the report;
+- ``accel-inertial``: acceleration setpoints with ``control.velocity_source:
+  bearings_inertial`` (companion.core.inertial_velocity: the law and the arrival test on the
+  filter's velocity);
+- any of them ``@KEY=VALUE,...``: with the mission's ``arrival`` keys set so
+  (``accel-inertial@max_speed=0.1``).
 
 Printed per row: declared, the truth speed at declaration (how many at or above 0.2 m/s), the
 farthest declaration, the median time (bench/arrival_declarations.py's summary); with
@@ -35,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from arrival_declarations import summary  # noqa: E402
+from arrival_declarations import parse_variant, summary, with_arrival  # noqa: E402
 
 import sim.lockstep.engine as engine  # noqa: E402
 from companion.core.arrival import ArrivalMonitor  # noqa: E402
@@ -44,6 +49,7 @@ from companion.core.inertial_velocity import TrackedInertial  # noqa: E402
 from companion.core.safety import SafetyParams  # noqa: E402
 from companion.core.types import FloatArray, TrackedBearings  # noqa: E402
 from sim.lockstep.engine import EpisodeSpec, run_episode  # noqa: E402
+from sim.lockstep.error_profiles import with_error_profile  # noqa: E402
 from sim.lockstep.laws import TunedField  # noqa: E402
 from sim.lockstep.scenarios import random_starts  # noqa: E402
 from sim.lockstep.world import World, load_world  # noqa: E402
@@ -113,6 +119,9 @@ engine.EpisodeRecorder.declare = _declare_noted  # type: ignore[method-assign]
 
 def fly(args: tuple[str, World, int, Any, float, bool]) -> dict[str, Any]:
     variant, world, seed, start, noise, still = args
+    variant, _, arrival = variant.partition("@")
+    if arrival:  # NAME@KEY=VALUE,...: the mission's arrival keys set so
+        world = with_arrival(world, parse_variant(":" + arrival)[1])
     if variant == "accel-inertial":
         world = with_inertial(world)
     ERRORS.clear()
@@ -186,9 +195,15 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+",
                     default=["velocity", "accel", "accel-true", "accel-true-law"])
     ap.add_argument("--still", type=int, default=0)
+    ap.add_argument("--mission", help="fly this mission on the world (as homing bench's "
+                    "mission key), e.g. configs/missions/px4.yaml")
+    ap.add_argument("--profile", help="with this autopilot error profile (px4, ardupilot)")
     ap.add_argument("--processes", type=int, default=1)
     args = ap.parse_args()
-    world = load_world(ROOT / "configs" / "worlds" / f"{args.world}.yaml")
+    world = load_world(ROOT / "configs" / "worlds" / f"{args.world}.yaml",
+                       {"mission": str(Path(args.mission).resolve())} if args.mission else None)
+    if args.profile:
+        world = with_error_profile(world, args.profile)
     with Pool(args.processes) as pool:
         for noise in args.noise:
             for k, seed in enumerate(args.seeds if args.starts > 0 else []):
