@@ -27,8 +27,15 @@ The linearisation holds while every bearing is within ``max_angle_rad`` of its h
 with a_c the commanded acceleration through the autopilot's first-order lag (``lag_s``), drag
 the vehicle's linear drag (``drag_per_s``; PX4 does not compensate it with acceleration
 setpoints: 1 / s measured on SIH) and b an acceleration bias (a thrust or tilt offset: PX4 SIH
-sank at 0.3 m/s^2) learnt by the filter. A Kalman filter on the 3 d state fuses the two; its
-velocity is what the law damps on and the arrival test's speed clause reads.
+sank at 0.3 m/s^2) learnt by the filter. The range estimates are learnt from the reported
+velocity, whose error passes the schedule's parallax gate (on PX4's twin they read 1.1-2 times
+long at 18 m, 3-4 times at 3 m), so the measured displacement is k e with k unknown: one more
+state, k (starting at 1, kept within [:data:`MIN_SCALE`, 1 / :data:`MIN_SCALE`]), which the
+commanded accelerations (in true metres) make observable whenever the vehicle accelerates. An
+extended Kalman filter on the 3 d + 1 states fuses the two (H = [k I, 0, 0, e]); its velocity is
+what the law damps on and the arrival test's speed clause reads. With k (paper_fig3_3d, PX4's
+errors, 3 starts, 20-40 s) the estimate's error fell from 0.147 to 0.048 m/s RMS; on px4_sih
+it stayed 0.001 / 0.026 m/s at 0 / 0.5 deg.
 
 **Fallback.** The estimate is used only while the filter runs: it starts on a tick whose
 bearings are measured (at least ``min_landmarks`` tracked landmarks with a learnt range, the
@@ -90,6 +97,15 @@ INITIAL_VELOCITY_SIGMA = 0.4
 
 INITIAL_BIAS_SIGMA = 0.5
 """1-sigma of the acceleration bias at the start (it starts at 0), m/s^2."""
+
+INITIAL_SCALE_SIGMA = 0.5
+"""1-sigma of the range estimates' scale error k at the start (it starts at 1)."""
+
+SCALE_WALK = 0.02
+"""The process noise on k: a random walk, per sqrt(s)."""
+
+MIN_SCALE = 0.2
+"""k is kept within [MIN_SCALE, 1 / MIN_SCALE]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -183,9 +199,9 @@ class InertialVelocity:
     Attributes
     ----------
     x : FloatArray
-        (L, 3 d) the state [e (m), v (m/s), b (m/s^2)], NED.
+        (L, 3 d + 1) the state [e (m), v (m/s), b (m/s^2), k], NED.
     p : FloatArray
-        (L, 3 d, 3 d) its covariance.
+        (L, 3 d + 1, 3 d + 1) its covariance.
     on : np.ndarray
         (L,) whether the filter runs (its velocity is used).
     measured : np.ndarray
@@ -200,8 +216,8 @@ class InertialVelocity:
         """The bearings' 1-sigma, rad: ``params``', or one per vehicle (L,)."""
         self.home = np.asarray(home_bearings, dtype=np.float64)
         d = self.dim = self.home.shape[-1]
-        self.x = np.zeros((*shape, 3 * d))
-        self.p = np.zeros((*shape, 3 * d, 3 * d))
+        self.x = np.zeros((*shape, 3 * d + 1))
+        self.p = np.zeros((*shape, 3 * d + 1, 3 * d + 1))
         self.on = np.zeros(shape, dtype=bool)
         self.measured = np.zeros(shape, dtype=bool)
         self.blind_s = np.zeros(shape)
@@ -286,20 +302,29 @@ class InertialVelocity:
                                           + 1e-12)[..., None, None] * np.eye(d))
         start = measured & ~self.on & self.cmd_known
         if np.any(start):
-            x0 = np.concatenate([e_m, rep, np.zeros_like(rep)], axis=-1)
+            x0 = np.concatenate([e_m, rep, np.zeros_like(rep), np.ones((*rep.shape[:-1], 1))],
+                                axis=-1)
             p0 = np.zeros(self.p.shape)
             p0[..., :d, :d] = r_cov
             p0[..., d:2 * d, d:2 * d] = INITIAL_VELOCITY_SIGMA ** 2 * np.eye(d)
-            p0[..., 2 * d:, 2 * d:] = INITIAL_BIAS_SIGMA ** 2 * np.eye(d)
+            p0[..., 2 * d:3 * d, 2 * d:3 * d] = INITIAL_BIAS_SIGMA ** 2 * np.eye(d)
+            p0[..., 3 * d, 3 * d] = INITIAL_SCALE_SIGMA ** 2
             self.x = np.where(start[..., None], x0, self.x)
             self.p = np.where(start[..., None, None], p0, self.p)
         update = measured & self.on
         if np.any(update):
-            s = self.p[..., :d, :d] + r_cov
-            gain = np.swapaxes(np.linalg.solve(s, self.p[..., :d, :]), -1, -2)  # P H^T S^-1
-            innov = e_m - self.x[..., :d]
+            # z = k e: the range estimates' scale error k is a state (EKF, H = [k I, 0, 0, e]).
+            k = self.x[..., 3 * d]
+            h = np.zeros((*self.x.shape[:-1], d, 3 * d + 1))
+            h[..., :, :d] = k[..., None, None] * np.eye(d)
+            h[..., :, 3 * d] = self.x[..., :d]
+            ph = self.p @ np.swapaxes(h, -1, -2)  # P H^T
+            s = h @ ph + r_cov
+            gain = np.swapaxes(np.linalg.solve(s, np.swapaxes(ph, -1, -2)), -1, -2)
+            innov = e_m - k[..., None] * self.x[..., :d]
             x = self.x + (gain @ innov[..., None])[..., 0]
-            pp = self.p - gain @ self.p[..., :d, :]
+            x[..., 3 * d] = np.clip(x[..., 3 * d], MIN_SCALE, 1.0 / MIN_SCALE)
+            pp = self.p - gain @ h @ self.p
             pp = 0.5 * (pp + np.swapaxes(pp, -1, -2))
             self.x = np.where(update[..., None], x, self.x)
             self.p = np.where(update[..., None, None], pp, self.p)
@@ -321,9 +346,18 @@ class InertialVelocity:
             gs.append(np.kron(g1[:, None], eye))  # (3 d, d)
             qs.append(np.kron(process_noise(t), eye))
         shape = np.shape(dt)
-        f = np.array(fs)[which].reshape(*shape, 3 * d, 3 * d)
-        g = np.array(gs)[which].reshape(*shape, 3 * d, d)
-        q = np.array(qs)[which].reshape(*shape, 3 * d, 3 * d)
+        n = 3 * d + 1
+        f = np.zeros((len(fs), n, n))
+        f[:, :3 * d, :3 * d] = np.array(fs)
+        f[:, 3 * d, 3 * d] = 1.0
+        g = np.zeros((len(gs), n, d))
+        g[:, :3 * d] = np.array(gs)
+        q = np.zeros((len(qs), n, n))
+        q[:, :3 * d, :3 * d] = np.array(qs)
+        q[:, 3 * d, 3 * d] = SCALE_WALK ** 2 * steps
+        f = f[which].reshape(*shape, n, n)
+        g = g[which].reshape(*shape, n, d)
+        q = q[which].reshape(*shape, n, n)
         x = (f @ self.x[..., None])[..., 0] + (g @ a_in[..., None])[..., 0]
         pp = f @ self.p @ np.swapaxes(f, -1, -2) + q
         self.x = np.where(self.on[..., None], x, self.x)
