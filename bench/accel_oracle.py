@@ -122,6 +122,8 @@ def fly(args: tuple[str, World, int, Any, float, bool]) -> dict[str, Any]:
     variant, _, arrival = variant.partition("@")
     if arrival:  # NAME@KEY=VALUE,...: the mission's arrival keys set so
         world = with_arrival(world, parse_variant(":" + arrival)[1])
+        if still:
+            world = never_declares(world)
     if variant == "accel-inertial":
         world = with_inertial(world)
     ERRORS.clear()
@@ -229,7 +231,7 @@ def main() -> None:
                           + (f", estimate's error RMS {np.sqrt(np.mean([r['err'] ** 2 for r in res])):.3f}"
                              f" m/s (N/E/D {np.mean([r['err_axes'] for r in res], axis=0).round(3)}),"
                              f" filter on {100 * np.mean([r['on'] for r in res]):.0f} %"
-                             if variant == "accel-inertial" else ""), flush=True)
+                             if variant.startswith("accel-inertial") else ""), flush=True)
 
 
 if __name__ == "__main__":

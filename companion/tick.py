@@ -212,7 +212,8 @@ class CompanionTick(TickReports):
             if ss.accel_ned_m_s2 is not None:
                 hs = _with_accel(hs, ss.accel_ned_m_s2)
             self.safety_ticks += int(ss.active)
-        arrival_velocity = (v_in if v_in is not None else velocity - n_hat
+        arrival_velocity = (self.inertial.arrival_velocity(velocity)
+                            if self.inertial is not None else velocity - n_hat
                             if n_hat is not None and m.arrival.corrected_speed else velocity)
         arrived = self.monitor.update(unix, hs, arrival_velocity) if homing else False
         if not homing:

@@ -114,8 +114,7 @@ class TickReports:
     def _correction_status(self) -> dict[str, object]:
         """|n_hat| of the velocity correction, m/s, and the inertial estimate's source (each
         absent when it is off)."""
-        out: dict[str, object] = ({} if self.inertial is None else
-                                  {"velocity_source": self.inertial.filter.state()})
+        out: dict[str, object] = {} if self.inertial is None else inertial_status(self.inertial)
         if self.correction is None:
             return out
         return {**out, "velocity_correction_m_s":
@@ -143,3 +142,16 @@ class TickReports:
 
     def _log_header(self) -> dict[str, object]:
         return header_record(self.mission, self.wall())
+
+
+def inertial_status(inertial: TrackedInertial) -> dict[str, object]:
+    """The inertial velocity estimate for the status and the log: which velocity is in use, and
+    while the filter runs its velocity (NED m/s), 1-sigma (m/s) and range scale k."""
+    f = inertial.filter
+    out: dict[str, object] = {"velocity_source": f.state()}
+    if bool(f.on):
+        d = f.dim
+        out["inertial_velocity_m_s"] = [round(float(x), 4) for x in f.x[d:2 * d]]
+        out["inertial_sigma_m_s"] = round(float(f.velocity_sigma()), 4)
+        out["inertial_scale"] = round(float(f.x[3 * d]), 3)
+    return out

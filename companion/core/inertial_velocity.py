@@ -104,6 +104,18 @@ INITIAL_SCALE_SIGMA = 0.5
 SCALE_WALK = 0.02
 """The process noise on k: a random walk, per sqrt(s)."""
 
+SETTLED_SIGMA_M_S = 0.1
+"""The arrival test reads the filter's velocity only once its 1-sigma is at most this (m/s);
+before, the filter runs but its velocity is the start's guess still converging (on the PX4
+standard bench a start 2.2 s before a declaration left the estimate 0.1-0.2 m/s slow, 1-sigma
+0.10-0.12 m/s, and the vehicle declared at 0.365 m/s true), and the arrival test reads
+:data:`UNSETTLED_VELOCITY_M_S`. Its 1-sigma settles to 0.054-0.091 m/s (the standard bench's
+3-D worlds, 0-2 deg) about 3 s after the start; 0.05 was never reached on px4_sih."""
+
+UNSETTLED_VELOCITY_M_S = 1000.0
+"""What the arrival test reads while the filter runs unsettled (north, m/s): a speed no
+speed clause passes, so a window must lie wholly after the filter settled."""
+
 MIN_SCALE = 0.2
 """k is kept within [MIN_SCALE, 1 / MIN_SCALE]."""
 
@@ -262,6 +274,26 @@ class InertialVelocity:
         out: FloatArray = np.where(self.on[..., None], self.x[..., d:2 * d], reported_m_s)
         return out
 
+    def arrival_velocity(self, reported_m_s: FloatArray) -> FloatArray:
+        """The velocity the arrival test reads, (L, d) m/s: the filter's where it runs settled
+        (:data:`SETTLED_SIGMA_M_S`), :data:`UNSETTLED_VELOCITY_M_S` where it runs unsettled,
+        ``reported_m_s`` where it does not run."""
+        d = self.dim
+        settled = self.velocity_sigma() <= SETTLED_SIGMA_M_S
+        blocked = np.zeros(d)
+        blocked[0] = UNSETTLED_VELOCITY_M_S
+        out: FloatArray = np.where(settled[..., None], self.x[..., d:2 * d],
+                                   np.where(self.on[..., None], blocked, reported_m_s))
+        return out
+
+    def velocity_sigma(self) -> FloatArray:
+        """The filter's velocity 1-sigma along its worst direction, (L,) m/s (inf where it does
+        not run)."""
+        d = self.dim
+        worst = np.linalg.eigvalsh(self.p[..., d:2 * d, d:2 * d])[..., -1]
+        out: FloatArray = np.where(self.on, np.sqrt(np.maximum(worst, 0.0)), np.inf)
+        return out
+
     def step(self, t_s: float, u: FloatArray, mask: np.ndarray, rho: FloatArray,
              rho_var: FloatArray, reported_m_s: FloatArray) -> FloatArray:
         """Advance to ``t_s`` and fold in the bearings; the velocity to use, (L, d) m/s.
@@ -401,6 +433,10 @@ class TrackedInertial:
         u, _, _, _, mask = mission_rows(tracked, self._index, self.filter.dim)
         return self.filter.step(tracked.stamp_s, u, mask, self.ranges.rho, self.ranges.var,
                                 velocity_m_s)
+
+    def arrival_velocity(self, reported_m_s: FloatArray) -> FloatArray:
+        """:meth:`InertialVelocity.arrival_velocity` after this tick's :meth:`step`."""
+        return self.filter.arrival_velocity(reported_m_s)
 
     def command(self, accel_m_s2: FloatArray | None) -> None:
         """The tick's acceleration setpoint, or None (none sent)."""

@@ -518,8 +518,9 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         hp = homing.params
         arrival_velocity = (vel_report - n_hat if n_hat is not None
                             and m0.arrival.corrected_speed else vel_report)
-        if v_in is not None:
-            arrival_velocity = np.where(ep.vmode[:, None], arrival_velocity, v_in)
+        if inertial is not None:
+            arrival_velocity = np.where(ep.vmode[:, None], arrival_velocity,
+                                        inertial.arrival_velocity(vel_report))
         newly = ~declared & monitor.update(t, hs, arrival_velocity, hp.max_angle_rad,
                                            hp.max_delta, hp.arrival_max_speed_m_s)
         if newly.any():

@@ -284,7 +284,8 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
             hs = law.step(tracked, law_velocity, gain_scale=scale)
         else:
             hs = law.step(tracked, law_velocity)
-        arrival_velocity = (v_in if v_in is not None else vel_report - n_hat
+        arrival_velocity = (inertial.arrival_velocity(vel_report) if inertial is not None
+                            else vel_report - n_hat
                             if n_hat is not None and mission.arrival.corrected_speed
                             else vel_report)
         if not declared and monitor.update(t, hs, arrival_velocity):
