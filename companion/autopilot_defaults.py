@@ -70,6 +70,16 @@ these were configs/missions/px4.yaml's keys until issue 21):
   but on that bench the fast declarations stayed (13 -> 19 at 0 deg, 30 -> 30 at 0.5 deg, of
   350) and at 2 deg fewer arrived (95 -> 88 %) and more broke the cone (1 -> 7 episodes):
   docs/results.md "Velocity correction from the bearings".
+- Not a default (yet): ``control.velocity_source: bearings_inertial`` with ``mavlink.setpoint:
+  accel`` (companion.core.inertial_velocity: the law damps on a velocity from the bearings and
+  the companion's own commands, so the EKF's error leaves the motion). On the lockstep twin
+  (2 x 40 starts) 0 of 160 declarations at 0.2 m/s true or faster at 0 and 0.5 deg (19 of 158
+  with velocity setpoints), median 9-14 s against 19-28 s; on the PX4 flavour of the standard
+  bench 100 % declared at 0 and 0.5 deg (89 %), fast declarations 13 -> 5 and 30 -> 3 of 350,
+  all on paper_fig3_3d; PX4 SITL 5 of 5 in 7.8-9.7 s in one series, 4 of 5 in another (one
+  flight still for 80 s never declared), and AUTO_LOITER drifted 0.34-0.64 m after the
+  hand-over: docs/results.md "PX4 still near home: the velocity from the bearings and the
+  commands".
 
 ArduPilot flies the general defaults.
 """
