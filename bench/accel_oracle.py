@@ -21,6 +21,9 @@ farthest declaration, the median time (bench/arrival_declarations.py's summary);
 ``--still N``, N starts flown 40 s with the arrival test off: the RMS truth speed over 20-40 s,
 the mean distance to home and the time at or above 0.2 m/s.
 
+``--world NAME --mission FILE --profile px4`` flies another world with a mission and an autopilot
+error profile (as ``homing bench``'s ``mission`` and ``error_profile`` keys).
+
 Run: ``.venv/bin/python bench/accel_oracle.py --starts 40 --seeds 7 8 --noise 0 0.5``
 """
 
