@@ -200,6 +200,8 @@ class CompanionTick(TickReports):
         v_in = self.inertial.step(tracked, velocity) if self.inertial is not None else None
         if v_in is not None:
             law_velocity = v_in
+            if self.schedule is not None and self.inertial is not None:
+                scale = self.inertial.gain_scale(scale, tracked)  # the range corrected by k
         # The gimbal axis only when the gimbal is commanded (_gimbal asks the law for it).
         hs = self.law.step(tracked, law_velocity, aim=False, gain_scale=scale)
         self._log_law = (tracked, hs.accel_ned_m_s2)  # the flight log's tracked and nominal

@@ -286,6 +286,21 @@ class InertialVelocity:
                                    np.where(self.on[..., None], blocked, reported_m_s))
         return out
 
+    def gain_scale(self, scale: FloatArray, rho: FloatArray, mask: np.ndarray,
+                   reference_range_m: float, min_scale: float) -> FloatArray:
+        """The gain schedule's scale s (L,) with the range corrected by k where the filter runs
+        settled: s = clamp(k^-1 r_est / r_ref, min_scale, 1), r_est = 1 / mean rho over the
+        rows of ``mask`` (companion.core.gain_schedule); ``scale`` elsewhere."""
+        d = self.dim
+        have = mask & np.isfinite(rho)
+        count = have.sum(axis=-1)
+        mean = np.where(have, rho, 0.0).sum(axis=-1) / np.maximum(count, 1)
+        k = self.x[..., 3 * d]
+        use = (self.velocity_sigma() <= SETTLED_SIGMA_M_S) & (count > 0) & (mean > 0.0)
+        r = 1.0 / np.where(use, mean * k, 1.0)
+        out: FloatArray = np.where(use, np.clip(r / reference_range_m, min_scale, 1.0), scale)
+        return out
+
     def velocity_sigma(self) -> FloatArray:
         """The filter's velocity 1-sigma along its worst direction, (L,) m/s (inf where it does
         not run)."""
@@ -424,6 +439,15 @@ class TrackedInertial:
                        RangeGainSchedule(replace(schedule_params, mode="range"), landmark_ids,
                                          self.filter.dim))
         self._index = {lid: n for n, lid in enumerate(landmark_ids)}
+        self._schedule = schedule_params
+
+    def gain_scale(self, scale: float, tracked: TrackedBearings) -> float:
+        """The gain schedule's ``scale`` with its range corrected by the filter's k
+        (:meth:`InertialVelocity.gain_scale`), after this tick's :meth:`step`."""
+        _, _, _, _, mask = mission_rows(tracked, self._index, self.filter.dim)
+        p = self._schedule
+        return float(self.filter.gain_scale(np.asarray(scale), self.ranges.rho, mask,
+                                            p.reference_range_m, p.min_scale))
 
     def step(self, tracked: TrackedBearings, velocity_m_s: FloatArray) -> FloatArray:
         """The velocity to use after this tick, (d,) NED m/s (``velocity_m_s``: the reported

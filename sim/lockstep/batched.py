@@ -512,8 +512,12 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             if iranges is not schedule:
                 iranges.step(t, u, rates, rate_sigma, rate_lag, usable, vel_report)
             v_in = inertial.step(t, u, usable, iranges.rho, iranges.var, vel_report)
-            # Acceleration setpoints: the law damps on the filter's velocity.
+            # Acceleration setpoints: the law damps on the filter's velocity, and the gains
+            # follow the range corrected by its k.
             law_velocity = np.where(ep.vmode[:, None], law_velocity, v_in)
+            if scale is not None:
+                scale = np.where(ep.vmode, scale, inertial.gain_scale(
+                    scale, iranges.rho, usable, gp.reference_range_m, gp.min_scale))
         hs = homing.step(t, u, usable, law_velocity, scale)
         hp = homing.params
         arrival_velocity = (vel_report - n_hat if n_hat is not None

@@ -278,6 +278,8 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
             law_velocity = law_velocity - n_hat  # damp on the corrected velocity
         if v_in is not None:
             law_velocity = v_in  # damp on the bearings' and commands' velocity
+            if scale is not None and inertial is not None:
+                scale = inertial.gain_scale(scale, tracked)  # the range corrected by k
         # A law without a schedule is called as before (a caller's own law need not take
         # gain_scale).
         if scale is not None:

@@ -210,3 +210,24 @@ def test_it_stops_after_a_second_without_a_measurement() -> None:
         f.command(np.zeros(3), True)
         f.step(t, bearings_at(np.zeros(3)), none, RHO_HOME, var, reported)
     assert not bool(f.on)
+
+
+def test_the_gain_scale_follows_the_range_corrected_by_k() -> None:
+    p = InertialParams(source="bearings_inertial")
+    f = InertialVelocity(p, HOME)
+    rho = np.full(4, 1.0 / 7.5)  # the schedule's ranges: 7.5 m
+    mask = np.ones(4, dtype=bool)
+    # Not running: the schedule's scale as it is.
+    assert float(f.gain_scale(np.asarray(0.5), rho, mask, 15.0, 0.1)) == 0.5
+    # Running settled with k = 2 (the ranges read twice long): 3.75 m of 15 m.
+    f.on = np.asarray(True)
+    f.x = np.zeros(10)
+    f.x[9] = 2.0
+    f.p = np.eye(10) * 0.05 ** 2
+    assert float(f.gain_scale(np.asarray(0.5), rho, mask, 15.0, 0.1)) == 0.25
+    assert float(f.gain_scale(np.asarray(0.5), rho, mask, 15.0, 0.3)) == 0.3  # the floor
+    f.x[9] = 0.25  # the ranges read short: never above 1
+    assert float(f.gain_scale(np.asarray(0.5), rho, mask, 15.0, 0.1)) == 1.0
+    # Unsettled (1-sigma 0.3 m/s): as it is.
+    f.p = np.eye(10) * 0.3 ** 2
+    assert float(f.gain_scale(np.asarray(0.5), rho, mask, 15.0, 0.1)) == 0.5
