@@ -76,8 +76,8 @@ these were configs/missions/px4.yaml's keys until issue 21):
   (2 x 40 starts) 0 of 160 declarations at 0.2 m/s true or faster at 0 and 0.5 deg (19 of 158
   with velocity setpoints), median 9-14 s against 19-28 s; on the PX4 flavour of the standard
   bench 100 % declared at 0 and 0.5 deg (89 %), fast declarations 13 -> 4 (all on
-  paper_fig3_3d) and 30 -> 0 of 350; PX4 SITL 5 of 5 in 8.3-10.4 s (final code; an earlier version 4 of 5:
-  one flight still for 80 s never declared), and AUTO_LOITER drifted up to 0.66 m after the
+  paper_fig3_3d) and 30 -> 0 of 350; PX4 SITL 5 of 5 in 9.3-12.5 s (final code; an earlier version 4 of 5:
+  one flight still for 80 s never declared), and AUTO_LOITER drifted up to 1.18 m after the
   hand-over: docs/results.md "PX4 still near home: the velocity from the bearings and the
   commands".
 
