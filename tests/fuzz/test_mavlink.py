@@ -29,8 +29,8 @@ from tests.fuzz.mavlink_frames import KEY, STREAM
 from tests.fuzz.profile import fuzz
 
 EVENT_TYPES = (ev.AutopilotHeartbeat, ev.PeerHeartbeat, ev.LocalVelocity, ev.CommandAck,
-               ev.GimbalAttitude, ev.StatusText, ev.SetPositionTarget, ev.CommandLong,
-               ev.SetMode)
+               ev.GimbalAttitude, ev.VehicleAttitude, ev.StatusText, ev.SetPositionTarget,
+               ev.CommandLong, ev.SetMode)
 START_UNIX_S = 1.765e9
 
 
@@ -46,6 +46,8 @@ def _check(e: object) -> None:
         assert math.isfinite(e.stamp_s)
     elif isinstance(e, ev.GimbalAttitude):
         assert math.isfinite(e.pitch_rad) and math.isfinite(e.yaw_rad)
+    elif isinstance(e, ev.VehicleAttitude):  # the heading the pan-tilt command reads
+        assert all(math.isfinite(x) for x in (e.roll_rad, e.pitch_rad, e.yaw_rad, e.stamp_s))
     elif isinstance(e, ev.StatusText):
         assert isinstance(e.text, str)
     event(type(e).__name__)
