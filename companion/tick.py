@@ -30,6 +30,7 @@ from companion.config import (
 )
 from companion.core.aim_yaw import command_pitch_yaw
 from companion.core.arrival import ArrivalMonitor
+from companion.core.arrival_stop import stop_speed, stop_velocity
 from companion.core.control import VelocityReference
 from companion.core.gain_schedule import RangeGainSchedule
 from companion.core.homing import HomingLaw, HomingStep
@@ -97,6 +98,9 @@ class CompanionTick(TickReports):
                                          self.schedule, gp) if ip.enabled else None)
         """``control.velocity_source: bearings_inertial`` (core.inertial_velocity)."""
         self.n_hat: FloatArray | None = None
+        self.arrival_stop: FloatArray | None = None
+        """The stop's velocity (NED m/s) after an arrival declared on the inertial velocity:
+        the report's error there (core.arrival_stop); None otherwise."""
         self.last_safety: SafetyStep | None = None
         self.safety_ticks = 0
         self.supervisor = Supervisor(mission.mavlink.autopilot, mission.arrival.then, mono())
@@ -222,6 +226,13 @@ class CompanionTick(TickReports):
         arrived = self.monitor.update(unix, hs, arrival_velocity) if homing else False
         if not homing:
             self.monitor.reset()
+        if arrived and self.inertial is not None:
+            stop = self.arrival_stop = stop_velocity(velocity, arrival_velocity)
+            self.log.event("arrival_stop", t=unix, velocity_m_s=np.round(stop, 4).tolist())
+        elif self.supervisor.state is not State.ARRIVED:
+            self.arrival_stop = None
+        still_speed = (speed if self.arrival_stop is None
+                       else stop_speed(velocity, self.arrival_stop))
         status = link.status
         alive = link.autopilot_alive(now, m.timeouts.autopilot_s)
         inputs = Inputs(
@@ -230,7 +241,7 @@ class CompanionTick(TickReports):
             armed=status is not None and status.armed,
             bearings_fresh=now - self.last_frame_s <= m.timeouts.bearings_s,
             field_ok=hs.accel_ned_m_s2 is not None, velocity_ok=vel_ok, arrived=arrived,
-            still=vel_ok and speed < STILL_SPEED_M_S,
+            still=vel_ok and still_speed < STILL_SPEED_M_S,
             stop_requested=self.stop_requested.is_set())
         before = self.supervisor.state
         d = self.supervisor.step(inputs)
@@ -287,8 +298,15 @@ class CompanionTick(TickReports):
                 self._send_command(accel, dt, now):
             self.last_accel = flown = accel
         elif d.action in (Action.STOP, Action.ACCEL):
-            # A stop, or an acceleration that could not be sent: brake (CONTRACT 6).
-            self._guarded("stop setpoint", self.link.send_stop, now)
+            # A stop, or an acceleration that could not be sent: brake (CONTRACT 6). After an
+            # arrival on the inertial velocity the stop's velocity is the report's error there.
+            stop = self.arrival_stop if d.state is State.ARRIVED else None
+            if stop is not None:
+                held: FloatArray = stop
+                self._guarded("stop setpoint",
+                              lambda: self.link.send_velocity(held, np.zeros(3)), now)
+            else:
+                self._guarded("stop setpoint", self.link.send_stop, now)
             self.last_accel = np.zeros(3)
         if self.inertial is not None:
             self.inertial.command(flown)  # what flies until the next tick (None: not known)
