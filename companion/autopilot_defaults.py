@@ -9,12 +9,29 @@ wins, and records the origin of every value (``homing check`` prints them).
 PX4 (measured against PX4 SITL, SIH quad, and its lockstep twin configs/worlds/px4_sih.yaml;
 these were configs/missions/px4.yaml's keys until issue 21):
 
-- ``mavlink.setpoint: velocity``: with acceleration-only setpoints PX4 does not compensate drag
-  or thrust errors and the law damps on an EKF velocity whose error spread was 0.13-0.37 m/s;
-  the vehicle wandered 1-2 m and never declared. With velocity setpoints (the law integrated
-  into a velocity reference, the acceleration as feed-forward) PX4's own velocity loop does that
-  work. A mission with the general defaults and ``autopilot: px4`` declared after 82 s in one
-  SITL run and never in 150 s in another.
+- ``mavlink.setpoint: accel`` with ``control.velocity_source: bearings_inertial`` (since the
+  sixth session of issue 21; velocity setpoints before). PX4's EKF velocity error walks
+  0.1-0.4 m/s with a 2 s time constant, and any law that damps on it (acceleration setpoints
+  damped on the report) or lets PX4 fly its velocity loop on it (velocity setpoints) moves the
+  vehicle at that error near home: on the twin 3-16 of 80 declarations were at 0.2 m/s true or
+  faster with velocity setpoints, 18-34 with acceleration setpoints damped on the report, 0 of
+  160 with the damping on the true velocity (bench/accel_oracle.py). The inertial velocity
+  (companion.core.inertial_velocity: the displacement from home from the bearings, the
+  companion's own commanded acceleration as the input, PX4's lag and drag, a bias and the
+  range scale as states) stands in for the truth: px4_sih 0 of 160 fast at 0 and 0.5 deg,
+  100 % declared, median 9.0-13.8 s (19-28 s before); the PX4 flavour of the standard bench,
+  mission row: fast 13 -> 4 and 30 -> 0 of 350 at 0 / 0.5 deg, declared 89 -> 100 %, T/floor
+  3.07 -> 1.94; PX4 SITL 5 of 5 in each of 3 series with the final code, 8.5-12.5 s (14-37 s
+  before). At the declaration the stop is a velocity setpoint of PX4's estimated error
+  (companion.core.arrival_stop), so PX4 holds the vehicle still until it takes over: the
+  final error after the hand-over 0.07-0.29 m (0.06-0.34 m with velocity setpoints; 0.12-1.18
+  m with a zero-velocity stop). docs/results.md, "PX4 still near home" and the hand-over's
+  section after it. The default yields (the reported velocity) where the file sets
+  ``mavlink.setpoint: velocity`` or ``control.velocity_correction``
+  (:data:`DEPENDENT_DEFAULTS`). Before: with acceleration-only setpoints damped on the report
+  the SITL vehicle wandered 1-2 m and never declared; velocity setpoints (the law integrated
+  into a velocity reference, the acceleration as feed-forward) let PX4's own velocity loop
+  compensate drag and thrust, and declared within 60 s, but moved at the EKF's error.
 - ``field.tangential_gain: 6`` (twice the general 3): the tangential pull near home as stiff
   as the normal one at PX4's gains (the lockstep declared 80 of 80 noisy starts with
   ``accel_gain`` 6, 29 of 40 at the general gains).
@@ -70,17 +87,6 @@ these were configs/missions/px4.yaml's keys until issue 21):
   but on that bench the fast declarations stayed (13 -> 19 at 0 deg, 30 -> 30 at 0.5 deg, of
   350) and at 2 deg fewer arrived (95 -> 88 %) and more broke the cone (1 -> 7 episodes):
   docs/results.md "Velocity correction from the bearings".
-- Not a default (yet): ``control.velocity_source: bearings_inertial`` with ``mavlink.setpoint:
-  accel`` (companion.core.inertial_velocity: the law damps on a velocity from the bearings and
-  the companion's own commands, so the EKF's error leaves the motion). On the lockstep twin
-  (2 x 40 starts) 0 of 160 declarations at 0.2 m/s true or faster at 0 and 0.5 deg (19 of 158
-  with velocity setpoints), median 9-14 s against 19-28 s; on the PX4 flavour of the standard
-  bench 100 % declared at 0 and 0.5 deg (89 %), fast declarations 13 -> 4 (all on
-  paper_fig3_3d) and 30 -> 0 of 350; PX4 SITL 5 of 5 in 9.3-12.5 s (final code; an earlier version 4 of 5:
-  one flight still for 80 s never declared), and AUTO_LOITER drifted up to 1.18 m after the
-  hand-over: docs/results.md "PX4 still near home: the velocity from the bearings and the
-  commands".
-
 ArduPilot flies the general defaults.
 """
 
@@ -93,12 +99,21 @@ AUTOPILOT_DEFAULTS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "ardupilot": {},
     "px4": {
         "field": {"tangential_gain": 6.0},
-        "control": {"accel_gain": 20.0, "damping": 4.0, "gain_schedule": "range"},
+        "control": {"accel_gain": 20.0, "damping": 4.0, "gain_schedule": "range",
+                    "velocity_source": "bearings_inertial"},
         "arrival": {"max_angle_deg": 0.5},
-        "mavlink": {"url": "udpin:127.0.0.1:14540", "setpoint": "velocity"},
+        "mavlink": {"url": "udpin:127.0.0.1:14540", "setpoint": "accel"},
     },
 }
 """Per autopilot: section -> key -> the default in force for that autopilot (module docstring)."""
+
+DEPENDENT_DEFAULTS: Mapping[str, Mapping[str, Any]] = {
+    # The inertial velocity needs acceleration setpoints and replaces the velocity correction:
+    # a file that asks for velocity setpoints or the correction keeps the reported velocity.
+    "control.velocity_source": {"mavlink.setpoint": "accel", "control.velocity_correction": "none"},
+}
+"""An autopilot's default for the key on the left is filled in only where the file leaves each
+key on the right out or sets it to the value given (else the general default stays)."""
 
 FROM_FILE = "file"
 FROM_DEFAULT = "default"
@@ -134,11 +149,22 @@ def apply_autopilot_defaults(raw: Mapping[str, Any]) -> tuple[dict[str, Any], di
             continue
         merged = dict(given)
         for key, value in keys.items():
-            if key not in given:
+            if key not in given and _prerequisites_met(raw, f"{section}.{key}"):
                 merged[key] = value
                 filled[f"{section}.{key}"] = from_autopilot(autopilot)
         out[section] = merged
     return out, filled
+
+
+def _prerequisites_met(raw: Mapping[str, Any], dotted: str) -> bool:
+    """The file leaves every key :data:`DEPENDENT_DEFAULTS` names for ``dotted`` out, or sets
+    it to the value given there."""
+    for need, value in DEPENDENT_DEFAULTS.get(dotted, {}).items():
+        section, key = need.split(".")
+        given = raw.get(section)
+        if isinstance(given, Mapping) and key in given and given[key] != value:
+            return False
+    return True
 
 
 def value_origins(raw: Mapping[str, Any], decoded: Mapping[str, Any],

@@ -1,6 +1,7 @@
 # The companion's mission for PX4 (OFFBOARD): only what a user must set. `mavlink.autopilot: px4`
-# brings PX4's defaults (companion/autopilot_defaults.py, where they were measured): velocity
-# setpoints, a stiffer and faster law near home (field.tangential_gain 6,
+# brings PX4's defaults (companion/autopilot_defaults.py, where they were measured): acceleration
+# setpoints damped on the velocity from the bearings and the commanded accelerations
+# (control.velocity_source: bearings_inertial), a stiffer and faster law near home (field.tangential_gain 6,
 # control.accel_gain 20, control.damping 4, shrinking with the landmarks' range below 15 m:
 # control.gain_schedule range), arrival.max_angle_deg 0.5, and PX4's onboard (API) link
 # udpin:127.0.0.1:14540; the FOV safety filter is on (safety.enabled: auto, room at home).

@@ -91,13 +91,8 @@ def test_cli_simulate_arrives_on_every_shipped_world(world: Path, tmp_path: Path
     m = json.loads(out.read_text())
     assert m["arrived"] and m["fov_violations"] == 0
     assert m["declared_arrived"] and m["error_at_declaration_m"] <= 0.3
-    if world.stem == "px4_sih" and m["speed_at_declaration_m_s"] >= 0.2:
-        # Known (issue 21, open): with PX4's faster gains (accel_gain 20, damping 4) this
-        # seed declares at 7.4 s at 0.214 m/s true, mostly vertical, during the approach's
-        # last deceleration, where the bearing witness is at its edge (about 0.2 m/s along
-        # the bearings at 17 m); over 20 random starts 3 of 20 declarations exceed 0.2 m/s
-        # (6 of 20 with the gains before, whose draw on this seed was 0.17 m/s).
-        pytest.xfail(f"px4_sih declared at {m['speed_at_declaration_m_s']} m/s (issue 21)")
+    # px4_sih (PX4's errors) was an xfail here until PX4's defaults flew acceleration
+    # setpoints damped on the inertial velocity (issue 21): it declared at 0.214 m/s true.
     assert m["speed_at_declaration_m_s"] < 0.2  # and still
     assert plot.stat().st_size > 10_000
 

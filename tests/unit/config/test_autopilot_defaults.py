@@ -25,12 +25,16 @@ GOOD: dict[str, Any] = {
 # stiffer, better damped velocity-mode law measured on PX4 SITL since (accel_gain 20, damping
 # 4: the same stiffness accel_gain / damping = 5 m/s at low frequency, a faster loop), with
 # the gains following the range (that pair is tuned for landmarks 10-15 m away).
-PX4 = {"mavlink.setpoint": "velocity", "mavlink.url": "udpin:127.0.0.1:14540",
+# Since the sixth session of issue 21: acceleration setpoints damped on the velocity from the
+# bearings and the commanded accelerations (control.velocity_source: bearings_inertial).
+PX4 = {"mavlink.setpoint": "accel", "mavlink.url": "udpin:127.0.0.1:14540",
        "control.accel_gain": 20.0, "control.damping": 4.0, "field.tangential_gain": 6.0,
-       "arrival.max_angle_deg": 0.5, "control.gain_schedule": "range"}
+       "arrival.max_angle_deg": 0.5, "control.gain_schedule": "range",
+       "control.velocity_source": "bearings_inertial"}
 GENERAL = {"mavlink.setpoint": "accel", "mavlink.url": "udpin:127.0.0.1:14550",
            "control.accel_gain": 3.0, "control.damping": 1.2, "field.tangential_gain": 3.0,
-           "arrival.max_angle_deg": 1.0, "control.gain_schedule": "none"}
+           "arrival.max_angle_deg": 1.0, "control.gain_schedule": "none",
+           "control.velocity_source": "reported"}
 
 
 def _value(mission: Any, dotted: str) -> Any:
@@ -102,8 +106,28 @@ def test_check_prints_every_value_in_force_and_its_origin(
     m = load_mission(CONFIGS / "missions" / "px4.yaml")
     assert len(lines) == len(m.origins)  # every value, once
     assert "control.accel_gain: 20.0  [px4 defaults]" in lines
-    assert "mavlink.setpoint: velocity  [px4 defaults]" in lines
+    assert "mavlink.setpoint: accel  [px4 defaults]" in lines
+    assert "control.velocity_source: bearings_inertial  [px4 defaults]" in lines
     assert "mavlink.autopilot: px4  [file]" in lines
     assert "control.damping: 4.0  [px4 defaults]" in lines
     assert "control.max_accel: 3.0  [default]" in lines
     assert "fov_deg: 90.0  [file]" in lines
+
+
+@pytest.mark.parametrize("given", [{"mavlink": {"autopilot": "px4", "setpoint": "velocity"}},
+                                   {"mavlink": {"autopilot": "px4"},
+                                    "control": {"velocity_correction": "bearings"}}])
+def test_px4s_inertial_velocity_default_yields_to_velocity_setpoints_or_the_correction(
+        given: dict[str, Any]) -> None:
+    # The inertial velocity needs acceleration setpoints and replaces the correction; a file
+    # that chooses either flies the reported velocity, not a refusal of a key it never set.
+    m = build_mission({**GOOD, **given}, "m.yaml")
+    origins = dict(m.origins)
+    assert m.control.velocity_source == "reported"
+    assert origins["control.velocity_source"] == "default"
+    assert m.field.tangential_gain == 6.0  # PX4's other defaults still fill in
+    # and setting the inertial velocity with velocity setpoints is still refused, by name
+    if given["mavlink"].get("setpoint") == "velocity":
+        bad = {**GOOD, **given, "control": {"velocity_source": "bearings_inertial"}}
+        with pytest.raises(ConfigError, match=r"control\.velocity_source"):
+            build_mission(bad, "m.yaml")

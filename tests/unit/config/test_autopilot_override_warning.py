@@ -65,14 +65,14 @@ def test_px4_yaml_and_ardupilot_files_get_no_warning(
 def test_a_key_set_to_px4s_own_default_is_not_warned() -> None:
     good: dict[str, Any] = yaml.safe_load((CONFIGS / "missions" / "px4.yaml").read_text())
     same = {**good, "control": {"accel_gain": 20.0, "damping": 4.0},
-            "mavlink": {"autopilot": "px4", "setpoint": "velocity"}}
+            "mavlink": {"autopilot": "px4", "setpoint": "accel"}}
     assert mission_override_warning(build_mission(same, "same.yaml")) is None
     other = {**good, "control": {"accel_gain": 20.0, "damping": 2.0},
-             "mavlink": {"autopilot": "px4", "setpoint": "accel"}}
+             "mavlink": {"autopilot": "px4", "setpoint": "velocity"}}
     line = mission_override_warning(build_mission(other, "other.yaml"))
     assert line is not None
     assert "control.damping: 2.0 (the px4 default is 4.0)" in line
-    assert "mavlink.setpoint: 'accel' (the px4 default is 'velocity')" in line
+    assert "mavlink.setpoint: 'velocity' (the px4 default is 'accel')" in line
     assert "accel_gain" not in line
 
 

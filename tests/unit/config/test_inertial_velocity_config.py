@@ -28,9 +28,9 @@ def test_the_settings_reach_the_core() -> None:
     # It integrates the commanded acceleration: velocity setpoints have none to integrate.
     ({"control": {"velocity_source": "bearings_inertial"},
       "mavlink": {"setpoint": "velocity"}}, "velocity_source"),
-    # PX4's defaults fly velocity setpoints: the mission must say accel.
+    # On PX4 too, when the mission asks for velocity setpoints.
     ({"control": {"velocity_source": "bearings_inertial"},
-      "mavlink": {"autopilot": "px4"}}, "velocity_source"),
+      "mavlink": {"autopilot": "px4", "setpoint": "velocity"}}, "velocity_source"),
     ({"control": {"velocity_source": "bearings_inertial", "velocity_correction": "bearings"}},
      "velocity_source"),
 ])

@@ -85,7 +85,9 @@ def test_every_px4_world_flies_px4_s_defaults_with_its_own_truth(px4_bench: Benc
         m = world.mission
         origins = dict(m.origins)
         assert m.mavlink.autopilot == "px4", world.source
-        assert m.mavlink.setpoint == "velocity", world.source
+        # acceleration setpoints damped on the inertial velocity (issue 21, sixth session)
+        assert m.mavlink.setpoint == "accel", world.source
+        assert m.control.velocity_source == "bearings_inertial", world.source
         for section, keys in AUTOPILOT_DEFAULTS["px4"].items():
             for key, value in keys.items():
                 assert getattr(getattr(m, section), key) == value, (world.source, section, key)
