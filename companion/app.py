@@ -116,6 +116,11 @@ class Companion(CompanionTick):
                                after_s=round(now - start, 3))
                 self._guarded("STATUSTEXT", lambda: self.link.send_statustext(
                     f"homing: {mode} not confirmed"), now)
+                # The autopilot keeps the last setpoint; after arrival on the inertial
+                # velocity that is a velocity (PX4's estimated error, core.arrival_stop).
+                # Leave the documented stop behind instead: zero velocity (docs/interfaces.md).
+                for _ in range(3):
+                    self._guarded("stop setpoint", self.link.send_stop, self.mono())
                 return False
             if now >= next_request:
                 next_request = now + HANDOVER_RETRY_S

@@ -216,6 +216,8 @@ def test_an_unconfirmed_handover_gives_up_after_3_s_and_tells_the_pilot() -> Non
     assert 3.0 <= clock.t - t0 <= 3.1
     assert len(link.requests) == 2  # at 1 s and 2 s
     assert any("not confirmed" in t for t in link.texts)
+    # the autopilot keeps its mode and the last setpoint: the companion leaves a stop behind
+    assert link.sent and set(link.sent) == {"stop"}
 
 
 @dataclass
