@@ -21,6 +21,7 @@ from sim.lockstep.engine import EpisodeSpec, run_episode
 from sim.lockstep.laws import TunedField
 from sim.lockstep.scenarios import random_starts
 from sim.lockstep.world import load_world
+from tests.closed_loop.test_velocity_correction_closed_loop import with_mission
 
 WORLDS = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 SITL = WORLDS / "sitl_arducopter.yaml"
@@ -80,9 +81,13 @@ def test_px4_sih_like_vehicle_classic_law_wanders_mission_law_declares() -> None
     # configs/worlds/px4_sih.yaml carries PX4 SITL's measured errors: the law until
     # 2026-12-15 wandered there 1-2 m and never declared; the PX4 mission (velocity
     # setpoints) declared. Counted over starts: single episodes of this vehicle are a lottery.
+    # The classic law damps on the reported velocity (PX4's defaults now damp on the inertial
+    # velocity, which makes even the classic law declare: issue 21, sixth session).
     world = load_world(WORLDS / "px4_sih.yaml")
+    reported = with_mission(world, mavlink={"setpoint": "velocity"})  # as until then
     starts = random_starts(world, 6, seed=3)
-    specs = [EpisodeSpec(world=world, seed=n, start_m=s, law=law)
+    specs = [EpisodeSpec(world=reported if law == "robust-classic" else world, seed=n,
+                         start_m=s, law=law)
              for law in ("robust-classic", "mission") for n, s in enumerate(starts)]
     ms = run_many(specs, processes=2)
     classic, mission = ms[:6], ms[6:]

@@ -44,9 +44,11 @@ def truth_speed_rms(world: World, start: np.ndarray) -> float:
 def test_the_vehicle_holds_still_on_the_filter_s_velocity() -> None:
     base = load_world(WORLDS / "px4_sih.yaml")
     start = random_starts(base, 1, seed=7)[0]
-    shipped = truth_speed_rms(with_mission(base, arrival=NEVER), start)  # velocity setpoints
-    reported = truth_speed_rms(with_mission(base, arrival=NEVER, mavlink={"setpoint": "accel"}),
-                               start)
+    # velocity setpoints (PX4's default until the sixth session of issue 21)
+    shipped = truth_speed_rms(with_mission(base, arrival=NEVER, mavlink={"setpoint": "velocity"}),
+                              start)
+    reported = truth_speed_rms(with_mission(base, arrival=NEVER, mavlink={"setpoint": "accel"},
+                                            control={"velocity_source": "reported"}), start)
     inertial = truth_speed_rms(with_mission(base, arrival=NEVER, mavlink={"setpoint": "accel"},
                                             control=INERTIAL), start)
     # Measured (bench/accel_oracle.py --still, 6 starts, 20-40 s): 0.163, 0.213, 0.002 m/s.

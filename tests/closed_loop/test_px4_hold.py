@@ -57,8 +57,11 @@ def _rms_true_speed(world: World) -> float:
 
 
 def test_px4s_defaults_hold_stiller_than_the_gains_it_flew_before() -> None:
-    new = _rms_true_speed(_world())
-    old = _rms_true_speed(_world(control={"accel_gain": 6.0, "damping": 1.2}))
+    # velocity setpoints, PX4's default until the inertial velocity (issue 21, sixth session:
+    # tests/closed_loop/test_inertial_velocity_closed_loop.py holds it against these)
+    velocity = {"autopilot": "px4", "setpoint": "velocity"}
+    new = _rms_true_speed(_world(mavlink=velocity))
+    old = _rms_true_speed(_world(control={"accel_gain": 6.0, "damping": 1.2}, mavlink=velocity))
     print(f"px4_sih start 0, 20-40 s: RMS true speed {new:.3f} m/s (old gains {old:.3f})")
     # measured 0.75 x on this start (0.72-0.78 x over 6 starts)
     assert new < 0.85 * old

@@ -57,8 +57,9 @@ def test_the_truth_moves_less_near_home_with_the_correction() -> None:
     base = load_world(WORLDS / "px4_sih.yaml")
     start = random_starts(base, 1, seed=7)[0]
     never = {"max_speed": 1e-9}  # the arrival test never declares: the flight goes on
-    off = truth_speed_rms(with_mission(base, arrival=never), start)
-    on = truth_speed_rms(with_mission(base, arrival=never,
+    velocity = {"setpoint": "velocity"}  # PX4's default until the inertial velocity
+    off = truth_speed_rms(with_mission(base, arrival=never, mavlink=velocity), start)
+    on = truth_speed_rms(with_mission(base, arrival=never, mavlink=velocity,
                                       control={"velocity_correction": "bearings",
                                                "correction_time_s": 0.3}), start)
     # Measured: 0.169 m/s without, 0.133 with (clean bearings, the estimate's error as in
@@ -71,9 +72,10 @@ def test_the_batched_engine_flies_the_correction_as_the_scalar_engine_does() -> 
     sih = load_world(WORLDS / "px4_sih.yaml")
     on = {"velocity_correction": "bearings"}
     worlds = [
-        (with_mission(sih, control=on), "mission"),
+        (with_mission(sih, control=on, mavlink={"setpoint": "velocity"}), "mission"),
         (with_mission(sih, control={**on, "gain_schedule": "none"},
-                      arrival={"corrected_speed": True}), "mission"),
+                      arrival={"corrected_speed": True}, mavlink={"setpoint": "velocity"}),
+         "mission"),
         (with_mission(sih, control=on), "accel"),
         (with_mission(load_world(WORLDS / "default.yaml"), control=on), "mission"),
     ]
