@@ -76,6 +76,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -157,8 +158,9 @@ def stop_process(proc: subprocess.Popen[bytes]) -> int | None:
 
 def run_case(k: int, camera_hz: float, control_hz: float, seconds: float, warmup_s: float,
              measure_cpu: bool, workdir: Path, profile: Path | None = None,
-             engine: str = "stacked") -> Case:
-    """One companion process, its autopilot and camera, one measurement window."""
+             engine: str = "stacked", on_start: Callable[[int], None] | None = None) -> Case:
+    """One companion process, its autopilot and camera, one measurement window. ``on_start``
+    gets the companion's pid as soon as it is started (bench/cpu_share.py caps it there)."""
     case = Case(k, camera_hz, control_hz)
     udp_port, tcp_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     mission_path = workdir / f"mission_k{k}_{int(camera_hz)}hz_{int(control_hz)}.yaml"
@@ -174,6 +176,8 @@ def run_case(k: int, camera_hz: float, control_hz: float, seconds: float, warmup
     autopilot: Autopilot | None = None
     bus: ZenohBus | None = None
     try:
+        if on_start is not None:
+            on_start(proc.pid)
         autopilot = Autopilot(udp_port)
         bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{tcp_port}"], listen=[]),
                        subscribe_bearings=False)
