@@ -1,7 +1,7 @@
 """Benchmark: two source trees' ``Companion.step`` by part, alternately (A, B, B, A, ...).
 
 Run: ``.venv/bin/python bench/micro_ab.py BEFORE_TREE AFTER_TREE [--rounds N] [--ks 4 16]
-[--gain-schedule] [--moving] [--gap-ms MS] [--ticks N] [--out NAME]`` (these flags are passed
+[--gain-schedule] [--moving] [--px4] [--gap-ms MS] [--ticks N] [--out NAME]`` (these flags are passed
 to bench/step_parts.py).
 A tree is a checkout of this repository (``git archive COMMIT | tar -x -C DIR``). Each round
 runs this checkout's ``bench/step_parts.py --json`` once per tree, in a fresh process whose
@@ -26,7 +26,8 @@ from typing import Any
 
 BENCH = Path(__file__).resolve().parent
 RESULTS = BENCH / "results"
-SHOWN = ("step", "ingest per frame", "gain schedule", "safety filter", "law.step",
+SHOWN = ("step", "ingest per frame", "inertial velocity",
+         "inertial (gain_scale, arrival, command)", "gain schedule", "safety filter", "law.step",
          "tracker.estimate", "arrival monitor", "supervisor", "_watch (stderr, landmark ids)",
          "_status", "_act (send)", "_watch_clock", "step's own code")
 
@@ -50,10 +51,11 @@ def main() -> int:
     ap.add_argument("--out", default="micro_ab")
     ap.add_argument("--gain-schedule", action="store_true")
     ap.add_argument("--moving", action="store_true")
+    ap.add_argument("--px4", action="store_true")
     ap.add_argument("--gap-ms", type=float, default=0.0)
     ap.add_argument("--ticks", type=int, default=200)
     args = ap.parse_args()
-    flags = (["--gain-schedule"] * args.gain_schedule + ["--moving"] * args.moving
+    flags = (["--gain-schedule"] * args.gain_schedule + ["--moving"] * args.moving + ["--px4"] * args.px4
              + ["--gap-ms", str(args.gap_ms), "--ticks", str(args.ticks)])
     trees = {"before": args.before.resolve(), "after": args.after.resolve()}
     rows: list[dict[str, Any]] = []

@@ -18,9 +18,11 @@ Recorded, with every float's repr: the setpoints (acceleration, velocity and fee
 stop), STATUSTEXTs, mode requests, gimbal commands, each status message, every flight-log
 record (header, ticks, events) and the stderr lines (INFO and up). Cases: k = 4 and 16 on
 the ArduPilot mission, k = 4 with a safety margin that makes the filter act, k = 4 and 16
-with ``control.gain_schedule: range``, ``mavlink.autopilot: px4`` (velocity setpoints, the
-schedule on by default) and PX4 with ``control.velocity_correction: bearings`` (the
-schedules with ``schedule_range_m`` 40, beyond the landmarks' range, so the scale moves).
+with ``control.gain_schedule: range``, ``mavlink.autopilot: px4`` (PX4's defaults: acceleration
+setpoints, the schedule and the inertial velocity) and PX4 with ``control.velocity_correction: bearings`` (the
+schedules with ``schedule_range_m`` 40, beyond the landmarks' range, so the scale moves), and
+PX4's defaults at k = 4 and 16 on a path near home (:data:`PATHS`) where the inertial velocity
+filter runs (on the default path the ``px4_k4`` case's filter never starts).
 Nothing is timed and nothing is asserted.
 """
 
@@ -60,7 +62,18 @@ CASES: dict[str, tuple[int, dict[str, Any]]] = {
     "px4_k4": (4, {"mavlink": {"autopilot": "px4"}, "control": CLOSE}),
     "px4_correction_k4": (4, {"mavlink": {"autopilot": "px4"},
                               "control": {"velocity_correction": "bearings", **CLOSE}}),
+    "px4_inertial_k4": (4, {"mavlink": {"autopilot": "px4"}, "control": CLOSE}),
+    "px4_inertial_k16": (16, {"mavlink": {"autopilot": "px4"}, "control": CLOSE}),
 }
+PATHS: dict[str, tuple[tuple[float, float, float], float, float]] = {
+    "px4_inertial_k4": ((0.4, 0.0, -0.3), 0.1, 4.0),
+    "px4_inertial_k16": ((0.4, 0.0, -0.3), 0.1, 4.0),
+}
+"""Cases whose path is not the default: (its centre from home NED m, the amplitudes' and the
+frequencies' factors). The ``px4_inertial`` cases wander 0.3-0.6 m about a point 0.5 m from
+home at up to 0.6 m/s, inside the inertial velocity filter's 6 deg of home, so it starts,
+measures and runs (PX4's defaults: ``control.velocity_source: bearings_inertial``); on the
+default path it never starts (the bearings leave that zone)."""
 
 
 def plain(x: Any) -> Any:
@@ -180,14 +193,16 @@ def run_case(name: str, ticks: int) -> list[str]:
     rec.lines[0] = rec.lines[0].replace(str(path.parent), "TMP")  # the mission's file name
     rng = np.random.default_rng(17)
     _, landmarks, home, _ = geometry(k)
-    start = home + OFFSET_FROM_HOME_M
+    centre, amp_factor, om_factor = PATHS.get(name, (tuple(OFFSET_FROM_HOME_M), 1.0, 1.0))
+    start = home + np.array(centre)
     for m in range(ticks):
         clock.t += 0.02
         t = m * 0.02
         hover = 12.0 <= t < 16.0
         tp = 12.0 if hover else t - 4.0 if t >= 16.0 else t
         # x = start + A sin(omega t) per axis: the path and its velocity.
-        amp, om = np.array([6.0, 5.0, 3.0]), np.array([0.25, 0.2, 0.35])
+        amp = amp_factor * np.array([6.0, 5.0, 3.0])
+        om = om_factor * np.array([0.25, 0.2, 0.35])
         x = start + amp * np.sin(om * tp)
         w = np.zeros(3) if hover else amp * om * np.cos(om * tp)
         rec.velocity_ned = w + rng.normal(scale=0.05, size=3)

@@ -58,6 +58,7 @@ from typing import Literal
 
 import numpy as np
 
+from companion.core import inertial_velocity_one as one
 from companion.core.batchops import count_last, dot_last
 from companion.core.gain_schedule import GainScheduleParams, RangeGainSchedule
 from companion.core.safety import mission_rows
@@ -220,6 +221,10 @@ class InertialVelocity:
         (L,) whether the last step measured the bearings.
     """
 
+    one_vehicle_path = True
+    """One vehicle (shape ()) steps through :mod:`companion.core.inertial_velocity_one` (bitwise
+    the batched code's result; False: the batched code, which its test compares)."""
+
     def __init__(self, params: InertialParams, home_bearings: FloatArray,
                  shape: tuple[int, ...] = (), sigma_rad: FloatArray | None = None) -> None:
         self.params = params
@@ -240,6 +245,8 @@ class InertialVelocity:
         self.accel = np.zeros((*shape, d))
         """The achieved acceleration as the lag model has it, NED m/s^2."""
         self.last_t_s = np.full(shape, np.nan)
+        self._sigma_of: tuple[FloatArray | None, FloatArray] = (None, np.asarray(np.inf))
+        """One vehicle: the covariance whose velocity_sigma was last computed, and it."""
 
     def take(self, rows: np.ndarray) -> None:
         """Keep the vehicles ``rows`` (shape (N,) only)."""
@@ -262,6 +269,9 @@ class InertialVelocity:
     def command(self, accel_m_s2: FloatArray, sent: np.ndarray | bool) -> None:
         """The tick's setpoint: ``accel_m_s2`` (L, d) where ``sent`` (L,) an acceleration was
         sent; elsewhere none was (a stop, nothing) and the filter stops."""
+        if self.x.ndim == 1:
+            self._command_one(accel_m_s2, bool(sent))
+            return
         sent_b = np.asarray(sent, dtype=bool)
         self.cmd = np.where(sent_b[..., None], np.asarray(accel_m_s2, dtype=np.float64), 0.0)
         self.accel = np.where(self.cmd_known[..., None], self.accel, 0.0)
@@ -279,6 +289,8 @@ class InertialVelocity:
         (:data:`SETTLED_SIGMA_M_S`), :data:`UNSETTLED_VELOCITY_M_S` where it runs unsettled,
         ``reported_m_s`` where it does not run."""
         d = self.dim
+        if self.x.ndim == 1:
+            return self._arrival_velocity_one(reported_m_s)
         settled = self.velocity_sigma() <= SETTLED_SIGMA_M_S
         blocked = np.zeros(d)
         blocked[0] = UNSETTLED_VELOCITY_M_S
@@ -292,6 +304,8 @@ class InertialVelocity:
         settled: s = clamp(k^-1 r_est / r_ref, min_scale, 1), r_est = 1 / mean rho over the
         rows of ``mask`` (companion.core.gain_schedule); ``scale`` elsewhere."""
         d = self.dim
+        if self.x.ndim == 1 and np.ndim(scale) == 0:
+            return self._gain_scale_one(float(scale), rho, mask, reference_range_m, min_scale)
         have = mask & np.isfinite(rho)
         count = have.sum(axis=-1)
         mean = np.where(have, rho, 0.0).sum(axis=-1) / np.maximum(count, 1)
@@ -305,8 +319,15 @@ class InertialVelocity:
         """The filter's velocity 1-sigma along its worst direction, (L,) m/s (inf where it does
         not run)."""
         d = self.dim
+        if self.x.ndim == 1:  # one vehicle: not where it is discarded, once per covariance
+            if not self.on:
+                return np.asarray(np.inf)
+            if self._sigma_of[0] is self.p:
+                return self._sigma_of[1]
         worst = np.linalg.eigvalsh(self.p[..., d:2 * d, d:2 * d])[..., -1]
         out: FloatArray = np.where(self.on, np.sqrt(np.maximum(worst, 0.0)), np.inf)
+        if self.x.ndim == 1:
+            self._sigma_of = (self.p, out)  # (self.p is replaced, never written, by this class)
         return out
 
     def step(self, t_s: float, u: FloatArray, mask: np.ndarray, rho: FloatArray,
@@ -318,6 +339,8 @@ class InertialVelocity:
         started; the gain schedule's after its step at ``t_s``), ``reported_m_s`` (L, d) the
         autopilot's velocity (the start, and the fallback).
         """
+        if self.x.ndim == 1 and self.one_vehicle_path and self.sigma_rad.ndim == 0:
+            return self._step_one(t_s, u, mask, rho, rho_var, reported_m_s)
         p = self.params
         d = self.dim
         rep = np.asarray(reported_m_s, dtype=np.float64)
@@ -410,6 +433,112 @@ class InertialVelocity:
         self.x = np.where(self.on[..., None], x, self.x)
         self.p = np.where(self.on[..., None, None], pp, self.p)
 
+    # One vehicle (shape ()): the batched code's results, bitwise, at a fraction of its calls
+    # (companion.core.inertial_velocity_one).
+
+    def _step_one(self, t_s: float, u: FloatArray, mask: np.ndarray, rho: FloatArray,
+                  rho_var: FloatArray, reported_m_s: FloatArray) -> FloatArray:
+        """:meth:`step` for one vehicle, as the batched code computes it."""
+        p = self.params
+        d = self.dim
+        rep = np.asarray(reported_m_s, dtype=np.float64)
+        last = float(self.last_t_s)
+        dt = 0.0 if math.isnan(last) else float(t_s - self.last_t_s)
+        self.last_t_s = np.full(self.last_t_s.shape, t_s)
+        gap = dt > MAX_STEP_S or dt < 0.0
+        if gap:
+            dt = 0.0
+        on = bool(self.on) and not gap
+        alpha = 1.0 - float(np.exp(-dt / p.lag_s)) if p.lag_s > 0.0 else 1.0
+        accel, cmd = self.accel.tolist(), self.cmd.tolist()
+        new_accel = [a + alpha * (c - a) for a, c in zip(accel, cmd, strict=True)]
+        a_in = np.array([0.5 * (a + b) for a, b in zip(accel, new_accel, strict=True)])
+        self.accel = np.array(new_accel) if bool(self.cmd_known) else np.zeros(d)
+        if on:  # the prediction (skipped where the filter does not run: its result is dropped)
+            f1, g1 = transition(dt, p.drag_per_s)
+            f, g, q = one.predict_matrices(f1, g1, process_noise(dt), SCALE_WALK ** 2 * dt, d)
+            self.x = (f @ self.x[..., None])[..., 0] + (g @ a_in[..., None])[..., 0]
+            self.p = f @ self.p @ np.swapaxes(f, -1, -2) + q
+        # The measurement.
+        learnt_l = one.learnt_rows(mask.tolist(), rho.tolist(), rho_var.tolist(),
+                                   MAX_RANGE_REL_SIGMA)
+        learnt = np.array(learnt_l, dtype=bool)
+        measured = sum(learnt_l) >= p.min_landmarks
+        if measured:
+            cos = np.clip(dot_last(u, self.home), -1.0, 1.0)
+            zone = 2.0 * p.max_angle_rad if on else p.max_angle_rad
+            # the batched max(0, learnt angles) <= zone (a NaN angle fails, as its max is NaN)
+            measured = zone >= 0.0 and all(a <= zone for a, ok in zip(
+                np.arccos(cos).tolist(), learnt_l, strict=True) if ok)
+        if measured:
+            e_m, a = displacement_from_bearings(u, self.home, learnt, rho)
+            sigma = self.sigma_rad
+            min_info = np.linalg.eigvalsh(a)[..., 0] / (sigma * sigma)
+            measured = bool(min_info >= 1.0 / (MAX_DISPLACEMENT_SIGMA_M ** 2))
+        start = measured and not on and bool(self.cmd_known)
+        if measured:
+            sig2 = (MEASUREMENT_INFLATION * sigma) ** 2
+            r_cov = sig2[..., None, None] * np.linalg.inv(
+                a + (1e-9 * np.trace(a, axis1=-2, axis2=-1) + 1e-12)[..., None, None] * np.eye(d))
+        if start:
+            self.x = np.concatenate([e_m, rep, np.zeros_like(rep), np.ones(1)], axis=-1)
+            p0 = np.zeros(self.p.shape)
+            p0[:d, :d] = r_cov
+            p0[d:2 * d, d:2 * d] = INITIAL_VELOCITY_SIGMA ** 2 * np.eye(d)
+            p0[2 * d:3 * d, 2 * d:3 * d] = INITIAL_BIAS_SIGMA ** 2 * np.eye(d)
+            p0[3 * d, 3 * d] = INITIAL_SCALE_SIGMA ** 2
+            self.p = p0
+        if measured and on:
+            # z = k e (EKF, H = [k I, 0, 0, e]), the batched update's calls on one vehicle.
+            k = self.x[..., 3 * d]
+            h = np.zeros((d, 3 * d + 1))
+            h[:, :d] = k[..., None, None] * np.eye(d)
+            h[:, 3 * d] = self.x[..., :d]
+            ph = self.p @ np.swapaxes(h, -1, -2)  # P H^T
+            s = h @ ph + r_cov
+            gain = np.swapaxes(np.linalg.solve(s, np.swapaxes(ph, -1, -2)), -1, -2)
+            innov = e_m - k[..., None] * self.x[..., :d]
+            x = self.x + (gain @ innov[..., None])[..., 0]
+            x[3 * d] = np.clip(x[3 * d], MIN_SCALE, 1.0 / MIN_SCALE)
+            pp = self.p - gain @ h @ self.p
+            self.x, self.p = x, 0.5 * (pp + np.swapaxes(pp, -1, -2))
+        blind = 0.0 if measured else float(self.blind_s) + dt
+        self.blind_s = np.asarray(blind)
+        self.on = np.asarray((on and blind <= MAX_BLIND_S) or start)
+        self.measured = np.asarray(measured)
+        return (self.x[d:2 * d] if self.on else rep).copy()
+
+    def _command_one(self, accel_m_s2: FloatArray, sent: bool) -> None:
+        """:meth:`command` for one vehicle."""
+        d = self.dim
+        self.cmd = np.array(accel_m_s2, dtype=np.float64) if sent else np.zeros(d)
+        if not bool(self.cmd_known):
+            self.accel = np.zeros(d)
+        self.cmd_known = np.asarray(sent)
+        self.on = np.asarray(bool(self.on) and sent)
+
+    def _arrival_velocity_one(self, reported_m_s: FloatArray) -> FloatArray:
+        """:meth:`arrival_velocity` for one vehicle."""
+        d = self.dim
+        if self.velocity_sigma() <= SETTLED_SIGMA_M_S:
+            return self.x[d:2 * d].copy()
+        if self.on:
+            out = np.zeros(d)
+            out[0] = UNSETTLED_VELOCITY_M_S
+            return out
+        return np.array(reported_m_s, dtype=np.float64)
+
+    def _gain_scale_one(self, scale: float, rho: FloatArray, mask: np.ndarray,
+                        reference_range_m: float, min_scale: float) -> FloatArray:
+        """:meth:`gain_scale` for one vehicle."""
+        rho_l = rho.tolist()
+        have = [bool(m) and math.isfinite(r) for m, r in zip(mask.tolist(), rho_l, strict=True)]
+        count, mean = one.mean_rho(have, rho_l)
+        if not (count > 0 and mean > 0.0 and self.velocity_sigma() <= SETTLED_SIGMA_M_S):
+            return np.asarray(scale)
+        r = 1.0 / (mean * float(self.x[3 * self.dim]))
+        return np.asarray(min(max(r / reference_range_m, min_scale), 1.0))
+
     def state(self) -> str:
         """One vehicle's (shape ()) source for the status: ``bearings_inertial`` while the filter
         runs, else ``reported`` with why."""
@@ -440,11 +569,13 @@ class TrackedInertial:
                                          self.filter.dim))
         self._index = {lid: n for n, lid in enumerate(landmark_ids)}
         self._schedule = schedule_params
+        self._last_rows: tuple[TrackedBearings | None, FloatArray, np.ndarray] = (
+            None, np.zeros((0, self.filter.dim)), np.zeros(0, dtype=bool))
 
     def gain_scale(self, scale: float, tracked: TrackedBearings) -> float:
         """The gain schedule's ``scale`` with its range corrected by the filter's k
         (:meth:`InertialVelocity.gain_scale`), after this tick's :meth:`step`."""
-        _, _, _, _, mask = mission_rows(tracked, self._index, self.filter.dim)
+        _, mask = self._rows(tracked)
         p = self._schedule
         return float(self.filter.gain_scale(np.asarray(scale), self.ranges.rho, mask,
                                             p.reference_range_m, p.min_scale))
@@ -454,9 +585,17 @@ class TrackedInertial:
         velocity, the fallback)."""
         if self._own:
             self.ranges.step_tracked(tracked, velocity_m_s)
-        u, _, _, _, mask = mission_rows(tracked, self._index, self.filter.dim)
+        u, mask = self._rows(tracked)
         return self.filter.step(tracked.stamp_s, u, mask, self.ranges.rho, self.ranges.var,
                                 velocity_m_s)
+
+    def _rows(self, tracked: TrackedBearings) -> tuple[FloatArray, np.ndarray]:
+        """The bearings (k, d) and the mask (k,) of ``tracked`` in mission order
+        (:func:`companion.core.safety.mission_rows`), laid out once per tracker output."""
+        if self._last_rows[0] is not tracked:
+            u, _, _, _, mask = mission_rows(tracked, self._index, self.filter.dim)
+            self._last_rows = (tracked, u, mask)
+        return self._last_rows[1], self._last_rows[2]
 
     def arrival_velocity(self, reported_m_s: FloatArray) -> FloatArray:
         """:meth:`InertialVelocity.arrival_velocity` after this tick's :meth:`step`."""
