@@ -14,7 +14,8 @@ OFFBOARD, and the vehicle moving on :func:`px4_path` (a loop near home at about 
 frames its true bearings, the link its true velocity), so the ranges are learnt from true
 parallax and the filter runs and measures (the share of the blocks' ticks it ran and
 measured is printed as ``inertial on %`` and ``inertial measured %``); ``--gap-ms``: the
-thread sleeps that long before each tick and each frame, as the companion's loop waits between them, so the code runs
+thread sleeps that long before each tick and each frame, as the companion's loop waits between
+them, so the code runs
 after a wake-up with whatever the caches kept, instead of back to back). Each part the step calls
 (the tracker's estimate, the law, the safety filter, the arrival monitor, the supervisor, the
 send, the gimbal, the stderr watch, the status, the clock watch) is wrapped to add up its

@@ -269,7 +269,7 @@ class InertialVelocity:
     def command(self, accel_m_s2: FloatArray, sent: np.ndarray | bool) -> None:
         """The tick's setpoint: ``accel_m_s2`` (L, d) where ``sent`` (L,) an acceleration was
         sent; elsewhere none was (a stop, nothing) and the filter stops."""
-        if self.x.ndim == 1:
+        if self.x.ndim == 1 and self.one_vehicle_path:
             self._command_one(accel_m_s2, bool(sent))
             return
         sent_b = np.asarray(sent, dtype=bool)
@@ -289,7 +289,7 @@ class InertialVelocity:
         (:data:`SETTLED_SIGMA_M_S`), :data:`UNSETTLED_VELOCITY_M_S` where it runs unsettled,
         ``reported_m_s`` where it does not run."""
         d = self.dim
-        if self.x.ndim == 1:
+        if self.x.ndim == 1 and self.one_vehicle_path:
             return self._arrival_velocity_one(reported_m_s)
         settled = self.velocity_sigma() <= SETTLED_SIGMA_M_S
         blocked = np.zeros(d)
@@ -304,7 +304,7 @@ class InertialVelocity:
         settled: s = clamp(k^-1 r_est / r_ref, min_scale, 1), r_est = 1 / mean rho over the
         rows of ``mask`` (companion.core.gain_schedule); ``scale`` elsewhere."""
         d = self.dim
-        if self.x.ndim == 1 and np.ndim(scale) == 0:
+        if self.x.ndim == 1 and self.one_vehicle_path and np.ndim(scale) == 0:
             return self._gain_scale_one(float(scale), rho, mask, reference_range_m, min_scale)
         have = mask & np.isfinite(rho)
         count = have.sum(axis=-1)
@@ -319,14 +319,14 @@ class InertialVelocity:
         """The filter's velocity 1-sigma along its worst direction, (L,) m/s (inf where it does
         not run)."""
         d = self.dim
-        if self.x.ndim == 1:  # one vehicle: not where it is discarded, once per covariance
+        if self.x.ndim == 1 and self.one_vehicle_path:  # not where discarded, once per p
             if not self.on:
                 return np.asarray(np.inf)
             if self._sigma_of[0] is self.p:
                 return self._sigma_of[1]
         worst = np.linalg.eigvalsh(self.p[..., d:2 * d, d:2 * d])[..., -1]
         out: FloatArray = np.where(self.on, np.sqrt(np.maximum(worst, 0.0)), np.inf)
-        if self.x.ndim == 1:
+        if self.x.ndim == 1 and self.one_vehicle_path:
             self._sigma_of = (self.p, out)  # (self.p is replaced, never written, by this class)
         return out
 

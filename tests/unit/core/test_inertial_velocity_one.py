@@ -98,8 +98,8 @@ def run(seed: int, d: int, k: int, lag_s: float, drag: float, min_landmarks: int
                 COUNTS[key] = COUNTS.get(key, 0) + hit
             assert same(fast.arrival_velocity(rep), ref.arrival_velocity(rep)), n
             scale = float(rng.uniform(0.1, 1.0))
-            assert same(fast.gain_scale(np.asarray(scale), rho, mask, 15.0, 0.1),
-                        ref.gain_scale(np.asarray(scale), rho, mask, 15.0, 0.1)), n
+            assert same(fast.gain_scale(np.asarray(scale), rho, mask, 60.0, 0.02),
+                        ref.gain_scale(np.asarray(scale), rho, mask, 60.0, 0.02)), n
             if fast.velocity_sigma() <= 0.1:
                 COUNTS["settled"] = COUNTS.get("settled", 0) + 1
         assert_same_state(fast, ref, f"call {n}")
