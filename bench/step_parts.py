@@ -82,8 +82,10 @@ def px4_path(t_s: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False,
-          moving: bool = False, gap_s: float = 0.0, px4: bool = False) -> dict[str, Any]:
-    """The step's CPU time by part at k landmarks, us per tick (and ingest per frame)."""
+          moving: bool = False, gap_s: float = 0.0, px4: bool = False,
+          on_block: Callable[[], None] | None = None) -> dict[str, Any]:
+    """The step's CPU time by part at k landmarks, us per tick (and ingest per frame);
+    ``on_block`` is called once after the warm-up (bench/inertial_cost.py records from there)."""
     with tempfile.TemporaryDirectory(prefix="homing-parts-") as tmp:
         path = Path(tmp) / f"parts_k{k}.yaml"
         scene = write_mission(path, k, 50.0, 14550, 7447, "stacked")
@@ -173,6 +175,8 @@ def parts(k: int, blocks: int, ticks: int = 200, schedule: bool = False,
     if app.supervisor.state.value != "HOMING":
         raise RuntimeError(f"the companion is {app.supervisor.state.value}, not HOMING")
     rows = []
+    if on_block is not None:
+        on_block()
     try:
         for attr, name, label in PARTS:
             owner = getattr(app, attr) if attr else app

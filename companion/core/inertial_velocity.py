@@ -154,24 +154,34 @@ class InertialParams:
 
 
 def displacement_from_bearings(u: FloatArray, home: FloatArray, mask: np.ndarray,
-                               rho: FloatArray) -> tuple[FloatArray, FloatArray]:
+                               rho: FloatArray, proj: FloatArray | None = None
+                               ) -> tuple[FloatArray, FloatArray]:
     """The least-squares displacement from home e_m and its information A (module docstring).
 
     ``u`` (..., k, d) unit bearings (NED), ``home`` (k, d) or (..., k, d) the home bearings, ``mask`` (..., k)
     the rows to use, ``rho`` (..., k) inverse ranges (1/m). Returns (e_m (..., d) m,
     A (..., d, d) 1/m^2); e_m solves (A + r I) e_m = b with a ridge r = 1e-9 trace(A) + 1e-12
     that only keeps a singular A solvable (the caller gates on A's smallest eigenvalue).
+    ``proj``: the projections I - u* u*^T of ``home`` (:func:`home_projections`), if kept.
     """
     d = u.shape[-1]
     r = np.where(mask, np.where(np.isfinite(rho), rho, 0.0), 0.0)
     diff = u - home
     pdiff = diff - dot_last(home, diff)[..., None] * home  # P*_j (u_j - u*_j)
-    proj = np.eye(d) - home[..., :, None] * home[..., None, :]  # (..., k, d, d)
+    if proj is None:
+        proj = home_projections(home)
     a = np.sum((r * r)[..., None, None] * proj, axis=-3)
     b = -np.sum(r[..., None] * pdiff, axis=-2)
     ridge = 1e-9 * np.trace(a, axis1=-2, axis2=-1) + 1e-12
     e: FloatArray = np.linalg.solve(a + ridge[..., None, None] * np.eye(d), b[..., None])[..., 0]
     return e, a
+
+
+def home_projections(home: FloatArray) -> FloatArray:
+    """P*_j = I - u*_j u*_j^T of the home bearings ``home`` (..., k, d): (..., k, d, d)."""
+    d = home.shape[-1]
+    out: FloatArray = np.eye(d) - home[..., :, None] * home[..., None, :]
+    return out
 
 
 def transition(dt_s: float, drag_per_s: float) -> tuple[FloatArray, FloatArray]:
@@ -247,6 +257,8 @@ class InertialVelocity:
         self.last_t_s = np.full(shape, np.nan)
         self._sigma_of: tuple[FloatArray | None, FloatArray] = (None, np.asarray(np.inf))
         """One vehicle: the covariance whose velocity_sigma was last computed, and it."""
+        self._proj = home_projections(self.home) if self.home.ndim == 2 else None
+        """The home bearings' projections (one set of home bearings: kept)."""
 
     def take(self, rows: np.ndarray) -> None:
         """Keep the vehicles ``rows`` (shape (N,) only)."""
@@ -444,7 +456,7 @@ class InertialVelocity:
         rep = np.asarray(reported_m_s, dtype=np.float64)
         last = float(self.last_t_s)
         dt = 0.0 if math.isnan(last) else float(t_s - self.last_t_s)
-        self.last_t_s = np.full(self.last_t_s.shape, t_s)
+        self.last_t_s = np.asarray(t_s, dtype=np.float64)
         gap = dt > MAX_STEP_S or dt < 0.0
         if gap:
             dt = 0.0
@@ -456,7 +468,8 @@ class InertialVelocity:
         self.accel = np.array(new_accel) if bool(self.cmd_known) else np.zeros(d)
         if on:  # the prediction (skipped where the filter does not run: its result is dropped)
             f1, g1 = transition(dt, p.drag_per_s)
-            f, g, q = one.predict_matrices(f1, g1, process_noise(dt), SCALE_WALK ** 2 * dt, d)
+            f, g, q = one.predict_matrices_fast(f1, g1, process_noise(dt), SCALE_WALK ** 2 * dt,
+                                                d)
             self.x = (f @ self.x[..., None])[..., 0] + (g @ a_in[..., None])[..., 0]
             self.p = f @ self.p @ np.swapaxes(f, -1, -2) + q
         # The measurement.
@@ -465,13 +478,12 @@ class InertialVelocity:
         learnt = np.array(learnt_l, dtype=bool)
         measured = sum(learnt_l) >= p.min_landmarks
         if measured:
-            cos = np.clip(dot_last(u, self.home), -1.0, 1.0)
             zone = 2.0 * p.max_angle_rad if on else p.max_angle_rad
             # the batched max(0, learnt angles) <= zone (a NaN angle fails, as its max is NaN)
-            measured = zone >= 0.0 and all(a <= zone for a, ok in zip(
-                np.arccos(cos).tolist(), learnt_l, strict=True) if ok)
+            cos = one.clipped_cosines(u, self.home, learnt_l)
+            measured = 0.0 <= zone and all(a <= zone for a in np.arccos(cos).tolist())
         if measured:
-            e_m, a = displacement_from_bearings(u, self.home, learnt, rho)
+            e_m, a = displacement_from_bearings(u, self.home, learnt, rho, proj=self._proj)
             sigma = self.sigma_rad
             min_info = np.linalg.eigvalsh(a)[..., 0] / (sigma * sigma)
             measured = bool(min_info >= 1.0 / (MAX_DISPLACEMENT_SIGMA_M ** 2))
@@ -479,7 +491,8 @@ class InertialVelocity:
         if measured:
             sig2 = (MEASUREMENT_INFLATION * sigma) ** 2
             r_cov = sig2[..., None, None] * np.linalg.inv(
-                a + (1e-9 * np.trace(a, axis1=-2, axis2=-1) + 1e-12)[..., None, None] * np.eye(d))
+                a + (1e-9 * np.trace(a, axis1=-2, axis2=-1) + 1e-12)[..., None, None]
+                * one.eye(d))
         if start:
             self.x = np.concatenate([e_m, rep, np.zeros_like(rep), np.ones(1)], axis=-1)
             p0 = np.zeros(self.p.shape)
@@ -492,14 +505,17 @@ class InertialVelocity:
             # z = k e (EKF, H = [k I, 0, 0, e]), the batched update's calls on one vehicle.
             k = self.x[..., 3 * d]
             h = np.zeros((d, 3 * d + 1))
-            h[:, :d] = k[..., None, None] * np.eye(d)
+            if k > 0.0:  # k I: k on the diagonal, k * 0.0 = +0.0 off it
+                h[one.diagonal(d)] = k
+            else:
+                h[:, :d] = k[..., None, None] * np.eye(d)
             h[:, 3 * d] = self.x[..., :d]
             ph = self.p @ np.swapaxes(h, -1, -2)  # P H^T
             s = h @ ph + r_cov
             gain = np.swapaxes(np.linalg.solve(s, np.swapaxes(ph, -1, -2)), -1, -2)
             innov = e_m - k[..., None] * self.x[..., :d]
             x = self.x + (gain @ innov[..., None])[..., 0]
-            x[3 * d] = np.clip(x[3 * d], MIN_SCALE, 1.0 / MIN_SCALE)
+            x[3 * d] = min(max(float(x[3 * d]), MIN_SCALE), 1.0 / MIN_SCALE)  # np.clip's
             pp = self.p - gain @ h @ self.p
             self.x, self.p = x, 0.5 * (pp + np.swapaxes(pp, -1, -2))
         blind = 0.0 if measured else float(self.blind_s) + dt

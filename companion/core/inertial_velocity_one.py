@@ -76,3 +76,76 @@ def mean_rho(have: list[bool], rho: list[float]) -> tuple[int, float]:
     count = sum(have)
     total = sum_numpy([r if h else 0.0 for h, r in zip(have, rho, strict=True)])
     return count, total / max(count, 1)
+
+
+_EYES: dict[int, FloatArray] = {}
+_DIAGONALS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+_KRON_INDEX: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def eye(d: int) -> FloatArray:
+    """``np.eye(d)``, one shared read-only array."""
+    out = _EYES.get(d)
+    if out is None:
+        out = _EYES[d] = np.eye(d)
+        out.flags.writeable = False
+    return out
+
+
+def diagonal(d: int) -> tuple[np.ndarray, np.ndarray]:
+    """The index of a (d, n) array's first d diagonal entries."""
+    out = _DIAGONALS.get(d)
+    if out is None:
+        out = _DIAGONALS[d] = (np.arange(d), np.arange(d))
+    return out
+
+
+def _kron_index(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where :func:`kron_eye` puts the entries of a (3, 3) (rows, cols: m_ij on the diagonal
+    of block (i, j)) and of a (3, 1) (rows, cols: g_i on the diagonal of block (i, 0))."""
+    out = _KRON_INDEX.get(d)
+    if out is None:
+        out = _KRON_INDEX[d] = (
+            np.array([i * d + a for i in range(3) for j in range(3) for a in range(d)]),
+            np.array([j * d + a for i in range(3) for j in range(3) for a in range(d)]),
+            np.array([i * d + a for i in range(3) for a in range(d)]),
+            np.array([a for i in range(3) for a in range(d)]))
+    return out
+
+
+def _positive(values: list[float]) -> bool:
+    """Every value finite with its sign bit clear (+0.0 included): m_ij * 0.0 is then +0.0."""
+    return all(math.isfinite(v) and math.copysign(1.0, v) > 0.0 for v in values)
+
+
+def predict_matrices_fast(f1: FloatArray, g1: FloatArray, q1: FloatArray, q_scale: float,
+                          d: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`predict_matrices` with the entries placed by index instead of ``np.kron``'s
+    products: the same arrays where every entry of ``f1``, ``g1`` and ``q1`` is finite and
+    not negative (a kron's off-diagonal m_ij * 0.0 is then +0.0, as ``np.zeros`` has it, and
+    m_ij * 1.0 is m_ij); otherwise :func:`predict_matrices` itself."""
+    fl, gl, ql = f1.ravel().tolist(), g1.tolist(), q1.ravel().tolist()
+    if not _positive(fl + gl + ql):
+        return predict_matrices(f1, g1, q1, q_scale, d)
+    n = 3 * d + 1
+    rows, cols, grows, gcols = _kron_index(d)
+    f = np.zeros((n, n))
+    f[rows, cols] = [v for v in fl for _ in range(d)]
+    f[3 * d, 3 * d] = 1.0
+    g = np.zeros((n, d))
+    g[grows, gcols] = [v for v in gl for _ in range(d)]
+    q = np.zeros((n, n))
+    q[rows, cols] = [v for v in ql for _ in range(d)]
+    q[3 * d, 3 * d] = q_scale
+    return f, g, q
+
+
+def clipped_cosines(u: FloatArray, home: FloatArray, rows: list[bool]) -> list[float]:
+    """clip(u_j . u*_j, -1, 1) for the ``rows`` that are True: the dot product summed as numpy
+    sums a short last axis (:func:`sum_numpy`), the clip as ``np.clip`` (a NaN stays NaN)."""
+    out = []
+    for uj, hj, ok in zip(u.tolist(), home.tolist(), rows, strict=True):
+        if ok:
+            c = sum_numpy([a * b for a, b in zip(uj, hj, strict=True)])
+            out.append(min(max(c, -1.0), 1.0))
+    return out

@@ -17,8 +17,19 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.core.inertial_velocity import InertialParams, InertialVelocity
-from companion.core.inertial_velocity_one import kron_eye, mean_rho
+from companion.core.inertial_velocity import (
+    InertialParams,
+    InertialVelocity,
+    process_noise,
+    transition,
+)
+from companion.core.inertial_velocity_one import (
+    clipped_cosines,
+    kron_eye,
+    mean_rho,
+    predict_matrices,
+    predict_matrices_fast,
+)
 
 STATE = ("x", "p", "on", "measured", "blind_s", "cmd", "cmd_known", "accel", "last_t_s")
 COUNTS: dict[str, int] = {}
@@ -140,3 +151,35 @@ def test_kron_eye_and_the_mean_are_numpy_s() -> None:
         count, mean = mean_rho(have.tolist(), rho.tolist())
         assert count == int(have.sum())
         assert same(mean, np.where(have, rho, 0.0).sum() / max(count, 1))
+
+
+def test_the_matrices_placed_by_index_are_the_kron_s() -> None:
+    rng = np.random.default_rng(2)
+    for dt in [0.0, 1e-12, 0.02, *rng.uniform(0.0, 0.3, 20).tolist()]:
+        for drag in (0.0, 1.0, 2.5):
+            for d in (1, 2, 3):
+                f1, g1 = transition(dt, drag)
+                args = (f1, g1, process_noise(dt), 4e-4 * dt, d)
+                for fast, ref in zip(predict_matrices_fast(*args), predict_matrices(*args),
+                                     strict=True):
+                    assert same(fast, ref), (dt, drag, d)
+    # negative, signed-zero and non-finite entries: the kron's products (-0.0, NaN off the
+    # diagonal), so the kron itself
+    for bad in (-0.5, -0.0, np.nan, np.inf):
+        f1 = np.array([[1.0, bad, 0.1], [0.0, 0.9, 0.2], [0.0, 0.0, 1.0]])
+        args = (f1, np.array([0.1, bad, 0.0]), np.eye(3) * 1e-3, 1e-4, 3)
+        with np.errstate(invalid="ignore"):  # inf * 0.0 in the kron: NaN, as wanted
+            pairs = list(zip(predict_matrices_fast(*args), predict_matrices(*args), strict=True))
+        for fast, ref in pairs:
+            assert same(fast, ref), bad
+
+
+def test_the_cosines_are_numpy_s() -> None:
+    rng = np.random.default_rng(4)
+    for k in (1, 4, 16):
+        u = rng.normal(size=(k, 3))
+        home = rng.normal(size=(k, 3))
+        u[0] = home[0] * 1.5  # a dot product above 1: clipped
+        rows = (rng.random(k) < 0.7).tolist()
+        want = np.clip((u * home).sum(axis=-1), -1.0, 1.0)[np.array(rows, dtype=bool)]
+        assert same(np.array(clipped_cosines(u, home, rows)), want)
