@@ -481,7 +481,7 @@ class InertialVelocity:
             zone = 2.0 * p.max_angle_rad if on else p.max_angle_rad
             # the batched max(0, learnt angles) <= zone (a NaN angle fails, as its max is NaN)
             cos = one.clipped_cosines(u, self.home, learnt_l)
-            measured = 0.0 <= zone and all(a <= zone for a in np.arccos(cos).tolist())
+            measured = zone >= 0.0 and all(a <= zone for a in np.arccos(cos).tolist())
         if measured:
             e_m, a = displacement_from_bearings(u, self.home, learnt, rho, proj=self._proj)
             sigma = self.sigma_rad
