@@ -58,7 +58,11 @@ filter step <= 60 us at k = 4, Companion.step <= 150 us at k = 4, CPU at 50 Hz c
 30 Hz camera <= 3 % of a core at k = 4 and <= 5 % at k = 16, p99 bearing -> setpoint <= 1 ms
 at k = 4 and <= 1.5 ms at k = 16 (30 Hz camera; ``-`` where a figure was not measured: a k
 not in ``--ks``, or ``--micro``). With ``--runs N`` the process figures are the best of the
-N runs.
+N runs. ``--px4`` adds ``Companion.step`` per tick on PX4's defaults (the inertial velocity
+filter running and measuring, bench/step_parts.py's ``--px4`` case) to the in-process figures
+and the budget (``step_px4_k4`` against the step's 150 us); the processes stay the ArduPilot
+mission (the autopilot peer here speaks ArduPilot's modes; its vehicle does not move, so a PX4
+mission's filter would never start there).
 """
 
 from __future__ import annotations
@@ -80,6 +84,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import step_parts  # bench/ on sys.path
 from latency_micro import Timing, micro
 from latency_peers import (  # bench/ is on sys.path when this runs as a script
     ABORT,
@@ -351,6 +356,8 @@ TARGETS = (
     ("field_k4", "us", 20.0), ("field_k16", "us", 30.0), ("safety_k4", "us", 60.0),
     ("step_k4", "us", 150.0), ("cpu_k4", "%", 3.0), ("cpu_k16", "%", 5.0),
     ("p99_k4", "ms", 1.0), ("p99_k16", "ms", 1.5),
+    # PX4's defaults (the inertial velocity filter each tick), the step's target (--px4)
+    ("step_px4_k4", "us", 150.0),
 )
 
 
@@ -369,6 +376,24 @@ def micro_figures(ks: list[int], engine: str, say: Any) -> dict[str, float]:
             f"{got['ingest'].min_us:6.1f} us ({got['ingest'].median_us:.1f})")
         for name in ("field", "safety", "step", "ingest"):
             figures[f"{name}_k{k}"] = got[name].min_us
+    return figures
+
+
+def px4_figures(ks: list[int], say: Any) -> dict[str, float]:
+    """``Companion.step`` on PX4's defaults at each k (bench/step_parts.py --px4: the inertial
+    velocity filter running and measuring, the vehicle moving near home): thread CPU us per
+    tick, the least of 10 blocks of 200 ticks; printed with the filter's share."""
+    figures: dict[str, float] = {}
+    say("in-process CPU time per tick on PX4's defaults (bench/step_parts.py --px4: the least "
+        "of 10 blocks of 200 ticks, median block in brackets):")
+    for k in ks:
+        got = step_parts.parts(k, 10, px4=True)
+        say(f"  k {k:>2}: Companion.step {got['step']:6.1f} us ({got['step median block']:.1f}); "
+            f"of which the inertial velocity filter {got.get('inertial velocity', math.nan):.1f}"
+            f" us (+ {got.get('inertial (gain_scale, arrival, command)', math.nan):.1f} us "
+            f"gain_scale, arrival, command), ran in {got.get('inertial on %', 0.0):.0f} % "
+            "of the ticks")
+        figures[f"step_px4_k{k}"] = got["step"]
     return figures
 
 
@@ -406,6 +431,8 @@ def main() -> int:
                     "OUT.json (default latency)")
     ap.add_argument("--micro", action="store_true", help="only the in-process per-call figures "
                     "(navigation_field, the safety filter step, Companion.step) and the summary")
+    ap.add_argument("--px4", action="store_true", help="also Companion.step per tick on PX4's "
+                    "defaults, the inertial velocity filter running (in-process only)")
     ap.add_argument("--profile", type=int, metavar="K", help="instead: cProfile the companion in the "
                     "CPU case (50 Hz control, 30 Hz camera) with K landmarks; print the top functions")
     args = ap.parse_args()
@@ -430,6 +457,8 @@ def main() -> int:
     say(f"command: {command}")
     say(f"tracker.engine: {args.engine}")
     figures = micro_figures(sorted(set(args.ks) | {4, 16}), args.engine, say)
+    if args.px4:
+        figures.update(px4_figures(sorted(set(args.ks) | {4, 16}), say))
     if args.micro:
         say(summary(figures))
         return 0
