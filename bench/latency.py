@@ -390,8 +390,8 @@ def px4_figures(ks: list[int], say: Any) -> dict[str, float]:
         got = step_parts.parts(k, 10, px4=True)
         say(f"  k {k:>2}: Companion.step {got['step']:6.1f} us ({got['step median block']:.1f}); "
             f"of which the inertial velocity filter {got.get('inertial velocity', math.nan):.1f}"
-            f" us (+ {got.get('inertial (gain_scale, arrival, command)', math.nan):.1f} us "
-            f"gain_scale, arrival, command), ran in {got.get('inertial on %', 0.0):.0f} % "
+            f" us (+ {got.get('inertial (gain_scale, arrival)', math.nan):.1f} us "
+            f"gain_scale, arrival), ran in {got.get('inertial on %', 0.0):.0f} % "
             "of the ticks")
         figures[f"step_px4_k{k}"] = got["step"]
     return figures

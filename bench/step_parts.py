@@ -55,9 +55,9 @@ PARTS = (("tracker", "estimate", "tracker.estimate"), ("law", "step", "law.step"
          ("", "_status", "_status"), ("", "_watch_clock", "_watch_clock"),
          ("schedule", "step_tracked", "gain schedule"),
          ("inertial", "step", "inertial velocity"),
-         ("inertial", "gain_scale", "inertial (gain_scale, arrival, command)"),
-         ("inertial", "arrival_velocity", "inertial (gain_scale, arrival, command)"),
-         ("inertial", "command", "inertial (gain_scale, arrival, command)"))
+         ("inertial", "gain_scale", "inertial (gain_scale, arrival)"),
+         ("inertial", "arrival_velocity", "inertial (gain_scale, arrival)"))
+# (the filter's ``command`` runs inside ``_act``: in that part's figure)
 SHARES = ("inertial on %", "inertial measured %")
 """Keys of a row that are shares of ticks, not us."""
 
