@@ -27,7 +27,8 @@ from typing import Any
 BENCH = Path(__file__).resolve().parent
 RESULTS = BENCH / "results"
 SHOWN = ("step", "ingest per frame", "inertial velocity",
-         "inertial (gain_scale, arrival)", "inertial (gain_scale, arrival, command)", "gain schedule", "safety filter", "law.step",
+         "inertial (gain_scale, arrival)", "inertial (gain_scale, arrival, command)",
+         "gain schedule", "safety filter", "law.step",
          "tracker.estimate", "arrival monitor", "supervisor", "_watch (stderr, landmark ids)",
          "_status", "_act (send)", "_watch_clock", "step's own code")
 
