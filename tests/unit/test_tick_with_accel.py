@@ -9,13 +9,27 @@ or a float unboxed, so those are compared by value, the others by identity."""
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 
 from companion.core.field import FieldValue
 from companion.core.homing import HomingStep
 from companion.tick import _with_accel
+
+
+HOMING_PY = Path(__file__).resolve().parents[2] / "companion" / "core" / "homing.py"
+
+
+def declared_types() -> dict[str, str]:
+    """HomingStep's fields and their annotations as written in its source (a compiled class's
+    ``dataclasses.fields`` do not carry them)."""
+    tree = ast.parse(HOMING_PY.read_text(encoding="utf-8"))
+    cls = next(n for n in ast.walk(tree) if isinstance(n, ast.ClassDef) and n.name == "HomingStep")
+    return {n.target.id: ast.unparse(n.annotation) for n in cls.body
+            if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)}
 
 
 def distinct_value(annotation: str, n: int) -> object:
@@ -37,7 +51,9 @@ def distinct_value(annotation: str, n: int) -> object:
 
 def test_with_accel_is_replace_with_every_field_carried() -> None:
     fields = dataclasses.fields(HomingStep)
-    values = {f.name: distinct_value(str(f.type), n) for n, f in enumerate(fields)}
+    types = declared_types()
+    assert [f.name for f in fields] == list(types)
+    values = {f.name: distinct_value(types[f.name], n) for n, f in enumerate(fields)}
     hs = HomingStep(**values)  # type: ignore[arg-type]
     accel = np.array([0.1, -0.2, 0.3])
     got = _with_accel(hs, accel)
