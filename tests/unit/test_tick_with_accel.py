@@ -19,7 +19,6 @@ from companion.core.field import FieldValue
 from companion.core.homing import HomingStep
 from companion.tick import _with_accel
 
-
 HOMING_PY = Path(__file__).resolve().parents[2] / "companion" / "core" / "homing.py"
 
 
