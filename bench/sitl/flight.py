@@ -103,6 +103,16 @@ def wait_for_boot_time(run: RunRecord, at_s: float | None) -> None:
     time.sleep(at_s - now_boot)
 
 
+def took_over_boot_s(statuses: StatusLog, boot_unix_s: float | None) -> float | None:
+    """The companion's first HOMING on the autopilot's boot clock (s, 0.01 s), or None (no boot
+    clock, never HOMING): the hand-over where the pilot leaves the vehicle in the control mode
+    (ArduCopter's GUIDED: :attr:`bench.sitl.pilot.Pilot.flies_on_start`)."""
+    first = statuses.first(lambda s: s.state == "HOMING")
+    if boot_unix_s is None or first is None:
+        return None
+    return round(first - boot_unix_s, 2)
+
+
 def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Phase) -> None:
     """Set up and fly; ``stack`` stops and closes everything, in reverse order, whatever happens."""
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
@@ -180,6 +190,8 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
                           world.camera.latency_ms / 1000.0)
         stack.callback(feed.close)
         run.camera = feed
+    if pilot.flies_on_start:  # ArduCopter: the companion homes as soon as it runs (GUIDED)
+        wait_for_boot_time(run, args.engage_at_s)
     companion = CompanionProcess(Path(files["mission"]), Path(files["flight_log"]),
                                  Path(files["companion_stderr"]))
     run.companion = companion
@@ -190,11 +202,12 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
 
     stack.callback(stop_companion)
     phase("hand control to the companion")
-    wait_for_boot_time(run, args.engage_at_s)
+    if not pilot.flies_on_start:  # PX4: the pilot's OFFBOARD request below is the hand-over
+        wait_for_boot_time(run, args.engage_at_s)
     pilot.engage(statuses, companion)
     if run.servo is not None:  # the companion aims the mount from now on (holds the last aim)
         run.servo.pilot_points = False
-    if link.boot_unix_s is not None:
+    if link.boot_unix_s is not None and not pilot.flies_on_start:
         run.engaged_boot_s = round(time.time() - link.boot_unix_s, 2)
         log.info("control handed over %.2f s after the autopilot booted", run.engaged_boot_s)
     phase("homing")
@@ -205,6 +218,9 @@ def fly(run: RunRecord, zenoh_port: int, stack: contextlib.ExitStack, phase: Pha
         run.homing_end_s = run.homing_end_s or time.time()
         run.end_reason = run.end_reason or "interrupted"
         log.error("interrupted: stopping the companion and the SITL, then measuring what was flown")
+    if pilot.flies_on_start:  # the hand-over was the companion's first HOMING
+        run.engaged_boot_s = took_over_boot_s(run.statuses, link.boot_unix_s)
+        log.info("the companion took over %s s after the autopilot booted", run.engaged_boot_s)
     stop_companion()
     run.load_average["end"] = [round(x, 2) for x in os.getloadavg()]
     cpu0, wall0 = run.cpu_start

@@ -58,6 +58,10 @@ class Pilot:
         self.timeline: list[tuple[float, str]] = []
         self.airborne_s: float | None = None
         """When the takeoff height was reached (the hover window for the velocity bias starts)."""
+        self.flies_on_start = False
+        """The companion takes over as soon as it runs (the pilot left the vehicle in the control
+        mode: ArduCopter's GUIDED), so ``--engage-at-s`` must wait before it starts, not before
+        :meth:`engage`."""
 
     def note(self, what: str) -> None:
         self.timeline.append((time.time(), what))
@@ -233,6 +237,7 @@ class ArduPilotPilot(Pilot):
         super().__init__(link, truth, args)
         self._next_rc = 0.0
         self._rc = False
+        self.flies_on_start = True  # GUIDED from the set-up: homing fly homes at once
 
     def streams(self) -> None:
         # SIM_STATE is in no stream by default (GCS_MAVLink_Parameters.cpp lists SIMSTATE, 164,
