@@ -115,10 +115,11 @@ def fair(pair: Pair, tol_s: float = FAIR_HANDOVER_S) -> bool:
     return abs(t.engaged_boot_s - r.engaged_boot_s) <= tol_s
 
 
-def ratio(pair: Pair) -> float | None:
-    """Render's time to declare over truth's, for a fair pair where both declared (else None)."""
+def ratio(pair: Pair, tol_s: float = FAIR_HANDOVER_S) -> float | None:
+    """Render's time to declare over truth's, for a fair pair (hand-overs within ``tol_s``, s)
+    where both declared (else None)."""
     t, r = pair.truth, pair.render
-    if not fair(pair) or t is None or r is None or t.time_s is None or r.time_s is None:
+    if not fair(pair, tol_s) or t is None or r is None or t.time_s is None or r.time_s is None:
         return None
     if t.time_s <= 0.0:
         return None
@@ -143,9 +144,9 @@ class Verdict:
     pairs: int
 
 
-def verdict(pairs: list[Pair]) -> Verdict:
-    """:class:`Verdict` of ``pairs`` (module docstring)."""
-    both = [(p, q) for p in pairs if (q := ratio(p)) is not None]
+def verdict(pairs: list[Pair], tol_s: float = FAIR_HANDOVER_S) -> Verdict:
+    """:class:`Verdict` of ``pairs`` (module docstring; fair: hand-overs within ``tol_s``, s)."""
+    both = [(p, q) for p in pairs if (q := ratio(p, tol_s)) is not None]
     ratios = [q for _, q in both]
     t_times = [p.truth.time_s for p, _ in both if p.truth is not None and p.truth.time_s is not None]
     r_times = [p.render.time_s for p, _ in both if p.render is not None and p.render.time_s is not None]
@@ -161,16 +162,18 @@ def verdict(pairs: list[Pair]) -> Verdict:
                    pairs_compared=len(ratios), pairs=len(pairs))
 
 
-def table_lines(pairs: list[Pair]) -> list[str]:
-    """The pairs as a Markdown table, one line a pair, ready for docs/results.md."""
+def table_lines(pairs: list[Pair], tol_s: float = FAIR_HANDOVER_S) -> list[str]:
+    """The pairs as a Markdown table, one line a pair, ready for docs/results.md (fair: hand-overs
+    within ``tol_s``, s)."""
     out = ["| S (boot s) | first | truth: declared, error (m), speed (m/s), time (s) "
            "| render: declared, error (m), speed (m/s), time (s) | hand-over truth / render (boot s) "
            "| render / truth | render detect p50 / p99 (ms), CPU (%) "
            "| replay without speed clause: truth / render (s) | load truth / render (1 min, start) |",
            "|---|---|---|---|---|---|---|---|---|"]
     for p in pairs:
-        q = ratio(p)
-        why = "" if q is not None else (" (hand-overs apart)" if p.truth and p.render and not fair(p) else "")
+        q = ratio(p, tol_s)
+        why = "" if q is not None else (" (hand-overs apart)" if p.truth and p.render
+                                        and not fair(p, tol_s) else "")
         r = p.render
         det = (f"{_f(r.detect_p50_ms, 1)} / {_f(r.detect_p99_ms, 1)}, {_f(r.detect_cpu_percent, 1)}"
                if r is not None else "-")
@@ -306,6 +309,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lock", type=Path, default=Path("/tmp/homing-sitl-px4.lock"),
                    help="run: held (flock) for each flight, released between them")
     p.add_argument("--json", type=Path, default=None, help="table: also write the pairs and verdict here")
+    p.add_argument("--fair-s", type=float, default=FAIR_HANDOVER_S,
+                   help="table: a pair's two hand-overs at most this far apart on the boot clock (s) "
+                        "count in the ratios (inf: every pair, as two interleaved series)")
     args = p.parse_args(argv)
     if args.action == "run":
         if not args.at:
@@ -317,8 +323,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pairs: {args.out}: no such folder", file=sys.stderr)
         return 2
     pairs = load_pairs(args.out, args.at)
-    v = verdict(pairs)
-    print("\n".join([*table_lines(pairs), "", summary_line(v)]))
+    v = verdict(pairs, args.fair_s)
+    print("\n".join([*table_lines(pairs, args.fair_s), "", summary_line(v)]))
     if args.json is not None:
         from dataclasses import asdict  # noqa: PLC0415
 

@@ -5,6 +5,7 @@ boot clock are within 1 s; the target is render's time to declare at most 1.2 ti
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -123,3 +124,14 @@ def test_load_pairs_reads_the_series_folder(tmp_path: Path, capsys: pytest.Captu
     assert "over 1 of 2 pairs" in out and "mean 1.10" in out and "geometric mean 1.10" in out
     assert main(["table", str(tmp_path / "missing")]) == 2
 
+
+
+def test_a_wider_fair_tolerance_counts_pairs_handed_over_further_apart() -> None:
+    # ArduCopter: the companion's own start-up (2-5 s at a load of 15) sets its first HOMING,
+    # so two interleaved flights at one S hand over seconds apart; --fair-s inf compares them all.
+    pairs = [_pair(10.0, 12.0), _pair(10.0, 30.0, engaged_render=135.0)]  # 3 s apart
+    assert verdict(pairs).ratios == pytest.approx([1.2])
+    assert verdict(pairs, 3.0).ratios == pytest.approx([1.2, 3.0])
+    assert verdict(pairs, math.inf).ratio_of_means == pytest.approx(42.0 / 20.0)
+    assert "(hand-overs apart)" in table_lines(pairs)[-1]
+    assert "(hand-overs apart)" not in table_lines(pairs, math.inf)[-1]
