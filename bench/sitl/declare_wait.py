@@ -22,6 +22,10 @@ speed, interpolated). Printed per run:
   its slowest true speed, and the mean reported speed over it: a pass that meets every bearing
   clause but not ``speed`` is a wait on the autopilot's velocity estimate.
 
+With ``control.velocity_source: bearings_inertial`` the flight's test read the inertial
+velocity, which the tick log does not hold: the replay's speed clause then reads the report
+(``arrival_velocity`` says which), and only the replay without that clause is the flight's.
+
 Only the arrival test is replayed (the law's field from the logged tracked bearings); the law's
 command, the integral and the supervisor are not needed for it. A measurement aid, not a test.
 """
@@ -155,7 +159,8 @@ def replay(run_dir: Path, radius_m: float = 0.3) -> dict[str, Any]:
             else:
                 dist = speed = math.nan
             rows.append((t - t0, clause, dist, speed, float(np.linalg.norm(vel))))
-    return {"run": str(run_dir), "logged_declared_s": logged_declared,
+    return {"run": str(run_dir), "arrival_velocity": arrival_velocity(mission),
+            "logged_declared_s": logged_declared,
             "replay_declared_s": replay_declared, "declared_without_hold_resets_s": keep_declared,
             "declared_without_speed_clause_s": nospeed_declared,
             "window_reported_speed_then_m_s": nospeed_window_speed,
@@ -164,6 +169,13 @@ def replay(run_dir: Path, radius_m: float = 0.3) -> dict[str, Any]:
                                                            ("without_speed_clause", nospeed_declared))},
             "exits_from_homing_before_declaring": holds, "per_second": per_second(rows),
             "passes": passes(rows, radius_m), "clause_share": clause_share(rows)}
+
+
+def arrival_velocity(mission: Any) -> str:
+    """Which velocity the flight's arrival test read: ``reported`` (the tick log's ``velocity``,
+    which the replay reads) or ``inertial`` (``control.velocity_source: bearings_inertial``: the
+    filter's, not in the tick log, so the replay's speed clause is not the flight's)."""
+    return "inertial" if mission.control.velocity_source == "bearings_inertial" else "reported"
 
 
 def truth_at(rows: list[tuple[float, str, float, float, float]], t: float | None) -> dict[str, float] | None:
@@ -239,6 +251,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{_s(r['declared_without_speed_clause_s'])} (replay without the reported-speed clause); "
               f"ticks by clause "
               f"{r['clause_share']}")
+        if r["arrival_velocity"] == "inertial":
+            print("  the flight's arrival test read the inertial velocity (not in the tick log); the "
+                  "replay's speed clause reads the reported one, so only the replay without it is "
+                  "the flight's test")
         print(f"  truth at those declarations: {r['truth_at']}")
         if not args.brief:
             for s in r["per_second"]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import gzip
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -29,10 +30,11 @@ def home_bearings() -> dict[str, list[float]]:
     return out
 
 
-def write_run(folder: Path, hold_at: float | None) -> None:
+def write_run(folder: Path, hold_at: float | None, **mission: Any) -> None:
     bearings = home_bearings()
     (folder / "mission.yaml").write_text(yaml.safe_dump(
-        {"landmarks": list(LANDMARKS), "home": {"bearings": bearings}, "fov_deg": 90}), encoding="utf-8")
+        {"landmarks": list(LANDMARKS), "home": {"bearings": bearings}, "fov_deg": 90, **mission}),
+        encoding="utf-8")
     (folder / "summary.json").write_text(json.dumps({"scenario": {"home": HOME.tolist()}}), encoding="utf-8")
     with gzip.open(folder / "samples.json.gz", "wt", encoding="utf-8") as fh:
         json.dump({"truth": [[-1.0, *HOME, 0.0, 0.0, 0.0], [10.0, *HOME, 0.0, 0.0, 0.0]]}, fh)
@@ -63,3 +65,12 @@ def test_without_a_hold_both_replays_declare_after_the_hold_time(tmp_path: Path)
     assert r["replay_declared_s"] == pytest.approx(1.0, abs=DT / 2)
     assert r["declared_without_hold_resets_s"] == pytest.approx(1.0, abs=DT / 2)
     assert r["exits_from_homing_before_declaring"] == 0
+
+
+def test_the_replay_says_which_velocity_the_flights_test_read(tmp_path: Path) -> None:
+    write_run(tmp_path, hold_at=None)
+    assert replay(tmp_path)["arrival_velocity"] == "reported"
+    write_run(tmp_path, hold_at=None, control={"velocity_source": "bearings_inertial"})
+    r = replay(tmp_path)
+    assert r["arrival_velocity"] == "inertial"  # not in the tick log: the speed clause differs
+    assert r["declared_without_speed_clause_s"] == pytest.approx(1.0, abs=DT / 2)
