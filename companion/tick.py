@@ -192,8 +192,11 @@ class CompanionTick(TickReports):
         # Velocity mode: the law damps on its own reference (companion.core.control).
         law_velocity = self.vref.start(velocity) if homing and self._velocity_mode else velocity
         tracked = self.tracker.estimate(unix)
-        # The gain schedule every tick, on the reported velocity (the vehicle's motion).
-        scale = (self.schedule.step_tracked(tracked, velocity) if self.schedule is not None
+        # The gain schedule every tick, on the vehicle's motion: the reported velocity, or the
+        # inertial filter's where it runs settled (core.inertial_velocity.schedule_velocity).
+        sched_v = (self.inertial.schedule_velocity(velocity) if self.inertial is not None
+                   else velocity)
+        scale = (self.schedule.step_tracked(tracked, sched_v) if self.schedule is not None
                  else 1.0)
         # The reported velocity's error from the bearings: sent with the velocity reference,
         # or taken off the damped velocity (core.velocity_correction).

@@ -286,6 +286,21 @@ class InertialVelocity:
                                    np.where(self.on[..., None], blocked, reported_m_s))
         return out
 
+    def schedule_velocity(self, reported_m_s: FloatArray) -> FloatArray:
+        """The velocity the gain schedule learns the ranges from, (L, d) NED m/s: the filter's
+        (as of its last step) where it runs settled (:data:`SETTLED_SIGMA_M_S`); zero where it
+        runs unsettled (near home, neither velocity trusted yet: the schedule holds its ranges
+        on a velocity under its gate); ``reported_m_s`` where it does not run. Near home the
+        autopilot's error (PX4: 0.2-0.5 m/s, correlated over seconds) passes the schedule's
+        parallax gate while the vehicle is still or slow, and bearings that hardly move then
+        read as ranges growing without end (paper_fig3_3d with PX4's errors: 1.6x long at
+        arrival, 6x after 30 s); the filter's velocity does not carry that error."""
+        d = self.dim
+        settled = self.velocity_sigma() <= SETTLED_SIGMA_M_S
+        out: FloatArray = np.where(settled[..., None], self.x[..., d:2 * d],
+                                   np.where(self.on[..., None], 0.0, reported_m_s))
+        return out
+
     def gain_scale(self, scale: FloatArray, rho: FloatArray, mask: np.ndarray,
                    reference_range_m: float, min_scale: float) -> FloatArray:
         """The gain schedule's scale s (L,) with the range corrected by k where the filter runs
@@ -457,6 +472,10 @@ class TrackedInertial:
         u, _, _, _, mask = mission_rows(tracked, self._index, self.filter.dim)
         return self.filter.step(tracked.stamp_s, u, mask, self.ranges.rho, self.ranges.var,
                                 velocity_m_s)
+
+    def schedule_velocity(self, reported_m_s: FloatArray) -> FloatArray:
+        """:meth:`InertialVelocity.schedule_velocity` (before this tick's :meth:`step`)."""
+        return self.filter.schedule_velocity(reported_m_s)
 
     def arrival_velocity(self, reported_m_s: FloatArray) -> FloatArray:
         """:meth:`InertialVelocity.arrival_velocity` after this tick's :meth:`step`."""

@@ -495,9 +495,12 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                 rates, rate_sigma, rate_lag = stacked_rates(tracks, t, usable, trk.rate_psd)
         scale = None
         if schedule is not None:
-            # The gain schedule, every tick, on the reported velocity (the vehicle's motion).
+            # The gain schedule, every tick, on the vehicle's motion: the reported velocity, or
+            # the inertial filter's where it runs settled (as the scalar engine).
             assert rates is not None and rate_sigma is not None and rate_lag is not None
-            scale = schedule.step(t, u, rates, rate_sigma, rate_lag, usable, vel_report)
+            sched_v = (inertial.schedule_velocity(vel_report) if inertial is not None
+                       else vel_report)
+            scale = schedule.step(t, u, rates, rate_sigma, rate_lag, usable, sched_v)
         n_hat = None
         if correction is not None and ranges is not None:
             assert rates is not None and rate_sigma is not None and rate_lag is not None

@@ -269,8 +269,10 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
         tracked = source.estimate(t)
         vel_report = estimate.report(state.velocity_m_s)
         homing = not declared
-        # The gain schedule (every tick, on the reported velocity: the vehicle's motion).
-        scale = schedule.step_tracked(tracked, vel_report) if schedule is not None else None
+        # The gain schedule (every tick, on the vehicle's motion: the reported velocity, or the
+        # inertial filter's where it runs settled).
+        sched_v = inertial.schedule_velocity(vel_report) if inertial is not None else vel_report
+        scale = schedule.step_tracked(tracked, sched_v) if schedule is not None else None
         n_hat = correction.step(tracked, vel_report) if correction is not None else None
         v_in = inertial.step(tracked, vel_report) if inertial is not None else None
         law_velocity = vref.start(vel_report) if velocity_mode and homing else vel_report
