@@ -14,11 +14,22 @@ gains) and with ``range`` (the rest of each mission as it is):
 3. ``standard``: configs/bench/standard_mission.yaml (its worlds, starts, conditions and laws)
    with fewer starts per world (``--standard-starts``), each world's own mission.
 
+And ``truth`` (flown once, the missions as they are): the learnt range against the true one
+near home, per world of a bench file (``--bench``, default the standard bench; its
+``error_profile`` and ``mission`` keys applied): ``--truth-starts`` random starts a world
+(seed 7) flown ``--truth-time`` s in the scalar engine with the arrival test off, camera noise
+``--noise``; over the ticks from ``--truth-from`` s on, the ratio of the schedule's range
+(1 / mean rho over the tracked landmarks) to the true 1 / mean(1 / r) over the same landmarks,
+and of the range the gains fly (the same corrected by the inertial filter's k where it runs
+settled, companion.core.inertial_velocity): median and 10-90 % of the ticks.
+
 ``--range-m`` and ``--min-scale`` set ``control.schedule_range_m`` and
 ``control.schedule_min_scale`` of the schedule's runs (default: the missions' own values).
 
 Run: ``.venv/bin/python bench/range_schedule.py [--cases fig3,sih,standard] [--starts 20]
-[--sih-starts 40] [--standard-starts 10]``; prints the tables.
+[--sih-starts 40] [--standard-starts 10]``; prints the tables. The truth:
+``.venv/bin/python bench/range_schedule.py --cases truth [--bench
+configs/bench/standard_mission_px4.yaml] [--noise 0 0.5]``.
 """
 
 from __future__ import annotations
@@ -32,13 +43,18 @@ from typing import Any
 import numpy as np
 import yaml
 
+import sim.lockstep.engine as engine
+from companion.core.gain_schedule import RangeGainSchedule
+from companion.core.inertial_velocity import SETTLED_SIGMA_M_S, TrackedInertial
+from companion.core.types import TrackedBearings
 from companion.filedecode import read_yaml
 from sim.bench.batch import run_many
 from sim.bench.command import build_bench, run_bench
 from sim.bench.table import format_table
-from sim.lockstep.engine import EpisodeSpec
+from sim.lockstep.engine import EpisodeSpec, run_episode
+from sim.lockstep.error_profiles import with_error_profile
 from sim.lockstep.scenarios import random_starts
-from sim.lockstep.world import load_world
+from sim.lockstep.world import World, load_world
 
 ROOT = Path(__file__).resolve().parents[1]
 WORLDS = ROOT / "configs" / "worlds"
@@ -139,7 +155,113 @@ def run_standard(args: argparse.Namespace, control: Mapping[str, Any] | None, tm
     return format_table(run_bench(bench, processes=args.processes, progress=False)["rows"])
 
 
-CASES = {"fig3": run_fig3, "sih": run_sih, "standard": run_standard}
+_TICK: dict[str, Any] = {}
+"""The truth case's hooks: this tick's schedule (its tracked ids) and inertial filter."""
+_SAMPLES: list[tuple[float, float, float]] = []
+"""(t s, the schedule's range / truth, the gains' range / truth) per tick with an estimate."""
+_schedule_step = RangeGainSchedule.step_tracked
+_inertial_step = TrackedInertial.step
+_sample = engine.EpisodeRecorder.sample
+
+
+def _schedule_step_noted(self: RangeGainSchedule, tracked: TrackedBearings,
+                         velocity_m_s: Any) -> float:
+    out = _schedule_step(self, tracked, velocity_m_s)
+    _TICK.update(schedule=self, ids=tracked.landmark_ids, inertial=None)
+    return out
+
+
+def _inertial_step_noted(self: TrackedInertial, tracked: TrackedBearings,
+                         velocity_m_s: Any) -> Any:
+    out = _inertial_step(self, tracked, velocity_m_s)
+    _TICK["inertial"] = self
+    return out
+
+
+def _sample_noted(self: Any, t_s: float, position_m: Any, *a: Any, **k: Any) -> None:
+    _sample(self, t_s, position_m, *a, **k)
+    sched = _TICK.get("schedule")
+    world = _TICK.get("world")
+    if sched is None or world is None:
+        return
+    rows = [n for n, lid in enumerate(sched.landmark_ids) if lid in set(_TICK["ids"])]
+    rho = np.asarray(sched.rho)[rows]
+    rows = [n for n, r in zip(rows, rho, strict=True) if np.isfinite(r)]
+    if not rows:
+        return
+    mean = float(np.mean(np.asarray(sched.rho)[rows]))
+    index = {lid: n for n, lid in enumerate(world.landmark_ids)}
+    marks = np.array([world.landmarks_m[index[sched.landmark_ids[n]]] for n in rows])
+    truth = float(1.0 / np.mean(1.0 / np.linalg.norm(marks - np.asarray(position_m), axis=1)))
+    learnt = 1.0 / mean / truth
+    flown = learnt
+    inertial = _TICK.get("inertial")
+    if inertial is not None and float(inertial.filter.velocity_sigma()) <= SETTLED_SIGMA_M_S:
+        flown = learnt / float(inertial.filter.x[-1])
+    _SAMPLES.append((float(t_s), learnt, flown))
+
+
+def truth_worlds(bench_path: Path) -> list[World]:
+    """The bench file's worlds with its ``mission`` and ``error_profile`` applied."""
+    raw = yaml.safe_load(bench_path.read_text())
+    mission = raw.get("mission")
+    over = {"mission": str((bench_path.parent / mission).resolve())} if mission else None
+    worlds = [load_world((bench_path.parent / w).resolve(), over) for w in raw["worlds"]]
+    if raw.get("error_profile"):
+        worlds = [with_error_profile(w, raw["error_profile"]) for w in worlds]
+    return worlds
+
+
+def fly_truth(job: tuple[World, int, Any, float, float, float]) -> list[tuple[float, float, float]]:
+    """One episode of the truth case: the (t, learnt / truth, flown / truth) samples."""
+    world, seed, start, noise, seconds, since = job
+    RangeGainSchedule.step_tracked = _schedule_step_noted  # type: ignore[method-assign]
+    TrackedInertial.step = _inertial_step_noted  # type: ignore[method-assign]
+    engine.EpisodeRecorder.sample = _sample_noted  # type: ignore[method-assign]
+    _SAMPLES.clear()
+    _TICK.clear()
+    _TICK["world"] = world
+    run_episode(EpisodeSpec(world=world, seed=seed, start_m=start, noise_deg=noise,
+                            law="mission", max_time_s=seconds))
+    return [s for s in _SAMPLES if s[0] >= since]
+
+
+def never_declares(world: World) -> World:
+    """``world`` with its mission's arrival test unpassable (the vehicle keeps homing)."""
+    import dataclasses  # noqa: PLC0415
+
+    import msgspec  # noqa: PLC0415
+    m = world.mission
+    a = msgspec.structs.replace(m.file.arrival, max_speed=1e-9)
+    return dataclasses.replace(world, mission=dataclasses.replace(
+        m, file=msgspec.structs.replace(m.file, arrival=a)))
+
+
+def run_truth(args: argparse.Namespace, control: Mapping[str, Any] | None, tmp: Path) -> str:
+    from multiprocessing import Pool  # noqa: PLC0415
+    bench = Path(args.bench).resolve()
+    lines = [f"# learnt / true range near home, {bench.name}, {args.truth_starts} starts a "
+             f"world (seed 7), arrival off, ticks {args.truth_from:g}-{args.truth_time:g} s"]
+    with Pool(args.processes) as pool:
+        for world in truth_worlds(bench):
+            name = Path(world.source).stem
+            starts = random_starts(world, args.truth_starts, seed=7)
+            for noise in args.noise:
+                jobs = [(never_declares(world), n, s, noise, args.truth_time, args.truth_from)
+                        for n, s in enumerate(starts)]
+                samples = [x for out in pool.map(fly_truth, jobs) for x in out]
+                if not samples:
+                    lines.append(f"{name:22s} {noise:3g} deg: no schedule")
+                    continue
+                arr = np.array(samples)
+                q = np.percentile(arr[:, 1:], [10, 50, 90], axis=0)
+                lines.append(f"{name:22s} {noise:3g} deg: schedule {q[1, 0]:.2f} "
+                             f"({q[0, 0]:.2f}-{q[2, 0]:.2f}), the gains' {q[1, 1]:.2f} "
+                             f"({q[0, 1]:.2f}-{q[2, 1]:.2f})")
+    return "\n".join(lines)
+
+
+CASES = {"fig3": run_fig3, "sih": run_sih, "standard": run_standard, "truth": run_truth}
 
 
 def main() -> None:
@@ -152,6 +274,11 @@ def main() -> None:
     ap.add_argument("--range-m", type=float, default=None)
     ap.add_argument("--min-scale", type=float, default=None)
     ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--bench", default=str(STANDARD), help="the truth case's bench file")
+    ap.add_argument("--truth-starts", type=int, default=3)
+    ap.add_argument("--truth-time", type=float, default=30.0)
+    ap.add_argument("--truth-from", type=float, default=15.0)
+    ap.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.5])
     ap.add_argument("--only", choices=["none", "range"], default=None,
                     help="fly one arm only (default: both)")
     args = ap.parse_args()
@@ -160,6 +287,9 @@ def main() -> None:
     if args.only is not None:
         arms = [arms[0] if args.only == "none" else arms[1]]
     for case in args.cases.split(","):
+        if case == "truth":  # the missions as they are
+            print(run_truth(args, None, Path()), flush=True)
+            continue
         for label, control in arms:
             with tempfile.TemporaryDirectory() as tmp:
                 print(f"# {case}: {label} {dict(control or {})}", flush=True)
