@@ -22,9 +22,24 @@ an inverse range per landmark estimated from motion parallax exactly as the FOV 
 filter does (:func:`companion.core.safety.range_update_batch` and the tracker-lag
 observers :func:`companion.core.safety.lag_update_batch`): the bearing rate is the reported
 velocity across the bearing times 1 / range, u_j' = -rho_j P_j w. Its inputs are the
-tracker's bearings and rates and the autopilot's reported velocity; never a position. The
+tracker's bearings and rates and the vehicle's velocity; never a position. The velocity is
+the autopilot's report, or, with ``control.velocity_source: bearings_inertial``, the inertial
+filter's where that runs settled and zero (a hold) where it runs unsettled
+(:meth:`companion.core.inertial_velocity.InertialVelocity.schedule_velocity`): near home
+PX4's velocity error (0.2-0.5 m/s, correlated over seconds) passes the parallax gate below
+while the vehicle hovers, and bearings that do not move then read as landmarks ever farther
+(paper_fig3_3d on PX4's errors: 1.6x the true range at arrival, 4-6x after 20-40 s, the gains
+too stiff and the vehicle ringing through home; docs/results.md). The
 mean of rho is the field's own average: the field's slope is a mean over the landmarks of
 terms each proportional to its rho_j.
+
+**What is left: the approach's bias.** A regression of the bearing rates on a velocity with
+an error n reads rho times |P w|^2 / (|P w|^2 + |P n|^2) on average (errors in variables):
+with PX4's error and an approach mostly along the lines of sight the learnt ranges near home
+read 1.13-1.75x the truth on the PX4 flavour of the standard bench's worlds (medians; with the
+report exact, paper_fig3_3d read 1.2-1.4x: the last slow metres are held, not predicted). The
+inertial filter's range scale k, observed through the commanded accelerations, corrects the
+range the gains fly to 0.86-1.16x (``bench/range_schedule.py --cases truth``).
 
 **Still, or slow: hold.** A still vehicle has no parallax, and a vehicle moving slower than
 its velocity estimate's error learns its error, not the range: at rest the report is the
