@@ -29,7 +29,10 @@ settled, companion.core.inertial_velocity): median and 10-90 % of the ticks.
 Run: ``.venv/bin/python bench/range_schedule.py [--cases fig3,sih,standard] [--starts 20]
 [--sih-starts 40] [--standard-starts 10]``; prints the tables. The truth:
 ``.venv/bin/python bench/range_schedule.py --cases truth [--bench
-configs/bench/standard_mission_px4.yaml] [--noise 0 0.5]``.
+configs/bench/standard_mission_px4.yaml] [--noise 0 0.5]``. A SITL flight's
+(``bench/sitl_flight.py --out OUT``): ``.venv/bin/python bench/range_schedule.py --sitl
+OUT/run-*`` prints the same two ratios from its flight log and truth at the first HOMING
+tick within 1 m of home, at the declaration (the last HOMING tick) and over the HOMING ticks within 1 m.
 """
 
 from __future__ import annotations
@@ -261,6 +264,50 @@ def run_truth(args: argparse.Namespace, control: Mapping[str, Any] | None, tmp: 
     return "\n".join(lines)
 
 
+def sitl_ranges(run_dir: Path) -> str:
+    """One SITL run's learnt and flown ranges over the truth (module docstring)."""
+    import gzip  # noqa: PLC0415
+    import json  # noqa: PLC0415
+    summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    marks = np.asarray(list(summary["scenario"]["landmarks"].values()), dtype=np.float64)
+    home = np.asarray(summary["scenario"]["home"], dtype=np.float64)
+    with gzip.open(run_dir / "samples.json.gz", "rt", encoding="utf-8") as fh:
+        truth = np.asarray(json.load(fh)["truth"], dtype=np.float64)
+    rows = []
+    with (run_dir / "flight.jsonl").open(encoding="utf-8") as fh:
+        for line in fh:
+            rec = json.loads(line)
+            if rec.get("kind") != "tick" or rec.get("state") != "HOMING":
+                continue
+            sched = {**(rec.get("safety") or {}), **rec}  # top level in the tick record
+            r = sched.get("range_estimate_m")
+            if r is None:
+                continue
+            t = float(rec["t"])
+            x = np.array([np.interp(t, truth[:, 0], truth[:, i]) for i in (1, 2, 3)])
+            true_r = float(1.0 / np.mean(1.0 / np.linalg.norm(marks - x, axis=1)))
+            k = sched.get("inertial_scale")
+            sig = sched.get("inertial_sigma_m_s")
+            flown = r / k if k and sig is not None and sig <= SETTLED_SIGMA_M_S else r
+            rows.append((t, float(np.linalg.norm(x - home)), r, flown, true_r))
+    near = [row for row in rows if row[1] <= 1.0]
+    if not near:
+        return f"{run_dir}: no HOMING tick within 1 m of home with a range estimate"
+    first = near[0]
+    at = rows[-1] if summary.get("declared") else None  # the last HOMING tick: the declaration
+    lr = np.array([row[2] / row[4] for row in near])
+    fr = np.array([row[3] / row[4] for row in near])
+
+    def fmt(row: tuple[float, float, float, float, float]) -> str:
+        return (f"learnt {row[2]:.1f} m, flown {row[3]:.1f} m, true {row[4]:.1f} m "
+                f"({row[1]:.2f} m from home)")
+
+    return (f"{run_dir}: first within 1 m: {fmt(first)}; at the declaration: "
+            f"{fmt(at) if at is not None else '-'}; within 1 m ({len(near)} ticks): learnt / true "
+            f"{np.median(lr):.2f} ({lr.min():.2f}-{lr.max():.2f}), flown / true "
+            f"{np.median(fr):.2f} ({fr.min():.2f}-{fr.max():.2f})")
+
+
 CASES = {"fig3": run_fig3, "sih": run_sih, "standard": run_standard, "truth": run_truth}
 
 
@@ -281,7 +328,13 @@ def main() -> None:
     ap.add_argument("--noise", type=float, nargs="+", default=[0.0, 0.5])
     ap.add_argument("--only", choices=["none", "range"], default=None,
                     help="fly one arm only (default: both)")
+    ap.add_argument("--sitl", nargs="+", default=None,
+                    help="SITL run folders (bench/sitl_flight.py's OUT/run-N): their ranges")
     args = ap.parse_args()
+    if args.sitl:
+        for run in args.sitl:
+            print(sitl_ranges(Path(run)), flush=True)
+        return
     arms: list[tuple[str, dict[str, Any] | None]] = [
         ("fixed gains", {"gain_schedule": "none"}), ("scheduled", schedule_keys(args))]
     if args.only is not None:
