@@ -46,6 +46,11 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                    "delta_min < -margin; 0 in the paper"),
     "mission.field.tangential_gain": ("", "c_t in g_t = min(1, c_t sqrt(1 - v.v*)); 1 is the "
                                       "paper's g_t"),
+    "mission.field.guard": ("", "below the margin: `switch`, the guard's push alone (the "
+                            "general form); `min`, the smaller of the pull and the push, "
+                            "continuous where the pull repels, so a soft law does not rest on "
+                            "the margin's boundary near home (|delta| = margin there, where no "
+                            "arrival is declared); with the paper's options both are the paper"),
     "mission.control": ("", "the damped double integrator a = accel_gain f - damping v"),
     "mission.control.accel_gain": ("m/s^2 per unit field",
                                    "gain on the field; the shipped default mission flies 9 "

@@ -15,7 +15,7 @@ def print_mission(mission: Any) -> None:
 
     f = mission.field
     print(f"  field: terminal={f.terminal} range_proxy={f.range_proxy} "
-          f"guard_margin={f.guard_margin:g} tangential_gain={f.tangential_gain:g}")
+          f"guard_margin={f.guard_margin:g} guard={f.guard} tangential_gain={f.tangential_gain:g}")
     c = mission.control
     integral = (f"integral action T_i {c.integral_time_s:g} s (zone |f| < {c.integral_zone:g}, "
                 f"at most {c.integral_max_accel:g} m/s^2)" if c.integral_time_s > 0

@@ -59,6 +59,10 @@ class FieldConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # g_t ~ c_t theta / sqrt(2): 3 makes the tangential pull as stiff as the normal one is
     # with the ramp (measured: T50 9.6 s against 24.7 s, docs/results.md "Arriving on real autopilots").
     tangential_gain: Positive = 3.0
+    # Extension: below the guard margin, s = the guard's push alone (switch, the general
+    # form) or min(pull, push) (continuous where the pull repels: no spurious rest on the
+    # margin's boundary near home; companion.core.field).
+    guard: Literal["switch", "min"] = "switch"
 
 
 class ControlConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -533,6 +537,7 @@ def homing_params(mission: Mission) -> HomingParams:
         range_proxy=mission.field.range_proxy,
         guard_margin=mission.field.guard_margin,
         tangential_gain=mission.field.tangential_gain,
+        guard=mission.field.guard,
         gains=DoubleIntegratorGains(
             accel_gain=c.accel_gain,
             damping_per_s=c.damping,

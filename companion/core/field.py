@@ -29,6 +29,16 @@ With m = 0, ``min`` and ``paper`` this is eq. (flowadj) term by term: for
 delta > 0 only b_eps(delta) is non-zero and f_n° = +v; for delta < 0 only
 b_eps(-delta) is and f_n° = -v.
 
+``guard="min"`` (an extension; ``"switch"``, the form above, is the default) takes, below
+the margin, the smaller of the two: s = min(pull, -h(-(delta_min + m))), the pull being the
+first line's. With ``"switch"`` and m > 0 (or ``mean``) s jumps at delta_min = -m from the
+pull to -h(0) = 0, and where the pull repels too (delta_range < 0) the field has a spurious
+near-zero on that boundary on the line v = v*, 0.04-0.22 m from home on the bench's worlds,
+where a soft law settles and no arrival test can pass (|delta| = m there). With ``"min"`` s
+is continuous there whenever the pull repels, and it is unchanged deeper in (the push
+saturates at -1) and wherever the pull attracts. With ``min``, m = 0 and either terminal
+it is the paper still: the pull below 0 is -max(0, v.v*) h(-delta) >= -h(-delta).
+
 Everything is vectorised over pairs (no Python loop) and always finite, and
 broadcasts over a leading batch axis (:func:`navigation_field_batch`, with a mask
 for the landmarks each episode tracks): the batched lockstep engine evaluates the
@@ -63,6 +73,7 @@ from companion.core.types import FloatArray
 
 Terminal = Literal["paper", "linear"]
 RangeProxy = Literal["min", "mean"]
+Guard = Literal["switch", "min"]
 
 COINCIDENT_COS = _COINCIDENT_COS
 """Two desired bearings with a cosine above this count as equal in eq. (chosenpair)."""
@@ -295,14 +306,16 @@ class FieldBatch:
 
 
 def _check_options(terminal: str, range_proxy: str, eps: float | FloatArray,
-                   guard_margin: float | FloatArray, tangential_gain: float | FloatArray
-                   ) -> Callable[[FloatArray, float | FloatArray], FloatArray]:
+                   guard_margin: float | FloatArray, tangential_gain: float | FloatArray,
+                   guard: str = "switch") -> Callable[[FloatArray, float | FloatArray], FloatArray]:
     """The terminal h; ValueError for an unknown option or a constant out of range."""
     h = _TERMINALS.get(terminal)
     if h is None:
         raise ValueError(f"terminal must be 'paper' or 'linear', got {terminal!r}")
     if range_proxy not in ("min", "mean"):
         raise ValueError(f"range_proxy must be 'min' or 'mean', got {range_proxy!r}")
+    if guard not in ("switch", "min"):
+        raise ValueError(f"guard must be 'switch' or 'min', got {guard!r}")
     if not (eps > 0.0 if isinstance(eps, float | int) else np.all(np.greater(eps, 0.0))):
         raise ValueError(f"eps must be positive, got {eps}")
     if not (guard_margin >= 0.0 if isinstance(guard_margin, float | int)
@@ -324,13 +337,15 @@ def navigation_field_batch(
     *,
     tangential_gain: float | FloatArray = 1.0,
     mask: np.ndarray | None = None,
+    guard: Guard = "switch",
 ) -> FieldBatch:
     """:func:`navigation_field` over a leading batch shape: the one implementation of the field.
 
     ``navigation_field(u, u_star, ...)`` on (k, d) is this function on one set of
     bearings. Here ``u`` and ``u_star`` are (B, k, d) (B any leading shape, also none;
     ``u_star`` may also be (k, d), shared), ``eps``, ``guard_margin`` and
-    ``tangential_gain`` scalars or arrays of shape B, and ``mask`` (B, k) picks the rows
+    ``tangential_gain`` scalars or arrays of shape B (``guard`` common to the batch), and
+    ``mask`` (B, k) picks the rows
     each field is evaluated on (the landmarks tracked now): the field of the masked rows
     alone, with v* their mean home bearing, exactly as if they were passed without the
     others. Sums run in row
@@ -348,7 +363,7 @@ def navigation_field_batch(
             or u.shape[-2] < 1):
         raise ValueError(f"u and u_star must both have shape (..., k, d), d in 2, 3; got "
                          f"{u.shape}, {u_star.shape}")
-    h = _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain)
+    h = _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain, guard)
     k = u.shape[-2]
     i, j = _pairs(k)
     if mask is None:
@@ -421,6 +436,8 @@ def navigation_field_batch(
     # h(0) = 0 for both terminals, so s = 0 where delta_range = 0 as the general form says.
     pull = np.maximum(0.0, c) * np.copysign(h(np.abs(delta_range), eps), delta_range)
     push = -h(-(delta_min + margin), eps)
+    if guard == "min":
+        push = np.minimum(pull, push)
     s = np.where(delta_min >= -margin, pull, push)
     f = g_t[..., None] * f_t_unit + s[..., None] * v
     return FieldBatch(
@@ -440,6 +457,7 @@ def navigation_field(
     guard_margin: float = 0.0,
     *,
     tangential_gain: float = 1.0,
+    guard: Guard = "switch",
 ) -> FieldValue:
     """Evaluate the navigation field from bearings alone.
 
@@ -466,6 +484,10 @@ def navigation_field(
         c_t > 0 in g_t = min(1, c_t sqrt(1 - v.v*)); 1 is the paper. Near home g_t is
         about c_t theta / sqrt(2) (theta the angle between v and v*), so c_t scales the
         stiffness of the tangential pull (an extension of docs/interfaces.md).
+    guard : {"switch", "min"}
+        Below the margin: the guard's push alone (the general form), or the smaller of the
+        pull and the push (continuous at delta_min = -m where the pull repels; an
+        extension, module docstring).
 
     Returns
     -------
@@ -485,9 +507,9 @@ def navigation_field(
                          f"{u_star.shape}")
     if u.shape[1] in (2, 3) and u.shape[0] >= 1:
         return _navigation_field_floats(u, u_star, eps, terminal, range_proxy, guard_margin,
-                                        tangential_gain)
+                                        tangential_gain, guard)
     b = navigation_field_batch(u, u_star, eps, terminal, range_proxy, guard_margin,
-                               tangential_gain=tangential_gain)
+                               tangential_gain=tangential_gain, guard=guard)
     has = bool(b.has_pair)
     i, j = _pairs(u.shape[0])
     p = int(b.pair_index)
@@ -514,10 +536,10 @@ _HOME_ONE: dict[tuple[tuple[int, ...], bytes], tuple[HomeOne, FloatArray]] = {}
 
 def _navigation_field_floats(u: FloatArray, u_star: FloatArray, eps: float, terminal: Terminal,
                              range_proxy: RangeProxy, guard_margin: float,
-                             tangential_gain: float) -> FieldValue:
+                             tangential_gain: float, guard: Guard = "switch") -> FieldValue:
     """:func:`navigation_field` by :func:`companion.core.field_one.field_one`: the batched
     field's operations on floats (the same rounding), without numpy's per-call overhead."""
-    _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain)
+    _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain, guard)
     k, d = u.shape
     pairs = _pairs(k)
     key = (u_star.shape, u_star.tobytes())
@@ -532,7 +554,7 @@ def _navigation_field_floats(u: FloatArray, u_star: FloatArray, eps: float, term
         _HOME_ONE[key] = got
     home, v_star = got
     one = field_one(u, home, pairs, eps, terminal == "linear", range_proxy == "mean",
-                    guard_margin, tangential_gain)
+                    guard_margin, tangential_gain, guard == "min")
     if one is None:
         raise ValueError("bearings must be finite")
     i, j = pairs

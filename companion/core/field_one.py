@@ -126,11 +126,12 @@ def home_one(u_star: np.ndarray, pairs: tuple[np.ndarray, np.ndarray]) -> HomeOn
 
 
 def field_one(u: np.ndarray, home: HomeOne, pairs: tuple[np.ndarray, np.ndarray], eps: float,
-              linear: bool, mean: bool, guard_margin: float, tangential_gain: float
-              ) -> FieldOne | None:
+              linear: bool, mean: bool, guard_margin: float, tangential_gain: float,
+              guard_min: bool = False) -> FieldOne | None:
     """The field of (k, d) bearings ``u`` against ``home`` (:func:`home_one`); None if a
     bearing is not finite. ``linear``: the ramp (else the paper's bump); ``mean``: the mean
-    delta pulls (else the minimum)."""
+    delta pulls (else the minimum); ``guard_min``: below the margin s is the smaller of the
+    pull and the guard's push (``guard="min"`` in companion.core.field), else the push."""
     rows = _rows(u.tolist())
     k = len(rows)
     s = _sum(rows)
@@ -158,6 +159,9 @@ def field_one(u: np.ndarray, home: HomeOne, pairs: tuple[np.ndarray, np.ndarray]
     g_t = min(1.0, tangential_gain * math.sqrt(max(0.0, 1.0 - c)))
     if delta_min >= -guard_margin:
         sv = max(0.0, c) * math.copysign(_h(abs(delta_range), eps, linear), delta_range)
+    elif guard_min:
+        sv = min(max(0.0, c) * math.copysign(_h(abs(delta_range), eps, linear), delta_range),
+                 -_h(-(delta_min + guard_margin), eps, linear))
     else:
         sv = -_h(-(delta_min + guard_margin), eps, linear)
     f = (g_t * t0 + sv * v0, g_t * t1 + sv * v1, g_t * t2 + sv * v2)

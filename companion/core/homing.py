@@ -24,7 +24,14 @@ import numpy as np
 from companion.core.aim import Aim, enclosing_axis_batch
 from companion.core.arrival import ArrivalThresholds
 from companion.core.control import DoubleIntegratorGains, double_integrator_accel, gimbal_axis
-from companion.core.field import COINCIDENT_COS, FieldValue, RangeProxy, Terminal, navigation_field
+from companion.core.field import (
+    COINCIDENT_COS,
+    FieldValue,
+    Guard,
+    RangeProxy,
+    Terminal,
+    navigation_field,
+)
 from companion.core.gain_schedule import scaled_gains
 from companion.core.types import FloatArray, TrackedBearings
 
@@ -68,6 +75,9 @@ class HomingParams:
     range_proxy: RangeProxy = "mean"
     guard_margin: float = 0.01
     tangential_gain: float = 3.0
+    guard: Guard = "switch"
+    """Below the guard margin: the push alone or the smaller of pull and push (mission
+    ``field.guard``, :func:`companion.core.field.navigation_field`)."""
     gains: DoubleIntegratorGains = field(default_factory=DoubleIntegratorGains)
     arrival: ArrivalThresholds = field(default_factory=ArrivalThresholds)
     integral: IntegralParams = field(default_factory=IntegralParams)
@@ -207,7 +217,7 @@ class HomingLaw:
             self.reset_integral()
             return HomingStep(None, None, axis, ids, False, False, None)
         fv = navigation_field(u, sub.u_star, p.eps, p.terminal, p.range_proxy, p.guard_margin,
-                              tangential_gain=p.tangential_gain)
+                              tangential_gain=p.tangential_gain, guard=p.guard)
         all_visible = sub.all_visible
         command = fv.f
         integral_accel = None

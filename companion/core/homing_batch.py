@@ -45,7 +45,7 @@ from companion.core.arrival import (
 )
 from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
 from companion.core.control import double_integrator_accel_batch, gimbal_axis_batch
-from companion.core.field import FieldBatch, RangeProxy, Terminal, navigation_field_batch
+from companion.core.field import FieldBatch, Guard, RangeProxy, Terminal, navigation_field_batch
 from companion.core.gain_schedule import damping_scale
 from companion.core.homing import ACQUIRE_S, MAX_INTEGRAL_STEP_S
 from companion.core.types import FloatArray
@@ -79,6 +79,7 @@ class BatchHomingParams:
     terminal: Terminal
     range_proxy: RangeProxy
     aim: Aim = "mean"
+    guard: Guard = "switch"
 
     def take(self, rows: np.ndarray) -> BatchHomingParams:
         """The constants of the episodes ``rows``."""
@@ -92,6 +93,7 @@ class BatchHomingParams:
             integral_time_s=self.integral_time_s[rows], integral_cap=self.integral_cap[rows],
             integral_zone=self.integral_zone[rows],
             terminal=self.terminal, range_proxy=self.range_proxy, aim=self.aim,
+            guard=self.guard,
         )
 
 
@@ -187,7 +189,7 @@ class BatchHomingLaw:
         aim, aim_defined = self._aim(t_s, u, tracked)
         fb = navigation_field_batch(u, p.home_bearings, p.eps, p.terminal, p.range_proxy,
                                     p.guard_margin, tangential_gain=p.tangential_gain,
-                                    mask=tracked)
+                                    mask=tracked, guard=p.guard)
         count = count_last(tracked)
         has_field = (count >= 2) & fb.has_pair
         all_visible = has_field & (count == tracked.shape[-1])

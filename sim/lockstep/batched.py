@@ -209,7 +209,7 @@ def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
     m = w.mission
     return (w.dim, len(w.landmark_ids), m.control.rate_hz, w.camera.rate_hz, w.camera.latency_ms,
             w.vehicle.model, spec.bearing_filter, law.params.terminal, law.params.range_proxy,
-            law.name, m.arrival.smoothing, m.arrival.hold_s, m.arrival.still_now,
+            law.params.guard, law.name, m.arrival.smoothing, m.arrival.hold_s, m.arrival.still_now,
             m.arrival.corrected_speed, law.safety,
             law.params.aim, schedule_params(m), correction_params(m), inertial_params(m).source,
             inertial_params(m).drag_per_s, inertial_params(m).lag_s)
@@ -333,6 +333,7 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
                                for p in params]),
         integral_zone=np.array([p.integral.zone for p in params]),
         terminal=params[0].terminal, range_proxy=params[0].range_proxy, aim=params[0].aim,
+        guard=params[0].guard,
     )
     homing = BatchHomingLaw(law_params, laws[0].direction if laws[0] is not None else None)
     safety_settings = laws[0].safety if laws[0] is not None else None

@@ -68,7 +68,16 @@ FIELD_PRESETS: dict[str, dict[str, Any]] = {
                     "aim": "mean"},
     "robust+mean+safety": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
                            "aim": "mean"},
+    # The robust field with the guard continuous where the pull repels (``field.guard: min``,
+    # companion.core.field): the comparison with the general form's switch.
+    "robust+guard-min": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
+                         "guard": "min"},
 }
+for _name, _options in FIELD_PRESETS.items():
+    # Every named setting is the general form's switch unless it says otherwise; "mission"
+    # flies the mission's own ``field.guard``.
+    if _name != "mission":
+        _options.setdefault("guard", "switch")
 """Named settings of the general form (docs/interfaces.md) over a mission's gains. The paper's
 law and its one-option variants have no integral action (the paper's a = f - lambda_0 v);
 ``robust`` keeps the mission's (on by default); ``robust-no-integral`` drops it (damping on

@@ -189,3 +189,13 @@ def test_a_mission_document_that_is_not_a_mapping_is_one_config_error(doc: Any) 
     # TypeError instead of the documented error.
     with pytest.raises(ConfigError, match=r"m\.yaml: \(top level\): expected a mapping"):
         build_mission(doc, "m.yaml")
+
+
+def test_field_guard_reaches_the_law_and_a_wrong_value_names_the_key() -> None:
+    from companion.config import homing_params  # noqa: PLC0415
+
+    assert build_mission(GOOD, "m.yaml").field.guard == "switch"  # the general form's
+    mission = build_mission(with_(field__guard="min"), "m.yaml")
+    assert homing_params(mission).guard == "min"
+    msg = error_of(with_(field__guard="smooth"))
+    assert "field.guard" in msg

@@ -50,9 +50,10 @@ def _assert_equal(got: FieldValue, u: np.ndarray, u_star: np.ndarray, **kw: obje
 @pytest.mark.parametrize("d", [2, 3])
 @pytest.mark.parametrize("terminal", ["paper", "linear"])
 @pytest.mark.parametrize("proxy", ["min", "mean"])
+@pytest.mark.parametrize("guard", ["switch", "min"])
 def test_float_field_equals_the_batched_field_bit_for_bit(d: int, terminal: str,
-                                                          proxy: str) -> None:
-    rng = np.random.default_rng(hash((d, terminal, proxy)) % 2**32)
+                                                          proxy: str, guard: str) -> None:
+    rng = np.random.default_rng(hash((d, terminal, proxy, guard)) % 2**32)
     for n in range(60):
         k = int(rng.integers(1, 13))
         u_star = _units(rng, k, d, 0.4)
@@ -69,9 +70,9 @@ def test_float_field_equals_the_batched_field_bit_for_bit(d: int, terminal: str,
         margin = float(rng.choice([0.0, 0.01, 0.05]))
         gain = float(rng.choice([1.0, 3.0]))
         got = navigation_field(u, u_star, eps, terminal, proxy, margin,  # type: ignore[arg-type]
-                               tangential_gain=gain)
+                               tangential_gain=gain, guard=guard)  # type: ignore[arg-type]
         _assert_equal(got, u, u_star, eps=eps, terminal=terminal, range_proxy=proxy,
-                      guard_margin=margin, tangential_gain=gain)
+                      guard_margin=margin, tangential_gain=gain, guard=guard)
 
 
 def test_both_ways_of_taking_the_pairs_are_exercised() -> None:
