@@ -35,6 +35,15 @@ these were configs/missions/px4.yaml's keys until issue 21):
 - ``field.tangential_gain: 6`` (twice the general 3): the tangential pull near home as stiff
   as the normal one at PX4's gains (the lockstep declared 80 of 80 noisy starts with
   ``accel_gain`` 6, 29 of 40 at the general gains).
+- ``field.guard: min`` (general: ``switch``, the general form of the field): below the guard
+  margin the smaller of the pull and the guard's push, so the field has no spurious rest on the
+  margin's boundary near home (companion.core.field). With the gain schedule learning on the
+  inertial velocity the PX4 twin no longer rings through home, and with the switch it came to
+  rest there instead, 0.04-0.10 m from home with |delta| = the margin, where no arrival is
+  declared: the PX4 flavour of the standard bench declared 86.9 % at 0 deg (paper_fig3_3d 32 %,
+  four_10m 82 %); with ``min`` 100 % at 0 and 0.5 deg, T/floor unchanged (docs/results.md,
+  "The guard's boundary"). On the ArduPilot flavour ``min`` changed no figure that matters
+  (100 % declared at 0 and 0.5 deg either way), so the general default stays the general form.
 - ``control.accel_gain: 20``, ``control.damping: 4`` (general: 3 and 1.2; 6 and 1.2 until
   the second session of 2026-12-24): with velocity setpoints PX4 flies its velocity loop on
   its own estimate, so the vehicle moves at the reference minus the estimate's error (PX4 SITL
@@ -98,7 +107,7 @@ from typing import Any
 AUTOPILOT_DEFAULTS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "ardupilot": {},
     "px4": {
-        "field": {"tangential_gain": 6.0},
+        "field": {"tangential_gain": 6.0, "guard": "min"},
         "control": {"accel_gain": 20.0, "damping": 4.0, "gain_schedule": "range",
                     "velocity_source": "bearings_inertial"},
         "arrival": {"max_angle_deg": 0.5},

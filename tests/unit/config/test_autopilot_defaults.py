@@ -30,11 +30,11 @@ GOOD: dict[str, Any] = {
 PX4 = {"mavlink.setpoint": "accel", "mavlink.url": "udpin:127.0.0.1:14540",
        "control.accel_gain": 20.0, "control.damping": 4.0, "field.tangential_gain": 6.0,
        "arrival.max_angle_deg": 0.5, "control.gain_schedule": "range",
-       "control.velocity_source": "bearings_inertial"}
+       "control.velocity_source": "bearings_inertial", "field.guard": "min"}
 GENERAL = {"mavlink.setpoint": "accel", "mavlink.url": "udpin:127.0.0.1:14550",
            "control.accel_gain": 3.0, "control.damping": 1.2, "field.tangential_gain": 3.0,
            "arrival.max_angle_deg": 1.0, "control.gain_schedule": "none",
-           "control.velocity_source": "reported"}
+           "control.velocity_source": "reported", "field.guard": "switch"}
 
 
 def _value(mission: Any, dotted: str) -> Any:
