@@ -4,8 +4,10 @@
 # error model of the lockstep twin configs/worlds/px4_sih.yaml, measured on PX4 SITL's SIH quad:
 # velocity estimate biased 0.08 m/s and walking 0.2 m/s over 2 s, drag about 1/s, a 0.3 m/s^2
 # sink) and every world flying configs/missions/px4.yaml, which sets `mavlink.autopilot: px4`
-# and nothing else, so PX4's defaults are in force (companion/autopilot_defaults.py: velocity
-# setpoints, the PX4 gains, arrival.max_angle_deg 0.5). The Fig. 3 worlds fly it too (the
+# and nothing else, so PX4's defaults are in force (companion/autopilot_defaults.py:
+# acceleration setpoints damped on the velocity from the bearings and the commands, the PX4
+# gains and their range schedule, field.guard min, arrival.max_angle_deg 0.5; `homing check
+# configs/missions/px4.yaml` lists them). The Fig. 3 worlds fly it too (the
 # ArduCopter flavour flies their own gain-1 mission there). Run:
 #   homing bench configs/bench/standard_mission_px4.yaml
 worlds:
