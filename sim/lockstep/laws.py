@@ -69,15 +69,14 @@ FIELD_PRESETS: dict[str, dict[str, Any]] = {
     "robust+mean+safety": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
                            "aim": "mean"},
     # The robust field with the guard continuous where the pull repels (``field.guard: min``,
-    # companion.core.field): the comparison with the general form's switch.
+    # companion.core.field) and with the general form's switch: the comparison of the two. The
+    # other settings fly the mission's ``field.guard`` (as its ``tangential_gain``); with the
+    # paper's options (m = 0, the minimum's delta) the two guards are the same field.
     "robust+guard-min": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
                          "guard": "min"},
+    "robust+guard-switch": {"terminal": "linear", "range_proxy": "mean", "guard_margin": 0.01,
+                            "guard": "switch"},
 }
-for _name, _options in FIELD_PRESETS.items():
-    # Every named setting is the general form's switch unless it says otherwise; "mission"
-    # flies the mission's own ``field.guard``.
-    if _name != "mission":
-        _options.setdefault("guard", "switch")
 """Named settings of the general form (docs/interfaces.md) over a mission's gains. The paper's
 law and its one-option variants have no integral action (the paper's a = f - lambda_0 v);
 ``robust`` keeps the mission's (on by default); ``robust-no-integral`` drops it (damping on
