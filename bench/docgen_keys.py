@@ -111,7 +111,8 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "mission.arrival": ("", "the bearing-only arrival test, held for `hold_s`"),
     "mission.arrival.max_angle_deg": ("deg", "angle(v, v*) below this"),
     "mission.arrival.max_delta": ("cosine", "max over pairs of |delta_ij| below this"),
-    "mission.arrival.max_speed": ("m/s", "reported speed below this (the window's mean)"),
+    "mission.arrival.max_speed": ("m/s", "reported speed below this (the window's mean, and "
+                                 "each tick's with `every_tick`)"),
     "mission.arrival.hold_s": ("s", "how long the test must hold"),
     "mission.arrival.then": ("", "after arrival: `hold` (LOITER / PX4 Hold), `land`, or "
                              "`none` (silent)"),
@@ -119,6 +120,10 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                   "`none`: each instant"),
     "mission.arrival.still_now": ("", "also test stillness on the window's last third (its "
                                   "halves within a third of the thresholds); off by default"),
+    "mission.arrival.every_tick": ("", "also the speed given to the test (the reported "
+                                   "velocity, or the inertial velocity where it runs) below "
+                                   "`max_speed` at every tick of the window, not only its "
+                                   "mean; on by default"),
     "mission.arrival.corrected_speed": ("", "test the speed on the reported velocity minus "
                                         "the velocity correction's estimate of its error "
                                         "(with `control.velocity_correction: bearings`); off "

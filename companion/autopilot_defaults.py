@@ -101,7 +101,7 @@ AUTOPILOT_DEFAULTS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
         "field": {"tangential_gain": 6.0},
         "control": {"accel_gain": 20.0, "damping": 4.0, "gain_schedule": "range",
                     "velocity_source": "bearings_inertial"},
-        "arrival": {"max_angle_deg": 0.5},
+        "arrival": {"max_angle_deg": 0.5, "every_tick": False},
         "mavlink": {"url": "udpin:127.0.0.1:14540", "setpoint": "accel"},
     },
 }

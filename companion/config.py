@@ -109,6 +109,9 @@ class ArrivalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     smoothing: Literal["window", "none"] = "window"
     # Extension (issue 21): the stillness test again on the window's last third.
     still_now: bool = False
+    # Extension (issue 21): the speed under max_speed at every tick of the window, not only
+    # the window's mean velocity.
+    every_tick: bool = True
     # Extension: the speed test on the reported velocity minus the velocity correction's
     # estimate of its error (control.velocity_correction: bearings); false: as reported.
     corrected_speed: bool = False
@@ -545,6 +548,7 @@ def homing_params(mission: Mission) -> HomingParams:
             max_speed_m_s=a.max_speed,
             hold_s=a.hold_s,
             still_now=a.still_now,
+            every_tick=a.every_tick,
         ),
         integral=IntegralParams(time_s=c.integral_time_s, max_accel_m_s2=c.integral_max_accel,
                                 zone=c.integral_zone),

@@ -29,7 +29,7 @@ from companion.config import (
     schedule_params,
 )
 from companion.core.aim_yaw import command_pitch_yaw
-from companion.core.arrival import ArrivalMonitor
+from companion.core.arrival import ArrivalMonitor, inertial_tick_speed
 from companion.core.arrival_stop import stop_speed, stop_velocity
 from companion.core.control import VelocityReference
 from companion.core.gain_schedule import RangeGainSchedule
@@ -223,7 +223,9 @@ class CompanionTick(TickReports):
         arrival_velocity = (self.inertial.arrival_velocity(velocity)
                             if self.inertial is not None else velocity - n_hat
                             if n_hat is not None and m.arrival.corrected_speed else velocity)
-        arrived = self.monitor.update(unix, hs, arrival_velocity) if homing else False
+        tick_speed = (float(inertial_tick_speed(arrival_velocity, self.inertial.filter.on))
+                      if self.inertial is not None else None)  # not still where it fell back
+        arrived = self.monitor.update(unix, hs, arrival_velocity, tick_speed) if homing else False
         if not homing:
             self.monitor.reset()
         if arrived and self.inertial is not None:

@@ -42,6 +42,7 @@ class ArrivalThresholds:
     max_speed_m_s: float = 0.2
     hold_s: float = 1.0
     still_now: bool = False  # the still-now clause (TAIL_PARTS); mission arrival.still_now
+    every_tick: bool = True  # the speed under max_speed at every tick; arrival.every_tick
 
 
 STILL_FACTOR = 0.5
@@ -86,6 +87,29 @@ takes a window's sum as the difference of two running sums, in O(1) per tick, an
 the same means as this monitor bit for bit."""
 
 
+def tick_speed(velocity_m_s: FloatArray) -> FloatArray:
+    """|v| over the last axis (m/s), by the same element-wise operations whatever the leading
+    shape (the column products added in order, then the square root), so the scalar monitor's
+    (d,) and the batched monitor's (N, d) give the same floats bit for bit."""
+    v = np.asarray(velocity_m_s, dtype=np.float64)
+    sq = v[..., 0] * v[..., 0]
+    for i in range(1, v.shape[-1]):
+        sq = sq + v[..., i] * v[..., i]
+    out: FloatArray = np.sqrt(sq)
+    return out
+
+
+def inertial_tick_speed(velocity_m_s: FloatArray, running: np.ndarray | bool) -> FloatArray:
+    """The speed the every-tick clause tests where the inertial velocity is configured
+    (``control.velocity_source: bearings_inertial``), m/s over the leading shape: the speed of
+    the velocity the test is given where the filter runs (its own, or the block while it is not
+    settled), infinite where it does not run and the test falls back on the autopilot's
+    report: the companion then damps on the report, and a window on it is not a promise
+    (docs/results.md, "Arrival at every tick")."""
+    out: FloatArray = np.where(running, tick_speed(velocity_m_s), np.inf)
+    return out
+
+
 def to_fixed(x: FloatArray) -> np.ndarray:
     """``x`` (finite) in fixed point: int64 units of 1 / :data:`FIXED_POINT_SCALE`."""
     out: np.ndarray = np.rint(np.asarray(x, dtype=np.float64) * FIXED_POINT_SCALE).astype(np.int64)
@@ -120,7 +144,19 @@ class ArrivalMonitor:
       the window's end: a vehicle that moves off in the window's last tenths of a second
       passes the whole-window halves);
     - still, by the autopilot: the norm of the window's mean reported velocity is
-      below ``max_speed``.
+      below ``max_speed``;
+    - still at every tick (``every_tick``, mission ``arrival.every_tick``, on by default):
+      the speed given at each sample of the window is below ``max_speed`` too. A vehicle
+      ringing about home with a period near ``hold_s`` has a window mean velocity near zero
+      and bearings whose halves agree, while it passes home at its peak speed: measured on
+      the PX4 flavour of the standard bench (paper_fig3_3d, landmarks 3 m away, noise off)
+      four declarations at 0.21-0.35 m/s true whose windows' mean velocity given was 0.03-0.19
+      m/s and largest speed given 0.21-0.45 m/s; and on PX4, where the inertial velocity stops
+      and the test falls back on PX4's report inside the window (docs/results.md, "Arrival
+      at every tick"). The velocity given is the inertial filter's where it runs (smooth:
+      0.003-0.026 m/s RMS from the truth on the PX4 twin) or the report (ArduCopter's white
+      noise 0.02 m/s on the twin); a report as noisy as PX4's raw estimate (spread 0.1-0.3
+      m/s) would refuse most windows, so the key turns it off.
 
     Averaging takes the camera noise out of the test: an instantaneous max over
     k(k-1)/2 noisy pairs is biased upward by the noise and rarely holds for a second
@@ -128,7 +164,8 @@ class ArrivalMonitor:
     0.0055). The reported velocity is averaged too: a real EKF's velocity is noisy
     (PX4 SITL hovering: spread 0.1-0.3 m/s), so an instantaneous speed test resets the
     window for ever, while the bearing halves see the motion the estimate's error hides
-    (PX4 SITL: declared while it reported 0.15 m/s and drifted 0.2 m/s). A bias
+    (PX4 SITL: declared while it reported 0.15 m/s and drifted 0.2 m/s); ``every_tick``
+    bounds each sample as well (above). A bias
     of the reported velocity (ArduCopter SITL: 0.022 m/s) stays in the mean: set
     ``max_speed`` above what the autopilot reads hovering.
     ``smoothing="none"`` tests each instant, as written in the contract. Time is passed in.
@@ -144,6 +181,9 @@ class ArrivalMonitor:
         self._v: deque[np.ndarray] = deque()
         self._d: deque[np.ndarray] = deque()
         self._vel: deque[np.ndarray] = deque()
+        self._fast: deque[int] = deque()
+        """Per sample 1 where the velocity given was at or above ``max_speed`` (every_tick)."""
+        self._n_fast = 0
         self._v_star: FloatArray | None = None
         # Running fixed-point totals of the window (exact: the same integers as summing the
         # deques, in O(1) per tick instead of O(window)): v, the deltas and the velocity over
@@ -152,9 +192,14 @@ class ArrivalMonitor:
         self._first_d = 0
         self._half = 0
 
-    def update(self, t_s: float, step: LawStep, velocity_m_s: FloatArray) -> bool:
+    def update(self, t_s: float, step: LawStep, velocity_m_s: FloatArray,
+               tick_speed_m_s: float | None = None) -> bool:
         """Feed one control step at ``t_s`` with the reported velocity (NED m/s); True once
-        the test has held for ``hold_s``."""
+        the test has held for ``hold_s``.
+
+        ``tick_speed_m_s``: the speed the every-tick clause tests at this tick (m/s; the
+        caller's, :func:`inertial_tick_speed` where the inertial velocity is configured);
+        None: ``|velocity_m_s|`` with ``every_tick``, nothing without."""
         th = self.thresholds
         fv = step.field
         if fv is None or not step.all_visible:
@@ -186,6 +231,11 @@ class ArrivalMonitor:
         self._v.append(v)
         self._d.append(d)
         self._vel.append(vel)
+        speed = (tick_speed_m_s if tick_speed_m_s is not None
+                 else float(tick_speed(velocity_m_s)) if th.every_tick else 0.0)
+        fast = int(speed >= th.max_speed_m_s)
+        self._fast.append(fast)
+        self._n_fast += fast
         self._v_star = fv.v_star
         while len(self._t) > 1 and t_s - self._t[1] >= th.hold_s:
             self._t.popleft()
@@ -193,6 +243,7 @@ class ArrivalMonitor:
             self._sum_v = self._sum_v - old_v
             self._sum_d = self._sum_d - old_d
             self._sum_vel = self._sum_vel - self._vel.popleft()
+            self._n_fast -= self._fast.popleft()
             if self._half:  # the oldest sample was in the first half
                 self._half -= 1
                 self._first_v = self._first_v - old_v
@@ -224,6 +275,8 @@ class ArrivalMonitor:
         n = len(self._t)
         mean_vel = fixed_mean(self._sum_vel, n)
         if math.sqrt(float(mean_vel @ mean_vel)) >= th.max_speed_m_s:
+            return False
+        if self._n_fast:
             return False
         half = n // 2
         if half < 1:
@@ -285,3 +338,5 @@ class ArrivalMonitor:
         self._v.clear()
         self._d.clear()
         self._vel.clear()
+        self._fast.clear()
+        self._n_fast = 0

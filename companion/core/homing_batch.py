@@ -41,6 +41,7 @@ from companion.core.arrival import (
     STILL_FACTOR,
     TAIL_PARTS,
     fixed_mean,
+    tick_speed,
     to_fixed,
 )
 from companion.core.batchops import any_last, count_last, dot_last, max_last, norm_last
@@ -309,12 +310,13 @@ class BatchArrivalMonitor:
     """
 
     def __init__(self, hold_s: float, smoothing: str, n: int, d: int, pairs: int,
-                 max_ticks: int, still_now: bool = False) -> None:
+                 max_ticks: int, still_now: bool = False, every_tick: bool = True) -> None:
         if smoothing not in ("window", "none"):
             raise ValueError(f"smoothing must be 'window' or 'none', got {smoothing!r}")
         self.hold_s = hold_s
         self.smoothing = smoothing
         self.still_now = still_now
+        self.every_tick = every_tick
         # Running sums up to tick i at i mod R; a window of up to max_ticks + 1 ticks
         # needs the sum before its first tick too. Time first: a tick's write is one row.
         # Integer sums wrap on overflow; their differences stay exact.
@@ -322,6 +324,7 @@ class BatchArrivalMonitor:
         self._v = np.zeros((self._ring, n, d), dtype=np.int64)
         self._vel = np.zeros((self._ring, n, d), dtype=np.int64)
         self._d = np.zeros((self._ring, n, pairs), dtype=np.int64)
+        self._fast = np.zeros((self._ring, n), dtype=np.int64)
         self._since = np.full(n, -1, dtype=np.int64)
         self._since_s = np.full(n, np.nan)
         self._times: list[float] = []
@@ -332,14 +335,18 @@ class BatchArrivalMonitor:
         self._v = self._v[:, rows]
         self._vel = self._vel[:, rows]
         self._d = self._d[:, rows]
+        self._fast = self._fast[:, rows]
         self._since = self._since[rows]
         self._since_s = self._since_s[rows]
 
     def update(self, t_s: float, step: BatchStep, velocity_m_s: FloatArray,
                max_angle_rad: FloatArray, max_delta: FloatArray,
-               max_speed_m_s: FloatArray) -> np.ndarray:
+               max_speed_m_s: FloatArray, tick_speed_m_s: FloatArray | None = None
+               ) -> np.ndarray:
         """Feed one control tick (every episode) with the reported velocities (N, d); (N,)
-        bool: the test has held for ``hold_s``.
+        bool: the test has held for ``hold_s``. ``tick_speed_m_s`` (N,): the speed the
+        every-tick clause tests, as the scalar monitor's (None: |velocity| with
+        ``every_tick``, nothing without).
 
         Call once per control tick, in time order; an episode whose result no longer
         matters (declared already) may go on being fed.
@@ -364,6 +371,13 @@ class BatchArrivalMonitor:
         live = valid[:, None]
         for buf, x in ((self._v, fb.v), (self._vel, velocity_m_s), (self._d, fb.deltas)):
             np.add(buf[before], to_fixed(np.where(live, x, 0.0)), out=buf[slot])
+        # Every tick's speed: the running count of ticks at or above max_speed (the scalar
+        # monitor's, from the same floats: tick_speed).
+        if tick_speed_m_s is None:
+            tick_speed_m_s = (tick_speed(velocity_m_s) if self.every_tick
+                              else np.zeros(valid.shape))
+        fast = valid & (tick_speed_m_s >= max_speed_m_s)
+        np.add(self._fast[before], fast.astype(np.int64), out=self._fast[slot])
         j = self._j
         if j < 0 or now - j + 1 >= ring:
             if j >= 0:
@@ -386,6 +400,7 @@ class BatchArrivalMonitor:
         converged = ((_angle(window(self._v, lo, slot, length), fb.v_star[rows]) < angle_max)
                      & (_worst(window(self._d, lo, slot, length), pairs) < delta_max))
         still = norm_last(window(self._vel, lo, slot, length)) < max_speed_m_s[rows]
+        still &= self._fast[slot, rows] == self._fast[lo, rows]
         if half >= 1:
             first_v = window(self._v, lo, mid, half)
             second_v = window(self._v, mid, slot, length - half)

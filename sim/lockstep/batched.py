@@ -55,6 +55,8 @@ from companion.config import (
     safety_params,
     schedule_params,
 )
+from companion.core.arrival import inertial_tick_speed
+from companion.core.arrival import tick_speed as tick_speed_of
 from companion.core.batchops import all_last, norm_last
 from companion.core.control import gimbal_axis, unicycle_from_field
 from companion.core.field import pair_indices
@@ -210,7 +212,7 @@ def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
     return (w.dim, len(w.landmark_ids), m.control.rate_hz, w.camera.rate_hz, w.camera.latency_ms,
             w.vehicle.model, spec.bearing_filter, law.params.terminal, law.params.range_proxy,
             law.name, m.arrival.smoothing, m.arrival.hold_s, m.arrival.still_now,
-            m.arrival.corrected_speed, law.safety,
+            m.arrival.every_tick, m.arrival.corrected_speed, law.safety,
             law.params.aim, schedule_params(m), correction_params(m), inertial_params(m).source,
             inertial_params(m).drag_per_s, inertial_params(m).lag_s)
 
@@ -358,7 +360,8 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
     hold_s = params[0].arrival.hold_s
     monitor = BatchArrivalMonitor(hold_s, m0.arrival.smoothing, n, d, len(pair_indices(k)[0]),
                                   max_ticks=math.ceil(hold_s / dt_ctrl) + 3,
-                                  still_now=m0.arrival.still_now)
+                                  still_now=m0.arrival.still_now,
+                                  every_tick=m0.arrival.every_tick)
     rec = BatchRecorder(ep.home, ep.radius)
     trk = TrackerParams(w0.landmark_ids)
     gate = trk._gate_for(d)  # the filter's own gate rule
@@ -522,11 +525,17 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
         hp = homing.params
         arrival_velocity = (vel_report - n_hat if n_hat is not None
                             and m0.arrival.corrected_speed else vel_report)
+        tick_speed = None
         if inertial is not None:
             arrival_velocity = np.where(ep.vmode[:, None], arrival_velocity,
                                         inertial.arrival_velocity(vel_report))
+            # Every tick's speed: the inertial velocity's, or not still where it fell back
+            # (the velocity-setpoint rows as the scalar engine without the filter).
+            tick_speed = np.where(ep.vmode, tick_speed_of(arrival_velocity)
+                                  if m0.arrival.every_tick else 0.0,
+                                  inertial_tick_speed(arrival_velocity, inertial.on))
         newly = ~declared & monitor.update(t, hs, arrival_velocity, hp.max_angle_rad,
-                                           hp.max_delta, hp.arrival_max_speed_m_s)
+                                           hp.max_delta, hp.arrival_max_speed_m_s, tick_speed)
         if newly.any():
             declared = declared | newly
             st.set("declared", declared)

@@ -40,7 +40,7 @@ from companion.config import (
     safety_params,
     schedule_params,
 )
-from companion.core.arrival import ArrivalMonitor
+from companion.core.arrival import ArrivalMonitor, inertial_tick_speed
 from companion.core.bearing_hold import HeldBearings
 from companion.core.control import VelocityReference, gimbal_axis, unicycle_from_field
 from companion.core.gain_schedule import RangeGainSchedule
@@ -290,7 +290,10 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                             else vel_report - n_hat
                             if n_hat is not None and mission.arrival.corrected_speed
                             else vel_report)
-        if not declared and monitor.update(t, hs, arrival_velocity):
+        # Every tick's speed: the inertial velocity's, or not still where it fell back.
+        tick_speed = (float(inertial_tick_speed(arrival_velocity, inertial.filter.on))
+                      if inertial is not None else None)
+        if not declared and monitor.update(t, hs, arrival_velocity, tick_speed):
             declared = True
             rec.declare(t, state.position_m, state.velocity_m_s)
         if hs.gimbal_axis_ned is not None:

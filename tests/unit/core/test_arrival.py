@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from companion.core.arrival import ArrivalMonitor, ArrivalThresholds
+from companion.core.arrival import ArrivalMonitor, ArrivalThresholds, inertial_tick_speed
 from companion.core.field import FieldValue
 from companion.core.homing import HomingLaw, HomingParams, HomingStep
 from companion.core.measurement import angle_between as _angle
@@ -74,11 +74,59 @@ def test_arrival_needs_the_mean_v_within_max_angle(angle_deg: float, declared: b
 
 def test_arrival_averages_the_noise_out_of_the_deltas_and_the_speed() -> None:
     """Alternating samples: each instant fails (|delta| 0.008, 0.3 m/s) but the window's means
-    (delta 0.001, speed 0.02 m/s) pass; the half-windows agree."""
+    (delta 0.001, speed 0.02 m/s) pass; the half-windows agree. With ``every_tick`` (the
+    default) the same velocity is refused: each tick's 0.28-0.32 m/s is at or above 0.2."""
     a = (step(field(0.0, (0.009, 0.0, 0.0))), np.array([0.32, 0.0, 0.0]))
     b = (step(field(0.0, (-0.007, 0.0, 0.0))), np.array([-0.28, 0.0, 0.0]))
-    got = feed(ArrivalMonitor(TH), [a, b] * 30)
+    got = feed(ArrivalMonitor(dataclasses.replace(TH, every_tick=False)), [a, b] * 30)
     assert got[-1] is True
+    assert not any(feed(ArrivalMonitor(TH), [a, b] * 30))
+    # the deltas' noise alone is averaged out with every_tick on too
+    a0, b0 = (a[0], STILL), (b[0], STILL)
+    assert feed(ArrivalMonitor(TH), [a0, b0] * 30)[-1] is True
+
+
+def ringing(amplitude_m_s: float, period_s: float, ticks: int) -> list[np.ndarray]:
+    """A vehicle swinging through home along x: v(t) = A sin(2 pi t / T), NED m/s."""
+    return [np.array([amplitude_m_s * math.sin(2.0 * math.pi * n * DT / period_s), 0.0, 0.0])
+            for n in range(ticks)]
+
+
+@pytest.mark.parametrize(("amplitude", "declared"), [(0.19, True), (0.23, False), (0.35, False)])
+def test_arrival_every_tick_refuses_a_vehicle_ringing_through_home(amplitude: float,
+                                                                   declared: bool) -> None:
+    """PX4's twin on paper_fig3_3d (landmarks 3 m away): the vehicle rings about home with a
+    period near the hold window, so the window's mean velocity is about zero while the speed
+    peaks at the amplitude. Here the window (51 samples at 50 Hz) spans exactly one period of
+    1.0 s: its mean velocity is 0 to rounding (under max_speed for every amplitude), the
+    bearings are still, and only the speed at every tick tells: the peak (A to 0.2 %) is under
+    0.2 m/s or not. The test at every instant is what a declaration promises (the speed at the tick)."""
+    vel = ringing(amplitude, 1.0, 51)
+    assert np.linalg.norm(np.mean(vel, axis=0)) < 1e-9  # the mean clause passes it
+    peak = max(float(np.linalg.norm(v)) for v in vel)
+    # the ticks straddle the crest by a quarter of a tick: A cos(2 pi 0.01 / 1.0)
+    assert peak == pytest.approx(amplitude * math.cos(2.0 * math.pi * 0.01), rel=1e-9)
+    samples = [(step(field()), v) for v in vel]
+    assert feed(ArrivalMonitor(TH), samples)[-1] is declared
+    # every_tick off (the test before issue 21's seventh session): the mean alone passes all
+    assert feed(ArrivalMonitor(dataclasses.replace(TH, every_tick=False)), samples)[-1] is True
+
+
+def test_arrival_every_tick_forgets_a_fast_tick_once_it_leaves_the_window() -> None:
+    """One tick at 0.25 m/s, then still: the window must not contain it. The window holds the
+    samples whose age is under hold_s plus the one at hold_s (51 samples at 50 Hz), so with the
+    fast tick at sample 0 the first verdict (sample 50) still holds it and refuses; sample 51's
+    window (1..51) does not and passes. A comparison the wrong way round (fast under
+    max_speed) would pass at sample 50 and refuse the still ticks for ever."""
+    fast = (step(field()), np.array([0.25, 0.0, 0.0]))
+    still = (step(field()), STILL)
+    got = feed(ArrivalMonitor(TH), [fast] + [still] * 60)
+    assert got.index(True) == 51
+    # just over max_speed: fast; just under: not (the samples in fixed point, 2**-32 m/s)
+    over = (step(field()), np.array([TH.max_speed_m_s + 1e-6, 0.0, 0.0]))
+    assert feed(ArrivalMonitor(TH), [over] + [still] * 60).index(True) == 51
+    under = (step(field()), np.array([TH.max_speed_m_s - 1e-6, 0.0, 0.0]))
+    assert feed(ArrivalMonitor(TH), [under] + [still] * 60).index(True) == 50
 
 
 @pytest.mark.parametrize(("vel", "declared"), [((0.19, 0.0, 0.0), True), ((0.0, 0.15, 0.15), False)])
@@ -284,3 +332,34 @@ def test_arrival_refuses_a_vehicle_moving_off_in_the_windows_last_third(
     assert got[-1] is declared
     # off (arrival.still_now: false, the general default), the whole-window halves pass it
     assert feed(ArrivalMonitor(TH), samples)[-1] is True
+
+
+def test_inertial_tick_speed_is_the_speed_where_the_filter_runs_and_infinite_elsewhere() -> None:
+    """(3, 4, 12) m/s has speed 13; where the inertial filter does not run (the test falls back
+    on the autopilot's report) the tick is never still; the batched shape gives the same."""
+    v = np.array([[3.0, 4.0, 12.0], [0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    got = inertial_tick_speed(v, np.array([True, False, True]))
+    assert got.tolist() == [13.0, math.inf, 0.1]
+    assert float(inertial_tick_speed(v[0], np.asarray(True))) == 13.0
+    assert float(inertial_tick_speed(v[2], np.asarray(False))) == math.inf
+
+
+def test_arrival_tick_speed_given_is_tested_at_every_tick_whatever_every_tick_says() -> None:
+    """The caller's tick speed (the inertial velocity's, PX4's defaults: every_tick false for
+    the report) decides: a window whose velocity given is still but which holds one tick where
+    the filter fell back (speed inf) is refused until that tick leaves it (sample 51's window
+    is samples 1..51, as in the test above); 0.19 m/s at every tick passes at sample 50."""
+    off = ArrivalMonitor(dataclasses.replace(TH, every_tick=False))
+    samples = [(step(field()), STILL)] * 61
+    speeds = [math.inf] + [0.0] * 60
+    got = [off.update(n * DT, s, v, speeds[n]) for n, (s, v) in enumerate(samples)]
+    assert got.index(True) == 51
+    slow = ArrivalMonitor(dataclasses.replace(TH, every_tick=False))
+    got = [slow.update(n * DT, s, v, 0.19) for n, (s, v) in enumerate(samples)]
+    assert got.index(True) == 50
+    fast = ArrivalMonitor(dataclasses.replace(TH, every_tick=False))
+    assert not any(fast.update(n * DT, s, v, 0.2) for n, (s, v) in enumerate(samples))
+    # without a tick speed and every_tick off, the window's mean alone (the report's, PX4)
+    vel = ringing(0.35, 1.0, 51)
+    mean_only = ArrivalMonitor(dataclasses.replace(TH, every_tick=False))
+    assert feed(mean_only, [(step(field()), v) for v in vel])[-1] is True

@@ -4,7 +4,8 @@ ArrivalMonitor keeps fixed-point running totals of its window (the whole window 
 half) instead of summing the window's samples every tick. Integer sums are exact, so every
 verdict must be the one of the direct computation, which this file writes out independently
 (the monitor as it was before the running totals: sum the deques at each tick, and the
-still-now clause on the window's last third). Streams near
+still-now clause on the window's last third; the every-tick speed clause as the largest speed
+given in the window). Streams near
 convergence, so the verdicts flip: bearing noise, a slow drift, velocity bursts, jittered
 control times, gaps in the visibility (resets), a change of the number of pairs.
 """
@@ -43,12 +44,13 @@ class DirectMonitor:
         self.v: deque[np.ndarray] = deque()
         self.d: deque[np.ndarray] = deque()
         self.vel: deque[np.ndarray] = deque()
+        self.speed: deque[float] = deque()
 
     def update(self, t_s: float, fv: FieldValue | None, all_visible: bool,
                velocity: np.ndarray) -> bool:
         th = self.th
         if fv is None or not all_visible or (self.d and self.d[-1].shape != fv.deltas.shape):
-            for q in (self.t, self.v, self.d, self.vel):
+            for q in (self.t, self.v, self.d, self.vel, self.speed):
                 q.clear()
             if fv is None or not all_visible:
                 return False
@@ -56,8 +58,9 @@ class DirectMonitor:
         self.v.append(to_fixed(fv.v))
         self.d.append(to_fixed(fv.deltas))
         self.vel.append(to_fixed(velocity))
+        self.speed.append(float(np.linalg.norm(velocity)))
         while len(self.t) > 1 and t_s - self.t[1] >= th.hold_s:
-            for q in (self.t, self.v, self.d, self.vel):
+            for q in (self.t, self.v, self.d, self.vel, self.speed):
                 q.popleft()
         if t_s - self.t[0] < th.hold_s:
             return False
@@ -67,6 +70,8 @@ class DirectMonitor:
                      and float(np.abs(fixed_mean(d.sum(axis=0), n)).max()) < th.max_delta)
         mean_vel = fixed_mean(vel.sum(axis=0), n)
         if not converged or math.sqrt(float(mean_vel @ mean_vel)) >= th.max_speed_m_s:
+            return False
+        if th.every_tick and max(self.speed) >= th.max_speed_m_s:
             return False
         half = n // 2
         if half < 1:
@@ -119,7 +124,9 @@ def test_running_totals_give_the_direct_verdict_at_every_tick(seed: int) -> None
         v = np.array([math.sin(x) + 0.001 * rng.normal(), 0.001 * rng.normal(), math.cos(x)])
         v /= np.linalg.norm(v)
         deltas = c + 0.001 * rng.normal(size=pairs)
-        vel = rng.normal(scale=0.05, size=3) + (0.4 if rng.random() < 0.01 else 0.0)
+        vel = rng.normal(scale=0.05, size=3) + (0.4 if rng.random() < 0.004 else 0.0)
+        if n % 500 < 250:  # ticks near max_speed, so the every-tick clause decides some windows
+            vel = vel + (0.12 if rng.random() < 0.005 else 0.0)
         visible = rng.random() > 0.004
         fv = None if rng.random() < 0.002 else field(v, deltas)
         got = monitor.update(t, HomingStep(fv, None, None, ("A",), visible, True, None), vel)
@@ -127,8 +134,9 @@ def test_running_totals_give_the_direct_verdict_at_every_tick(seed: int) -> None
         assert got == want, f"tick {n}"
         verdicts.append(got)
 
-    # both verdicts, many times (the still-now clause refuses more of it: 20-odd True on seed 4)
-    assert 10 < sum(verdicts) < len(verdicts) - 10
+    # both verdicts, many times (the still-now and every-tick clauses refuse more of it:
+    # 10-73 True over the seeds)
+    assert 5 < sum(verdicts) < len(verdicts) - 10
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -276,18 +276,22 @@ def test_batch_params_take_keeps_each_constant_of_the_rows() -> None:
 
 
 def monitors(scene: Scene, smoothing: str, drop_at: int | None = None,
-             still_now: bool = True) -> list[list[bool]]:
-    """Both monitors on the scalar and batched laws' steps; per tick, the scalar verdicts."""
+             still_now: bool = True, every_tick: bool = True,
+             tick_speeds: np.ndarray | None = None) -> list[list[bool]]:
+    """Both monitors on the scalar and batched laws' steps; per tick, the scalar verdicts
+    (``tick_speeds`` (ticks, n): the every-tick clause's speeds given, m/s)."""
     n = len(scene.params)
     scalar = [HomingLaw(p) for p in scene.params]
-    scalar_mon = [ArrivalMonitor(replace(p.arrival, still_now=still_now), smoothing)
+    scalar_mon = [ArrivalMonitor(replace(p.arrival, still_now=still_now, every_tick=every_tick),
+                                 smoothing)
                   for p in scene.params]
     bp = batch_params(scene.params)
     batch = BatchHomingLaw(bp)
     hold = scene.params[0].arrival.hold_s
     pairs = scene.u.shape[2] * (scene.u.shape[2] - 1) // 2
     mon = BatchArrivalMonitor(hold, smoothing, n, scene.u.shape[-1], pairs,
-                              max_ticks=math.ceil(hold / 0.05) + 3, still_now=still_now)
+                              max_ticks=math.ceil(hold / 0.05) + 3, still_now=still_now,
+                              every_tick=every_tick)
     alive = np.arange(n)
     verdicts = []
     for t_idx, t in enumerate(scene.times[: len(scene.times) // 2]):  # one clock, no stall
@@ -299,13 +303,15 @@ def monitors(scene: Scene, smoothing: str, drop_at: int | None = None,
             bp = bp.take(keep)
         step = batch.step(float(t), scene.u[t_idx, alive], scene.tracked[t_idx, alive],
                           scene.velocity[t_idx, alive])
+        speeds = None if tick_speeds is None else tick_speeds[t_idx, alive]
         got = mon.update(float(t), step, scene.velocity[t_idx, alive], bp.max_angle_rad,
-                         bp.max_delta, bp.arrival_max_speed_m_s)
+                         bp.max_delta, bp.arrival_max_speed_m_s, speeds)
         row = []
         for e, ep in enumerate(alive):
             s = scalar_step(scalar[ep], float(t), scene.u[t_idx, ep], scene.tracked[t_idx, ep],
                             scene.velocity[t_idx, ep])
-            want = scalar_mon[ep].update(float(t), s, scene.velocity[t_idx, ep])
+            want = scalar_mon[ep].update(float(t), s, scene.velocity[t_idx, ep],
+                                         None if speeds is None else float(speeds[e]))
             assert bool(got[e]) is want, f"tick {t_idx}, episode {ep}"
             row.append(want)
         verdicts.append(row)
@@ -321,6 +327,8 @@ def hover_scene(n: int, seed: int) -> Scene:
     rng = np.random.default_rng(seed)
     scene.velocity = rng.normal(size=scene.velocity.shape) * 0.02
     scene.velocity[:, 1::6] += 0.5  # a steady drift the autopilot reports: never still
+    # a few ticks at 0.25 m/s (the window's mean stays under max_speed): the every-tick clause
+    scene.velocity[40:61:10, :, 0] += 0.25
     scene.tracked[30:33, 2::7] = False  # a reset in the middle of a window
     return scene
 
@@ -333,6 +341,32 @@ def test_batch_monitor_gives_the_scalar_verdicts(n: int, smoothing: str, still_n
 
     declared = np.array(verdicts).any(axis=0)
     assert declared.any() and not declared.all()  # the scene tells both outcomes apart
+
+
+@pytest.mark.parametrize("n", [40, 41])
+def test_batch_monitor_gives_the_scalar_verdicts_with_every_tick_off_and_on(n: int) -> None:
+    """The every-tick speed clause in the batched monitor (a running count of fast ticks)
+    against the scalar one, both ways; on this scene it changes verdicts (the ticks at
+    0.25 m/s hold declarations back while they are in the window)."""
+    on = np.array(monitors(hover_scene(n, seed=n), "window", every_tick=True))
+    off = np.array(monitors(hover_scene(n, seed=n), "window", every_tick=False))
+
+    assert (off & ~on).any() and not (on & ~off).any()
+
+
+def test_batch_monitor_gives_the_scalar_verdicts_with_tick_speeds_given() -> None:
+    """The caller's tick speeds (the inertial velocity's; inf where it fell back on the
+    report) in both monitors, every_tick off as PX4's defaults: the same verdicts, and a
+    fallback tick in the window holds declarations back."""
+    scene = hover_scene(40, seed=40)
+    ticks = len(scene.times) // 2
+    speeds = np.linalg.norm(scene.velocity[:ticks], axis=-1)
+    speeds[45, ::3] = np.inf  # the filter fell back for a tick on every third episode
+    given = np.array(monitors(scene, "window", every_tick=False, tick_speeds=speeds))
+    clear = np.array(monitors(hover_scene(40, seed=40), "window", every_tick=False,
+                              tick_speeds=np.where(np.isinf(speeds), 0.0, speeds)))
+
+    assert (clear & ~given).any() and not (given & ~clear).any()
 
 
 def test_batch_monitor_with_episodes_dropped_mid_run() -> None:
