@@ -120,10 +120,13 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                   "`none`: each instant"),
     "mission.arrival.still_now": ("", "also test stillness on the window's last third (its "
                                   "halves within a third of the thresholds); off by default"),
-    "mission.arrival.every_tick": ("", "also the speed given to the test (the reported "
-                                   "velocity, or the inertial velocity where it runs) below "
-                                   "`max_speed` at every tick of the window, not only its "
-                                   "mean; on by default"),
+    "mission.arrival.every_tick": ("", "also the reported speed below `max_speed` at every "
+                                   "tick of the window, not only its mean (default true; "
+                                   "false among PX4's defaults, whose report walks). The "
+                                   "inertial velocity (`control.velocity_source: "
+                                   "bearings_inertial`) is tested at every tick either way, "
+                                   "and a tick where it falls back on the report is not "
+                                   "still"),
     "mission.arrival.corrected_speed": ("", "test the speed on the reported velocity minus "
                                         "the velocity correction's estimate of its error "
                                         "(with `control.velocity_correction: bearings`); off "

@@ -71,6 +71,12 @@ these were configs/missions/px4.yaml's keys until issue 21):
   distance proportional to the range; 1 deg let the companion declare 0.34 m from home at
   20 m up (the shipped default mission sets 0.5 too).
 - ``mavlink.url: udpin:127.0.0.1:14540``: PX4's onboard (API) link.
+- ``arrival.every_tick: false`` (general: true): the every-tick speed clause does not read
+  PX4's report (its estimate walks 0.2 m/s over 2 s: on the twin's unicycle world, which runs
+  no inertial filter, 54 / 28 % declared at 0 / 0.5 deg with it, 100 % without). The inertial
+  velocity, PX4's default, is tested at every tick whatever this key says, and a tick where it
+  falls back on the report is not still (companion.core.arrival.inertial_tick_speed;
+  docs/results.md, "Arrival at every tick").
 - Not a default: ``arrival.max_speed: 0.5`` (the reported-speed clause a gross bound only). With
   velocity setpoints the reported velocity is the truth plus the estimate's error, so the
   general 0.2 m/s holds a still vehicle back: replayed over 45 PX4 SITL flight logs the test

@@ -42,7 +42,8 @@ class ArrivalThresholds:
     max_speed_m_s: float = 0.2
     hold_s: float = 1.0
     still_now: bool = False  # the still-now clause (TAIL_PARTS); mission arrival.still_now
-    every_tick: bool = True  # the speed under max_speed at every tick; arrival.every_tick
+    every_tick: bool = True  # the reported speed under max_speed at every tick (no tick speed
+    # given); mission arrival.every_tick
 
 
 STILL_FACTOR = 0.5
@@ -145,18 +146,20 @@ class ArrivalMonitor:
       passes the whole-window halves);
     - still, by the autopilot: the norm of the window's mean reported velocity is
       below ``max_speed``;
-    - still at every tick (``every_tick``, mission ``arrival.every_tick``, on by default):
-      the speed given at each sample of the window is below ``max_speed`` too. A vehicle
-      ringing about home with a period near ``hold_s`` has a window mean velocity near zero
-      and bearings whose halves agree, while it passes home at its peak speed: measured on
-      the PX4 flavour of the standard bench (paper_fig3_3d, landmarks 3 m away, noise off)
-      four declarations at 0.21-0.35 m/s true whose windows' mean velocity given was 0.03-0.19
-      m/s and largest speed given 0.21-0.45 m/s; and on PX4, where the inertial velocity stops
-      and the test falls back on PX4's report inside the window (docs/results.md, "Arrival
-      at every tick"). The velocity given is the inertial filter's where it runs (smooth:
-      0.003-0.026 m/s RMS from the truth on the PX4 twin) or the report (ArduCopter's white
-      noise 0.02 m/s on the twin); a report as noisy as PX4's raw estimate (spread 0.1-0.3
-      m/s) would refuse most windows, so the key turns it off.
+    - still at every tick: the speed at each sample of the window is below ``max_speed``
+      too. A vehicle ringing about home with a period near ``hold_s`` has a window mean
+      velocity near zero and bearings whose halves agree while it passes home at its peak
+      speed: on the PX4 flavour of the standard bench (paper_fig3_3d, landmarks 3 m away,
+      noise off) three declarations at 0.21-0.24 m/s true had windows whose mean inertial
+      velocity was 0.03-0.04 m/s and largest 0.21-0.25 m/s; a fourth, and two at 2 deg
+      (0.24-0.30 m/s, one 0.40 m from home), were made on windows in which the inertial
+      filter had stopped and the test read PX4's report (docs/results.md, "Arrival at every
+      tick"). The speed tested is the caller's ``tick_speed_m_s``: where the inertial
+      velocity is configured, its speed where it runs and infinity where it falls back on
+      the report (:func:`inertial_tick_speed`); elsewhere the reported speed with
+      ``every_tick`` (mission ``arrival.every_tick``: true by default, ArduCopter's report
+      has 0.02 m/s of white noise on the twin; false among PX4's defaults, whose report
+      walks 0.2 m/s) and nothing without.
 
     Averaging takes the camera noise out of the test: an instantaneous max over
     k(k-1)/2 noisy pairs is biased upward by the noise and rarely holds for a second
@@ -164,8 +167,8 @@ class ArrivalMonitor:
     0.0055). The reported velocity is averaged too: a real EKF's velocity is noisy
     (PX4 SITL hovering: spread 0.1-0.3 m/s), so an instantaneous speed test resets the
     window for ever, while the bearing halves see the motion the estimate's error hides
-    (PX4 SITL: declared while it reported 0.15 m/s and drifted 0.2 m/s); ``every_tick``
-    bounds each sample as well (above). A bias
+    (PX4 SITL: declared while it reported 0.15 m/s and drifted 0.2 m/s); the every-tick
+    clause bounds each sample where the velocity is smooth enough for it (above). A bias
     of the reported velocity (ArduCopter SITL: 0.022 m/s) stays in the mean: set
     ``max_speed`` above what the autopilot reads hovering.
     ``smoothing="none"`` tests each instant, as written in the contract. Time is passed in.
