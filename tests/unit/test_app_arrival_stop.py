@@ -56,6 +56,17 @@ def _fly_home(inertial: bool) -> tuple[BiasedLink, list[State]]:
 
         app.inertial.step = pinned  # type: ignore[method-assign]
         app.inertial.arrival_velocity = lambda reported: V_IN.copy()  # type: ignore[method-assign]
+        # the filter runs throughout (the arrival test's every-tick clause reads it: a tick
+        # where it does not run is never still, companion.core.arrival.inertial_tick_speed)
+        filt = app.inertial.filter
+        command = filt.command
+
+        def running(accel_m_s2: FloatArray, sent: np.ndarray | bool) -> None:
+            command(accel_m_s2, sent)
+            filt.on = np.asarray(True)
+
+        filt.command = running  # type: ignore[method-assign]
+        filt.on = np.asarray(True)
     home = bearings_from(world.home_m, world.landmarks_m)  # the vehicle at home
     return link, _fly(app, clock, home, world.landmark_ids, 6.0)
 
