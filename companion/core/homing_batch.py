@@ -292,8 +292,9 @@ class BatchArrivalMonitor:
     that does not grow with the window. Then the same tests: converged (the window's
     mean v and delta_ij), still by the bearings (the two halves agree within
     :data:`companion.core.arrival.STILL_FACTOR` and ``STILL_DELTA_FACTOR`` times the
-    thresholds), still now (the same on the window's last ticks, :data:`TAIL_PARTS`) and
-    still by the autopilot (the mean reported velocity).
+    thresholds), still now (the same on the window's last ticks, :data:`TAIL_PARTS`),
+    still by the autopilot (the mean reported velocity) and at every tick (a running count of
+    the ticks whose speed given was at or above ``max_speed``: none in the window).
 
     Parameters
     ----------
@@ -307,6 +308,9 @@ class BatchArrivalMonitor:
         The longest window in control ticks (a bound on hold_s / dt + 2).
     still_now
         The still-now clause (common to the batch, as the scalar thresholds' ``still_now``).
+    every_tick
+        Test the velocity given at every tick where no tick speed is given (common to the
+        batch, as the scalar thresholds' ``every_tick``).
     """
 
     def __init__(self, hold_s: float, smoothing: str, n: int, d: int, pairs: int,
