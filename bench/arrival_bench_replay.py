@@ -57,6 +57,7 @@ class Tick:
     rho: np.ndarray | None        # the schedule's inverse ranges (k,), 1/m
     pos: np.ndarray               # truth, world frame relative to nothing (see home)
     vel: np.ndarray
+    tick_speed: float | None = None  # the every-tick clause's speed the engine gave (None: none)
 
 
 _TICKS: list[Tick] = []
@@ -69,7 +70,8 @@ class _Recorder:
     def __init__(self, thresholds: ArrivalThresholds, smoothing: str = "window") -> None:
         _TICKS.clear()
 
-    def update(self, t_s: float, step: Any, velocity_m_s: np.ndarray) -> bool:
+    def update(self, t_s: float, step: Any, velocity_m_s: np.ndarray,
+               tick_speed_m_s: float | None = None) -> bool:
         inert = _CTX.get("inertial")
         tracked = _CTX.get("tracked")
         report = _CTX.get("report")
@@ -91,7 +93,8 @@ class _Recorder:
         _TICKS.append(Tick(t_s, step.field, bool(step.all_visible), bool(step.arrival_condition),
                            np.array(velocity_m_s, float),
                            np.array(report if report is not None else velocity_m_s, float),
-                           x, sigma, k, u, rates, rho, np.zeros(0), np.zeros(0)))
+                           x, sigma, k, u, rates, rho, np.zeros(0), np.zeros(0),
+                           tick_speed_m_s))
         return False
 
     def reset(self) -> None:
@@ -174,7 +177,7 @@ def replay(ep: dict[str, Any], factory: Any = ArrivalMonitor) -> dict[str, Any]:
     params = homing_params(ep["mission"])
     mon = factory(params.arrival, ep["mission"].arrival.smoothing)
     for i, k in enumerate(ep["ticks"]):
-        if mon.update(k.t, _Step(k), k.velocity):
+        if mon.update(k.t, _Step(k), k.velocity, getattr(k, "tick_speed", None)):
             return {"declared": True, "t": k.t, "i": i,
                     "error": float(np.linalg.norm(k.pos - ep["home"])),
                     "speed": float(np.linalg.norm(k.vel))}
@@ -213,6 +216,10 @@ def why(ep: dict[str, Any], r: dict[str, Any], hold_s: float, dt: float) -> str:
              f"{gv[-1]:.3f}; |mean| {np.linalg.norm(np.mean([k.velocity for k in win], axis=0)):.3f}",
              f"    report |v| mean {rv.mean():.3f} last {rv[-1]:.3f}; sigma {k.sigma:.3f} k "
              f"{k.scale_k:.3f}"]
+    ts = [w.tick_speed for w in win if getattr(w, "tick_speed", None) is not None]
+    if ts:
+        lines.append(f"    every-tick speed max {max(ts):.3f} last {ts[-1]:.3f} "
+                     f"(truth max {tv.max():.3f})")
     if k.rates is not None and k.rho is not None:
         rate = np.linalg.norm(k.rates, axis=1)
         lines.append(f"    rates |du/dt| {np.round(rate, 4).tolist()} rho {np.round(k.rho, 3).tolist()}"

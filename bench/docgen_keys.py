@@ -132,6 +132,11 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                    "bearings_inertial`) is tested at every tick either way, "
                                    "and a tick where it falls back on the report is not "
                                    "still"),
+    "mission.arrival.speed_sigmas": ("sigma", "where the inertial velocity runs "
+                                     "(`control.velocity_source: bearings_inertial`), every "
+                                     "tick's speed is the filter's plus this many of its "
+                                     "velocity 1-sigma: a speed the filter cannot rule out "
+                                     "stays under `max_speed`; 0: the filter's speed alone"),
     "mission.arrival.corrected_speed": ("", "test the speed on the reported velocity minus "
                                         "the velocity correction's estimate of its error "
                                         "(with `control.velocity_correction: bearings`); off "

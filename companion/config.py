@@ -116,6 +116,9 @@ class ArrivalConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # Extension (issue 21): the speed under max_speed at every tick of the window, not only
     # the window's mean velocity.
     every_tick: bool = True
+    # Extension (issue 21): where the inertial velocity is configured, every tick's speed is the
+    # filter's plus this many of its velocity 1-sigma (0: the filter's speed alone).
+    speed_sigmas: NonNegative = 0.0
     # Extension: the speed test on the reported velocity minus the velocity correction's
     # estimate of its error (control.velocity_correction: bearings); false: as reported.
     corrected_speed: bool = False

@@ -226,8 +226,10 @@ class CompanionTick(TickReports):
         arrival_velocity = (self.inertial.arrival_velocity(velocity)
                             if self.inertial is not None else velocity - n_hat
                             if n_hat is not None and m.arrival.corrected_speed else velocity)
-        tick_speed = (float(inertial_tick_speed(arrival_velocity, self.inertial.filter.on))
-                      if self.inertial is not None else None)  # not still where it fell back
+        tick_speed = (float(inertial_tick_speed(
+            arrival_velocity, self.inertial.filter.on, self.inertial.filter.velocity_sigma()
+            if m.arrival.speed_sigmas > 0.0 else 0.0, m.arrival.speed_sigmas))
+            if self.inertial is not None else None)  # not still where it fell back
         arrived = self.monitor.update(unix, hs, arrival_velocity, tick_speed) if homing else False
         if not homing:
             self.monitor.reset()

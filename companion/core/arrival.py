@@ -100,14 +100,26 @@ def tick_speed(velocity_m_s: FloatArray) -> FloatArray:
     return out
 
 
-def inertial_tick_speed(velocity_m_s: FloatArray, running: np.ndarray | bool) -> FloatArray:
+def inertial_tick_speed(velocity_m_s: FloatArray, running: np.ndarray | bool,
+                        sigma_m_s: FloatArray | float = 0.0, sigmas: float = 0.0) -> FloatArray:
     """The speed the every-tick clause tests where the inertial velocity is configured
     (``control.velocity_source: bearings_inertial``), m/s over the leading shape: the speed of
     the velocity the test is given where the filter runs (its own, or the block while it is not
     settled), infinite where it does not run and the test falls back on the autopilot's
     report: the companion then damps on the report, and a window on it is not a promise
-    (docs/results.md, "Arrival at every tick")."""
-    out: FloatArray = np.where(running, tick_speed(velocity_m_s), np.inf)
+    (docs/results.md, "Arrival at every tick").
+
+    ``sigmas`` > 0 (mission ``arrival.speed_sigmas``): the filter's speed plus ``sigmas`` times
+    its velocity 1-sigma ``sigma_m_s`` (the filter's ``velocity_sigma()``, its worst
+    direction), an upper bound on the speed the filter cannot rule out: a filter that lags a
+    vehicle speeding up near home reads it under ``max_speed`` while it is not (PX4 flavour of
+    the standard bench, 2 deg: 0.184 / 0.148 m/s read, 0.212 / 0.200 m/s true, sigma
+    0.07 m/s; docs/results.md, "Arrival: the filter's uncertainty"). The same floats in every
+    shape (one product and one sum per element)."""
+    speed = tick_speed(velocity_m_s)
+    if sigmas > 0.0:
+        speed = speed + sigmas * np.where(running, sigma_m_s, 0.0)
+    out: FloatArray = np.where(running, speed, np.inf)
     return out
 
 

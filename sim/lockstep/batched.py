@@ -212,7 +212,8 @@ def batch_key(spec: EpisodeSpec) -> tuple[Any, ...] | None:
     return (w.dim, len(w.landmark_ids), m.control.rate_hz, w.camera.rate_hz, w.camera.latency_ms,
             w.vehicle.model, spec.bearing_filter, law.params.terminal, law.params.range_proxy,
             law.params.guard, law.name, m.arrival.smoothing, m.arrival.hold_s,
-            m.arrival.still_now, m.arrival.every_tick, m.arrival.corrected_speed, law.safety,
+            m.arrival.still_now, m.arrival.every_tick, m.arrival.speed_sigmas,
+            m.arrival.corrected_speed, law.safety,
             law.params.aim, schedule_params(m), correction_params(m), inertial_params(m).source,
             inertial_params(m).drag_per_s, inertial_params(m).lag_s)
 
@@ -537,7 +538,11 @@ def run_batch(specs: Sequence[EpisodeSpec]) -> list[EpisodeResult]:
             # (the velocity-setpoint rows as the scalar engine without the filter).
             tick_speed = np.where(ep.vmode, tick_speed_of(arrival_velocity)
                                   if m0.arrival.every_tick else 0.0,
-                                  inertial_tick_speed(arrival_velocity, inertial.on))
+                                  inertial_tick_speed(
+                                      arrival_velocity, inertial.on,
+                                      inertial.velocity_sigma()
+                                      if m0.arrival.speed_sigmas > 0.0 else 0.0,
+                                      m0.arrival.speed_sigmas))
         newly = ~declared & monitor.update(t, hs, arrival_velocity, hp.max_angle_rad,
                                            hp.max_delta, hp.arrival_max_speed_m_s, tick_speed)
         if newly.any():

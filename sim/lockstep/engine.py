@@ -293,8 +293,11 @@ def run_episode(spec: EpisodeSpec) -> EpisodeResult:
                             if n_hat is not None and mission.arrival.corrected_speed
                             else vel_report)
         # Every tick's speed: the inertial velocity's, or not still where it fell back.
-        tick_speed = (float(inertial_tick_speed(arrival_velocity, inertial.filter.on))
-                      if inertial is not None else None)
+        sigmas = mission.arrival.speed_sigmas
+        tick_speed = (float(inertial_tick_speed(
+            arrival_velocity, inertial.filter.on,
+            inertial.filter.velocity_sigma() if sigmas > 0.0 else 0.0, sigmas))
+            if inertial is not None else None)
         if not declared and monitor.update(t, hs, arrival_velocity, tick_speed):
             declared = True
             rec.declare(t, state.position_m, state.velocity_m_s)

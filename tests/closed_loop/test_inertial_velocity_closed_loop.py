@@ -69,3 +69,34 @@ def test_the_batched_engine_flies_it_as_the_scalar_engine() -> None:
         assert scalar["declared_arrived"] and b.metrics["declared_arrived"]
         for key in ("error_at_declaration_m", "speed_at_declaration_m_s", "time_to_arrival_s"):
             assert b.metrics[key] == scalar[key], key
+
+
+def test_speed_sigmas_only_delays_a_declaration_and_the_engines_agree() -> None:
+    """arrival.speed_sigmas (the filter's speed plus z of its 1-sigma at every tick) makes the
+    clause stricter and the flight does not depend on the test before its declaration, so with
+    z = 1 each episode declares no sooner than with z = 0, at least one later (at 0.5 deg noise
+    the filter's sigma near home is a few cm/s), and the batched engine declares where the
+    scalar engine does."""
+    base = load_world(WORLDS / "px4_sih.yaml")
+    starts = random_starts(base, 2, seed=3)
+    times: dict[float, list[float]] = {}
+    for z in (0.0, 3.0):
+        world = with_mission(base, mavlink={"setpoint": "accel"}, control=INERTIAL,
+                             arrival={"speed_sigmas": z})
+        specs = [EpisodeSpec(world=world, seed=n, start_m=s, noise_deg=0.5, max_time_s=25.0)
+                 for n, s in enumerate(starts)]
+        batched = run_batched(specs)
+        times[z] = []
+        for spec, b in zip(specs, batched, strict=True):
+            one = run_episode(spec)
+            scalar = one.metrics
+            assert b.metrics["declared_arrived"] == scalar["declared_arrived"]
+            assert scalar["declared_arrived"] or z > 0.0
+            for key in ("error_at_declaration_m", "speed_at_declaration_m_s", "time_to_arrival_s"):
+                assert b.metrics[key] == scalar[key], (z, key)
+            # the episode ends once the truth has arrived and the companion has declared (the
+            # truth arrives first on these starts: the end is the declaration), or at 25 s
+            assert b.sim_time_s == one.sim_time_s
+            times[z].append(one.sim_time_s)
+    assert all(t1 >= t0 for t0, t1 in zip(times[0.0], times[3.0], strict=True)), times
+    assert any(t1 > t0 for t0, t1 in zip(times[0.0], times[3.0], strict=True)), times

@@ -81,3 +81,45 @@ def test_it_is_reset_while_not_homing() -> None:
     assert State.HOMING not in states
     assert len(resets) == len(states)
     assert not link.accels and all(c is None for c in commands)
+
+
+def _at_home(sigmas: float, speed_m_s: float, sigma_m_s: float) -> list[State]:
+    """The companion held at home for 3 s with the filter running, settled, reading
+    ``speed_m_s`` with ``sigma_m_s`` of 1-sigma; arrival.speed_sigmas = ``sigmas``; the states."""
+    link = VelocityLink()
+    world = load_world(CONFIGS / "worlds" / "default.yaml")
+    m = world.mission
+    control = msgspec.structs.replace(m.file.control, velocity_source="bearings_inertial")
+    arrival = msgspec.structs.replace(m.file.arrival, speed_sigmas=sigmas)
+    mission = dataclasses.replace(m, file=msgspec.structs.replace(m.file, control=control,
+                                                                  arrival=arrival))
+    clock = Clock()
+    app = Companion(mission, link, FakeBus(), mono=clock, wall=clock)
+    assert app.inertial is not None
+    filt = app.inertial.filter
+    v = np.array([speed_m_s, 0.0, 0.0])
+    app.inertial.step = lambda tracked, velocity: v.copy()  # type: ignore[method-assign]
+    app.inertial.arrival_velocity = lambda reported: v.copy()  # type: ignore[method-assign]
+    command = filt.command
+
+    def running(accel_m_s2: FloatArray, sent: np.ndarray | bool) -> None:
+        command(accel_m_s2, sent)
+        filt.on = np.asarray(True)  # the filter runs throughout
+
+    filt.command = running  # type: ignore[method-assign]
+    filt.on = np.asarray(True)
+    filt.velocity_sigma = lambda: np.asarray(sigma_m_s)  # type: ignore[method-assign]
+    from companion.core.measurement import bearings_from  # noqa: PLC0415
+
+    return _fly(app, clock, bearings_from(world.home_m, world.landmarks_m), world.landmark_ids,
+                3.0)
+
+
+def test_arrival_speed_sigmas_reads_the_filter_s_sigma_at_every_tick() -> None:
+    """At home, the filter reading 0.15 m/s with 0.07 m/s of 1-sigma: declared without the
+    margin (0.15 < 0.2) and with half a sigma (0.185), not with one (0.22): the tick passes
+    the filter's own sigma to the every-tick speed (mission arrival.speed_sigmas)."""
+    assert State.ARRIVED in _at_home(0.0, 0.15, 0.07)
+    assert State.ARRIVED in _at_home(0.5, 0.15, 0.07)
+    assert State.ARRIVED not in _at_home(1.0, 0.15, 0.07)
+    assert State.HOMING in _at_home(1.0, 0.15, 0.07)

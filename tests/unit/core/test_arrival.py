@@ -344,6 +344,27 @@ def test_inertial_tick_speed_is_the_speed_where_the_filter_runs_and_infinite_els
     assert float(inertial_tick_speed(v[2], np.asarray(False))) == math.inf
 
 
+def test_inertial_tick_speed_adds_sigmas_times_the_filter_s_sigma_where_it_runs() -> None:
+    """arrival.speed_sigmas: the filter's speed plus z of its 1-sigma (13 + 2 * 0.25 = 13.5;
+    0.1 + 2 * 0.05 = 0.2), still infinite where it does not run (its sigma there is infinite:
+    no NaN from 0 * inf either way), and 0 sigmas the speed alone, to the bit."""
+    v = np.array([[3.0, 4.0, 12.0], [0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    on = np.array([True, False, True])
+    sigma = np.array([0.25, np.inf, 0.05])
+    with np.errstate(all="raise"):
+        got = inertial_tick_speed(v, on, sigma, 2.0)
+        assert got.tolist() == [13.5, math.inf, 0.1 + 2.0 * 0.05]
+        assert inertial_tick_speed(v, on, sigma, 0.0).tolist() == [13.0, math.inf, 0.1]
+        assert float(inertial_tick_speed(v[0], np.asarray(True), np.asarray(0.25), 2.0)) == 13.5
+        assert float(inertial_tick_speed(v[1], np.asarray(False), np.asarray(np.inf), 2.0)) == \
+            math.inf
+    # a vehicle read at 0.15 m/s with 0.07 m/s of sigma is not still at z = 1 (0.22 >= 0.2)
+    # and is at z = 0.5 (0.185)
+    slow = np.array([0.15, 0.0, 0.0])
+    assert float(inertial_tick_speed(slow, np.asarray(True), np.asarray(0.07), 1.0)) >= 0.2
+    assert float(inertial_tick_speed(slow, np.asarray(True), np.asarray(0.07), 0.5)) < 0.2
+
+
 def test_arrival_tick_speed_given_is_tested_at_every_tick_whatever_every_tick_says() -> None:
     """The caller's tick speed (the inertial velocity's, PX4's defaults: every_tick false for
     the report) decides: a window whose velocity given is still but which holds one tick where
