@@ -86,6 +86,14 @@ these were configs/missions/px4.yaml's keys until issue 21):
   velocity, PX4's default, is tested at every tick whatever this key says, and a tick where it
   falls back on the report is not still (companion.core.arrival.inertial_tick_speed;
   docs/results.md, "Arrival at every tick").
+- ``arrival.speed_sigmas: 1`` (general: 0): every tick's speed is the inertial filter's plus one
+  of its velocity 1-sigma. The filter lags a vehicle that speeds up near home: on the PX4 flavour
+  of the standard bench (25 starts a world, mission row) two declarations at 2 deg were made at
+  0.212 / 0.200 m/s true while the filter read 0.184 / 0.148 m/s with a 1-sigma of 0.07 m/s.
+  With 1 sigma: 0 declarations over 0.2 m/s at 0, 0.5 and 2 deg (2 at 2 deg without, 1 with
+  half a sigma), still 100 % declared at 0 and 0.5 deg (78 / 40 of 350 episodes declared
+  later, a median of 0.35 / 1.8 s), 2 deg declared 59.1 -> 50.3 %, farthest declaration 0.282 m
+  (docs/results.md, "Arrival: the filter's uncertainty").
 - Not a default: ``arrival.max_speed: 0.5`` (the reported-speed clause a gross bound only). With
   velocity setpoints the reported velocity is the truth plus the estimate's error, so the
   general 0.2 m/s holds a still vehicle back: replayed over 45 PX4 SITL flight logs the test
@@ -116,7 +124,7 @@ AUTOPILOT_DEFAULTS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
         "field": {"tangential_gain": 6.0, "guard": "min"},
         "control": {"accel_gain": 20.0, "damping": 4.0, "gain_schedule": "range",
                     "velocity_source": "bearings_inertial"},
-        "arrival": {"max_angle_deg": 0.5, "every_tick": False},
+        "arrival": {"max_angle_deg": 0.5, "every_tick": False, "speed_sigmas": 1.0},
         "mavlink": {"url": "udpin:127.0.0.1:14540", "setpoint": "accel"},
     },
 }

@@ -3,7 +3,9 @@
 # setpoints damped on the velocity from the bearings and the commanded accelerations
 # (control.velocity_source: bearings_inertial), a stiffer and faster law near home (field.tangential_gain 6,
 # control.accel_gain 20, control.damping 4, shrinking with the landmarks' range below 15 m:
-# control.gain_schedule range), arrival.max_angle_deg 0.5, and PX4's onboard (API) link
+# control.gain_schedule range), field.guard min, arrival.max_angle_deg 0.5, the arrival test's
+# speed at every tick the filter's plus one of its sigma (arrival.speed_sigmas 1, not the report:
+# arrival.every_tick false), and PX4's onboard (API) link
 # udpin:127.0.0.1:14540; the FOV safety filter is on (safety.enabled: auto, room at home).
 # A key set here wins over them; `homing check` prints every value in force and where it
 # came from.
