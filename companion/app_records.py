@@ -46,12 +46,15 @@ def tick_record(unix: float, hs: HomingStep, d: Decision, velocity: FloatArray,
                 safety: dict[str, object], frame: BearingFrame | None,
                 tracked: TrackedBearings | None, nominal: FloatArray | None,
                 axis: FloatArray | None, velocity_setpoint: FloatArray | None,
-                gimbal: tuple[float, float] | None, window: Sequence[float]) -> dict[str, object]:
+                gimbal: tuple[float, float] | None, window: Sequence[float],
+                arrival_velocity: FloatArray | None, tick_speed: float | None,
+                velocity_sigma: float | None) -> dict[str, object]:
     """One control tick's record: ``unix`` (UNIX s), the law's step ``hs`` and the supervisor's
     decision ``d``, the reported ``velocity`` (NED m/s), the last command ``last_accel`` (NED
     m/s^2), the frame folded in this tick (if any), the tracker's bearings and the law's
     nominal acceleration, the gimbal's axis and command (rad), the velocity setpoint (NED
-    m/s, velocity mode), and the arrival test's held ``window`` (its sample times, UNIX s)."""
+    m/s, velocity mode), the arrival test's held ``window`` (its sample times, UNIX s) and
+    what the test read this tick (:func:`arrival_inputs`)."""
     fv = hs.field
     return {
         "t": unix, "state": d.state.value, "action": d.action.value,
@@ -74,4 +77,25 @@ def tick_record(unix: float, hs: HomingStep, d: Decision, velocity: FloatArray,
         **({"gimbal": list(gimbal)} if gimbal is not None else {}),
         "arrival": {"condition": hs.arrival_condition,
                     "max_abs_delta": float(np.abs(fv.deltas).max()) if fv else None,
-                    "window_s": unix - window[0] if window else 0.0}}
+                    "window_s": unix - window[0] if window else 0.0,
+                    **arrival_inputs(arrival_velocity, tick_speed, velocity_sigma)}}
+
+
+def arrival_inputs(velocity: FloatArray | None, tick_speed: float | None,
+                   velocity_sigma: float | None) -> dict[str, object]:
+    """What the arrival test read at a tick, for its log record: the ``velocity`` it was given
+    (NED m/s; None: the test was not fed, and every value is None or false), its norm
+    ``speed``, the every-tick clause's ``tick_speed`` (m/s) and the inertial filter's
+    ``velocity_sigma`` (m/s; None where it does not run).
+
+    JSON has no infinity: an infinite ``tick_speed`` (the inertial filter configured but fallen
+    back on the report, a tick no window passes) is written null with ``fallback`` true;
+    ``fallback`` is false everywhere else, so a null ``tick_speed`` with it false means none
+    was given (no inertial filter: the clause tests ``speed`` with ``arrival.every_tick``)."""
+    if velocity is None:
+        return {"velocity": None, "speed": None, "tick_speed": None, "fallback": False,
+                "velocity_sigma": None}
+    fallback = tick_speed is not None and math.isinf(tick_speed)
+    return {"velocity": velocity, "speed": math.sqrt(float(velocity @ velocity)),
+            "tick_speed": None if tick_speed is None or fallback else tick_speed,
+            "fallback": fallback, "velocity_sigma": velocity_sigma}

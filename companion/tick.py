@@ -110,6 +110,16 @@ class CompanionTick(TickReports):
         self.last_step: HomingStep | None = None
         self.last_decision: Decision | None = None
         self.last_accel = np.zeros(3)
+        # What the arrival test read at the last tick, for the flight log's arrival record
+        # (_keep_arrival_inputs): all None on a tick it was not fed (not HOMING).
+        self.last_arrival_velocity: FloatArray | None = None
+        """The velocity the arrival test was given (NED m/s)."""
+        self.last_tick_speed: float | None = None
+        """The every-tick clause's speed (m/s): None where none was given (no inertial filter),
+        inf where the inertial filter fell back on the report."""
+        self.last_velocity_sigma: float | None = None
+        """The inertial filter's velocity 1-sigma (m/s) where it runs (taken with a flight log
+        only)."""
         self.declared = False
         self._seq = 0
         self._next_gimbal_s = -math.inf
@@ -233,6 +243,7 @@ class CompanionTick(TickReports):
         arrived = self.monitor.update(unix, hs, arrival_velocity, tick_speed) if homing else False
         if not homing:
             self.monitor.reset()
+        self._keep_arrival_inputs(homing, arrival_velocity, tick_speed)
         if arrived and self.inertial is not None:
             stop = self.arrival_stop = stop_velocity(velocity, arrival_velocity)
             self.log.event("arrival_stop", t=unix, velocity_m_s=np.round(stop, 4).tolist())
@@ -292,6 +303,21 @@ class CompanionTick(TickReports):
         self.ticks += 1
         self.last_step, self.last_decision = hs, d
         return d
+
+    def _keep_arrival_inputs(self, fed: bool, velocity: FloatArray,
+                             tick_speed: float | None) -> None:
+        """What the arrival test read this tick (``fed``: it ran), kept for the flight log's
+        arrival record; the filter's 1-sigma is taken here, before the tick's command or a
+        reset changes the filter, and only with a flight log (an eigenvalue a tick otherwise,
+        where ``arrival.speed_sigmas`` is 0)."""
+        if not fed:
+            self.last_arrival_velocity = self.last_tick_speed = self.last_velocity_sigma = None
+            return
+        self.last_arrival_velocity, self.last_tick_speed = velocity, tick_speed
+        f = self.inertial.filter if self.inertial is not None else None
+        self.last_velocity_sigma = (float(f.velocity_sigma())
+                                    if f is not None and bool(f.on)
+                                    and type(self.log) is not NullSink else None)
 
     def _act(self, d: Decision, hs: HomingStep, now: float) -> None:
         accel = hs.accel_ned_m_s2

@@ -59,6 +59,9 @@ class TickReports:
     landmark_watch: LandmarkWatch
     last_safety: SafetyStep | None
     last_accel: np.ndarray
+    last_arrival_velocity: FloatArray | None
+    last_tick_speed: float | None
+    last_velocity_sigma: float | None
     safety_ticks: int
     declared: bool
     arrivals: int
@@ -138,7 +141,9 @@ class TickReports:
             axis=self._log_axis,
             velocity_setpoint=self.vref.velocity_m_s if self._velocity_mode else None,
             gimbal=gimbal,
-            window=self.monitor._t))  # the arrival test's held window (its sample times)
+            window=self.monitor._t,  # the arrival test's held window (its sample times)
+            arrival_velocity=self.last_arrival_velocity, tick_speed=self.last_tick_speed,
+            velocity_sigma=self.last_velocity_sigma))
 
     def _log_header(self) -> dict[str, object]:
         return header_record(self.mission, self.wall())
