@@ -260,9 +260,17 @@ def _gimbal(s: ChannelSink, r: dict[str, Any]) -> dict[str, Any] | None:
 
 
 def _arrival(s: ChannelSink, r: dict[str, Any]) -> dict[str, Any]:
+    """The arrival test this tick and what it read (companion.app_records.arrival_inputs); a
+    log from before the latter were recorded has them null (``fallback`` too: not known)."""
     a = r.get("arrival") or {}
+    v = a.get("velocity")
+    fallback = a.get("fallback")
     return {"condition": bool(a.get("condition")), "max_abs_delta": _num(a.get("max_abs_delta")),
-            "window_s": _num(a.get("window_s"), 3) or 0.0}
+            "window_s": _num(a.get("window_s"), 3) or 0.0,
+            "velocity": vec(v, 4) if v is not None and None not in v else None,
+            "speed": _num(a.get("speed"), 4), "tick_speed": _num(a.get("tick_speed"), 4),
+            "fallback": None if fallback is None else bool(fallback),
+            "velocity_sigma": _num(a.get("velocity_sigma"), 4)}
 
 
 def _scene(s: ChannelSink, r: dict[str, Any]) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from typing import Any
 NUM = {"type": "number"}
 NUM_OR_NULL = {"type": ["number", "null"]}
 BOOL = {"type": "boolean"}
+BOOL_OR_NULL = {"type": ["boolean", "null"]}
 STR = {"type": "string"}
 STR_OR_NULL = {"type": ["string", "null"]}
 TIME = {"type": "object", "title": "time",
@@ -120,9 +121,26 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "pitch_deg": NUM, "yaw_deg": NUM}),
     "homing.Arrival": _object("homing.Arrival", "The bearing-only arrival test", {
         "condition": {**BOOL, "description": "this instant passes the test (not yet held); the "
-                      "angle to home is in homing.Field, the speed in homing.Velocity"},
+                      "angle to home is in homing.Field, the reported speed in homing.Velocity"},
         "max_abs_delta": NUM_OR_NULL,
-        "window_s": {**NUM, "description": "how long the held window spans, s"}}),
+        "window_s": {**NUM, "description": "how long the held window spans, s"},
+        "velocity": {**VECTOR3_OR_NULL,
+                     "description": "the velocity the test was given, m/s (the inertial "
+                                    "filter's, the report or the corrected report); null: not "
+                                    "fed (not HOMING)"},
+        "speed": {**NUM_OR_NULL, "description": "its norm, m/s"},
+        "tick_speed": {**NUM_OR_NULL,
+                       "description": "the every-tick clause's speed, m/s (the inertial "
+                                      "filter's plus arrival.speed_sigmas of its 1-sigma); "
+                                      "null: none given (no inertial filter) or infinite "
+                                      "(fallback true)"},
+        "fallback": {**BOOL_OR_NULL,
+                     "description": "the inertial filter fell back on the report: the "
+                                    "every-tick speed is infinite, no window passes; null: "
+                                    "not recorded (an older log)"},
+        "velocity_sigma": {**NUM_OR_NULL,
+                           "description": "the inertial filter's velocity 1-sigma, m/s; null "
+                                          "where it does not run"}}),
     "homing.Margin": _object("homing.Margin", "The true camera-cone margin (simulator)", {
         "fov_margin_deg": NUM_OR_NULL, "cone_margin_deg": NUM_OR_NULL,
         "distance_m": NUM, "speed_m_s": NUM}),

@@ -147,3 +147,61 @@ def test_the_events_are_foxglove_log_messages_and_transitions(flown: tuple[Path,
     trans = messages["/homing/transitions"]
     assert [(m["from"], m["to"]) for _, m in trans] == [(r["from"], r["to"]) for r in states]
     assert [t for t, _ in trans] == [round(r["t"] * 1e9) for r in states]
+
+
+def test_the_arrival_channel_carries_what_the_test_read(flown: tuple[Path, Path]) -> None:
+    """The default mission (no inertial filter): the reported velocity (still, the fake
+    link's), no every-tick speed given, no 1-sigma; null on the ticks the test was not fed."""
+    path, jsonl = flown
+    _, messages = _messages(path)
+    ticks = {round(r["t"] * 1e9): r["arrival"] for r in map(json.loads, jsonl.read_text().splitlines())
+             if r["kind"] == "tick"}
+    arrivals = messages["/homing/arrival"]
+    assert len(arrivals) == round(SECONDS * 50) // 10
+    fed = 0
+    for t, m in arrivals:
+        a = ticks[t]
+        if a["velocity"] is None:
+            assert m["velocity"] is None and m["speed"] is None
+        else:
+            fed += 1
+            assert m["velocity"] == {"x": 0.0, "y": 0.0, "z": 0.0} and m["speed"] == 0.0
+        assert m["tick_speed"] is None and m["fallback"] is False
+        assert m["velocity_sigma"] is None
+    assert fed >= len(arrivals) - 1  # HOMING from the second tick
+
+
+def test_an_arrival_record_converts_with_and_without_the_new_fields(tmp_path: Path) -> None:
+    """``homing log --to-mcap``: a record with what the test read (the inertial filter
+    running, then fallen back) keeps it, rounded; a log from before has them null (its
+    ``fallback`` too: not known), and a velocity with a null component is null; every message
+    valid against homing.Arrival."""
+    from companion.logs.convert import jsonl_to_mcap  # noqa: PLC0415
+
+    base = {"condition": False, "max_abs_delta": 0.01, "window_s": 0.5}
+    arrivals = [
+        {**base, "velocity": [0.12, 0.0, -0.0300004], "speed": 0.1236932, "tick_speed": 0.1736932,
+         "fallback": False, "velocity_sigma": 0.05},
+        {**base, "velocity": [0.3, 0.4, 0.0], "speed": 0.5, "tick_speed": None, "fallback": True,
+         "velocity_sigma": None},
+        base,  # an old log's
+        {**base, "velocity": [None, 0.0, 0.0], "speed": None, "tick_speed": None,
+         "fallback": False, "velocity_sigma": None},  # a NaN in the velocity (written null)
+    ]
+    src = tmp_path / "old.jsonl"
+    src.write_text("".join(json.dumps({"kind": "tick", "t": 1.8e9 + k, "state": "HOMING",
+                                       "action": "accel", "loop_ms": 0.5, "arrival": a}) + "\n"
+                           for k, a in enumerate(arrivals)))
+    jsonl_to_mcap(src, tmp_path / "old.mcap")
+    _, messages = _messages(tmp_path / "old.mcap")  # validated against the channel's schema
+    got = [m for _, m in messages["/homing/arrival"]]
+    assert [{k: m[k] for k in base} for m in got] == [base] * 4  # the existing fields unchanged
+    new = ("velocity", "speed", "tick_speed", "fallback", "velocity_sigma")
+    assert [{k: m[k] for k in new} for m in got] == [
+        {"velocity": {"x": 0.12, "y": 0.0, "z": -0.03}, "speed": 0.1237, "tick_speed": 0.1737,
+         "fallback": False, "velocity_sigma": 0.05},
+        {"velocity": {"x": 0.3, "y": 0.4, "z": 0.0}, "speed": 0.5, "tick_speed": None,
+         "fallback": True, "velocity_sigma": None},
+        dict.fromkeys(new),
+        {**dict.fromkeys(new), "fallback": False},
+    ]
