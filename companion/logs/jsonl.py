@@ -12,15 +12,21 @@ The first line is the header, an event (``"kind": "event", "event": "header"``) 
      "measured": {"A": [n, e, d], ...}, "tracked": {"ids": [...], "bearings": [[...]],
      "rate_sigma": [...]}, "axis": [n, e, d], "accel_nominal": [...],
      "accel_filtered": [...], "velocity_setpoint": [...], "gimbal": [pitch, yaw],
-     "arrival": {"condition": false, "max_abs_delta": 0.02, "window_s": 0.4}}
+     "arrival": {"condition": false, "max_abs_delta": 0.02, "window_s": 0.4,
+                 "velocity": [vn, ve, vd], "speed": 0.1, "tick_speed": 0.15,
+                 "fallback": false, "velocity_sigma": 0.05}}
 
 ``t`` is UNIX seconds; vectors are NED (m/s, m/s^2, unit bearings); ``frame`` says
 whether a new camera frame triggered the tick (``measured`` holds its detections);
 ``loop_ms`` is the time the tick took; ``accel_nominal`` is the law's acceleration,
 ``accel_filtered`` the safety filter's (the same when it is off), ``accel_cmd`` what was
 sent (null when nothing was); ``gimbal`` (pitch, yaw in rad) is present on ticks that sent
-a gimbal command; ``arrival`` holds the instantaneous arrival test and how long the held
-window spans (s). Field terms are null when there is no field (fewer than two landmarks).
+a gimbal command; ``arrival`` holds the instantaneous arrival test, how long the held
+window spans (s) and what the test read: the velocity it was given, its norm, the every-tick
+clause's speed (null with ``fallback`` true where it is infinite, the inertial filter fallen
+back on the report) and the inertial filter's velocity 1-sigma (docs/logs.md, "What the
+arrival test read"; companion.app_records.arrival_inputs). Field terms are null when there
+is no field (fewer than two landmarks).
 Event lines (``"kind": "event"``) carry ``event`` (``header``, ``state``, ``mode_request``,
 ``overrun``, ``handover``, ``send_error``, ``start``, ``stop``) and its details, e.g.
 ``{"kind": "event", "event": "state", "from": "HOMING", "to": "HOLD", "reason":
