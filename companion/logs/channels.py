@@ -246,8 +246,11 @@ def _safety(s: ChannelSink, r: dict[str, Any]) -> dict[str, Any] | None:
 
 
 def _velocity(s: ChannelSink, r: dict[str, Any]) -> dict[str, Any] | None:
+    """The reported velocity; none where the tick has none, or where a component was not
+    finite (the JSONL writes NaN as null: a message with a null component would not fit
+    homing.Velocity, and the conversion would stop there)."""
     v = r.get("velocity")
-    if v is None:
+    if v is None or None in v:
         return None
     return {"velocity": vec(v, 3), "speed": _num(math.sqrt(sum(float(x) ** 2 for x in v)), 3)}
 

@@ -205,3 +205,21 @@ def test_an_arrival_record_converts_with_and_without_the_new_fields(tmp_path: Pa
         dict.fromkeys(new),
         {**dict.fromkeys(new), "fallback": False},
     ]
+
+
+def test_a_tick_whose_velocity_had_a_nan_converts_without_a_velocity_message(
+        tmp_path: Path) -> None:
+    """The JSONL writes a non-finite float as null: a tick whose reported velocity held a NaN
+    converts, with no /homing/velocity message for it (the ticks around it keep theirs), and
+    the conversion goes on to the end."""
+    from companion.logs.convert import jsonl_to_mcap  # noqa: PLC0415
+
+    velocities = [[0.3, 0.4, 0.0], [None, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    src = tmp_path / "nan.jsonl"
+    src.write_text("".join(json.dumps({"kind": "tick", "t": 1.8e9 + k, "state": "HOMING",
+                                       "action": "accel", "loop_ms": 0.5, "velocity": v}) + "\n"
+                           for k, v in enumerate(velocities)))
+    jsonl_to_mcap(src, tmp_path / "nan.mcap")
+    _, messages = _messages(tmp_path / "nan.mcap")
+    got = [m for _, m in messages["/homing/velocity"]]
+    assert [m["speed"] for m in got] == [0.5, 1.0]
