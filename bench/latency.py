@@ -431,8 +431,8 @@ def main() -> int:
     ap.add_argument("--ks", type=int, nargs="+", default=list(KS))
     ap.add_argument("--engine", choices=("filterpy", "stacked"), default="stacked",
                     help="the companion's tracker.engine (default stacked, the mission default)")
-    ap.add_argument("--out", default="latency", help="results name: bench/results/OUT.txt and "
-                    "OUT.json (default latency)")
+    ap.add_argument("--out", default=None, help="results name: bench/results/OUT.txt and "
+                    "OUT.json (default latency; with --micro only when given)")
     ap.add_argument("--micro", action="store_true", help="only the in-process per-call figures "
                     "(navigation_field, the safety filter step, Companion.step) and the summary")
     ap.add_argument("--px4", action="store_true", help="also Companion.step per tick on PX4's "
@@ -465,6 +465,10 @@ def main() -> int:
         figures.update(px4_figures(sorted(set(args.ks) | {4, 16}), say))
     if args.micro:
         say(summary(figures))
+        if args.out is not None:  # not over the full run's default record
+            save(args.out, lines, {"command": command, "engine": args.engine, "machine": info,
+                                   "started_unix": started, "micro_us": figures,
+                                   "budget": summary(figures)})
         return 0
     best: dict[str, float] = {}
     with tempfile.TemporaryDirectory(prefix="homing-latency-") as tmp:
@@ -517,13 +521,19 @@ def main() -> int:
     say(f"total {time.time() - started:.0f} s")
     say(summary({**figures, **best}) + (f" (process figures: best of {args.runs} runs)"
                                         if args.runs > 1 else ""))
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"{args.out}.json").write_text(json.dumps(finite(
-        {"command": command, "engine": args.engine, "machine": info, "started_unix": started,
-         "seconds": args.seconds, "micro_us": figures, "budget": summary({**figures, **best}),
-         "warmup_s": args.warmup, "runs": runs}), indent=1, allow_nan=False) + "\n")
-    (RESULTS / f"{args.out}.txt").write_text("\n".join(lines) + "\n")
+    save(args.out or "latency", lines,
+         {"command": command, "engine": args.engine, "machine": info, "started_unix": started,
+          "seconds": args.seconds, "micro_us": figures, "budget": summary({**figures, **best}),
+          "warmup_s": args.warmup, "runs": runs})
     return 0
+
+
+def save(name: str, lines: list[str], record: dict[str, Any]) -> None:
+    """bench/results/NAME.txt (the printed lines) and NAME.json (``record``)."""
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / f"{name}.json").write_text(json.dumps(finite(record), indent=1,
+                                                     allow_nan=False) + "\n")
+    (RESULTS / f"{name}.txt").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":
