@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from bench.sitl import REPO
+from bench.sitl.detect_process import proc_cpu_s
 from companion.protocol.bearing_codec import StatusMessage, decode_status
 
 log = logging.getLogger("sitl_flight")
@@ -52,6 +53,10 @@ class StatusLog:
             return next((t for t, s in self.items if pred(s)), None)
 
 
+CPU_SAMPLE_S = 0.5
+"""How often :meth:`CompanionProcess.poll` reads the companion's CPU time (s)."""
+
+
 class CompanionProcess:
     """``python -m companion.cli fly MISSION --log LOG``, its own session, stderr to a file."""
 
@@ -65,15 +70,36 @@ class CompanionProcess:
             cwd=REPO, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=self._err,
             start_new_session=True)
         self.exited_s: float | None = None
+        self.cpu_samples: list[tuple[float, float]] = []
+        """(monotonic s, the process's CPU s) read at most every :data:`CPU_SAMPLE_S` by
+        :meth:`poll` while it runs: the homing phase, since the flight polls it only then."""
         log.info("homing fly started (pid %d): %s", self.proc.pid, mission)
 
     def poll(self) -> int | None:
-        """The exit status, or None while it runs (the first time it is seen, logged and timed)."""
+        """The exit status, or None while it runs (the first time it is seen, logged and timed);
+        while it runs, its CPU time is sampled (:attr:`cpu_samples`)."""
         code = self.proc.poll()
+        if code is None:
+            now = time.monotonic()
+            if not self.cpu_samples or now - self.cpu_samples[-1][0] >= CPU_SAMPLE_S:
+                cpu = proc_cpu_s(self.proc.pid)
+                if cpu is not None:
+                    self.cpu_samples.append((now, cpu))
         if code is not None and self.exited_s is None:
             self.exited_s = time.time()
             log.info("homing fly exited with status %d", code)
         return code
+
+    def cpu_percent(self) -> float | None:
+        """The companion's CPU over its sampled span (the homing phase: from the hand-over to
+        the last sample before it exited), % of one core; its start-up (imports, the Zenoh
+        session) is outside the span. None under 2 s of samples."""
+        if len(self.cpu_samples) < 2:
+            return None
+        (t0, c0), (t1, c1) = self.cpu_samples[0], self.cpu_samples[-1]
+        if t1 - t0 < 2.0:
+            return None
+        return round(100.0 * (c1 - c0) / (t1 - t0), 1)
 
     def stop(self) -> int | None:
         """SIGINT (the companion brakes with zero-velocity setpoints and exits), SIGKILL after 8 s."""

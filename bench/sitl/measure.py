@@ -187,7 +187,9 @@ def measure(run: RunRecord) -> tuple[dict[str, Any], EpisodeRecorder | None]:
         with contextlib.suppress(OSError):
             stderr_text = run.companion.stderr_path.read_text(errors="replace")
     out["companion"] = {"exit_status": run.companion_exit, "failure": failure,
-                        "traceback": "Traceback (most recent call last)" in stderr_text}
+                        "traceback": "Traceback (most recent call last)" in stderr_text,
+                        "cpu_percent_homing": (run.companion.cpu_percent()
+                                               if run.companion is not None else None)}
     try:
         tq, pos, vel = run.truth.arrays()
     except SetupError:

@@ -73,7 +73,8 @@ def print_summary(s: dict[str, Any], why: list[str]) -> None:
         print(f"  the companion left HOMING for: {s['homing_interruptions']}")
     comp = s["companion"]
     print(f"  companion exit status {comp['exit_status']}, traceback on stderr: "
-          f"{'yes' if comp['traceback'] else 'no'}; truth {s.get('truth_rate_hz')} Hz, "
+          f"{'yes' if comp['traceback'] else 'no'}, CPU while homing "
+          f"{comp.get('cpu_percent_homing')} % of a core; truth {s.get('truth_rate_hz')} Hz, "
           f"LOCAL_POSITION_NED {s.get('local_position_rate_hz')} Hz; this script "
           f"{s.get('script_cpu_percent')} % of a core")
     print("  modes: " + ", ".join(f"{x['mode']}{'' if x['armed'] else ' (disarmed)'}@{x['t_s']}"

@@ -42,6 +42,8 @@ class RunRow:
     handover: str | None
     load_1min: float | None
     note: str = ""
+    companion_cpu: float | None = None
+    """The companion's CPU while homing, % of one core (summary ``companion.cpu_percent_homing``)."""
 
 
 def row_from_summary(run: int, exit_status: int, summary: dict[str, Any]) -> RunRow:
@@ -58,7 +60,8 @@ def row_from_summary(run: int, exit_status: int, summary: dict[str, Any]) -> Run
                   speed_m_s=summary.get("speed_at_declaration_m_s") if declared else None,
                   time_s=summary.get("declared_time_s") if declared else None,
                   handover=(summary.get("handover") or {}).get("mode"),
-                  load_1min=float(start[0]) if start else None, note=note)
+                  load_1min=float(start[0]) if start else None, note=note,
+                  companion_cpu=(summary.get("companion") or {}).get("cpu_percent_homing"))
 
 
 def misses(row: RunRow, targets: Targets = TARGETS) -> list[str]:
@@ -79,8 +82,9 @@ def misses(row: RunRow, targets: Targets = TARGETS) -> list[str]:
 def table_lines(rows: list[RunRow], targets: Targets = TARGETS) -> list[str]:
     """The runs as a Markdown table (one line a run), ready to paste into docs/results.md."""
     out = ["| run | declared | error at declaration (m) | truth speed at declaration (m/s) "
-           "| time to declare (s) | hand-over mode | load (1 min) | exit | meets targets |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "| time to declare (s) | hand-over mode | companion CPU (%) | load (1 min) | exit "
+           "| meets targets |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         why = misses(r, targets)
         verdict = "yes" if not why else "no: " + "; ".join(why)
@@ -88,7 +92,8 @@ def table_lines(rows: list[RunRow], targets: Targets = TARGETS) -> list[str]:
             verdict += f" ({r.note})"
         out.append(f"| {r.run} | {'yes' if r.declared else 'no'} | {_f(r.error_m, 3)} | "
                    f"{_f(r.speed_m_s, 3)} | {_f(r.time_s, 1)} | {r.handover or '-'} | "
-                   f"{_f(r.load_1min, 1)} | {r.exit_status} | {verdict} |")
+                   f"{_f(r.companion_cpu, 1)} | {_f(r.load_1min, 1)} | {r.exit_status} | "
+                   f"{verdict} |")
     return out
 
 

@@ -5,6 +5,7 @@ themselves are a benchmark, not a test). The targets are the issue's: every run 
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,8 @@ from bench.sitl.runs import RunRow, misses, row_from_summary, summary_line, tabl
 def _summary(error: float = 0.06, speed: float = 0.05, t: float = 10.2, **extra: Any) -> dict[str, Any]:
     return {"declared": True, "error_at_declaration_m": error, "speed_at_declaration_m_s": speed,
             "declared_time_s": t, "handover": {"mode": "LOITER"},
-            "load_average": {"start": [7.5, 6.0, 5.0]}, "not_done": [], **extra}
+            "load_average": {"start": [7.5, 6.0, 5.0]}, "not_done": [],
+            "companion": {"exit_status": 0, "cpu_percent_homing": 12.3}, **extra}
 
 
 def _row(i: int, **kw: Any) -> RunRow:
@@ -27,10 +29,12 @@ def _row(i: int, **kw: Any) -> RunRow:
 def test_a_row_reads_the_declaration_the_hand_over_and_the_load() -> None:
     row = row_from_summary(2, 0, _summary())
     assert (row.run, row.declared, row.error_m, row.speed_m_s, row.time_s) == (2, True, 0.06, 0.05, 10.2)
-    assert (row.handover, row.load_1min) == ("LOITER", 7.5)
+    assert (row.handover, row.load_1min, row.companion_cpu) == ("LOITER", 7.5, 12.3)
     line = table_lines([row])[2]
     assert line.split("|")[1:-1] == [" 2 ", " yes ", " 0.060 ", " 0.050 ", " 10.2 ", " LOITER ",
-                                     " 7.5 ", " 0 ", " yes "]
+                                     " 12.3 ", " 7.5 ", " 0 ", " yes "]
+    # a summary from before the CPU was sampled: no figure
+    assert row_from_summary(2, 0, {**_summary(), "companion": {}}).companion_cpu is None
 
 
 def test_each_target_is_missed_on_its_own_side_of_the_bound() -> None:
@@ -91,3 +95,33 @@ def test_runs_flies_each_run_and_tables_them_all(tmp_path: Path, capsys: pytest.
     assert rows == [(1, 3, False), (2, 3, False)]
     assert all("launch the SITL: launcher" in r["note"] for r in got["table"])
     assert (out / "run-1" / "summary.json").is_file() and (out / "run-2" / "sitl_flight.log").is_file()
+
+
+def test_the_companion_s_cpu_is_taken_over_its_sampled_span() -> None:
+    """CompanionProcess.cpu_percent: the CPU seconds between the first and the last sample over
+    their monotonic span (1.5 CPU s over 10 s: 15 %), none under 2 s of samples; poll samples a
+    live process (this one's CPU time grows) and not a finished one."""
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    from bench.sitl.companion import CompanionProcess  # noqa: PLC0415
+
+    c = CompanionProcess.__new__(CompanionProcess)
+    c.cpu_samples = [(100.0, 3.0), (105.0, 3.6), (110.0, 4.5)]
+    assert c.cpu_percent() == 15.0
+    c.cpu_samples = [(100.0, 3.0), (101.5, 3.6)]
+    assert c.cpu_percent() is None
+    spin = "import time\nt = time.time()\nwhile time.time() - t < 1.5: pass"
+    busy = subprocess.Popen([sys.executable, "-c", spin])
+    try:
+        c.proc, c.exited_s, c.cpu_samples = busy, None, []
+        c.poll()
+        time.sleep(0.6)
+        c.poll()
+        assert len(c.cpu_samples) == 2 and c.cpu_samples[1][1] > c.cpu_samples[0][1]
+        busy.wait(10.0)
+        c.poll()
+        assert len(c.cpu_samples) == 2  # finished: not sampled
+    finally:
+        busy.kill()
+        busy.wait()
