@@ -71,8 +71,8 @@ class CompanionProcess:
             start_new_session=True)
         self.exited_s: float | None = None
         self.cpu_samples: list[tuple[float, float]] = []
-        """(monotonic s, the process's CPU s) read at most every :data:`CPU_SAMPLE_S` by
-        :meth:`poll` while it runs: the homing phase, since the flight polls it only then."""
+        """(UNIX s, the process's CPU s) read at most every :data:`CPU_SAMPLE_S` by
+        :meth:`poll` while it runs (the flight polls it from the hand-over on)."""
         log.info("homing fly started (pid %d): %s", self.proc.pid, mission)
 
     def poll(self) -> int | None:
@@ -80,7 +80,7 @@ class CompanionProcess:
         while it runs, its CPU time is sampled (:attr:`cpu_samples`)."""
         code = self.proc.poll()
         if code is None:
-            now = time.monotonic()
+            now = time.time()
             if not self.cpu_samples or now - self.cpu_samples[-1][0] >= CPU_SAMPLE_S:
                 cpu = proc_cpu_s(self.proc.pid)
                 if cpu is not None:
@@ -90,13 +90,14 @@ class CompanionProcess:
             log.info("homing fly exited with status %d", code)
         return code
 
-    def cpu_percent(self) -> float | None:
-        """The companion's CPU over its sampled span (the homing phase: from the hand-over to
-        the last sample before it exited), % of one core; its start-up (imports, the Zenoh
-        session) is outside the span. None under 2 s of samples."""
-        if len(self.cpu_samples) < 2:
+    def cpu_percent(self, since_s: float | None = None) -> float | None:
+        """The companion's CPU from its first sample at or after ``since_s`` (UNIX s: the first
+        HOMING status, so that its start-up, imports and the Zenoh session, is outside; None:
+        the first sample) to the last before it exited, % of one core. None under 2 s."""
+        samples = [x for x in self.cpu_samples if since_s is None or x[0] >= since_s]
+        if len(samples) < 2:
             return None
-        (t0, c0), (t1, c1) = self.cpu_samples[0], self.cpu_samples[-1]
+        (t0, c0), (t1, c1) = samples[0], samples[-1]
         if t1 - t0 < 2.0:
             return None
         return round(100.0 * (c1 - c0) / (t1 - t0), 1)

@@ -188,8 +188,9 @@ def measure(run: RunRecord) -> tuple[dict[str, Any], EpisodeRecorder | None]:
             stderr_text = run.companion.stderr_path.read_text(errors="replace")
     out["companion"] = {"exit_status": run.companion_exit, "failure": failure,
                         "traceback": "Traceback (most recent call last)" in stderr_text,
-                        "cpu_percent_homing": (run.companion.cpu_percent()
-                                               if run.companion is not None else None)}
+                        "cpu_percent_homing": (run.companion.cpu_percent(
+                            run.statuses.first(lambda s: s.state == "HOMING"))
+                            if run.companion is not None else None)}
     try:
         tq, pos, vel = run.truth.arrays()
     except SetupError:

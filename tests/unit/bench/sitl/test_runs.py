@@ -109,6 +109,8 @@ def test_the_companion_s_cpu_is_taken_over_its_sampled_span() -> None:
     c = CompanionProcess.__new__(CompanionProcess)
     c.cpu_samples = [(100.0, 3.0), (105.0, 3.6), (110.0, 4.5)]
     assert c.cpu_percent() == 15.0
+    assert c.cpu_percent(since_s=104.0) == 18.0  # from the first sample after HOMING began
+    assert c.cpu_percent(since_s=109.0) is None
     c.cpu_samples = [(100.0, 3.0), (101.5, 3.6)]
     assert c.cpu_percent() is None
     spin = "import time\nt = time.time()\nwhile time.time() - t < 1.5: pass"
