@@ -2,8 +2,9 @@
 
 Real processes (:func:`sim.demo.run_demo`). While the companion is stopped the camera goes on
 publishing and the autopilot on streaming; on resume the companion must not fly on what it had
-before the stall (a 3 s old bearing or decision): its first tick brakes, it holds until fresh
-bearings confirm its tracks, then homes and declares arrival. Checked from the flight log, which
+before the stall (a 3 s old bearing or decision): its first tick brakes or sends nothing, it
+holds (HOLD on stale bearings, or WAIT_LINK on a stale link) until fresh bearings confirm its
+tracks, then homes and declares arrival. Checked from the flight log, which
 stamps every tick (UNIX s) with the action sent. The wall-clock step has no process test (it
 would need to set the machine's clock); tests/unit/test_app_clocks.py covers it with fake clocks.
 
@@ -99,12 +100,18 @@ def test_after_a_3_s_sigstop_the_companion_brakes_holds_and_homes_again(tmp_path
     resumed = gaps[0][1]
     after = [r for r in records if r["t"] >= resumed]
     first_tick = next(r for r in after if r["kind"] == "tick")
-    assert first_tick["action"] == "stop", first_tick  # not the decision of 3 s ago
-    # No acceleration before a HOLD was entered and left again on fresh bearings.
+    # Not the decision of 3 s ago: a brake, or nothing at all where the link's news is old too.
+    # Seen in one CI run (2026-12-25): the first poll after the resume found no heartbeat in
+    # what the UDP socket held (a full receive buffer keeps the oldest datagrams and drops the
+    # newer), so the autopilot was lost (WAIT_LINK, which sends nothing) until a fresh one came
+    # 0.47 s later; HOMING followed at once, on fresh bearings.
+    assert first_tick["action"] in ("stop", "silent"), first_tick
+    # No acceleration before the companion stopped flying (HOLD on the stale bearings, or
+    # WAIT_LINK on the stale link) and came back to HOMING on fresh bearings.
     first_accel = next(r["t"] for r in after if r["kind"] == "tick" and r["action"] == "accel")
     states = [(r["t"], r["to"], r["reason"]) for r in after if r.get("event") == "state"]
-    assert any(to == "HOLD" and t < first_accel for t, to, _ in states), states
-    assert any(to == "HOMING" and why == "bearings back" and t <= first_accel
+    assert any(to in ("HOLD", "WAIT_LINK") and t < first_accel for t, to, _ in states), states
+    assert any(to == "HOMING" and why in ("bearings back", "homing") and t <= first_accel
                for t, to, why in states), states
     # ... and it survived: arrival declared within the world's radius, exit 0, no traceback.
     assert m["companion_failure"] is None and m["companion_exit"] == 0
