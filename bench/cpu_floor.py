@@ -126,6 +126,7 @@ def child(mode: str, udp_port: int, tcp_port: int, mission_path: Path | None = N
             fov_margin_deg=20.5, extra={
                 "loop_jitter_ms": 0.321, "overruns": 0, "setpoints_sent": 1234,
                 "bearing_msgs_rejected": 0, "mavlink_rejected": 0, "mavlink_bytes_discarded": 0,
+                "mavlink_stale_bytes": 0,
                 "gated_out": 0, "declared": False, "arrivals": 0, "send_errors": 0,
                 "frames_stale": 0, "frames_future": 0, "clock_steps": 0,
                 "landmarks": {"missing": [], "unknown": []},
@@ -229,7 +230,8 @@ def child_link(mission_path: Path) -> int:
                     "loop_jitter_ms": 0.321, "overruns": 0, "setpoints_sent": link.setpoints_sent,
                     "bearing_msgs_rejected": bus.bearings_rejected,
                     "mavlink_rejected": link.frames_rejected,
-                    "mavlink_bytes_discarded": link.bytes_discarded, "gated_out": 0,
+                    "mavlink_bytes_discarded": link.bytes_discarded, "mavlink_stale_bytes": 0,
+                    "gated_out": 0,
                     "declared": False, "arrivals": 0, "send_errors": 0, "frames_stale": 0,
                     "frames_future": 0, "clock_steps": 0,
                     "landmarks": {"unknown": [], "missing": []},

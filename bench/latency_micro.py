@@ -70,6 +70,7 @@ class _Link:
     setpoints_sent = 0
     frames_rejected = 0
     bytes_discarded = 0
+    stale_bytes = 0
 
     def __init__(self) -> None:
         self.status = _Status()

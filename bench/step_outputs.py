@@ -97,6 +97,7 @@ class Recorder:
     setpoints_sent = 0
     frames_rejected = 0
     bytes_discarded = 0
+    stale_bytes = 0
     bearings_rejected = 0
     bearings_oversized = 0
 

@@ -127,6 +127,7 @@ class CompanionTick(TickReports):
         self._lateness_ms: deque[float] = deque(maxlen=500)
         self._overruns = 0
         self.send_errors = 0
+        self._stale_bytes = 0  # the link's count of bytes dropped after stalls, as last logged
         self._next_error_report_s = -math.inf
         self._control_mode = intent_mode(mission.mavlink.autopilot, "control")
         self._velocity_mode = mission.mavlink.setpoint == "velocity"
@@ -194,6 +195,10 @@ class CompanionTick(TickReports):
         m = self.mission
         link = self.link
         self._guarded("poll", lambda: link.poll(now), now)
+        if link.stale_bytes != self._stale_bytes:  # a stall: the link dropped its backlog
+            self.log.event("mavlink_backlog_dropped", t=unix,
+                           bytes=link.stale_bytes - self._stale_bytes)
+            self._stale_bytes = link.stale_bytes
         vel_report = link.velocity()
         vel_ok = vel_report is not None and link.velocity_age_s(now) <= VELOCITY_STALE_S
         velocity = vel_report.velocity_ned_m_s if vel_report is not None else np.zeros(3)

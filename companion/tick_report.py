@@ -98,6 +98,7 @@ class TickReports:
                    "bearing_msgs_oversized": self.bus.bearings_oversized,
                    "mavlink_rejected": self.link.frames_rejected,
                    "mavlink_bytes_discarded": self.link.bytes_discarded,
+                   "mavlink_stale_bytes": self.link.stale_bytes,
                    "gated_out": self.tracker.gated_out, "declared": self.declared,
                    "arrivals": self.arrivals,
                    "send_errors": self.send_errors, "frames_stale": self.stamps.stale,

@@ -19,7 +19,12 @@ needs to see). ``poll`` reads every pending datagram, decodes events, and:
 - keeps the latest GIMBAL_DEVICE_ATTITUDE_STATUS (``gimbal_attitude``);
 - asks for ATTITUDE at 20 Hz with the velocity and keeps its yaw, the heading
   (:meth:`MavlinkLink.heading_rad`), for the gimbal's pan (companion.core.pan_aim);
-- logs once if the gimbal command is refused or never answered, and carries on.
+- logs once if the gimbal command is refused or never answered, and carries on;
+- after a gap of more than ``STALL_DISCARD_S`` between two polls (the loop stalled: SIGSTOP, a
+  starved CPU) drops unread what the transport queued meanwhile (``stale_bytes``): a UDP
+  socket's full buffer keeps the stall's *oldest* datagrams, so without this the first polls
+  would take seconds-old heartbeats, modes and velocities for news. The autopilot then counts
+  as seen when it was last read, and its next heartbeat and velocity report restore it.
 
 Flavours (mission ``mavlink.autopilot``): ``ardupilot`` is commanded in
 GUIDED (custom mode 4); ``px4`` in OFFBOARD, which PX4 only enters after
@@ -64,6 +69,11 @@ ATTITUDE_INTERVAL_S = 0.05
 HEADING_STALE_S = 0.5
 """A heading older than this is not used (the gimbal falls back to the axis alone)."""
 """The autopilot's boot time going back by more than this: it rebooted."""
+STALL_DISCARD_S = VELOCITY_STALE_S
+"""A gap between polls longer than this drops the transport's backlog (module docstring): a
+velocity report queued in it may be older than the velocity's staleness limit."""
+STALL_LOG_S = 5.0
+"""At most one warning for the stalls within this, s (a starved loop stalls often)."""
 GIMBAL_ACK_TIMEOUT_S = 2.0
 PX4_PRESTREAM_S = 1.2
 
@@ -144,6 +154,12 @@ class MavlinkLink:
         self._boot_s = -math.inf
         self.reboots = 0
         """Autopilot reboots seen (its boot time went back)."""
+        self.stale_bytes = 0
+        """Bytes dropped unread after stalls of the loop (``STALL_DISCARD_S``)."""
+        self.stalls = 0
+        """Polls that came after such a stall."""
+        self._polled_s: float | None = None
+        self._next_stall_log_s = -math.inf
 
     @property
     def target_system(self) -> int:
@@ -152,6 +168,9 @@ class MavlinkLink:
     def poll(self, now_s: float) -> list[ev.Event]:
         """Read and decode everything pending, then do the periodic duties. Returns the events."""
         self._now_s = now_s
+        if self._polled_s is not None and now_s - self._polled_s > STALL_DISCARD_S:
+            self._drop_backlog(now_s, now_s - self._polled_s)
+        self._polled_s = now_s
         events: list[ev.Event] = []
         for data in self.transport.recv(now_s):
             self.codec.receive_data(data, frame_boundary=self.transport.datagram)
@@ -167,6 +186,17 @@ class MavlinkLink:
         self._gimbal_watchdog(now_s)
         self._pending_mode_switch(now_s)
         return events
+
+    def _drop_backlog(self, now_s: float, gap_s: float) -> None:
+        """What queued during a stall of ``gap_s``, dropped unread (module docstring)."""
+        dropped = self.transport.discard(now_s) + self.codec.discard_buffered()
+        self.stalls += 1
+        self.stale_bytes += dropped
+        if now_s < self._next_stall_log_s:
+            return
+        self._next_stall_log_s = now_s + STALL_LOG_S
+        log.warning("the loop stalled %.1f s: dropped %d bytes of MAVLink queued meanwhile "
+                    "unread (old news); waiting for fresh reports", gap_s, dropped)
 
     def _on_event(self, event: ev.Event, now_s: float) -> None:
         if isinstance(event, ev.AutopilotHeartbeat):

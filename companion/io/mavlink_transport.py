@@ -14,7 +14,8 @@ Loopback rule (docs/interfaces.md): for a loopback HOST every socket, even one
 that only sends, is bound to 127.0.0.1 before use; pymavlink's own
 ``udpout`` would let the OS bind the wildcard address on its first send, so
 UDP and TCP are plain sockets here. Every call is non-blocking; ``recv``
-returns what has arrived (datagrams or stream chunks), possibly nothing.
+returns what has arrived (datagrams or stream chunks), possibly nothing; ``discard`` reads and
+drops what has queued unread (after a stall of the loop it is old news) and returns its bytes.
 Transient socket errors (peer not up yet, connection refused, reset) are
 counted in ``errors`` and never raised.
 """
@@ -39,6 +40,8 @@ MAX_DATAGRAM = 65535
 MAX_READS_PER_POLL = 256
 MAX_UDP_PEERS = 8
 RECONNECT_S = 1.0
+MAX_DISCARD_READS = 4096
+"""``discard`` reads at most this many datagrams or chunks (a flood cannot hold it)."""
 
 
 class Transport(Protocol):
@@ -49,6 +52,8 @@ class Transport(Protocol):
     datagram: bool  # True: every recv() item holds whole frames (UDP)
 
     def recv(self, now_s: float) -> list[bytes]: ...
+
+    def discard(self, now_s: float) -> int: ...
 
     def send(self, data: bytes, now_s: float) -> None: ...
 
@@ -95,8 +100,15 @@ class UdpTransport:
         return port
 
     def recv(self, now_s: float) -> list[bytes]:
+        return self._read(MAX_READS_PER_POLL)
+
+    def discard(self, now_s: float) -> int:
+        # The senders are still learnt: udpin replies to every peer that has sent to us.
+        return sum(len(d) for d in self._read(MAX_DISCARD_READS))
+
+    def _read(self, limit: int) -> list[bytes]:
         out: list[bytes] = []
-        for _ in range(MAX_READS_PER_POLL):
+        for _ in range(limit):
             try:
                 data, addr = self.sock.recvfrom(MAX_DATAGRAM)
             except BlockingIOError:
@@ -194,9 +206,15 @@ class TcpTransport:
         self.errors += 1
 
     def recv(self, now_s: float) -> list[bytes]:
+        return self._read(now_s, MAX_READS_PER_POLL)
+
+    def discard(self, now_s: float) -> int:
+        return sum(len(c) for c in self._read(now_s, MAX_DISCARD_READS))
+
+    def _read(self, now_s: float, limit: int) -> list[bytes]:
         self._connect(now_s)
         out: list[bytes] = []
-        while self.conn is not None and not self._pending and len(out) < MAX_READS_PER_POLL:
+        while self.conn is not None and not self._pending and len(out) < limit:
             try:
                 chunk = self.conn.recv(MAX_DATAGRAM)
             except (BlockingIOError, InterruptedError):
@@ -273,6 +291,15 @@ class SerialTransport:
             self.errors += 1
             return []
         return [bytes(data, "latin-1") if isinstance(data, str) else bytes(data)] if data else []
+
+    def discard(self, now_s: float) -> int:
+        dropped = 0
+        for _ in range(MAX_DISCARD_READS):
+            chunk = self.recv(now_s)
+            if not chunk:
+                break
+            dropped += len(chunk[0])
+        return dropped
 
     def send(self, data: bytes, now_s: float) -> None:
         self._open(now_s)

@@ -96,6 +96,10 @@ class TlogTransport:
         self.writer.flush()
         return chunks
 
+    def discard(self, now_s: float) -> int:
+        """The inner transport's backlog, dropped unread (not recorded: nobody read it)."""
+        return self.inner.discard(now_s)
+
     def send(self, data: bytes, now_s: float) -> None:
         self.inner.send(data, now_s)
         self.writer.write(data)

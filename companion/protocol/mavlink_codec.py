@@ -169,6 +169,12 @@ class MavlinkCodec(MavlinkEncoders):
         self._buf.extend(data)
         self._boundary = frame_boundary
 
+    def discard_buffered(self) -> int:
+        """Drop the bytes buffered towards a frame (a stream's partial frame); returns how many."""
+        n = len(self._buf)
+        self._buf.clear()
+        return n
+
     def next_event(self) -> ev.Event | None:
         """The next event decoded from the buffered bytes, or None when more bytes are needed.
 

@@ -111,6 +111,11 @@ class _Transport:
         out, self.pending = self.pending, []
         return out
 
+    def discard(self, now_s: float) -> int:
+        dropped = sum(len(d) for d in self.pending)
+        self.pending = []
+        return dropped
+
     def send(self, data: bytes, now_s: float) -> None:
         self.sent.append(data)
 

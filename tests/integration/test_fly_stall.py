@@ -2,7 +2,8 @@
 
 Real processes (:func:`sim.demo.run_demo`). While the companion is stopped the camera goes on
 publishing and the autopilot on streaming; on resume the companion must not fly on what it had
-before the stall (a 3 s old bearing or decision): its first tick brakes or sends nothing, it
+before the stall (a 3 s old bearing or decision) nor on what queued during it (the link drops
+that backlog unread, and logs it): its first tick brakes or sends nothing, it
 holds (HOLD on stale bearings, or WAIT_LINK on a stale link) until fresh bearings confirm its
 tracks, then homes and declares arrival. Checked from the flight log, which
 stamps every tick (UNIX s) with the action sent. The wall-clock step has no process test (it
@@ -101,10 +102,12 @@ def test_after_a_3_s_sigstop_the_companion_brakes_holds_and_homes_again(tmp_path
     after = [r for r in records if r["t"] >= resumed]
     first_tick = next(r for r in after if r["kind"] == "tick")
     # Not the decision of 3 s ago: a brake, or nothing at all where the link's news is old too.
-    # Seen in one CI run (2026-12-25): the first poll after the resume found no heartbeat in
-    # what the UDP socket held (a full receive buffer keeps the oldest datagrams and drops the
-    # newer), so the autopilot was lost (WAIT_LINK, which sends nothing) until a fresh one came
-    # 0.47 s later; HOMING followed at once, on fresh bearings.
+    # The link drops unread what its UDP socket queued during the stall (a full receive buffer
+    # keeps the stall's oldest datagrams: a 3 s old heartbeat, mode and velocity), so the
+    # autopilot counts as last seen before the stall: lost (WAIT_LINK, which sends nothing)
+    # until its next heartbeat, at most 1 s later.
+    dropped = [r for r in after if r.get("event") == "mavlink_backlog_dropped"]
+    assert dropped and dropped[0]["bytes"] > 0, dropped
     assert first_tick["action"] in ("stop", "silent"), first_tick
     # No acceleration before the companion stopped flying (HOLD on the stale bearings, or
     # WAIT_LINK on the stale link) and came back to HOMING on fresh bearings.

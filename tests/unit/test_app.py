@@ -38,6 +38,7 @@ class FakeLink:
     setpoints_sent: int = 0
     frames_rejected: int = 0
     bytes_discarded: int = 0
+    stale_bytes: int = 0
     sent: list[str] = field(default_factory=list)
     texts: list[str] = field(default_factory=list)
     requests: list[str] = field(default_factory=list)
