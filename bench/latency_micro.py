@@ -115,6 +115,7 @@ class _Link:
 class _Bus:
     bearings_rejected = 0
     bearings_oversized = 0
+    zenoh_refused = 0
 
     def wait_bearings(self, after_seq: int, timeout_s: float) -> None:
         return None

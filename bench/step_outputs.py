@@ -100,6 +100,7 @@ class Recorder:
     stale_bytes = 0
     bearings_rejected = 0
     bearings_oversized = 0
+    zenoh_refused = 0
 
     def __init__(self, mode: str) -> None:
         self.lines: list[str] = []

@@ -181,13 +181,18 @@ def fly(mission: Mission, log_path: Path | list[Path] | None = None,
     ``homing fly --repeat`` (home again after each hand-over)."""
     import signal  # noqa: PLC0415
 
+    from companion.io import zenoh_refusals  # noqa: PLC0415
     from companion.io.mavlink_link import MavlinkLink  # noqa: PLC0415
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
     from companion.logs.tlog import open_tlog_transport  # noqa: PLC0415
 
     flight_log = open_log(log_path, live=foxglove)
     link = MavlinkLink(mission.mavlink, transport=open_tlog_transport(mission.mavlink.url, tlog_path))
+    tap = None
     try:
+        # Refused Zenoh connections are counted where there is something to refuse.
+        if mission.zenoh.tls is not None or mission.zenoh.auth is not None:
+            tap = zenoh_refusals.install()
         with ZenohBus(mission.zenoh) as bus:
             app = Companion(mission, link, bus, flight_log=flight_log, repeat=repeat)
             z = mission.zenoh
@@ -212,3 +217,5 @@ def fly(mission: Mission, log_path: Path | list[Path] | None = None,
     finally:
         link.close()
         flight_log.close()
+        if tap is not None:
+            tap.close()

@@ -29,6 +29,9 @@ class BearingsIn(Protocol):
     @property
     def bearings_oversized(self) -> int: ...
 
+    @property
+    def zenoh_refused(self) -> int: ...
+
     def publish_status(self, status: StatusMessage) -> None: ...
 
 

@@ -128,6 +128,7 @@ class CompanionTick(TickReports):
         self._overruns = 0
         self.send_errors = 0
         self._stale_bytes = 0  # the link's count of bytes dropped after stalls, as last logged
+        self._zenoh_refused = 0  # refused Zenoh connections, as last logged
         self._next_error_report_s = -math.inf
         self._control_mode = intent_mode(mission.mavlink.autopilot, "control")
         self._velocity_mode = mission.mavlink.setpoint == "velocity"
@@ -199,6 +200,10 @@ class CompanionTick(TickReports):
             self.log.event("mavlink_backlog_dropped", t=unix,
                            bytes=link.stale_bytes - self._stale_bytes)
             self._stale_bytes = link.stale_bytes
+        if self.bus.zenoh_refused != self._zenoh_refused:  # somebody failed to connect
+            self.log.event("zenoh_refused", t=unix,
+                           attempts=self.bus.zenoh_refused - self._zenoh_refused)
+            self._zenoh_refused = self.bus.zenoh_refused
         vel_report = link.velocity()
         vel_ok = vel_report is not None and link.velocity_age_s(now) <= VELOCITY_STALE_S
         velocity = vel_report.velocity_ned_m_s if vel_report is not None else np.zeros(3)

@@ -96,6 +96,7 @@ class TickReports:
                    "setpoints_sent": self.link.setpoints_sent,
                    "bearing_msgs_rejected": self.bus.bearings_rejected,
                    "bearing_msgs_oversized": self.bus.bearings_oversized,
+                   "zenoh_refused": self.bus.zenoh_refused,
                    "mavlink_rejected": self.link.frames_rejected,
                    "mavlink_bytes_discarded": self.link.bytes_discarded,
                    "mavlink_stale_bytes": self.link.stale_bytes,

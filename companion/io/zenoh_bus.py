@@ -64,6 +64,7 @@ from companion.config import ZenohConfig
 from companion.core.types import BearingFrame
 from companion.endpoints import zenoh_error_text
 from companion.errors import ConfigError, RemoteProtocolError
+from companion.io import zenoh_refusals
 from companion.io.zenoh_security import PeerLog, enable_zenoh_log, security_items
 from companion.protocol.bearing_codec import (
     MAX_PAYLOAD_BYTES,
@@ -365,6 +366,12 @@ class ZenohBus:
         ``bearing_msgs_oversized``; bigger than :data:`BEARINGS_RX_LIMIT_BYTES`, Zenoh drops
         them before the bus, uncounted: module docstring)."""
         return self._bearings().oversized
+
+    @property
+    def zenoh_refused(self) -> int:
+        """Connections this process's Zenoh refused (status ``zenoh_refused``; counted only
+        where ``homing fly`` set up the count: companion.io.zenoh_refusals)."""
+        return zenoh_refusals.refused()
 
     def put(self, key: str, payload: bytes) -> None:
         """Publish ``payload`` on ``key`` (express, congestion drop: never blocks long)."""

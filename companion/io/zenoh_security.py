@@ -19,7 +19,8 @@
 Zenoh refuses a peer without a certificate signed by the CA (or with wrong credentials)
 while the session is being established and drops a denied put at ingress; neither is
 reported to the application by Zenoh's Python API (1.10): they appear in Zenoh's own log
-(``RUST_LOG=warn``, enabled by :func:`enable_zenoh_log`). What the application sees is the
+(``RUST_LOG=warn``, enabled by :func:`enable_zenoh_log`), from which ``homing fly`` counts
+the refused connections (companion.io.zenoh_refusals). What the application sees is the
 links that did open, with the name they authenticated as (:class:`PeerLog`).
 """
 
@@ -35,6 +36,7 @@ import zenoh
 
 from companion.config import ZenohAccessControl, ZenohConfig
 from companion.errors import ConfigError
+from companion.io import zenoh_refusals
 
 log = logging.getLogger(__name__)
 
@@ -156,7 +158,7 @@ def security_items(config: ZenohConfig) -> list[tuple[str, Any]]:
 def enable_zenoh_log() -> None:
     """Zenoh's own log on stdout at ``RUST_LOG``'s level if that is set (refused TLS
     handshakes and credentials are WARN lines there); nothing otherwise. Idempotent."""
-    if os.environ.get("RUST_LOG"):
+    if os.environ.get("RUST_LOG") and not zenoh_refusals.log_ready():
         zenoh.try_init_log_from_env()  # type: ignore[no-untyped-call]
 
 

@@ -7,8 +7,8 @@ while: without a certificate, with a certificate of another CA (same common name
 plain tcp/ to the tls/ port, with a wrong password, or authenticated but not the camera
 (access control). Every payload the companion decodes is recorded; an intruder's stamp
 (its own range) must never be among them. Refused handshakes never open a link, so the
-companion's link count (``bus.peers``) counts only the admitted peers; Zenoh's Python API
-does not report the refusals themselves (they are WARN lines of Zenoh's own log).
+companion's link count (``bus.peers``) counts only the admitted peers; the refusals
+themselves are counted by ``homing fly`` from Zenoh's own log (test_zenoh_refused.py).
 """
 
 from __future__ import annotations

@@ -83,6 +83,7 @@ class FakeLink:
 class FakeBus:
     bearings_rejected = 0
     bearings_oversized = 0
+    zenoh_refused = 0
 
     def __init__(self) -> None:
         self.status: list[StatusMessage] = []
