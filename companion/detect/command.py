@@ -63,6 +63,7 @@ def cmd_detect(args: argparse.Namespace) -> int:
     from companion.detect.node import run_detect  # noqa: PLC0415
     from companion.detect.sources import SourceNeverOpened  # noqa: PLC0415
     from companion.filekind import read_expecting  # noqa: PLC0415
+    from companion.io import zenoh_refusals  # noqa: PLC0415
     from companion.overrides import parse_set, validated  # noqa: PLC0415
     from companion.resources import resolve_config  # noqa: PLC0415
 
@@ -80,6 +81,10 @@ def cmd_detect(args: argparse.Namespace) -> int:
         stop.set()
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    # Refused Zenoh connections are counted where there is something to refuse (the camera
+    # node is often the one that listens: docs/security.md).
+    tap = (zenoh_refusals.install()
+           if setup.zenoh.tls is not None or setup.zenoh.auth is not None else None)
     try:
         final = run_detect(setup, source_url=args.source,
                            realtime=False if args.no_realtime else None, stop=stop,
@@ -93,6 +98,8 @@ def cmd_detect(args: argparse.Namespace) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        if tap is not None:
+            tap.close()
     print(f"homing detect: {final['frames']} frames, {final['published']} published, "
           f"detections {final['detections']}, rejected {final['rejected']}, latency ms "
           f"{final['latency_ms']}", file=sys.stderr)

@@ -20,7 +20,7 @@ Status on ``zenoh.status_key`` (default ``homing/detect/status``) at ``status_hz
     {"stamp": ..., "frames": 812, "published": 809, "fps": 30.0,
      "detections": {"A": 806, "B": 809}, "rejected": {"unknown_id": 3, "size": 0, ...},
      "latency_ms": {"p50": 4.1, "p99": 7.9, "max": 9.3}, "attitude": "gimbal",
-     "frames_skipped": 0}
+     "frames_skipped": 0, "zenoh_refused": 0}
 
 ``latency_ms`` is capture stamp -> publish, over the last 200 frames.
 """
@@ -45,6 +45,7 @@ from companion.detect.camera_file import CameraSetup
 from companion.detect.markers import MarkerDetector
 from companion.detect.pipeline import BearingPipeline, FrameError
 from companion.detect.sources import FrameSource, SourceError, VideoSource, ZenohImageSource
+from companion.io import zenoh_refusals
 from companion.protocol.bearing_codec import encode_bearings, quaternion_matrix
 
 log = logging.getLogger("homing.detect")
@@ -199,7 +200,8 @@ class DetectNode:
                 "fps": round(s.frames / elapsed, 2), "detections": dict(s.detections),
                 "rejected": dict(self.bad.counts), "latency_ms": s.latency_ms(),
                 "attitude": s.attitude,
-                "frames_skipped": int(getattr(self.source, "skipped", 0))}
+                "frames_skipped": int(getattr(self.source, "skipped", 0)),
+                "zenoh_refused": zenoh_refusals.refused()}
 
     def _status(self) -> None:
         now = time.monotonic()

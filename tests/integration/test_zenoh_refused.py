@@ -1,4 +1,5 @@
-"""The companion counts and reports the Zenoh connections it refuses (issue 22 section 3).
+"""The companion counts and reports the Zenoh connections it refuses (issue 22 section 3);
+``homing detect`` too, where the camera's node is the one that listens.
 
 ``homing fly`` as a real process, listening on a ``tls/`` endpoint with mutual TLS and
 user-password authentication; no autopilot (it waits for one, publishing its status).
@@ -129,3 +130,66 @@ def test_refused_tls_and_password_peers_are_counted_told_and_never_linked(
     records: list[dict[str, Any]] = [json.loads(x) for x in log.read_text().splitlines()]
     events = [r for r in records if r.get("event") == "zenoh_refused"]
     assert sum(e["attempts"] for e in events) >= 2, events
+
+
+def test_homing_detect_counts_the_connections_it_refuses(tmp_path: Path, stack: ExitStack) -> None:
+    """The camera listens (docs/security.md section 2) with mutual TLS; a peer with another
+    CA's certificate is refused, and the detector's own status says so. No frames are needed:
+    the detector publishes its status while it waits for them."""
+    pytest.importorskip("cv2")
+    good, rogue = tmp_path / "pki", tmp_path / "rogue"
+    make_certs(good, ["camera", "ground"])
+    make_certs(rogue, ["ground"])
+    port = free_port(socket.SOCK_STREAM)
+    camera = {
+        "source": "zenoh:test/camera/image",
+        "calibration": {"width": 640, "height": 480,
+                        "camera_matrix": [[240, 0, 319.5], [0, 240, 239.5], [0, 0, 1]]},
+        "markers": {"ids": {0: "A", 1: "B"}},
+        "attitude": {"source": "frame"},
+        "zenoh": {"connect": [], "listen": [f"tls/127.0.0.1:{port}"],
+                  "tls": {"ca": str(good / "ca.pem"), "cert": str(good / "camera.pem"),
+                          "key": str(good / "camera.key")}}}
+    (tmp_path / "camera.yaml").write_text(yaml.safe_dump(camera))
+    err = (tmp_path / "detect.err").open("w")
+    stack.callback(err.close)
+    det = subprocess.Popen([sys.executable, "-m", "companion.cli", "detect",
+                            str(tmp_path / "camera.yaml"), "--duration", "100"],
+                           cwd=REPO, stdout=subprocess.DEVNULL, stderr=err)
+
+    def stop() -> None:
+        if det.poll() is None:
+            det.send_signal(signal.SIGINT)
+            try:
+                det.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                det.kill()
+                det.wait()
+
+    stack.callback(stop)
+
+    def peer(pki: Path) -> ZenohBus:
+        bus = ZenohBus(ZenohConfig(
+            mode="peer", connect=[f"tls/127.0.0.1:{port}"], listen=[],
+            tls=ZenohTls(ca=str(good / "ca.pem"), cert=str(pki / "ground.pem"),
+                         key=str(pki / "ground.key"))), subscribe_bearings=False)
+        stack.callback(bus.close)
+        return bus
+
+    ground = peer(good)
+    status = ground.subscribe("homing/detect/status", json.loads)
+
+    def refused() -> int:
+        got = status.latest()
+        return -1 if got is None else int(got.value["zenoh_refused"])
+
+    assert wait_for(lambda: refused() >= 0, 60.0), "no status from homing detect"
+    assert refused() == 0
+    intruder = peer(rogue)
+    assert wait_for(lambda: refused() >= 1, 20.0), "the rogue certificate was not counted"
+    intruder.peers.poll()
+    assert intruder.peers.opened == 0
+    stop()
+    assert det.returncode == 0
+    assert "zenoh refused a connection (TLS handshake: invalid peer certificate" in \
+        (tmp_path / "detect.err").read_text()
