@@ -532,6 +532,15 @@ def navigation_field(
 
 
 _HOME_ONE: dict[tuple[tuple[int, ...], bytes], tuple[HomeOne, FloatArray]] = {}
+_CHECKED: set[tuple[object, ...]] = set()
+"""The option tuples :func:`_check_options` has passed (one vehicle's calls)."""
+
+
+@lru_cache(maxsize=64)
+def _pair_list(k: int) -> list[tuple[int, int]]:
+    """:func:`_pairs` as (i, j) Python ints, in its order."""
+    i, j = _pairs(k)
+    return list(zip(i.tolist(), j.tolist(), strict=True))
 
 
 def _navigation_field_floats(u: FloatArray, u_star: FloatArray, eps: float, terminal: Terminal,
@@ -539,7 +548,17 @@ def _navigation_field_floats(u: FloatArray, u_star: FloatArray, eps: float, term
                              tangential_gain: float, guard: Guard = "switch") -> FieldValue:
     """:func:`navigation_field` by :func:`companion.core.field_one.field_one`: the batched
     field's operations on floats (the same rounding), without numpy's per-call overhead."""
-    _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain, guard)
+    options = (terminal, range_proxy, eps, guard_margin, tangential_gain, guard)
+    try:
+        known = options in _CHECKED  # the same few settings every tick: checked once each
+    except TypeError:  # an array among them (not hashable)
+        known = True
+        _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain, guard)
+    if not known:
+        _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain, guard)
+        if len(_CHECKED) >= _HOME_CACHE_SIZE:
+            _CHECKED.clear()
+        _CHECKED.add(options)
     k, d = u.shape
     pairs = _pairs(k)
     key = (u_star.shape, u_star.tobytes())
@@ -557,13 +576,11 @@ def _navigation_field_floats(u: FloatArray, u_star: FloatArray, eps: float, term
                     guard_margin, tangential_gain, guard == "min")
     if one is None:
         raise ValueError("bearings must be finite")
-    i, j = pairs
-    p = one.pair_index
     return FieldValue(
         f=np.array(one.f[:d]), f_t=np.array(one.f_t[:d]), f_n=np.array(one.f_n[:d]),
         v=np.array(one.v[:d]), v_star=v_star, delta_min=one.delta_min,
-        pair=(int(i[p]), int(j[p])) if one.has_pair else (-1, -1),
+        pair=_pair_list(k)[one.pair_index] if one.has_pair else (-1, -1),
         delta_range=one.delta_range, g_t=one.g_t, g_n=abs(one.s), s=one.s,
         delta_abs_max=one.delta_abs_max, max_pair_angle_rad=one.max_pair_angle_rad,
-        deltas=np.array(one.deltas),
+        deltas=np.asarray(one.deltas),  # field_one's own array, made for this call
     )
