@@ -101,6 +101,10 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--camera", choices=["bearing", "render"], default="bearing",
                    help="bearing: the bearing-level camera simulator (default); render: rendered "
                         "images through `homing detect` (docs/detect.md)")
+    p.add_argument("--secure", action="store_true",
+                   help="every Zenoh link over mutual TLS, with certificates made (openssl) in "
+                        "DIR/certs, and the companion taking bearings only from the certificate "
+                        "named camera (docs/security.md; the demo's MAVLink stays unsigned)")
     from companion.logs.live import add_flag  # noqa: PLC0415
 
     add_flag(p, "the companion's flight", "127.0.0.1:PORT and the simulator's truth on PORT+1")
@@ -138,8 +142,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
         log_format(path)
     print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
+    tls = None
+    if args.secure:
+        from sim.demo import DemoTls  # noqa: PLC0415
+
+        tls = DemoTls.make(args.out)
+        print(f"homing demo: Zenoh over mutual TLS, certificates in {tls.certs}", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera,
-                 world_overrides=nested(sets) or None, foxglove=args.foxglove)
+                 world_overrides=nested(sets) or None, foxglove=args.foxglove, tls=tls)
     print_summary(str(world), m)
     print(f"plot: {plot}\nflight log: {', '.join(map(str, log))}\ntruth: {args.out / 'truth.mcap'}\n"
           f"files: {args.out}")

@@ -72,6 +72,37 @@ class DemoPorts:
 Hook = Callable[["Watcher", DemoPorts], None]
 
 
+@dataclass(frozen=True)
+class DemoTls:
+    """``homing demo --secure``: every Zenoh link over mutual TLS, certificates of one CA in
+    ``certs`` (docs/security.md): ``companion`` (``homing fly``, which takes bearings only from
+    the certificate named ``camera``: access control), ``camera`` (who publishes the bearings:
+    the simulator's camera, or ``homing detect`` with ``--camera render``), ``simulator``
+    (the rendered images' publisher) and ``ground`` (the demo's own status reader)."""
+
+    certs: Path
+
+    NODES = ("companion", "camera", "simulator", "ground")
+
+    @classmethod
+    def make(cls, out_dir: Path) -> DemoTls:
+        """Make the CA and the nodes' certificates in ``out_dir``/certs (openssl; reused if
+        they are there, as ``homing certs`` does)."""
+        from companion.certs import make_certs  # noqa: PLC0415
+
+        certs = out_dir / "certs"
+        make_certs(certs, list(cls.NODES))
+        return cls(certs)
+
+    def node(self, name: str) -> dict[str, str]:
+        """The ``zenoh.tls`` section of node ``name``."""
+        return {"ca": str(self.certs / "ca.pem"), "cert": str(self.certs / f"{name}.pem"),
+                "key": str(self.certs / f"{name}.key")}
+
+    def endpoint(self, port: int) -> str:
+        return f"tls/127.0.0.1:{port}"
+
+
 def merge(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
     """``base`` with ``overrides`` merged in, recursively for nested mappings."""
     out = dict(base)
@@ -107,26 +138,33 @@ class DemoFiles:
 
 
 def write_inputs(world: World, files: DemoFiles, mav_port: int, zenoh_port: int,
-                 fly_zenoh_port: int, world_overrides: dict[str, Any] | None = None) -> None:
+                 fly_zenoh_port: int, world_overrides: dict[str, Any] | None = None,
+                 tls: DemoTls | None = None, sim_node: str = "camera") -> None:
     """The world copy and the companion's mission, with the demo's endpoints.
 
     The simulator listens on ``zenoh_port`` (the companion connects for the
     bearings); the companion listens on ``fly_zenoh_port`` (the demo connects
-    for its status: Zenoh peers do not route for each other).
+    for its status: Zenoh peers do not route for each other). ``tls``: every endpoint
+    ``tls/``, the simulator's certificate ``sim_node``'s (:class:`DemoTls`).
     """
+    ep = tls.endpoint if tls is not None else (lambda port: f"tcp/127.0.0.1:{port}")
     raw = msgspec.to_builtins(world.file)
     raw["mission"] = str(world.mission_path)
     raw = merge(raw, world_overrides or {})
     # The demo owns the endpoints: overrides change the world, not where it is served.
     raw["mavlink"]["url"] = f"udpout:127.0.0.1:{mav_port}"
-    raw["zenoh"] = {"listen": [f"tcp/127.0.0.1:{zenoh_port}"], "connect": []}
+    raw["zenoh"] = {"listen": [ep(zenoh_port)], "connect": [],
+                    **({"tls": tls.node(sim_node)} if tls is not None else {})}
     files.world.write_text(yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
     world = load_world(files.world)  # the mission follows the overridden world (flavour, file)
     mission = msgspec.to_builtins(world.mission.file)
     mission["mavlink"]["url"] = f"udpin:127.0.0.1:{mav_port}"
     mission["mavlink"]["autopilot"] = world.file.mavlink.flavour
-    mission["zenoh"].update({"mode": "peer", "connect": [f"tcp/127.0.0.1:{zenoh_port}"],
-                             "listen": [f"tcp/127.0.0.1:{fly_zenoh_port}"]})
+    mission["zenoh"].update({"mode": "peer", "connect": [ep(zenoh_port)],
+                             "listen": [ep(fly_zenoh_port)]})
+    if tls is not None:
+        mission["zenoh"].update({"tls": tls.node("companion"),
+                                 "access_control": {"bearings_from": ["camera"]}})
     files.mission.write_text(yaml.safe_dump(mission, sort_keys=False), encoding="utf-8")
 
 
@@ -251,7 +289,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
              log: Path | list[Path] | None,
              json_out: Path | None, world_overrides: dict[str, Any] | None = None,
              quiet: bool = False, on_tick: Hook | None = None,
-             camera: str = "bearing", foxglove: str | None = None) -> dict[str, Any]:
+             camera: str = "bearing", foxglove: str | None = None,
+             tls: DemoTls | None = None) -> dict[str, Any]:
     """Run the networked demo; return the metrics plus ``companion_exit``,
     ``companion_failure`` (:func:`companion_failure`), ``sim_start_unix``,
     ``mavlink_rejected`` and the ``watcher`` (tests read its truth log).
@@ -261,8 +300,9 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
     ``camera="render"``: the simulator renders images and ``homing detect`` turns them
     into bearings (:class:`RenderChain`). ``foxglove`` (``[HOST:]PORT``): the companion
     serves the flight live there and the simulator the truth on the next port
-    (:func:`live_endpoints`).
+    (:func:`live_endpoints`). ``tls``: ``homing demo --secure`` (:class:`DemoTls`).
     """
+    from companion.config import ZenohTls  # noqa: PLC0415
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
 
     world = load_world(world_path)
@@ -274,9 +314,10 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
         free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM),
         free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM))
     ports = DemoPorts(mav, zen, zen_fly, truth_port, pilot_port)
-    write_inputs(world, files, mav, zen, zen_fly, world_overrides)
+    write_inputs(world, files, mav, zen, zen_fly, world_overrides, tls,
+                 "simulator" if camera == "render" else "camera")
     world = load_world(files.world)
-    chain = RenderChain(world, files, zen) if camera == "render" else None
+    chain = RenderChain(world, files, zen, tls) if camera == "render" else None
     truth_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     truth_sock.bind(("127.0.0.1", truth_port))
     truth_sock.setblocking(False)
@@ -293,9 +334,12 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
         fly = _spawn(["fly", str(files.mission), "--log", str(files.log),
                       *(a for p in files.more_logs for a in ("--log", str(p))),
                       *(("--foxglove", live[0]) if live else ())], fly_err)
-        bus = ZenohBus(ZenohConfig(mode="peer", connect=[f"tcp/127.0.0.1:{zen_fly}"], listen=[],
-                                   status_key=world.mission.zenoh.status_key),
-                       subscribe_bearings=False)
+        bus = ZenohBus(ZenohConfig(
+            mode="peer", listen=[], status_key=world.mission.zenoh.status_key,
+            connect=[tls.endpoint(zen_fly) if tls is not None else f"tcp/127.0.0.1:{zen_fly}"],
+            tls=(ZenohTls(ca=str(tls.certs / "ca.pem"), cert=str(tls.certs / "ground.pem"),
+                          key=str(tls.certs / "ground.key")) if tls is not None else None)),
+            subscribe_bearings=False)
         status_sub = bus.subscribe(world.mission.zenoh.status_key, decode_status)
         waited_s = _wait_for_companion(status_sub, fly, quiet)
         if not quiet:
@@ -394,9 +438,11 @@ class RenderChain:
     ``detect.stderr.txt`` in the demo folder.
     """
 
-    def __init__(self, world: World, files: DemoFiles, sim_zenoh_port: int) -> None:
+    def __init__(self, world: World, files: DemoFiles, sim_zenoh_port: int,
+                 tls: DemoTls | None = None) -> None:
         from sim.camera.image_node import camera_file_for, render_config  # noqa: PLC0415
 
+        ep = tls.endpoint if tls is not None else (lambda port: f"tcp/127.0.0.1:{port}")
         self.attitude_port = free_port(socket.SOCK_DGRAM)
         self.detect_zenoh_port = free_port(socket.SOCK_STREAM)
         self.camera_file = files.out_dir / "camera.yaml"
@@ -404,12 +450,13 @@ class RenderChain:
         key = render_config(world).image_key
         cam = camera_file_for(
             world, source=f"zenoh:{key}", mavlink_url=f"udpin:127.0.0.1:{self.attitude_port}",
-            zenoh={"mode": "peer", "connect": [f"tcp/127.0.0.1:{sim_zenoh_port}"],
-                   "listen": [f"tcp/127.0.0.1:{self.detect_zenoh_port}"],
-                   "bearings_key": world.mission.zenoh.bearings_key})
+            zenoh={"mode": "peer", "connect": [ep(sim_zenoh_port)],
+                   "listen": [ep(self.detect_zenoh_port)],
+                   "bearings_key": world.mission.zenoh.bearings_key,
+                   **({"tls": tls.node("camera")} if tls is not None else {})})
         self.camera_file.write_text(yaml.safe_dump(cam, sort_keys=False), encoding="utf-8")
         mission = yaml.safe_load(files.mission.read_text(encoding="utf-8"))
-        mission["zenoh"]["connect"] = [f"tcp/127.0.0.1:{self.detect_zenoh_port}"]
+        mission["zenoh"]["connect"] = [ep(self.detect_zenoh_port)]
         files.mission.write_text(yaml.safe_dump(mission, sort_keys=False), encoding="utf-8")
         self.sim_args = ["--camera", "render", "--gcs", f"udpout:127.0.0.1:{self.attitude_port}"]
         self.proc: subprocess.Popen[bytes] | None = None

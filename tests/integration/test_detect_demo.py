@@ -2,8 +2,10 @@
 
 rendered frames (homing sim --camera render) -> homing detect -> bearings on Zenoh ->
 homing fly -> MAVLink -> the mock. make test flies the default world from its own start
-(about 40 s of real time); HOMING_PIXEL_DEMO_ALL=1 flies every shipped 3-D world
-(several minutes).
+(about 40 s of real time), secured as ``homing demo --secure`` secures it (every Zenoh link
+over mutual TLS, the companion taking bearings only from the certificate named camera: the
+detector's); HOMING_PIXEL_DEMO_ALL=1 flies every shipped 3-D world (several minutes), the
+others without TLS.
 
 Besides the contract's FOV metric (a landmark outside the cone), the truth stream gives
 the camera axis: a marker centre that projects outside the picture counts as having
@@ -13,6 +15,7 @@ left the image.
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +23,7 @@ import pytest
 
 from sim.camera.image_node import axis_rotation, render_setup
 from sim.camera.render import project_points
-from sim.demo import Watcher, run_demo
+from sim.demo import DemoTls, Watcher, run_demo
 from sim.lockstep.world import load_world
 
 WORLDS = Path(__file__).resolve().parents[2] / "configs" / "worlds"
@@ -61,8 +64,10 @@ def test_demo_through_pixels_arrives(tmp_path: Path, name: str,
         axes.append((np.asarray(msg["position"], float), np.asarray(msg["camera_axis"], float)))
 
     monkeypatch.setattr(Watcher, "on_truth", on_truth)  # also keep the camera axes
+    secure = name == "default" and shutil.which("openssl") is not None
+    tls = DemoTls.make(tmp_path) if secure else None
     m = run_demo(world_path, tmp_path, plot=None, log=tmp_path / "flight.jsonl",
-                 json_out=tmp_path / "m.json", quiet=True, camera="render")
+                 json_out=tmp_path / "m.json", quiet=True, camera="render", tls=tls)
     for pos, axis in axes[::5]:
         watch.check(pos, axis)
     detect_log = (tmp_path / "detect.stderr.txt").read_text()
@@ -71,5 +76,10 @@ def test_demo_through_pixels_arrives(tmp_path: Path, name: str,
     assert watch.samples > 100 and watch.outside == 0
     assert m["bearing_msgs_rejected"] == 0
     assert "homing detect:" in detect_log and "published" in detect_log  # it stopped cleanly
+    if secure:  # the bearings came over TLS from the detector's certificate, and only there
+        fly_log = (tmp_path / "fly.stderr.txt").read_text()
+        assert "authenticated as camera" in fly_log, fly_log[-2000:]
+        assert "tcp/" not in (tmp_path / "mission.yaml").read_text()
+        assert "tcp/" not in (tmp_path / "camera.yaml").read_text()
     if name != "near_coincident":  # there P2 hides behind P1's marker near home
         assert m["declared_arrived"] and m["error_at_declaration_m"] <= 0.3
