@@ -50,7 +50,8 @@ PERIODS_S: dict[str, float] = {
 Event-like channels (transitions, events) carry every one; the gimbal channel the commands
 sent, at most 5 Hz; the JSONL log (``--log FILE.jsonl``) keeps every tick."""
 
-LEVELS = {"overrun": 3, "send_error": 4, "handover": 2, "state": 2}
+LEVELS = {"overrun": 3, "send_error": 4, "handover": 2, "state": 2, "mavlink_backlog_dropped": 3,
+          "zenoh_refused": 3}
 EVENT_DETAILS_SKIP = ("t",)
 
 
