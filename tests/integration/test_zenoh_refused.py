@@ -4,8 +4,9 @@
 ``homing fly`` as a real process, listening on a ``tls/`` endpoint with mutual TLS and
 user-password authentication; no autopilot (it waits for one, publishing its status).
 A legitimate ground station (the CA's certificate, a user of the dictionary) reads the status.
-Two intruders try in turn: one with a certificate of another CA (a refused TLS handshake),
-one with a good certificate and a wrong password (a refused session). The status's
+Three intruders try in turn: one with a certificate of another CA (a refused TLS handshake),
+one with a good certificate and a wrong password (a refused session), one with no
+certificate at all. The status's
 ``zenoh_refused`` must grow with each, the companion must say so on stderr and in its flight
 log, and neither intruder ever opens a link.
 """
@@ -120,6 +121,19 @@ def test_refused_tls_and_password_peers_are_counted_told_and_never_linked(
     password_intruder.peers.poll()
     assert password_intruder.peers.opened == 0
     password_intruder.close()
+    time.sleep(0.5)
+    after_password = refused()
+
+    # No certificate at all (TLS that only checks the listener), the right password.
+    bare = ZenohBus(ZenohConfig(
+        mode="peer", connect=[f"tls/127.0.0.1:{port}"], listen=[], status_key=STATUS,
+        tls=ZenohTls(ca=str(good / "ca.pem"), mutual=False),
+        auth=ZenohAuth(user="ground", password="good-password")), subscribe_bearings=False)
+    stack.callback(bare.close)
+    assert wait_for(lambda: refused() > after_password, 20.0), "no certificate was not counted"
+    bare.peers.poll()
+    assert bare.peers.opened == 0
+    bare.close()
     ground.peers.poll()
     assert ground.peers.opened == 1  # the ground station's one link, to the companion
 
@@ -129,7 +143,7 @@ def test_refused_tls_and_password_peers_are_counted_told_and_never_linked(
     assert "zenoh refused a connection (TLS handshake: invalid peer certificate" in text, text
     records: list[dict[str, Any]] = [json.loads(x) for x in log.read_text().splitlines()]
     events = [r for r in records if r.get("event") == "zenoh_refused"]
-    assert sum(e["attempts"] for e in events) >= 2, events
+    assert sum(e["attempts"] for e in events) >= 3, events
 
 
 def test_homing_detect_counts_the_connections_it_refuses(tmp_path: Path, stack: ExitStack) -> None:
