@@ -1,0 +1,78 @@
+"""``homing check MISSION`` says who can steer the vehicle: the Zenoh locks in force, MAVLink
+signing, and a warning where an open link is reachable from another computer
+(docs/security.md). The missions are the shipped default with one section changed."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from companion.certs import make_certs, write_signing_key
+from companion.cli import main
+from tests.conftest import CONFIGS
+
+
+def check(tmp_path: Path, capsys: pytest.CaptureFixture[str], **sections: dict[str, Any]
+          ) -> list[str]:
+    """The printout's security line and warnings for the default mission with ``sections``
+    merged in."""
+    raw = yaml.safe_load((CONFIGS / "missions" / "default.yaml").read_text())
+    for name, values in sections.items():
+        raw[name] = {**raw[name], **values}
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    assert main(["check", str(path)]) == 0
+    lines = [x.strip() for x in capsys.readouterr().out.splitlines()]
+    return [x for x in lines if x.startswith(("security", "warning: Zenoh", "warning: MAVLink"))]
+
+
+def test_the_shipped_mission_is_open_on_loopback_only_without_a_warning(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert check(tmp_path, capsys) == [
+        "security (docs/security.md): Zenoh open (no TLS, no password, no access control), "
+        "loopback only; MAVLink unsigned"]
+
+
+def test_an_open_zenoh_endpoint_on_the_vehicle_network_is_a_warning(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    lines = check(tmp_path, capsys, zenoh={"connect": [], "listen": ["tcp/192.168.1.20:7447"]})
+    assert "reachable from other computers: tcp/192.168.1.20:7447" in lines[0]
+    assert lines[1].startswith("warning: Zenoh is open on tcp/192.168.1.20:7447: any node")
+    wildcard = check(tmp_path, capsys, zenoh={"connect": [], "listen": ["tcp/0.0.0.0:7447"]})
+    assert wildcard[1].startswith("warning: Zenoh is open on tcp/0.0.0.0:7447")
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs openssl")
+def test_tls_with_access_control_on_the_network_is_no_warning(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    make_certs(tmp_path / "pki", ["companion"])
+    pki = tmp_path / "pki"
+    tls = {"ca": str(pki / "ca.pem"), "cert": str(pki / "companion.pem"),
+           "key": str(pki / "companion.key")}
+    lines = check(tmp_path, capsys, zenoh={"connect": ["tls/192.168.1.20:7447"], "listen": [],
+                                           "tls": tls,
+                                           "access_control": {"bearings_from": ["camera"]}})
+    assert lines == ["security (docs/security.md): Zenoh mutual TLS; bearings only from camera, "
+                     "reachable from other computers: tls/192.168.1.20:7447; MAVLink unsigned"]
+    no_acl = check(tmp_path, capsys, zenoh={"connect": ["tls/192.168.1.20:7447"], "listen": [],
+                                            "tls": tls})
+    assert "no access control (any admitted node may publish bearings)" in no_acl[0]
+    assert len(no_acl) == 1
+
+
+def test_unsigned_mavlink_to_another_computer_is_a_warning_and_signed_is_not(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    lines = check(tmp_path, capsys, mavlink={"url": "udpout:192.168.1.10:14550"})
+    assert lines[1].startswith("warning: MAVLink is unsigned on udpout:192.168.1.10:14550")
+    key = tmp_path / "mavlink.key"
+    write_signing_key(key)
+    signed = check(tmp_path, capsys, mavlink={"url": "udpout:192.168.1.10:14550",
+                                              "signing_key_file": str(key)})
+    assert signed == ["security (docs/security.md): Zenoh open (no TLS, no password, no access "
+                      "control), loopback only; MAVLink signed"]
+    serial = check(tmp_path, capsys, mavlink={"url": "/dev/ttyAMA0,921600"})
+    assert len(serial) == 1  # a wire to the flight controller: no network to warn about
