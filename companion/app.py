@@ -131,6 +131,11 @@ class Companion(CompanionTick):
         """The loop, until DONE (exit 0), ABORT (exit 1); a signal ends it through STOPPING."""
         self.log.header(self._log_header())
         self.log.event("start", t=self.wall(), mission=self.mission.source)
+        from companion.cli_report import security_warnings  # noqa: PLC0415
+
+        for text in security_warnings(self.mission):  # an open link another computer reaches
+            log.warning("%s", text)
+            self.log.event("security_warning", t=self.wall(), text=text)
         grid = TickGrid(self.period_s, self.mono())
         d: Decision | None = None
         try:

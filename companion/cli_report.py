@@ -104,16 +104,27 @@ def security_lines(mission: Any) -> list[str]:
         where = "loopback only" if endpoints else "no endpoint"
     zenoh_locks = "; ".join(locks) if locks else "open (no TLS, no password, no access control)"
     signed = "signed" if mav.signing_key_file else "unsigned"
-    out = [f"security (docs/security.md): Zenoh {zenoh_locks}, {where}; MAVLink {signed}"]
+    return [f"security (docs/security.md): Zenoh {zenoh_locks}, {where}; MAVLink {signed}",
+            *(f"warning: {w}" for w in security_warnings(mission))]
+
+
+def security_warnings(mission: Any) -> list[str]:
+    """An open Zenoh endpoint or an unsigned MAVLink network link that another computer can
+    reach, each a sentence (``homing check`` prints them; ``homing fly`` logs them at its
+    start)."""
+    z, mav = mission.zenoh, mission.mavlink
+    out = []
+    remote = [e for e in [*z.connect, *z.listen]
+              if (h := _zenoh_host(e)) is not None and not _loopback(h)]
     if remote and z.tls is None and z.auth is None:
-        out.append(f"warning: Zenoh is open on {', '.join(remote)}: any node that reaches it can "
+        out.append(f"Zenoh is open on {', '.join(remote)}: any node that reaches it can "
                    "publish bearings and steer the vehicle; turn on zenoh.tls or zenoh.auth, and "
                    "zenoh.access_control (docs/security.md)")
     scheme, _, rest = mav.url.partition(":")
     network = scheme in ("udpin", "udp", "udpout", "tcp", "tcpin")
     mav_host = rest.rpartition(":")[0] if network else None
     if mav_host is not None and not _loopback(mav_host) and not mav.signing_key_file:
-        out.append(f"warning: MAVLink is unsigned on {mav.url}: another computer there can send "
+        out.append(f"MAVLink is unsigned on {mav.url}: another computer there can send "
                    "the autopilot commands as the companion; set mavlink.signing_key_file "
                    "(docs/security.md section 6)")
     return out
