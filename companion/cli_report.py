@@ -81,11 +81,9 @@ def _loopback(host: str) -> bool:
     return host == "localhost" or host.startswith("127.") or host == "::1"
 
 
-def security_lines(mission: Any) -> list[str]:
-    """``homing check``'s account of who can steer the vehicle (docs/security.md): the Zenoh
-    locks in force, MAVLink signing, and a warning where an open link is reachable from
-    another computer."""
-    z, mav = mission.zenoh, mission.mavlink
+def zenoh_security(z: Any) -> tuple[str, list[str]]:
+    """A Zenoh section's locks as a phrase (``Zenoh mutual TLS; ...``), and the warning when
+    it is open on an endpoint another computer can reach (a sentence, or none)."""
     locks = []
     if z.tls is not None:
         locks.append("mutual TLS" if z.tls.mutual else "TLS without client certificates "
@@ -103,8 +101,21 @@ def security_lines(mission: Any) -> list[str]:
     else:
         where = "loopback only" if endpoints else "no endpoint"
     zenoh_locks = "; ".join(locks) if locks else "open (no TLS, no password, no access control)"
-    signed = "signed" if mav.signing_key_file else "unsigned"
-    return [f"security (docs/security.md): Zenoh {zenoh_locks}, {where}; MAVLink {signed}",
+    warnings = []
+    if remote and z.tls is None and z.auth is None:
+        warnings.append(f"Zenoh is open on {', '.join(remote)}: any node that reaches it can "
+                        "publish bearings and steer the vehicle; turn on zenoh.tls or "
+                        "zenoh.auth, and zenoh.access_control (docs/security.md)")
+    return f"Zenoh {zenoh_locks}, {where}", warnings
+
+
+def security_lines(mission: Any) -> list[str]:
+    """``homing check``'s account of who can steer the vehicle (docs/security.md): the Zenoh
+    locks in force, MAVLink signing, and a warning where an open link is reachable from
+    another computer."""
+    summary, _ = zenoh_security(mission.zenoh)
+    signed = "signed" if mission.mavlink.signing_key_file else "unsigned"
+    return [f"security (docs/security.md): {summary}; MAVLink {signed}",
             *(f"warning: {w}" for w in security_warnings(mission))]
 
 
@@ -112,14 +123,8 @@ def security_warnings(mission: Any) -> list[str]:
     """An open Zenoh endpoint or an unsigned MAVLink network link that another computer can
     reach, each a sentence (``homing check`` prints them; ``homing fly`` logs them at its
     start)."""
-    z, mav = mission.zenoh, mission.mavlink
-    out = []
-    remote = [e for e in [*z.connect, *z.listen]
-              if (h := _zenoh_host(e)) is not None and not _loopback(h)]
-    if remote and z.tls is None and z.auth is None:
-        out.append(f"Zenoh is open on {', '.join(remote)}: any node that reaches it can "
-                   "publish bearings and steer the vehicle; turn on zenoh.tls or zenoh.auth, and "
-                   "zenoh.access_control (docs/security.md)")
+    mav = mission.mavlink
+    out = zenoh_security(mission.zenoh)[1]
     scheme, _, rest = mav.url.partition(":")
     network = scheme in ("udpin", "udp", "udpout", "tcp", "tcpin")
     mav_host = rest.rpartition(":")[0] if network else None

@@ -75,6 +75,10 @@ def cmd_detect(args: argparse.Namespace) -> int:
     setup = validated(lambda r: build_camera(r, str(path), path.resolve().parent), raw,
                       str(path), sets)
     check_camera_endpoints(setup.file, str(path))
+    from companion.cli_report import zenoh_security  # noqa: PLC0415
+
+    for text in zenoh_security(setup.zenoh)[1]:  # an open endpoint another computer reaches
+        logging.getLogger("companion.detect").warning("%s", text)
     stop = threading.Event()
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -123,6 +127,12 @@ def check_camera(path: Path) -> int:
     print(f"{path}: camera OK (source {setup.file.source}, {cal.width_px}x{cal.height_px} "
           f"{cal.model}, {setup.file.markers.dictionary} markers {ids}, attitude from "
           f"{setup.attitude.source})")
+    from companion.cli_report import zenoh_security  # noqa: PLC0415
+
+    summary, warnings = zenoh_security(setup.zenoh)
+    print(f"  security (docs/security.md): {summary}")
+    for text in warnings:
+        print(f"  warning: {text}")
     return 0
 
 

@@ -76,3 +76,42 @@ def test_unsigned_mavlink_to_another_computer_is_a_warning_and_signed_is_not(
                       "control), loopback only; MAVLink signed"]
     serial = check(tmp_path, capsys, mavlink={"url": "/dev/ttyAMA0,921600"})
     assert len(serial) == 1  # a wire to the flight controller: no network to warn about
+
+
+CAMERA: dict[str, Any] = {
+    "source": "zenoh:homing/camera/image",
+    "calibration": {"width": 640, "height": 480,
+                    "camera_matrix": [[240, 0, 319.5], [0, 240, 239.5], [0, 0, 1]]},
+    "markers": {"ids": {0: "A", 1: "B"}},
+    "attitude": {"source": "frame"},
+}
+
+
+def test_the_camera_node_listening_open_on_the_network_is_a_warning_in_check_and_at_start(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixture,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The camera's node is the one that listens in docs/security.md's example, so it is the
+    one an intruder reaches."""
+    pytest.importorskip("cv2")
+    path = tmp_path / "camera.yaml"
+    path.write_text(yaml.safe_dump({**CAMERA, "zenoh": {"connect": [],
+                                                        "listen": ["tcp/0.0.0.0:7448"]}}))
+    assert main(["check", str(path)]) == 0
+    out = [x.strip() for x in capsys.readouterr().out.splitlines()]
+    assert ("security (docs/security.md): Zenoh open (no TLS, no password, no access "
+            "control), reachable from other computers: tcp/0.0.0.0:7448") in out
+    assert any(x.startswith("warning: Zenoh is open on tcp/0.0.0.0:7448") for x in out)
+
+    # homing detect says it when it starts (its loop replaced: no socket opens here).
+    import companion.detect.node as node  # noqa: PLC0415
+
+    final = {"frames": 0, "published": 0, "detections": {}, "rejected": {}, "latency_ms": {}}
+    monkeypatch.setattr(node, "run_detect", lambda *a, **k: final)
+    assert main(["detect", str(path)]) == 0
+    assert any(r.getMessage().startswith("Zenoh is open on tcp/0.0.0.0:7448")
+               for r in caplog.records)
+
+    loopback = tmp_path / "loopback.yaml"
+    loopback.write_text(yaml.safe_dump(CAMERA))
+    assert main(["check", str(loopback)]) == 0
+    assert "warning" not in capsys.readouterr().out
