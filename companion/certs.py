@@ -27,6 +27,7 @@ The same key goes to the autopilot and the companion.
 from __future__ import annotations
 
 import argparse
+import datetime
 import getpass
 import hashlib
 import ipaddress
@@ -38,6 +39,7 @@ import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from companion.errors import ConfigError
 
@@ -90,6 +92,52 @@ def _key(exe: str, path: Path) -> None:
     finally:
         os.umask(old)
     path.chmod(0o600)
+
+
+EXPIRY_WARN_DAYS = 30
+"""``homing check``, ``homing fly`` and ``homing detect`` warn this many days before a
+certificate in the ``zenoh.tls`` section expires (after it, every peer refuses the node)."""
+
+
+def not_after(path: Path) -> datetime.datetime | None:
+    """When the PEM certificate ``path`` expires (UTC), by ``openssl x509 -enddate``; None
+    when openssl is missing or cannot read it (the session's own check then says why)."""
+    exe = shutil.which("openssl")
+    if exe is None:
+        return None
+    proc = subprocess.run([exe, "x509", "-enddate", "-noout", "-in", str(path)],
+                          capture_output=True, text=True, check=False)
+    text = proc.stdout.strip()
+    if proc.returncode != 0 or not text.startswith("notAfter="):
+        return None
+    try:
+        when = datetime.datetime.strptime(text.removeprefix("notAfter="), "%b %d %H:%M:%S %Y %Z")
+    except ValueError:
+        return None
+    return when.replace(tzinfo=datetime.UTC)
+
+
+def expiry_warnings(tls: Any, now: datetime.datetime | None = None) -> list[str]:
+    """A sentence for each certificate of a ``zenoh.tls`` section (the CA's and the node's)
+    that has expired or expires within :data:`EXPIRY_WARN_DAYS` days."""
+    if tls is None:
+        return []
+    now = now or datetime.datetime.now(datetime.UTC)
+    out = []
+    for key, path in (("zenoh.tls.ca", tls.ca), ("zenoh.tls.cert", tls.cert)):
+        when = not_after(Path(path)) if path else None
+        if when is None:
+            continue
+        day = when.strftime("%Y-%m-%d")
+        if when <= now:
+            out.append(f"{key}: {path} expired on {day}: every peer refuses this node; make new "
+                       "certificates (homing certs DIR --force, docs/security.md)")
+        elif when - now <= datetime.timedelta(days=EXPIRY_WARN_DAYS):
+            days = (when - now).days
+            out.append(f"{key}: {path} expires in {days} day{'s' if days != 1 else ''} ({day}): "
+                       "then every peer refuses this node; make new certificates (homing certs "
+                       "DIR --force, docs/security.md)")
+    return out
 
 
 def make_certs(directory: Path, names: Sequence[str] = DEFAULT_NAMES,

@@ -82,8 +82,9 @@ def _loopback(host: str) -> bool:
 
 
 def zenoh_security(z: Any) -> tuple[str, list[str]]:
-    """A Zenoh section's locks as a phrase (``Zenoh mutual TLS; ...``), and the warning when
-    it is open on an endpoint another computer can reach (a sentence, or none)."""
+    """A Zenoh section's locks as a phrase (``Zenoh mutual TLS; ...``), and its warnings (each
+    a sentence): open on an endpoint another computer can reach, a TLS certificate expired
+    or expiring within 30 days (companion.certs.expiry_warnings)."""
     locks = []
     if z.tls is not None:
         locks.append("mutual TLS" if z.tls.mutual else "TLS without client certificates "
@@ -101,7 +102,9 @@ def zenoh_security(z: Any) -> tuple[str, list[str]]:
     else:
         where = "loopback only" if endpoints else "no endpoint"
     zenoh_locks = "; ".join(locks) if locks else "open (no TLS, no password, no access control)"
-    warnings = []
+    from companion.certs import expiry_warnings  # noqa: PLC0415
+
+    warnings = expiry_warnings(z.tls)
     if remote and z.tls is None and z.auth is None:
         warnings.append(f"Zenoh is open on {', '.join(remote)}: any node that reaches it can "
                         "publish bearings and steer the vehicle; turn on zenoh.tls or "

@@ -27,7 +27,8 @@ def check(tmp_path: Path, capsys: pytest.CaptureFixture[str], **sections: dict[s
     path.write_text(yaml.safe_dump(raw))
     assert main(["check", str(path)]) == 0
     lines = [x.strip() for x in capsys.readouterr().out.splitlines()]
-    return [x for x in lines if x.startswith(("security", "warning: Zenoh", "warning: MAVLink"))]
+    return [x for x in lines
+            if x.startswith(("security", "warning: Zenoh", "warning: MAVLink", "warning: zenoh"))]
 
 
 def test_the_shipped_mission_is_open_on_loopback_only_without_a_warning(
@@ -115,3 +116,32 @@ def test_the_camera_node_listening_open_on_the_network_is_a_warning_in_check_and
     loopback.write_text(yaml.safe_dump(CAMERA))
     assert main(["check", str(loopback)]) == 0
     assert "warning" not in capsys.readouterr().out
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs openssl")
+def test_a_certificate_near_or_past_its_end_is_a_warning(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Past its end every peer refuses the node: the vehicle would stop getting bearings."""
+    import datetime  # noqa: PLC0415
+
+    from companion.certs import expiry_warnings, not_after  # noqa: PLC0415
+    from companion.config import ZenohTls  # noqa: PLC0415
+
+    pki = tmp_path / "pki"
+    make_certs(pki, ["companion"], days=10)
+    tls = {"ca": str(pki / "ca.pem"), "cert": str(pki / "companion.pem"),
+           "key": str(pki / "companion.key")}
+    lines = check(tmp_path, capsys, zenoh={"connect": ["tls/127.0.0.1:7447"], "listen": [],
+                                           "tls": tls})
+    soon = [x for x in lines if x.startswith("warning: zenoh.tls")]
+    assert len(soon) == 2  # the CA's and the node's, both made for 10 days
+    assert f"zenoh.tls.cert: {pki / 'companion.pem'} expires in 9 days" in soon[1]
+
+    end = not_after(pki / "companion.pem")
+    assert end is not None
+    now = datetime.datetime.now(datetime.UTC)
+    assert datetime.timedelta(days=9) < end - now <= datetime.timedelta(days=10)
+    later = expiry_warnings(ZenohTls(**tls), now=end + datetime.timedelta(seconds=1))
+    assert len(later) == 2 and "expired on" in later[1] and "every peer refuses" in later[1]
+    early = expiry_warnings(ZenohTls(**tls), now=end - datetime.timedelta(days=31))
+    assert early == []
