@@ -364,6 +364,9 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
                                   "is not used"),
     "camera.attitude.sigma_deg": ("deg", "the attitude's uncertainty, added to each sigma_deg"),
     "camera.attitude.request_hz": ("Hz", "the attitude message rate asked for"),
+    "camera.attitude.signing_key_file": ("", "MAVLink 2 signing key of the attitude link (32 "
+                                         "bytes, `homing keygen`): where the autopilot signs, "
+                                         "its requests are taken and unsigned frames ignored"),
     "camera.attitude.gimbal_frame": ("", "`horizon`: the gimbal's roll and pitch from the horizon "
                                      "(the MAVLink definition); `body`: its angles relative to the "
                                      "airframe (ArduPilot's servo mount, MNT1_TYPE 1), composed "

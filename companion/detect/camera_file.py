@@ -101,6 +101,7 @@ class AttitudeSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     max_age_s: Positive = 0.2
     sigma_deg: NonNegative = 0.0
     request_hz: Annotated[float, msgspec.Meta(gt=0, le=200)] = 50.0
+    signing_key_file: str | None = None
     gimbal_frame: Literal["horizon", "body"] = "horizon"
     servo_slew_deg_s: Positive | None = None
     servo_delay_ms: NonNegative = 0.0

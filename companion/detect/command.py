@@ -128,8 +128,12 @@ def check_camera(path: Path) -> int:
           f"{cal.model}, {setup.file.markers.dictionary} markers {ids}, attitude from "
           f"{setup.attitude.source})")
     from companion.cli_report import zenoh_security  # noqa: PLC0415
+    from companion.detect.node import attitude_signing_key  # noqa: PLC0415
 
     summary, warnings = zenoh_security(setup.zenoh)
+    if setup.file.attitude.mavlink_url is not None:
+        signed = "signed" if attitude_signing_key(setup) is not None else "unsigned"
+        summary += f"; attitude MAVLink {signed}"
     print(f"  security (docs/security.md): {summary}")
     for text in warnings:
         print(f"  warning: {text}")

@@ -34,7 +34,7 @@ from companion.detect.attitude import AttitudeEstimator, GimbalStatus, VehicleAt
 from companion.detect.geometry import quat_from_euler
 from companion.io.mavlink_transport import Transport, open_transport
 from companion.protocol import mavlink_events as ev
-from companion.protocol.mavlink_codec import MavlinkCodec
+from companion.protocol.mavlink_codec import MavlinkCodec, SigningConfig
 
 log = logging.getLogger(__name__)
 
@@ -78,19 +78,24 @@ class MavlinkAttitudeLink:
         Shared with the reader of the estimator.
     request_hz
         Rate asked for both streams.
+    signing_key
+        MAVLink 2 signing key (32 bytes), or None: unsigned.
     clock
         Receive-time clock (UNIX s; the capture stamps share it).
     """
 
     def __init__(self, url: str, estimator: AttitudeEstimator, lock: threading.Lock,
                  request_hz: float = 50.0, clock: Callable[[], float] = time.time,
-                 system_id: int = 1) -> None:
+                 system_id: int = 1, signing_key: bytes | None = None) -> None:
         self.url = url
         self.estimator = estimator
         self.lock = lock
         self.request_hz = request_hz
         self._clock = clock
-        self.codec = AttitudeCodec(system_id, COMPONENT_ID)
+        # Signed both ways where the autopilot signs (camera file attitude.signing_key_file):
+        # its requests are then taken, and unsigned frames on this link are ignored.
+        self.codec = AttitudeCodec(system_id, COMPONENT_ID, SigningConfig(signing_key, clock())
+                                   if signing_key is not None else None)
         self.transport: Transport = open_transport(url)
         self.autopilot: tuple[int, int] | None = None
         self._stop = threading.Event()

@@ -220,6 +220,15 @@ def open_source(setup: CameraSetup, url: str, subscribe: Callable[..., Any],
                        open_timeout_s=open_timeout_s)
 
 
+def attitude_signing_key(setup: CameraSetup) -> bytes | None:
+    """The attitude link's signing key (camera file ``attitude.signing_key_file``), or None;
+    ConfigError naming the file and the key when it cannot be read."""
+    from companion.io.mavlink_link import load_signing_key  # noqa: PLC0415
+
+    path = setup.file.attitude.signing_key_file
+    return load_signing_key(path, "attitude.signing_key_file") if path else None
+
+
 def run_detect(setup: CameraSetup, *, source_url: str | None = None, realtime: bool | None = None,
                stop: threading.Event | None = None, max_frames: int | None = None,
                duration_s: float | None = None,
@@ -246,8 +255,10 @@ def run_detect(setup: CameraSetup, *, source_url: str | None = None, realtime: b
     estimator = AttitudeEstimator(setup.attitude)
     a = setup.file.attitude
     needs_link = a.mavlink_url is not None and a.source != "frame"
+    key = attitude_signing_key(setup)  # a bad key file: one line before anything opens
     with ZenohBus(setup.zenoh, subscribe_bearings=False) as bus:
-        link = MavlinkAttitudeLink(a.mavlink_url, estimator, lock, a.request_hz) \
+        link = MavlinkAttitudeLink(a.mavlink_url, estimator, lock, a.request_hz,
+                                   signing_key=key) \
             if needs_link and a.mavlink_url is not None else None
         source = open_source(setup, url, bus.subscribe,
                              setup.file.realtime if realtime is None else realtime,

@@ -78,13 +78,14 @@ GIMBAL_ACK_TIMEOUT_S = 2.0
 PX4_PRESTREAM_S = 1.2
 
 
-def load_signing_key(path: str | Path) -> bytes:
-    """A MAVLink 2 signing key file: 32 raw bytes (or 64 hex digits). ConfigError otherwise."""
+def load_signing_key(path: str | Path, key: str = "mavlink.signing_key_file") -> bytes:
+    """A MAVLink 2 signing key file: 32 raw bytes (or 64 hex digits). ConfigError otherwise,
+    naming the file and ``key`` (the setting that gave it)."""
     p = Path(path)
     try:
         raw = p.read_bytes()
     except OSError as exc:
-        raise ConfigError(f"{p}: mavlink.signing_key_file: cannot read: {exc}") from exc
+        raise ConfigError(f"{p}: {key}: cannot read: {exc}") from exc
     if len(raw) == 32:
         return raw
     text = raw.strip()
@@ -93,8 +94,7 @@ def load_signing_key(path: str | Path) -> bytes:
             return bytes.fromhex(text.decode("ascii"))
         except (UnicodeDecodeError, ValueError):
             pass
-    raise ConfigError(f"{p}: mavlink.signing_key_file: a key is 32 bytes (or 64 hex digits), "
-                      f"got {len(raw)} bytes")
+    raise ConfigError(f"{p}: {key}: a key is 32 bytes (or 64 hex digits), got {len(raw)} bytes")
 
 
 @dataclass(frozen=True, slots=True)

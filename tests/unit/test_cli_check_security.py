@@ -145,3 +145,24 @@ def test_a_certificate_near_or_past_its_end_is_a_warning(
     assert len(later) == 2 and "expired on" in later[1] and "every peer refuses" in later[1]
     early = expiry_warnings(ZenohTls(**tls), now=end - datetime.timedelta(days=31))
     assert early == []
+
+
+def test_the_camera_files_attitude_link_signing_is_shown_and_a_bad_key_is_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("cv2")
+    key = tmp_path / "mavlink.key"
+    write_signing_key(key)
+    attitude = {"source": "gimbal", "mavlink_url": "udpin:127.0.0.1:14560"}
+    path = tmp_path / "camera.yaml"
+    for extra, word in (({}, "unsigned"), ({"signing_key_file": str(key)}, "signed")):
+        path.write_text(yaml.safe_dump({**CAMERA, "attitude": {**attitude, **extra}}))
+        assert main(["check", str(path)]) == 0
+        line = next(x for x in capsys.readouterr().out.splitlines() if "security" in x)
+        assert line.endswith(f"; attitude MAVLink {word}")
+    bad = tmp_path / "short.key"
+    bad.write_bytes(b"0123456789")
+    path.write_text(yaml.safe_dump({**CAMERA, "attitude": {**attitude,
+                                                           "signing_key_file": str(bad)}}))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "attitude.signing_key_file: a key is 32 bytes" in err[0]
