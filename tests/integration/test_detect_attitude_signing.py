@@ -2,7 +2,7 @@
 process with ``--signing-key``, its second endpoint ``--gcs``): with the camera file's
 ``attitude.signing_key_file`` the detector's SET_MESSAGE_INTERVAL requests are taken (the
 autopilot acknowledges them); without it the autopilot ignores them, as a signing ArduPilot
-ignores unsigned commands (CONTRACT's MAVLink behaviour, the mock's signing rule)."""
+ignores unsigned commands (the mock's signing rule, docs/security.md section 6)."""
 
 from __future__ import annotations
 
