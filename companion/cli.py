@@ -103,8 +103,9 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                         "images through `homing detect` (docs/detect.md)")
     p.add_argument("--secure", action="store_true",
                    help="every Zenoh link over mutual TLS, with certificates made (openssl) in "
-                        "DIR/certs, and the companion taking bearings only from the certificate "
-                        "named camera (docs/security.md; the demo's MAVLink stays unsigned)")
+                        "DIR/certs, the companion taking bearings only from the certificate "
+                        "named camera, and every MAVLink link signed with DIR/mavlink.key "
+                        "(docs/security.md)")
     from companion.logs.live import add_flag  # noqa: PLC0415
 
     add_flag(p, "the companion's flight", "127.0.0.1:PORT and the simulator's truth on PORT+1")
@@ -147,7 +148,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         from sim.demo import DemoTls  # noqa: PLC0415
 
         tls = DemoTls.make(args.out)
-        print(f"homing demo: Zenoh over mutual TLS, certificates in {tls.certs}", file=sys.stderr)
+        print(f"homing demo: Zenoh over mutual TLS (certificates in {tls.certs}), MAVLink signed "
+              f"({tls.key_file})", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera,
                  world_overrides=nested(sets) or None, foxglove=args.foxglove, tls=tls)
     print_summary(str(world), m)

@@ -74,25 +74,37 @@ Hook = Callable[["Watcher", DemoPorts], None]
 
 @dataclass(frozen=True)
 class DemoTls:
-    """``homing demo --secure``: every Zenoh link over mutual TLS, certificates of one CA in
-    ``certs`` (docs/security.md): ``companion`` (``homing fly``, which takes bearings only from
-    the certificate named ``camera``: access control), ``camera`` (who publishes the bearings:
-    the simulator's camera, or ``homing detect`` with ``--camera render``), ``simulator``
-    (the rendered images' publisher) and ``ground`` (the demo's own status reader)."""
+    """``homing demo --secure`` (docs/security.md): every Zenoh link over mutual TLS, with
+    certificates of one CA in ``certs``: ``companion`` (``homing fly``, which takes bearings
+    only from the certificate named ``camera``: access control), ``camera`` (who publishes
+    the bearings: the simulator's camera, or ``homing detect`` with ``--camera render``),
+    ``simulator`` (the rendered images' publisher) and ``ground`` (the demo's own status
+    reader); and every MAVLink link signed with ``key_file`` (the companion's, the demo
+    pilot's, the detector's attitude link)."""
 
     certs: Path
+    key_file: Path | None = None
 
     NODES = ("companion", "camera", "simulator", "ground")
 
     @classmethod
     def make(cls, out_dir: Path) -> DemoTls:
         """Make the CA and the nodes' certificates in ``out_dir``/certs (openssl; reused if
-        they are there, as ``homing certs`` does)."""
-        from companion.certs import make_certs  # noqa: PLC0415
+        they are there, as ``homing certs`` does) and a signing key ``out_dir``/mavlink.key
+        (kept if there)."""
+        from companion.certs import make_certs, write_signing_key  # noqa: PLC0415
 
         certs = out_dir / "certs"
-        make_certs(certs, list(cls.NODES))
-        return cls(certs)
+        make_certs(certs, list(cls.NODES), force=True)
+        key = out_dir / "mavlink.key"
+        if not key.exists():
+            write_signing_key(key)
+        return cls(certs, key)
+
+    def signing_key(self) -> bytes | None:
+        from companion.io.mavlink_link import load_signing_key  # noqa: PLC0415
+
+        return load_signing_key(self.key_file) if self.key_file is not None else None
 
     def node(self, name: str) -> dict[str, str]:
         """The ``zenoh.tls`` section of node ``name``."""
@@ -165,6 +177,8 @@ def write_inputs(world: World, files: DemoFiles, mav_port: int, zenoh_port: int,
     if tls is not None:
         mission["zenoh"].update({"tls": tls.node("companion"),
                                  "access_control": {"bearings_from": ["camera"]}})
+        if tls.key_file is not None:
+            mission["mavlink"]["signing_key_file"] = str(tls.key_file)
     files.mission.write_text(yaml.safe_dump(mission, sort_keys=False), encoding="utf-8")
 
 
@@ -326,7 +340,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
                          world.camera.fov_deg)
     tty = sys.stderr.isatty()
     with files.sim_log.open("w") as sim_err, files.fly_log.open("w") as fly_err:
-        pilot = DemoPilot(pilot_port, world.file.mavlink.flavour)
+        pilot = DemoPilot(pilot_port, world.file.mavlink.flavour,
+                          signing_key=tls.signing_key() if tls is not None else None)
         # The companion first, and the simulator's clock only once the companion's loop runs
         # (its first status): the world's faults and the pilot's script are in simulated
         # time, and a loaded or slow computer can take many seconds to start a Python process.
@@ -348,6 +363,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
         sim = _spawn(["sim", str(files.world), "--truth-out", f"udp:127.0.0.1:{truth_port}",
                       "--gcs", f"udpout:127.0.0.1:{pilot_port}",
                       *(("--foxglove", live[1]) if live else ()),
+                      *(("--signing-key", str(tls.key_file))
+                        if tls is not None and tls.key_file is not None else ()),
                       *(chain.sim_args if chain is not None else [])], sim_err)
         if chain is not None:
             chain.start()
@@ -454,6 +471,8 @@ class RenderChain:
                    "listen": [ep(self.detect_zenoh_port)],
                    "bearings_key": world.mission.zenoh.bearings_key,
                    **({"tls": tls.node("camera")} if tls is not None else {})})
+        if tls is not None and tls.key_file is not None:
+            cam["attitude"]["signing_key_file"] = str(tls.key_file)
         self.camera_file.write_text(yaml.safe_dump(cam, sort_keys=False), encoding="utf-8")
         mission = yaml.safe_load(files.mission.read_text(encoding="utf-8"))
         mission["zenoh"]["connect"] = [ep(self.detect_zenoh_port)]

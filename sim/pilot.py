@@ -21,9 +21,10 @@ from __future__ import annotations
 import contextlib
 import math
 import socket
+import time
 
 from companion.protocol import mavlink_events as ev
-from companion.protocol.mavlink_codec import MavlinkCodec
+from companion.protocol.mavlink_codec import MavlinkCodec, SigningConfig
 
 ENGAGE_FROM = {"AUTO_LOITER"}
 """PX4 modes the demo's pilot takes the vehicle out of, into OFFBOARD."""
@@ -40,12 +41,15 @@ class DemoPilot:
         The UDP port the simulator's ``--gcs udpout:127.0.0.1:PORT`` sends to.
     flavour
         ``ardupilot`` or ``px4``: which mode is the control mode.
+    signing_key
+        MAVLink 2 signing key (``homing demo --secure``), or None: unsigned.
     """
 
-    def __init__(self, port: int, flavour: ev.Flavour) -> None:
+    def __init__(self, port: int, flavour: ev.Flavour, signing_key: bytes | None = None) -> None:
         self.flavour = flavour
         self.control_mode = ev.intent_mode(flavour, "control")
-        self.codec = MavlinkCodec(255, 190)
+        self.codec = MavlinkCodec(255, 190, SigningConfig(signing_key, time.time())
+                                  if signing_key is not None else None)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", port))
         self.sock.setblocking(False)

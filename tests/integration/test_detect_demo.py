@@ -4,7 +4,7 @@ rendered frames (homing sim --camera render) -> homing detect -> bearings on Zen
 homing fly -> MAVLink -> the mock. make test flies the default world from its own start
 (about 40 s of real time), secured as ``homing demo --secure`` secures it (every Zenoh link
 over mutual TLS, the companion taking bearings only from the certificate named camera: the
-detector's); HOMING_PIXEL_DEMO_ALL=1 flies every shipped 3-D world (several minutes), the
+detector's; every MAVLink link signed); HOMING_PIXEL_DEMO_ALL=1 flies every shipped 3-D world (several minutes), the
 others without TLS.
 
 Besides the contract's FOV metric (a landmark outside the cone), the truth stream gives
@@ -81,5 +81,8 @@ def test_demo_through_pixels_arrives(tmp_path: Path, name: str,
         assert "authenticated as camera" in fly_log, fly_log[-2000:]
         assert "tcp/" not in (tmp_path / "mission.yaml").read_text()
         assert "tcp/" not in (tmp_path / "camera.yaml").read_text()
+        # ... and MAVLink signed: the companion's link and the detector's attitude link
+        assert "signing_key_file" in (tmp_path / "mission.yaml").read_text()
+        assert "signing_key_file" in (tmp_path / "camera.yaml").read_text()
     if name != "near_coincident":  # there P2 hides behind P1's marker near home
         assert m["declared_arrived"] and m["error_at_declaration_m"] <= 0.3
