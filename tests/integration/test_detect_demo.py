@@ -4,8 +4,8 @@ rendered frames (homing sim --camera render) -> homing detect -> bearings on Zen
 homing fly -> MAVLink -> the mock. make test flies the default world from its own start
 (about 40 s of real time), secured as ``homing demo --secure`` secures it (every Zenoh link
 over mutual TLS, the companion taking bearings only from the certificate named camera: the
-detector's; every MAVLink link signed); HOMING_PIXEL_DEMO_ALL=1 flies every shipped 3-D world (several minutes), the
-others without TLS.
+detector's; every MAVLink link signed); HOMING_PIXEL_DEMO_ALL=1 flies every shipped 3-D
+world (several minutes), the others without TLS.
 
 Besides the contract's FOV metric (a landmark outside the cone), the truth stream gives
 the camera axis: a marker centre that projects outside the picture counts as having
