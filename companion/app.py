@@ -131,8 +131,9 @@ class Companion(CompanionTick):
         """The loop, until DONE (exit 0), ABORT (exit 1); a signal ends it through STOPPING."""
         self.log.header(self._log_header())
         self.log.event("start", t=self.wall(), mission=self.mission.source)
-        from companion.cli_report import security_warnings  # noqa: PLC0415
+        from companion.cli_report import security_lines, security_warnings  # noqa: PLC0415
 
+        log.info("%s", security_lines(self.mission)[0])  # the locks in force, in the journal
         for text in security_warnings(self.mission):  # an open link another computer reaches
             log.warning("%s", text)
             self.log.event("security_warning", t=self.wall(), text=text)

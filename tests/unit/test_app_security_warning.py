@@ -65,7 +65,7 @@ def with_sections(**sections: Any) -> Mission:
 
 def test_an_open_zenoh_endpoint_on_the_network_is_told_at_the_start(
         caplog: pytest.LogCaptureFixture) -> None:
-    with caplog.at_level(logging.WARNING, logger="companion.app"):
+    with caplog.at_level(logging.WARNING, logger="homing.fly"):
         texts = run(with_sections(zenoh={"connect": [], "listen": ["tcp/0.0.0.0:7447"]}))
     assert len(texts) == 1 and texts[0].startswith("Zenoh is open on tcp/0.0.0.0:7447")
     assert any(r.getMessage() == texts[0] for r in caplog.records)
@@ -76,5 +76,9 @@ def test_unsigned_mavlink_to_another_computer_is_told_at_the_start() -> None:
     assert len(texts) == 1 and texts[0].startswith("MAVLink is unsigned on udpout:192.168.1.10")
 
 
-def test_the_loopback_mission_starts_without_a_warning() -> None:
-    assert run(load_world(CONFIGS / "worlds" / "default.yaml").mission) == []
+def test_the_loopback_mission_starts_without_a_warning_and_says_its_locks(
+        caplog: pytest.LogCaptureFixture) -> None:
+    with caplog.at_level(logging.INFO, logger="homing.fly"):
+        assert run(load_world(CONFIGS / "worlds" / "default.yaml").mission) == []
+    assert ("security (docs/security.md): Zenoh open (no TLS, no password, no access control), "
+            "loopback only; MAVLink unsigned") in [r.getMessage() for r in caplog.records]
