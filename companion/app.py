@@ -131,10 +131,11 @@ class Companion(CompanionTick):
         """The loop, until DONE (exit 0), ABORT (exit 1); a signal ends it through STOPPING."""
         self.log.header(self._log_header())
         self.log.event("start", t=self.wall(), mission=self.mission.source)
-        from companion.cli_report import security_lines, security_warnings  # noqa: PLC0415
+        from companion.security_report import mission_security  # noqa: PLC0415
 
-        log.info("%s", security_lines(self.mission)[0])  # the locks in force, in the journal
-        for text in security_warnings(self.mission):  # an open link another computer reaches
+        summary, warnings = mission_security(self.mission)
+        log.info("%s", summary)  # the locks in force, in the journal
+        for text in warnings:  # an open link another computer reaches, a certificate's end
             log.warning("%s", text)
             self.log.event("security_warning", t=self.wall(), text=text)
         grid = TickGrid(self.period_s, self.mono())
@@ -196,9 +197,7 @@ def fly(mission: Mission, log_path: Path | list[Path] | None = None,
     link = MavlinkLink(mission.mavlink, transport=open_tlog_transport(mission.mavlink.url, tlog_path))
     tap = None
     try:
-        # Refused Zenoh connections are counted where there is something to refuse.
-        if mission.zenoh.tls is not None or mission.zenoh.auth is not None:
-            tap = zenoh_refusals.install()
+        tap = zenoh_refusals.install_for(mission.zenoh)
         with ZenohBus(mission.zenoh) as bus:
             app = Companion(mission, link, bus, flight_log=flight_log, repeat=repeat)
             z = mission.zenoh

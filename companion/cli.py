@@ -143,15 +143,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
         log_format(path)
     print(f"homing demo: {world}: mock autopilot + camera (homing sim) and companion "
           f"(homing fly) as separate processes over loopback UDP and Zenoh", file=sys.stderr)
-    tls = None
+    security = None
     if args.secure:
-        from sim.demo import DemoTls  # noqa: PLC0415
+        from sim.demo import DemoSecurity  # noqa: PLC0415
 
-        tls = DemoTls.make(args.out)
-        print(f"homing demo: Zenoh over mutual TLS (certificates in {tls.certs}), MAVLink signed "
-              f"({tls.key_file})", file=sys.stderr)
+        security = DemoSecurity.make(args.out)
+        print(f"homing demo: Zenoh over mutual TLS (certificates in {security.certs}), MAVLink "
+              f"signed ({security.key_file})", file=sys.stderr)
     m = run_demo(world, args.out, plot=plot, log=log, json_out=args.json, camera=args.camera,
-                 world_overrides=nested(sets) or None, foxglove=args.foxglove, tls=tls)
+                 world_overrides=nested(sets) or None, foxglove=args.foxglove, security=security)
     print_summary(str(world), m)
     print(f"plot: {plot}\nflight log: {', '.join(map(str, log))}\ntruth: {args.out / 'truth.mcap'}\n"
           f"files: {args.out}")

@@ -62,80 +62,13 @@ def print_mission(mission: Any) -> None:
               "docs/safety.md)")
     else:
         print("  safety filter: off (safety.enabled: false; docs/safety.md)")
-    for line in security_lines(mission):
-        print(f"  {line}")
+    from companion.security_report import mission_security  # noqa: PLC0415
+
+    summary, warnings = mission_security(mission)
+    print(f"  {summary}")
+    for text in warnings:
+        print(f"  warning: {text}")
     print_values(mission)
-
-
-def _zenoh_host(endpoint: str) -> str | None:
-    """The host of a ``PROTOCOL/HOST:PORT[?...]`` Zenoh endpoint (None for another kind)."""
-    proto, sep, rest = endpoint.partition("/")
-    if not sep or proto not in ("tcp", "udp", "tls", "quic", "ws"):
-        return None
-    address = rest.split("?", 1)[0].split("#", 1)[0]
-    host = address.rpartition(":")[0]
-    return host.strip("[]")
-
-
-def _loopback(host: str) -> bool:
-    return host == "localhost" or host.startswith("127.") or host == "::1"
-
-
-def zenoh_security(z: Any) -> tuple[str, list[str]]:
-    """A Zenoh section's locks as a phrase (``Zenoh mutual TLS; ...``), and its warnings (each
-    a sentence): open on an endpoint another computer can reach, a TLS certificate expired
-    or expiring within 30 days (companion.certs.expiry_warnings)."""
-    locks = []
-    if z.tls is not None:
-        locks.append("mutual TLS" if z.tls.mutual else "TLS without client certificates "
-                     "(mutual: false: any node that trusts the CA may connect)")
-    if z.auth is not None:
-        locks.append("user-password" + (" (dictionary_file)" if z.auth.dictionary_file else ""))
-    if z.access_control is not None:
-        locks.append(f"bearings only from {', '.join(z.access_control.bearings_from)}")
-    elif locks:
-        locks.append("no access control (any admitted node may publish bearings)")
-    endpoints = [*z.connect, *z.listen]
-    remote = [e for e in endpoints if (h := _zenoh_host(e)) is not None and not _loopback(h)]
-    if remote:
-        where = f"reachable from other computers: {', '.join(remote)}"
-    else:
-        where = "loopback only" if endpoints else "no endpoint"
-    zenoh_locks = "; ".join(locks) if locks else "open (no TLS, no password, no access control)"
-    from companion.certs import expiry_warnings  # noqa: PLC0415
-
-    warnings = expiry_warnings(z.tls)
-    if remote and z.tls is None and z.auth is None:
-        warnings.append(f"Zenoh is open on {', '.join(remote)}: any node that reaches it can "
-                        "publish bearings and steer the vehicle; turn on zenoh.tls or "
-                        "zenoh.auth, and zenoh.access_control (docs/security.md)")
-    return f"Zenoh {zenoh_locks}, {where}", warnings
-
-
-def security_lines(mission: Any) -> list[str]:
-    """``homing check``'s account of who can steer the vehicle (docs/security.md): the Zenoh
-    locks in force, MAVLink signing, and a warning where an open link is reachable from
-    another computer."""
-    summary, _ = zenoh_security(mission.zenoh)
-    signed = "signed" if mission.mavlink.signing_key_file else "unsigned"
-    return [f"security (docs/security.md): {summary}; MAVLink {signed}",
-            *(f"warning: {w}" for w in security_warnings(mission))]
-
-
-def security_warnings(mission: Any) -> list[str]:
-    """An open Zenoh endpoint or an unsigned MAVLink network link that another computer can
-    reach, each a sentence (``homing check`` prints them; ``homing fly`` logs them at its
-    start)."""
-    mav = mission.mavlink
-    out = zenoh_security(mission.zenoh)[1]
-    scheme, _, rest = mav.url.partition(":")
-    network = scheme in ("udpin", "udp", "udpout", "tcp", "tcpin")
-    mav_host = rest.rpartition(":")[0] if network else None
-    if mav_host is not None and not _loopback(mav_host) and not mav.signing_key_file:
-        out.append(f"MAVLink is unsigned on {mav.url}: another computer there can send "
-                   "the autopilot commands as the companion; set mavlink.signing_key_file "
-                   "(docs/security.md section 6)")
-    return out
 
 
 def print_values(mission: Any) -> None:

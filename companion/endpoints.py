@@ -97,6 +97,25 @@ def zenoh_locator_problem(locator: str, listen: bool = False) -> str | None:
             f"{', '.join(ZENOH_HOST_PORT + ZENOH_OTHER)})")
 
 
+def is_loopback(host: str) -> bool:
+    """``localhost``, an address of 127.0.0.0/8, or ::1 (the loopback rule, docs/interfaces.md)."""
+    return host == "localhost" or host.startswith("127.") or host in ("::1", "[::1]")
+
+
+def zenoh_host(locator: str) -> str | None:
+    """The host of a ``PROTOCOL/HOST:PORT[?...]`` Zenoh locator (None for another kind)."""
+    proto, sep, address = locator.partition("/")
+    if not sep or proto not in ZENOH_HOST_PORT:
+        return None
+    return re.split(r"[?#]", address, maxsplit=1)[0].rpartition(":")[0].strip("[]")
+
+
+def mavlink_host(url: str) -> str | None:
+    """The host of a network MAVLink URL (``udpin:HOST:PORT``, ...; None for a serial port)."""
+    scheme, sep, rest = url.partition(":")
+    return rest.rpartition(":")[0] if sep and scheme in MAVLINK_SCHEMES else None
+
+
 def check_mavlink(source: str, key: str, url: str) -> None:
     """Raise the one-line ConfigError ``source: key: reason`` for a bad MAVLink URL."""
     problem = mavlink_url_problem(url)

@@ -200,10 +200,10 @@ class CompanionTick(TickReports):
             self.log.event("mavlink_backlog_dropped", t=unix,
                            bytes=link.stale_bytes - self._stale_bytes)
             self._stale_bytes = link.stale_bytes
-        if self.bus.zenoh_refused != self._zenoh_refused:  # somebody failed to connect
-            self.log.event("zenoh_refused", t=unix,
-                           attempts=self.bus.zenoh_refused - self._zenoh_refused)
-            self._zenoh_refused = self.bus.zenoh_refused
+        refused = self.bus.zenoh_refused
+        if refused != self._zenoh_refused:  # somebody failed to connect
+            self.log.event("zenoh_refused", t=unix, attempts=refused - self._zenoh_refused)
+            self._zenoh_refused = refused
         vel_report = link.velocity()
         vel_ok = vel_report is not None and link.velocity_age_s(now) <= VELOCITY_STALE_S
         velocity = vel_report.velocity_ned_m_s if vel_report is not None else np.zeros(3)

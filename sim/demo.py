@@ -39,7 +39,7 @@ import msgspec
 import numpy as np
 import yaml
 
-from companion.config import ZenohConfig
+from companion.config import ZenohConfig, ZenohTls
 from companion.core.measurement import in_cone
 from companion.logs.truth import TruthLog
 from companion.protocol.bearing_codec import StatusMessage, decode_status
@@ -73,7 +73,7 @@ Hook = Callable[["Watcher", DemoPorts], None]
 
 
 @dataclass(frozen=True)
-class DemoTls:
+class DemoSecurity:
     """``homing demo --secure`` (docs/security.md): every Zenoh link over mutual TLS, with
     certificates of one CA in ``certs``: ``companion`` (``homing fly``, which takes bearings
     only from the certificate named ``camera``: access control), ``camera`` (who publishes
@@ -83,15 +83,15 @@ class DemoTls:
     pilot's, the detector's attitude link)."""
 
     certs: Path
-    key_file: Path | None = None
+    key_file: Path
 
     NODES = ("companion", "camera", "simulator", "ground")
 
     @classmethod
-    def make(cls, out_dir: Path) -> DemoTls:
-        """Make the CA and the nodes' certificates in ``out_dir``/certs (openssl; reused if
-        they are there, as ``homing certs`` does) and a signing key ``out_dir``/mavlink.key
-        (kept if there)."""
+    def make(cls, out_dir: Path) -> DemoSecurity:
+        """Make the nodes' certificates in ``out_dir``/certs, by the CA there (made first if
+        there is none, as ``homing certs`` does; openssl), and a signing key
+        ``out_dir``/mavlink.key (kept if there)."""
         from companion.certs import make_certs, write_signing_key  # noqa: PLC0415
 
         certs = out_dir / "certs"
@@ -101,18 +101,25 @@ class DemoTls:
             write_signing_key(key)
         return cls(certs, key)
 
-    def signing_key(self) -> bytes | None:
+    def signing_key(self) -> bytes:
         from companion.io.mavlink_link import load_signing_key  # noqa: PLC0415
 
-        return load_signing_key(self.key_file) if self.key_file is not None else None
+        return load_signing_key(self.key_file)
 
     def node(self, name: str) -> dict[str, str]:
         """The ``zenoh.tls`` section of node ``name``."""
         return {"ca": str(self.certs / "ca.pem"), "cert": str(self.certs / f"{name}.pem"),
                 "key": str(self.certs / f"{name}.key")}
 
-    def endpoint(self, port: int) -> str:
-        return f"tls/127.0.0.1:{port}"
+    def zenoh_tls(self, name: str) -> ZenohTls:
+        """:meth:`node` as the config struct (a session the demo opens itself)."""
+        return ZenohTls(ca=str(self.certs / "ca.pem"), cert=str(self.certs / f"{name}.pem"),
+                        key=str(self.certs / f"{name}.key"))
+
+
+def endpoint(security: DemoSecurity | None, port: int) -> str:
+    """The demo's Zenoh endpoint on 127.0.0.1:``port``: ``tls/`` with ``homing demo --secure``."""
+    return f"{'tls' if security is not None else 'tcp'}/127.0.0.1:{port}"
 
 
 def merge(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
@@ -151,34 +158,32 @@ class DemoFiles:
 
 def write_inputs(world: World, files: DemoFiles, mav_port: int, zenoh_port: int,
                  fly_zenoh_port: int, world_overrides: dict[str, Any] | None = None,
-                 tls: DemoTls | None = None, sim_node: str = "camera") -> None:
+                 security: DemoSecurity | None = None, sim_node: str = "camera") -> None:
     """The world copy and the companion's mission, with the demo's endpoints.
 
     The simulator listens on ``zenoh_port`` (the companion connects for the
     bearings); the companion listens on ``fly_zenoh_port`` (the demo connects
-    for its status: Zenoh peers do not route for each other). ``tls``: every endpoint
-    ``tls/``, the simulator's certificate ``sim_node``'s (:class:`DemoTls`).
+    for its status: Zenoh peers do not route for each other). ``security``: every endpoint
+    ``tls/``, the simulator's certificate ``sim_node``'s (:class:`DemoSecurity`).
     """
-    ep = tls.endpoint if tls is not None else (lambda port: f"tcp/127.0.0.1:{port}")
     raw = msgspec.to_builtins(world.file)
     raw["mission"] = str(world.mission_path)
     raw = merge(raw, world_overrides or {})
     # The demo owns the endpoints: overrides change the world, not where it is served.
     raw["mavlink"]["url"] = f"udpout:127.0.0.1:{mav_port}"
-    raw["zenoh"] = {"listen": [ep(zenoh_port)], "connect": [],
-                    **({"tls": tls.node(sim_node)} if tls is not None else {})}
+    raw["zenoh"] = {"listen": [endpoint(security, zenoh_port)], "connect": [],
+                    **({"tls": security.node(sim_node)} if security is not None else {})}
     files.world.write_text(yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
     world = load_world(files.world)  # the mission follows the overridden world (flavour, file)
     mission = msgspec.to_builtins(world.mission.file)
     mission["mavlink"]["url"] = f"udpin:127.0.0.1:{mav_port}"
     mission["mavlink"]["autopilot"] = world.file.mavlink.flavour
-    mission["zenoh"].update({"mode": "peer", "connect": [ep(zenoh_port)],
-                             "listen": [ep(fly_zenoh_port)]})
-    if tls is not None:
-        mission["zenoh"].update({"tls": tls.node("companion"),
+    mission["zenoh"].update({"mode": "peer", "connect": [endpoint(security, zenoh_port)],
+                             "listen": [endpoint(security, fly_zenoh_port)]})
+    if security is not None:
+        mission["zenoh"].update({"tls": security.node("companion"),
                                  "access_control": {"bearings_from": ["camera"]}})
-        if tls.key_file is not None:
-            mission["mavlink"]["signing_key_file"] = str(tls.key_file)
+        mission["mavlink"]["signing_key_file"] = str(security.key_file)
     files.mission.write_text(yaml.safe_dump(mission, sort_keys=False), encoding="utf-8")
 
 
@@ -304,7 +309,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
              json_out: Path | None, world_overrides: dict[str, Any] | None = None,
              quiet: bool = False, on_tick: Hook | None = None,
              camera: str = "bearing", foxglove: str | None = None,
-             tls: DemoTls | None = None) -> dict[str, Any]:
+             security: DemoSecurity | None = None) -> dict[str, Any]:
     """Run the networked demo; return the metrics plus ``companion_exit``,
     ``companion_failure`` (:func:`companion_failure`), ``sim_start_unix``,
     ``mavlink_rejected`` and the ``watcher`` (tests read its truth log).
@@ -314,9 +319,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
     ``camera="render"``: the simulator renders images and ``homing detect`` turns them
     into bearings (:class:`RenderChain`). ``foxglove`` (``[HOST:]PORT``): the companion
     serves the flight live there and the simulator the truth on the next port
-    (:func:`live_endpoints`). ``tls``: ``homing demo --secure`` (:class:`DemoTls`).
+    (:func:`live_endpoints`). ``security``: ``homing demo --secure`` (:class:`DemoSecurity`).
     """
-    from companion.config import ZenohTls  # noqa: PLC0415
     from companion.io.zenoh_bus import ZenohBus  # noqa: PLC0415
 
     world = load_world(world_path)
@@ -328,10 +332,10 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
         free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM),
         free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM))
     ports = DemoPorts(mav, zen, zen_fly, truth_port, pilot_port)
-    write_inputs(world, files, mav, zen, zen_fly, world_overrides, tls,
+    write_inputs(world, files, mav, zen, zen_fly, world_overrides, security,
                  "simulator" if camera == "render" else "camera")
     world = load_world(files.world)
-    chain = RenderChain(world, files, zen, tls) if camera == "render" else None
+    chain = RenderChain(world, files, zen, security) if camera == "render" else None
     truth_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     truth_sock.bind(("127.0.0.1", truth_port))
     truth_sock.setblocking(False)
@@ -341,7 +345,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
     tty = sys.stderr.isatty()
     with files.sim_log.open("w") as sim_err, files.fly_log.open("w") as fly_err:
         pilot = DemoPilot(pilot_port, world.file.mavlink.flavour,
-                          signing_key=tls.signing_key() if tls is not None else None)
+                          signing_key=security.signing_key() if security is not None else None)
         # The companion first, and the simulator's clock only once the companion's loop runs
         # (its first status): the world's faults and the pilot's script are in simulated
         # time, and a loaded or slow computer can take many seconds to start a Python process.
@@ -351,9 +355,8 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
                       *(("--foxglove", live[0]) if live else ())], fly_err)
         bus = ZenohBus(ZenohConfig(
             mode="peer", listen=[], status_key=world.mission.zenoh.status_key,
-            connect=[tls.endpoint(zen_fly) if tls is not None else f"tcp/127.0.0.1:{zen_fly}"],
-            tls=(ZenohTls(ca=str(tls.certs / "ca.pem"), cert=str(tls.certs / "ground.pem"),
-                          key=str(tls.certs / "ground.key")) if tls is not None else None)),
+            connect=[endpoint(security, zen_fly)],
+            tls=security.zenoh_tls("ground") if security is not None else None),
             subscribe_bearings=False)
         status_sub = bus.subscribe(world.mission.zenoh.status_key, decode_status)
         waited_s = _wait_for_companion(status_sub, fly, quiet)
@@ -363,8 +366,7 @@ def run_demo(world_path: Path, out_dir: Path, *, plot: Path | None,
         sim = _spawn(["sim", str(files.world), "--truth-out", f"udp:127.0.0.1:{truth_port}",
                       "--gcs", f"udpout:127.0.0.1:{pilot_port}",
                       *(("--foxglove", live[1]) if live else ()),
-                      *(("--signing-key", str(tls.key_file))
-                        if tls is not None and tls.key_file is not None else ()),
+                      *(("--signing-key", str(security.key_file)) if security is not None else ()),
                       *(chain.sim_args if chain is not None else [])], sim_err)
         if chain is not None:
             chain.start()
@@ -456,10 +458,9 @@ class RenderChain:
     """
 
     def __init__(self, world: World, files: DemoFiles, sim_zenoh_port: int,
-                 tls: DemoTls | None = None) -> None:
+                 security: DemoSecurity | None = None) -> None:
         from sim.camera.image_node import camera_file_for, render_config  # noqa: PLC0415
 
-        ep = tls.endpoint if tls is not None else (lambda port: f"tcp/127.0.0.1:{port}")
         self.attitude_port = free_port(socket.SOCK_DGRAM)
         self.detect_zenoh_port = free_port(socket.SOCK_STREAM)
         self.camera_file = files.out_dir / "camera.yaml"
@@ -467,15 +468,15 @@ class RenderChain:
         key = render_config(world).image_key
         cam = camera_file_for(
             world, source=f"zenoh:{key}", mavlink_url=f"udpin:127.0.0.1:{self.attitude_port}",
-            zenoh={"mode": "peer", "connect": [ep(sim_zenoh_port)],
-                   "listen": [ep(self.detect_zenoh_port)],
+            zenoh={"mode": "peer", "connect": [endpoint(security, sim_zenoh_port)],
+                   "listen": [endpoint(security, self.detect_zenoh_port)],
                    "bearings_key": world.mission.zenoh.bearings_key,
-                   **({"tls": tls.node("camera")} if tls is not None else {})})
-        if tls is not None and tls.key_file is not None:
-            cam["attitude"]["signing_key_file"] = str(tls.key_file)
+                   **({"tls": security.node("camera")} if security is not None else {})})
+        if security is not None:
+            cam["attitude"]["signing_key_file"] = str(security.key_file)
         self.camera_file.write_text(yaml.safe_dump(cam, sort_keys=False), encoding="utf-8")
         mission = yaml.safe_load(files.mission.read_text(encoding="utf-8"))
-        mission["zenoh"]["connect"] = [ep(self.detect_zenoh_port)]
+        mission["zenoh"]["connect"] = [endpoint(security, self.detect_zenoh_port)]
         files.mission.write_text(yaml.safe_dump(mission, sort_keys=False), encoding="utf-8")
         self.sim_args = ["--camera", "render", "--gcs", f"udpout:127.0.0.1:{self.attitude_port}"]
         self.proc: subprocess.Popen[bytes] | None = None

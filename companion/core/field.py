@@ -532,8 +532,9 @@ def navigation_field(
 
 
 _HOME_ONE: dict[tuple[tuple[int, ...], bytes], tuple[HomeOne, FloatArray]] = {}
-_CHECKED: set[tuple[object, ...]] = set()
-"""The option tuples :func:`_check_options` has passed (one vehicle's calls)."""
+_check_options_once = lru_cache(maxsize=64)(_check_options)
+""":func:`_check_options` for the same few settings every tick (an invalid one raises on
+every call: lru_cache keeps no exception)."""
 
 
 @lru_cache(maxsize=64)
@@ -548,17 +549,10 @@ def _navigation_field_floats(u: FloatArray, u_star: FloatArray, eps: float, term
                              tangential_gain: float, guard: Guard = "switch") -> FieldValue:
     """:func:`navigation_field` by :func:`companion.core.field_one.field_one`: the batched
     field's operations on floats (the same rounding), without numpy's per-call overhead."""
-    options = (terminal, range_proxy, eps, guard_margin, tangential_gain, guard)
     try:
-        known = options in _CHECKED  # the same few settings every tick: checked once each
-    except TypeError:  # an array among them (not hashable)
-        known = True
+        _check_options_once(terminal, range_proxy, eps, guard_margin, tangential_gain, guard)
+    except TypeError:  # an array among them (not hashable), or a wrong type: checked as is
         _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain, guard)
-    if not known:
-        _check_options(terminal, range_proxy, eps, guard_margin, tangential_gain, guard)
-        if len(_CHECKED) >= _HOME_CACHE_SIZE:
-            _CHECKED.clear()
-        _CHECKED.add(options)
     k, d = u.shape
     pairs = _pairs(k)
     key = (u_star.shape, u_star.tobytes())

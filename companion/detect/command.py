@@ -75,7 +75,7 @@ def cmd_detect(args: argparse.Namespace) -> int:
     setup = validated(lambda r: build_camera(r, str(path), path.resolve().parent), raw,
                       str(path), sets)
     check_camera_endpoints(setup.file, str(path))
-    from companion.cli_report import zenoh_security  # noqa: PLC0415
+    from companion.security_report import zenoh_security  # noqa: PLC0415
 
     for text in zenoh_security(setup.zenoh)[1]:  # an open endpoint another computer reaches
         logging.getLogger("companion.detect").warning("%s", text)
@@ -85,10 +85,7 @@ def cmd_detect(args: argparse.Namespace) -> int:
         stop.set()
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    # Refused Zenoh connections are counted where there is something to refuse (the camera
-    # node is often the one that listens: docs/security.md).
-    tap = (zenoh_refusals.install()
-           if setup.zenoh.tls is not None or setup.zenoh.auth is not None else None)
+    tap = zenoh_refusals.install_for(setup.zenoh)  # the camera often listens (docs/security.md)
     try:
         final = run_detect(setup, source_url=args.source,
                            realtime=False if args.no_realtime else None, stop=stop,
@@ -127,8 +124,8 @@ def check_camera(path: Path) -> int:
     print(f"{path}: camera OK (source {setup.file.source}, {cal.width_px}x{cal.height_px} "
           f"{cal.model}, {setup.file.markers.dictionary} markers {ids}, attitude from "
           f"{setup.attitude.source})")
-    from companion.cli_report import zenoh_security  # noqa: PLC0415
     from companion.detect.node import attitude_signing_key  # noqa: PLC0415
+    from companion.security_report import zenoh_security  # noqa: PLC0415
 
     summary, warnings = zenoh_security(setup.zenoh)
     if setup.file.attitude.mavlink_url is not None:

@@ -156,8 +156,6 @@ class MavlinkLink:
         """Autopilot reboots seen (its boot time went back)."""
         self.stale_bytes = 0
         """Bytes dropped unread after stalls of the loop (``STALL_DISCARD_S``)."""
-        self.stalls = 0
-        """Polls that came after such a stall."""
         self._polled_s: float | None = None
         self._next_stall_log_s = -math.inf
 
@@ -190,7 +188,6 @@ class MavlinkLink:
     def _drop_backlog(self, now_s: float, gap_s: float) -> None:
         """What queued during a stall of ``gap_s``, dropped unread (module docstring)."""
         dropped = self.transport.discard(now_s) + self.codec.discard_buffered()
-        self.stalls += 1
         self.stale_bytes += dropped
         if now_s < self._next_stall_log_s:
             return

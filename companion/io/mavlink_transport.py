@@ -32,6 +32,7 @@ from typing import Any, Protocol
 
 from pymavlink import mavutil
 
+from companion.endpoints import is_loopback
 from companion.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -58,10 +59,6 @@ class Transport(Protocol):
     def send(self, data: bytes, now_s: float) -> None: ...
 
     def close(self) -> None: ...
-
-
-def is_loopback(host: str) -> bool:
-    return host == "localhost" or host.startswith("127.")
 
 
 def _host_port(url: str, rest: str) -> tuple[str, int]:

@@ -33,6 +33,7 @@ import re
 import sys
 import threading
 import time
+from typing import Any
 
 import zenoh
 
@@ -199,6 +200,12 @@ def install() -> RefusalTap:
         TAP = RefusalTap()
     TAP.open()
     return TAP
+
+
+def install_for(config: Any) -> RefusalTap | None:
+    """:func:`install` where a Zenoh section (``config``) sets up TLS or user-password
+    authentication, the only case with something to refuse; None otherwise."""
+    return install() if config.tls is not None or config.auth is not None else None
 
 
 def log_ready() -> bool:

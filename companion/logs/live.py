@@ -25,6 +25,7 @@ import argparse
 import logging
 from pathlib import Path
 
+from companion.endpoints import is_loopback
 from companion.errors import ConfigError
 from companion.logs.channels import TOPICS, ChannelSink
 from companion.logs.schemas import schema_bytes
@@ -65,10 +66,6 @@ def parse_endpoint(text: str, flag: str = "--foxglove") -> tuple[str, int]:
     if not port.isdigit() or not 0 <= int(port) < 65536 or (sep and not host):
         raise ConfigError(f"{flag} {text}: expected PORT or HOST:PORT (port 0-65535)")
     return ("127.0.0.1" if host == "localhost" else host), int(port)
-
-
-def is_loopback_host(host: str) -> bool:
-    return host.startswith("127.") or host == "::1"
 
 
 class LiveServer:
@@ -145,7 +142,7 @@ def serve(endpoint: str, name: str, topics: dict[str, str] = TOPICS,
     ``homing.fly`` logger (a warning if HOST is not loopback)."""
     host, port = parse_endpoint(endpoint, flag)
     server = LiveServer(host, port, topics, name, flag)
-    if is_loopback_host(host):
+    if is_loopback(host):
         log.info("live view on %s (Foxglove: Open connection -> Foxglove WebSocket)", server.url)
     else:
         log.warning("live view on %s, not loopback: %s", server.url, EXPOSES)

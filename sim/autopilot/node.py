@@ -56,10 +56,11 @@ from typing import Any
 import numpy as np
 
 from companion.argtypes import positive_float
+from companion.endpoints import is_loopback
 from companion.errors import ConfigError
 from companion.extras import MissingExtra
 from companion.io.mavlink_link import load_signing_key
-from companion.io.mavlink_transport import Transport, is_loopback, open_transport
+from companion.io.mavlink_transport import Transport, open_transport
 from companion.logs.live import add_flag, parse_endpoint
 from companion.logs.tlog import open_tlog_transport
 from sim.autopilot.mock import MockAutopilot

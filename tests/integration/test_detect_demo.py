@@ -23,7 +23,7 @@ import pytest
 
 from sim.camera.image_node import axis_rotation, render_setup
 from sim.camera.render import project_points
-from sim.demo import DemoTls, Watcher, run_demo
+from sim.demo import DemoSecurity, Watcher, run_demo
 from sim.lockstep.world import load_world
 
 WORLDS = Path(__file__).resolve().parents[2] / "configs" / "worlds"
@@ -65,9 +65,9 @@ def test_demo_through_pixels_arrives(tmp_path: Path, name: str,
 
     monkeypatch.setattr(Watcher, "on_truth", on_truth)  # also keep the camera axes
     secure = name == "default" and shutil.which("openssl") is not None
-    tls = DemoTls.make(tmp_path) if secure else None
+    security = DemoSecurity.make(tmp_path) if secure else None
     m = run_demo(world_path, tmp_path, plot=None, log=tmp_path / "flight.jsonl",
-                 json_out=tmp_path / "m.json", quiet=True, camera="render", tls=tls)
+                 json_out=tmp_path / "m.json", quiet=True, camera="render", security=security)
     for pos, axis in axes[::5]:
         watch.check(pos, axis)
     detect_log = (tmp_path / "detect.stderr.txt").read_text()

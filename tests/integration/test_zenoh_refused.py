@@ -49,6 +49,28 @@ def wait_for(pred: Callable[[], bool], timeout_s: float) -> bool:
     return pred()
 
 
+def homing(stack: ExitStack, err: Path, *args: str) -> subprocess.Popen[bytes]:
+    """``homing ARGS`` as a process, its stderr in ``err``; ended by ``stack`` (SIGINT, then
+    kill)."""
+    out = err.open("w")
+    stack.callback(out.close)
+    proc = subprocess.Popen([sys.executable, "-m", "companion.cli", *args], cwd=REPO,
+                            stdout=subprocess.DEVNULL, stderr=out)
+    stack.callback(stop, proc)
+    return proc
+
+
+def stop(proc: subprocess.Popen[bytes]) -> None:
+    """SIGINT (the commands' clean stop), then kill after 15 s."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
 @pytest.fixture
 def stack() -> Iterator[ExitStack]:
     with ExitStack() as s:
@@ -72,22 +94,8 @@ def test_refused_tls_and_password_peers_are_counted_told_and_never_linked(
         "auth": {"user": "companion", "password": "x", "dictionary_file": str(users)}})
     (tmp_path / "mission.yaml").write_text(yaml.safe_dump(mission))
     log = tmp_path / "flight.jsonl"
-    err = (tmp_path / "fly.err").open("w")
-    stack.callback(err.close)
-    fly = subprocess.Popen([sys.executable, "-m", "companion.cli", "fly",
-                            str(tmp_path / "mission.yaml"), "--log", str(log)],
-                           cwd=REPO, stdout=subprocess.DEVNULL, stderr=err)
-
-    def stop() -> None:
-        if fly.poll() is None:
-            fly.send_signal(signal.SIGINT)
-            try:
-                fly.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                fly.kill()
-                fly.wait()
-
-    stack.callback(stop)
+    fly = homing(stack, tmp_path / "fly.err", "fly", str(tmp_path / "mission.yaml"), "--log",
+                 str(log))
 
     def peer(pki: Path, password: str) -> ZenohBus:
         bus = ZenohBus(ZenohConfig(
@@ -137,7 +145,7 @@ def test_refused_tls_and_password_peers_are_counted_told_and_never_linked(
     ground.peers.poll()
     assert ground.peers.opened == 1  # the ground station's one link, to the companion
 
-    stop()
+    stop(fly)
     assert fly.returncode == 130
     text = (tmp_path / "fly.err").read_text()
     assert "zenoh refused a connection (TLS handshake: invalid peer certificate" in text, text
@@ -165,22 +173,8 @@ def test_homing_detect_counts_the_connections_it_refuses(tmp_path: Path, stack: 
                   "tls": {"ca": str(good / "ca.pem"), "cert": str(good / "camera.pem"),
                           "key": str(good / "camera.key")}}}
     (tmp_path / "camera.yaml").write_text(yaml.safe_dump(camera))
-    err = (tmp_path / "detect.err").open("w")
-    stack.callback(err.close)
-    det = subprocess.Popen([sys.executable, "-m", "companion.cli", "detect",
-                            str(tmp_path / "camera.yaml"), "--duration", "100"],
-                           cwd=REPO, stdout=subprocess.DEVNULL, stderr=err)
-
-    def stop() -> None:
-        if det.poll() is None:
-            det.send_signal(signal.SIGINT)
-            try:
-                det.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                det.kill()
-                det.wait()
-
-    stack.callback(stop)
+    det = homing(stack, tmp_path / "detect.err", "detect", str(tmp_path / "camera.yaml"),
+                 "--duration", "100")
 
     def peer(pki: Path) -> ZenohBus:
         bus = ZenohBus(ZenohConfig(
@@ -203,7 +197,7 @@ def test_homing_detect_counts_the_connections_it_refuses(tmp_path: Path, stack: 
     assert wait_for(lambda: refused() >= 1, 20.0), "the rogue certificate was not counted"
     intruder.peers.poll()
     assert intruder.peers.opened == 0
-    stop()
+    stop(det)
     assert det.returncode == 0
     assert "zenoh refused a connection (TLS handshake: invalid peer certificate" in \
         (tmp_path / "detect.err").read_text()

@@ -1,6 +1,8 @@
 """``homing check MISSION`` says who can steer the vehicle: the Zenoh locks in force, MAVLink
 signing, and a warning where an open link is reachable from another computer
-(docs/security.md). The missions are the shipped default with one section changed."""
+(docs/security.md). The missions are the shipped default with one section changed. The
+addresses other than 127.0.0.1 here are only read from files: no test opens a socket on one
+(``homing check`` opens none, and ``homing detect``'s loop is replaced)."""
 
 from __future__ import annotations
 

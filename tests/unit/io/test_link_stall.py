@@ -87,7 +87,7 @@ def test_after_a_stall_the_queued_heartbeat_mode_and_velocity_are_not_taken_for_
     assert report.stamp_s == 100.02  # ... so what is known is as old as it is:
     assert not link.autopilot_alive(103.52)  # the heartbeat 3.5 s old (lost after 3 s)
     assert link.velocity_age_s(103.52) > 0.5  # the velocity stale
-    assert link.stale_bytes == sum(len(f) for f in stale) and link.stalls == 1
+    assert link.stale_bytes == sum(len(f) for f in stale)
 
     # Fresh reports restore it at once.
     _send(peer, to, ap.heartbeat(LOITER), ap.velocity((2.0, 0.0, 0.0)))
@@ -95,7 +95,7 @@ def test_after_a_stall_the_queued_heartbeat_mode_and_velocity_are_not_taken_for_
     assert link.status.mode == "LOITER" and link.autopilot_alive(103.54)
     report = link.velocity()
     assert report is not None and np.array_equal(report.velocity_ned_m_s, [2.0, 0.0, 0.0])
-    assert link.stalls == 1
+    assert link.stale_bytes == sum(len(f) for f in stale)  # nothing more dropped
 
 
 def test_a_gap_shorter_than_the_velocity_staleness_reads_what_queued(
@@ -109,7 +109,7 @@ def test_a_gap_shorter_than_the_velocity_staleness_reads_what_queued(
     assert link.status is not None and link.status.mode == "GUIDED"
     report = link.velocity()
     assert report is not None and np.array_equal(report.velocity_ned_m_s, [1.0, 2.0, 3.0])
-    assert link.stale_bytes == 0 and link.stalls == 0
+    assert link.stale_bytes == 0
 
 
 def test_the_first_poll_reads_what_queued_before_it(
@@ -119,7 +119,7 @@ def test_the_first_poll_reads_what_queued_before_it(
     ap = Autopilot()
     _send(peer, to, ap.heartbeat(GUIDED))
     link.poll(100.0)
-    assert link.status is not None and link.status.mode == "GUIDED" and link.stalls == 0
+    assert link.status is not None and link.status.mode == "GUIDED" and link.stale_bytes == 0
 
 
 def test_a_stream_drops_its_partial_frame_with_the_backlog() -> None:
